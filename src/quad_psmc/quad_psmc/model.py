@@ -1,0 +1,281 @@
+"""Quadrotor physics: parameters, rotor mixer, truth dynamics and the controllers' model.
+
+No ROS here. Conventions (SPEC 1-3): world ENU with z up, body FLU, ZYX Euler angles.
+
+Two state layouts are used:
+- *paper state* (SPEC 1, paper eq. 5), what controllers see:
+  ``[x, xd, y, yd, z, zd, phi, phid, theta, thetad, psi, psid]``;
+- *plant state*, what the truth model integrates:
+  ``[x, y, z, vx, vy, vz, phi, theta, psi, p, q, r]`` with body rates ``p, q, r``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+#: Index helpers into the paper state.
+POS = (0, 2, 4)
+VEL = (1, 3, 5)
+ANG = (6, 8, 10)
+ANG_RATE = (7, 9, 11)
+
+
+@dataclass(frozen=True)
+class QuadParams:
+    """Table 1 of the paper (SI units). Defaults are the paper's values."""
+
+    m: float = 0.486
+    g: float = 9.806
+    l: float = 0.25  # noqa: E741 - the paper's name for the arm length
+    b: float = 2.9842e-5
+    d: float = 3.232e-7
+    Ix: float = 3.8278e-3
+    Iy: float = 3.8288e-3
+    Iz: float = 7.6566e-3
+    kx: float = 5.567e-4
+    ky: float = 5.567e-4
+    kz: float = 6.354e-4
+    w_min: float = 0.0
+    w_max: float = 280.0
+
+    @classmethod
+    def from_dict(cls, values: dict) -> QuadParams:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown quadrotor parameter(s) {unknown}; allowed: {sorted(known)}")
+        out = cls(**{k: float(v) for k, v in values.items()})
+        out.validate()
+        return out
+
+    def validate(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not math.isfinite(v):
+                raise ValueError(f"quadrotor parameter '{f.name}' must be finite, got {v}")
+            if f.name not in ('w_min',) and v <= 0.0:
+                raise ValueError(f"quadrotor parameter '{f.name}' must be > 0, got {v}")
+        if not 0.0 <= self.w_min < self.w_max:
+            raise ValueError(f"rotor speed limits need 0 <= w_min < w_max, got [{self.w_min}, {self.w_max}]")
+
+    @property
+    def inertia(self) -> np.ndarray:
+        return np.array([self.Ix, self.Iy, self.Iz])
+
+    @property
+    def mixer(self) -> np.ndarray:
+        """Paper eq. 4: ``u = M w^2`` with ``u = [T, tau_x, tau_y, tau_z]``."""
+        b, lb, d = self.b, self.l * self.b, self.d
+        return np.array([[b, b, b, b],
+                         [0.0, -lb, 0.0, lb],
+                         [-lb, 0.0, lb, 0.0],
+                         [d, -d, d, -d]])
+
+    @property
+    def u_min(self) -> np.ndarray:
+        """Lower input bounds of eq. 6 / eq. 28."""
+        return -self.u_max * np.array([0.0, 1.0, 1.0, 1.0]) + np.array([4 * self.b * self.w_min**2, 0, 0, 0])
+
+    @property
+    def u_max(self) -> np.ndarray:
+        """Upper input bounds of eq. 6 / eq. 28 (T <= 9.3585 N, |tau| <= 0.5849, 0.5849, 0.0507)."""
+        dw2 = self.w_max**2 - self.w_min**2
+        return np.array([4 * self.b * self.w_max**2, self.b * self.l * dw2, self.b * self.l * dw2,
+                         2 * self.d * dw2])
+
+    @property
+    def hover_thrust(self) -> float:
+        return self.m * self.g
+
+
+def rotation_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Paper eq. 1: body-to-world rotation for ZYX Euler angles."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return np.array([[ct * cp, -cf * sp + sf * st * cp, sf * sp + cf * st * cp],
+                     [ct * sp, cf * cp + sf * st * sp, -sf * cp + cf * st * sp],
+                     [-st, sf * ct, cf * ct]])
+
+
+def euler_rates_to_body(phi: float, theta: float, rates) -> np.ndarray:
+    """``Omega = W(phi, theta) eta_dot`` (SPEC 2, the corrected eq. 3)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    dphi, dtheta, dpsi = rates
+    return np.array([dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi])
+
+
+def body_to_euler_rates(phi: float, theta: float, omega) -> np.ndarray:
+    """``eta_dot = W^-1 Omega``; singular at theta = +-90 deg."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, tt = math.cos(theta), math.tan(theta)
+    p, q, r = omega
+    return np.array([p + sf * tt * q + cf * tt * r, cf * q - sf * r, (sf * q + cf * r) / ct])
+
+
+def quaternion_from_euler(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """ZYX Euler angles to a unit quaternion ``(x, y, z, w)``."""
+    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+    return (sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy)
+
+
+def euler_from_quaternion(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """Unit quaternion ``(x, y, z, w)`` to ZYX Euler angles ``(phi, theta, psi)``."""
+    phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    s = max(-1.0, min(1.0, 2 * (w * y - z * x)))
+    theta = math.asin(s)
+    psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return phi, theta, psi
+
+
+def wrap_angle(a):
+    """Wrap to [-pi, pi)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+class RotorMixer:
+    """Commanded wrench -> rotor speeds (clipped to [w_min, w_max]) -> applied wrench."""
+
+    def __init__(self, params: QuadParams):
+        self.params = params
+        self.M = params.mixer
+        self.M_inv = np.linalg.inv(self.M)
+        self.w2_min = params.w_min**2
+        self.w2_max = params.w_max**2
+
+    def rotor_speeds(self, u) -> np.ndarray:
+        """Rotor speeds (rad/s) for the wanted wrench, clipped to the motors' range."""
+        w2 = self.M_inv @ np.asarray(u, dtype=float)
+        return np.sqrt(np.clip(w2, self.w2_min, self.w2_max))
+
+    def apply(self, u) -> np.ndarray:
+        """The wrench the rotors really produce for the commanded ``u`` (SPEC 2)."""
+        u = np.asarray(u, dtype=float)
+        if not np.all(np.isfinite(u)):
+            raise ValueError(f'non-finite command {u.tolist()}')
+        w2 = np.clip(self.M_inv @ u, self.w2_min, self.w2_max)
+        return self.M @ w2
+
+
+def plant_derivative(s, T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0),
+                     mass=None, inertia=None):
+    """Truth dynamics (SPEC 2) on the plant state; plain floats for speed.
+
+    ``force``/``torque`` are external disturbances (world-frame N, body-frame N·m); ``mass``
+    and ``inertia`` override the nominal values (uncertainty schedule).
+    """
+    x, y, z, vx, vy, vz, phi, theta, psi, wx, wy, wz = s
+    m = p.m if mass is None else mass
+    ix, iy, iz = (p.Ix, p.Iy, p.Iz) if inertia is None else inertia
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    tm = T / m
+    ax = (cf * st * cp + sf * sp) * tm + (-p.kx * vx + force[0]) / m
+    ay = (cf * st * sp - sf * cp) * tm + (-p.ky * vy + force[1]) / m
+    az = cf * ct * tm - p.g + (-p.kz * vz + force[2]) / m
+    tt = st / ct
+    dphi = wx + sf * tt * wy + cf * tt * wz
+    dtheta = cf * wy - sf * wz
+    dpsi = (sf * wy + cf * wz) / ct
+    dwx = ((iy - iz) * wy * wz + tau[0] + torque[0]) / ix
+    dwy = ((iz - ix) * wz * wx + tau[1] + torque[1]) / iy
+    dwz = ((ix - iy) * wx * wy + tau[2] + torque[2]) / iz
+    return (vx, vy, vz, ax, ay, az, dphi, dtheta, dpsi, dwx, dwy, dwz)
+
+
+def rk4_step(f, s, dt):
+    """One classical RK4 step of ``s' = f(s)`` on tuples of floats."""
+    k1 = f(s)
+    k2 = f(tuple(a + 0.5 * dt * b for a, b in zip(s, k1)))
+    k3 = f(tuple(a + 0.5 * dt * b for a, b in zip(s, k2)))
+    k4 = f(tuple(a + dt * b for a, b in zip(s, k3)))
+    return tuple(a + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4))
+
+
+def plant_to_paper(s) -> np.ndarray:
+    """Plant state -> paper state (Euler rates from body rates)."""
+    x, y, z, vx, vy, vz, phi, theta, psi, wx, wy, wz = s
+    dphi, dtheta, dpsi = body_to_euler_rates(phi, theta, (wx, wy, wz))
+    return np.array([x, vx, y, vy, z, vz, phi, dphi, theta, dtheta, psi, dpsi], dtype=float)
+
+
+def paper_to_plant(x) -> tuple:
+    """Paper state -> plant state (body rates from Euler rates)."""
+    x = np.asarray(x, dtype=float)
+    om = euler_rates_to_body(x[6], x[8], (x[7], x[9], x[11]))
+    return (x[0], x[2], x[4], x[1], x[3], x[5], x[6], x[8], x[10], om[0], om[1], om[2])
+
+
+def controller_model(x, u, p: QuadParams) -> np.ndarray:
+    """The controllers' model, SPEC 3 (paper eqs. 7, 32, 33 corrected), numpy version."""
+    _, xd, _, yd, _, zd, phi, phid, theta, thetad, psi, psid = x
+    T, tx, ty, tz = u
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return np.array([
+        xd, (cf * st * cp + sf * sp) * T / p.m - p.kx / p.m * xd,
+        yd, (cf * st * sp - sf * cp) * T / p.m - p.ky / p.m * yd,
+        zd, cf * ct * T / p.m - p.g - p.kz / p.m * zd,
+        phid, (p.Iy - p.Iz) / p.Ix * thetad * psid + tx / p.Ix,
+        thetad, (p.Iz - p.Ix) / p.Iy * phid * psid + ty / p.Iy,
+        psid, (p.Ix - p.Iy) / p.Iz * phid * thetad + tz / p.Iz,
+    ])
+
+
+class Plant:
+    """Truth simulator: ZOH input over one control period, RK4 substeps, rotor clipping.
+
+    ``step(u_cmd, ...)`` returns the applied (post-saturation) wrench.
+    """
+
+    def __init__(self, params: QuadParams, dt: float = 0.01, substeps: int = 10, state=None):
+        if substeps < 1:
+            raise ValueError(f'substeps must be >= 1, got {substeps}')
+        self.p = params
+        self.dt = dt
+        self.substeps = substeps
+        self.mixer = RotorMixer(params)
+        self.s = tuple(float(v) for v in (state if state is not None else np.zeros(12)))
+        self.t = 0.0
+        self.k = 0
+
+    @property
+    def paper_state(self) -> np.ndarray:
+        return plant_to_paper(self.s)
+
+    def set_paper_state(self, x) -> None:
+        self.s = tuple(float(v) for v in paper_to_plant(x))
+
+    def step(self, u_cmd, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0), mass=None, inertia=None,
+             input_disturbance=None) -> np.ndarray:
+        applied = self.mixer.apply(u_cmd)
+        if input_disturbance is not None:
+            applied = applied + np.asarray(input_disturbance, dtype=float)
+        T, tau = float(applied[0]), (float(applied[1]), float(applied[2]), float(applied[3]))
+        force = tuple(float(v) for v in force)
+        torque = tuple(float(v) for v in torque)
+        p = self.p
+
+        def f(s):
+            return plant_derivative(s, T, tau, p, force, torque, mass, inertia)
+
+        h = self.dt / self.substeps
+        s = self.s
+        for _ in range(self.substeps):
+            s = rk4_step(f, s, h)
+        if not all(math.isfinite(v) for v in s):
+            raise FloatingPointError(f'plant state became non-finite at t={self.t + self.dt:.3f} s')
+        self.s = s
+        self.k += 1
+        self.t = self.k * self.dt
+        return applied

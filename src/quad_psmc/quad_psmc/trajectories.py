@@ -1,0 +1,179 @@
+"""Reference trajectories (no ROS): position, velocity, acceleration, yaw and yaw rate of time.
+
+Every trajectory starts at rest at its ``origin`` and ramps its speed up smoothly (finite,
+continuous acceleration), so a vehicle starting at rest at the origin has zero initial error.
+Sizes and speeds are not given by the paper; the defaults are documented in docs/scenarios.md.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .controllers.base import Preview
+
+
+def _ramp(t: float, t_ramp: float):
+    """Arc parameter s(t) with speed ds/dt ramping 0 -> 1 by a smoothstep over t_ramp.
+
+    Returns (s, ds, dds).
+    """
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    if t_ramp <= 0.0:
+        return t, 1.0, 0.0
+    if t >= t_ramp:
+        return t - 0.5 * t_ramp, 1.0, 0.0
+    x = t / t_ramp
+    return t_ramp * (x**3 - 0.5 * x**4), 3 * x**2 - 2 * x**3, (6 * x - 6 * x**2) / t_ramp
+
+
+class Trajectory:
+    """Base: subclasses implement ``_local(t) -> (p, v, a)`` as 3-vectors relative to origin."""
+
+    kind = 'base'
+
+    def __init__(self, origin=(0.0, 0.0, 0.0), yaw: float = 0.0):
+        self.origin = np.asarray(origin, dtype=float)
+        self.yaw = float(yaw)
+
+    def _local(self, t: float):
+        raise NotImplementedError
+
+    def sample(self, t: float):
+        """(pos, vel, acc, yaw, yaw_rate) at time t."""
+        p, v, a = self._local(t)
+        return self.origin + p, np.asarray(v, float), np.asarray(a, float), self.yaw, 0.0
+
+    def preview(self, t0: float, n: int, h: float) -> Preview:
+        """Samples at t0 + j h for j = 0..n-1."""
+        ts = t0 + h * np.arange(n)
+        pos = np.empty((n, 3))
+        vel = np.empty((n, 3))
+        acc = np.empty((n, 3))
+        yaw = np.empty(n)
+        yaw_rate = np.empty(n)
+        for j, t in enumerate(ts):
+            pos[j], vel[j], acc[j], yaw[j], yaw_rate[j] = self.sample(float(t))
+        return Preview(ts, pos, vel, acc, yaw, yaw_rate)
+
+
+class Hover(Trajectory):
+    kind = 'hover'
+
+    def _local(self, t):
+        z = (0.0, 0.0, 0.0)
+        return z, z, z
+
+
+class Line(Trajectory):
+    """Straight line along ``direction`` at ``speed`` m/s after a smooth ramp."""
+
+    kind = 'line'
+
+    def __init__(self, direction=(1.0, 1.0, 0.5), speed=0.5, t_ramp=2.0, **kw):
+        super().__init__(**kw)
+        d = np.asarray(direction, dtype=float)
+        norm = np.linalg.norm(d)
+        if not norm > 0:
+            raise ValueError('line direction must be a non-zero vector')
+        self.u = d / norm
+        self.speed = float(speed)
+        self.t_ramp = float(t_ramp)
+
+    def _local(self, t):
+        s, ds, dds = _ramp(t, self.t_ramp)
+        return self.u * self.speed * s, self.u * self.speed * ds, self.u * self.speed * dds
+
+
+class Helix(Trajectory):
+    """Helix of ``radius`` and ``period``, climbing ``climb_rate`` m/s; starts at the origin."""
+
+    kind = 'helix'
+
+    def __init__(self, radius=1.0, period=15.0, climb_rate=0.05, t_ramp=3.0, **kw):
+        super().__init__(**kw)
+        self.r = float(radius)
+        self.w = 2 * math.pi / float(period)
+        self.vz = float(climb_rate)
+        self.t_ramp = float(t_ramp)
+
+    def _local(self, t):
+        s, ds, dds = _ramp(t, self.t_ramp)
+        th, dth, ddth = self.w * s, self.w * ds, self.w * dds
+        r = self.r
+        p = (r * math.sin(th), r * (1 - math.cos(th)), self.vz * s)
+        v = (r * math.cos(th) * dth, r * math.sin(th) * dth, self.vz * ds)
+        a = (r * (-math.sin(th) * dth**2 + math.cos(th) * ddth),
+             r * (math.cos(th) * dth**2 + math.sin(th) * ddth), self.vz * dds)
+        return p, v, a
+
+
+class Figure8(Trajectory):
+    """Inclined figure-8 (lemniscate of Gerono): x = A sin th, y = B sin th cos th, z = C sin th."""
+
+    kind = 'figure8'
+
+    def __init__(self, size_x=2.0, size_y=1.0, incline=0.5, period=20.0, t_ramp=3.0, **kw):
+        super().__init__(**kw)
+        self.ax, self.ay, self.az = float(size_x), float(size_y), float(incline)
+        self.w = 2 * math.pi / float(period)
+        self.t_ramp = float(t_ramp)
+
+    def _local(self, t):
+        s, ds, dds = _ramp(t, self.t_ramp)
+        th, dth, ddth = self.w * s, self.w * ds, self.w * dds
+        sn, cs = math.sin(th), math.cos(th)
+        s2, c2 = math.sin(2 * th), math.cos(2 * th)
+        # y = B/2 sin(2 th)
+        p = (self.ax * sn, 0.5 * self.ay * s2, self.az * sn)
+        v = (self.ax * cs * dth, self.ay * c2 * dth, self.az * cs * dth)
+        a = (self.ax * (-sn * dth**2 + cs * ddth),
+             self.ay * (-2 * s2 * dth**2 + c2 * ddth),
+             self.az * (-sn * dth**2 + cs * ddth))
+        return p, v, a
+
+
+class Square(Trajectory):
+    """Square of side ``side`` at height ``altitude``, corner to corner with minimum-jerk
+    (quintic) rest-to-rest segments of ``segment_time`` s; a first segment climbs from the origin.
+    Finite, continuous acceleration everywhere; the vehicle pauses at each corner by design.
+    """
+
+    kind = 'square'
+
+    def __init__(self, side=2.0, altitude=1.0, segment_time=5.0, **kw):
+        super().__init__(**kw)
+        L, z = float(side), float(altitude)
+        self.points = np.array([[0, 0, 0], [0, 0, z], [L, 0, z], [L, L, z], [0, L, z], [0, 0, z]], float)
+        self.T = float(segment_time)
+        if not self.T > 0:
+            raise ValueError('square segment_time must be > 0')
+
+    def _local(self, t):
+        t = max(0.0, t)
+        n_seg = len(self.points) - 1
+        i = int(t // self.T)
+        if i >= n_seg:
+            # after the first lap: repeat the loop over the square's four sides
+            i = 1 + (i - 1) % (n_seg - 1)
+        tau = (t % self.T) / self.T
+        p0, p1 = self.points[i], self.points[i + 1]
+        d = p1 - p0
+        s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / self.T
+        dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / self.T**2
+        return p0 + d * s, d * ds, d * dds
+
+
+TRAJECTORIES = {cls.kind: cls for cls in (Hover, Line, Helix, Figure8, Square)}
+
+
+def make_trajectory(kind: str, **params) -> Trajectory:
+    """Build a trajectory by name; unknown names or parameters give a one-line ValueError."""
+    if kind not in TRAJECTORIES:
+        raise ValueError(f"unknown trajectory '{kind}'; valid: {', '.join(sorted(TRAJECTORIES))}")
+    try:
+        return TRAJECTORIES[kind](**params)
+    except TypeError as exc:
+        raise ValueError(f"bad parameter for trajectory '{kind}': {exc}") from None

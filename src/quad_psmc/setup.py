@@ -1,0 +1,29 @@
+from setuptools import find_packages, setup
+
+package_name = 'quad_psmc'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='quad_psmc developers',
+    maintainer_email='quad_psmc@example.com',
+    description='SIL quadrotor tracking with PSMC, DSMC and NMPC under wind and uncertainty',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'plant = quad_psmc.nodes.plant_node:main',
+            'trajectory = quad_psmc.nodes.trajectory_node:main',
+            'controller = quad_psmc.nodes.controller_node:main',
+            'recorder = quad_psmc.nodes.recorder_node:main',
+            'wind = quad_psmc.nodes.wind_node:main',
+            'analyze = quad_psmc.analyze:main',
+        ],
+    },
+)
