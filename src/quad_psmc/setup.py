@@ -1,6 +1,17 @@
+import os
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'quad_psmc'
+# The workspace's top-level config/ (Tables 1-2, scenarios) is installed to share/quad_psmc/config.
+here = os.path.dirname(os.path.abspath(__file__))
+config_root = os.path.relpath(os.path.join(here, '..', '..', 'config'), here)
+config_files = {}
+for f in sorted(glob(os.path.join(config_root, '**', '*.yaml'), recursive=True)):
+    sub = os.path.relpath(os.path.dirname(f), config_root)
+    dest = os.path.normpath(os.path.join('share', package_name, 'config', sub))
+    config_files.setdefault(dest, []).append(f)
 
 setup(
     name=package_name,
@@ -9,7 +20,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-    ],
+    ] + sorted(config_files.items()),
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='quad_psmc developers',

@@ -1,0 +1,97 @@
+"""Finding and reading the project's YAML files (ROS 2 parameter files and scenarios). No ROS.
+
+The files live in the workspace's top-level ``config/`` and are installed to
+``share/quad_psmc/config``. Lookup order: ``$QUAD_PSMC_CONFIG_DIR``, the installed share
+directory (via AMENT_PREFIX_PATH), then the source tree next to this package.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import yaml
+
+from .model import QuadParams
+
+GAIN_SETS = ('tuned', 'paper')
+
+
+class ConfigError(ValueError):
+    """A bad or missing configuration file or key (one-line message)."""
+
+
+def config_dir() -> Path:
+    env = os.environ.get('QUAD_PSMC_CONFIG_DIR')
+    if env:
+        return Path(env)
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        cand = Path(prefix) / 'share' / 'quad_psmc' / 'config'
+        if prefix and (cand / 'quadrotor.yaml').is_file():
+            return cand
+    src = Path(__file__).resolve().parents[3] / 'config'
+    if (src / 'quadrotor.yaml').is_file():
+        return src
+    raise ConfigError('cannot find the quad_psmc config directory; set QUAD_PSMC_CONFIG_DIR')
+
+
+def read_yaml(path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f'{path}: file not found')
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' (line {mark.line + 1})' if mark else ''
+        raise ConfigError(f'{path}: not valid YAML{where}') from None
+    if not isinstance(data, dict):
+        raise ConfigError(f'{path}: expected a mapping at the top level')
+    return data
+
+
+def _flatten(d: dict, prefix: str = '') -> dict:
+    out = {}
+    for k, v in d.items():
+        key = f'{prefix}{k}'
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + '.'))
+        else:
+            out[key] = v
+    return out
+
+
+def load_params_file(path, node: str = '/**') -> dict:
+    """Flattened ``ros__parameters`` of a ROS 2 parameters file (wildcard and node entries)."""
+    data = read_yaml(path)
+    flat = {}
+    for name, entry in data.items():
+        if name in ('/**', node, node.lstrip('/')) and isinstance(entry, dict):
+            params = entry.get('ros__parameters')
+            if not isinstance(params, dict):
+                raise ConfigError(f"{path}: entry '{name}' has no 'ros__parameters' mapping")
+            flat.update(_flatten(params))
+    return flat
+
+
+def quad_params(flat: dict | None = None) -> QuadParams:
+    """Table 1 from ``quad.*`` keys (default: config/quadrotor.yaml)."""
+    if flat is None:
+        flat = load_params_file(config_dir() / 'quadrotor.yaml')
+    values = {k[len('quad.'):]: v for k, v in flat.items() if k.startswith('quad.')}
+    try:
+        return QuadParams.from_dict(values)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def gain_set(name: str, mode: str) -> dict:
+    """The ``mode.*`` gains of gain set ``name`` ('tuned', 'paper' or a path to a YAML file)."""
+    if name in GAIN_SETS:
+        path = config_dir() / 'controllers' / f'{name}.yaml'
+    elif name.endswith(('.yaml', '.yml')):
+        path = Path(name)
+    else:
+        raise ConfigError(f"unknown gain_set '{name}'; valid: {', '.join(GAIN_SETS)} or a .yaml path")
+    flat = load_params_file(path)
+    prefix = mode + '.'
+    return {k[len(prefix):]: v for k, v in flat.items() if k.startswith(prefix)}

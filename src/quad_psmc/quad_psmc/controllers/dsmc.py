@@ -1,0 +1,147 @@
+"""Discrete sliding mode control (paper 2.2.1, derived consistently as SPEC 4 asks).
+
+Per channel i (x, y, z, phi, theta, psi): surface ``s = e_v + lambda e_p`` with ``e = r - x``;
+Gao's reaching law with the pseudo-sign ``s[k+1] = (1 - h sigma) s - h mu psign(s)``; the
+velocity wanted at k+1 is ``v = r_v[k+1] + lambda e_p[k+1] - s[k+1]`` with the one-step
+prediction ``e_p[k+1] = r_p[k+1] - (x_p + h x_v)``; the acceleration wanted is
+``a = (v - x_v)/h`` and ``V = a - f(x)``. (Equivalently ``a = r_a + lambda e_v + sigma s + mu psign(s)``.)
+
+Thrust and attitude references (eqs. 17-19): ``T = m |V_1..3|``; from ``R e_z = m V / T``
+rotated by ``-psi``: ``phi_d = asin((V1 s_psi - V2 c_psi) m / T)`` and
+``theta_d = atan2(V1 c_psi + V2 s_psi, V3)``. We use the *measured* yaw psi here (the paper
+writes psi_d): it makes ``R(phi_d, theta_d, psi) e_z`` exactly the wanted thrust direction also
+while yaw is still converging (case 1 starts at psi = 40 deg, psi_d = 0).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..model import QuadParams, wrap_angle
+from .base import ControlOutput, Controller, Preview
+
+GAIN_KEYS = ('lambda', 'mu', 'sigma', 'eta', 'saturate', 'rate_filter_tau', 'max_tilt_deg')
+
+
+def psign(s, eta):
+    """Paper eq. 20: ``s / (|s| + eta)``."""
+    return s / (abs(s) + eta)
+
+
+def check_gain_vector(name: str, value, n: int = 6, positive: bool = True) -> np.ndarray:
+    """Validate a gain array: right length, finite, >= 0 (> 0 when ``positive``)."""
+    arr = np.asarray(value, dtype=float).ravel()
+    if arr.size != n:
+        raise ValueError(f"gain '{name}' needs {n} values, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"gain '{name}' must be finite, got {arr.tolist()}")
+    if np.any(arr < 0) or (positive and np.any(arr <= 0)):
+        raise ValueError(f"gain '{name}' must be {'> 0' if positive else '>= 0'}, got {arr.tolist()}")
+    return arr
+
+
+class DSMC(Controller):
+    name = 'dsmc'
+    horizon = 1
+
+    def __init__(self, params: QuadParams, dt: float = 0.01, gains: dict | None = None):
+        super().__init__(params, dt)
+        g = dict(gains or {})
+        unknown = sorted(set(g) - set(GAIN_KEYS))
+        if unknown:
+            raise ValueError(f"unknown dsmc gain(s) {unknown}; allowed: {list(GAIN_KEYS)}")
+        self.lam = check_gain_vector('lambda', g.get('lambda', [2, 2, 3, 12, 12, 8]))
+        self.mu = check_gain_vector('mu', g.get('mu', [0.5, 0.5, 0.5, 2, 2, 1]), positive=False)
+        self.sigma = check_gain_vector('sigma', g.get('sigma', [1.5, 1.5, 2, 5, 5, 3]), positive=False)
+        self.eta = float(g.get('eta', 0.05))
+        if not (math.isfinite(self.eta) and self.eta > 0):
+            raise ValueError(f"gain 'eta' must be > 0, got {self.eta}")
+        if np.any(dt * self.sigma >= 1):
+            raise ValueError(f"gain 'sigma' must satisfy 0 <= h sigma < 1 (h = {dt}), got {self.sigma.tolist()}")
+        self.saturate = bool(g.get('saturate', False))
+        self.rate_tau = float(g.get('rate_filter_tau', 0.02))
+        if not (math.isfinite(self.rate_tau) and self.rate_tau >= 0):
+            raise ValueError(f"gain 'rate_filter_tau' must be >= 0, got {self.rate_tau}")
+        self.max_tilt = math.radians(float(g.get('max_tilt_deg', 60.0)))
+        if not (0 < self.max_tilt <= math.pi / 2):
+            raise ValueError(f"gain 'max_tilt_deg' must be in (0, 90], got {g.get('max_tilt_deg')}")
+        self.u_lo, self.u_hi = params.u_min, params.u_max
+        self.reset()
+
+    def reset(self) -> None:
+        self._prev_att = None
+        self._att_rate = np.zeros(2)
+
+    def _channel(self, i, r_p, r_v, r_p1, r_v1, x_p, x_v):
+        """Acceleration wanted by channel i (SPEC 4); errors on angles are wrapped for yaw."""
+        h = self.dt
+        e_p = r_p - x_p
+        if i == 5:
+            e_p = wrap_angle(e_p)
+        s = (r_v - x_v) + self.lam[i] * e_p
+        s_next = (1 - h * self.sigma[i]) * s - h * self.mu[i] * psign(s, self.eta)
+        e_p1 = r_p1 - (x_p + h * x_v)
+        if i == 5:
+            e_p1 = wrap_angle(e_p1)
+        v = r_v1 + self.lam[i] * e_p1 - s_next
+        return (v - x_v) / h, s
+
+    def compute(self, x: np.ndarray, ref: Preview) -> ControlOutput:
+        p, h = self.p, self.dt
+        x = np.asarray(x, dtype=float)
+        j1 = 1 if len(ref) > 1 else 0
+        surfaces = np.zeros(6)
+        V = np.zeros(3)
+        drag = (p.kx, p.ky, p.kz)
+        for i in range(3):
+            r_p, r_v = ref.pos[0, i], ref.vel[0, i]
+            if j1:
+                r_p1, r_v1 = ref.pos[1, i], ref.vel[1, i]
+            else:
+                r_p1, r_v1 = r_p + h * r_v, r_v + h * ref.acc[0, i]
+            a, surfaces[i] = self._channel(i, r_p, r_v, r_p1, r_v1, x[2 * i], x[2 * i + 1])
+            V[i] = a + drag[i] / p.m * x[2 * i + 1]   # V = a - f(x), f = -k/m v
+        V[2] += p.g
+        # Never ask for a downward-pointing thrust (theta_d would flip); tilt limited by max_tilt.
+        V[2] = max(V[2], 1e-3)
+        horiz = math.hypot(V[0], V[1])
+        max_h = V[2] * math.tan(self.max_tilt)
+        if horiz > max_h:
+            V[0] *= max_h / horiz
+            V[1] *= max_h / horiz
+        T = p.m * float(np.linalg.norm(V))
+        psi = x[10]
+        cps, sps = math.cos(psi), math.sin(psi)
+        phi_d = math.asin(max(-1.0, min(1.0, (V[0] * sps - V[1] * cps) * p.m / T)))
+        theta_d = math.atan2(V[0] * cps + V[1] * sps, V[2])
+        psi_d, psi_rate_d = float(ref.yaw[0]), float(ref.yaw_rate[0])
+        att = np.array([phi_d, theta_d])
+        if self._prev_att is not None:
+            raw = (att - self._prev_att) / h
+            alpha = h / (self.rate_tau + h)
+            self._att_rate = self._att_rate + alpha * (raw - self._att_rate)
+        self._prev_att = att
+        # attitude channels: r[k+1] extrapolated with the filtered rate (no reference acceleration)
+        refs = ((phi_d, self._att_rate[0]), (theta_d, self._att_rate[1]), (psi_d, psi_rate_d))
+        inertia = (p.Ix, p.Iy, p.Iz)
+        f_ang = ((p.Iy - p.Iz) / p.Ix * x[9] * x[11],
+                 (p.Iz - p.Ix) / p.Iy * x[7] * x[11],
+                 (p.Ix - p.Iy) / p.Iz * x[7] * x[9])
+        tau = np.zeros(3)
+        for j, (r_p, r_v) in enumerate(refs):
+            i = 3 + j
+            if i == 5 and j1:
+                r_p1, r_v1 = float(ref.yaw[1]), float(ref.yaw_rate[1])
+            else:
+                r_p1, r_v1 = r_p + h * r_v, r_v
+            a, surfaces[i] = self._channel(i, r_p, r_v, r_p1, r_v1, x[6 + 2 * j], x[7 + 2 * j])
+            tau[j] = inertia[j] * (a - f_ang[j])
+        u = np.array([T, tau[0], tau[1], tau[2]])
+        saturated = False
+        if self.saturate:
+            clipped = np.clip(u, self.u_lo, self.u_hi)
+            saturated = bool(np.any(clipped != u))
+            u = clipped
+        return ControlOutput(u=u, attitude_ref=np.array([phi_d, theta_d, psi_d]),
+                             info={'surfaces': surfaces, 'saturated': saturated})
