@@ -6,6 +6,8 @@ _qp_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 _qp_u=0; case "$-" in *u*) _qp_u=1; set +u;; esac
 _qp_native="${QUAD_PSMC_ROS_DISTRO_DIR:-/opt/ros/jazzy}"
 
+# The workspace's config/ (Tables 1-2, scenarios) is read in place: new files need no rebuild.
+export QUAD_PSMC_CONFIG_DIR="$_qp_root/config"
 # DDS must never leave this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"

@@ -169,6 +169,14 @@ class Square(Trajectory):
 TRAJECTORIES = {cls.kind: cls for cls in (Hover, Line, Helix, Figure8, Square)}
 
 
+def trajectory_params(kind: str) -> dict:
+    """The shape parameters of trajectory ``kind`` with their defaults (besides origin and yaw)."""
+    import inspect
+    sig = inspect.signature(TRAJECTORIES[kind].__init__)
+    return {n: p.default for n, p in sig.parameters.items()
+            if n not in ('self', 'kw', 'origin', 'yaw') and p.default is not inspect.Parameter.empty}
+
+
 def make_trajectory(kind: str, **params) -> Trajectory:
     """Build a trajectory by name; unknown names or parameters give a one-line ValueError."""
     if kind not in TRAJECTORIES:

@@ -1,0 +1,105 @@
+# shellcheck shell=bash
+# Start, watch and stop a quad_psmc node graph from the shell (sourced by run_scenario.sh).
+# Every process started here is stopped on exit, Ctrl-C (exit 130) or a failing node.
+
+GRAPH_PIDS=()
+GRAPH_NAMES=()
+GRAPH_DOMAIN_LOCK=""
+GRAPH_KILLED=0
+
+# Pick a free ROS_DOMAIN_ID (1..100) unless one is set, so parallel runs never cross-talk.
+graph_claim_domain() {
+  if [ -n "${ROS_DOMAIN_ID:-}" ]; then return 0; fi
+  local dir=/tmp/quad_psmc-domains id i start
+  mkdir -p "$dir"
+  start=$(( ($$ % 100) ))
+  for i in $(seq 0 99); do
+    id=$(( (start + i) % 100 + 1 ))
+    if mkdir "$dir/$id" 2>/dev/null; then
+      echo $$ > "$dir/$id/pid"; GRAPH_DOMAIN_LOCK="$dir/$id"; export ROS_DOMAIN_ID=$id; return 0
+    fi
+    # a lock whose owner is gone is stale
+    if ! kill -0 "$(cat "$dir/$id/pid" 2>/dev/null || echo 0)" 2>/dev/null; then
+      rm -rf "$dir/$id"
+      if mkdir "$dir/$id" 2>/dev/null; then
+        echo $$ > "$dir/$id/pid"; GRAPH_DOMAIN_LOCK="$dir/$id"; export ROS_DOMAIN_ID=$id; return 0
+      fi
+    fi
+  done
+  echo "run_scenario: no free ROS_DOMAIN_ID in 1..100 (see $dir)" >&2; return 1
+}
+
+graph_stop() {
+  local i pid deadline
+  for pid in "${GRAPH_PIDS[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
+  deadline=$((SECONDS + 5))
+  for i in "${!GRAPH_PIDS[@]}"; do
+    pid=${GRAPH_PIDS[$i]}
+    while kill -0 "$pid" 2>/dev/null && [ $SECONDS -lt $deadline ]; do sleep 0.05; done
+    if kill -0 "$pid" 2>/dev/null; then
+      kill -TERM "$pid" 2>/dev/null || true; sleep 1
+      if kill -0 "$pid" 2>/dev/null; then
+        kill -KILL "$pid" 2>/dev/null || true; GRAPH_KILLED=1
+        echo "run_scenario: ${GRAPH_NAMES[$i]} did not stop; killed" >&2
+      fi
+    fi
+    wait "$pid" 2>/dev/null || true
+  done
+  GRAPH_PIDS=()
+  # A SIGKILLed FastDDS participant leaves shared-memory segments behind.
+  if [ "$GRAPH_KILLED" = 1 ] && command -v fastdds >/dev/null 2>&1; then fastdds shm clean >/dev/null 2>&1 || true; fi
+  if [ -n "$GRAPH_DOMAIN_LOCK" ]; then rm -rf "$GRAPH_DOMAIN_LOCK"; GRAPH_DOMAIN_LOCK=""; fi
+}
+
+graph_on_signal() { echo "run_scenario: interrupted; stopping the graph" >&2; graph_stop; exit 130; }
+
+# graph_start OUT NODE... : start each node with its parameter file, logs in OUT/logs/.
+graph_start() {
+  local out=$1 node; shift
+  trap graph_stop EXIT
+  trap graph_on_signal INT TERM
+  for node in "$@"; do
+    ros2 run quad_psmc "$node" --ros-args --params-file "$out/params/$node.yaml" -r __node:="$node" \
+      > "$out/logs/$node.log" 2>&1 < /dev/null &
+    GRAPH_PIDS+=($!)
+    GRAPH_NAMES+=("$node")
+  done
+}
+
+# graph_wait OUT : until the plant and the recorder have finished; a node failing first stops the run.
+graph_wait() {
+  local out=$1 i pid name rc plant_rc="" rec_rc="" plant_i rec_i
+  for i in "${!GRAPH_NAMES[@]}"; do
+    [ "${GRAPH_NAMES[$i]}" = plant ] && plant_i=$i
+    [ "${GRAPH_NAMES[$i]}" = recorder ] && rec_i=$i
+  done
+  while :; do
+    for i in "${!GRAPH_PIDS[@]}"; do
+      pid=${GRAPH_PIDS[$i]}; name=${GRAPH_NAMES[$i]}
+      kill -0 "$pid" 2>/dev/null && continue
+      [ "$i" = "$plant_i" ] && [ -n "$plant_rc" ] && continue
+      [ "$i" = "$rec_i" ] && [ -n "$rec_rc" ] && continue
+      rc=0; wait "$pid" 2>/dev/null || rc=$?
+      if [ "$i" = "$plant_i" ]; then plant_rc=$rc
+      elif [ "$i" = "$rec_i" ]; then rec_rc=$rc
+      elif [ -z "$plant_rc" ] || [ "$rc" != 0 ]; then
+        if [ -z "$plant_rc" ]; then
+          echo "run_scenario: node '$name' exited with status $rc during the run: $(tail -n 1 "$out/logs/$name.log")" >&2
+          graph_stop; return 1
+        fi
+      fi
+    done
+    if [ -n "$plant_rc" ] && [ "$plant_rc" != 0 ]; then
+      echo "run_scenario: plant failed (status $plant_rc): $(grep -m1 -E 'error' "$out/logs/plant.log" || tail -n 1 "$out/logs/plant.log")" >&2
+      # give the recorder a moment to close the bag with the fault in it
+      local t=$((SECONDS + 5)); while [ -z "$rec_rc" ] && kill -0 "${GRAPH_PIDS[$rec_i]}" 2>/dev/null && [ $SECONDS -lt $t ]; do sleep 0.1; done
+      graph_stop; return 1
+    fi
+    if [ -n "$rec_rc" ] && [ "$rec_rc" != 0 ]; then
+      echo "run_scenario: recorder failed (status $rec_rc): $(tail -n 1 "$out/logs/recorder.log")" >&2
+      graph_stop; return 1
+    fi
+    if [ -n "$plant_rc" ] && [ -n "$rec_rc" ]; then graph_stop; return 0; fi
+    sleep 0.1
+  done
+}

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Run one scenario in the ROS 2 node graph (no launch files) and analyse its bag.
+#   scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime] [--gain-set S]
+# SCENARIO: a name from config/scenarios/ or a path to a .yaml; MODE: dsmc | nmpc | psmc.
+# Leaves DIR/bag/ (rosbag2, MCAP), DIR/metrics.json, DIR/params/ (the exact node parameters),
+# DIR/logs/ (one log per node). Default DIR: bags/<scenario>-<mode>-<seed>.
+# Every process started here is stopped on exit, Ctrl-C or a failing node.
+set -eo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+usage() { sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//'; }
+
+SCENARIO="" MODE="" SEED="" OUT="" REALTIME="" GAINSET=""
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --seed) SEED="${2:?--seed needs a value}"; shift 2;;
+    --out) OUT="${2:?--out needs a value}"; shift 2;;
+    --realtime) REALTIME=1; shift;;
+    --gain-set) GAINSET="${2:?--gain-set needs a value}"; shift 2;;
+    -h|--help) usage; exit 0;;
+    -*) echo "run_scenario: unknown option '$1'" >&2; usage >&2; exit 2;;
+    *) if [ -z "$SCENARIO" ]; then SCENARIO="$1"; elif [ -z "$MODE" ]; then MODE="$1";
+       else echo "run_scenario: unexpected argument '$1'" >&2; exit 2; fi; shift;;
+  esac
+done
+if [ -z "$SCENARIO" ] || [ -z "$MODE" ]; then usage >&2; exit 2; fi
+case "$SEED" in ""|*[!0-9]*) [ -n "$SEED" ] && { echo "run_scenario: --seed must be a non-negative integer" >&2; exit 2; };; esac
+
+[ -x "$ROOT/.venv/bin/python" ] && [ -d "$ROOT/install/quad_psmc" ] || "$ROOT/scripts/setup.sh"
+# shellcheck disable=SC1091
+source "$ROOT/scripts/env.sh"
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+
+name="$(basename "${SCENARIO%.yaml}")"
+OUT="${OUT:-$ROOT/bags/$name-$MODE-${SEED:-0}}"
+mkdir -p "$OUT/logs"
+OUT="$(cd "$OUT" && pwd)"
+
+# shellcheck source=scripts/lib_graph.sh
+source "$ROOT/scripts/lib_graph.sh"
+graph_claim_domain
+
+extra=()
+[ -n "$SEED" ] && extra+=(--seed "$SEED")
+[ -n "$REALTIME" ] && extra+=(--realtime)
+[ -n "$GAINSET" ] && extra+=(--gain-set "$GAINSET")
+nodes="$(python -m quad_psmc.scenario prepare "$SCENARIO" --mode "$MODE" --out "$OUT" "${extra[@]}")" || exit 2
+
+graph_start "$OUT" $nodes
+status=0
+graph_wait "$OUT" || status=$?
+if [ "$status" -eq 0 ]; then
+  ros2 run quad_psmc analyze "$OUT/bag" --json "$OUT/metrics.json" --quiet || status=$?
+fi
+exit "$status"

@@ -1,0 +1,34 @@
+"""Controller registry: mode name -> class. A new controller is one new file plus one line here."""
+from __future__ import annotations
+
+import importlib
+
+#: mode -> (module, class name)
+MODES = {
+    'dsmc': ('quad_psmc.controllers.dsmc', 'DSMC'),
+    'nmpc': ('quad_psmc.controllers.nmpc', 'NMPC'),
+    'psmc': ('quad_psmc.controllers.psmc', 'PSMC'),
+}
+
+
+class ModeUnavailable(ValueError):
+    pass
+
+
+def check_mode(mode: str) -> None:
+    if mode not in MODES:
+        raise ModeUnavailable(f"unknown mode '{mode}'; valid modes: {', '.join(MODES)}")
+
+
+def controller_class(mode: str):
+    """The class for ``mode``; one-line ModeUnavailable if unknown or not importable here."""
+    check_mode(mode)
+    module, name = MODES[mode]
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise ModeUnavailable(f"mode '{mode}' is not available in this build ({exc})") from None
+
+
+def make_controller(mode: str, params, dt: float, gains: dict):
+    return controller_class(mode)(params, dt, gains)

@@ -1,0 +1,85 @@
+"""What the plant suffers and the controllers do not know (SPEC 5 coupling, SPEC 6 schedule). No ROS.
+
+Wind coupling: the paper adds the gust as a velocity disturbance without a coupling law, and
+Table 1's drag (5.6e-4 N per m/s) would turn even a severe gust into micro-newtons. The plant
+therefore takes an explicit coupling: ``F_w = K_f * v_gust`` (world frame, N per m/s of gust
+velocity) and ``tau_w = K_t * omega_gust`` (body frame, N m per rad/s of gust rate). The gust acts
+additively, as the paper's ``w_i(t)`` in eq. 7; the vehicle's own airspeed drag stays Table 1's
+``K_ft v`` so that calm-air runs are unchanged by the coupling. Defaults and their justification
+are in docs/wind.md.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+DEFAULT_FORCE_GAIN = (0.1, 0.1, 0.1)       # N per m/s
+DEFAULT_TORQUE_GAIN = (2e-3, 2e-3, 2e-4)   # N m per rad/s
+
+
+def _vec(name, value, n=3, nonneg=True):
+    arr = np.asarray(value, dtype=float).ravel()
+    if arr.size != n or not np.all(np.isfinite(arr)) or (nonneg and np.any(arr < 0)):
+        raise ValueError(f"'{name}' needs {n} finite{' non-negative' if nonneg else ''} values, got {list(value)}")
+    return arr
+
+
+@dataclass
+class WindCoupling:
+    force_gain: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_FORCE_GAIN))
+    torque_gain: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_TORQUE_GAIN))
+
+    def __post_init__(self):
+        self.force_gain = _vec('wind_coupling.force_gain', self.force_gain)
+        self.torque_gain = _vec('wind_coupling.torque_gain', self.torque_gain)
+
+    def wrench(self, wind6) -> tuple[tuple, tuple]:
+        """(force world, torque body) for a wind sample ``[u, v, w, p, q, r]``."""
+        w = wind6
+        kf, kt = self.force_gain, self.torque_gain
+        return ((kf[0] * w[0], kf[1] * w[1], kf[2] * w[2]), (kt[0] * w[3], kt[1] * w[4], kt[2] * w[5]))
+
+
+@dataclass
+class UncertaintySchedule:
+    """Case 3 (SPEC 6): ``m~ = m (1 + a sin(f t) + gamma)``, ``I~ = (1 + a sin(f t)) I`` inside
+    ``mass_window``; ``u~ = u + du`` inside ``du_window``. ``gamma`` is drawn once from
+    ``U(-0.125, 0.125)`` with ``seed`` (or given)."""
+
+    mass_window: tuple = (0.0, 0.0)
+    amplitude: float = 0.4
+    frequency: float = 0.5
+    gamma: float | None = None
+    du_window: tuple = (0.0, 0.0)
+    du: tuple = (0.0, 0.0, 0.0, 0.0)
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ('mass_window', 'du_window'):
+            w = tuple(float(v) for v in getattr(self, name))
+            if len(w) != 2 or not all(math.isfinite(v) for v in w) or w[1] < w[0]:
+                raise ValueError(f"uncertainty '{name}' must be [start, end] with end >= start, got {list(w)}")
+            setattr(self, name, w)
+        self.du = tuple(_vec('uncertainty.du', self.du, n=4, nonneg=False))
+        if self.gamma is None:
+            rng = np.random.Generator(np.random.PCG64(int(self.seed)))
+            self.gamma = -0.125 + 0.25 * float(rng.random())
+        if not (math.isfinite(self.amplitude) and 0 <= self.amplitude < 1):
+            raise ValueError(f"uncertainty 'amplitude' must be in [0, 1), got {self.amplitude}")
+
+    @property
+    def active(self) -> bool:
+        return self.mass_window[1] > self.mass_window[0] or self.du_window[1] > self.du_window[0]
+
+    def at(self, t: float, mass: float, inertia) -> dict:
+        """Keyword arguments for ``Plant.step`` at time t."""
+        out = {}
+        if self.mass_window[0] <= t < self.mass_window[1]:
+            fac = 1 + self.amplitude * math.sin(self.frequency * t)
+            out['mass'] = mass * (fac + self.gamma)
+            out['inertia'] = tuple(fac * i for i in inertia)
+        if self.du_window[0] <= t < self.du_window[1]:
+            out['input_disturbance'] = self.du
+        return out

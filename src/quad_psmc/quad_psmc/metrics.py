@@ -1,0 +1,87 @@
+"""The paper's performance indexes (eqs. 29-31) and this project's extras (SPEC 7). No ROS.
+
+All functions take plain arrays aligned on control steps.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .model import QuadParams
+
+INPUTS = ('T', 'tau_x', 'tau_y', 'tau_z')
+
+
+def cse(u: np.ndarray) -> list[float]:
+    """Control signal energy per input: ``sum_k u_j[k]^2`` (eq. 29)."""
+    u = np.asarray(u, dtype=float)
+    return (u**2).sum(axis=0).tolist()
+
+
+def cee(u: np.ndarray) -> list[float]:
+    """Control effort energy per input: ``sum_k (u_j[k] - u_j[k-1])^2`` (eq. 29), k from the 2nd step."""
+    u = np.asarray(u, dtype=float)
+    return (np.diff(u, axis=0) ** 2).sum(axis=0).tolist() if len(u) > 1 else [0.0] * u.shape[1]
+
+
+def prmse_cm(ref_pos: np.ndarray, pos: np.ndarray) -> float:
+    """eq. 30, in centimetres."""
+    e = np.asarray(ref_pos, float) - np.asarray(pos, float)
+    return float(100 * math.sqrt(np.mean(np.sum(e**2, axis=1)))) if len(e) else math.nan
+
+
+def armse_deg(ref_euler: np.ndarray, euler: np.ndarray) -> float:
+    """eq. 31, in degrees; angle differences wrapped to [-pi, pi)."""
+    e = np.asarray(ref_euler, float) - np.asarray(euler, float)
+    e = (e + math.pi) % (2 * math.pi) - math.pi
+    return float(math.degrees(math.sqrt(np.mean(np.sum(e**2, axis=1))))) if len(e) else math.nan
+
+
+def max_position_error_m(ref_pos, pos) -> float:
+    e = np.linalg.norm(np.asarray(ref_pos, float) - np.asarray(pos, float), axis=1)
+    return float(e.max()) if len(e) else math.nan
+
+
+def bound_violations(u: np.ndarray, params: QuadParams, tol: float = 1e-9) -> dict:
+    """Count, share and worst excess over the eq. 28 box, per input."""
+    u = np.asarray(u, dtype=float)
+    lo, hi = params.u_min, params.u_max
+    excess = np.maximum(u - hi, lo - u)
+    over = excess > tol * np.maximum(1.0, np.abs(hi))
+    n = max(len(u), 1)
+    return {'count': over.sum(axis=0).astype(int).tolist(),
+            'share': (over.sum(axis=0) / n).tolist(),
+            'worst_excess': np.where(over.any(axis=0), np.where(over, excess, 0).max(axis=0), 0.0).tolist(),
+            'any_steps': int(over.any(axis=1).sum())}
+
+
+def timing(ms: np.ndarray) -> dict:
+    ms = np.asarray(ms, dtype=float)
+    if not len(ms):
+        return {'mean': math.nan, 'p50': math.nan, 'p99': math.nan, 'max': math.nan}
+    return {'mean': float(ms.mean()), 'p50': float(np.percentile(ms, 50)), 'p99': float(np.percentile(ms, 99)),
+            'max': float(ms.max())}
+
+
+def tracking_metrics(ref_pos, pos, ref_euler, euler, u_cmd, u_applied=None, compute_ms=None,
+                     params: QuadParams | None = None) -> dict:
+    """Everything of SPEC 7 that the aligned arrays allow."""
+    params = params or QuadParams()
+    out = {'steps': len(pos)}
+    if ref_pos is not None:
+        out['prmse_cm'] = prmse_cm(ref_pos, pos)
+        out['max_position_error_m'] = max_position_error_m(ref_pos, pos)
+    if ref_euler is not None:
+        out['armse_deg'] = armse_deg(ref_euler, euler)
+    if u_cmd is not None:
+        out['cse'] = cse(u_cmd)
+        out['cee'] = cee(u_cmd)
+        out['bound_violations_cmd'] = bound_violations(u_cmd, params)
+    if u_applied is not None:
+        out['cse_applied'] = cse(u_applied)
+        out['cee_applied'] = cee(u_applied)
+        out['bound_violations_applied'] = bound_violations(u_applied, params)
+    if compute_ms is not None:
+        out['compute_time_ms'] = timing(compute_ms)
+    return out

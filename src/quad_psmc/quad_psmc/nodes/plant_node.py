@@ -1,0 +1,247 @@
+"""Plant simulator node: the truth model (SPEC 2) stepping in lockstep or in real time.
+
+Lockstep (default): at step k the plant publishes /clock, pose and twist stamped t_k, then
+waits until the command for t_k (and the wind sample for t_k, and the recorder being no more
+than ``recorder_window`` steps behind) has arrived before it integrates to t_{k+1}. The graph
+is then deterministic and as fast as its slowest node. Nothing starts before every node named
+in ``wait_for`` has announced on /sil/ready that its inputs are matched (DDS discovery).
+
+Real time (``realtime:=true``): a 100 Hz wall-clock schedule with zero-order hold; a command
+that has not arrived by the end of its period is a deadline miss (counted, reported).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+from rclpy.node import Node
+from rcl_interfaces.msg import SetParametersResult
+from rosgraph_msgs.msg import Clock
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from std_msgs.msg import String
+
+from .. import ros_interface as ri
+from ..config import load_params_file, config_dir, quad_params
+from ..disturbances import UncertaintySchedule, WindCoupling
+from ..model import Plant, QuadParams
+
+ROLES = ('controller', 'trajectory', 'recorder', 'wind')
+
+
+class PlantNode(Node):
+    def __init__(self):
+        super().__init__('plant')
+        d = ri.describe
+        defaults = load_params_file(config_dir() / 'quadrotor.yaml')
+        for key, value in defaults.items():
+            self.declare_parameter(key, float(value), d(f'Table 1 parameter {key} (SI)', read_only=True))
+        self.declare_parameter('duration', 10.0, d('simulated seconds to run (0 = until stopped)', 0.0, 86400.0))
+        self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
+        self.declare_parameter('substeps', 10, d('RK4 substeps per control period', 1, 1000, integer=True,
+                                                  read_only=True))
+        self.declare_parameter('initial_state', [0.0] * 12,
+                               d('initial paper state [x,xd,y,yd,z,zd,phi,phid,theta,thetad,psi,psid]',
+                                 read_only=True))
+        self.declare_parameter('realtime', False, d('run on a wall-clock timer instead of lockstep', read_only=True))
+        self.declare_parameter('wait_for', ['controller', 'trajectory'],
+                               d(f'roles that must be ready before step 0, of {list(ROLES)}', read_only=True))
+        self.declare_parameter('start_timeout', 120.0, d('max seconds to wait for the graph', 1.0, 3600.0))
+        self.declare_parameter('step_timeout', 10.0, d('lockstep: max seconds to wait for a step input', 0.1, 3600.0))
+        self.declare_parameter('recorder_window', 50, d('steps the plant may run ahead of the recorder', 1, 400,
+                                                        integer=True))
+        self.declare_parameter('wind_coupling.force_gain', [0.1, 0.1, 0.1],
+                               d('gust force per m/s of gust velocity (N s/m), world x y z'))
+        self.declare_parameter('wind_coupling.torque_gain', [2e-3, 2e-3, 2e-4],
+                               d('gust torque per rad/s of gust rate (N m s), body x y z'))
+        self.declare_parameter('uncertainty.mass_window', [0.0, 0.0], d('[t0, t1] of the mass/inertia variation'))
+        self.declare_parameter('uncertainty.amplitude', 0.4, d('sinusoid amplitude of the variation', 0.0, 0.99))
+        self.declare_parameter('uncertainty.frequency', 0.5, d('sinusoid frequency (rad/s)', 0.0, 100.0))
+        self.declare_parameter('uncertainty.du_window', [0.0, 0.0], d('[t0, t1] of the input disturbance'))
+        self.declare_parameter('uncertainty.du', [0.0, 0.0, 0.0, 0.0], d('additive input disturbance [T, tx, ty, tz]'))
+        self.declare_parameter('uncertainty.seed', 0, d('seed for gamma', 0, 2**31 - 1, integer=True))
+        self.add_on_set_parameters_callback(self._on_set)
+
+        g = self.get_parameter
+        flat = {k: g(k).value for k in defaults}
+        self.params: QuadParams = quad_params(flat)
+        self.dt = float(g('dt').value)
+        self.dt_ns = int(round(self.dt * ri.NS))
+        self.duration = float(g('duration').value)
+        self.n_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
+        x0 = np.asarray(g('initial_state').value, dtype=float)
+        if x0.size != 12 or not np.all(np.isfinite(x0)):
+            raise ValueError(f"'initial_state' needs 12 finite values, got {x0.size}")
+        self.plant = Plant(self.params, dt=self.dt, substeps=int(g('substeps').value))
+        self.plant.set_paper_state(x0)
+        self.realtime = bool(g('realtime').value)
+        self.wait_for = list(g('wait_for').value)
+        bad = [r for r in self.wait_for if r not in ROLES]
+        if bad:
+            raise ValueError(f"'wait_for' has unknown role(s) {bad}; valid: {', '.join(ROLES)}")
+        self.coupling = WindCoupling(g('wind_coupling.force_gain').value, g('wind_coupling.torque_gain').value)
+        self.uncertainty = UncertaintySchedule(
+            mass_window=tuple(g('uncertainty.mass_window').value), amplitude=g('uncertainty.amplitude').value,
+            frequency=g('uncertainty.frequency').value, du_window=tuple(g('uncertainty.du_window').value),
+            du=tuple(g('uncertainty.du').value), seed=g('uncertainty.seed').value)
+
+        q = ri.STEP_QOS
+        self.pub_clock = self.create_publisher(Clock, ri.CLOCK, q)
+        self.pub_pose = self.create_publisher(PoseStamped, ri.POSE, q)
+        self.pub_twist = self.create_publisher(TwistStamped, ri.TWIST, q)
+        self.pub_applied = self.create_publisher(WrenchStamped, ri.APPLIED, q)
+        self.pub_status = self.create_publisher(ri.DiagnosticArray, ri.RUN_STATUS, ri.LATCHED_QOS)
+        self.cmds: dict[int, np.ndarray] = {}
+        self.winds: dict[int, np.ndarray] = {}
+        self.ready: dict[str, dict] = {}
+        self.recorder_step = -1
+        self.recorder_finished = False
+        self.create_subscription(WrenchStamped, ri.CMD, self._on_cmd, q)
+        self.create_subscription(ri.TwistStamped, ri.WIND, self._on_wind, q)
+        self.create_subscription(String, ri.READY, self._on_ready, ri.LATCHED_QOS)
+        self.create_subscription(String, ri.RECORDER_PROGRESS, self._on_progress, q)
+        self.exit_code = 0
+        self.misses = 0
+        self.last_u = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
+
+    # -- callbacks --------------------------------------------------------------------------------
+    def _on_set(self, params):
+        for p in params:
+            if p.name.startswith(('wind_coupling.', 'uncertainty.')):
+                return SetParametersResult(successful=False, reason=f"'{p.name}' is fixed once the plant runs")
+        return SetParametersResult(successful=True)
+
+    def _on_cmd(self, m):
+        self.cmds[ri.stamp_ns(m.header.stamp)] = ri.wrench_to_u(m)
+
+    def _on_wind(self, m):
+        lin, ang = m.twist.linear, m.twist.angular
+        self.winds[ri.stamp_ns(m.header.stamp)] = (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+
+    def _on_ready(self, m):
+        try:
+            info = json.loads(m.data)
+            self.ready[info['role']] = info
+        except (ValueError, KeyError, TypeError):
+            self.get_logger().warning(f'ignoring malformed ready message: {m.data!r}')
+
+    def _on_progress(self, m):
+        info = json.loads(m.data)
+        self.recorder_step = max(self.recorder_step, int(info.get('step', -1)))
+        self.recorder_finished = self.recorder_finished or bool(info.get('finished'))
+
+    # -- the run ------------------------------------------------------------------------------------
+    def _wait_for_graph(self, executor):
+        t0 = time.monotonic()
+        limit = float(self.get_parameter('start_timeout').value)
+        while True:
+            missing = [r for r in self.wait_for if r not in self.ready]
+            if not missing and (self.pub_pose.get_subscription_count() > 0 or 'controller' not in self.wait_for):
+                break
+            if time.monotonic() - t0 > limit:
+                raise ri.FatalNodeError(f'graph not ready after {limit:.0f} s: waiting for {", ".join(missing)}')
+            executor.spin_once(timeout_sec=0.05)
+        self.startup_s = time.monotonic() - t0
+        self.get_logger().info(f'graph ready after {self.startup_s:.2f} s ({", ".join(self.wait_for)}); '
+                               f'{"real time" if self.realtime else "lockstep"} run of '
+                               f'{self.duration:g} s starts')
+
+    def _publish_state(self, k):
+        ns = k * self.dt_ns
+        x = self.plant.s
+        self.pub_clock.publish(ri.make_clock(ns))
+        self.pub_pose.publish(ri.make_pose(ns, x[0:3], x[6:9]))
+        self.pub_twist.publish(ri.make_twist(ns, x[3:6], x[9:12]))
+
+    def _missing(self, ns, k):
+        out = []
+        if ns not in self.cmds:
+            out.append(('controller', ri.CMD))
+        if 'wind' in self.wait_for and ns not in self.winds:
+            out.append(('wind', ri.WIND))
+        if 'recorder' in self.wait_for and self.recorder_step < k - int(self.get_parameter('recorder_window').value):
+            out.append(('recorder', ri.RECORDER_PROGRESS))
+        return out
+
+    def _advance(self, k, u):
+        ns = k * self.dt_ns
+        t = k * self.dt
+        kwargs = {}
+        wind = self.winds.pop(ns, None)
+        if wind is not None:
+            kwargs['force'], kwargs['torque'] = self.coupling.wrench(wind)
+        if self.uncertainty.active:
+            kwargs.update(self.uncertainty.at(t, self.params.m, (self.params.Ix, self.params.Iy, self.params.Iz)))
+        if not np.all(np.isfinite(u)):
+            raise ri.FatalNodeError(f'non-finite command {u.tolist()} at step {k} (t={t:.2f} s)')
+        applied = self.plant.step(u, **kwargs)
+        self.pub_applied.publish(ri.make_wrench(ns, applied))
+        self.last_u = u
+
+    def run(self, executor):
+        self._wait_for_graph(executor)
+        k = 0
+        step_timeout = float(self.get_parameter('step_timeout').value)
+        t_start = time.monotonic()
+        reason, level = 'finished', ri.DIAG_OK
+        try:
+            while self.n_steps is None or k < self.n_steps:
+                ns = k * self.dt_ns
+                self._publish_state(k)
+                if self.realtime:
+                    deadline = t_start + (k + 1) * self.dt
+                    while ns not in self.cmds and time.monotonic() < deadline:
+                        executor.spin_once(timeout_sec=max(0.0, deadline - time.monotonic()))
+                    u = self.cmds.pop(ns, None)
+                    if u is None:
+                        self.misses += 1
+                        u = self.last_u
+                    rest = deadline - time.monotonic()
+                    if rest > 0:
+                        time.sleep(rest)
+                else:
+                    t_wait = time.monotonic()
+                    while True:
+                        missing = self._missing(ns, k)
+                        if not missing:
+                            break
+                        if time.monotonic() - t_wait > step_timeout:
+                            who = ', '.join(f'{role} ({topic})' for role, topic in missing)
+                            raise ri.FatalNodeError(f'lockstep stalled at step {k} (t={k * self.dt:.2f} s): '
+                                                    f'no input from {who} within {step_timeout:g} s')
+                        executor.spin_once(timeout_sec=step_timeout)
+                    u = self.cmds.pop(ns)
+                self._advance(k, u)
+                k += 1
+        except (ri.FatalNodeError, FloatingPointError) as exc:
+            reason, level = str(exc), ri.DIAG_ERROR
+            self.exit_code = 1
+        wall = time.monotonic() - t_start
+        self._publish_state(k)  # the final state, so the bag ends on t_N
+        values = {'steps': k, 'sim_time_s': k * self.dt, 'wall_time_s': wall,
+                  'speed_x_realtime': (k * self.dt / wall) if wall > 0 else math.inf,
+                  'startup_s': self.startup_s, 'deadline_misses': self.misses,
+                  'mode': 'realtime' if self.realtime else 'lockstep'}
+        self.pub_status.publish(ri.make_diagnostics(k * self.dt_ns, 'plant', level, reason, values))
+        log = self.get_logger().info if level == ri.DIAG_OK else self.get_logger().error
+        log(f'{reason}: {k} steps, {k * self.dt:.2f} s simulated in {wall:.2f} s '
+            f'({values["speed_x_realtime"]:.1f}x real time), {self.misses} deadline misses')
+        self._linger(executor)
+        if level != ri.DIAG_OK:
+            raise ri.FatalNodeError(reason, code=1)
+
+    def _linger(self, executor):
+        """Keep the latched run status alive until the recorder has it (or briefly)."""
+        t0 = time.monotonic()
+        limit = 10.0 if 'recorder' in self.wait_for else 0.5
+        while time.monotonic() - t0 < limit and not self.recorder_finished:
+            executor.spin_once(timeout_sec=0.05)
+
+
+def main(args=None):
+    raise SystemExit(ri.run_node(PlantNode, 'plant', args))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,237 @@
+"""Scenario files (config/scenarios/*.yaml): one file holds everything a run needs. No ROS.
+
+``python -m quad_psmc.scenario prepare NAME|PATH --mode M --out DIR [--seed N] [--realtime]``
+validates the scenario and writes ``DIR/params/<node>.yaml`` (ROS 2 parameter files, one per
+node) plus ``DIR/scenario.yaml`` (the resolved scenario), then prints the nodes to start, one
+per line. A malformed file gets one line naming the bad key and exit code 2.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .config import ConfigError, config_dir, read_yaml
+from .controllers import MODES
+from .topics import BAG_TOPICS, WIND
+from .trajectories import TRAJECTORIES, trajectory_params
+
+TOP_KEYS = {'description', 'duration', 'seed', 'dt', 'trajectory', 'initial_state', 'wind', 'uncertainty',
+            'controller', 'substeps'}
+STATE_KEYS = {'position', 'velocity', 'euler_deg', 'euler_rate_deg'}
+UNCERTAINTY_KEYS = {'mass_window', 'amplitude', 'frequency', 'gamma', 'du_window', 'du'}
+WIND_COUPLING_KEYS = {'force_gain', 'torque_gain'}
+
+
+def scenario_path(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix in ('.yaml', '.yml') or p.exists():
+        return p
+    cand = config_dir() / 'scenarios' / f'{name_or_path}.yaml'
+    if not cand.is_file():
+        avail = sorted(f.stem for f in (config_dir() / 'scenarios').glob('*.yaml'))
+        raise ConfigError(f"unknown scenario '{name_or_path}'; available: {', '.join(avail)} (or a .yaml path)")
+    return cand
+
+
+def _num(where, v, lo=-math.inf, hi=math.inf, integer=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
+        raise ConfigError(f"{where}: expected {'an integer' if integer else 'a number'}, got {v!r}")
+    if not (math.isfinite(v) and lo <= v <= hi):
+        raise ConfigError(f'{where}: must be in [{lo}, {hi}], got {v}')
+    return int(v) if integer else float(v)
+
+
+def _vec(where, v, n):
+    if not isinstance(v, (list, tuple)) or len(v) != n:
+        raise ConfigError(f'{where}: expected a list of {n} numbers, got {v!r}')
+    return [_num(f'{where}[{i}]', a) for i, a in enumerate(v)]
+
+
+def _keys(where, d, allowed):
+    if not isinstance(d, dict):
+        raise ConfigError(f'{where}: expected a mapping, got {type(d).__name__}')
+    bad = sorted(set(d) - set(allowed))
+    if bad:
+        raise ConfigError(f"{where}: unknown key '{bad[0]}'; allowed: {', '.join(sorted(allowed))}")
+
+
+def load_scenario(name_or_path: str) -> dict:
+    """Read and validate a scenario; returns it with defaults filled in."""
+    path = scenario_path(name_or_path)
+    s = read_yaml(path)
+    where = path.name
+    _keys(where, s, TOP_KEYS)
+    out = {'name': path.stem, 'description': str(s.get('description', ''))}
+    if 'duration' not in s:
+        raise ConfigError(f"{where}: missing key 'duration' (simulated seconds)")
+    out['duration'] = _num(f'{where}: duration', s['duration'], 0.01, 86400)
+    out['seed'] = _num(f'{where}: seed', s.get('seed', 0), 0, 2**31 - 1, integer=True)
+    out['dt'] = _num(f'{where}: dt', s.get('dt', 0.01), 1e-3, 0.1)
+    out['substeps'] = _num(f'{where}: substeps', s.get('substeps', 10), 1, 1000, integer=True)
+    traj = s.get('trajectory')
+    if traj is None:
+        raise ConfigError(f"{where}: missing key 'trajectory'")
+    _keys(f'{where}: trajectory', traj, set(traj) | {'kind'})
+    kind = traj.get('kind')
+    if kind not in TRAJECTORIES:
+        raise ConfigError(f"{where}: trajectory.kind must be one of {', '.join(sorted(TRAJECTORIES))}, got {kind!r}")
+    allowed = {'kind', 'origin', 'yaw'} | set(trajectory_params(kind))
+    _keys(f'{where}: trajectory', traj, allowed)
+    t = {'kind': kind}
+    for k, v in traj.items():
+        if k == 'kind':
+            continue
+        default = trajectory_params(kind).get(k, (0, 0, 0) if k == 'origin' else 0.0)
+        t[k] = _vec(f'{where}: trajectory.{k}', v, len(default)) if isinstance(default, (tuple, list)) \
+            else _num(f'{where}: trajectory.{k}', v)
+    out['trajectory'] = t
+    st = s.get('initial_state') or {}
+    _keys(f'{where}: initial_state', st, STATE_KEYS)
+    x0 = np.zeros(12)
+    pos = _vec(f'{where}: initial_state.position', st.get('position', [0, 0, 0]), 3)
+    vel = _vec(f'{where}: initial_state.velocity', st.get('velocity', [0, 0, 0]), 3)
+    ang = _vec(f'{where}: initial_state.euler_deg', st.get('euler_deg', [0, 0, 0]), 3)
+    rate = _vec(f'{where}: initial_state.euler_rate_deg', st.get('euler_rate_deg', [0, 0, 0]), 3)
+    if any(abs(a) >= 90 for a in ang[:2]):
+        raise ConfigError(f'{where}: initial_state.euler_deg roll and pitch must be within (-90, 90)')
+    x0[[0, 2, 4]], x0[[1, 3, 5]] = pos, vel
+    x0[[6, 8, 10]], x0[[7, 9, 11]] = np.radians(ang), np.radians(rate)
+    out['initial_state'] = x0.tolist()
+    unc = s.get('uncertainty')
+    if unc is not None:
+        _keys(f'{where}: uncertainty', unc, UNCERTAINTY_KEYS)
+        u = {}
+        for k in ('mass_window', 'du_window'):
+            if k in unc:
+                u[k] = _vec(f'{where}: uncertainty.{k}', unc[k], 2)
+                if u[k][1] < u[k][0]:
+                    raise ConfigError(f'{where}: uncertainty.{k} must be [start, end] with end >= start')
+        if 'du' in unc:
+            u['du'] = _vec(f'{where}: uncertainty.du', unc['du'], 4)
+        if 'amplitude' in unc:
+            u['amplitude'] = _num(f'{where}: uncertainty.amplitude', unc['amplitude'], 0, 0.99)
+        if 'frequency' in unc:
+            u['frequency'] = _num(f'{where}: uncertainty.frequency', unc['frequency'], 0, 100)
+        if 'gamma' in unc:
+            u['gamma'] = _num(f'{where}: uncertainty.gamma', unc['gamma'], -0.5, 0.5)
+        out['uncertainty'] = u
+    wind = s.get('wind')
+    if wind is not None:
+        out['wind'] = _check_wind(f'{where}: wind', wind)
+    ctrl = s.get('controller') or {}
+    _keys(f'{where}: controller', ctrl, {'gain_set'} | set(MODES))
+    out['controller'] = ctrl
+    return out
+
+
+def _check_wind(where, wind):
+    if not isinstance(wind, dict):
+        raise ConfigError(f'{where}: expected a mapping')
+    model = {k: v for k, v in wind.items() if k not in WIND_COUPLING_KEYS}
+    try:
+        from .dryden import DrydenParams
+    except ImportError:
+        raise ConfigError(f'{where}: the Dryden wind model is not available in this build') from None
+    try:
+        DrydenParams.from_dict(model)
+    except ValueError as exc:
+        raise ConfigError(f'{where}: {exc}') from None
+    for k in WIND_COUPLING_KEYS & set(wind):
+        _vec(f'{where}.{k}', wind[k], 3)
+    return dict(wind)
+
+
+def _params_file(path: Path, params: dict) -> None:
+    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}, sort_keys=False))
+
+
+def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realtime: bool = False,
+            preview_points: int = 21, preview_step: float = 0.01, gain_set: str | None = None) -> list[str]:
+    """Write the per-node parameter files for one run; returns the nodes to start."""
+    if mode not in MODES:
+        raise ConfigError(f"unknown mode '{mode}'; valid modes: {', '.join(MODES)}")
+    s = dict(scenario)
+    if seed is not None:
+        s['seed'] = int(seed)
+    pdir = out / 'params'
+    pdir.mkdir(parents=True, exist_ok=True)
+    dt = s['dt']
+    nodes = ['recorder', 'trajectory', 'controller']
+    if 'wind' in s:
+        nodes.append('wind')
+    wait_for = [n for n in nodes]
+    plant = {'duration': s['duration'], 'dt': dt, 'substeps': s['substeps'], 'initial_state': s['initial_state'],
+             'realtime': realtime, 'wait_for': wait_for}
+    for k, v in (s.get('uncertainty') or {}).items():
+        plant[f'uncertainty.{k}'] = v
+    plant['uncertainty.seed'] = s['seed']
+    wind = dict(s.get('wind') or {})
+    for k in WIND_COUPLING_KEYS:
+        if k in wind:
+            plant[f'wind_coupling.{k}'] = wind.pop(k)
+    traj = {'kind': s['trajectory']['kind'], 'dt': dt, 'preview.points': preview_points,
+            'preview.step': preview_step}
+    for k, v in s['trajectory'].items():
+        if k in ('origin', 'yaw'):
+            traj[k] = v
+        elif k != 'kind':
+            traj[f"{s['trajectory']['kind']}.{k}"] = v
+    ctrl = {'mode': mode, 'dt': dt, 'exit_on_finish': True}
+    c = s.get('controller') or {}
+    if gain_set or 'gain_set' in c:
+        ctrl['gain_set'] = gain_set or c['gain_set']
+    for m in MODES:
+        for k, v in (c.get(m) or {}).items():
+            ctrl[f'{m}.{k}'] = v
+    rec = {'output': str(out / 'bag'), 'dt': dt, 'overwrite': True}
+    if 'wind' not in s:
+        rec['topics'] = [t for t in BAG_TOPICS if t != WIND]
+    _params_file(pdir / 'plant.yaml', plant)
+    _params_file(pdir / 'trajectory.yaml', traj)
+    _params_file(pdir / 'controller.yaml', ctrl)
+    _params_file(pdir / 'recorder.yaml', rec)
+    if 'wind' in s:
+        wind['seed'] = s['seed']
+        wind['dt'] = dt
+        _params_file(pdir / 'wind.yaml', {'exit_on_finish': True, **{f'dryden.{k}': v for k, v in wind.items()}})
+    resolved = dict(s, mode=mode, realtime=realtime)
+    (out / 'scenario.yaml').write_text(yaml.safe_dump(resolved, sort_keys=False))
+    return ['plant'] + nodes
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='quad_psmc.scenario', description=__doc__.split('\n')[0])
+    sub = ap.add_subparsers(dest='cmd', required=True)
+    p = sub.add_parser('prepare', help='write per-node parameter files for a run')
+    p.add_argument('scenario')
+    p.add_argument('--mode', required=True)
+    p.add_argument('--out', required=True)
+    p.add_argument('--seed', type=int)
+    p.add_argument('--realtime', action='store_true')
+    p.add_argument('--preview-points', type=int, default=21)
+    p.add_argument('--preview-step', type=float, default=0.01)
+    p.add_argument('--gain-set')
+    sub.add_parser('list', help='list the shipped scenarios')
+    args = ap.parse_args(argv)
+    try:
+        if args.cmd == 'list':
+            for f in sorted((config_dir() / 'scenarios').glob('*.yaml')):
+                print(f'{f.stem:24s} {load_scenario(str(f))["description"]}')
+            return 0
+        s = load_scenario(args.scenario)
+        nodes = prepare(s, args.mode, Path(args.out), args.seed, args.realtime, args.preview_points,
+                        args.preview_step, args.gain_set)
+        print('\n'.join(nodes))
+        return 0
+    except ConfigError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())
