@@ -68,6 +68,15 @@ def test_scales_and_sigmas_hand_computed():
     assert D.dryden_sigmas(1.0, 'severe')['sigma_w'] == pytest.approx(0.1 * 45 * 1852 / 3600)
 
 
+def test_std_standard_error_formula():
+    p = DrydenParams(airspeed=3.0)
+    k = DrydenWind(p).consts
+    assert D.std_standard_error('u', p, 1000.0) == pytest.approx(math.sqrt(k['L_u'] / (2 * 3.0 * 1000.0)), rel=1e-5)
+    # v, w: int rho^2 = 0.625 L / V
+    assert D.std_standard_error('w', p, 1000.0) == pytest.approx(
+        math.sqrt(0.625 * k['L_w'] / (2 * 3.0 * 1000.0)), rel=1e-5)
+
+
 @pytest.mark.parametrize('dt', [1e-4, 0.001, 0.01, 0.1, 1.0])
 @pytest.mark.parametrize('airspeed', [0.0, 2.0, 25.0, 100.0])
 def test_discretisation_is_exact(dt, airspeed):
@@ -132,8 +141,9 @@ def test_std_matches_sigma(fast):
     Standard error of the std over 10^4 s: ~0.7 % for u (L_u/V = 0.92 s), less for the others.
     """
     p, Y = fast
-    for i, c in enumerate(D.COMPONENTS):
-        ratio = np.std(Y[:, i]) / math.sqrt(D.analytic_variance(c, p))
+    ratios = {c: np.std(Y[:, i]) / math.sqrt(D.analytic_variance(c, p)) for i, c in enumerate(D.COMPONENTS)}
+    print('std ratios', {c: round(float(r), 4) for c, r in ratios.items()})
+    for c, ratio in ratios.items():
         assert abs(ratio - 1) < 0.03, (c, ratio)
     sg = D.dryden_sigmas(p.altitude_m, p.w20)
     assert np.std(Y[:, 0]) / sg['sigma_u'] == pytest.approx(1, abs=0.03)
@@ -149,6 +159,8 @@ def test_cross_covariances(fast):
     d = np.sqrt(np.diag(S))
     R_th = S / np.outer(d, d)
     R = np.corrcoef(Y.T)
+    print(f'corr max |R - R_th| {np.abs(R - R_th).max():.4f}, rho(q,w) {R[2, 4]:.3f} (th {R_th[2, 4]:.3f}),'
+          f' rho(r,v) {R[1, 5]:.3f} (th {R_th[1, 5]:.3f})')
     assert np.abs(R - R_th).max() < 0.03
     assert R_th[2, 4] < -0.4 and R_th[1, 5] > 0.1
 
@@ -165,6 +177,7 @@ def test_autocorrelation(fast, comp):
     lags = np.round(np.array([0.25, 0.5, 1.0, 2.0]) * k['L_' + comp] / k['V'] / p.dt).astype(int)
     est = np.array([np.mean(y[:-m] * y[m:]) / var for m in lags])
     th = D.analytic_autocorrelation(comp, lags * p.dt, p)
+    print(f'acf {comp} est-theory', np.round(est - th, 4))
     assert np.abs(est - th).max() < 0.05, (est, th)
 
 
@@ -202,6 +215,7 @@ def test_psd_linear(fast, slow, comp):
         S_th = 2 * np.pi * D.analytic_psd(comp, 2 * np.pi * f, p)
         errs.append(_band_errors(f, S, S_th, np.geomspace(0.02 * fc, 0.2 * fc, 4)))
     errs = np.concatenate(errs)
+    print(f'psd {comp}: {len(errs)} bands, max |err| {np.abs(errs).max():.3f}, mean |err| {np.abs(errs).mean():.3f}')
     assert np.abs(errs).max() < 0.25, np.round(errs, 3)
     assert np.abs(errs).mean() < 0.08, np.round(errs, 3)
 
@@ -228,6 +242,7 @@ def test_psd_angular(fast, comp):
     sel = (f >= 0.05) & (f < 0.45 * fs)
     f, S = f[sel], S[sel]
     errs = _band_errors(f, S, _aliased_psd(comp, f, p), np.geomspace(0.05, 0.45 * fs, 12))
+    print(f'psd {comp}: {len(errs)} bands, max |err| {np.abs(errs).max():.3f}, mean |err| {np.abs(errs).mean():.3f}')
     assert np.abs(errs).max() < 0.25, np.round(errs, 3)
     assert np.abs(errs).mean() < 0.08, np.round(errs, 3)
 
@@ -243,7 +258,9 @@ def test_stationary_from_t0_default_params():
         y0.append(r[0])
         y1.append(r[100])
     for y in (np.array(y0), np.array(y1)):
-        assert np.abs(np.std(y, axis=0) / sig - 1).max() < 0.06
+        r = np.std(y, axis=0) / sig
+        print('ensemble std ratios', np.round(r, 4))
+        assert np.abs(r - 1).max() < 0.06
 
 
 # ------------------------------------------------------------------------------------------
@@ -272,8 +289,9 @@ def test_different_seeds_independent():
     a = DrydenWind(DrydenParams(**FAST, seed=1)).raw_sample(100_000)
     b = DrydenWind(DrydenParams(**FAST, seed=2)).raw_sample(100_000)
     assert not np.array_equal(a, b)
-    for i in range(6):
-        assert abs(np.corrcoef(a[:, i], b[:, i])[0, 1]) < 0.1
+    rho = [np.corrcoef(a[:, i], b[:, i])[0, 1] for i in range(6)]
+    print('seed 1 vs 2 correlation', np.round(rho, 4))
+    assert np.abs(rho).max() < 0.1
 
 
 @pytest.mark.parametrize('shape', ['smooth', 'linear'])

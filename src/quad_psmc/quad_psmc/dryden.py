@@ -31,6 +31,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+import scipy.integrate
 import scipy.linalg
 
 FT = 0.3048  #: metres per foot
@@ -45,7 +46,7 @@ COLUMNS = ('u_E', 'v_N', 'w_U', 'p', 'q', 'r')
 #: Component names of raw_sample() (gust axes: u along the mean wind, v left, w up).
 COMPONENTS = ('u', 'v', 'w', 'p', 'q', 'r')
 
-_CHUNK = 512  # steps computed per refill of the internal buffer (fixed: keeps runs reproducible)
+_CHUNK = 256  # steps computed per refill of the internal buffer (fixed: keeps runs reproducible)
 
 
 def _resolve_w20(value, key: str = 'w20') -> float:
@@ -406,7 +407,8 @@ class DrydenWind:
     def __init__(self, params: DrydenParams | None = None):
         self.params = params if params is not None else DrydenParams()
         p = self.params
-        self._Phi, self._Qd, self._Lq, self._P, self._L0, self._C, self.consts = _discrete(_key(p))
+        self._Phi, self._Qd, self._Lq, self._P, self._L0, self._C, consts = _discrete(_key(p))
+        self.consts = dict(consts)  #: filter constants (V, L_*, sigma_*, T_*, K_*), SI units
         self._PhiT = np.ascontiguousarray(self._Phi.T)
         self._LqT = np.ascontiguousarray(self._Lq.T)
         c = math.cos(math.radians(p.mean_direction_deg))
@@ -451,7 +453,7 @@ class DrydenWind:
         PhiT = self._PhiT
         for i in range(n):
             X[i] = x
-            x = x @ PhiT + 1.05*noise[i]
+            x = x @ PhiT + noise[i]
         self._x = x
         self._buf0 += self._raw.shape[0]
         self._raw = X @ self._CT
@@ -546,6 +548,25 @@ def write_sample(path, params: DrydenParams, duration: float, raw: bool = False)
     return path
 
 
+def std_standard_error(component: str, params: DrydenParams, duration: float) -> float:
+    """Approximate relative standard error of a sample std over ``duration`` s of one record.
+
+    For a Gaussian process, var(sample variance) ~ 2 int R(tau)^2 dtau / T and
+    ``int R^2 dtau = pi int_0^inf Phi(omega)^2 d omega`` (Phi one-sided in omega), so the relative
+    error of the std is ``0.5 sqrt(2 pi int Phi^2 / (sigma^4 T))``. For u this is sqrt(L_u/(2 V T)).
+    """
+    var = analytic_variance(component, params)
+    k = _filter_constants(params)
+    scale = k['V'] / k['L_u']  # split the integral around the slowest corner and the fast ones
+
+    def f(w):
+        return float(analytic_psd(component, w, params)) ** 2
+
+    edges = [0.0, 0.01 * scale, scale, 100 * scale, 1e4 * scale, np.inf]
+    i2 = sum(scipy.integrate.quad(f, a, b, limit=200)[0] for a, b in zip(edges[:-1], edges[1:]))
+    return 0.5 * math.sqrt(2.0 * math.pi * i2 / (var * var * duration))
+
+
 def statistics_report(params: DrydenParams, duration: float) -> tuple[str, dict]:
     """Text table of per-component sample std vs analytic std over ``duration`` s (raw gusts)."""
     wind = DrydenWind(params)
@@ -553,11 +574,12 @@ def statistics_report(params: DrydenParams, duration: float) -> tuple[str, dict]
     Y = wind.raw_sample(n)
     k = wind.consts
     lines = [
-        f"Dryden MIL-F-8785C: h={dryden_scales(params.altitude_m)['h_ft']:.1f} ft, "
+        f"Dryden MIL-F-8785C: h={dryden_scales(params.altitude_m)['h_ft']:.1f} ft "
+        f"(altitude {params.altitude_m:g} m), "
         f"W20={params.w20:.3f} m/s, V={k['V']:.3f} m/s, b={params.span:.3f} m, dt={params.dt:g} s, "
         f"seed={params.seed}, {n} steps ({n * params.dt:g} s)",
         f"L_u=L_v={k['L_u']:.3f} m, L_w={k['L_w']:.3f} m",
-        f"{'comp':>4} {'sample std':>12} {'analytic std':>13} {'ratio':>7}",
+        f"{'comp':>4} {'sample std':>12} {'analytic std':>13} {'ratio':>7} {'~1-sigma':>9}",
     ]
     ratios = {}
     for i, c in enumerate(COMPONENTS):
@@ -565,7 +587,8 @@ def statistics_report(params: DrydenParams, duration: float) -> tuple[str, dict]
         a = math.sqrt(analytic_variance(c, params))
         ratios[c] = s / a
         unit = 'm/s' if i < 3 else 'rad/s'
-        lines.append(f"{c:>4} {s:12.5f} {a:13.5f} {s / a:7.4f}  {unit}")
+        se = std_standard_error(c, params, n * params.dt)
+        lines.append(f"{c:>4} {s:12.5f} {a:13.5f} {s / a:7.4f} {se:9.4f}  {unit}")
     return '\n'.join(lines), ratios
 
 

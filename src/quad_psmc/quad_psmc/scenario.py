@@ -72,7 +72,7 @@ def load_scenario(name_or_path: str) -> dict:
     out['duration'] = _num(f'{where}: duration', s['duration'], 0.01, 86400)
     out['seed'] = _num(f'{where}: seed', s.get('seed', 0), 0, 2**31 - 1, integer=True)
     out['dt'] = _num(f'{where}: dt', s.get('dt', 0.01), 1e-3, 0.1)
-    out['substeps'] = _num(f'{where}: substeps', s.get('substeps', 10), 1, 1000, integer=True)
+    out['substeps'] = _num(f'{where}: substeps', s.get('substeps', 5), 1, 1000, integer=True)
     traj = s.get('trajectory')
     if traj is None:
         raise ConfigError(f"{where}: missing key 'trajectory'")

@@ -13,57 +13,59 @@ import numpy as np
 from .controllers.base import Preview
 
 
-def _ramp(t: float, t_ramp: float):
+def _ramp(t, t_ramp: float):
     """Arc parameter s(t) with speed ds/dt ramping 0 -> 1 by a smoothstep over t_ramp.
 
-    Returns (s, ds, dds).
+    Vectorised over t; returns (s, ds, dds).
     """
-    if t <= 0.0:
-        return 0.0, 0.0, 0.0
+    t = np.maximum(np.asarray(t, dtype=float), 0.0)
     if t_ramp <= 0.0:
-        return t, 1.0, 0.0
-    if t >= t_ramp:
-        return t - 0.5 * t_ramp, 1.0, 0.0
-    x = t / t_ramp
-    return t_ramp * (x**3 - 0.5 * x**4), 3 * x**2 - 2 * x**3, (6 * x - 6 * x**2) / t_ramp
+        return t, np.ones_like(t), np.zeros_like(t)
+    x = np.minimum(t / t_ramp, 1.0)
+    inside = t < t_ramp
+    s = np.where(inside, t_ramp * (x**3 - 0.5 * x**4), t - 0.5 * t_ramp)
+    ds = np.where(inside, 3 * x**2 - 2 * x**3, 1.0)
+    dds = np.where(inside, (6 * x - 6 * x**2) / t_ramp, 0.0)
+    return s, ds, dds
 
 
 class Trajectory:
-    """Base: subclasses implement ``_local(t) -> (p, v, a)`` as 3-vectors relative to origin."""
+    """Base: subclasses implement ``_local(t) -> (p, v, a)``, each (n, 3) for a vector t of n
+    times, relative to ``origin``."""
 
     kind = 'base'
 
     def __init__(self, origin=(0.0, 0.0, 0.0), yaw: float = 0.0):
         self.origin = np.asarray(origin, dtype=float)
+        if self.origin.shape != (3,) or not np.all(np.isfinite(self.origin)):
+            raise ValueError(f'origin needs 3 finite values, got {origin}')
         self.yaw = float(yaw)
 
-    def _local(self, t: float):
+    def _local(self, t: np.ndarray):
         raise NotImplementedError
-
-    def sample(self, t: float):
-        """(pos, vel, acc, yaw, yaw_rate) at time t."""
-        p, v, a = self._local(t)
-        return self.origin + p, np.asarray(v, float), np.asarray(a, float), self.yaw, 0.0
 
     def preview(self, t0: float, n: int, h: float) -> Preview:
         """Samples at t0 + j h for j = 0..n-1."""
         ts = t0 + h * np.arange(n)
-        pos = np.empty((n, 3))
-        vel = np.empty((n, 3))
-        acc = np.empty((n, 3))
-        yaw = np.empty(n)
-        yaw_rate = np.empty(n)
-        for j, t in enumerate(ts):
-            pos[j], vel[j], acc[j], yaw[j], yaw_rate[j] = self.sample(float(t))
-        return Preview(ts, pos, vel, acc, yaw, yaw_rate)
+        p, v, a = self._local(ts)
+        return Preview(ts, self.origin + p, v, a, np.full(n, self.yaw), np.zeros(n))
+
+    def sample(self, t: float):
+        """(pos, vel, acc, yaw, yaw_rate) at time t."""
+        r = self.preview(t, 1, 0.0)
+        return r.pos[0], r.vel[0], r.acc[0], float(r.yaw[0]), float(r.yaw_rate[0])
+
+
+def _stack(*cols):
+    return np.column_stack(cols)
 
 
 class Hover(Trajectory):
     kind = 'hover'
 
     def _local(self, t):
-        z = (0.0, 0.0, 0.0)
-        return z, z, z
+        z = np.zeros((len(t), 3))
+        return z, z.copy(), z.copy()
 
 
 class Line(Trajectory):
@@ -83,7 +85,8 @@ class Line(Trajectory):
 
     def _local(self, t):
         s, ds, dds = _ramp(t, self.t_ramp)
-        return self.u * self.speed * s, self.u * self.speed * ds, self.u * self.speed * dds
+        k = self.u * self.speed
+        return np.outer(s, k), np.outer(ds, k), np.outer(dds, k)
 
 
 class Helix(Trajectory):
@@ -101,11 +104,10 @@ class Helix(Trajectory):
     def _local(self, t):
         s, ds, dds = _ramp(t, self.t_ramp)
         th, dth, ddth = self.w * s, self.w * ds, self.w * dds
-        r = self.r
-        p = (r * math.sin(th), r * (1 - math.cos(th)), self.vz * s)
-        v = (r * math.cos(th) * dth, r * math.sin(th) * dth, self.vz * ds)
-        a = (r * (-math.sin(th) * dth**2 + math.cos(th) * ddth),
-             r * (math.cos(th) * dth**2 + math.sin(th) * ddth), self.vz * dds)
+        r, sn, cs = self.r, np.sin(th), np.cos(th)
+        p = _stack(r * sn, r * (1 - cs), self.vz * s)
+        v = _stack(r * cs * dth, r * sn * dth, self.vz * ds)
+        a = _stack(r * (-sn * dth**2 + cs * ddth), r * (cs * dth**2 + sn * ddth), self.vz * dds)
         return p, v, a
 
 
@@ -123,14 +125,12 @@ class Figure8(Trajectory):
     def _local(self, t):
         s, ds, dds = _ramp(t, self.t_ramp)
         th, dth, ddth = self.w * s, self.w * ds, self.w * dds
-        sn, cs = math.sin(th), math.cos(th)
-        s2, c2 = math.sin(2 * th), math.cos(2 * th)
+        sn, cs, s2, c2 = np.sin(th), np.cos(th), np.sin(2 * th), np.cos(2 * th)
         # y = B/2 sin(2 th)
-        p = (self.ax * sn, 0.5 * self.ay * s2, self.az * sn)
-        v = (self.ax * cs * dth, self.ay * c2 * dth, self.az * cs * dth)
-        a = (self.ax * (-sn * dth**2 + cs * ddth),
-             self.ay * (-2 * s2 * dth**2 + c2 * ddth),
-             self.az * (-sn * dth**2 + cs * ddth))
+        p = _stack(self.ax * sn, 0.5 * self.ay * s2, self.az * sn)
+        v = _stack(self.ax * cs * dth, self.ay * c2 * dth, self.az * cs * dth)
+        a = _stack(self.ax * (-sn * dth**2 + cs * ddth), self.ay * (-2 * s2 * dth**2 + c2 * ddth),
+                   self.az * (-sn * dth**2 + cs * ddth))
         return p, v, a
 
 
@@ -151,19 +151,17 @@ class Square(Trajectory):
             raise ValueError('square segment_time must be > 0')
 
     def _local(self, t):
-        t = max(0.0, t)
+        t = np.maximum(np.asarray(t, dtype=float), 0.0)
         n_seg = len(self.points) - 1
-        i = int(t // self.T)
-        if i >= n_seg:
-            # after the first lap: repeat the loop over the square's four sides
-            i = 1 + (i - 1) % (n_seg - 1)
+        i = (t // self.T).astype(int)
+        # after the first lap: repeat the loop over the square's four sides
+        i = np.where(i >= n_seg, 1 + (i - 1) % (n_seg - 1), i)
         tau = (t % self.T) / self.T
-        p0, p1 = self.points[i], self.points[i + 1]
-        d = p1 - p0
+        p0, d = self.points[i], self.points[i + 1] - self.points[i]
         s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
         ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / self.T
         dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / self.T**2
-        return p0 + d * s, d * ds, d * dds
+        return p0 + d * s[:, None], d * ds[:, None], d * dds[:, None]
 
 
 TRAJECTORIES = {cls.kind: cls for cls in (Hover, Line, Helix, Figure8, Square)}

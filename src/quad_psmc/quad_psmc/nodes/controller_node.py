@@ -25,15 +25,16 @@ from ..controllers.base import Preview
 
 
 def resample(ref: Preview, n: int, step: float) -> Preview:
-    """The reference at t0 + j*step, j < n, interpolated from ``ref`` (held past its end)."""
+    """The reference at t0 + j*step, j < n: rows sliced when the spacing matches, else
+    interpolated (held past the preview's end)."""
+    if len(ref) >= n and (n == 1 or abs((ref.t[1] - ref.t[0]) - step) < 1e-9):
+        return Preview(ref.t[:n], ref.pos[:n], ref.vel[:n], ref.acc[:n], ref.yaw[:n], ref.yaw_rate[:n])
     ts = ref.t[0] + step * np.arange(n)
-    if len(ref) == n and np.allclose(ref.t, ts, rtol=0, atol=1e-9):
-        return ref
 
-    def col(a):
-        return np.interp(ts, ref.t, a)
-    stack = lambda a: np.column_stack([col(a[:, i]) for i in range(3)])  # noqa: E731
-    return Preview(ts, stack(ref.pos), stack(ref.vel), stack(ref.acc), col(ref.yaw), col(ref.yaw_rate))
+    def interp(a):
+        return np.column_stack([np.interp(ts, ref.t, a[:, i]) for i in range(a.shape[1])])
+    return Preview(ts, interp(ref.pos), interp(ref.vel), interp(ref.acc), np.interp(ts, ref.t, ref.yaw),
+                   np.interp(ts, ref.t, ref.yaw_rate))
 
 
 class ControllerNode(Node):

@@ -39,7 +39,7 @@ class PlantNode(Node):
             self.declare_parameter(key, float(value), d(f'Table 1 parameter {key} (SI)', read_only=True))
         self.declare_parameter('duration', 10.0, d('simulated seconds to run (0 = until stopped)', 0.0, 86400.0))
         self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
-        self.declare_parameter('substeps', 10, d('RK4 substeps per control period', 1, 1000, integer=True,
+        self.declare_parameter('substeps', 5, d('RK4 substeps per control period', 1, 1000, integer=True,
                                                   read_only=True))
         self.declare_parameter('initial_state', [0.0] * 12,
                                d('initial paper state [x,xd,y,yd,z,zd,phi,phid,theta,thetad,psi,psid]',
@@ -76,6 +76,7 @@ class PlantNode(Node):
         self.plant = Plant(self.params, dt=self.dt, substeps=int(g('substeps').value))
         self.plant.set_paper_state(x0)
         self.realtime = bool(g('realtime').value)
+        self.recorder_window = int(g('recorder_window').value)
         self.wait_for = list(g('wait_for').value)
         bad = [r for r in self.wait_for if r not in ROLES]
         if bad:
@@ -104,6 +105,7 @@ class PlantNode(Node):
         self.exit_code = 0
         self.misses = 0
         self.last_u = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
+        self.applied = None
 
     # -- callbacks --------------------------------------------------------------------------------
     def _on_set(self, params):
@@ -150,9 +152,14 @@ class PlantNode(Node):
     def _publish_state(self, k):
         ns = k * self.dt_ns
         x = self.plant.s
-        self.pub_clock.publish(ri.make_clock(ns))
+        # the controller's inputs first: they are on the lockstep's critical path; the rest
+        # (clock, the previous step's applied wrench) goes out while the controller computes
         self.pub_pose.publish(ri.make_pose(ns, x[0:3], x[6:9]))
         self.pub_twist.publish(ri.make_twist(ns, x[3:6], x[9:12]))
+        self.pub_clock.publish(ri.make_clock(ns))
+        if self.applied is not None:
+            self.pub_applied.publish(ri.make_wrench(*self.applied))
+            self.applied = None
 
     def _missing(self, ns, k):
         out = []
@@ -160,7 +167,7 @@ class PlantNode(Node):
             out.append(('controller', ri.CMD))
         if 'wind' in self.wait_for and ns not in self.winds:
             out.append(('wind', ri.WIND))
-        if 'recorder' in self.wait_for and self.recorder_step < k - int(self.get_parameter('recorder_window').value):
+        if 'recorder' in self.wait_for and self.recorder_step < k - self.recorder_window:
             out.append(('recorder', ri.RECORDER_PROGRESS))
         return out
 
@@ -175,8 +182,7 @@ class PlantNode(Node):
             kwargs.update(self.uncertainty.at(t, self.params.m, (self.params.Ix, self.params.Iy, self.params.Iz)))
         if not np.all(np.isfinite(u)):
             raise ri.FatalNodeError(f'non-finite command {u.tolist()} at step {k} (t={t:.2f} s)')
-        applied = self.plant.step(u, **kwargs)
-        self.pub_applied.publish(ri.make_wrench(ns, applied))
+        self.applied = (ns, self.plant.step(u, **kwargs))
         self.last_u = u
 
     def run(self, executor):
@@ -185,6 +191,8 @@ class PlantNode(Node):
         step_timeout = float(self.get_parameter('step_timeout').value)
         t_start = time.monotonic()
         reason, level = 'finished', ri.DIAG_OK
+        self.wait_s = self.work_s = 0.0
+        t_mark = t_start
         try:
             while self.n_steps is None or k < self.n_steps:
                 ns = k * self.dt_ns
@@ -202,6 +210,7 @@ class PlantNode(Node):
                         time.sleep(rest)
                 else:
                     t_wait = time.monotonic()
+                    self.work_s += t_wait - t_mark
                     while True:
                         missing = self._missing(ns, k)
                         if not missing:
@@ -212,6 +221,8 @@ class PlantNode(Node):
                                                     f'no input from {who} within {step_timeout:g} s')
                         executor.spin_once(timeout_sec=step_timeout)
                     u = self.cmds.pop(ns)
+                    t_mark = time.monotonic()
+                    self.wait_s += t_mark - t_wait
                 self._advance(k, u)
                 k += 1
         except (ri.FatalNodeError, FloatingPointError) as exc:
@@ -222,11 +233,13 @@ class PlantNode(Node):
         values = {'steps': k, 'sim_time_s': k * self.dt, 'wall_time_s': wall,
                   'speed_x_realtime': (k * self.dt / wall) if wall > 0 else math.inf,
                   'startup_s': self.startup_s, 'deadline_misses': self.misses,
-                  'mode': 'realtime' if self.realtime else 'lockstep'}
+                  'mode': 'realtime' if self.realtime else 'lockstep',
+                  'lockstep_wait_s': self.wait_s, 'lockstep_work_s': self.work_s}
         self.pub_status.publish(ri.make_diagnostics(k * self.dt_ns, 'plant', level, reason, values))
         log = self.get_logger().info if level == ri.DIAG_OK else self.get_logger().error
         log(f'{reason}: {k} steps, {k * self.dt:.2f} s simulated in {wall:.2f} s '
-            f'({values["speed_x_realtime"]:.1f}x real time), {self.misses} deadline misses')
+            f'({values["speed_x_realtime"]:.1f}x real time), {self.misses} deadline misses; '
+            f'waited {self.wait_s:.2f} s for inputs, worked {self.work_s:.2f} s')
         self._linger(executor)
         if level != ri.DIAG_OK:
             raise ri.FatalNodeError(reason, code=1)

@@ -71,7 +71,8 @@ class TrajectoryNode(Node):
 
     def _on_clock(self, m):
         k = ri.stamp_ns(m.clock) // self.dt_ns
-        self._publish_until(k + self.lead)
+        if self.next_k <= k + self.lead // 2:  # top up in batches: fewer wake-ups, same messages
+            self._publish_until(k + self.lead)
 
 
 def main(args=None):

@@ -1,0 +1,130 @@
+"""The truth model and the controllers' model against hand-derived cases."""
+import math
+
+import numpy as np
+import pytest
+
+from quad_psmc.config import config_dir, load_params_file, quad_params
+from quad_psmc.model import (Plant, QuadParams, RotorMixer, body_to_euler_rates, controller_model,
+                             euler_from_quaternion, euler_rates_to_body, plant_to_paper, paper_to_plant,
+                             quaternion_from_euler, rotation_zyx)
+
+P = QuadParams()
+
+
+def test_table1_yaml_matches_the_paper():
+    flat = load_params_file(config_dir() / 'quadrotor.yaml')
+    assert quad_params(flat) == QuadParams()  # defaults of QuadParams are Table 1
+
+
+def test_input_bounds_of_eq28():
+    # eq. 28: T <= 9.3585, |tau_x|,|tau_y| <= 0.5849, |tau_z| <= 0.0507
+    assert P.u_max == pytest.approx([9.3585, 0.5849, 0.5849, 0.0507], abs=1e-4)
+    assert P.u_min == pytest.approx([0.0, -0.5849, -0.5849, -0.0507], abs=1e-4)
+
+
+def test_hover_equilibrium_stays_put():
+    plant = Plant(P, dt=0.01, substeps=5, state=np.zeros(12))
+    for _ in range(500):
+        applied = plant.step([P.m * P.g, 0, 0, 0])
+    assert applied == pytest.approx([P.m * P.g, 0, 0, 0], abs=1e-12)
+    assert np.max(np.abs(plant.s)) < 1e-10
+
+
+def test_free_fall_with_drag_matches_closed_form():
+    # zero thrust: m v' = -m g - kz v  =>  v(t) = -(m g / kz)(1 - exp(-kz t / m))
+    plant = Plant(P, dt=0.01, substeps=5)
+    for _ in range(100):
+        plant.step([0, 0, 0, 0])
+    t = 1.0
+    tau = P.m / P.kz
+    v = -P.g * tau * (1 - math.exp(-t / tau))
+    z = -P.g * tau * (t - tau * (1 - math.exp(-t / tau)))
+    assert plant.s[5] == pytest.approx(v, rel=1e-9)
+    assert plant.s[2] == pytest.approx(z, rel=1e-9)
+    assert abs(z + 0.5 * P.g * t**2) < 1e-2  # and it is almost 1/2 g t^2
+
+
+def test_pure_roll_torque_spin_up():
+    # hover thrust plus tau_x: p' = tau_x / Ix (no coupling with q = r = 0), phi = 1/2 p' t^2
+    tau = 0.01
+    plant = Plant(P, dt=0.01, substeps=5)
+    for _ in range(10):
+        plant.step([P.m * P.g, tau, 0, 0])
+    t = 0.1
+    assert plant.s[9] == pytest.approx(tau / P.Ix * t, rel=1e-9)
+    assert plant.s[6] == pytest.approx(0.5 * tau / P.Ix * t**2, rel=1e-9)
+    assert abs(plant.s[10]) < 1e-14 and abs(plant.s[11]) < 1e-14
+
+
+def test_yaw_torque_spin_up_and_gyroscopic_coupling():
+    # spinning in yaw then rolling: q' = (Iz - Ix) r p / Iy, the sign the Euler equations give
+    plant = Plant(P, dt=0.001, substeps=1)
+    plant.s = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0.5, 0.0, 2.0)  # p = 0.5, r = 2 rad/s
+    d = plant.step([P.m * P.g, 0, 0, 0])
+    assert d[0] == pytest.approx(P.m * P.g)
+    q = plant.s[10]
+    assert q == pytest.approx((P.Iz - P.Ix) * 2.0 * 0.5 / P.Iy * 0.001, rel=1e-3)
+
+
+def test_mixer_inverse_and_rotor_clipping():
+    mix = RotorMixer(P)
+    u = np.array([5.0, 0.05, -0.03, 0.01])
+    w = mix.rotor_speeds(u)
+    assert np.all((w > 0) & (w < P.w_max))
+    assert P.mixer @ w**2 == pytest.approx(u, rel=1e-12)
+    assert mix.apply(u) == pytest.approx(u, rel=1e-12)  # inside the envelope: applied = commanded
+    # far beyond the envelope every rotor clips to [0, w_max]
+    big = mix.apply([100.0, 0, 0, 0])
+    assert big == pytest.approx([4 * P.b * P.w_max**2, 0, 0, 0])
+    # a yaw torque beyond +-2 d w_max^2 saturates and, as on a real vehicle, costs roll/pitch authority
+    ap = mix.apply([P.m * P.g, 0.2, 0.0, 0.2])
+    assert ap[3] <= P.u_max[3] + 1e-12
+    w2 = np.linalg.solve(P.mixer, ap)
+    assert np.all(w2 >= -1e-9) and np.all(w2 <= P.w_max**2 + 1e-6)
+    with pytest.raises(ValueError, match='non-finite'):
+        mix.apply([np.nan, 0, 0, 0])
+
+
+def test_euler_kinematics_are_inverse_and_match_rotation():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        phi, theta, psi = rng.uniform(-1.2, 1.2, 3)
+        rates = rng.normal(size=3)
+        om = euler_rates_to_body(phi, theta, rates)
+        assert body_to_euler_rates(phi, theta, om) == pytest.approx(rates, abs=1e-12)
+        q = quaternion_from_euler(phi, theta, psi)
+        assert np.linalg.norm(q) == pytest.approx(1.0)
+        assert euler_from_quaternion(*q) == pytest.approx((phi, theta, psi), abs=1e-12)
+    # R e_z of eq. 1 equals the thrust direction used in SPEC 3's translational equations
+    phi, theta, psi = 0.3, -0.2, 1.1
+    ez = rotation_zyx(phi, theta, psi)[:, 2]
+    x = np.zeros(12)
+    x[6], x[8], x[10] = phi, theta, psi
+    acc = controller_model(x, [P.m, 0, 0, 0], P)
+    assert [acc[1], acc[3], acc[5] + P.g] == pytest.approx(ez, abs=1e-12)
+
+
+def test_state_layout_round_trip():
+    x = np.arange(12) * 0.05
+    assert plant_to_paper(paper_to_plant(x)) == pytest.approx(x, abs=1e-12)
+
+
+def test_substeps_converge():
+    # the default 5 substeps (2 ms) agree with 40 substeps to a micrometre after 3 s of
+    # aggressive flight (27 m travelled): far below any tracking error this project reports
+    def run(n):
+        plant = Plant(P, dt=0.01, substeps=n, state=np.zeros(12))
+        for k in range(300):
+            plant.step([P.m * P.g * 1.05, 0.02 * math.sin(k / 10), 0.01, 0.001])
+        return np.array(plant.s)
+    assert np.max(np.abs(run(5) - run(40))) < 1e-6
+
+
+def test_quad_params_validation_messages():
+    with pytest.raises(ValueError, match="unknown quadrotor parameter"):
+        QuadParams.from_dict({'mass': 1.0})
+    with pytest.raises(ValueError, match="'m' must be > 0"):
+        QuadParams.from_dict({'m': -1.0})
+    with pytest.raises(ValueError, match="'Ix' must be finite"):
+        QuadParams.from_dict({'Ix': float('nan')})
