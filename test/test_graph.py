@@ -1,0 +1,113 @@
+"""The ROS 2 node graph end to end: run_scenario.sh in lockstep, the bag it leaves, determinism,
+agreement with the in-process loop, and clear failures."""
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from quad_psmc import topics as T
+from quad_psmc.bag_reader import align, read_run
+from quad_psmc.config import gain_set
+from quad_psmc.controllers.dsmc import DSMC
+from quad_psmc.model import QuadParams
+from quad_psmc.simulation import run_closed_loop
+from quad_psmc.trajectories import make_trajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.ros
+
+HELIX = {'description': 'short helix for tests', 'duration': 6.0, 'seed': 3,
+         'trajectory': {'kind': 'helix', 'radius': 1.0, 'period': 15.0, 'climb_rate': 0.05, 't_ramp': 3.0}}
+
+
+def run_scenario(scenario, mode, out, *extra, timeout=180):
+    return subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario), mode, '--out', str(out), *extra],
+                          capture_output=True, text=True, timeout=timeout, env=os.environ.copy())
+
+
+@pytest.fixture(scope='module')
+def helix_runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp('graph')
+    scen = d / 'helix_short.yaml'
+    scen.write_text(yaml.safe_dump(HELIX))
+    runs = []
+    for i in range(2):
+        r = run_scenario(scen, 'dsmc', d / f'run{i}')
+        assert r.returncode == 0, r.stderr + r.stdout
+        runs.append(d / f'run{i}')
+    return runs
+
+
+def test_bag_holds_every_contract_topic_with_sim_stamps(helix_runs):
+    data = read_run(helix_runs[0] / 'bag')
+    n = int(HELIX['duration'] / 0.01)
+    counts = data.counts
+    # one message per step on each step topic; the plant also publishes the final state t_N
+    assert counts[T.POSE] == n + 1
+    for topic in (T.CMD, T.ATT_REF, T.APPLIED, T.CTRL_STATUS):
+        assert n <= counts[topic] <= n + 1, topic
+    assert counts[T.REF_POSE] >= n + 1
+    assert counts[T.RUN_STATUS] == 1 and data.run_status['message'] == 'finished'
+    for topic in (T.POSE, T.CMD, T.APPLIED, T.ATT_REF):
+        t = data.series[topic].t_ns
+        assert t[0] == 0 and np.all(np.diff(t) == 10_000_000), topic  # every step, sim time, no gaps
+    meta = yaml.safe_load((helix_runs[0] / 'bag' / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['storage_identifier'] == 'mcap'
+    assert {t['topic_metadata']['name'] for t in meta['topics_with_message_count']} >= {
+        T.CLOCK, T.POSE, T.TWIST, T.REF_POSE, T.CMD, T.ATT_REF}
+
+
+def test_same_seed_gives_identical_bags_and_metrics(helix_runs):
+    a, b = (json.loads((r / 'metrics.json').read_text()) for r in helix_runs)
+    for key in ('prmse_cm', 'armse_deg', 'cse', 'cee', 'max_position_error_m', 'steps'):
+        assert a[key] == b[key], key  # bit for bit
+    da, db = (read_run(r / 'bag') for r in helix_runs)
+    for topic in (T.POSE, T.CMD, T.APPLIED):
+        assert np.array_equal(da.series[topic].values, db.series[topic].values), topic
+
+
+def test_graph_equals_the_in_process_loop(helix_runs):
+    """The lockstep graph computes exactly what the plain Python loop computes (up to the
+    quaternion round trip of the pose message)."""
+    p = QuadParams()
+    sim = run_closed_loop(DSMC(p, 0.01, gain_set('tuned', 'dsmc')),
+                          make_trajectory('helix', **{k: v for k, v in HELIX['trajectory'].items() if k != 'kind'}),
+                          HELIX['duration'], substeps=5)
+    data = read_run(helix_runs[0] / 'bag')
+    _, a = align(data, [T.POSE, T.CMD])
+    n = len(sim.t)
+    assert np.max(np.abs(a[T.CMD][:n] - sim.u_cmd)) < 1e-7
+    assert np.max(np.abs(a[T.POSE][:n, :3] - sim.x[:, [0, 2, 4]])) < 1e-9
+    m = json.loads((helix_runs[0] / 'metrics.json').read_text())
+    assert m['prmse_cm'] == pytest.approx(100 * np.sqrt(np.mean(
+        np.sum((sim.ref_pos - sim.x[:, [0, 2, 4]])**2, axis=1)[:n])), rel=1e-3, abs=1e-6)
+
+
+def test_metrics_json_has_the_contract_keys(helix_runs):
+    m = json.loads((helix_runs[0] / 'metrics.json').read_text())
+    for key in ('prmse_cm', 'armse_deg', 'cse', 'cee', 'compute_time_ms', 'max_position_error_m', 'steps'):
+        assert key in m
+    assert len(m['cse']) == 4 and len(m['cee']) == 4
+    assert set(m['compute_time_ms']) == {'mean', 'p50', 'p99', 'max'}
+    assert m['steps'] == 601 and m['prmse_cm'] < 1.0
+    assert 0 < m['compute_time_ms']['p50'] < 20
+
+
+def test_bogus_mode_exits_nonzero_with_one_line(tmp_path):
+    r = subprocess.run(['ros2', 'run', 'quad_psmc', 'controller', '--ros-args', '-p', 'mode:=bogus'],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0
+    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert 'bogus' in lines[0] and 'dsmc' in lines[0] and 'nmpc' in lines[0] and 'psmc' in lines[0]
+
+
+def test_run_scenario_rejects_bad_arguments(tmp_path):
+    r = run_scenario('no_such_scenario', 'dsmc', tmp_path / 'x')
+    assert r.returncode == 2 and "unknown scenario 'no_such_scenario'" in r.stderr
+    r = run_scenario('hover', 'bogus', tmp_path / 'y')
+    assert r.returncode == 2 and "unknown mode 'bogus'" in r.stderr
