@@ -35,6 +35,7 @@ setup(
             'recorder = quad_psmc.nodes.recorder_node:main',
             'wind = quad_psmc.nodes.wind_node:main',
             'analyze = quad_psmc.analyze:main',
+            'dryden = quad_psmc.dryden:main',
         ],
     },
 )

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 DEFAULT_FORCE_GAIN = (0.1, 0.1, 0.1)       # N per m/s
-DEFAULT_TORQUE_GAIN = (2e-3, 2e-3, 2e-4)   # N m per rad/s
+DEFAULT_TORQUE_GAIN = (0.02, 0.02, 0.002)  # N m per rad/s
 
 
 def _vec(name, value, n=3, nonneg=True):
@@ -46,7 +46,13 @@ class WindCoupling:
 class UncertaintySchedule:
     """Case 3 (SPEC 6): ``m~ = m (1 + a sin(f t) + gamma)``, ``I~ = (1 + a sin(f t)) I`` inside
     ``mass_window``; ``u~ = u + du`` inside ``du_window``. ``gamma`` is drawn once from
-    ``U(-0.125, 0.125)`` with ``seed`` (or given)."""
+    ``U(-0.125, 0.125)`` with ``seed`` (or given).
+
+    ``du`` enters before the rotor mixer by default (the rotors realise ``u + du`` within their
+    limits). After the mixer, case 3's ``du = [2, 0.5, 0.5, 0.05]`` would be an external wrench of
+    85 % of the roll/pitch authority plus 99 % of the yaw authority at once, which no controller
+    can reject with clipped rotors (measured: every mode diverges); ``du_after_mixer`` keeps
+    that variant available."""
 
     mass_window: tuple = (0.0, 0.0)
     amplitude: float = 0.4
@@ -55,6 +61,7 @@ class UncertaintySchedule:
     du_window: tuple = (0.0, 0.0)
     du: tuple = (0.0, 0.0, 0.0, 0.0)
     seed: int = 0
+    du_after_mixer: bool = False
 
     def __post_init__(self):
         for name in ('mass_window', 'du_window'):
@@ -82,4 +89,5 @@ class UncertaintySchedule:
             out['inertia'] = tuple(fac * i for i in inertia)
         if self.du_window[0] <= t < self.du_window[1]:
             out['input_disturbance'] = self.du
+            out['disturbance_after_mixer'] = self.du_after_mixer
         return out

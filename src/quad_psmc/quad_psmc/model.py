@@ -257,9 +257,19 @@ class Plant:
         self.s = tuple(float(v) for v in paper_to_plant(x))
 
     def step(self, u_cmd, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0), mass=None, inertia=None,
-             input_disturbance=None) -> np.ndarray:
+             input_disturbance=None, disturbance_after_mixer: bool = False) -> np.ndarray:
+        """Advance one control period; returns the applied wrench.
+
+        ``input_disturbance`` (case 3's ``du``) is added to the command before the rotor mixer by
+        default, so the rotors realise ``u + du`` within their speed limits; with
+        ``disturbance_after_mixer`` it is added to the rotors' wrench instead (an external wrench
+        the rotors cannot bound).
+        """
+        u_cmd = np.asarray(u_cmd, dtype=float)
+        if input_disturbance is not None and not disturbance_after_mixer:
+            u_cmd = u_cmd + np.asarray(input_disturbance, dtype=float)
         applied = self.mixer.apply(u_cmd)
-        if input_disturbance is not None:
+        if input_disturbance is not None and disturbance_after_mixer:
             applied = applied + np.asarray(input_disturbance, dtype=float)
         T, tau = float(applied[0]), (float(applied[1]), float(applied[2]), float(applied[3]))
         force = tuple(float(v) for v in force)

@@ -23,7 +23,7 @@ from .trajectories import TRAJECTORIES, trajectory_params
 TOP_KEYS = {'description', 'duration', 'seed', 'dt', 'trajectory', 'initial_state', 'wind', 'uncertainty',
             'controller', 'substeps'}
 STATE_KEYS = {'position', 'velocity', 'euler_deg', 'euler_rate_deg'}
-UNCERTAINTY_KEYS = {'mass_window', 'amplitude', 'frequency', 'gamma', 'du_window', 'du'}
+UNCERTAINTY_KEYS = {'mass_window', 'amplitude', 'frequency', 'gamma', 'du_window', 'du', 'du_after_mixer'}
 WIND_COUPLING_KEYS = {'force_gain', 'torque_gain'}
 
 
@@ -117,6 +117,10 @@ def load_scenario(name_or_path: str) -> dict:
             u['amplitude'] = _num(f'{where}: uncertainty.amplitude', unc['amplitude'], 0, 0.99)
         if 'frequency' in unc:
             u['frequency'] = _num(f'{where}: uncertainty.frequency', unc['frequency'], 0, 100)
+        if 'du_after_mixer' in unc:
+            if not isinstance(unc['du_after_mixer'], bool):
+                raise ConfigError(f'{where}: uncertainty.du_after_mixer must be true or false')
+            u['du_after_mixer'] = unc['du_after_mixer']
         if 'gamma' in unc:
             u['gamma'] = _num(f'{where}: uncertainty.gamma', unc['gamma'], -0.5, 0.5)
         out['uncertainty'] = u

@@ -59,3 +59,38 @@ def run_closed_loop(controller: Controller, trajectory: Trajectory, duration: fl
         out['u_applied'].append(applied)
         out['att_ref'].append(res.attitude_ref)
     return SimResult(**{k: np.asarray(v, dtype=float) for k, v in out.items()})
+
+
+def scenario_disturbance(scenario: dict, params: QuadParams):
+    """The plant-side disturbances of a loaded scenario (``quad_psmc.scenario.load_scenario``) as a
+    ``disturbance(k, t)`` callable for ``run_closed_loop``: the same objects the nodes use."""
+    from .disturbances import UncertaintySchedule, WindCoupling
+    wind = coupling = unc = None
+    w = dict(scenario.get('wind') or {})
+    if w:
+        from .dryden import DrydenParams, DrydenWind
+        coupling = WindCoupling(**{k: w.pop(k) for k in ('force_gain', 'torque_gain') if k in w})
+        wind = DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
+    if scenario.get('uncertainty'):
+        unc = UncertaintySchedule(**scenario['uncertainty'], seed=scenario['seed'])
+    inertia = (params.Ix, params.Iy, params.Iz)
+
+    def disturbance(k, t):
+        out = {}
+        if wind is not None:
+            out['force'], out['torque'] = coupling.wrench(wind.step())
+        if unc is not None:
+            out.update(unc.at(t, params.m, inertia))
+        return out
+    return disturbance
+
+
+def run_scenario_in_process(scenario: dict, controller: Controller, params: QuadParams | None = None,
+                            duration: float | None = None) -> SimResult:
+    """A scenario file's run without ROS (same trajectory, initial state, wind and uncertainty)."""
+    from .trajectories import make_trajectory
+    params = params or QuadParams()
+    traj = make_trajectory(**scenario['trajectory'])
+    return run_closed_loop(controller, traj, duration or scenario['duration'], params,
+                           x0=np.asarray(scenario['initial_state']), dt=scenario['dt'],
+                           substeps=scenario['substeps'], disturbance=scenario_disturbance(scenario, params))

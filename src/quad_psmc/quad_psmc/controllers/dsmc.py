@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from ..config import gain_set
 from ..model import QuadParams, wrap_angle
 from .base import ControlOutput, Controller, Preview
 
@@ -47,23 +48,24 @@ class DSMC(Controller):
 
     def __init__(self, params: QuadParams, dt: float = 0.01, gains: dict | None = None):
         super().__init__(params, dt)
-        g = dict(gains or {})
+        # missing gains come from the tuned set (config/controllers/tuned.yaml)
+        g = {**gain_set('tuned', 'dsmc'), **(gains or {})}
         unknown = sorted(set(g) - set(GAIN_KEYS))
         if unknown:
             raise ValueError(f"unknown dsmc gain(s) {unknown}; allowed: {list(GAIN_KEYS)}")
-        self.lam = check_gain_vector('lambda', g.get('lambda', [2, 2, 3, 12, 12, 8]))
-        self.mu = check_gain_vector('mu', g.get('mu', [0.5, 0.5, 0.5, 2, 2, 1]), positive=False)
-        self.sigma = check_gain_vector('sigma', g.get('sigma', [1.5, 1.5, 2, 5, 5, 3]), positive=False)
-        self.eta = float(g.get('eta', 0.05))
+        self.lam = check_gain_vector('lambda', g['lambda'])
+        self.mu = check_gain_vector('mu', g['mu'], positive=False)
+        self.sigma = check_gain_vector('sigma', g['sigma'], positive=False)
+        self.eta = float(g['eta'])
         if not (math.isfinite(self.eta) and self.eta > 0):
             raise ValueError(f"gain 'eta' must be > 0, got {self.eta}")
         if np.any(dt * self.sigma >= 1):
             raise ValueError(f"gain 'sigma' must satisfy 0 <= h sigma < 1 (h = {dt}), got {self.sigma.tolist()}")
-        self.saturate = bool(g.get('saturate', False))
-        self.rate_tau = float(g.get('rate_filter_tau', 0.02))
+        self.saturate = bool(g['saturate'])
+        self.rate_tau = float(g['rate_filter_tau'])
         if not (math.isfinite(self.rate_tau) and self.rate_tau >= 0):
             raise ValueError(f"gain 'rate_filter_tau' must be >= 0, got {self.rate_tau}")
-        self.max_tilt = math.radians(float(g.get('max_tilt_deg', 60.0)))
+        self.max_tilt = math.radians(float(g['max_tilt_deg']))
         if not (0 < self.max_tilt <= math.pi / 2):
             raise ValueError(f"gain 'max_tilt_deg' must be in (0, 90], got {g.get('max_tilt_deg')}")
         self.u_lo, self.u_hi = params.u_min, params.u_max

@@ -24,7 +24,7 @@ from std_msgs.msg import String
 
 from .. import ros_interface as ri
 from ..config import load_params_file, config_dir, quad_params
-from ..disturbances import UncertaintySchedule, WindCoupling
+from ..disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
 from ..model import Plant, QuadParams
 
 ROLES = ('controller', 'trajectory', 'recorder', 'wind')
@@ -51,16 +51,20 @@ class PlantNode(Node):
         self.declare_parameter('step_timeout', 10.0, d('lockstep: max seconds to wait for a step input', 0.1, 3600.0))
         self.declare_parameter('recorder_window', 50, d('steps the plant may run ahead of the recorder', 1, 400,
                                                         integer=True))
-        self.declare_parameter('wind_coupling.force_gain', [0.1, 0.1, 0.1],
+        self.declare_parameter('wind_coupling.force_gain', list(DEFAULT_FORCE_GAIN),
                                d('gust force per m/s of gust velocity (N s/m), world x y z'))
-        self.declare_parameter('wind_coupling.torque_gain', [2e-3, 2e-3, 2e-4],
+        self.declare_parameter('wind_coupling.torque_gain', list(DEFAULT_TORQUE_GAIN),
                                d('gust torque per rad/s of gust rate (N m s), body x y z'))
         self.declare_parameter('uncertainty.mass_window', [0.0, 0.0], d('[t0, t1] of the mass/inertia variation'))
         self.declare_parameter('uncertainty.amplitude', 0.4, d('sinusoid amplitude of the variation', 0.0, 0.99))
         self.declare_parameter('uncertainty.frequency', 0.5, d('sinusoid frequency (rad/s)', 0.0, 100.0))
         self.declare_parameter('uncertainty.du_window', [0.0, 0.0], d('[t0, t1] of the input disturbance'))
         self.declare_parameter('uncertainty.du', [0.0, 0.0, 0.0, 0.0], d('additive input disturbance [T, tx, ty, tz]'))
+        self.declare_parameter('uncertainty.du_after_mixer', False,
+                               d('add du to the rotors\' wrench instead of to the command (see docs)'))
         self.declare_parameter('uncertainty.seed', 0, d('seed for gamma', 0, 2**31 - 1, integer=True))
+        self.declare_parameter('uncertainty.gamma', float('nan'),
+                               d('mass offset gamma; NaN: drawn from U(-0.125, 0.125) with the seed'))
         self.add_on_set_parameters_callback(self._on_set)
 
         g = self.get_parameter
@@ -85,7 +89,9 @@ class PlantNode(Node):
         self.uncertainty = UncertaintySchedule(
             mass_window=tuple(g('uncertainty.mass_window').value), amplitude=g('uncertainty.amplitude').value,
             frequency=g('uncertainty.frequency').value, du_window=tuple(g('uncertainty.du_window').value),
-            du=tuple(g('uncertainty.du').value), seed=g('uncertainty.seed').value)
+            du=tuple(g('uncertainty.du').value), seed=g('uncertainty.seed').value,
+            du_after_mixer=g('uncertainty.du_after_mixer').value,
+            gamma=None if math.isnan(g('uncertainty.gamma').value) else g('uncertainty.gamma').value)
 
         q = ri.STEP_QOS
         self.pub_clock = self.create_publisher(Clock, ri.CLOCK, q)
