@@ -69,6 +69,7 @@ graph_start() {
 # graph_wait OUT : until the plant and the recorder have finished; a node failing first stops the run.
 graph_wait() {
   local out=$1 i pid name rc plant_rc="" rec_rc="" plant_i rec_i
+  local -a exited=()
   for i in "${!GRAPH_NAMES[@]}"; do
     [ "${GRAPH_NAMES[$i]}" = plant ] && plant_i=$i
     [ "${GRAPH_NAMES[$i]}" = recorder ] && rec_i=$i
@@ -76,17 +77,16 @@ graph_wait() {
   while :; do
     for i in "${!GRAPH_PIDS[@]}"; do
       pid=${GRAPH_PIDS[$i]}; name=${GRAPH_NAMES[$i]}
+      [ -n "${exited[$i]:-}" ] && continue
       kill -0 "$pid" 2>/dev/null && continue
-      [ "$i" = "$plant_i" ] && [ -n "$plant_rc" ] && continue
-      [ "$i" = "$rec_i" ] && [ -n "$rec_rc" ] && continue
       rc=0; wait "$pid" 2>/dev/null || rc=$?
+      exited[$i]=$rc
       if [ "$i" = "$plant_i" ]; then plant_rc=$rc
       elif [ "$i" = "$rec_i" ]; then rec_rc=$rc
-      elif [ -z "$plant_rc" ] || [ "$rc" != 0 ]; then
-        if [ -z "$plant_rc" ]; then
-          echo "run_scenario: node '$name' exited with status $rc during the run: $(tail -n 1 "$out/logs/$name.log")" >&2
-          graph_stop; return 1
-        fi
+      elif [ "$rc" != 0 ] && [ -z "$plant_rc" ]; then
+        # a helper node exits 0 only once the plant has announced the end of the run
+        echo "run_scenario: node '$name' exited with status $rc during the run: $(tail -n 1 "$out/logs/$name.log")" >&2
+        graph_stop; return 1
       fi
     done
     if [ -n "$plant_rc" ] && [ "$plant_rc" != 0 ]; then

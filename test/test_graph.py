@@ -111,3 +111,41 @@ def test_run_scenario_rejects_bad_arguments(tmp_path):
     assert r.returncode == 2 and "unknown scenario 'no_such_scenario'" in r.stderr
     r = run_scenario('hover', 'bogus', tmp_path / 'y')
     assert r.returncode == 2 and "unknown mode 'bogus'" in r.stderr
+
+
+@pytest.fixture(scope='module')
+def case2_runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp('case2')
+    runs = {}
+    for name, seed in (('a', 1), ('b', 1), ('c', 2)):
+        r = run_scenario('case2_square_wind', 'dsmc', d / name, '--seed', str(seed))
+        assert r.returncode == 0, r.stderr + r.stdout
+        runs[name] = d / name
+    return runs
+
+
+def test_case2_wind_is_deterministic_per_seed(case2_runs):
+    a, b, c = (read_run(case2_runs[k] / 'bag') for k in 'abc')
+    wa, wb, wc = (x.series[T.WIND] for x in (a, b, c))
+    assert len(wa.t_ns) >= 5000
+    assert np.array_equal(wa.values, wb.values) and np.array_equal(wa.t_ns, wb.t_ns)
+    assert not np.array_equal(wa.values, wc.values)
+    # gusts only inside [10, 30] s (SPEC 6), so before 10 s the seeds agree: zero wind
+    early = wa.t_ns < 10 * 1e9
+    assert np.all(wa.values[early] == 0) and np.all(wc.values[early] == 0)
+    inside = (wa.t_ns > 11e9) & (wa.t_ns < 29e9)
+    assert np.std(wa.values[inside, 0]) > 0.5   # moderate turbulence: sigma_u ~ 3 m/s
+    ma, mb, mc = (json.loads((case2_runs[k] / 'metrics.json').read_text()) for k in 'abc')
+    for key in ('prmse_cm', 'armse_deg', 'cse', 'cee', 'max_position_error_m'):
+        assert ma[key] == mb[key], key
+    assert ma['prmse_cm'] != mc['prmse_cm']
+
+
+def test_case2_graph_equals_in_process(case2_runs):
+    from quad_psmc.scenario import load_scenario
+    from quad_psmc.simulation import run_scenario_in_process
+    s = load_scenario('case2_square_wind')
+    sim = run_scenario_in_process(s, DSMC(QuadParams()))
+    m = json.loads((case2_runs['a'] / 'metrics.json').read_text())
+    assert m['prmse_cm'] == pytest.approx(sim.prmse_cm(), rel=1e-3)
+    assert m['prmse_cm'] > 2.0   # the gusts do move it
