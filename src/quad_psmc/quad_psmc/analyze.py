@@ -83,8 +83,9 @@ def analyze_bag(bag, window=None, params: QuadParams | None = None) -> dict:
         for key in ('deadline_misses',):
             if key in v:
                 out[key] = int(float(v[key]))
-        if 'speed_x_realtime' in v:
-            out['speed_x_realtime'] = float(v['speed_x_realtime'])
+        for key in ('speed_x_realtime', 'wall_time_s', 'startup_s', 'first_step_unix_s'):
+            if key in v:
+                out[key] = float(v[key])
     else:
         skipped['run_status'] = f'no {T.RUN_STATUS} (bag not recorded by quad_psmc, or run cut short)'
     if window is not None:

@@ -28,6 +28,7 @@ from ..disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintyS
 from ..model import Plant, QuadParams
 
 ROLES = ('controller', 'trajectory', 'recorder', 'wind')
+PROCESS_START = time.time()
 
 
 class PlantNode(Node):
@@ -151,6 +152,7 @@ class PlantNode(Node):
                 raise ri.FatalNodeError(f'graph not ready after {limit:.0f} s: waiting for {", ".join(missing)}')
             executor.spin_once(timeout_sec=0.05)
         self.startup_s = time.monotonic() - t0
+        self.first_step_wall = time.time()
         self.get_logger().info(f'graph ready after {self.startup_s:.2f} s ({", ".join(self.wait_for)}); '
                                f'{"real time" if self.realtime else "lockstep"} run of '
                                f'{self.duration:g} s starts')
@@ -238,7 +240,8 @@ class PlantNode(Node):
         self._publish_state(k)  # the final state, so the bag ends on t_N
         values = {'steps': k, 'sim_time_s': k * self.dt, 'wall_time_s': wall,
                   'speed_x_realtime': (k * self.dt / wall) if wall > 0 else math.inf,
-                  'startup_s': self.startup_s, 'deadline_misses': self.misses,
+                  'startup_s': self.startup_s, 'first_step_unix_s': self.first_step_wall,
+                  'process_start_unix_s': PROCESS_START, 'deadline_misses': self.misses,
                   'mode': 'realtime' if self.realtime else 'lockstep',
                   'lockstep_wait_s': self.wait_s, 'lockstep_work_s': self.work_s}
         self.pub_status.publish(ri.make_diagnostics(k * self.dt_ns, 'plant', level, reason, values))
