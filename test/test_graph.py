@@ -42,23 +42,26 @@ def helix_runs(tmp_path_factory):
     return runs
 
 
+def bag_counts(bag):
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return meta, {t['topic_metadata']['name']: t['message_count'] for t in meta['topics_with_message_count']}
+
+
 def test_bag_holds_every_contract_topic_with_sim_stamps(helix_runs):
-    data = read_run(helix_runs[0] / 'bag')
+    bag = helix_runs[0] / 'bag'
+    data = read_run(bag)
     n = int(HELIX['duration'] / 0.01)
-    counts = data.counts
-    # one message per step on each step topic; the plant also publishes the final state t_N
-    assert counts[T.POSE] == n + 1
-    for topic in (T.CMD, T.ATT_REF, T.APPLIED, T.CTRL_STATUS):
-        assert n <= counts[topic] <= n + 1, topic
-    assert counts[T.REF_POSE] >= n + 1
+    meta, counts = bag_counts(bag)
+    assert meta['storage_identifier'] == 'mcap' and meta['version'] == 8
+    assert len(meta['relative_file_paths']) >= int(HELIX['duration'])   # 1 s segments
+    # exactly one message per step on each step topic: a run's bag is deterministic
+    for topic in (T.POSE, T.TWIST, T.CLOCK, T.CMD, T.ATT_REF, T.APPLIED, T.CTRL_STATUS):
+        assert counts[topic] == n, topic
+    assert counts[T.REF_POSE] >= n
     assert counts[T.RUN_STATUS] == 1 and data.run_status['message'] == 'finished'
     for topic in (T.POSE, T.CMD, T.APPLIED, T.ATT_REF):
         t = data.series[topic].t_ns
         assert t[0] == 0 and np.all(np.diff(t) == 10_000_000), topic  # every step, sim time, no gaps
-    meta = yaml.safe_load((helix_runs[0] / 'bag' / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    assert meta['storage_identifier'] == 'mcap'
-    assert {t['topic_metadata']['name'] for t in meta['topics_with_message_count']} >= {
-        T.CLOCK, T.POSE, T.TWIST, T.REF_POSE, T.CMD, T.ATT_REF}
 
 
 def test_same_seed_gives_identical_bags_and_metrics(helix_runs):
@@ -66,7 +69,8 @@ def test_same_seed_gives_identical_bags_and_metrics(helix_runs):
     for key in ('prmse_cm', 'armse_deg', 'cse', 'cee', 'max_position_error_m', 'steps'):
         assert a[key] == b[key], key  # bit for bit
     da, db = (read_run(r / 'bag') for r in helix_runs)
-    for topic in (T.POSE, T.CMD, T.APPLIED):
+    assert bag_counts(helix_runs[0] / 'bag')[1] == bag_counts(helix_runs[1] / 'bag')[1]
+    for topic in da.series:
         assert np.array_equal(da.series[topic].values, db.series[topic].values), topic
 
 
@@ -93,7 +97,7 @@ def test_metrics_json_has_the_contract_keys(helix_runs):
         assert key in m
     assert len(m['cse']) == 4 and len(m['cee']) == 4
     assert set(m['compute_time_ms']) == {'mean', 'p50', 'p99', 'max'}
-    assert m['steps'] == 601 and m['prmse_cm'] < 1.0
+    assert m['steps'] == 600 and m['prmse_cm'] < 1.0
     assert 0 < m['compute_time_ms']['p50'] < 20
 
 

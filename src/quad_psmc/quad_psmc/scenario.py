@@ -178,7 +178,7 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
     for k in WIND_COUPLING_KEYS:
         if k in wind:
             plant[f'wind_coupling.{k}'] = wind.pop(k)
-    traj = {'kind': s['trajectory']['kind'], 'dt': dt, 'preview.points': preview_points,
+    traj = {'kind': s['trajectory']['kind'], 'dt': dt, 'duration': s['duration'], 'preview.points': preview_points,
             'preview.step': preview_step}
     for k, v in s['trajectory'].items():
         if k in ('origin', 'yaw'):
@@ -202,7 +202,8 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
     if 'wind' in s:
         wind['seed'] = s['seed']
         wind['dt'] = dt
-        _params_file(pdir / 'wind.yaml', {'exit_on_finish': True, **{f'dryden.{k}': v for k, v in wind.items()}})
+        _params_file(pdir / 'wind.yaml', {'exit_on_finish': True, 'duration': s['duration'],
+                                          **{f'dryden.{k}': v for k, v in wind.items()}})
     resolved = dict(s, mode=mode, realtime=realtime)
     (out / 'scenario.yaml').write_text(yaml.safe_dump(resolved, sort_keys=False))
     return ['plant'] + nodes

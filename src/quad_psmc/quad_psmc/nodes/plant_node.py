@@ -237,7 +237,9 @@ class PlantNode(Node):
             reason, level = str(exc), ri.DIAG_ERROR
             self.exit_code = 1
         wall = time.monotonic() - t_start
-        self._publish_state(k)  # the final state, so the bag ends on t_N
+        if self.applied is not None:  # the last step's applied wrench (no state t_N: nothing answers it)
+            self.pub_applied.publish(ri.make_wrench(*self.applied))
+            self.applied = None
         values = {'steps': k, 'sim_time_s': k * self.dt, 'wall_time_s': wall,
                   'speed_x_realtime': (k * self.dt / wall) if wall > 0 else math.inf,
                   'startup_s': self.startup_s, 'first_step_unix_s': self.first_step_wall,

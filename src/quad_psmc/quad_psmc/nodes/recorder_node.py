@@ -3,9 +3,10 @@
 Messages are taken raw (no deserialization) and written with their own header stamp, i.e.
 simulation time, as the bag timestamp. The recorder tells the plant on /sil/recorder/progress
 the last step it holds completely (every step topic has reached it), which bounds how far the
-plant may run ahead, so a slow disk can never make the bag lose samples. On the plant's final
-run status (or SIGINT/SIGTERM) it closes the bag: metadata.yaml is written and the bag is
-readable by ``ros2 bag info``.
+plant may run ahead, so a slow disk can never make the bag lose samples. The bag is split into
+closed files of ``segment_s`` simulated seconds (``bag_0.mcap``, ...; see bag_writer.py), so a
+recorder killed with SIGKILL loses at most the open segment. On the plant's final run status
+(or SIGINT/SIGTERM) it closes the bag, readable by ``ros2 bag info``.
 """
 from __future__ import annotations
 
@@ -15,11 +16,10 @@ from pathlib import Path
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
 from std_msgs.msg import String
 
 from .. import ros_interface as ri
+from ..bag_writer import STORAGE, SegmentedBagWriter
 
 #: Topics that carry one message per step; the progress watermark is the minimum over them.
 STEP_TOPICS = (ri.POSE, ri.TWIST, ri.REF_POSE, ri.CMD, ri.ATT_REF, ri.APPLIED, ri.CTRL_STATUS)
@@ -47,11 +47,12 @@ class RecorderNode(Node):
                                  read_only=True))
         self.declare_parameter('progress_every', 10, d('steps between progress messages', 1, 1000, integer=True))
         self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
+        self.declare_parameter('segment_s', 1.0, d('simulated seconds per bag file (the most a crash can lose)',
+                                                   0.1, 3600.0, read_only=True))
         g = self.get_parameter
         storage = g('storage').value
-        plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
-        if storage not in plugins:
-            raise ValueError(f"'storage' must be one of {', '.join(plugins)}, got '{storage}'")
+        if storage not in STORAGE:
+            raise ValueError(f"'storage' must be one of {', '.join(STORAGE)}, got '{storage}'")
         topics = list(g('topics').value)
         unknown = [t for t in topics if t not in ri.BAG_TOPICS]
         if unknown:
@@ -64,20 +65,16 @@ class RecorderNode(Node):
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self.dt_ns = int(round(g('dt').value * ri.NS))
         self.progress_every = int(g('progress_every').value)
-        typestore = get_typestore(Stores.ROS2_JAZZY)
-        self.writer = Writer(self.out, version=8, storage_plugin=plugins[storage])
-        self.writer.open()
+        self.writer = SegmentedBagWriter(self.out, {t: ri.BAG_TOPICS[t] for t in topics}, storage,
+                                         int(round(g('segment_s').value * ri.NS)))
         self.closed = False
         self.last = {}
         self.step_topics = [t for t in STEP_TOPICS if t in topics]
-        self.counts = dict.fromkeys(topics, 0)
         self.subs = {}
         for topic in topics:
-            msgtype = ri.BAG_TOPICS[topic]
-            conn = self.writer.add_connection(topic, msgtype, typestore=typestore)
             qos = ri.LATCHED_QOS if topic == ri.RUN_STATUS else RECORD_QOS
             self.subs[topic] = self.create_subscription(
-                _msg_class(msgtype), topic, self._writer_cb(topic, conn), qos, raw=True)
+                _msg_class(ri.BAG_TOPICS[topic]), topic, self._writer_cb(topic), qos, raw=True)
         self.pub_progress = self.create_publisher(String, ri.RECORDER_PROGRESS, ri.STEP_QOS)
         self.required = [t for t in g('require').value if t in self.subs]
         self.reported = -1
@@ -92,16 +89,14 @@ class RecorderNode(Node):
             self._ready_pub = ri.announce_ready(self, 'recorder', output=str(self.out))
             self.timer.cancel()
 
-    def _writer_cb(self, topic, conn):
+    def _writer_cb(self, topic):
         is_step = topic in self.step_topics
         write = self.writer.write
         last = self.last
-        counts = self.counts
 
         def cb(data):
             ns = ri.raw_stamp_ns(data)
-            write(conn, ns, data)
-            counts[topic] += 1
+            write(topic, ns, data)
             if is_step:
                 last[topic] = ns
                 self._progress()
@@ -120,6 +115,8 @@ class RecorderNode(Node):
         finished = self.final_ns is not None and (step >= self.final_ns // self.dt_ns - 1 or not self.step_topics)
         if step - self.reported >= self.progress_every or finished:
             self.reported = step
+            if step >= 0:
+                self.writer.advance(step * self.dt_ns)
             self.pub_progress.publish(String(data=json.dumps({'step': step, 'finished': finished})))
         if finished and not self.done:
             self.close()
@@ -129,7 +126,7 @@ class RecorderNode(Node):
         if not self.closed:
             self.closed = True
             self.writer.close()
-            summary = ', '.join(f'{t} {n}' for t, n in self.counts.items())
+            summary = ', '.join(f'{t} {n}' for t, n in self.writer.counts.items())
             self.get_logger().info(f'bag closed: {self.out} ({summary})')
 
 

@@ -32,6 +32,8 @@ class TrajectoryNode(Node):
         self.declare_parameter('preview.points', 16, d('samples in the preview, row 0 = current step', 1, 500,
                                                        integer=True, read_only=True))
         self.declare_parameter('preview.step', 0.01, d('time between preview samples (s)', 1e-3, 1.0, read_only=True))
+        self.declare_parameter('duration', 0.0, d('run length (s): nothing is published past it (0: unbounded)',
+                                                  0.0, 86400.0, read_only=True))
         self.declare_parameter('lead_steps', 50, d('steps published ahead of /clock', 1, 400, integer=True,
                                                    read_only=True))
         for kind in TRAJECTORIES:
@@ -47,6 +49,8 @@ class TrajectoryNode(Node):
         self.n_preview = int(g('preview.points').value)
         self.preview_step = float(g('preview.step').value)
         self.lead = int(g('lead_steps').value)
+        n = int(round(g('duration').value * ri.NS)) // self.dt_ns
+        self.last_k = n - 1 if n > 0 else None
         self.pub_ref = self.create_publisher(PoseStamped, ri.REF_POSE, ri.STEP_QOS)
         self.pub_preview = self.create_publisher(Float64MultiArray, ri.PREVIEW, ri.STEP_QOS)
         self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS)
@@ -61,6 +65,8 @@ class TrajectoryNode(Node):
             self.timer.cancel()
 
     def _publish_until(self, k_last):
+        if self.last_k is not None:
+            k_last = min(k_last, self.last_k)
         while self.next_k <= k_last:
             k = self.next_k
             ns = k * self.dt_ns

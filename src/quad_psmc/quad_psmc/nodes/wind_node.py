@@ -22,6 +22,8 @@ class WindNode(Node):
     def __init__(self):
         super().__init__('wind')
         d = ri.describe
+        self.declare_parameter('duration', 0.0, d('run length (s): nothing is published past it (0: unbounded)',
+                                                  0.0, 86400.0, read_only=True))
         self.declare_parameter('lead_steps', 50, d('steps published ahead of /clock', 1, 400, integer=True,
                                                    read_only=True))
         self.declare_parameter('exit_on_finish', False, d('exit when the plant reports the run finished'))
@@ -35,6 +37,8 @@ class WindNode(Node):
         self.model = DrydenWind(DrydenParams.from_dict(values))
         self.dt_ns = int(round(self.model.params.dt * ri.NS))
         self.lead = int(self.get_parameter('lead_steps').value)
+        n = int(round(self.get_parameter('duration').value * ri.NS)) // self.dt_ns
+        self.last_k = n - 1 if n > 0 else None
         self.pub = self.create_publisher(TwistStamped, ri.WIND, ri.STEP_QOS)
         self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS)
         self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS)
@@ -54,6 +58,8 @@ class WindNode(Node):
             self.done = True
 
     def _publish_until(self, k_last):
+        if self.last_k is not None:
+            k_last = min(k_last, self.last_k)
         while self.next_k <= k_last:
             g = self.model.step()
             self.pub.publish(ri.make_twist(self.next_k * self.dt_ns, g[:3], g[3:]))
