@@ -4,8 +4,11 @@
 
 GRAPH_PIDS=()
 GRAPH_NAMES=()
+GRAPH_PARAMS=("${GRAPH_PARAMS[@]}")  # NODE:NAME:=VALUE overrides, set by the caller
 GRAPH_DOMAIN_LOCK=""
 GRAPH_KILLED=0
+GRAPH_WATCHDOG_S=${GRAPH_WATCHDOG_S:-2}    # a SIGSTOPped node is detected within this (+0.1 s)
+GRAPH_HEARTBEAT_S=${GRAPH_HEARTBEAT_S:-5}  # a hung plant is detected within this (+1 s)
 
 # Pick a free ROS_DOMAIN_ID (1..100) unless one is set, so parallel runs never cross-talk.
 graph_claim_domain() {
@@ -29,16 +32,37 @@ graph_claim_domain() {
   echo "run_scenario: no free ROS_DOMAIN_ID in 1..100 (see $dir)" >&2; return 1
 }
 
+_graph_index_of() {
+  local i
+  for i in "${!GRAPH_NAMES[@]}"; do if [ "${GRAPH_NAMES[$i]}" = "$1" ]; then echo "$i"; fi; done
+  return 0
+}
+
+# _graph_wait_exit PID SECONDS: true once PID is gone
+_graph_wait_exit() {
+  local deadline=$((SECONDS + $2))
+  while kill -0 "$1" 2>/dev/null && [ $SECONDS -lt "$deadline" ]; do sleep 0.05; done
+  ! kill -0 "$1" 2>/dev/null
+}
+
 graph_stop() {
-  local i pid deadline
+  local i pid p r
+  [ ${#GRAPH_PIDS[@]} -eq 0 ] && { _graph_release_domain; return 0; }
+  for pid in "${GRAPH_PIDS[@]}"; do kill -CONT "$pid" 2>/dev/null || true; done  # a SIGSTOPped node
+  # The plant first: it publishes the run's end (with the reason) and the recorder, which
+  # waits for that, then closes the bag by itself.
+  p=$(_graph_index_of plant); r=$(_graph_index_of recorder)
+  if [ -n "$p" ] && kill -0 "${GRAPH_PIDS[$p]}" 2>/dev/null; then
+    kill -INT "${GRAPH_PIDS[$p]}" 2>/dev/null || true
+    _graph_wait_exit "${GRAPH_PIDS[$p]}" 5 || true
+  fi
+  [ -n "$r" ] && { _graph_wait_exit "${GRAPH_PIDS[$r]}" 3 || true; }
   for pid in "${GRAPH_PIDS[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
-  deadline=$((SECONDS + 5))
   for i in "${!GRAPH_PIDS[@]}"; do
     pid=${GRAPH_PIDS[$i]}
-    while kill -0 "$pid" 2>/dev/null && [ $SECONDS -lt $deadline ]; do sleep 0.05; done
-    if kill -0 "$pid" 2>/dev/null; then
-      kill -TERM "$pid" 2>/dev/null || true; sleep 1
-      if kill -0 "$pid" 2>/dev/null; then
+    if ! _graph_wait_exit "$pid" 5; then
+      kill -TERM "$pid" 2>/dev/null || true
+      if ! _graph_wait_exit "$pid" 2; then
         kill -KILL "$pid" 2>/dev/null || true; GRAPH_KILLED=1
         echo "run_scenario: ${GRAPH_NAMES[$i]} did not stop; killed" >&2
       fi
@@ -48,18 +72,30 @@ graph_stop() {
   GRAPH_PIDS=()
   # A SIGKILLed FastDDS participant leaves shared-memory segments behind.
   if [ "$GRAPH_KILLED" = 1 ] && command -v fastdds >/dev/null 2>&1; then fastdds shm clean >/dev/null 2>&1 || true; fi
+  _graph_release_domain
+}
+
+_graph_release_domain() {
   if [ -n "$GRAPH_DOMAIN_LOCK" ]; then rm -rf "$GRAPH_DOMAIN_LOCK"; GRAPH_DOMAIN_LOCK=""; fi
 }
 
-graph_on_signal() { echo "run_scenario: interrupted; stopping the graph" >&2; graph_stop; exit 130; }
+graph_on_signal() {
+  set +e   # the clean-up must run to its end whatever a killed helper command returns
+  echo "run_scenario: interrupted; stopping the graph" >&2
+  graph_stop
+  exit 130
+}
 
 # graph_start OUT NODE... : start each node with its parameter file, logs in OUT/logs/.
 graph_start() {
   local out=$1 node; shift
-  trap graph_stop EXIT
+  trap 'set +e; graph_stop' EXIT
   trap graph_on_signal INT TERM
+  local p; local -a extra
   for node in "$@"; do
-    ros2 run quad_psmc "$node" --ros-args --params-file "$out/params/$node.yaml" -r __node:="$node" \
+    extra=()
+    for p in "${GRAPH_PARAMS[@]}"; do [ "${p%%:*}" = "$node" ] && extra+=(-p "${p#*:}"); done
+    ros2 run quad_psmc "$node" --ros-args --params-file "$out/params/$node.yaml" -r __node:="$node" "${extra[@]}" \
       > "$out/logs/$node.log" 2>&1 < /dev/null &
     GRAPH_PIDS+=($!)
     GRAPH_NAMES+=("$node")
@@ -74,13 +110,29 @@ graph_wait() {
     [ "${GRAPH_NAMES[$i]}" = plant ] && plant_i=$i
     [ "${GRAPH_NAMES[$i]}" = recorder ] && rec_i=$i
   done
+  local -a stopped_since=()
+  local hb="$out/logs/plant.heartbeat" age state
   while :; do
     for i in "${!GRAPH_PIDS[@]}"; do
       pid=${GRAPH_PIDS[$i]}; name=${GRAPH_NAMES[$i]}
       [ -n "${exited[$i]:-}" ] && continue
-      kill -0 "$pid" 2>/dev/null && continue
+      if kill -0 "$pid" 2>/dev/null; then
+        # watchdog: a node stopped (SIGSTOP, state T) for more than GRAPH_WATCHDOG_S seconds
+        state=$(awk '{print $3}' "/proc/$pid/stat" 2>/dev/null || true)
+        if [ "$state" = T ]; then
+          [ -z "${stopped_since[$i]:-}" ] && stopped_since[$i]=$SECONDS
+          if [ $((SECONDS - stopped_since[i])) -ge "$GRAPH_WATCHDOG_S" ]; then
+            echo "run_scenario: node '$name' is stopped (SIGSTOP?) for ${GRAPH_WATCHDOG_S} s; stopping the run" >&2
+            graph_stop; return 1
+          fi
+        else
+          stopped_since[$i]=""
+        fi
+        continue
+      fi
       rc=0; wait "$pid" 2>/dev/null || rc=$?
       exited[$i]=$rc
+      [ "$rc" -ge 128 ] && GRAPH_KILLED=1   # died by a signal: its DDS shared memory is left behind
       if [ "$i" = "$plant_i" ]; then plant_rc=$rc
       elif [ "$i" = "$rec_i" ]; then rec_rc=$rc
       elif [ "$rc" != 0 ] && [ -z "$plant_rc" ]; then
@@ -100,6 +152,16 @@ graph_wait() {
       graph_stop; return 1
     fi
     if [ -n "$plant_rc" ] && [ -n "$rec_rc" ]; then graph_stop; return 0; fi
-    sleep 0.1
+    # watchdog: a plant that is alive but no longer beats (hung)
+    if [ -z "$plant_rc" ] && [ -f "$hb" ]; then
+      # (commands here may be hit by the Ctrl-C meant for the graph: never let that end the script)
+      age=$(stat -c %Y "$hb" 2>/dev/null || true)
+      [ -n "$age" ] && age=$(( $(date +%s) - age )) || age=0
+      if [ "$age" -ge "$GRAPH_HEARTBEAT_S" ]; then
+        echo "run_scenario: plant unresponsive (no heartbeat for ${age} s); stopping the run" >&2
+        graph_stop; return 1
+      fi
+    fi
+    sleep 0.1 || true
   done
 }

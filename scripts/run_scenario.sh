@@ -1,21 +1,29 @@
 #!/usr/bin/env bash
 # Run one scenario in the ROS 2 node graph (no launch files) and analyse its bag.
 #   scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime] [--gain-set S]
+#                           [--param NODE:NAME:=VALUE ...]
 # SCENARIO: a name from config/scenarios/ or a path to a .yaml; MODE: dsmc | nmpc | psmc.
+# --param overrides one ROS parameter of one node, e.g. --param controller:dsmc.saturate:=true.
 # Leaves DIR/bag/ (rosbag2, MCAP), DIR/metrics.json, DIR/params/ (the exact node parameters),
 # DIR/logs/ (one log per node). Default DIR: bags/<scenario>-<mode>-<seed>.
 # Every process started here is stopped on exit, Ctrl-C or a failing node.
 set -eo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; }
 
 SCENARIO="" MODE="" SEED="" OUT="" REALTIME="" GAINSET=""
+GRAPH_PARAMS=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --seed) SEED="${2:?--seed needs a value}"; shift 2;;
     --out) OUT="${2:?--out needs a value}"; shift 2;;
     --realtime) REALTIME=1; shift;;
     --gain-set) GAINSET="${2:?--gain-set needs a value}"; shift 2;;
+    --param)
+      case "${2:-}" in
+        plant:*:=*|trajectory:*:=*|controller:*:=*|recorder:*:=*|wind:*:=*) GRAPH_PARAMS+=("$2");;
+        *) echo "run_scenario: --param needs NODE:NAME:=VALUE with NODE one of plant, trajectory, controller, recorder, wind" >&2; exit 2;;
+      esac; shift 2;;
     -h|--help) usage; exit 0;;
     -*) echo "run_scenario: unknown option '$1'" >&2; usage >&2; exit 2;;
     *) if [ -z "$SCENARIO" ]; then SCENARIO="$1"; elif [ -z "$MODE" ]; then MODE="$1";
@@ -34,10 +42,12 @@ name="$(basename "${SCENARIO%.yaml}")"
 OUT="${OUT:-$ROOT/bags/$name-$MODE-${SEED:-0}}"
 mkdir -p "$OUT/logs"
 OUT="$(cd "$OUT" && pwd)"
+rm -f "$OUT"/logs/* "$OUT/metrics.json"   # a previous run's logs, heartbeat and metrics
 
 # shellcheck source=scripts/lib_graph.sh
 source "$ROOT/scripts/lib_graph.sh"
 graph_claim_domain
+echo "$ROS_DOMAIN_ID" > "$OUT/logs/ros_domain_id"
 
 extra=()
 [ -n "$SEED" ] && extra+=(--seed "$SEED")

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import struct
 import sys
 import traceback
@@ -16,6 +17,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy.signals
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -189,13 +192,31 @@ class FatalNodeError(RuntimeError):
         self.code = code
 
 
+_STOP = {'signal': None}
+
+
+def _terminate(signum, frame):
+    _STOP['signal'] = signal.Signals(signum).name
+
+
+def stop_requested():
+    """The name of the signal (SIGINT/SIGTERM) that asked this node to stop, else None."""
+    return _STOP['signal']
+
+
 def run_node(factory, prog: str, args=None) -> int:
     """The five-line main of every node: init, build, spin, clean shutdown, exit code.
 
-    Configuration errors become one line on stderr and exit code 2; faults during the run
-    (FatalNodeError) exit with their code. ``node.exit_code`` (if set) is the normal exit code.
+    Configuration errors (bad parameters, files, modes) become one line on stderr and exit
+    code 2; faults during the run (FatalNodeError) exit with their code; anything else is a bug:
+    one line (the traceback with QUAD_PSMC_DEBUG=1) and exit code 70. SIGINT and SIGTERM raise
+    KeyboardInterrupt in the node's own code (rclpy's handler would shut the context down first),
+    so a node can still publish its last word and close its files.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    # explicitly: a node started in the background of a script inherits SIGINT ignored
+    signal.signal(signal.SIGINT, _terminate)
+    signal.signal(signal.SIGTERM, _terminate)
     node = None
     code = 0
     try:
@@ -205,10 +226,10 @@ def run_node(factory, prog: str, args=None) -> int:
         if hasattr(node, 'run'):
             node.run(executor)
         else:
-            while rclpy.ok() and not getattr(node, 'done', False):
-                executor.spin_once(timeout_sec=0.2)
+            while rclpy.ok() and not getattr(node, 'done', False) and not stop_requested():
+                executor.spin_once(timeout_sec=0.1)
         code = getattr(node, 'exit_code', 0)
-    except (ConfigError, ValueError) as exc:
+    except (ConfigError, ValueError, ParameterException, InvalidParameterTypeException) as exc:
         print(f'{prog}: error: {exc}', file=sys.stderr)
         code = 2
     except FatalNodeError as exc:
@@ -223,6 +244,7 @@ def run_node(factory, prog: str, args=None) -> int:
               file=sys.stderr)
         code = 70
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the clean-up short
         if node is not None:
             if hasattr(node, 'close'):
                 node.close()

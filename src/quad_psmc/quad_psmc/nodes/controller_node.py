@@ -25,10 +25,15 @@ from ..controllers.base import Preview
 
 
 def resample(ref: Preview, n: int, step: float) -> Preview:
-    """The reference at t0 + j*step, j < n: rows sliced when the spacing matches, else
-    interpolated (held past the preview's end)."""
-    if len(ref) >= n and (n == 1 or abs((ref.t[1] - ref.t[0]) - step) < 1e-9):
-        return Preview(ref.t[:n], ref.pos[:n], ref.vel[:n], ref.acc[:n], ref.yaw[:n], ref.yaw_rate[:n])
+    """The reference at t0 + j*step, j < n. Rows are picked when ``step`` is a whole multiple of
+    the preview's spacing (exact); otherwise interpolated, and held past the preview's end."""
+    if len(ref) > 1:
+        m = step / (ref.t[1] - ref.t[0])
+        if abs(m - round(m)) < 1e-6 and round(m) >= 1 and (n - 1) * round(m) < len(ref):
+            idx = slice(0, (n - 1) * round(m) + 1, round(m))
+            return Preview(ref.t[idx], ref.pos[idx], ref.vel[idx], ref.acc[idx], ref.yaw[idx], ref.yaw_rate[idx])
+    elif n == 1:
+        return ref
     ts = ref.t[0] + step * np.arange(n)
 
     def interp(a):
@@ -46,6 +51,9 @@ class ControllerNode(Node):
                                                       read_only=True))
         self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
         self.declare_parameter('exit_on_finish', False, d('exit when the plant reports the run finished'))
+        self.declare_parameter('fault_injection.nan_command_at', -1.0,
+                               d('test hook: publish a NaN command at this sim time (s), bypassing every guard; '
+                                 '-1: off', -1.0, 86400.0))
         defaults = load_params_file(config_dir() / 'quadrotor.yaml')
         for key, value in defaults.items():
             self.declare_parameter(key, float(value), d(f'model parameter {key} (SI)', read_only=True))
@@ -166,6 +174,9 @@ class ControllerNode(Node):
             if not (np.all(np.isfinite(u)) and np.all(np.isfinite(att))):
                 u, att, level, message = self._safe(x), np.zeros(3), ri.DIAG_ERROR, 'controller output non-finite'
         dt_ms = (time.perf_counter() - t0) * 1e3
+        inject = self.get_parameter('fault_injection.nan_command_at').value
+        if 0 <= inject <= ns / ri.NS:
+            u = np.full(4, np.nan)
         self.pub_cmd.publish(ri.make_wrench(ns, u))
         self.pub_att.publish(ri.make_vector3(ns, att))
         values = {'mode': self.mode, 'compute_time_ms': dt_ms, 'safe_holds': self.safe_holds}

@@ -49,7 +49,9 @@ class PlantNode(Node):
         self.declare_parameter('wait_for', ['controller', 'trajectory'],
                                d(f'roles that must be ready before step 0, of {list(ROLES)}', read_only=True))
         self.declare_parameter('start_timeout', 120.0, d('max seconds to wait for the graph', 1.0, 3600.0))
-        self.declare_parameter('step_timeout', 10.0, d('lockstep: max seconds to wait for a step input', 0.1, 3600.0))
+        self.declare_parameter('step_timeout', 5.0, d('lockstep: max seconds to wait for a step input', 0.1, 3600.0))
+        self.declare_parameter('heartbeat_file', '', d('file touched every 0.5 s (wall) while the plant runs; '
+                                                       'the run script\'s watchdog reads it', read_only=True))
         self.declare_parameter('recorder_window', 50, d('steps the plant may run ahead of the recorder', 1, 400,
                                                         integer=True))
         self.declare_parameter('wind_coupling.force_gain', list(DEFAULT_FORCE_GAIN),
@@ -82,6 +84,8 @@ class PlantNode(Node):
         self.plant.set_paper_state(x0)
         self.realtime = bool(g('realtime').value)
         self.recorder_window = int(g('recorder_window').value)
+        self.heartbeat = g('heartbeat_file').value or None
+        self._beat_at = 0.0
         self.wait_for = list(g('wait_for').value)
         bad = [r for r in self.wait_for if r not in ROLES]
         if bad:
@@ -105,10 +109,11 @@ class PlantNode(Node):
         self.ready: dict[str, dict] = {}
         self.recorder_step = -1
         self.recorder_finished = False
-        self.create_subscription(WrenchStamped, ri.CMD, self._on_cmd, q)
-        self.create_subscription(ri.TwistStamped, ri.WIND, self._on_wind, q)
+        self.input_subs = {
+            'controller': self.create_subscription(WrenchStamped, ri.CMD, self._on_cmd, q),
+            'wind': self.create_subscription(ri.TwistStamped, ri.WIND, self._on_wind, q),
+            'recorder': self.create_subscription(String, ri.RECORDER_PROGRESS, self._on_progress, q)}
         self.create_subscription(String, ri.READY, self._on_ready, ri.LATCHED_QOS)
-        self.create_subscription(String, ri.RECORDER_PROGRESS, self._on_progress, q)
         self.exit_code = 0
         self.misses = 0
         self.last_u = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
@@ -140,17 +145,29 @@ class PlantNode(Node):
         self.recorder_step = max(self.recorder_step, int(info.get('step', -1)))
         self.recorder_finished = self.recorder_finished or bool(info.get('finished'))
 
+    def _beat(self):
+        now = time.monotonic()
+        if self.heartbeat and now - self._beat_at > 0.5:
+            self._beat_at = now
+            with open(self.heartbeat, 'w') as f:
+                f.write(f'{time.time():.3f}\n')
+
     # -- the run ------------------------------------------------------------------------------------
     def _wait_for_graph(self, executor):
         t0 = time.monotonic()
         limit = float(self.get_parameter('start_timeout').value)
         while True:
-            missing = [r for r in self.wait_for if r not in self.ready]
+            # every role announced itself, and this node's own inputs from them are matched too
+            missing = [r for r in self.wait_for if r not in self.ready
+                       or (r in self.input_subs and self.input_subs[r].get_publisher_count() == 0)]
             if not missing and (self.pub_pose.get_subscription_count() > 0 or 'controller' not in self.wait_for):
                 break
             if time.monotonic() - t0 > limit:
                 raise ri.FatalNodeError(f'graph not ready after {limit:.0f} s: waiting for {", ".join(missing)}')
+            if ri.stop_requested():
+                raise ri.FatalNodeError(f'{ri.stop_requested()} before the run started', code=130)
             executor.spin_once(timeout_sec=0.05)
+            self._beat()
         self.startup_s = time.monotonic() - t0
         self.first_step_wall = time.time()
         self.get_logger().info(f'graph ready after {self.startup_s:.2f} s ({", ".join(self.wait_for)}); '
@@ -184,12 +201,16 @@ class PlantNode(Node):
         t = k * self.dt
         kwargs = {}
         wind = self.winds.pop(ns, None)
+        if wind is not None and not all(math.isfinite(v) for v in wind):
+            raise ri.FatalNodeError(f'non-finite wind sample {list(wind)} at step {k} (t={t:.2f} s) '
+                                    f'from wind ({ri.WIND})')
         if wind is not None:
             kwargs['force'], kwargs['torque'] = self.coupling.wrench(wind)
         if self.uncertainty.active:
             kwargs.update(self.uncertainty.at(t, self.params.m, (self.params.Ix, self.params.Iy, self.params.Iz)))
         if not np.all(np.isfinite(u)):
-            raise ri.FatalNodeError(f'non-finite command {u.tolist()} at step {k} (t={t:.2f} s)')
+            raise ri.FatalNodeError(f'non-finite command {u.tolist()} at step {k} (t={t:.2f} s) '
+                                    f'from controller ({ri.CMD})')
         self.applied = (ns, self.plant.step(u, **kwargs))
         self.last_u = u
 
@@ -203,13 +224,18 @@ class PlantNode(Node):
         t_mark = t_start
         try:
             while self.n_steps is None or k < self.n_steps:
+                if ri.stop_requested():
+                    raise ri.FatalNodeError(f'stopped by {ri.stop_requested()} at step {k}', code=130)
                 ns = k * self.dt_ns
+                self._beat()
                 self._publish_state(k)
                 if self.realtime:
                     deadline = t_start + (k + 1) * self.dt
                     while ns not in self.cmds and time.monotonic() < deadline:
                         executor.spin_once(timeout_sec=max(0.0, deadline - time.monotonic()))
                     u = self.cmds.pop(ns, None)
+                    for late in [s for s in self.cmds if s < ns]:
+                        del self.cmds[late]
                     if u is None:
                         self.misses += 1
                         u = self.last_u
@@ -223,11 +249,14 @@ class PlantNode(Node):
                         missing = self._missing(ns, k)
                         if not missing:
                             break
+                        if ri.stop_requested():
+                            raise ri.FatalNodeError(f'stopped by {ri.stop_requested()} at step {k}', code=130)
                         if time.monotonic() - t_wait > step_timeout:
                             who = ', '.join(f'{role} ({topic})' for role, topic in missing)
                             raise ri.FatalNodeError(f'lockstep stalled at step {k} (t={k * self.dt:.2f} s): '
                                                     f'no input from {who} within {step_timeout:g} s')
-                        executor.spin_once(timeout_sec=step_timeout)
+                        executor.spin_once(timeout_sec=0.1)
+                        self._beat()
                     u = self.cmds.pop(ns)
                     t_mark = time.monotonic()
                     self.wait_s += t_mark - t_wait
@@ -235,7 +264,7 @@ class PlantNode(Node):
                 k += 1
         except (ri.FatalNodeError, FloatingPointError) as exc:
             reason, level = str(exc), ri.DIAG_ERROR
-            self.exit_code = 1
+            self.exit_code = getattr(exc, 'code', 1)
         wall = time.monotonic() - t_start
         if self.applied is not None:  # the last step's applied wrench (no state t_N: nothing answers it)
             self.pub_applied.publish(ri.make_wrench(*self.applied))
@@ -253,14 +282,16 @@ class PlantNode(Node):
             f'waited {self.wait_s:.2f} s for inputs, worked {self.work_s:.2f} s')
         self._linger(executor)
         if level != ri.DIAG_OK:
-            raise ri.FatalNodeError(reason, code=1)
+            raise ri.FatalNodeError(reason, code=self.exit_code)
 
     def _linger(self, executor):
         """Keep the latched run status alive until the recorder has it (or briefly)."""
         t0 = time.monotonic()
         limit = 10.0 if 'recorder' in self.wait_for else 0.5
-        while time.monotonic() - t0 < limit and not self.recorder_finished:
+        while time.monotonic() - t0 < limit and not self.recorder_finished and not (
+                ri.stop_requested() and time.monotonic() - t0 > 2.0):
             executor.spin_once(timeout_sec=0.05)
+            self._beat()
 
 
 def main(args=None):

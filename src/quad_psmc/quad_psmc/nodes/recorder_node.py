@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import time
 from pathlib import Path
 
 from rclpy.node import Node
@@ -42,12 +43,12 @@ class RecorderNode(Node):
         self.declare_parameter('storage', 'mcap', d('storage plugin: mcap | sqlite3', read_only=True))
         self.declare_parameter('overwrite', False, d('replace an existing bag directory', read_only=True))
         self.declare_parameter('topics', list(ri.BAG_TOPICS), d('topics to record', read_only=True))
-        self.declare_parameter('require', list(STEP_TOPICS[:4]),
-                               d('topics whose publishers must be matched before announcing ready',
-                                 read_only=True))
+        self.declare_parameter('require', ['all'],
+                               d("topics whose publishers must be matched before announcing ready; 'all': "
+                                 'every recorded topic but the run status', read_only=True))
         self.declare_parameter('progress_every', 10, d('steps between progress messages', 1, 1000, integer=True))
         self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
-        self.declare_parameter('segment_s', 1.0, d('simulated seconds per bag file (the most a crash can lose)',
+        self.declare_parameter('segment_s', 0.5, d('simulated seconds per bag file (the most a crash can lose)',
                                                    0.1, 3600.0, read_only=True))
         g = self.get_parameter
         storage = g('storage').value
@@ -76,9 +77,11 @@ class RecorderNode(Node):
             self.subs[topic] = self.create_subscription(
                 _msg_class(ri.BAG_TOPICS[topic]), topic, self._writer_cb(topic), qos, raw=True)
         self.pub_progress = self.create_publisher(String, ri.RECORDER_PROGRESS, ri.STEP_QOS)
-        self.required = [t for t in g('require').value if t in self.subs]
+        req = list(g('require').value)
+        self.required = [t for t in (self.subs if req == ['all'] else req) if t in self.subs and t != ri.RUN_STATUS]
         self.reported = -1
         self.final_ns = None
+        self.final_at = 0.0
         self.done = False
         self.exit_code = 0
         self._ready_pub = None
@@ -102,6 +105,7 @@ class RecorderNode(Node):
                 self._progress()
             elif topic == ri.RUN_STATUS:
                 self.final_ns = ns
+                self.final_at = time.monotonic()
                 self._progress()
         return cb
 
@@ -112,7 +116,10 @@ class RecorderNode(Node):
 
     def _progress(self):
         step = self._watermark()
-        finished = self.final_ns is not None and (step >= self.final_ns // self.dt_ns - 1 or not self.step_topics)
+        # done when every step topic reached the last step, or 1 s after a run that ended on a
+        # fault (the failed step's data never comes)
+        finished = self.final_ns is not None and (step >= self.final_ns // self.dt_ns - 1 or not self.step_topics
+                                                  or time.monotonic() - self.final_at > 1.0)
         if step - self.reported >= self.progress_every or finished:
             self.reported = step
             if step >= 0:
@@ -121,6 +128,17 @@ class RecorderNode(Node):
         if finished and not self.done:
             self.close()
             self.done = True
+
+    def run(self, executor):
+        """Spin until the run ends; on SIGINT/SIGTERM wait a moment for the plant's last word
+        (its run status says why the run ended), then close the bag."""
+        while not self.done and not ri.stop_requested():
+            executor.spin_once(timeout_sec=0.1)
+            if self.final_ns is not None:
+                self._progress()
+        t0 = time.monotonic()
+        while not self.done and self.final_ns is None and time.monotonic() - t0 < 2.0:
+            executor.spin_once(timeout_sec=0.05)
 
     def close(self):
         if not self.closed:

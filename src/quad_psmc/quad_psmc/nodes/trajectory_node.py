@@ -6,6 +6,7 @@ step they are the reference for.
 """
 from __future__ import annotations
 
+import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from geometry_msgs.msg import PoseStamped
@@ -36,6 +37,9 @@ class TrajectoryNode(Node):
                                                   0.0, 86400.0, read_only=True))
         self.declare_parameter('lead_steps', 50, d('steps published ahead of /clock', 1, 400, integer=True,
                                                    read_only=True))
+        self.declare_parameter('fault_injection.nan_reference_at', -1.0,
+                               d('test hook: NaN references from this sim time (s); -1: off', -1.0, 86400.0,
+                                 read_only=True))
         for kind in TRAJECTORIES:
             for name, default in _kind_defaults(kind).items():
                 self.declare_parameter(f'{kind}.{name}', default, d(f'{kind} trajectory: {name}', read_only=True))
@@ -49,6 +53,7 @@ class TrajectoryNode(Node):
         self.n_preview = int(g('preview.points').value)
         self.preview_step = float(g('preview.step').value)
         self.lead = int(g('lead_steps').value)
+        self.nan_at = float(g('fault_injection.nan_reference_at').value)
         n = int(round(g('duration').value * ri.NS)) // self.dt_ns
         self.last_k = n - 1 if n > 0 else None
         self.pub_ref = self.create_publisher(PoseStamped, ri.REF_POSE, ri.STEP_QOS)
@@ -71,6 +76,8 @@ class TrajectoryNode(Node):
             k = self.next_k
             ns = k * self.dt_ns
             ref = self.traj.preview(ns / ri.NS, self.n_preview, self.preview_step)
+            if 0 <= self.nan_at <= ns / ri.NS:
+                ref.pos[:] = np.nan
             self.pub_ref.publish(ri.make_pose(ns, ref.pos[0], (0.0, 0.0, ref.yaw[0])))
             self.pub_preview.publish(ri.make_preview(ref))
             self.next_k += 1

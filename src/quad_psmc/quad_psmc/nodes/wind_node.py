@@ -27,6 +27,9 @@ class WindNode(Node):
         self.declare_parameter('lead_steps', 50, d('steps published ahead of /clock', 1, 400, integer=True,
                                                    read_only=True))
         self.declare_parameter('exit_on_finish', False, d('exit when the plant reports the run finished'))
+        self.declare_parameter('fault_injection.nan_wind_at', -1.0,
+                               d('test hook: NaN gusts from this sim time (s); -1: off', -1.0, 86400.0,
+                                 read_only=True))
         for f in dataclasses.fields(DrydenParams):
             default = f.default
             if f.name == 'w20':
@@ -37,6 +40,7 @@ class WindNode(Node):
         self.model = DrydenWind(DrydenParams.from_dict(values))
         self.dt_ns = int(round(self.model.params.dt * ri.NS))
         self.lead = int(self.get_parameter('lead_steps').value)
+        self.nan_at = float(self.get_parameter('fault_injection.nan_wind_at').value)
         n = int(round(self.get_parameter('duration').value * ri.NS)) // self.dt_ns
         self.last_k = n - 1 if n > 0 else None
         self.pub = self.create_publisher(TwistStamped, ri.WIND, ri.STEP_QOS)
@@ -62,6 +66,8 @@ class WindNode(Node):
             k_last = min(k_last, self.last_k)
         while self.next_k <= k_last:
             g = self.model.step()
+            if 0 <= self.nan_at <= self.next_k * self.dt_ns / ri.NS:
+                g = g * float('nan')
             self.pub.publish(ri.make_twist(self.next_k * self.dt_ns, g[:3], g[3:]))
             self.next_k += 1
 
