@@ -14,3 +14,42 @@
       saturate: false
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
+    # NMPC tuned: the same cost with a 50 ms prediction step (0.75 s horizon, N = 15) and position
+    # weights that dominate the attitude ones; FATROP on compiled code (~1.5 ms a step).
+    nmpc:
+      solver: fatrop
+      horizon: 15
+      prediction_step: 0.05
+      integrator: rk4
+      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
+      H_scale: 10.0
+      R: [1.0, 0.01, 0.01, 0.001]
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      tol: 1.0e-7
+      max_iter: 100
+      mu_init: 0.001
+      budget_ms: 8.0           # a later solve is replaced by the shifted previous plan
+    # PSMC tuned: 50 ms prediction step, RK4, surfaces as fast as the tuned DSMC's, position
+    # surfaces weighted 100x the roll/pitch ones (those carry only the feed-forward attitude).
+    psmc:
+      solver: fatrop
+      horizon: 15
+      prediction_step: 0.05
+      integrator: rk4
+      R: [1.0, 0.01, 0.01, 0.001]
+      lambda: [3.0, 3.0, 4.0, 10.0, 10.0, 3.0]
+      mu: [0.5, 0.5, 0.5, 0.5, 0.5, 0.2]
+      sigma: [3.0, 3.0, 3.0, 4.0, 4.0, 2.0]
+      eta: 0.05
+      reaching_law: linear
+      Ws: [10.0, 10.0, 10.0, 0.1, 0.1, 1.0]
+      Wt: [100.0, 100.0, 100.0, 1.0, 1.0, 10.0]
+      terminal_band: true
+      band_penalty: 1000.0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      tol: 1.0e-7
+      max_iter: 100
+      mu_init: 0.001
+      budget_ms: 8.0

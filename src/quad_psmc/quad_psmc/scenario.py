@@ -155,7 +155,7 @@ def _params_file(path: Path, params: dict) -> None:
 
 
 def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realtime: bool = False,
-            preview_points: int = 21, preview_step: float = 0.01, gain_set: str | None = None) -> list[str]:
+            preview_points: int = 76, preview_step: float = 0.01, gain_set: str | None = None) -> list[str]:
     """Write the per-node parameter files for one run; returns the nodes to start."""
     if mode not in MODES:
         raise ConfigError(f"unknown mode '{mode}'; valid modes: {', '.join(MODES)}")
@@ -170,7 +170,7 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
         nodes.append('wind')
     wait_for = [n for n in nodes]
     plant = {'duration': s['duration'], 'dt': dt, 'substeps': s['substeps'], 'initial_state': s['initial_state'],
-             'realtime': realtime, 'wait_for': wait_for}
+             'realtime': realtime, 'wait_for': wait_for, 'heartbeat_file': str(out / 'logs' / 'plant.heartbeat')}
     for k, v in (s.get('uncertainty') or {}).items():
         plant[f'uncertainty.{k}'] = v
     plant['uncertainty.seed'] = s['seed']
@@ -218,7 +218,8 @@ def main(argv=None) -> int:
     p.add_argument('--out', required=True)
     p.add_argument('--seed', type=int)
     p.add_argument('--realtime', action='store_true')
-    p.add_argument('--preview-points', type=int, default=21)
+    p.add_argument('--preview-points', type=int, default=76,
+                   help='preview rows (76 x 10 ms covers every mode: the tuned MPCs look 0.75 s ahead)')
     p.add_argument('--preview-step', type=float, default=0.01)
     p.add_argument('--gain-set')
     sub.add_parser('list', help='list the shipped scenarios')

@@ -45,7 +45,7 @@ def run_closed_loop(controller: Controller, trajectory: Trajectory, duration: fl
     for k in range(n):
         t = k * dt
         x = plant.paper_state
-        ref = trajectory.preview(t, nh, dt)
+        ref = trajectory.preview(t, nh, getattr(controller, 'preview_step', dt))
         t0 = time.perf_counter()
         res = controller.compute(x, ref)
         out['compute_s'].append(time.perf_counter() - t0)

@@ -41,9 +41,10 @@ class NMPC(PredictiveController):
         def terminal_cost(x, pk, glob, _e):
             return _wsq(glob[NX + NU:], pk[:NX] - x)
 
-        return ShootingOCP(f'nmpc_N{self.N}_h{self.h * 1e3:g}ms_{self.integrator}', self.p, self.N, self.h, self.integrator,
-                           stage_cost, terminal_cost, N_STAGE, N_GLOB, solver=solver, tol=self.tol,
-                           max_iter=self.max_iter, compile=compile)
+        name = f'nmpc_N{self.N}_h{self.h * 1e3:g}ms_{self.integrator}'.replace('.', 'p')
+        return ShootingOCP(name, self.p, self.N, self.h, self.integrator, stage_cost, terminal_cost, N_STAGE,
+                           N_GLOB, solver=solver, tol=self.tol, max_iter=self.max_iter, mu_init=self.mu_init,
+                           compile=compile)
 
     def _parameters(self, x0, r, u_ref):
         stages = np.concatenate([r, u_ref], axis=1).ravel()

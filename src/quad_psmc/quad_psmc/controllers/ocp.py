@@ -28,6 +28,7 @@ import hashlib
 import json
 import math
 import os
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -120,12 +121,12 @@ class ShootingOCP:
 
     def __init__(self, name: str, params: QuadParams, N: int, h: float, integrator: str,
                  stage_cost, terminal_cost, n_stage: int, n_glob: int, terminal_ineq=None,
-                 n_slack: int = 0, solver: str = 'fatrop', tol: float = 1e-8, max_iter: int = 100,
-                 compile: bool = True, cache: Path | None = None):
+                 n_slack: int = 0, solver: str = 'fatrop', tol: float = 1e-7, max_iter: int = 100,
+                 mu_init: float = 0.1, compile: bool = True, cache: Path | None = None):
         if solver not in SOLVERS:
             raise ValueError(f"unknown solver '{solver}'; allowed: {list(SOLVERS)}")
         self.name, self.p, self.N, self.h, self.integrator = name, params, int(N), float(h), integrator
-        self.solver_name, self.tol, self.max_iter = solver, float(tol), int(max_iter)
+        self.solver_name, self.tol, self.max_iter, self.mu_init = solver, float(tol), int(max_iter), float(mu_init)
         self.n_stage, self.n_glob, self.n_slack = n_stage, n_glob, n_slack
         self.F = discrete_step(params, h, integrator)
         N = self.N
@@ -162,10 +163,14 @@ class ShootingOCP:
             lbg += list(lb)
             ubg += list(ub)
         self.lbg, self.ubg = np.array(lbg, float), np.array(ubg, float)
+        self._zg = np.zeros(len(lbg))
         self.ng = len(eq)
         self._nlp = {'x': ca.vertcat(*w), 'f': J, 'g': ca.vertcat(*g), 'p': P}
+        self._xi = np.array([np.arange(NX) + k * (NX + NU) for k in range(N + 1)])
+        self._ui = np.array([np.arange(NU) + k * (NX + NU) + NX for k in range(N)])
         self._equality = eq
         self.lbx, self.ubx = self._bounds()
+        self._zx = np.zeros(self.nv)
         self.compiled = False
         self.cache_hit = False
         self.library: Path | None = None
@@ -190,18 +195,14 @@ class ShootingOCP:
     def unpack(self, wv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Decision vector -> (X (N+1, 12), U (N, 4), slacks)."""
         wv = np.asarray(wv, dtype=float).ravel()
-        X = np.stack([wv[self.x_slice(k)] for k in range(self.N + 1)])
-        U = np.stack([wv[self.u_slice(k)] for k in range(self.N)])
-        return X, U, wv[self.e_slice]
+        return wv[self._xi], wv[self._ui], wv[self.e_slice]
 
     def pack(self, X, U, E=None) -> np.ndarray:
         wv = np.zeros(self.nv)
-        for k in range(self.N + 1):
-            wv[self.x_slice(k)] = X[k]
-        for k in range(self.N):
-            wv[self.u_slice(k)] = U[k]
-        if self.n_slack:
-            wv[self.e_slice] = 0.0 if E is None else E
+        wv[self._xi] = X
+        wv[self._ui] = U
+        if self.n_slack and E is not None:
+            wv[self.e_slice] = E
         return wv
 
     def _bounds(self):
@@ -220,13 +221,15 @@ class ShootingOCP:
 
     # -- solver ----------------------------------------------------------------------------------
     def _options(self) -> dict:
-        opts = {'print_time': False, 'error_on_fail': False}
+        # lam_p (sensitivities w.r.t. the parameters) is not needed and costs an extra evaluation
+        opts = {'print_time': False, 'error_on_fail': False, 'calc_lam_p': False}
         if self.solver_name == 'fatrop':
             opts.update({'structure_detection': 'auto', 'equality': self._equality,
-                         'fatrop': {'print_level': 0, 'tol': self.tol, 'max_iter': self.max_iter}})
+                         'fatrop': {'print_level': 0, 'tol': self.tol, 'max_iter': self.max_iter,
+                                    'mu_init': self.mu_init}})
         elif self.solver_name == 'ipopt':
             opts['ipopt'] = {'print_level': 0, 'sb': 'yes', 'tol': self.tol, 'max_iter': self.max_iter,
-                             'warm_start_init_point': 'yes', 'mu_init': 1e-4,
+                             'warm_start_init_point': 'yes', 'mu_init': self.mu_init,
                              'warm_start_bound_push': 1e-6, 'warm_start_mult_bound_push': 1e-6,
                              'warm_start_slack_bound_push': 1e-6}
         else:  # ipopt_paper: the paper's IPOPT (tol 1e-6, up to 2000 iterations), default init
@@ -249,7 +252,15 @@ class ShootingOCP:
             return sym
         try:
             lib = self._compiled_library(sym, plugin, cc, cache)
-            solver = ca.nlpsol(self.name, plugin, str(lib), opts)
+            try:
+                solver = ca.nlpsol(self.name, plugin, str(lib), opts)
+            except Exception:
+                if not self.cache_hit:
+                    raise
+                lib.unlink(missing_ok=True)   # a damaged cached library: build it again, once
+                self.cache_hit = False
+                lib = self._compiled_library(sym, plugin, cc, cache)
+                solver = ca.nlpsol(self.name, plugin, str(lib), opts)
         except Exception as exc:  # compiler or loader trouble: keep running, uncompiled
             warnings.warn(f'quad_psmc: compiling the MPC solver failed ({str(exc).splitlines()[0]}); '
                           'running uncompiled (slower)', RuntimeWarning, stacklevel=3)
@@ -276,7 +287,8 @@ class ShootingOCP:
             fd, tmp_lib = tempfile.mkstemp(prefix=lib.stem + '.', suffix='.so.tmp', dir=cache)
             os.close(fd)
             try:
-                res = subprocess.run([cc, *CFLAGS, str(src), '-o', tmp_lib], capture_output=True, text=True)
+                res = subprocess.run([*shlex.split(cc), *CFLAGS, str(src), '-o', tmp_lib], capture_output=True,
+                                     text=True)
                 if res.returncode != 0:
                     raise RuntimeError(f'{cc} failed: {res.stderr.strip()[:300]}')
                 os.replace(tmp_lib, lib)  # atomic: concurrent builders never see a partial file
@@ -289,19 +301,17 @@ class ShootingOCP:
             lib.with_suffix('.json').write_text(json.dumps(meta, indent=1))
         return lib
 
-    def solve(self, pvec, w0, lam_x0=None, lam_g0=None) -> dict:
-        """One NLP solve; returns the raw CasADi result plus 'stats' and 'time_s'."""
-        args = {'x0': w0, 'p': pvec, 'lbx': self.lbx, 'ubx': self.ubx, 'lbg': self.lbg, 'ubg': self.ubg}
-        if lam_x0 is not None:
-            args['lam_x0'] = lam_x0
-        if lam_g0 is not None:
-            args['lam_g0'] = lam_g0
+    def solve(self, pvec, w0, lam_x0=None, lam_g0=None, duals: bool = True) -> dict:
+        """One NLP solve: 'x', 'f' (and 'lam_x', 'lam_g' when ``duals``), 'stats', 'time_s'."""
+        args = [w0, pvec, self.lbx, self.ubx, self.lbg, self.ubg,
+                self._zx if lam_x0 is None else lam_x0, self._zg if lam_g0 is None else lam_g0]
         t0 = time.perf_counter()
-        res = self.solver(**args)
+        res = self.solver.call(args)
         dt = time.perf_counter() - t0
-        out = {k: np.asarray(v, dtype=float).ravel() for k, v in res.items()}
-        out['stats'] = self.solver.stats()
-        out['time_s'] = dt
+        out = {'x': res[0].full().ravel(), 'f': float(res[1]), 'stats': self.solver.stats(), 'time_s': dt}
+        if duals:
+            out['lam_x'] = res[3].full().ravel()
+            out['lam_g'] = res[4].full().ravel()
         return out
 
     def gaps(self, X, U) -> np.ndarray:
@@ -322,6 +332,23 @@ def solver_status(solver_name: str, stats: dict) -> tuple[bool, str]:
 # ---------------------------------------------------------------------------------------------
 # references
 # ---------------------------------------------------------------------------------------------
+def canonical_euler(x) -> np.ndarray:
+    """The same attitude with ``phi, psi`` in [-pi, pi) and ``|theta| <= pi/2``.
+
+    The plant integrates Euler angles without wrapping: after a full roll ``phi = -2 pi`` is level
+    but lies outside the OCP's angle box (the problem would stay infeasible). ZYX angles
+    ``(phi, theta, psi)`` and ``(phi + pi, pi - theta, psi + pi)`` are one rotation (pitch rate
+    changes sign).
+    """
+    x = np.array(x, dtype=float)
+    phi, theta, psi = wrap_angle(x[6]), wrap_angle(x[8]), wrap_angle(x[10])
+    if abs(theta) > math.pi / 2:
+        phi, theta, psi = wrap_angle(phi + math.pi), wrap_angle(math.pi - theta), wrap_angle(psi + math.pi)
+        x[9] = -x[9]
+    x[6], x[8], x[10] = phi, theta, psi
+    return x
+
+
 def flatness_attitude(acc, yaw, g: float):
     """Roll/pitch (and thrust/mass) that realise the reference acceleration for the given yaw.
 
@@ -339,18 +366,27 @@ def flatness_attitude(acc, yaw, g: float):
     return phi, theta, nV
 
 
-def horizon_reference(ref: Preview, N: int, h: float, x0_psi: float, p: QuadParams, rate_mode: str):
+def horizon_reference(ref: Preview, N: int, h: float, x0_psi: float, p: QuadParams, rate_mode: str,
+                      att_mode: str = 'flatness'):
     """Reference over the horizon (N+1 rows, paper state layout), u_ref (N+1, 4), attitude row 0.
 
     Yaw references are unwrapped to the branch nearest the (wrapped) measured yaw so that the yaw
-    error is the short way round.
+    error is the short way round. ``att_mode='level'`` puts ``phi_d = theta_d = 0`` in the state
+    reference (no attitude feed-forward; the reported attitude_ref stays the flatness one).
     """
     if len(ref) < N + 1:
         raise ValueError(f'preview has {len(ref)} rows; this controller needs horizon + 1 = {N + 1}')
+    if N >= 1:
+        step = float(ref.t[1] - ref.t[0])
+        if abs(step - h) > 1e-6:
+            raise ValueError(f'preview sampled every {step:g} s; this controller needs preview_step = {h:g} s')
     pos, vel, acc = ref.pos[:N + 1], ref.vel[:N + 1], ref.acc[:N + 1]
     yaw_raw = np.asarray(ref.yaw[:N + 1], dtype=float)
-    yaw = x0_psi + np.asarray([wrap_angle(a - x0_psi) for a in yaw_raw])
+    yaw = x0_psi + (yaw_raw - x0_psi + math.pi) % (2 * math.pi) - math.pi
     phi, theta, nV = flatness_attitude(acc, yaw_raw, p.g)
+    att0 = np.array([phi[0], theta[0], float(yaw_raw[0])])
+    if att_mode == 'level':
+        phi, theta = np.zeros(N + 1), np.zeros(N + 1)
     if rate_mode == 'diff' and N >= 1:
         dphi, dtheta = np.gradient(phi, h), np.gradient(theta, h)
     else:
@@ -359,15 +395,15 @@ def horizon_reference(ref: Preview, N: int, h: float, x0_psi: float, p: QuadPara
                          phi, dphi, theta, dtheta, yaw, ref.yaw_rate[:N + 1]])
     u_ref = np.zeros((N + 1, NU))
     u_ref[:, 0] = p.m * nV
-    att0 = np.array([phi[0], theta[0], float(yaw_raw[0])])
     return r, u_ref, att0
 
 
 # ---------------------------------------------------------------------------------------------
 # gains
 # ---------------------------------------------------------------------------------------------
-COMMON_GAIN_KEYS = ('solver', 'horizon', 'prediction_step', 'integrator', 'R', 'tol', 'max_iter',
-                    'budget_ms', 'force_failure_every', 'attitude_rate_ref', 'compile')
+COMMON_GAIN_KEYS = ('solver', 'horizon', 'prediction_step', 'integrator', 'R', 'tol', 'max_iter', 'mu_init',
+                    'budget_ms', 'force_failure_every', 'attitude_ref', 'attitude_rate_ref', 'compile')
+ATT_REFS = ('flatness', 'level')
 
 
 def gain_vector(g: dict, key: str, n: int, default, positive: bool = False) -> np.ndarray:
@@ -380,6 +416,8 @@ def gain_vector(g: dict, key: str, n: int, default, positive: bool = False) -> n
 
 
 def gain_float(g: dict, key: str, default: float, lo: float = 0.0, lo_open: bool = False) -> float:
+    if isinstance(g.get(key), (bool, np.bool_)):
+        raise ValueError(f"gain '{key}' must be a number, got {g.get(key)!r}")
     try:
         v = float(g.get(key, default))
     except (TypeError, ValueError):
@@ -444,10 +482,12 @@ class PredictiveController(Controller):
             raise ValueError(f"gain 'prediction_step' must be >= the control period {dt}, got {self.h}")
         self.integrator = gain_choice(g, 'integrator', self._default_integrator, INTEGRATORS)
         self.R = gain_vector(g, 'R', 4, [1.0, 1e-2, 1e-2, 1e-3])
-        self.tol = gain_float(g, 'tol', 1e-8, lo=0.0, lo_open=True)
+        self.tol = gain_float(g, 'tol', 1e-7, lo=0.0, lo_open=True)
         self.max_iter = gain_int(g, 'max_iter', 100, 1)
+        self.mu_init = gain_float(g, 'mu_init', 0.1, lo=0.0, lo_open=True)
         self.budget_s = gain_float(g, 'budget_ms', 0.0) * 1e-3
         self.force_failure_every = gain_int(g, 'force_failure_every', 0, 0)
+        self.att_mode = gain_choice(g, 'attitude_ref', 'flatness', ATT_REFS)
         self.rate_mode = gain_choice(g, 'attitude_rate_ref', 'diff', ATT_RATE_REFS)
         self.compile = gain_bool(g, 'compile', True)
         self._parse_specific(g)
@@ -519,11 +559,14 @@ class PredictiveController(Controller):
         if self._warm is not None:
             w_prev, lam_x, lam_g, k_prev = self._warm
             X, U, E = ocp.unpack(w_prev)
-            shift = (self._k - k_prev) * self.dt / self.h   # stages elapsed since that plan
-            idx = np.arange(self.N + 1) + shift
-            Xg = np.stack([np.interp(idx, np.arange(self.N + 1), X[:, i]) for i in range(NX)], axis=1)
-            ui = np.minimum(np.floor(np.arange(self.N) + shift + 1e-9).astype(int), self.N - 1)
-            Ug = U[ui]
+            # shift the plan by the time elapsed since it was computed (one stage when h == dt):
+            # states interpolated linearly, inputs piecewise constant, the tail held
+            shift = (self._k - k_prev) * self.dt / self.h
+            t = np.minimum(np.arange(self.N + 1) + shift, self.N)
+            i0 = np.minimum(np.floor(t + 1e-9).astype(int), self.N)
+            a = (t - i0)[:, None]
+            Xg = X[i0] * (1 - a) + X[np.minimum(i0 + 1, self.N)] * a
+            Ug = U[np.minimum(i0[:self.N], self.N - 1)]
             Xg[0] = x0
             w0 = ocp.pack(Xg, Ug, E)
             if self.solver_name == 'ipopt':
@@ -548,9 +591,8 @@ class PredictiveController(Controller):
             raise ValueError(f'{self.name}: state must be 12 finite values')
         if not ref.is_finite():
             raise ValueError(f'{self.name}: preview contains non-finite values')
-        x0 = x.copy()
-        x0[10] = wrap_angle(x0[10])   # psi bound [-pi, pi]; the reference follows (short way)
-        r, u_ref, att0 = horizon_reference(ref, self.N, self.h, x0[10], self.p, self.rate_mode)
+        x0 = canonical_euler(x)   # angles in the boxes' branch; the yaw reference follows (short way)
+        r, u_ref, att0 = horizon_reference(ref, self.N, self.h, x0[10], self.p, self.rate_mode, self.att_mode)
         pvec, extra = self._parameters(x0, r, u_ref)
 
         info = {'solver': self.solver_name, 'fallback': None, 'iterations': 0, 'solve_time_s': 0.0}
@@ -564,18 +606,19 @@ class PredictiveController(Controller):
         else:
             w0, lam_x0, lam_g0 = self._initial_guess(x0, r, u_ref)
             try:
-                sol = ocp.solve(pvec, w0, lam_x0, lam_g0)
+                sol = ocp.solve(pvec, w0, lam_x0, lam_g0, duals=self.solver_name == 'ipopt')
             except Exception as exc:  # a solver exception must not take the command away
                 reason, status = 'exception', f'exception: {str(exc).splitlines()[0][:120]}'
             if sol is not None:
                 ok, status = solver_status(self.solver_name, sol['stats'])
                 info['solve_time_s'] = sol['time_s']
                 info['iterations'] = int(sol['stats'].get('iter_count', 0))
-                if not all(np.all(np.isfinite(sol[k])) for k in ('x', 'lam_x', 'lam_g')):
+                info['cost'] = sol['f']
+                if not all(np.all(np.isfinite(sol[k])) for k in ('x', 'lam_x', 'lam_g') if k in sol):
                     reason, status = 'non_finite', 'non_finite'
                     self._warm = None
                 else:
-                    self._warm = (sol['x'], sol['lam_x'], sol['lam_g'], self._k)
+                    self._warm = (sol['x'], sol.get('lam_x'), sol.get('lam_g'), self._k)
                     if not ok:
                         reason = 'solver_failed'
                     else:
@@ -605,7 +648,7 @@ class PredictiveController(Controller):
                 rows = 2 if (abs(self.h - self.dt) < 1e-12 and len(ref) > 1) else 1
                 dref = Preview(ref.t[:rows], ref.pos[:rows], ref.vel[:rows], ref.acc[:rows],
                                ref.yaw[:rows], ref.yaw_rate[:rows])
-                u = dsmc.compute(x, dref).u
+                u = dsmc.compute(x0, dref).u
                 info['fallback'] = 'dsmc'
             self.fallbacks_total += 1
             info['failure_reason'] = reason

@@ -1,0 +1,141 @@
+"""Predictive sliding mode control (paper 2.2.3, SPEC 4).
+
+Same multiple-shooting structure and constraints as NMPC (integrator ``euler`` as the paper's
+eq. 25c, or ``rk4``). Per channel i (x, y, z, phi, theta, psi) the predicted sliding variables are,
+by definition (eq. 10; eq. 25d as printed adds ``s_pred[k]``, a typo),
+``s_pred,i[j] = e_v,i[j] + lambda_i e_p,i[j]`` with ``e = r - x[j]``. The reference surfaces follow
+the reaching law from the measured surface (eq. 24): ``s_ref[0] = s(x0)``,
+``s_ref[j+1] = (1 - h sigma) s_ref[j] - h mu s_ref[j]`` (``reaching_law: linear``, as printed) or
+``- h mu psign(s_ref[j], eta)`` (``psign``, eq. 15/20). Cost (eq. 26)::
+
+    sum_{j<N} ||u_ref - u_j||_R^2 + ||s_pred[j] - s_ref[j]||_Ws^2 + ||s_pred[N] - s_ref[N]||_Wt^2
+              + band_penalty (sum e + sum e^2)
+
+with the soft terminal sliding band (eq. 27/28) ``|s_i[N]| <= h mu_i / (1 - h sigma_i) + e_i``,
+``e >= 0``. ``h`` is the prediction step throughout. The band is reported active when
+``max e > band_tol``. See docs/mpc.md for the weights and the parameter sets.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .ocp import (NU, NX, PredictiveController, ShootingOCP, gain_bool, gain_choice, gain_float,
+                  gain_vector)
+
+NS = 6
+PAPER = {'lambda': [0.05, 0.05, 18.5, 10.0, 10.0, 11.0],
+         'mu': [0.85, 0.85, 0.005, 0.22, 0.22, 0.35],
+         'sigma': [1.0, 1.0, 1.5, 0.55, 0.55, 1.85]}
+REACHING_LAWS = ('linear', 'psign')
+N_STAGE = NX + NU + NS             # r_k, u_ref_k, s_ref_k
+N_GLOB = NU + NS + NS + NS + NS + 1  # R, Ws, Wt, lambda, band, penalty
+_POS = np.array([0, 2, 4, 6, 8, 10])
+_VEL = _POS + 1
+_NO_BAND = 1e9
+
+
+def surfaces(x, r, lam):
+    """``s_i = (r_v - x_v) + lambda_i (r_p - x_p)`` for the six channels (numpy or CasADi)."""
+    if isinstance(x, (ca.SX, ca.MX)):
+        return ca.vertcat(*[(r[v] - x[v]) + lam[i] * (r[p] - x[p])
+                            for i, (p, v) in enumerate(zip(_POS.tolist(), _VEL.tolist()))])
+    x, r = np.asarray(x), np.asarray(r)
+    return (r[..., _VEL] - x[..., _VEL]) + lam * (r[..., _POS] - x[..., _POS])
+
+
+class PSMC(PredictiveController):
+    name = 'psmc'
+    _default_integrator = 'euler'
+    _specific_keys = ('lambda', 'mu', 'sigma', 'eta', 'reaching_law', 'Ws', 'Wt', 'terminal_band',
+                      'band_penalty', 'band_tol')
+
+    def _parse_specific(self, g: dict) -> None:
+        self.lam = gain_vector(g, 'lambda', NS, PAPER['lambda'], positive=True)
+        self.mu = gain_vector(g, 'mu', NS, PAPER['mu'])
+        self.sigma = gain_vector(g, 'sigma', NS, PAPER['sigma'])
+        self.eta = gain_float(g, 'eta', 0.05, lo=0.0, lo_open=True)
+        self.law = gain_choice(g, 'reaching_law', 'linear', REACHING_LAWS)
+        self.Ws = gain_vector(g, 'Ws', NS, [1.0] * NS)
+        self.Wt = gain_vector(g, 'Wt', NS, 10 * self.Ws)
+        self.band_on = gain_bool(g, 'terminal_band', True)
+        self.band_penalty = gain_float(g, 'band_penalty', 1e3)
+        self.band_tol = gain_float(g, 'band_tol', 1e-6, lo=0.0, lo_open=True)
+        h = self.h
+        if np.any(h * self.sigma >= 1):
+            raise ValueError(f"gain 'sigma' must satisfy 0 <= h sigma < 1 (h = prediction_step = {h:g}), "
+                             f"got {self.sigma.tolist()}")
+        if self.law == 'linear' and np.any(np.abs(1 - h * (self.sigma + self.mu)) >= 1):
+            raise ValueError(f"gains 'sigma' + 'mu' must satisfy 0 < h (sigma + mu) < 2 for the linear "
+                             f"reaching law (h = {h:g})")
+        self.band = h * self.mu / (1 - h * self.sigma)
+        self.band_active_total = 0
+
+    def reset(self) -> None:
+        super().reset()
+        self.band_active_total = 0
+
+    def _build_ocp(self, solver: str, compile: bool) -> ShootingOCP:
+        def split(glob):
+            o = 0
+            out = []
+            for n in (NU, NS, NS, NS, NS, 1):
+                out.append(glob[o:o + n])
+                o += n
+            return out   # R, Ws, Wt, lam, band, penalty
+
+        def stage_cost(x, u, pk, glob):
+            r, ur, sr = pk[:NX], pk[NX:NX + NU], pk[NX + NU:]
+            R, Ws, _, lam, _, _ = split(glob)
+            return ca.sum1(R * (ur - u)**2) + ca.sum1(Ws * (surfaces(x, r, lam) - sr)**2)
+
+        def terminal_cost(x, pk, glob, e):
+            r, sr = pk[:NX], pk[NX + NU:]
+            _, _, Wt, lam, _, rho = split(glob)
+            return ca.sum1(Wt * (surfaces(x, r, lam) - sr)**2) + rho * (ca.sum1(e) + ca.sum1(e**2))
+
+        def terminal_ineq(x, pk, glob, e):
+            _, _, _, lam, band, _ = split(glob)
+            s = surfaces(x, pk[:NX], lam)
+            c = ca.vertcat(s - e - band, s + e + band)     # <= 0 and >= 0
+            return c, [-np.inf] * NS + [0.0] * NS, [0.0] * NS + [np.inf] * NS
+
+        name = f'psmc_N{self.N}_h{self.h * 1e3:g}ms_{self.integrator}'.replace('.', 'p')
+        return ShootingOCP(name, self.p, self.N, self.h, self.integrator, stage_cost, terminal_cost, N_STAGE, N_GLOB,
+                           terminal_ineq=terminal_ineq, n_slack=NS, solver=solver, tol=self.tol,
+                           max_iter=self.max_iter, mu_init=self.mu_init, compile=compile)
+
+    def reference_surfaces(self, s0: np.ndarray) -> np.ndarray:
+        """Eq. 24 over the horizon from the measured surface, (N+1, 6)."""
+        h = self.h
+        s = np.empty((self.N + 1, NS))
+        s[0] = s0
+        for j in range(self.N):
+            sj = s[j]
+            reach = sj if self.law == 'linear' else sj / (np.abs(sj) + self.eta)
+            s[j + 1] = (1 - h * self.sigma) * sj - h * self.mu * reach
+        return s
+
+    def _parameters(self, x0, r, u_ref):
+        s0 = surfaces(x0, r[0], self.lam)
+        s_ref = self.reference_surfaces(s0)
+        stages = np.concatenate([r, u_ref, s_ref], axis=1).ravel()
+        band = self.band if self.band_on else np.full(NS, _NO_BAND)
+        glob = np.concatenate([self.R, self.Ws, self.Wt, self.lam, band, [self.band_penalty]])
+        return np.concatenate([x0, stages, glob]), {'surfaces': s0}
+
+    def _post(self, info: dict, sol: dict) -> None:
+        e = self.ocp.unpack(sol['x'])[2]
+        slack = float(np.max(e)) if e.size else 0.0
+        active = bool(self.band_on and slack > self.band_tol)
+        self.band_active_total += int(active)
+        info['slack_max'] = slack
+        info['terminal_band_active'] = active
+        info['band_active_total'] = self.band_active_total
+
+    def compute(self, x, ref):
+        out = super().compute(x, ref)
+        out.info.setdefault('terminal_band_active', False)
+        out.info.setdefault('slack_max', float('nan'))
+        out.info.setdefault('band_active_total', self.band_active_total)
+        return out
