@@ -1,61 +1,158 @@
-"""``ros2 run quad_psmc analyze BAG... [--json FILE] [--window T0:T1]``: SPEC 7 metrics from bags.
+"""``ros2 run quad_psmc analyze BAG... [--json FILE] [--csv FILE] [--window T0:T1] [--plot DIR] [--quiet]``
+
+SPEC 7 metrics from bags, one comparison table for any number of them (Markdown on stdout,
+``--csv``, ``--json``), and with ``--plot DIR`` the paper's figures (tracking per axis, inputs
+with their bounds, 3-D path, position error, wind), all bags overlaid.
 
 Works on any bag holding the contract's topics (ours or a real ``ros2 bag record``, MCAP or
-sqlite3). Metrics whose topics are missing are skipped, and the table says which and why.
+sqlite3). Scenario, mode, seed and gain set come from the run folder beside the bag
+(``scenario.yaml``, ``params/controller.yaml``, as run_scenario.sh leaves them), else from the
+bag itself (the mode is in /quad/controller/status). Metrics whose topics are missing are
+skipped, and the table says which and why. A damaged bag gets one line naming the file and the
+damage, and a non-zero exit status.
 """
 from __future__ import annotations
 
 import argparse
+import csv
+import io
 import json
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 from . import topics as T
-from .bag_reader import BagError, align, read_run, status_series
-from .metrics import INPUTS, bound_violations, cee, cse, timing
-from .metrics import armse_deg, max_position_error_m, prmse_cm
+from .bag_reader import BagError, RunData, align, read_run, status_series, status_strings
+from .metrics import INPUTS, axis_max_errors_m, bound_violations, cee, cse, flatten, settle_time_s, timing
+from .metrics import SETTLE_TOL_M, armse_deg, max_position_error_m, prmse_cm, wind_stats
 from .model import QuadParams
 
+#: disturbance windows of a scenario: phase name -> (section, key(s))
+PHASES = ('wind', 'mass_variation', 'input_disturbance')
+_NO_FALLBACK = ('', 'none', 'false', '0', 'null')
 
-def run_metadata(bag: Path) -> dict:
-    """Scenario, mode and seed from the run folder's scenario.yaml (written by run_scenario.sh)."""
-    f = bag.parent / 'scenario.yaml'
-    if f.is_file():
-        try:
-            s = yaml.safe_load(f.read_text()) or {}
-            return {'scenario': s.get('name'), 'mode': s.get('mode'), 'seed': s.get('seed')}
-        except yaml.YAMLError:
-            pass
+
+# --- run metadata --------------------------------------------------------------------------------
+def bag_dir(bag: Path) -> Path:
+    """The rosbag2 directory of ``bag`` (a bag directory, its storage file, or a run folder)."""
+    bag = Path(bag)
+    if bag.is_file():
+        return bag.parent
+    if bag.is_dir() and not (bag / 'metadata.yaml').exists() and (bag / 'bag').is_dir():
+        return bag / 'bag'
+    return bag
+
+
+def run_dir(bag: Path) -> Path:
+    """The run folder (run_scenario.sh's DIR) that holds the bag directory."""
+    return bag_dir(bag).parent
+
+
+def run_name(bag) -> str:
+    d = bag_dir(Path(bag))
+    return d.parent.name if d.name == 'bag' and d.parent.name else d.name
+
+
+def _read_yaml(f: Path):
+    try:
+        return yaml.safe_load(f.read_text()) if f.is_file() else None
+    except (OSError, yaml.YAMLError):
+        return None
+
+
+def run_scenario(bag) -> dict | None:
+    """The resolved scenario (``scenario.yaml`` beside the bag), or None."""
+    s = _read_yaml(run_dir(bag) / 'scenario.yaml')
+    return s if isinstance(s, dict) else None
+
+
+def controller_params(bag) -> dict:
+    """The controller node's parameters of the run (``params/controller.yaml``), flat, or {}."""
+    p = _read_yaml(run_dir(bag) / 'params' / 'controller.yaml')
+    if not isinstance(p, dict):
+        return {}
+    for v in p.values():
+        if isinstance(v, dict) and isinstance(v.get('ros__parameters'), dict):
+            return v['ros__parameters']
     return {}
 
 
-def analyze_bag(bag, window=None, params: QuadParams | None = None) -> dict:
-    params = params or QuadParams()
-    bag = Path(bag)
-    data = read_run(bag)
-    out = {'bag': str(bag), **run_metadata(bag)}
-    skipped = {}
-    if data.ctrl_status and not out.get('mode'):
-        out['mode'] = data.ctrl_status[-1][3].get('mode')
-    if not data.has(T.POSE):
-        raise BagError(f'{bag}: no {T.POSE} messages; nothing to analyse')
-    steps_t, _ = align(data, [T.POSE], window)
-    out['steps'] = int(len(steps_t))
+def run_metadata(bag: Path) -> dict:
+    """Scenario, mode, seed, gain set and variant from the run folder (written by
+    run_scenario.sh); keys it cannot find are left out."""
+    out = {}
+    s = run_scenario(bag)
+    if s is not None:
+        out = {'scenario': s.get('name'), 'mode': s.get('mode'), 'seed': s.get('seed')}
+    params = controller_params(bag)
+    ctrl = (s or {}).get('controller') or {}
+    if params.get('mode') and not out.get('mode'):
+        out['mode'] = params['mode']
+    gain = params.get('gain_set') or ctrl.get('gain_set')
+    if gain is None and (params or s is not None):
+        gain = 'tuned'   # the controller's default
+    if gain is not None:
+        out['gain_set'] = Path(str(gain)).stem if str(gain).endswith(('.yaml', '.yml')) else str(gain)
+    sat = params.get('dsmc.saturate', (ctrl.get('dsmc') or {}).get('saturate'))
+    if sat is not None:
+        out['saturate'] = bool(sat)
+    return {k: v for k, v in out.items() if v is not None}
+
+
+def run_label(m: dict) -> str:
+    """The controller as the report names it: mode, ``-sat`` for DSMC with saturation."""
+    mode = m.get('mode') or '?'
+    return f'{mode}-sat' if mode == 'dsmc' and m.get('saturate') else str(mode)
+
+
+def disturbance_windows(scenario: dict | None) -> dict:
+    """Phase name -> (t0, t1) s of the scenario's wind and uncertainty windows (pure)."""
+    out = {}
+    if not scenario:
+        return out
+    w = scenario.get('wind')
+    if isinstance(w, dict) and 't_on' in w and 't_off' in w:
+        out['wind'] = (float(w['t_on']), float(w['t_off']))
+    u = scenario.get('uncertainty')
+    if isinstance(u, dict):
+        if u.get('mass_window'):
+            out['mass_variation'] = tuple(float(x) for x in u['mass_window'])
+        if u.get('du_window'):
+            out['input_disturbance'] = tuple(float(x) for x in u['du_window'])
+    return out
+
+
+def _intersect(a, b):
+    if b is None:
+        return a
+    lo, hi = max(a[0], b[0]), min(a[1], b[1])
+    return (lo, hi) if hi > lo else None
+
+
+# --- metrics -------------------------------------------------------------------------------------
+def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, full: bool):
     if data.has(T.REF_POSE):
-        _, a = align(data, [T.POSE, T.REF_POSE], window)
+        t, a = align(data, [T.POSE, T.REF_POSE], window)
         pos, ref = a[T.POSE][:, :3], a[T.REF_POSE][:, :3]
         out['prmse_cm'] = prmse_cm(ref, pos)
         out['max_position_error_m'] = max_position_error_m(ref, pos)
-    else:
-        skipped['prmse_cm'] = skipped['max_position_error_m'] = f'no {T.REF_POSE}'
+        out['position_error_max_axis_m'] = axis_max_errors_m(ref, pos)
+        if full:
+            out['settle_time_s'] = settle_time_s(t / 1e9, ref, pos, SETTLE_TOL_M)
+            out['settle_tol_m'] = SETTLE_TOL_M
+            out['yaw_error_max_deg'] = float(np.degrees(np.max(np.abs(
+                (a[T.REF_POSE][:, 5] - a[T.POSE][:, 5] + math.pi) % (2 * math.pi) - math.pi)))) if len(t) else math.nan
+    elif skipped is not None:
+        for k in ('prmse_cm', 'max_position_error_m'):
+            skipped[k] = f'no {T.REF_POSE}'
     if data.has(T.ATT_REF):
         _, a = align(data, [T.POSE, T.ATT_REF], window)
         out['armse_deg'] = armse_deg(a[T.ATT_REF], a[T.POSE][:, 3:6])
-    else:
+    elif skipped is not None:
         skipped['armse_deg'] = f'no {T.ATT_REF}'
     for topic, suffix in ((T.CMD, ''), (T.APPLIED, '_applied')):
         if data.has(topic):
@@ -64,19 +161,56 @@ def analyze_bag(bag, window=None, params: QuadParams | None = None) -> dict:
             out['cse' + suffix] = cse(u)
             out['cee' + suffix] = cee(u)
             out['bound_violations' + ('_cmd' if not suffix else suffix)] = bound_violations(u, params)
-        else:
-            for k in ('cse', 'cee'):
-                skipped[k + suffix] = f'no {topic}'
+        elif skipped is not None:
+            for k in ('cse', 'cee', 'bound_violations'):
+                skipped[k + (suffix or ('_cmd' if k == 'bound_violations' else ''))] = f'no {topic}'
+
+
+def metrics_from_data(data: RunData, meta: dict | None = None, window=None, params: QuadParams | None = None,
+                      scenario: dict | None = None) -> dict:
+    """SPEC 7 metrics of one bag's data (see :func:`analyze_bag`)."""
+    params = params or QuadParams()
+    out = {'bag': str(data.path), **(meta or {})}
+    skipped = {}
+    modes = [m for m in dict.fromkeys(status_strings(data, 'mode'))]
+    if modes and not out.get('mode'):
+        out['mode'] = modes[0] if len(modes) == 1 else '+'.join(modes)
+    if len(modes) > 1:
+        out['modes_seen'] = modes
+    if 'saturate' not in out and any(v == 'True' for v in status_strings(data, 'saturated')):
+        out['saturate'] = True
+    if not data.has(T.POSE):
+        raise BagError(f'{data.path}: no {T.POSE} messages; nothing to analyse')
+    steps_t, _ = align(data, [T.POSE], window)
+    out['steps'] = int(len(steps_t))
+    if len(steps_t):
+        out['t0_s'], out['t1_s'] = float(steps_t[0] / 1e9), float(steps_t[-1] / 1e9)
+    _tracking(data, window, params, out, skipped, full=True)
     ms = status_series(data, 'compute_time_ms', window)
     if len(ms):
         out['compute_time_ms'] = timing(ms)
         fb = status_series(data, 'fallbacks_total', window)
         if len(fb):
             out['fallbacks'] = int(np.nanmax(fb)) if np.isfinite(fb).any() else 0
+        fbs = status_strings(data, 'fallback', window)
+        if fbs:
+            out['fallback_steps'] = sum(1 for v in fbs if v.strip().lower() not in _NO_FALLBACK)
+        st = status_strings(data, 'solver_status', window)
+        if st:
+            counts = {}
+            for v in st:
+                counts[v] = counts.get(v, 0) + 1
+            out['solver_status_counts'] = dict(sorted(counts.items(), key=lambda kv: -kv[1]))
         holds = status_series(data, 'safe_holds', window)
         out['safe_holds'] = int(np.nanmax(holds)) if len(holds) else 0
     else:
         skipped['compute_time_ms'] = f'no {T.CTRL_STATUS}'
+    windows = disturbance_windows(scenario)
+    if data.has(T.WIND):
+        _, a = align(data, [T.WIND], window)
+        out['wind'] = wind_stats(a[T.WIND])
+    elif 'wind' in windows:
+        skipped['wind'] = f'no {T.WIND} (the scenario has wind)'
     if data.run_status:
         v = data.run_status['values']
         out['run_status'] = data.run_status['message']
@@ -88,36 +222,115 @@ def analyze_bag(bag, window=None, params: QuadParams | None = None) -> dict:
                 out[key] = float(v[key])
     else:
         skipped['run_status'] = f'no {T.RUN_STATUS} (bag not recorded by quad_psmc, or run cut short)'
+    phases = {}
+    for name, w in windows.items():
+        w = _intersect(w, window)
+        if w is None:
+            continue
+        ph = {'window_s': list(w)}
+        t, _ = align(data, [T.POSE], w)
+        ph['steps'] = int(len(t))
+        if len(t):
+            _tracking(data, w, params, ph, None, full=False)
+            for k in ('bound_violations_applied', 'cse_applied', 'cee_applied'):
+                ph.pop(k, None)
+        phases[name] = ph
+    if phases:
+        out['phases'] = phases
     if window is not None:
         out['window_s'] = list(window)
     out['skipped'] = skipped
     return out
 
 
+def analyze_bag(bag, window=None, params: QuadParams | None = None) -> dict:
+    """SPEC 7 metrics of one bag (optionally inside ``window`` = (t0, t1) s of simulation time)."""
+    return load_run(bag, window, params).metrics
+
+
+@dataclass
+class Run:
+    """One analysed bag: its metrics, data and scenario (for the plots)."""
+    bag: Path
+    metrics: dict
+    data: RunData
+    scenario: dict | None
+
+    @property
+    def label(self) -> str:
+        return run_label(self.metrics)
+
+
+def load_run(bag, window=None, params: QuadParams | None = None) -> Run:
+    bag = Path(bag)
+    data = read_run(bag)
+    scen = run_scenario(bag)
+    return Run(bag, metrics_from_data(data, run_metadata(bag), window, params, scen), data, scen)
+
+
+# --- tables --------------------------------------------------------------------------------------
 def _fmt(v, digits=4):
     if v is None:
         return '-'
+    if isinstance(v, bool):
+        return str(v).lower()
     if isinstance(v, float):
         return f'{v:.{digits}g}' if math.isfinite(v) else str(v)
     return str(v)
 
 
-def markdown_table(rows: list[dict]) -> str:
-    cols = [('bag', lambda r: Path(r['bag']).parent.name or r['bag']), ('mode', lambda r: r.get('mode')),
+def _cols():
+    cols = [('run', lambda r: run_name(r['bag'])), ('scenario', lambda r: r.get('scenario')),
+            ('mode', lambda r: run_label(r) if r.get('mode') else None), ('gains', lambda r: r.get('gain_set')),
+            ('seed', lambda r: r.get('seed')),
             ('steps', lambda r: r.get('steps')), ('PRMSE cm', lambda r: r.get('prmse_cm')),
-            ('ARMSE deg', lambda r: r.get('armse_deg')), ('max err m', lambda r: r.get('max_position_error_m'))]
+            ('ARMSE deg', lambda r: r.get('armse_deg')), ('max err m', lambda r: r.get('max_position_error_m')),
+            ('settle s', lambda r: r.get('settle_time_s'))]
     for i, name in enumerate(INPUTS):
         cols.append((f'CSE {name}', lambda r, i=i: (r.get('cse') or [None] * 4)[i]))
     for i, name in enumerate(INPUTS):
         cols.append((f'CEE {name}', lambda r, i=i: (r.get('cee') or [None] * 4)[i]))
     cols += [('t mean ms', lambda r: (r.get('compute_time_ms') or {}).get('mean')),
              ('t p99 ms', lambda r: (r.get('compute_time_ms') or {}).get('p99')),
-             ('cmd viol', lambda r: (r.get('bound_violations_cmd') or {}).get('any_steps'))]
+             ('cmd viol', lambda r: (r.get('bound_violations_cmd') or {}).get('any_steps')),
+             ('fallbacks', lambda r: r.get('fallbacks')),
+             ('status', lambda r: r.get('run_status'))]
+    return cols
+
+
+def markdown_table(rows: list[dict]) -> str:
+    cols = _cols()
     lines = ['| ' + ' | '.join(c for c, _ in cols) + ' |', '|' + '---|' * len(cols)]
     for r in rows:
         lines.append('| ' + ' | '.join(_fmt(f(r)) for _, f in cols) + ' |')
-    notes = [f"- {Path(r['bag']).parent.name}: skipped {k} ({why})" for r in rows for k, why in r['skipped'].items()]
+    notes = [f"- {run_name(r['bag'])}: skipped {k} ({why})" for r in rows for k, why in r.get('skipped', {}).items()]
     return '\n'.join(lines + notes)
+
+
+def csv_text(rows: list[dict]) -> str:
+    """Every metric as a column (``cse.T``, ``compute_time_ms.p99``, ``phases.wind.prmse_cm``...)."""
+    flat = [flatten(r) for r in rows]
+    keys = list(dict.fromkeys(k for f in flat for k in f))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=keys, lineterminator='\n')
+    w.writeheader()
+    for f in flat:
+        w.writerow({k: ('' if v is None else v) for k, v in f.items()})
+    return buf.getvalue()
+
+
+def _json_default(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o).__name__)
+
+
+def json_text(rows: list[dict]) -> str:
+    return json.dumps(rows[0] if len(rows) == 1 else rows, indent=2, default=_json_default) + '\n'
 
 
 def parse_window(text: str):
@@ -131,24 +344,43 @@ def parse_window(text: str):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='analyze', description='SPEC 7 metrics of quad_psmc bags')
-    ap.add_argument('bags', nargs='+', metavar='BAG')
-    ap.add_argument('--json', metavar='FILE', help='write the metrics as JSON (one object per bag)')
-    ap.add_argument('--window', type=parse_window, metavar='T0:T1', help='restrict metrics to a time window (s)')
+    ap = argparse.ArgumentParser(prog='analyze', description='SPEC 7 metrics and figures of quad_psmc bags')
+    ap.add_argument('bags', nargs='+', metavar='BAG', help='bag directories (or .mcap/.db3 files, or run folders)')
+    ap.add_argument('--json', metavar='FILE', help='write the metrics as JSON (one object, or a list for several bags)')
+    ap.add_argument('--csv', metavar='FILE', help='write the comparison table as CSV (every metric a column)')
+    ap.add_argument('--window', type=parse_window, metavar='T0:T1',
+                    help='restrict metrics (and plots) to a time window (s)')
+    ap.add_argument('--plot', metavar='DIR', help='write PNG figures of all bags, overlaid, into DIR')
     ap.add_argument('--quiet', action='store_true', help='no table on stdout')
     args = ap.parse_args(argv)
-    rows = []
+    runs, failed = [], 0
+    for bag in args.bags:
+        try:
+            runs.append(load_run(bag, args.window))
+        except BagError as exc:
+            print(f'analyze: error: {exc}', file=sys.stderr)
+            failed += 1
+        except Exception as exc:  # noqa: BLE001 - one line, never a traceback
+            text = str(exc).strip().splitlines()[0] if str(exc).strip() else ''
+            print(f'analyze: error: {bag}: cannot analyse ({type(exc).__name__}: {text})', file=sys.stderr)
+            failed += 1
+    rows = [r.metrics for r in runs]
     try:
-        for bag in args.bags:
-            rows.append(analyze_bag(bag, args.window))
-    except BagError as exc:
-        print(f'analyze: error: {exc}', file=sys.stderr)
+        if rows and args.json:
+            Path(args.json).write_text(json_text(rows))
+        if rows and args.csv:
+            Path(args.csv).write_text(csv_text(rows))
+        if runs and args.plot:
+            from .plots import plot_runs
+            files = plot_runs(runs, Path(args.plot), window=args.window)
+            if not args.quiet:
+                print(f"figures: {', '.join(str(f) for f in files)}", file=sys.stderr)
+    except OSError as exc:
+        print(f'analyze: error: cannot write output: {exc}', file=sys.stderr)
         return 1
-    if args.json:
-        Path(args.json).write_text(json.dumps(rows[0] if len(rows) == 1 else rows, indent=2) + '\n')
-    if not args.quiet:
+    if rows and not args.quiet:
         print(markdown_table(rows))
-    return 0
+    return 1 if failed else 0
 
 
 if __name__ == '__main__':

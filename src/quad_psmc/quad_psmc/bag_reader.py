@@ -1,10 +1,20 @@
 """Reading a run's bag (MCAP or sqlite3, ours or a real ``ros2 bag record``) into aligned arrays.
 
-Uses ``rosbags`` only (no ROS install needed). Any damage is reported as a one-line BagError.
+Uses ``rosbags`` only (no ROS install needed). The contract's fixed-layout messages (PoseStamped,
+TwistStamped, WrenchStamped, Vector3Stamped, DiagnosticArray) are parsed straight from their CDR
+bytes with ``struct`` (about 20 times faster than a generic deserialisation); anything else, or a
+message whose bytes do not fit the layout, goes through ``rosbags`` deserialisation. Any damage
+is reported as a one-line BagError naming the file and what is wrong with it.
+
+A bag may be given as its directory (with ``metadata.yaml``), as the directory of a run whose
+recorder never wrote ``metadata.yaml`` (its single ``.mcap``/``.db3`` is read), or as the storage
+file itself.
 """
 from __future__ import annotations
 
 import math
+import sqlite3
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -12,6 +22,10 @@ import numpy as np
 
 from . import topics as T
 from .model import euler_from_quaternion
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+SQLITE_MAGIC = b'SQLite format 3\x00'
+STORAGE_SUFFIXES = ('.mcap', '.db3')
 
 
 class BagError(RuntimeError):
@@ -31,18 +45,21 @@ class RunData:
     ctrl_status: list = field(default_factory=list)  # (t_ns, level, message, values dict)
     run_status: dict | None = None
     counts: dict = field(default_factory=dict)
+    types: dict = field(default_factory=dict)      # every topic in the bag -> message type
+    fast_path: dict = field(default_factory=dict)  # topic -> messages parsed from raw CDR
 
     def has(self, topic: str) -> bool:
         return topic in self.series and len(self.series[topic].t_ns) > 0
 
 
+# --- generic extraction (deserialised messages) ---------------------------------------------------
 def _stamp(h) -> int:
     return int(h.stamp.sec) * 1_000_000_000 + int(h.stamp.nanosec)
 
 
 def _pose(m):
     p, q = m.pose.position, m.pose.orientation
-    return (p.x, p.y, p.z, *euler_from_quaternion(q.x, q.y, q.z, q.w))
+    return (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
 
 
 def _twist(m):
@@ -59,48 +76,342 @@ def _vec3(m):
     return (m.vector.x, m.vector.y, m.vector.z)
 
 
+#: topic -> (expected type, extractor of a deserialised message, number of doubles after the
+#: header in the raw layout, indices of the wanted doubles)
+_LAYOUT = {
+    'geometry_msgs/msg/PoseStamped': (_pose, 7, None),
+    'geometry_msgs/msg/TwistStamped': (_twist, 6, None),
+    'geometry_msgs/msg/WrenchStamped': (_wrench, 6, (2, 3, 4, 5)),
+    'geometry_msgs/msg/Vector3Stamped': (_vec3, 3, None),
+}
 EXTRACT = {T.POSE: _pose, T.REF_POSE: _pose, T.TWIST: _twist, T.WIND: _twist, T.CMD: _wrench, T.APPLIED: _wrench,
            T.ATT_REF: _vec3}
+STATUS_TOPICS = (T.CTRL_STATUS, T.RUN_STATUS)
+POSE_TOPICS = (T.POSE, T.REF_POSE)
 
 
-def read_run(path) -> RunData:
-    from rosbags.highlevel import AnyReader
-    path = Path(path)
+# --- raw CDR (XCDR1, plain, little or big endian) -------------------------------------------------
+class _Layout(RuntimeError):
+    """The bytes do not fit the expected layout (fall back to the generic deserialiser)."""
+
+
+_HDR = {e: struct.Struct(e + 'iII') for e in '<>'}
+_U32 = {e: struct.Struct(e + 'I') for e in '<>'}
+_DOUBLES = {(e, n): struct.Struct(f'{e}{n}d') for e in '<>' for n in (3, 6, 7)}
+
+
+def _endian(raw) -> str:
+    # encapsulation header: 0x00 0x01 = CDR little endian, 0x00 0x00 = CDR big endian
+    if len(raw) < 16 or raw[0] != 0 or raw[1] > 1:
+        raise _Layout('not plain CDR')
+    return '<' if raw[1] == 1 else '>'
+
+
+def parse_stamped(raw, n_doubles: int) -> tuple[int, tuple]:
+    """(stamp ns, the ``n_doubles`` doubles after the header) of a ``*Stamped`` message.
+
+    Header = int32 sec, uint32 nanosec, string frame_id (uint32 length incl. NUL, bytes); the
+    doubles are aligned to 8 relative to the payload start (after the 4-byte encapsulation)."""
+    e = _endian(raw)
+    sec, nsec, n = _HDR[e].unpack_from(raw, 4)
+    off = (12 + n + 7) & ~7
+    if 4 + off + 8 * n_doubles > len(raw):
+        raise _Layout('message shorter than its layout')
+    return sec * 1_000_000_000 + nsec, _DOUBLES[(e, n_doubles)].unpack_from(raw, 4 + off)
+
+
+def parse_diagnostic_array(raw) -> tuple[int, list]:
+    """(stamp ns, [(level, name, message, hardware_id, {key: value})]) of a DiagnosticArray."""
+    e = _endian(raw)
+    u32 = _U32[e].unpack_from
+    size = len(raw)
+    sec, nsec, n = _HDR[e].unpack_from(raw, 4)
+    off = 12 + n
+
+    def string(off):
+        off = (off + 3) & ~3
+        (n,) = u32(raw, 4 + off)
+        end = 4 + off + 4 + n
+        if end > size:
+            raise _Layout('string past the end of the message')
+        return (bytes(raw[4 + off + 4:end - 1]).decode('utf-8', 'replace') if n else ''), off + 4 + n
+
+    off = (off + 3) & ~3
+    (count,) = u32(raw, 4 + off)
+    off += 4
+    if count > size:
+        raise _Layout('implausible status count')
+    out = []
+    for _ in range(count):
+        if 4 + off >= size:
+            raise _Layout('status past the end of the message')
+        level = raw[4 + off]
+        off += 1
+        name, off = string(off)
+        message, off = string(off)
+        hw, off = string(off)
+        off = (off + 3) & ~3
+        (nkv,) = u32(raw, 4 + off)
+        off += 4
+        if nkv > size:
+            raise _Layout('implausible key-value count')
+        values = {}
+        for _ in range(nkv):
+            k, off = string(off)
+            v, off = string(off)
+            values[k] = v
+        out.append((int(level), name, message, hw, values))
+    return sec * 1_000_000_000 + nsec, out
+
+
+def _diag_generic(msg):
+    return _stamp(msg.header), [(int(st.level), st.name, st.message, st.hardware_id,
+                                 {kv.key: kv.value for kv in st.values}) for st in msg.status]
+
+
+def quaternions_to_euler(q: np.ndarray) -> np.ndarray:
+    """(n, 4) quaternions ``(x, y, z, w)`` -> (n, 3) ZYX Euler angles (vectorised
+    :func:`quad_psmc.model.euler_from_quaternion`)."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    phi = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    theta = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    psi = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack([phi, theta, psi], axis=1)
+
+
+# --- locating the storage and diagnosing damage --------------------------------------------------
+def _resolve(path: Path) -> Path:
+    """What to give rosbags: the bag directory, or a lone storage file."""
     if not path.exists():
         raise BagError(f'{path}: no such bag')
-    data = RunData(path)
-    buf: dict[str, tuple[list, list]] = {}
+    if path.is_file():
+        if path.suffix in STORAGE_SUFFIXES:
+            return path
+        if path.name == 'metadata.yaml':
+            return path.parent
+        raise BagError(f'{path}: unreadable bag: not a rosbag2 directory, .mcap or .db3 file')
+    if (path / 'metadata.yaml').is_file():
+        return path
+    files = [f for f in sorted(path.iterdir()) if f.suffix in STORAGE_SUFFIXES]
+    if len(files) == 1:
+        return files[0]   # the recorder never wrote metadata.yaml: read the storage file alone
+    if not files and (path / 'bag').is_dir():
+        return _resolve(path / 'bag')   # a run folder: its bag
+    if not files:
+        raise BagError(f'{path}: unreadable bag: no metadata.yaml and no .mcap/.db3 file in the directory')
+    raise BagError(f'{path}: unreadable bag: no metadata.yaml and {len(files)} storage files '
+                   f'({", ".join(f.name for f in files)}); give one of them')
+
+
+def storage_files(path: Path) -> list[Path]:
+    """The storage files of a bag (metadata.yaml's list, else the directory's .mcap/.db3)."""
+    if path.is_file():
+        return [path]
+    files = []
+    meta = path / 'metadata.yaml'
+    if meta.is_file():
+        try:
+            import yaml
+            info = (yaml.safe_load(meta.read_text()) or {}).get('rosbag2_bagfile_information') or {}
+            files = [path / f for f in info.get('relative_file_paths') or []]
+        except Exception:  # noqa: BLE001 - diagnosed separately
+            files = []
+    return files or [f for f in sorted(path.iterdir()) if f.suffix in STORAGE_SUFFIXES]
+
+
+def diagnose(path: Path) -> tuple[Path, str] | None:
+    """(damaged file, what is wrong with it), or None when nothing obvious is wrong."""
+    path = Path(path)
+    if path.is_dir():
+        meta = path / 'metadata.yaml'
+        if meta.is_file():
+            import yaml
+            try:
+                info = yaml.safe_load(meta.read_text())
+            except yaml.YAMLError as exc:
+                where = getattr(exc, 'problem_mark', None)
+                at = f' at line {where.line + 1}' if where is not None else ''
+                return meta, f'malformed metadata.yaml (YAML error{at})'
+            if not isinstance(info, dict) or not isinstance(info.get('rosbag2_bagfile_information'), dict):
+                return meta, "metadata.yaml has no 'rosbag2_bagfile_information' mapping"
+            listed = info['rosbag2_bagfile_information'].get('relative_file_paths')
+            if not listed:
+                return meta, 'metadata.yaml lists no storage files (relative_file_paths)'
+            for f in listed:
+                if not (path / f).is_file():
+                    return path / f, 'storage file listed in metadata.yaml is missing'
+    for f in storage_files(path):
+        damage = _diagnose_file(f)
+        if damage:
+            return f, damage
+    return None
+
+
+def _diagnose_file(f: Path) -> str | None:
     try:
-        with AnyReader([path]) as reader:
-            conns = [c for c in reader.connections if c.topic in EXTRACT or c.topic in (T.CTRL_STATUS, T.RUN_STATUS)]
+        size = f.stat().st_size
+        with f.open('rb') as fh:
+            head = fh.read(16)
+            if size >= 8:
+                fh.seek(-8, 2)
+            tail = fh.read(8)
+    except OSError as exc:
+        return f'cannot be read ({exc.strerror})'
+    if size == 0:
+        return 'empty file (0 bytes)'
+    if f.suffix == '.mcap' or head.startswith(MCAP_MAGIC):
+        if not head.startswith(MCAP_MAGIC):
+            return f'not an MCAP file (bad magic at the start: {head[:8].hex()}; {size} bytes)'
+        if tail != MCAP_MAGIC:
+            return (f'truncated MCAP: no footer magic at the end ({size} bytes; the file was cut or its '
+                    'writer never closed it)')
+        return _walk_mcap(f, size)
+    if f.suffix == '.db3' or head.startswith(SQLITE_MAGIC):
+        if not head.startswith(SQLITE_MAGIC):
+            return f'not an SQLite database (bad header: {head[:16]!r}; {size} bytes)'
+        try:
+            con = sqlite3.connect(f'file:{f}?mode=ro', uri=True)
+            try:
+                row = con.execute('PRAGMA quick_check').fetchone()
+                con.execute('SELECT count(*) FROM messages').fetchone()
+            finally:
+                con.close()
+        except sqlite3.Error as exc:
+            return f'damaged SQLite database ({exc}; {size} bytes)'
+        if row and row[0] != 'ok':
+            return f'damaged SQLite database (quick_check: {row[0]}; {size} bytes)'
+    return None
+
+
+def _walk_mcap(f: Path, size: int) -> str | None:
+    """Check every record's opcode and length (and those inside uncompressed chunks)."""
+    def walk(buf, start, end, where):
+        off = start
+        while off < end:
+            if off + 9 > end:
+                return f'corrupt MCAP: record header cut at byte {where + off}'
+            op, length = buf[off], int.from_bytes(buf[off + 1:off + 9], 'little')
+            if not 0x01 <= op <= 0x10:
+                return f'corrupt MCAP: unknown record opcode 0x{op:02x} at byte {where + off}'
+            if off + 9 + length > end:
+                return (f'corrupt MCAP: record (opcode 0x{op:02x}) at byte {where + off} claims {length} bytes, '
+                        f'beyond its end at byte {where + end}')
+            if op == 0x06 and length >= 32:       # chunk: walk its records when uncompressed
+                body = off + 9
+                clen = int.from_bytes(buf[body + 28:body + 32], 'little')
+                comp = bytes(buf[body + 32:body + 32 + clen])
+                rec = body + 32 + clen
+                if comp == b'' and rec + 8 <= off + 9 + length:
+                    n = int.from_bytes(buf[rec:rec + 8], 'little')
+                    if rec + 8 + n > off + 9 + length:
+                        return f'corrupt MCAP: chunk at byte {where + off} claims {n} record bytes beyond its end'
+                    err = walk(buf, rec + 8, rec + 8 + n, where)
+                    if err:
+                        return err
+            if op == 0x02:   # footer
+                return None
+            off += 9 + length
+        return None
+    try:
+        buf = memoryview(f.read_bytes())
+    except OSError as exc:
+        return f'cannot be read ({exc.strerror})'
+    # magic, then records up to the footer (whose magic is the last 8 bytes)
+    return walk(buf, 8, size - 8, 0)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    kind = 'struct.error' if isinstance(exc, struct.error) else type(exc).__name__
+    return f'{kind}: {text.splitlines()[0]}' if text else kind
+
+
+# --- reading ------------------------------------------------------------------------------------
+def read_run(path, topics=None) -> RunData:
+    """Every contract topic of the bag at ``path`` (or only ``topics``) as time-sorted arrays.
+
+    Values: pose topics (x, y, z, phi, theta, psi); twist topics (vx, vy, vz, p, q, r); wrench
+    topics (T, tau_x, tau_y, tau_z); attitude_ref (phi_d, theta_d, psi_d). Stamps are the
+    messages' header stamps (simulation time)."""
+    from rosbags.highlevel import AnyReader
+    path = Path(path)
+    target = _resolve(path)
+    data = RunData(path)
+    wanted = set(EXTRACT) | set(STATUS_TOPICS)
+    if topics is not None:
+        wanted &= set(topics)
+    raws: dict[str, list] = {}
+    generic: dict[str, list] = {}
+    try:
+        with AnyReader([target]) as reader:
+            data.types = {c.topic: c.msgtype for c in reader.connections}
+            conns = [c for c in reader.connections if c.topic in wanted]
             for conn, _, raw in reader.messages(connections=conns):
-                msg = reader.deserialize(raw, conn.msgtype)
-                topic = conn.topic
-                data.counts[topic] = data.counts.get(topic, 0) + 1
-                if topic in EXTRACT:
-                    ts, vs = buf.setdefault(topic, ([], []))
-                    ts.append(_stamp(msg.header))
-                    vs.append(EXTRACT[topic](msg))
-                else:
-                    for st in msg.status:
-                        entry = (_stamp(msg.header), int(st.level), st.message, {kv.key: kv.value for kv in st.values})
-                        if topic == T.CTRL_STATUS:
-                            data.ctrl_status.append(entry)
-                        else:
-                            data.run_status = {'t_ns': entry[0], 'level': entry[1], 'message': entry[2],
-                                               'values': entry[3]}
+                raws.setdefault(conn.topic, []).append((conn, raw))
+            for topic, items in raws.items():
+                data.counts[topic] = len(items)
+                _parse_topic(reader, topic, items, data, generic)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises many kinds (incl. bare OverflowError) on damage
-        kind = type(exc).__name__
-        text = str(exc).strip().splitlines()[0] if str(exc).strip() else 'no detail'
-        raise BagError(f'{path}: unreadable bag ({kind}: {text})') from None
-    for topic, (ts, vs) in buf.items():
-        t = np.asarray(ts, dtype=np.int64)
-        v = np.asarray(vs, dtype=float)
-        order = np.argsort(t, kind='stable')
-        data.series[topic] = Series(t[order], v[order])
+        damage = None
+        try:
+            damage = diagnose(target)
+        except Exception:  # noqa: BLE001 - the diagnosis must never hide the error
+            damage = None
+        if damage:
+            raise BagError(f'{damage[0]}: unreadable bag: {damage[1]}') from None
+        files = storage_files(target) if target.exists() else []
+        name = files[0] if len(files) == 1 else target
+        raise BagError(f'{name}: unreadable bag: corrupt or unsupported content ({_one_line(exc)})') from None
     return data
+
+
+def _parse_topic(reader, topic, items, data: RunData, generic):
+    if topic in STATUS_TOPICS:
+        entries = []
+        fast = 0
+        for conn, raw in items:
+            try:
+                if conn.msgtype != 'diagnostic_msgs/msg/DiagnosticArray':
+                    raise _Layout('type')
+                ns, statuses = parse_diagnostic_array(raw)
+                fast += 1
+            except (_Layout, struct.error, IndexError):
+                ns, statuses = _diag_generic(reader.deserialize(raw, conn.msgtype))
+            for level, _name, message, _hw, values in statuses:
+                entries.append((ns, level, message, values))
+        data.fast_path[topic] = fast
+        entries.sort(key=lambda e: e[0])
+        if topic == T.CTRL_STATUS:
+            data.ctrl_status = entries
+        elif entries:
+            e = entries[-1]
+            data.run_status = {'t_ns': e[0], 'level': e[1], 'message': e[2], 'values': e[3]}
+        return
+    ts, vs = [], []
+    fast = 0
+    for conn, raw in items:
+        layout = _LAYOUT.get(conn.msgtype)
+        try:
+            if layout is None or EXTRACT[topic] is not layout[0]:
+                raise _Layout('type')
+            ns, vals = parse_stamped(raw, layout[1])
+            if layout[2] is not None:
+                vals = tuple(vals[i] for i in layout[2])
+            fast += 1
+        except (_Layout, struct.error):
+            msg = reader.deserialize(raw, conn.msgtype)
+            ns, vals = _stamp(msg.header), EXTRACT[topic](msg)
+        ts.append(ns)
+        vs.append(vals)
+    data.fast_path[topic] = fast
+    t = np.asarray(ts, dtype=np.int64)
+    v = np.asarray(vs, dtype=float).reshape(len(ts), -1)
+    if topic in POSE_TOPICS:
+        v = np.concatenate([v[:, :3], quaternions_to_euler(v[:, 3:7])], axis=1) if len(v) else np.zeros((0, 6))
+    order = np.argsort(t, kind='stable')
+    data.series[topic] = Series(t[order], v[order])
 
 
 def align(data: RunData, topics, window=None):
@@ -134,3 +445,52 @@ def status_series(data: RunData, key: str, window=None) -> np.ndarray:
             except ValueError:
                 vals.append(math.nan)
     return np.asarray(vals, dtype=float)
+
+
+def status_strings(data: RunData, key: str, window=None) -> list[str]:
+    return [values[key] for t_ns, _, _, values in data.ctrl_status
+            if key in values and (window is None or window[0] - 1e-12 <= t_ns / 1e9 <= window[1] + 1e-12)]
+
+
+# --- progress of a bag being written -------------------------------------------------------------
+class McapProgress:
+    """The stamp of the last message in a *growing* MCAP file, from its complete chunk records
+    (op 0x06: message_start_time, message_end_time). Polls resume where the last one stopped."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.offset = 0
+        self.last_ns: int | None = None
+
+    def poll(self) -> int | None:
+        try:
+            size = self.path.stat().st_size
+            with self.path.open('rb') as f:
+                if self.offset == 0:
+                    if f.read(8) != MCAP_MAGIC:
+                        return self.last_ns
+                    self.offset = 8
+                f.seek(self.offset)
+                while self.offset + 9 <= size:
+                    hdr = f.read(9)
+                    if len(hdr) < 9:
+                        break
+                    op, length = hdr[0], int.from_bytes(hdr[1:], 'little')
+                    end = self.offset + 9 + length
+                    if end > size:
+                        break   # record still being written
+                    if op == 0x06 and length >= 16:
+                        _, stop = struct.unpack('<QQ', f.read(16))
+                        self.last_ns = stop if self.last_ns is None else max(self.last_ns, stop)
+                    elif op in (0x02, 0x0F):   # footer / data end
+                        self.offset = end
+                        break
+                    f.seek(end)
+                    self.offset = end
+        except OSError:
+            pass
+        return self.last_ns
+
+
+__all__ = ['BagError', 'RunData', 'Series', 'align', 'diagnose', 'euler_from_quaternion', 'read_run',
+           'status_series', 'status_strings', 'parse_stamped', 'parse_diagnostic_array', 'McapProgress']

@@ -11,6 +11,10 @@ import numpy as np
 from .model import QuadParams
 
 INPUTS = ('T', 'tau_x', 'tau_y', 'tau_z')
+AXES = ('x', 'y', 'z')
+WIND_COMPONENTS = ('u', 'v', 'w', 'p', 'q', 'r')
+#: position error (m) below which a run counts as settled on its reference (settle_time_s)
+SETTLE_TOL_M = 0.1
 
 
 def cse(u: np.ndarray) -> list[float]:
@@ -41,6 +45,35 @@ def armse_deg(ref_euler: np.ndarray, euler: np.ndarray) -> float:
 def max_position_error_m(ref_pos, pos) -> float:
     e = np.linalg.norm(np.asarray(ref_pos, float) - np.asarray(pos, float), axis=1)
     return float(e.max()) if len(e) else math.nan
+
+
+def axis_max_errors_m(ref_pos, pos) -> list[float]:
+    """Largest |error| per axis (x, y, z), metres."""
+    e = np.abs(np.asarray(ref_pos, float) - np.asarray(pos, float))
+    return e.max(axis=0).tolist() if len(e) else [math.nan] * 3
+
+
+def settle_time_s(t_s, ref_pos, pos, tol_m: float = SETTLE_TOL_M) -> float | None:
+    """The first time after which the position error stays below ``tol_m`` until the end (s,
+    on the time axis of ``t_s``); None if the error is at or above ``tol_m`` at the last step."""
+    t_s = np.asarray(t_s, float)
+    e = np.linalg.norm(np.asarray(ref_pos, float) - np.asarray(pos, float), axis=1)
+    if not len(e):
+        return None
+    bad = np.flatnonzero(~(e < tol_m))          # NaN counts as "not settled"
+    if not len(bad):
+        return float(t_s[0])
+    if bad[-1] == len(e) - 1:
+        return None
+    return float(t_s[bad[-1] + 1])
+
+
+def wind_stats(w: np.ndarray) -> dict:
+    """RMS and max |.| of the six gust components (u, v, w in m/s; p, q, r in rad/s)."""
+    w = np.asarray(w, dtype=float)
+    if not len(w):
+        return {'rms': [math.nan] * 6, 'max_abs': [math.nan] * 6}
+    return {'rms': np.sqrt(np.mean(w**2, axis=0)).tolist(), 'max_abs': np.abs(w).max(axis=0).tolist()}
 
 
 def bound_violations(u: np.ndarray, params: QuadParams, tol: float = 1e-9) -> dict:
@@ -84,4 +117,28 @@ def tracking_metrics(ref_pos, pos, ref_euler, euler, u_cmd, u_applied=None, comp
         out['bound_violations_applied'] = bound_violations(u_applied, params)
     if compute_ms is not None:
         out['compute_time_ms'] = timing(compute_ms)
+    return out
+
+
+#: list-valued metrics and the names of their elements (for flat tables)
+_ELEMENT_NAMES = {'cse': INPUTS, 'cee': INPUTS, 'cse_applied': INPUTS, 'cee_applied': INPUTS, 'count': INPUTS,
+                  'share': INPUTS, 'worst_excess': INPUTS, 'position_error_max_axis_m': AXES,
+                  'rms': WIND_COMPONENTS, 'max_abs': WIND_COMPONENTS, 'window_s': ('t0', 't1')}
+
+
+def flatten(metrics: dict, prefix: str = '') -> dict:
+    """One level of ``name.sub.element`` keys (CSV columns); ``skipped`` becomes one text cell."""
+    out = {}
+    for k, v in metrics.items():
+        key = f'{prefix}{k}'
+        if k == 'skipped' and isinstance(v, dict):
+            out[key] = '; '.join(f'{a}: {b}' for a, b in v.items())
+        elif isinstance(v, dict):
+            out.update(flatten(v, key + '.'))
+        elif isinstance(v, (list, tuple)):
+            names = _ELEMENT_NAMES.get(k)
+            for i, x in enumerate(v):
+                out[f'{key}.{names[i] if names and i < len(names) else i}'] = x
+        else:
+            out[key] = v
     return out

@@ -1,0 +1,141 @@
+#!/usr/bin/env bash
+# Reproduce the paper's study (Meradi et al. 2022, Section 3) in the ROS 2 graph and write a report.
+#   scripts/reproduce_paper.sh [--out DIR] [--runs DIR] [--quick] [--modes LIST] [--gain-sets LIST] [--report-only]
+# Runs case1_figure8, case2_square_wind (also DSMC with saturation), case3_helix_mismatch, table3_line and
+# table3_line_wind with every available controller (default --modes dsmc,nmpc,psmc; a mode this build
+# cannot load is skipped with a note) for each gain set (default --gain-sets tuned,paper), one
+# run_scenario.sh run each, then analyses the bags: DIR/REPORT.md (Table 3 beside the paper's, every
+# claim checked: holds / does not hold) and DIR/figures/*.png.
+# Defaults: DIR = docs/report, runs (bags, logs) in bags/reproduce. --quick: durations and disturbance
+# windows x0.3 (a smoke run; DIR = bags/reproduce-quick/report, runs in bags/reproduce-quick).
+# --report-only: rebuild the report from the runs already in the runs folder.
+set -eo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; }
+
+OUT="" RUNS="" QUICK="" MODES="dsmc,nmpc,psmc" GAINSETS="tuned,paper" REPORT_ONLY=""
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --out) OUT="${2:?--out needs a value}"; shift 2;;
+    --runs) RUNS="${2:?--runs needs a value}"; shift 2;;
+    --quick) QUICK=1; shift;;
+    --modes) MODES="${2:?--modes needs a value}"; shift 2;;
+    --gain-sets) GAINSETS="${2:?--gain-sets needs a value}"; shift 2;;
+    --report-only) REPORT_ONLY=1; shift;;
+    -h|--help) usage; exit 0;;
+    *) echo "reproduce_paper: unknown argument '$1'" >&2; usage >&2; exit 2;;
+  esac
+done
+if [ -n "$QUICK" ]; then
+  RUNS="${RUNS:-$ROOT/bags/reproduce-quick}"; OUT="${OUT:-$RUNS/report}"
+else
+  RUNS="${RUNS:-$ROOT/bags/reproduce}"; OUT="${OUT:-$ROOT/docs/report}"
+fi
+[ -x "$ROOT/.venv/bin/python" ] && [ -d "$ROOT/install/quad_psmc" ] || "$ROOT/scripts/setup.sh"
+# shellcheck disable=SC1091
+source "$ROOT/scripts/env.sh"
+mkdir -p "$RUNS" "$OUT"
+RUNS="$(cd "$RUNS" && pwd)"; OUT="$(cd "$OUT" && pwd)"
+quickflag=(); [ -n "$QUICK" ] && quickflag=(--quick)
+
+build_report() {
+  echo "analysing the runs and writing the report ..."
+  python -m quad_psmc.report build "$RUNS" --out "$OUT" "${quickflag[@]}"
+}
+if [ -n "$REPORT_ONLY" ]; then build_report; exit $?; fi
+
+SCENARIOS=(case1_figure8 case2_square_wind case3_helix_mismatch table3_line table3_line_wind)
+IFS=',' read -r -a want_modes <<< "$MODES"
+IFS=',' read -r -a gain_sets <<< "$GAINSETS"
+for g in "${gain_sets[@]}"; do
+  case "$g" in tuned|paper) ;; *) echo "reproduce_paper: unknown gain set '$g' (tuned, paper)" >&2; exit 2;; esac
+done
+
+notes="$RUNS/notes.txt" index="$RUNS/index.tsv"
+: > "$notes"
+printf 'scenario\tcontroller\tmode\tgain_set\tstatus\texit_status\twall_s\trun_dir\tmessage\n' > "$index"
+
+# Which controllers this build can load.
+modes=()
+for m in "${want_modes[@]}"; do
+  if err="$(python -c "from quad_psmc.controllers import controller_class; controller_class('$m')" 2>&1)"; then
+    modes+=("$m")
+  else
+    msg="mode '$m' skipped: $(echo "$err" | tail -n 1)"
+    echo "$msg"; echo "$msg" >> "$notes"
+  fi
+done
+[ ${#modes[@]} -gt 0 ] || { echo "reproduce_paper: no controller available" >&2; exit 1; }
+has_mode() { local x; for x in "${modes[@]}"; do [ "$x" = "$1" ] && return 0; done; return 1; }
+
+# Scenario copies: --quick shortens them; case 2 also gets DSMC with saturation (controller: {dsmc: {saturate: true}}).
+declare -A SCEN_FILE DURATION
+for s in "${SCENARIOS[@]}"; do
+  for variant in base sat; do
+    [ "$variant" = sat ] && { [ "$s" = case2_square_wind ] && has_mode dsmc || continue; }
+    extra=(); [ "$variant" = sat ] && extra=(--saturate)
+    line="$(python -m quad_psmc.report derive-scenario "$s" --out "$RUNS/scenarios/$variant/$s.yaml" \
+            "${quickflag[@]}" "${extra[@]}")"
+    SCEN_FILE[$s/$variant]="${line%%$'\t'*}"; DURATION[$s/$variant]="${line##*$'\t'}"
+  done
+done
+
+# The run list: scenario, controller label, mode, variant, gain set.
+runs=()
+for g in "${gain_sets[@]}"; do
+  for s in "${SCENARIOS[@]}"; do
+    for m in "${modes[@]}"; do
+      runs+=("$s $m $m base $g")
+      if [ "$m" = dsmc ] && [ "$s" = case2_square_wind ]; then runs+=("$s dsmc-sat dsmc sat $g"); fi
+    done
+  done
+done
+n=${#runs[@]}
+echo "reproduce_paper: $n runs (modes: ${modes[*]}; gain sets: ${gain_sets[*]}${QUICK:+; quick}) -> $RUNS"
+
+cur_pid="" watch_pid=""
+on_signal() {
+  echo; echo "reproduce_paper: interrupted; stopping the current run" >&2
+  [ -n "$cur_pid" ] && kill -INT "$cur_pid" 2>/dev/null && wait "$cur_pid" 2>/dev/null
+  [ -n "$watch_pid" ] && kill "$watch_pid" 2>/dev/null
+  exit 130
+}
+trap on_signal INT TERM
+
+t_all=$(date +%s.%N)
+i=0; failed=0
+for r in "${runs[@]}"; do
+  read -r s label m variant g <<< "$r"
+  i=$((i + 1))
+  name="$s-$label-$g"; dir="$RUNS/$name"
+  rm -rf "$dir"; mkdir -p "$RUNS/logs"
+  t0=$(date +%s.%N)
+  "$ROOT/scripts/run_scenario.sh" "${SCEN_FILE[$s/$variant]}" "$m" --out "$dir" --gain-set "$g" \
+    > "$RUNS/logs/$name.log" 2>&1 < /dev/null &
+  cur_pid=$!
+  python -m quad_psmc.report watch "$dir/bag" --total "${DURATION[$s/$variant]}" --pid "$cur_pid" \
+    --label "[$i/$n] $name" &
+  watch_pid=$!
+  rc=0; wait "$cur_pid" || rc=$?
+  cur_pid=""
+  wait "$watch_pid" 2>/dev/null || true
+  watch_pid=""
+  wall=$(python -c "print(f'{$(date +%s.%N) - $t0:.1f}')")
+  # the plant's last word, e.g. "finished: 2000 steps, 20.00 s simulated in 4.10 s"
+  fin="$(grep -h -E 'steps, [0-9.]+ s simulated' "$dir/logs/plant.log" 2>/dev/null | tail -n 1 \
+         | sed -e 's/.*\[plant\]: //' -e 's/ (.*//' || true)"
+  if [ "$rc" -eq 0 ]; then
+    status=ok msg=""
+    echo "[$i/$n] $name: ok (${fin:-done}); $wall s wall"
+  else
+    status=failed failed=$((failed + 1))
+    # the first complaint names the cause (later lines are the clean-up)
+    msg="$(grep -m1 -E '^(run_scenario|error|[a-z_]+: error)' "$RUNS/logs/$name.log" \
+           || grep -v '^\s*$' "$RUNS/logs/$name.log" | tail -n 1 || true)"; msg="${msg//$'\t'/ }"
+    echo "[$i/$n] $name: FAILED (exit $rc) after $wall s wall: $msg"
+  fi
+  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$s" "$label" "$m" "$g" "$status" "$rc" "$wall" "$name" "$msg" >> "$index"
+done
+wall_all=$(python -c "print(f'{$(date +%s.%N) - $t_all:.0f}')")
+echo "reproduce_paper: $n runs in $wall_all s ($failed failed; a failed run's bag is still analysed when it exists)"
+build_report
