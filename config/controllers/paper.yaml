@@ -44,3 +44,19 @@
       attitude_ref: flatness
       attitude_rate_ref: diff
       budget_ms: 0.0
+    # SMC and IBC: the paper (Table 3, ref. [28]) gives no gains for these; same values as tuned.yaml.
+    smc:
+      lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
+      k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]
+      phi: [0.05, 0.05, 0.05, 0.1, 0.1, 0.05]
+      eta: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
+      rate_filter_tau: 0.02
+      max_tilt_deg: 60.0
+    ibc:
+      c1: [2.0, 2.0, 3.0, 15.0, 15.0, 1.0]
+      c2: [3.0, 3.0, 6.0, 40.0, 40.0, 3.0]
+      lambda: [2.0, 2.0, 4.0, 20.0, 20.0, 1.0]
+      chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
+      int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
+      rate_filter_tau: 0.02
+      max_tilt_deg: 60.0

@@ -29,7 +29,7 @@
       tol: 1.0e-7
       max_iter: 100
       mu_init: 0.001
-      budget_ms: 8.0           # a later solve is replaced by the shifted previous plan
+      budget_ms: 0.0           # lockstep: no budget, results do not depend on the machine (run_scenario --realtime sets 8 ms: a later solve is replaced by the shifted plan)
     # PSMC tuned: 50 ms prediction step, RK4, surfaces as fast as the tuned DSMC's, position
     # surfaces weighted 100x the roll/pitch ones (those carry only the feed-forward attitude).
     psmc:
@@ -52,4 +52,26 @@
       tol: 1.0e-7
       max_iter: 100
       mu_init: 0.001
-      budget_ms: 8.0
+      budget_ms: 0.0
+    # SMC (Table 3; issue 7): continuous Slotine surface with a boundary layer, the continuous
+    # counterpart of DSMC: lambda as DSMC's, eta = DSMC's sigma, k/phi a stiff boundary layer.
+    smc:
+      lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
+      k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]
+      phi: [0.05, 0.05, 0.05, 0.1, 0.1, 0.05]
+      eta: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
+      rate_filter_tau: 0.02
+      max_tilt_deg: 60.0
+    # IBC (Table 3; issue 7): integral backstepping, Bouabdallah & Siegwart 2007. Error dynamics
+    # s^3 + (c1 + c2) s^2 + (c1 c2 + 1 + lambda) s + lambda c2. Anti-windup: chi integrates only
+    # while |e1| <= int_band and is clamped to chi_max. Yaw slow (a yaw torque demand near |tau_z| <=
+    # 0.0507 takes all rotor authority and starves roll/pitch in case 1's 40 deg start), but with a
+    # wide integral (band 1 rad, clamp 10) against case 3's 0.05 N m yaw input disturbance: docs/ibc_smc.md.
+    ibc:
+      c1: [2.0, 2.0, 3.0, 15.0, 15.0, 1.0]
+      c2: [3.0, 3.0, 6.0, 40.0, 40.0, 3.0]
+      lambda: [2.0, 2.0, 4.0, 20.0, 20.0, 1.0]
+      chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
+      int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
+      rate_filter_tau: 0.02
+      max_tilt_deg: 60.0

@@ -189,6 +189,11 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
     c = s.get('controller') or {}
     if gain_set or 'gain_set' in c:
         ctrl['gain_set'] = gain_set or c['gain_set']
+    if realtime:
+        # a solve that would miss the 10 ms period is replaced by the shifted plan (lockstep runs
+        # have no budget, so that their results never depend on the machine's speed)
+        for m in ('nmpc', 'psmc'):
+            ctrl[f'{m}.budget_ms'] = 0.8 * dt * 1e3
     for m in MODES:
         for k, v in (c.get(m) or {}).items():
             ctrl[f'{m}.{k}'] = v

@@ -1,0 +1,113 @@
+"""NMPC and PSMC in the ROS graph: every trajectory closes the loop with the tuned sets, and the
+controller's mode can be switched at run time (parameter service) without a jump beyond what
+the new law asks for."""
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from quad_psmc import topics as T
+from quad_psmc.analyze import analyze_bag
+from quad_psmc.bag_reader import align, read_run
+from quad_psmc.config import gain_set, quad_params
+from quad_psmc.controllers import make_controller
+from quad_psmc.model import body_to_euler_rates
+from quad_psmc.trajectories import make_trajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope='module', autouse=True)
+def compiled_solvers():
+    """Build (or load) the tuned solvers once, so a node start or a mode switch finds them cached."""
+    for mode in ('nmpc', 'psmc'):
+        make_controller(mode, quad_params(), 0.01, gain_set('tuned', mode)).warmup()
+
+
+def scenario(tmp_path, kind, duration=6.0):
+    f = tmp_path / f'{kind}.yaml'
+    f.write_text(yaml.safe_dump({'duration': duration, 'seed': 0, 'trajectory': {'kind': kind}}))
+    return f
+
+
+@pytest.mark.parametrize('mode', ['nmpc', 'psmc'])
+@pytest.mark.parametrize('kind,bound_cm', [('hover', 0.01), ('line', 0.5), ('helix', 0.5), ('figure8', 0.5),
+                                           ('square', 0.5)])
+def test_mpc_modes_track_every_trajectory_in_the_graph(tmp_path, mode, kind, bound_cm):
+    out = tmp_path / 'run'
+    r = subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario(tmp_path, kind)), mode, '--out',
+                        str(out)], capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    m = analyze_bag(out / 'bag')
+    assert m['steps'] == 600 and m['mode'] == mode
+    assert m['prmse_cm'] < bound_cm
+    v = m['bound_violations_cmd']
+    assert v['any_steps'] == 0          # the MPCs keep the command inside eq. 28
+
+
+def _state(pose_row, twist_row):
+    x, y, z, phi, theta, psi = pose_row
+    vx, vy, vz, p, q, r = twist_row
+    dphi, dtheta, dpsi = body_to_euler_rates(phi, theta, (p, q, r))
+    return np.array([x, vx, y, vy, z, vz, phi, dphi, theta, dtheta, psi, dpsi])
+
+
+def test_mode_switch_at_run_time(tmp_path):
+    import rclpy
+    import rclpy.executors
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from rcl_interfaces.msg import Parameter as ParamMsg
+
+    out = tmp_path / 'run'
+    p = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario(tmp_path, 'helix', 30.0)), 'dsmc',
+                          '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.monotonic()
+        while not (out / 'bag' / 'bag_4.mcap').exists():
+            assert time.monotonic() - t0 < 60 and p.poll() is None, 'run did not start'
+            time.sleep(0.05)
+        domain = int((out / 'logs' / 'ros_domain_id').read_text())
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=domain)
+        node = rclpy.create_node('mode_switcher', context=ctx)
+        executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        cli = node.create_client(SetParameters, '/controller/set_parameters')
+        assert cli.wait_for_service(timeout_sec=10.0)
+
+        def set_mode(value):
+            req = SetParameters.Request(parameters=[ParamMsg(name='mode', value=ParameterValue(
+                type=ParameterType.PARAMETER_STRING, string_value=value))])
+            fut = cli.call_async(req)
+            executor.spin_until_future_complete(fut, timeout_sec=30.0)
+            return fut.result().results[0]
+
+        bad = set_mode('bogus')
+        assert not bad.successful and 'valid modes' in bad.reason
+        ok = set_mode('psmc')
+        assert ok.successful, ok.reason
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    finally:
+        if p.poll() is None:
+            p.kill()
+    data = read_run(out / 'bag')
+    modes = [values['mode'] for _, _, _, values in data.ctrl_status]
+    k = modes.index('psmc')
+    assert k > 200 and set(modes[:k]) == {'dsmc'} and set(modes[k:]) == {'psmc'}
+    # the first PSMC command is exactly what a fresh PSMC computes for that state and reference
+    t, a = align(data, [T.POSE, T.TWIST, T.CMD])
+    x = _state(a[T.POSE][k], a[T.TWIST][k])
+    ctrl = make_controller('psmc', quad_params(), 0.01, gain_set('tuned', 'psmc'))
+    ref = make_trajectory('helix').preview(t[k] / 1e9, ctrl.horizon + 1, ctrl.preview_step)
+    assert np.abs(ctrl.compute(x, ref).u - a[T.CMD][k]).max() < 1e-5
+    m = analyze_bag(out / 'bag')
+    assert m['max_position_error_m'] < 0.01     # no bump at the switch
