@@ -8,6 +8,8 @@ MODES = {
     'dsmc': ('quad_psmc.controllers.dsmc', 'DSMC'),
     'nmpc': ('quad_psmc.controllers.nmpc', 'NMPC'),
     'psmc': ('quad_psmc.controllers.psmc', 'PSMC'),
+    'smc': ('quad_psmc.controllers.smc', 'SMC'),
+    'ibc': ('quad_psmc.controllers.ibc', 'IBC'),
 }
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..config import gain_set
 from ..model import QuadParams, wrap_angle
-from .base import ControlOutput, Controller, Preview
+from .base import ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
 
 GAIN_KEYS = ('lambda', 'mu', 'sigma', 'eta', 'saturate', 'rate_filter_tau', 'max_tilt_deg')
 
@@ -72,8 +72,7 @@ class DSMC(Controller):
         self.reset()
 
     def reset(self) -> None:
-        self._prev_att = None
-        self._att_rate = np.zeros(2)
+        self._att_rate = FilteredDifference(self.dt, self.rate_tau, 2)
 
     def _channel(self, i, r_p, r_v, r_p1, r_v1, x_p, x_v):
         """Acceleration wanted by channel i (SPEC 4); errors on angles are wrapped for yaw."""
@@ -105,27 +104,12 @@ class DSMC(Controller):
             a, surfaces[i] = self._channel(i, r_p, r_v, r_p1, r_v1, x[2 * i], x[2 * i + 1])
             V[i] = a + drag[i] / p.m * x[2 * i + 1]   # V = a - f(x), f = -k/m v
         V[2] += p.g
-        # Never ask for a downward-pointing thrust (theta_d would flip); tilt limited by max_tilt.
-        V[2] = max(V[2], 1e-3)
-        horiz = math.hypot(V[0], V[1])
-        max_h = V[2] * math.tan(self.max_tilt)
-        if horiz > max_h:
-            V[0] *= max_h / horiz
-            V[1] *= max_h / horiz
-        T = p.m * float(np.linalg.norm(V))
-        psi = x[10]
-        cps, sps = math.cos(psi), math.sin(psi)
-        phi_d = math.asin(max(-1.0, min(1.0, (V[0] * sps - V[1] * cps) * p.m / T)))
-        theta_d = math.atan2(V[0] * cps + V[1] * sps, V[2])
+        # Never a downward-pointing thrust (theta_d would flip); tilt limited by max_tilt.
+        T, phi_d, theta_d = thrust_and_attitude(V, x[10], p.m, self.max_tilt)
         psi_d, psi_rate_d = float(ref.yaw[0]), float(ref.yaw_rate[0])
-        att = np.array([phi_d, theta_d])
-        if self._prev_att is not None:
-            raw = (att - self._prev_att) / h
-            alpha = h / (self.rate_tau + h)
-            self._att_rate = self._att_rate + alpha * (raw - self._att_rate)
-        self._prev_att = att
+        att_rate = self._att_rate.update([phi_d, theta_d])
         # attitude channels: r[k+1] extrapolated with the filtered rate (no reference acceleration)
-        refs = ((phi_d, self._att_rate[0]), (theta_d, self._att_rate[1]), (psi_d, psi_rate_d))
+        refs = ((phi_d, att_rate[0]), (theta_d, att_rate[1]), (psi_d, psi_rate_d))
         inertia = (p.Ix, p.Iy, p.Iz)
         f_ang = ((p.Iy - p.Iz) / p.Ix * x[9] * x[11],
                  (p.Iz - p.Ix) / p.Iy * x[7] * x[11],
