@@ -92,6 +92,8 @@ graph_start() {
   trap 'set +e; graph_stop' EXIT
   trap graph_on_signal INT TERM
   local p; local -a extra
+  # nodes stop by themselves if this script dies without cleaning up (SIGKILL)
+  export QUAD_PSMC_EXIT_WITH_PARENT=1
   for node in "$@"; do
     extra=()
     for p in "${GRAPH_PARAMS[@]}"; do [ "${p%%:*}" = "$node" ] && extra+=(-p "${p#*:}"); done

@@ -176,6 +176,19 @@ def test_nan_wind_stops_the_plant_naming_the_wind(tmp_path):
     assert p.returncode == 1 and 'non-finite wind sample' in err and 'step 150' in err
 
 
+def test_a_killed_script_leaves_no_orphans(tmp_path):
+    out = tmp_path / 'run'
+    p = start(scenario_file(tmp_path), out)
+    wait_for_segments(out, 2)
+    p.kill()                     # SIGKILL: the script's traps never run
+    p.wait()
+    t0 = time.monotonic()
+    while leftovers(out) and time.monotonic() - t0 < 10:
+        time.sleep(0.1)
+    assert leftovers(out) == []  # the nodes noticed their parent is gone and stopped
+    assert analyze_bag(out / 'bag')['steps'] >= 150
+
+
 def test_parallel_runs_never_see_each_other(tmp_path):
     a = start(scenario_file(tmp_path, 6.0, 'hover', 'a'), tmp_path / 'a')
     b = start(scenario_file(tmp_path, 6.0, 'helix', 'b'), tmp_path / 'b')

@@ -1,6 +1,7 @@
 """NMPC and PSMC in the ROS graph: every trajectory closes the loop with the tuned sets, and the
 controller's mode can be switched at run time (parameter service) without a jump beyond what
 the new law asks for."""
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -98,7 +99,8 @@ def test_mode_switch_at_run_time(tmp_path):
         assert p.returncode == 0, err
     finally:
         if p.poll() is None:
-            p.kill()
+            p.send_signal(signal.SIGINT)   # the script's own clean-up stops its nodes
+            p.wait(timeout=30)
     data = read_run(out / 'bag')
     modes = [values['mode'] for _, _, _, values in data.ctrl_status]
     k = modes.index('psmc')

@@ -15,9 +15,49 @@ from pathlib import Path
 
 import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.interfaces import ConnectionExtRosbag2
+from rosbags.rosbag2.metadata import dump_qos_v8
 from rosbags.typesys import Stores, get_typestore
 
 STORAGE = {'mcap': (StoragePlugin.MCAP, '.mcap'), 'sqlite3': (StoragePlugin.SQLITE3, '.db3')}
+_Dumper = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
+class _SegmentWriter(Writer):
+    """rosbags' Writer whose close() returns the file's metadata instead of writing it.
+
+    rosbags dumps the metadata twice with ruamel.yaml per file (about 40 ms); a segment needs it
+    once, in memory, and the bag's merged metadata.yaml is written by us with libyaml. The
+    metadata is the same dict rosbags builds (rosbags 0.11, storage version 8).
+    """
+
+    def close(self) -> dict:
+        duration = max(0, self.max_timestamp - self.min_timestamp)
+        count = sum(self.counts.values())
+        info = {
+            'version': self.version,
+            'storage_identifier': self.storage_plugin.name.lower(),
+            'relative_file_paths': [self.storage.path.name],
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': self.min_timestamp},
+            'message_count': count,
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': x.topic, 'type': x.msgtype,
+                                    'serialization_format': x.ext.serialization_format,
+                                    'offered_qos_profiles': dump_qos_v8(x.ext.offered_qos_profiles),
+                                    'type_description_hash': x.digest},
+                 'message_count': self.counts[x.id]}
+                for x in self.connections if isinstance(x.ext, ConnectionExtRosbag2)],
+            'compression_format': '',
+            'compression_mode': '',
+            'files': [{'path': self.storage.path.name, 'starting_time': {'nanoseconds_since_epoch': self.min_timestamp},
+                       'duration': {'nanoseconds': duration}, 'message_count': count}],
+            'custom_data': None,
+            'ros_distro': 'jazzy',
+        }
+        self.storage.close(self.version, yaml.dump(info, Dumper=_Dumper, default_flow_style=False).strip())
+        self.storage = None
+        return info
 
 
 class SegmentedBagWriter:
@@ -43,15 +83,14 @@ class SegmentedBagWriter:
     # -- segments ---------------------------------------------------------------------------------
     def _open(self):
         tmp = self.path / f'.open_{self.index}'
-        self.writer = Writer(tmp, version=8, storage_plugin=self.plugin)
+        self.writer = _SegmentWriter(tmp, version=8, storage_plugin=self.plugin)
         self.writer.open()
         self.conns = {t: self.writer.add_connection(t, mt, typestore=self.typestore) for t, mt in self.topics.items()}
 
     def _close_segment(self):
         tmp = self.path / f'.open_{self.index}'
-        self.writer.close()
+        meta = self.writer.close()
         self.writer = None
-        meta = yaml.safe_load((tmp / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
         src = tmp / meta['relative_file_paths'][0]
         name = f'bag_{self.index}{self.ext}'
         os.replace(src, self.path / name)
@@ -83,7 +122,7 @@ class SegmentedBagWriter:
             'ros_distro': 'jazzy',
         })
         tmp = self.path / '.metadata.yaml.tmp'
-        tmp.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False))
+        tmp.write_text(yaml.dump({'rosbag2_bagfile_information': info}, Dumper=_Dumper, sort_keys=False))
         os.replace(tmp, self.path / 'metadata.yaml')
 
     # -- writing ----------------------------------------------------------------------------------

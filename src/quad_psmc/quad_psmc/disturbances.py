@@ -6,7 +6,7 @@ therefore takes an explicit coupling: ``F_w = K_f * v_gust`` (world frame, N per
 velocity) and ``tau_w = K_t * omega_gust`` (body frame, N m per rad/s of gust rate). The gust acts
 additively, as the paper's ``w_i(t)`` in eq. 7; the vehicle's own airspeed drag stays Table 1's
 ``K_ft v`` so that calm-air runs are unchanged by the coupling. Defaults and their justification
-are in docs/wind.md.
+are in the README ("Wind and uncertainty").
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-DEFAULT_FORCE_GAIN = (0.1, 0.1, 0.1)       # N per m/s
+DEFAULT_FORCE_GAIN = (0.2, 0.2, 0.2)       # N per m/s
 DEFAULT_TORQUE_GAIN = (0.02, 0.02, 0.002)  # N m per rad/s
 
 

@@ -154,8 +154,19 @@ def _params_file(path: Path, params: dict) -> None:
     path.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}, sort_keys=False))
 
 
+def preview_for(mode: str, gain_set_name: str) -> tuple[int, float]:
+    """(rows, step) of the trajectory's preview that ``mode`` needs with that gain set: the MPC's
+    own horizon and prediction step (so it gets its rows exactly, no interpolation); for the other
+    modes, which use row 0 only, the tuned MPCs' so that a run-time switch to them works."""
+    from .config import gain_set
+    source = mode if mode in ('nmpc', 'psmc') else 'nmpc'
+    g = gain_set(gain_set_name if mode in ('nmpc', 'psmc') else 'tuned', source)
+    return int(g.get('horizon', 15)) + 1, float(g.get('prediction_step', 0.01))
+
+
 def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realtime: bool = False,
-            preview_points: int = 76, preview_step: float = 0.01, gain_set: str | None = None) -> list[str]:
+            preview_points: int | None = None, preview_step: float | None = None,
+            gain_set: str | None = None) -> list[str]:
     """Write the per-node parameter files for one run; returns the nodes to start."""
     if mode not in MODES:
         raise ConfigError(f"unknown mode '{mode}'; valid modes: {', '.join(MODES)}")
@@ -165,6 +176,10 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
     pdir = out / 'params'
     pdir.mkdir(parents=True, exist_ok=True)
     dt = s['dt']
+    gs = gain_set or (s.get('controller') or {}).get('gain_set', 'tuned')
+    rows, step = preview_for(mode, gs)
+    preview_points = preview_points or rows
+    preview_step = preview_step or step
     nodes = ['recorder', 'trajectory', 'controller']
     if 'wind' in s:
         nodes.append('wind')
@@ -223,9 +238,8 @@ def main(argv=None) -> int:
     p.add_argument('--out', required=True)
     p.add_argument('--seed', type=int)
     p.add_argument('--realtime', action='store_true')
-    p.add_argument('--preview-points', type=int, default=76,
-                   help='preview rows (76 x 10 ms covers every mode: the tuned MPCs look 0.75 s ahead)')
-    p.add_argument('--preview-step', type=float, default=0.01)
+    p.add_argument('--preview-points', type=int, help="preview rows (default: the mode's horizon + 1)")
+    p.add_argument('--preview-step', type=float, help="preview spacing in s (default: the mode's prediction step)")
     p.add_argument('--gain-set')
     sub.add_parser('list', help='list the shipped scenarios')
     args = ap.parse_args(argv)

@@ -27,7 +27,8 @@ class Preview:
         return len(self.t)
 
     def is_finite(self) -> bool:
-        return all(np.all(np.isfinite(a)) for a in (self.t, self.pos, self.vel, self.acc, self.yaw, self.yaw_rate))
+        # a NaN or inf anywhere makes the sum non-finite: one reduction per array, no temporaries
+        return all(math.isfinite(a.sum()) for a in (self.t, self.pos, self.vel, self.acc, self.yaw, self.yaw_rate))
 
 
 @dataclass

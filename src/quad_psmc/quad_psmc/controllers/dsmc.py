@@ -44,7 +44,7 @@ def check_gain_vector(name: str, value, n: int = 6, positive: bool = True) -> np
 
 class DSMC(Controller):
     name = 'dsmc'
-    horizon = 1
+    horizon = 0   # row 0 of the preview is all it needs
 
     def __init__(self, params: QuadParams, dt: float = 0.01, gains: dict | None = None):
         super().__init__(params, dt)
@@ -91,16 +91,14 @@ class DSMC(Controller):
     def compute(self, x: np.ndarray, ref: Preview) -> ControlOutput:
         p, h = self.p, self.dt
         x = np.asarray(x, dtype=float)
-        j1 = 1 if len(ref) > 1 else 0
         surfaces = np.zeros(6)
         V = np.zeros(3)
         drag = (p.kx, p.ky, p.kz)
         for i in range(3):
             r_p, r_v = ref.pos[0, i], ref.vel[0, i]
-            if j1:
-                r_p1, r_v1 = ref.pos[1, i], ref.vel[1, i]
-            else:
-                r_p1, r_v1 = r_p + h * r_v, r_v + h * ref.acc[0, i]
+            # r[k+1] from the reference's own derivatives (exact to O(h^3 jerk))
+            r_a = ref.acc[0, i]
+            r_p1, r_v1 = r_p + h * r_v + 0.5 * h * h * r_a, r_v + h * r_a
             a, surfaces[i] = self._channel(i, r_p, r_v, r_p1, r_v1, x[2 * i], x[2 * i + 1])
             V[i] = a + drag[i] / p.m * x[2 * i + 1]   # V = a - f(x), f = -k/m v
         V[2] += p.g
@@ -117,10 +115,7 @@ class DSMC(Controller):
         tau = np.zeros(3)
         for j, (r_p, r_v) in enumerate(refs):
             i = 3 + j
-            if i == 5 and j1:
-                r_p1, r_v1 = float(ref.yaw[1]), float(ref.yaw_rate[1])
-            else:
-                r_p1, r_v1 = r_p + h * r_v, r_v
+            r_p1, r_v1 = r_p + h * r_v, r_v
             a, surfaces[i] = self._channel(i, r_p, r_v, r_p1, r_v1, x[6 + 2 * j], x[7 + 2 * j])
             tau[j] = inertia[j] * (a - f_ang[j])
         u = np.array([T, tau[0], tau[1], tau[2]])

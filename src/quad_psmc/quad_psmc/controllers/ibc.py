@@ -24,7 +24,7 @@ from .smc import COMMON_KEYS, CascadeController
 
 class IBC(CascadeController):
     name = 'ibc'
-    horizon = 1
+    horizon = 0   # row 0 of the preview is all it needs
     gain_keys = ('c1', 'c2', 'lambda', 'chi_max', 'int_band') + COMMON_KEYS
 
     def _set_gains(self, g: dict) -> None:

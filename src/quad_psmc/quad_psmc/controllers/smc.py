@@ -64,7 +64,7 @@ class CascadeController(Controller):
         return {}
 
     def compute(self, x: np.ndarray, ref: Preview) -> ControlOutput:
-        p, h = self.p, self.dt
+        p = self.p
         x = np.asarray(x, dtype=float)
         V = np.zeros(3)
         drag = (p.kx, p.ky, p.kz)
@@ -77,7 +77,7 @@ class CascadeController(Controller):
         T, phi_d, theta_d = thrust_and_attitude(V, x[10], p.m, self.max_tilt)
         att_rate = self._att_rate.update([phi_d, theta_d])
         psi_d, psi_rate_d = float(ref.yaw[0]), float(ref.yaw_rate[0])
-        psi_acc_d = (float(ref.yaw_rate[1]) - psi_rate_d) / h if len(ref) > 1 else 0.0
+        psi_acc_d = 0.0   # the preview carries no yaw acceleration
         refs = ((phi_d, att_rate[0], 0.0), (theta_d, att_rate[1], 0.0), (psi_d, psi_rate_d, psi_acc_d))
         inertia = (p.Ix, p.Iy, p.Iz)
         f_ang = ((p.Iy - p.Iz) / p.Ix * x[9] * x[11],
@@ -96,7 +96,7 @@ class CascadeController(Controller):
 
 class SMC(CascadeController):
     name = 'smc'
-    horizon = 1
+    horizon = 0   # row 0 of the preview is all it needs
     gain_keys = ('lambda', 'k', 'phi', 'eta') + COMMON_KEYS
 
     def _set_gains(self, g: dict) -> None:

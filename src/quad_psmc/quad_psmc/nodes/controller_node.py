@@ -27,13 +27,13 @@ from ..controllers.base import Preview
 def resample(ref: Preview, n: int, step: float) -> Preview:
     """The reference at t0 + j*step, j < n. Rows are picked when ``step`` is a whole multiple of
     the preview's spacing (exact); otherwise interpolated, and held past the preview's end."""
+    if n == 1:
+        return Preview(ref.t[:1], ref.pos[:1], ref.vel[:1], ref.acc[:1], ref.yaw[:1], ref.yaw_rate[:1])
     if len(ref) > 1:
         m = step / (ref.t[1] - ref.t[0])
         if abs(m - round(m)) < 1e-6 and round(m) >= 1 and (n - 1) * round(m) < len(ref):
             idx = slice(0, (n - 1) * round(m) + 1, round(m))
             return Preview(ref.t[idx], ref.pos[idx], ref.vel[idx], ref.acc[idx], ref.yaw[idx], ref.yaw_rate[idx])
-    elif n == 1:
-        return ref
     ts = ref.t[0] + step * np.arange(n)
 
     def interp(a):
