@@ -2,7 +2,7 @@
 # Reproduce the paper's study (Meradi et al. 2022, Section 3) in the ROS 2 graph and write a report.
 #   scripts/reproduce_paper.sh [--out DIR] [--runs DIR] [--quick] [--modes LIST] [--gain-sets LIST] [--report-only]
 # Runs case1_figure8, case2_square_wind (also DSMC with saturation), case3_helix_mismatch, table3_line and
-# table3_line_wind with every available controller (default --modes dsmc,nmpc,psmc; a mode this build
+# table3_line_wind with every available controller (default --modes dsmc,smc,ibc,nmpc,psmc; smc and ibc on the Table 3 lines only; a mode this build
 # cannot load is skipped with a note) for each gain set (default --gain-sets tuned,paper), one
 # run_scenario.sh run each, then analyses the bags: DIR/REPORT.md (Table 3 beside the paper's, every
 # claim checked: holds / does not hold) and DIR/figures/*.png.
@@ -13,7 +13,7 @@ set -eo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; }
 
-OUT="" RUNS="" QUICK="" MODES="dsmc,nmpc,psmc" GAINSETS="tuned,paper" REPORT_ONLY=""
+OUT="" RUNS="" QUICK="" MODES="dsmc,smc,ibc,nmpc,psmc" GAINSETS="tuned,paper" REPORT_ONLY=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) OUT="${2:?--out needs a value}"; shift 2;;
@@ -85,6 +85,12 @@ runs=()
 for g in "${gain_sets[@]}"; do
   for s in "${SCENARIOS[@]}"; do
     for m in "${modes[@]}"; do
+      # SMC and IBC are Table 3's comparison (straight line); the paper gives no gains for them,
+      # so their paper set is a copy of the tuned one: run them once
+      if [ "$m" = smc ] || [ "$m" = ibc ]; then
+        case "$s" in table3_*) ;; *) continue;; esac
+        [ "$g" = "${gain_sets[0]}" ] || continue
+      fi
       runs+=("$s $m $m base $g")
       if [ "$m" = dsmc ] && [ "$s" = case2_square_wind ]; then runs+=("$s dsmc-sat dsmc sat $g"); fi
     done

@@ -53,12 +53,13 @@ PAPER_TABLE3 = {
                  'time_ms': 26.7, 'prmse_cm': 4.6709, 'armse_deg': 1.6334},
     },
 }
-#: our controller -> the paper's Table 3 row it stands beside (the paper's SMC is ref. [28]'s, not
-#: this DSMC; it is the closest counterpart). PSMC is not in Table 3.
-PAPER_COUNTERPART = {'dsmc': 'SMC', 'nmpc': 'NMPC'}
+#: our controller -> the paper's Table 3 row it stands beside (the paper's SMC and IBC are ref.
+#: [28]'s: our `smc` (continuous SMC, boundary layer) and `ibc` (integral backstepping) are their
+#: counterparts; DSMC is compared with SMC too). PSMC is not in Table 3.
+PAPER_COUNTERPART = {'smc': 'SMC', 'ibc': 'IBC', 'nmpc': 'NMPC', 'dsmc': 'SMC'}
 
 SCENARIOS = ('case1_figure8', 'case2_square_wind', 'case3_helix_mismatch', 'table3_line', 'table3_line_wind')
-CONTROLLERS = ('dsmc', 'dsmc-sat', 'nmpc', 'psmc')
+CONTROLLERS = ('dsmc', 'dsmc-sat', 'smc', 'ibc', 'nmpc', 'psmc')
 PAPER_CONTROLLERS = ('dsmc', 'nmpc', 'psmc')
 FIGURE_KINDS = ('tracking', 'inputs', 'path3d', 'error', 'wind')
 
