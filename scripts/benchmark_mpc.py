@@ -106,6 +106,8 @@ def main(argv=None) -> int:
     ap.add_argument('--modes', default='nmpc,psmc')
     ap.add_argument('--solvers', default='ipopt_paper,ipopt,fatrop')
     ap.add_argument('--budget-ms', type=float, default=None, help='deadline to count against (default: the set\'s)')
+    ap.add_argument('--graph-scenario', default='case2_square_wind',
+                    help="also run this scenario in the lockstep graph per mode ('' to skip)")
     ap.add_argument('--table', action='store_true', help='PRMSE table of the gain set instead of the solver timing')
     args = ap.parse_args(argv)
     p = QuadParams()
@@ -147,6 +149,25 @@ def main(argv=None) -> int:
                   f'   (warmup {t_warm:.1f} s, {"cached" if hit else "compiled now"})')
     print('# times in ms; "solve" = the NLP solver call, "step" = the whole compute(); '
           f'>budget: steps over {budget:g} ms; |du|max vs the fatrop run')
+    if args.graph_scenario:
+        # the lockstep speed of a full case in the ROS graph (fast default solver), via run_scenario.sh
+        import json
+        import subprocess
+        import tempfile
+        root = Path(__file__).resolve().parents[1]
+        print(f'# lockstep ROS graph, {args.graph_scenario}, fast default solver')
+        for mode in args.modes.split(','):
+            with tempfile.TemporaryDirectory() as d:
+                r = subprocess.run([str(root / 'scripts' / 'run_scenario.sh'), args.graph_scenario, mode, '--out', d],
+                                   capture_output=True, text=True)
+                if r.returncode != 0:
+                    print(f'{mode:5} run failed: {r.stderr.strip()}')
+                    continue
+                m = json.loads((Path(d) / 'metrics.json').read_text())
+                t = m['compute_time_ms']
+                print(f"{mode:5} {m['speed_x_realtime']:5.1f}x real time ({m['steps']} steps in "
+                      f"{m['wall_time_s']:.1f} s), controller p50 {t['p50']:.2f} / p99 {t['p99']:.2f} ms, "
+                      f"PRMSE {m['prmse_cm']:.2f} cm")
     return 0
 
 

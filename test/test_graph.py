@@ -153,3 +153,15 @@ def test_case2_graph_equals_in_process(case2_runs):
     m = json.loads((case2_runs['a'] / 'metrics.json').read_text())
     assert m['prmse_cm'] == pytest.approx(sim.prmse_cm(), rel=1e-3)
     assert m['prmse_cm'] > 2.0   # the gusts do move it
+
+
+@pytest.mark.parametrize('mode', ['smc', 'ibc'])
+@pytest.mark.parametrize('kind', ['hover', 'line', 'helix', 'figure8', 'square'])
+def test_smc_and_ibc_close_the_loop_in_the_graph(tmp_path, mode, kind):
+    scen = tmp_path / f'{kind}.yaml'
+    scen.write_text(yaml.safe_dump({'duration': 5.0, 'trajectory': {'kind': kind}}))
+    r = run_scenario(scen, mode, tmp_path / 'run')
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / 'run' / 'metrics.json').read_text())
+    assert m['mode'] == mode and m['steps'] == 500
+    assert m['prmse_cm'] < 0.05 and m['max_position_error_m'] < 0.005
