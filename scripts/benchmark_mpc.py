@@ -41,22 +41,13 @@ class Recording:
 
     def __init__(self, ctrl):
         self.ctrl, self.infos = ctrl, []
-        self.horizon = ctrl.horizon
+        self.horizon, self.preview_step = ctrl.horizon, ctrl.preview_step
 
     def compute(self, x, ref):
         out = self.ctrl.compute(x, ref)
         self.infos.append(out.info)
         return out
 
-
-class At:
-    """Preview sampled at the controller's prediction step, as the controller node does."""
-
-    def __init__(self, traj, step):
-        self.traj, self.step = traj, step
-
-    def preview(self, t0, n, h):
-        return self.traj.preview(t0, n, self.step)
 
 
 CASE1_X0 = np.zeros(12)
@@ -83,7 +74,7 @@ def table(args, p) -> None:
             ctrl.reset()
             name = kind + (f' ({label})' if label else '')
             try:
-                r = run_closed_loop(ctrl, At(make_trajectory(kind), ctrl.preview_step), args.duration, p, x0=x0,
+                r = run_closed_loop(ctrl, make_trajectory(kind), args.duration, p, x0=x0,
                                     disturbance=push if label == 'push' else None)
             except FloatingPointError as exc:
                 print(f'{mode:5} {name:22} diverged: {exc}')
@@ -133,7 +124,7 @@ def main(argv=None) -> int:
             t_warm = time.perf_counter() - t0
             rec = Recording(ctrl)
             t0 = time.perf_counter()
-            r = run_closed_loop(rec, At(make_trajectory(args.trajectory), ctrl.preview_step), args.duration, p)
+            r = run_closed_loop(rec, make_trajectory(args.trajectory), args.duration, p)
             wall = time.perf_counter() - t0
             solve = np.array([i['solve_time_s'] for i in rec.infos]) * 1e3
             step = r.compute_s * 1e3

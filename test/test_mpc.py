@@ -51,18 +51,9 @@ def tuned(mode):
     return c
 
 
-class At:
-    """A trajectory whose preview is sampled at the controller's preview_step (as the node does)."""
-
-    def __init__(self, traj, step):
-        self.traj, self.step = traj, step
-
-    def preview(self, t0, n, h):
-        return self.traj.preview(t0, n, self.step)
-
 
 def run(ctrl, kind, duration, **kw):
-    return run_closed_loop(ctrl, At(make_trajectory(kind), ctrl.preview_step), duration, P, **kw)
+    return run_closed_loop(ctrl, make_trajectory(kind), duration, P, **kw)
 
 
 def perturbed_problems(ctrl, n, seed=0):
@@ -275,22 +266,22 @@ def test_psmc_reports_the_terminal_band():
 @pytest.mark.parametrize('mode', list(CLASSES))
 def test_forced_failure_falls_back_and_recovers(mode):
     c = tuned(mode)
-    traj = At(make_trajectory('helix'), c.preview_step)
+    traj = make_trajectory('helix')
     c.force_failure()                                     # no plan yet: saturated DSMC
-    out = c.compute(np.zeros(12), traj.preview(0.0, c.horizon + 1, None))
+    out = c.compute(np.zeros(12), traj.preview(0.0, c.horizon + 1, c.preview_step))
     assert out.info['fallback'] == 'dsmc' and out.info['fallbacks_total'] == 1
     assert out.info['solver_status'] == 'forced_failure'
     x = np.zeros(12)
     x[1] = 0.02
-    outs = [c.compute(x, traj.preview(0.01 * k, c.horizon + 1, None)) for k in range(1, 3)]
+    outs = [c.compute(x, traj.preview(0.01 * k, c.horizon + 1, c.preview_step)) for k in range(1, 3)]
     assert all(o.info['fallback'] is None for o in outs)
     plan_u = c.last_plan[1]
     c.force_failure()                                     # with a plan: its shifted command
-    out = c.compute(x, traj.preview(0.03, c.horizon + 1, None))
+    out = c.compute(x, traj.preview(0.03, c.horizon + 1, c.preview_step))
     assert out.info['fallback'] == 'shifted' and out.info['fallbacks_total'] == 2
     assert out.u == pytest.approx(plan_u[int(0.01 / c.preview_step + 1e-9)])   # u[1] when h == dt
     assert np.all(np.isfinite(out.u)) and np.all(out.u >= P.u_min) and np.all(out.u <= P.u_max)
-    out = c.compute(x, traj.preview(0.04, c.horizon + 1, None))
+    out = c.compute(x, traj.preview(0.04, c.horizon + 1, c.preview_step))
     assert out.info['fallback'] is None and out.info['solver_status'] == 'Solve_Succeeded'
     assert out.info['fallbacks_total'] == 2
 
@@ -316,8 +307,8 @@ def test_periodic_forced_failures_keep_tracking():
 
 def test_over_budget_solves_use_the_fallback():
     c = NMPC(P, 0.01, dict(TUNED['nmpc'], budget_ms=1e-6))
-    traj = At(make_trajectory('helix'), c.preview_step)
-    outs = [c.compute(np.zeros(12), traj.preview(0.01 * k, c.horizon + 1, None)) for k in range(3)]
+    traj = make_trajectory('helix')
+    outs = [c.compute(np.zeros(12), traj.preview(0.01 * k, c.horizon + 1, c.preview_step)) for k in range(3)]
     assert [o.info['fallback'] for o in outs] == ['dsmc', 'shifted', 'shifted']
     assert all(o.info['failure_reason'] == 'over_budget' for o in outs)
     assert all(np.all(np.isfinite(o.u)) for o in outs)
@@ -325,8 +316,8 @@ def test_over_budget_solves_use_the_fallback():
 
 def test_solver_exception_and_non_finite_results_fall_back():
     c = tuned('nmpc')
-    traj = At(make_trajectory('hover'), c.preview_step)
-    ref = traj.preview(0.0, c.horizon + 1, None)
+    traj = make_trajectory('hover')
+    ref = traj.preview(0.0, c.horizon + 1, c.preview_step)
     c.compute(np.zeros(12), ref)
     real = c.ocp.solve
 
@@ -429,7 +420,7 @@ def test_paper_psmc_does_not_correct_xy_errors():
 
 def test_preview_dataclass_contract():
     c = tuned('psmc')
-    ref = At(make_trajectory('line'), c.preview_step).preview(1.0, c.horizon + 1, None)
+    ref = make_trajectory('line').preview(1.0, c.horizon + 1, c.preview_step)
     assert isinstance(ref, Preview) and len(ref) == c.horizon + 1
     out = c.compute(np.zeros(12), ref)
     for key in ('solver_status', 'solve_time_s', 'iterations', 'fallback', 'fallbacks_total', 'terminal_band_active'):
