@@ -83,6 +83,8 @@ class ControllerNode(Node):
                      self.create_subscription(Float64MultiArray, ri.PREVIEW, self._on_preview, q)]
         self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS)
         self.safe_holds = 0
+        self.rescues = 0
+        self.rescue = controller_class('dsmc')(self.params, self.dt, dict(gain_set('tuned', 'dsmc'), saturate=True))
         self.done = False
         self._ready_pub = None
         self.timer = self.create_timer(0.02, self._check_ready)
@@ -166,6 +168,13 @@ class ControllerNode(Node):
         level, message, info = ri.DIAG_OK, self.mode, {}
         if not (np.all(np.isfinite(x)) and ref.is_finite()):
             u, att, level, message = self._safe(x), np.zeros(3), ri.DIAG_ERROR, 'non-finite state or reference'
+        elif hasattr(ctrl, 'warmup') and not self._in_ocp_domain(x):
+            # an optimiser is never handed a tumbling vehicle (|phi| or |theta| beyond its bounds,
+            # body rates beyond 30 rad/s): fatrop was seen not to return on such states
+            out = self.rescue.compute(x, resample(ref, 1, self.dt))
+            self.rescues += 1
+            u, att, level, message = out.u, out.attitude_ref, ri.DIAG_WARN, 'state outside the OCP domain: DSMC'
+            info = {'fallback': 'dsmc'}
         else:
             step = getattr(ctrl, 'preview_step', self.dt)
             ref = resample(ref, ctrl.horizon + 1, step)
@@ -179,7 +188,8 @@ class ControllerNode(Node):
             u = np.full(4, np.nan)
         self.pub_cmd.publish(ri.make_wrench(ns, u))
         self.pub_att.publish(ri.make_vector3(ns, att))
-        values = {'mode': self.mode, 'compute_time_ms': dt_ms, 'safe_holds': self.safe_holds}
+        values = {'mode': self.mode, 'compute_time_ms': dt_ms, 'safe_holds': self.safe_holds,
+                  'rescues': self.rescues}
         for key in ('solver_status', 'iterations', 'fallback', 'fallbacks_total', 'terminal_band_active',
                     'saturated'):
             if key in info:
@@ -187,6 +197,10 @@ class ControllerNode(Node):
         if info.get('fallback'):
             level = max(level, ri.DIAG_WARN)
         self.pub_status.publish(ri.make_diagnostics(ns, 'controller', level, message, values))
+
+    @staticmethod
+    def _in_ocp_domain(x) -> bool:
+        return abs(x[6]) < 1.5 and abs(x[8]) < 1.5 and max(abs(x[7]), abs(x[9]), abs(x[11])) < 30.0
 
     def _safe(self, x):
         """A hover-like command within the input bounds, for inputs that cannot be trusted."""
