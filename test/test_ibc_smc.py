@@ -44,8 +44,11 @@ def test_tracks_every_trajectory(mode, kind):
 
 
 # measured (cm): smc 19.2 / 1.77 / 20.9 / 0.002 / 5.09, ibc 12.4 / 2.32 / 5.59 / 0.009 / 2.79 (docs/ibc_smc.md)
-BOUNDS = {'case1_figure8': (25.0, 25.0), 'case2_square_wind': (4.0, 4.0), 'case3_helix_mismatch': (30.0, 10.0),
-          'table3_line': (0.05, 0.05), 'table3_line_wind': (8.0, 5.0)}
+# (SMC, IBC) PRMSE bounds in cm. The wind scenarios' bounds follow the shipped wind coupling
+# K_f = 0.2 N s/m (measured: case 2 SMC 7.9, IBC 4.4; line + wind SMC 23.1, IBC 5.7; with 0.1 they
+# were 1.8, 2.3, 5.1, 2.8).
+BOUNDS = {'case1_figure8': (25.0, 25.0), 'case2_square_wind': (11.0, 6.5), 'case3_helix_mismatch': (30.0, 10.0),
+          'table3_line': (0.05, 0.05), 'table3_line_wind': (32.0, 8.0)}
 
 
 @pytest.mark.parametrize('mode', ['smc', 'ibc'])
