@@ -76,7 +76,8 @@ class QuadParams:
     @property
     def u_min(self) -> np.ndarray:
         """Lower input bounds of eq. 6 / eq. 28."""
-        return -self.u_max * np.array([0.0, 1.0, 1.0, 1.0]) + np.array([4 * self.b * self.w_min**2, 0, 0, 0])
+        t_min, tx, ty, tz = 4 * self.b * self.w_min**2, *self.u_max[1:]
+        return np.array([t_min, -tx, -ty, -tz])
 
     @property
     def u_max(self) -> np.ndarray:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..config import gain_set
 from ..model import QuadParams, wrap_angle
-from .base import ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
+from .base import attitude_gains, ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
 
 GAIN_KEYS = ('lambda', 'mu', 'sigma', 'eta', 'saturate', 'rate_filter_tau', 'max_tilt_deg')
 
@@ -62,12 +62,7 @@ class DSMC(Controller):
         if np.any(dt * self.sigma >= 1):
             raise ValueError(f"gain 'sigma' must satisfy 0 <= h sigma < 1 (h = {dt}), got {self.sigma.tolist()}")
         self.saturate = bool(g['saturate'])
-        self.rate_tau = float(g['rate_filter_tau'])
-        if not (math.isfinite(self.rate_tau) and self.rate_tau >= 0):
-            raise ValueError(f"gain 'rate_filter_tau' must be >= 0, got {self.rate_tau}")
-        self.max_tilt = math.radians(float(g['max_tilt_deg']))
-        if not (0 < self.max_tilt <= math.pi / 2):
-            raise ValueError(f"gain 'max_tilt_deg' must be in (0, 90], got {g.get('max_tilt_deg')}")
+        self.rate_tau, self.max_tilt = attitude_gains(g)
         self.u_lo, self.u_hi = params.u_min, params.u_max
         self.reset()
 

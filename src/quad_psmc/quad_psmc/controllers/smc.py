@@ -15,13 +15,11 @@ a subclass gives only ``_accel(i, e, e_dot, r_ddot)``, the acceleration wanted b
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..config import gain_set
 from ..model import QuadParams, wrap_angle
-from .base import ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
+from .base import attitude_gains, ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
 from .dsmc import check_gain_vector
 
 COMMON_KEYS = ('rate_filter_tau', 'max_tilt_deg')
@@ -42,12 +40,7 @@ class CascadeController(Controller):
         missing = sorted(set(self.gain_keys) - set(g))
         if missing:
             raise ValueError(f"missing {self.name} gain(s) {missing}")
-        self.rate_tau = float(g['rate_filter_tau'])
-        if not (math.isfinite(self.rate_tau) and self.rate_tau >= 0):
-            raise ValueError(f"gain 'rate_filter_tau' must be >= 0, got {g['rate_filter_tau']}")
-        self.max_tilt = math.radians(float(g['max_tilt_deg']))
-        if not (0 < self.max_tilt <= math.pi / 2):
-            raise ValueError(f"gain 'max_tilt_deg' must be in (0, 90], got {g['max_tilt_deg']}")
+        self.rate_tau, self.max_tilt = attitude_gains(g)
         self._set_gains(g)
         self.reset()
 
