@@ -33,11 +33,11 @@ def graph_run(scenario, mode, out):
 
 
 def in_process(scenario, mode):
-    from quad_psmc.config import quad_params
+    from quad_psmc.io.config import quad_params
     from quad_psmc.controllers import make_controller
-    from quad_psmc.config import gain_set
-    from quad_psmc.scenario import load_scenario
-    from quad_psmc.simulation import run_scenario_in_process
+    from quad_psmc.io.config import gain_set
+    from quad_psmc.io.scenario import load_scenario
+    from quad_psmc.core.simulation import run_scenario_in_process
     s = load_scenario(scenario)
     p = quad_params()
     ctrl = make_controller(mode, p, s['dt'], gain_set('tuned', mode))

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """How long does ``analyze`` take on a 60 s bag? Writes a synthetic bag shaped like a run's
 (6000 steps at 10 ms, the ten topics run_scenario.sh records, MCAP and sqlite3) and times the
-analysis in-process (read + metrics) and as the command (``python -m quad_psmc.analyze``,
+analysis in-process (read + metrics) and as the command (``python -m quad_psmc.analysis.analyze``,
 interpreter start-up included).
 
     source scripts/env.sh && python scripts/benchmark_analyze.py [--duration 60] [--keep DIR]
@@ -24,8 +24,8 @@ def write_run_bag(path: Path, duration: float = 60.0, dt: float = 0.01, storage:
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
-    from quad_psmc import topics as T
-    from quad_psmc.model import quaternion_from_euler
+    from quad_psmc.io import topics as T
+    from quad_psmc.core.model import quaternion_from_euler
     ts = get_typestore(Stores.ROS2_JAZZY)
     M = ts.types
     V3, Time = M['geometry_msgs/msg/Vector3'], M['builtin_interfaces/msg/Time']
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
     ap.add_argument('--repeat', type=int, default=3, help='timed repetitions (the best is reported)')
     ap.add_argument('--keep', metavar='DIR', help='write the bags into DIR (kept) instead of a temporary folder')
     args = ap.parse_args(argv)
-    from quad_psmc.analyze import analyze_bag
+    from quad_psmc.analysis.analyze import analyze_bag
     tmp = tempfile.TemporaryDirectory() if not args.keep else None
     base = Path(args.keep or tmp.name)
     base.mkdir(parents=True, exist_ok=True)
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
             m = analyze_bag(bag)
             best = min(best, time.perf_counter() - t0)
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, '-m', 'quad_psmc.analyze', str(bag), '--quiet'], capture_output=True,
+        r = subprocess.run([sys.executable, '-m', 'quad_psmc.analysis.analyze', str(bag), '--quiet'], capture_output=True,
                            text=True)
         t_cli = time.perf_counter() - t0
         if r.returncode != 0:

@@ -25,13 +25,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'quad_psmc'))
 
-from quad_psmc.config import gain_set  # noqa: E402
+from quad_psmc.io.config import gain_set  # noqa: E402
 from quad_psmc.controllers.nmpc import NMPC  # noqa: E402
 from quad_psmc.controllers.ocp import SOLVERS  # noqa: E402
 from quad_psmc.controllers.psmc import PSMC  # noqa: E402
-from quad_psmc.model import QuadParams  # noqa: E402
-from quad_psmc.simulation import run_closed_loop  # noqa: E402
-from quad_psmc.trajectories import make_trajectory  # noqa: E402
+from quad_psmc.core.model import QuadParams  # noqa: E402
+from quad_psmc.core.simulation import run_closed_loop  # noqa: E402
+from quad_psmc.core.trajectories import make_trajectory  # noqa: E402
 
 CLASSES = {'nmpc': NMPC, 'psmc': PSMC}
 

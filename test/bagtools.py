@@ -4,8 +4,8 @@ from pathlib import Path
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from quad_psmc import topics as T
-from quad_psmc.model import quaternion_from_euler
+from quad_psmc.io import topics as T
+from quad_psmc.core.model import quaternion_from_euler
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 M = TS.types
@@ -44,7 +44,7 @@ def status(ns, values, message='dsmc'):
 
 
 def write_bag(path, messages, storage='mcap'):
-    """messages: list of (topic, ns, msg). Topic types from quad_psmc.topics.BAG_TOPICS."""
+    """messages: list of (topic, ns, msg). Topic types from quad_psmc.io.topics.BAG_TOPICS."""
     path = Path(path)
     plugin = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}[storage]
     with Writer(path, version=8, storage_plugin=plugin) as w:

@@ -14,10 +14,10 @@ import pytest
 import yaml
 
 from bagtools import M, NS, TS, pose, status, vec3, wrench, write_bag
-from quad_psmc import topics as T
-from quad_psmc.analyze import analyze_bag, csv_text, main as analyze_main, markdown_table
-from quad_psmc.bag_reader import McapProgress, parse_diagnostic_array, parse_stamped, read_run
-from quad_psmc.model import QuadParams
+from quad_psmc.io import topics as T
+from quad_psmc.analysis.analyze import analyze_bag, csv_text, main as analyze_main, markdown_table
+from quad_psmc.io.bag_reader import McapProgress, parse_diagnostic_array, parse_stamped, read_run
+from quad_psmc.core.model import QuadParams
 
 ROOT = Path(__file__).resolve().parents[1]
 P = QuadParams()

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_psmc.config import ConfigError
+from quad_psmc.io.config import ConfigError
 from quad_psmc.controllers.dsmc import DSMC
-from quad_psmc.disturbances import UncertaintySchedule, WindCoupling
-from quad_psmc.model import Plant, QuadParams
-from quad_psmc.scenario import load_scenario, prepare, scenario_path
-from quad_psmc.simulation import run_closed_loop, run_scenario_in_process
-from quad_psmc.trajectories import make_trajectory
+from quad_psmc.core.disturbances import UncertaintySchedule, WindCoupling
+from quad_psmc.core.model import Plant, QuadParams
+from quad_psmc.io.scenario import load_scenario, prepare, scenario_path
+from quad_psmc.core.simulation import run_closed_loop, run_scenario_in_process
+from quad_psmc.core.trajectories import make_trajectory
 
 P = QuadParams()
 SHIPPED = ['hover', 'helix', 'case1_figure8', 'case2_square_wind', 'case3_helix_mismatch', 'table3_line',

@@ -1,4 +1,4 @@
-"""Statistical and API tests of the discrete Dryden wind (quad_psmc.dryden, SPEC 5).
+"""Statistical and API tests of the discrete Dryden wind (quad_psmc.core.wind.dryden, SPEC 5).
 
 Statistics are checked on long seeded records at a *fast* configuration (V = 25 m/s, so the
 correlation time L_u/V = 0.92 s is short and 10^4 s of data holds ~10^4 correlation times).
@@ -20,8 +20,8 @@ import scipy.integrate
 import scipy.linalg
 from scipy import signal
 
-from quad_psmc import dryden as D
-from quad_psmc.dryden import DrydenParams, DrydenWind
+from quad_psmc.core.wind import dryden as D
+from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 
 FAST = dict(altitude_m=3.048, w20='moderate', airspeed=25.0, dt=0.02, span=0.5)
 N_FAST = 500_000  # 10^4 s
@@ -387,8 +387,8 @@ def test_write_sample_and_cli(tmp_path, capsys):
 
 
 def test_cli_module_bad_arg_exit_code():
-    env_path = str(Path(D.__file__).resolve().parents[1])
-    r = subprocess.run([sys.executable, '-m', 'quad_psmc.dryden', '--w20', 'hurricane'],
+    env_path = str(Path(D.__file__).resolve().parents[3])
+    r = subprocess.run([sys.executable, '-m', 'quad_psmc.core.wind.dryden', '--w20', 'hurricane'],
                        capture_output=True, text=True, env={'PYTHONPATH': env_path}, timeout=60)
     assert r.returncode == 2
     assert r.stderr.count('\n') == 1 and 'w20' in r.stderr and 'Traceback' not in r.stderr

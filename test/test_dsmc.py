@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from quad_psmc.config import gain_set
+from quad_psmc.io.config import gain_set
 from quad_psmc.controllers.dsmc import DSMC, psign
-from quad_psmc.model import QuadParams
-from quad_psmc.simulation import run_closed_loop
-from quad_psmc.trajectories import make_trajectory
+from quad_psmc.core.model import QuadParams
+from quad_psmc.core.simulation import run_closed_loop
+from quad_psmc.core.trajectories import make_trajectory
 
 P = QuadParams()
 TUNED = gain_set('tuned', 'dsmc')

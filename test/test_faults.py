@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_psmc import topics as T
-from quad_psmc.analyze import analyze_bag
-from quad_psmc.bag_reader import read_run
-from quad_psmc.model import QuadParams, RotorMixer
+from quad_psmc.io import topics as T
+from quad_psmc.analysis.analyze import analyze_bag
+from quad_psmc.io.bag_reader import read_run
+from quad_psmc.core.model import QuadParams, RotorMixer
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros

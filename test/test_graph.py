@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_psmc import topics as T
-from quad_psmc.bag_reader import align, read_run
-from quad_psmc.config import gain_set
+from quad_psmc.io import topics as T
+from quad_psmc.io.bag_reader import align, read_run
+from quad_psmc.io.config import gain_set
 from quad_psmc.controllers.dsmc import DSMC
-from quad_psmc.model import QuadParams
-from quad_psmc.simulation import run_closed_loop
-from quad_psmc.trajectories import make_trajectory
+from quad_psmc.core.model import QuadParams
+from quad_psmc.core.simulation import run_closed_loop
+from quad_psmc.core.trajectories import make_trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros
@@ -146,8 +146,8 @@ def test_case2_wind_is_deterministic_per_seed(case2_runs):
 
 
 def test_case2_graph_equals_in_process(case2_runs):
-    from quad_psmc.scenario import load_scenario
-    from quad_psmc.simulation import run_scenario_in_process
+    from quad_psmc.io.scenario import load_scenario
+    from quad_psmc.core.simulation import run_scenario_in_process
     s = load_scenario('case2_square_wind')
     sim = run_scenario_in_process(s, DSMC(QuadParams()))
     m = json.loads((case2_runs['a'] / 'metrics.json').read_text())

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_psmc import topics as T
-from quad_psmc.analyze import analyze_bag
-from quad_psmc.bag_reader import align, read_run
-from quad_psmc.config import gain_set, quad_params
+from quad_psmc.io import topics as T
+from quad_psmc.analysis.analyze import analyze_bag
+from quad_psmc.io.bag_reader import align, read_run
+from quad_psmc.io.config import gain_set, quad_params
 from quad_psmc.controllers import make_controller
-from quad_psmc.model import body_to_euler_rates
-from quad_psmc.trajectories import make_trajectory
+from quad_psmc.core.model import body_to_euler_rates
+from quad_psmc.core.trajectories import make_trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.ros

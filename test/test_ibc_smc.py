@@ -3,15 +3,15 @@ scenarios, the integral action of IBC against constant disturbances, gain valida
 import numpy as np
 import pytest
 
-from quad_psmc.config import gain_set
+from quad_psmc.io.config import gain_set
 from quad_psmc.controllers import make_controller
 from quad_psmc.controllers.dsmc import DSMC
 from quad_psmc.controllers.ibc import IBC
 from quad_psmc.controllers.smc import SMC
-from quad_psmc.model import QuadParams
-from quad_psmc.scenario import load_scenario
-from quad_psmc.simulation import run_closed_loop, run_scenario_in_process
-from quad_psmc.trajectories import make_trajectory
+from quad_psmc.core.model import QuadParams
+from quad_psmc.io.scenario import load_scenario
+from quad_psmc.core.simulation import run_closed_loop, run_scenario_in_process
+from quad_psmc.core.trajectories import make_trajectory
 
 P = QuadParams()
 CLASSES = {'smc': SMC, 'ibc': IBC}

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from bagtools import pose, status, vec3, wrench, write_bag
-from quad_psmc import topics as T
-from quad_psmc.analyze import analyze_bag, main as analyze_main
-from quad_psmc.metrics import armse_deg, bound_violations, cee, cse, prmse_cm
-from quad_psmc.model import QuadParams
+from quad_psmc.io import topics as T
+from quad_psmc.analysis.analyze import analyze_bag, main as analyze_main
+from quad_psmc.analysis.metrics import armse_deg, bound_violations, cee, cse, prmse_cm
+from quad_psmc.core.model import QuadParams
 
 P = QuadParams()
 NS10 = 10_000_000

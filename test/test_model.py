@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from quad_psmc.config import config_dir, load_params_file, quad_params
-from quad_psmc.model import (Plant, QuadParams, RotorMixer, body_to_euler_rates, controller_model,
+from quad_psmc.io.config import config_dir, load_params_file, quad_params
+from quad_psmc.core.model import (Plant, QuadParams, RotorMixer, body_to_euler_rates, controller_model,
                              euler_from_quaternion, euler_rates_to_body, plant_to_paper, paper_to_plant,
                              quaternion_from_euler, rotation_zyx)
 

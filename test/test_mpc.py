@@ -12,14 +12,14 @@ import textwrap
 import numpy as np
 import pytest
 
-from quad_psmc.config import gain_set
+from quad_psmc.io.config import gain_set
 from quad_psmc.controllers.base import Preview
 from quad_psmc.controllers.nmpc import NMPC
 from quad_psmc.controllers.ocp import flatness_attitude, numpy_step
 from quad_psmc.controllers.psmc import PSMC, surfaces
-from quad_psmc.model import QuadParams
-from quad_psmc.simulation import run_closed_loop
-from quad_psmc.trajectories import make_trajectory
+from quad_psmc.core.model import QuadParams
+from quad_psmc.core.simulation import run_closed_loop
+from quad_psmc.core.trajectories import make_trajectory
 
 P = QuadParams()
 CLASSES = {'nmpc': NMPC, 'psmc': PSMC}
@@ -347,7 +347,7 @@ def test_compiled_solver_is_cached_across_processes(tmp_path):
     code = textwrap.dedent("""
         import json, sys, time
         from quad_psmc.controllers.nmpc import NMPC
-        from quad_psmc.model import QuadParams
+        from quad_psmc.core.model import QuadParams
         t0 = time.perf_counter()
         c = NMPC(QuadParams(), 0.01, {'horizon': 3, 'prediction_step': 0.02, 'solver': 'fatrop'})
         c.warmup()

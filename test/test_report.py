@@ -10,10 +10,10 @@ import pytest
 import yaml
 
 from bagtools import pose, status, vec3, wrench, write_bag
-from quad_psmc import topics as T
-from quad_psmc.report import (PAPER_TABLE3, build, derived_scenario, evaluate_claims, table3_disagreements,
+from quad_psmc.io import topics as T
+from quad_psmc.analysis.report import (PAPER_TABLE3, build, derived_scenario, evaluate_claims, table3_disagreements,
                               table3_markdown, watch, write_derived_scenario)
-from quad_psmc.scenario import load_scenario
+from quad_psmc.io.scenario import load_scenario
 
 SPAN = [9.3585, 1.1698, 1.1698, 0.1014]
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model import QuadParams
+from quad_psmc.core.model import QuadParams
 
 
 @dataclass

@@ -18,9 +18,9 @@ import math
 
 import numpy as np
 
-from ..config import gain_set
-from ..model import QuadParams, wrap_angle
-from .base import attitude_gains, ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
+from quad_psmc.io.config import gain_set
+from quad_psmc.core.model import QuadParams, wrap_angle
+from quad_psmc.controllers.base import attitude_gains, ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
 
 GAIN_KEYS = ('lambda', 'mu', 'sigma', 'eta', 'saturate', 'rate_filter_tau', 'max_tilt_deg')
 

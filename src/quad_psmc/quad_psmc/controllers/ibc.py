@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dsmc import check_gain_vector
-from .smc import COMMON_KEYS, CascadeController
+from quad_psmc.controllers.dsmc import check_gain_vector
+from quad_psmc.controllers.smc import COMMON_KEYS, CascadeController
 
 
 class IBC(CascadeController):

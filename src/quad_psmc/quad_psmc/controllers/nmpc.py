@@ -12,7 +12,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .ocp import NU, NX, PredictiveController, ShootingOCP, gain_float, gain_vector
+from quad_psmc.controllers.ocp import NU, NX, PredictiveController, ShootingOCP, gain_float, gain_vector
 
 PAPER_Q = [0.5, 0.05, 0.5, 0.05, 60.0, 20.0, 20.0, 3.0, 20.0, 3.0, 65.0, 53.5]
 N_STAGE = NX + NU          # r_k, u_ref_k

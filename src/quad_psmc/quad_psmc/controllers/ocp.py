@@ -39,8 +39,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..model import QuadParams, controller_model, wrap_angle
-from .base import ControlOutput, Controller, Preview
+from quad_psmc.core.model import QuadParams, controller_model, wrap_angle
+from quad_psmc.controllers.base import ControlOutput, Controller, Preview
 
 SOLVERS = ('fatrop', 'ipopt', 'ipopt_paper')
 INTEGRATORS = ('rk4', 'euler')
@@ -520,7 +520,7 @@ class PredictiveController(Controller):
     def warmup(self) -> None:
         """Build or load the compiled solver and solve one hover problem; then reset."""
         self._ensure_ocp()
-        from ..trajectories import make_trajectory
+        from quad_psmc.core.trajectories import make_trajectory
         ref = make_trajectory('hover').preview(0.0, self.N + 1, self.h)
         self.compute(np.zeros(NX), ref)
         self.reset()
@@ -542,8 +542,8 @@ class PredictiveController(Controller):
 
     def _fallback_dsmc(self):
         if self._dsmc is None:
-            from ..config import ConfigError, gain_set
-            from .dsmc import DSMC
+            from quad_psmc.io.config import ConfigError, gain_set
+            from quad_psmc.controllers.dsmc import DSMC
             try:
                 gains = gain_set('tuned', 'dsmc')
             except (ConfigError, OSError) as exc:

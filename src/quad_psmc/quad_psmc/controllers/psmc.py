@@ -20,7 +20,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .ocp import (NU, NX, PredictiveController, ShootingOCP, gain_bool, gain_choice, gain_float,
+from quad_psmc.controllers.ocp import (NU, NX, PredictiveController, ShootingOCP, gain_bool, gain_choice, gain_float,
                   gain_vector)
 
 NS = 6

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import gain_set
-from ..model import QuadParams, wrap_angle
-from .base import attitude_gains, ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
-from .dsmc import check_gain_vector
+from quad_psmc.io.config import gain_set
+from quad_psmc.core.model import QuadParams, wrap_angle
+from quad_psmc.controllers.base import attitude_gains, ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
+from quad_psmc.controllers.dsmc import check_gain_vector
 
 COMMON_KEYS = ('rate_filter_tau', 'max_tilt_deg')
 

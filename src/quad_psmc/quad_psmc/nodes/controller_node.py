@@ -18,10 +18,10 @@ from rcl_interfaces.msg import SetParametersResult
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
 from std_msgs.msg import Float64MultiArray
 
-from .. import ros_interface as ri
-from ..config import ConfigError, GAIN_SETS, config_dir, gain_set, load_params_file, quad_params
-from ..controllers import MODES, ModeUnavailable, check_mode, controller_class
-from ..controllers.base import Preview
+from quad_psmc.ros import interface as ri
+from quad_psmc.io.config import ConfigError, GAIN_SETS, config_dir, gain_set, load_params_file, quad_params
+from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class
+from quad_psmc.controllers.base import Preview
 
 
 def resample(ref: Preview, n: int, step: float) -> Preview:

@@ -22,10 +22,10 @@ from rosgraph_msgs.msg import Clock
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from std_msgs.msg import String
 
-from .. import ros_interface as ri
-from ..config import load_params_file, config_dir, quad_params
-from ..disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
-from ..model import Plant, QuadParams
+from quad_psmc.ros import interface as ri
+from quad_psmc.io.config import load_params_file, config_dir, quad_params
+from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
+from quad_psmc.core.model import Plant, QuadParams
 
 ROLES = ('controller', 'trajectory', 'recorder', 'wind')
 PROCESS_START = time.time()

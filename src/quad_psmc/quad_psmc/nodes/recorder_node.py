@@ -19,8 +19,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from .. import ros_interface as ri
-from ..bag_writer import STORAGE, SegmentedBagWriter
+from quad_psmc.ros import interface as ri
+from quad_psmc.io.bag_writer import STORAGE, SegmentedBagWriter
 
 #: Topics that carry one message per step; the progress watermark is the minimum over them.
 STEP_TOPICS = (ri.POSE, ri.TWIST, ri.REF_POSE, ri.CMD, ri.ATT_REF, ri.APPLIED, ri.CTRL_STATUS)

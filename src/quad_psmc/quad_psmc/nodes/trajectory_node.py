@@ -12,8 +12,8 @@ from rosgraph_msgs.msg import Clock
 from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Float64MultiArray
 
-from .. import ros_interface as ri
-from ..trajectories import TRAJECTORIES, make_trajectory, trajectory_params
+from quad_psmc.ros import interface as ri
+from quad_psmc.core.trajectories import TRAJECTORIES, make_trajectory, trajectory_params
 
 
 def _kind_defaults(kind):

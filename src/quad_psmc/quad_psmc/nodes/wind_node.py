@@ -3,7 +3,7 @@
 The gust sequence depends only on the seed and time, so, like the trajectory, the node
 publishes ``lead_steps`` ahead of /clock (lockstep and real time alike); each sample carries the
 stamp of the step it belongs to. linear = gust velocity (m/s, world ENU), angular = gust rates
-(rad/s). Parameters: every field of ``quad_psmc.dryden.DrydenParams`` as ``dryden.<field>``.
+(rad/s). Parameters: every field of ``quad_psmc.core.wind.dryden.DrydenParams`` as ``dryden.<field>``.
 """
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from .. import ros_interface as ri
-from ..dryden import DrydenParams, DrydenWind
+from quad_psmc.ros import interface as ri
+from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 
 
 class WindNode(Node):

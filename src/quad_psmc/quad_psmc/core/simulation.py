@@ -8,9 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .controllers.base import Controller
-from .model import Plant, QuadParams
-from .trajectories import Trajectory
+from quad_psmc.controllers.base import Controller
+from quad_psmc.core.model import Plant, QuadParams
+from quad_psmc.core.trajectories import Trajectory
 
 
 @dataclass
@@ -62,13 +62,13 @@ def run_closed_loop(controller: Controller, trajectory: Trajectory, duration: fl
 
 
 def scenario_disturbance(scenario: dict, params: QuadParams):
-    """The plant-side disturbances of a loaded scenario (``quad_psmc.scenario.load_scenario``) as a
+    """The plant-side disturbances of a loaded scenario (``quad_psmc.io.scenario.load_scenario``) as a
     ``disturbance(k, t)`` callable for ``run_closed_loop``: the same objects the nodes use."""
-    from .disturbances import UncertaintySchedule, WindCoupling
+    from quad_psmc.core.disturbances import UncertaintySchedule, WindCoupling
     wind = coupling = unc = None
     w = dict(scenario.get('wind') or {})
     if w:
-        from .dryden import DrydenParams, DrydenWind
+        from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
         coupling = WindCoupling(**{k: w.pop(k) for k in ('force_gain', 'torque_gain') if k in w})
         wind = DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
     if scenario.get('uncertainty'):
@@ -88,7 +88,7 @@ def scenario_disturbance(scenario: dict, params: QuadParams):
 def run_scenario_in_process(scenario: dict, controller: Controller, params: QuadParams | None = None,
                             duration: float | None = None) -> SimResult:
     """A scenario file's run without ROS (same trajectory, initial state, wind and uncertainty)."""
-    from .trajectories import make_trajectory
+    from quad_psmc.core.trajectories import make_trajectory
     params = params or QuadParams()
     traj = make_trajectory(**scenario['trajectory'])
     return run_closed_loop(controller, traj, duration or scenario['duration'], params,

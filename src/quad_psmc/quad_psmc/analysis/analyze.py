@@ -25,11 +25,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import topics as T
-from .bag_reader import BagError, RunData, align, read_run, status_series, status_strings
-from .metrics import INPUTS, axis_max_errors_m, bound_violations, cee, cse, flatten, settle_time_s, timing
-from .metrics import SETTLE_TOL_M, armse_deg, max_position_error_m, prmse_cm, wind_stats
-from .model import QuadParams
+from quad_psmc.io import topics as T
+from quad_psmc.io.bag_reader import BagError, RunData, align, read_run, status_series, status_strings
+from quad_psmc.analysis.metrics import INPUTS, axis_max_errors_m, bound_violations, cee, cse, flatten, settle_time_s, timing
+from quad_psmc.analysis.metrics import SETTLE_TOL_M, armse_deg, max_position_error_m, prmse_cm, wind_stats
+from quad_psmc.core.model import QuadParams
 
 #: disturbance windows of a scenario: phase name -> (section, key(s))
 PHASES = ('wind', 'mass_variation', 'input_disturbance')
@@ -371,7 +371,7 @@ def main(argv=None) -> int:
         if rows and args.csv:
             Path(args.csv).write_text(csv_text(rows))
         if runs and args.plot:
-            from .plots import plot_runs
+            from quad_psmc.analysis.plots import plot_runs
             files = plot_runs(runs, Path(args.plot), window=args.window)
             if not args.quiet:
                 print(f"figures: {', '.join(str(f) for f in files)}", file=sys.stderr)

@@ -25,11 +25,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from .config import ConfigError
-from .controllers.base import Preview
-from .model import body_to_euler_rates, euler_from_quaternion, quaternion_from_euler
+from quad_psmc.io.config import ConfigError
+from quad_psmc.controllers.base import Preview
+from quad_psmc.core.model import body_to_euler_rates, euler_from_quaternion, quaternion_from_euler
 
-from .topics import (  # noqa: F401 - re-exported for the nodes
+from quad_psmc.io.topics import (  # noqa: F401 - re-exported for the nodes
     APPLIED, ATT_REF, BAG_TOPICS, CLOCK, CMD, CTRL_STATUS, POSE, PREVIEW, PREVIEW_FIELDS, READY,
     RECORDER_PROGRESS, REF_POSE, RUN_STATUS, TWIST, WIND)
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import yaml
 
-from .model import QuadParams
+from quad_psmc.core.model import QuadParams
 
 GAIN_SETS = ('tuned', 'paper')
 

@@ -6,9 +6,9 @@ them, with ``scenario``, ``mode``, ``gain_set``, ``saturate`` and the disturbanc
 returns one verdict per claim with the numbers that decide it. Everything that reads bags or
 writes files is in :func:`build`.
 
-``python -m quad_psmc.report build RUNS --out DIR``        analyse RUNS/index.tsv's runs, write DIR/REPORT.md
-``python -m quad_psmc.report derive-scenario NAME --out F``  a scenario copy (--quick, --saturate)
-``python -m quad_psmc.report watch BAGDIR --total S --pid P``  progress of a run being recorded
+``python -m quad_psmc.analysis.report build RUNS --out DIR``        analyse RUNS/index.tsv's runs, write DIR/REPORT.md
+``python -m quad_psmc.analysis.report derive-scenario NAME --out F``  a scenario copy (--quick, --saturate)
+``python -m quad_psmc.analysis.report watch BAGDIR --total S --pid P``  progress of a run being recorded
 """
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import INPUTS
+from quad_psmc.analysis.metrics import INPUTS
 
 # --- the paper's numbers ---------------------------------------------------------------------------
 #: Table 3 of the paper (straight line; IBC and SMC from its ref. [28]). The PDF's table is laid
@@ -74,7 +74,7 @@ DIVERGED_M = 10.0           # a max position error beyond this is a diverged run
 
 
 def u_span():
-    from .model import QuadParams
+    from quad_psmc.core.model import QuadParams
     p = QuadParams()
     return (np.asarray(p.u_max, float) - np.asarray(p.u_min, float)).tolist()
 
@@ -584,8 +584,8 @@ def derived_scenario(raw: dict, quick: bool = False, saturate: bool = False) -> 
 def write_derived_scenario(name: str, out: Path, quick=False, saturate=False) -> Path:
     import yaml
 
-    from .config import read_yaml
-    from .scenario import load_scenario, scenario_path
+    from quad_psmc.io.config import read_yaml
+    from quad_psmc.io.scenario import load_scenario, scenario_path
     raw = read_yaml(scenario_path(name))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -616,9 +616,9 @@ def _git_rev(root: Path) -> str:
 
 def build(runs_dir: Path, out: Path, quick: bool = False, log=print) -> Path:
     """Analyse the runs of ``runs_dir/index.tsv``; write ``out``/REPORT.md, figures/, metrics.json."""
-    from .analyze import load_run
-    from .bag_reader import BagError
-    from .plots import plot_runs
+    from quad_psmc.analysis.analyze import load_run
+    from quad_psmc.io.bag_reader import BagError
+    from quad_psmc.analysis.plots import plot_runs
     runs_dir, out = Path(runs_dir), Path(out)
     index = read_index(runs_dir)
     (out / 'figures').mkdir(parents=True, exist_ok=True)
@@ -674,8 +674,8 @@ def report_markdown(metrics, claims, figures, index, notes, quick=False, root: P
     rev = _git_rev(root.parent if root else Path.cwd())
     L = ['# Reproducing Meradi et al. (2022) from bags', '',
          f'Generated {now} by `scripts/reproduce_paper.sh`{" --quick" if quick else ""} (commit {rev}). '
-         'Every number below is computed from the runs\' bags by `quad_psmc.analyze`; every verdict by '
-         '`quad_psmc.report.evaluate_claims` from those numbers.', '']
+         'Every number below is computed from the runs\' bags by `quad_psmc.analysis.analyze`; every verdict by '
+         '`quad_psmc.analysis.report.evaluate_claims` from those numbers.', '']
     if quick:
         L += [f'> **Quick smoke run**: durations and disturbance windows scaled by {QUICK_FACTOR:g} (trajectories '
               'unchanged). The numbers are not comparable with the paper\'s; this run only shows the pipeline works.',
@@ -770,7 +770,7 @@ def _alive(pid: int) -> bool:
 def watch(bag_dir: Path, total_s: float, pid: int, label: str = '', interval: float = 1.0, stream=None) -> int:
     """Print the simulated time a run has recorded (from its growing MCAP) until process ``pid``
     exits. On a terminal one updating line; otherwise a line every 15 s."""
-    from .bag_reader import McapProgress
+    from quad_psmc.io.bag_reader import McapProgress
     stream = stream or sys.stdout
     tty = stream.isatty()
     prog = None
@@ -803,7 +803,7 @@ def watch(bag_dir: Path, total_s: float, pid: int, label: str = '', interval: fl
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='quad_psmc.report', description=__doc__.split('\n')[0])
+    ap = argparse.ArgumentParser(prog='quad_psmc.analysis.report', description=__doc__.split('\n')[0])
     sub = ap.add_subparsers(dest='cmd', required=True)
     b = sub.add_parser('build', help='analyse the runs of RUNS/index.tsv and write OUT/REPORT.md and figures')
     b.add_argument('runs')
@@ -826,7 +826,7 @@ def main(argv=None) -> int:
             print(f'report: {f}')
         elif args.cmd == 'derive-scenario':
             f = write_derived_scenario(args.scenario, Path(args.out), args.quick, args.saturate)
-            from .scenario import load_scenario
+            from quad_psmc.io.scenario import load_scenario
             print(f"{f}\t{load_scenario(str(f))['duration']:g}")
         else:
             return watch(Path(args.bag), args.total, args.pid, args.label)

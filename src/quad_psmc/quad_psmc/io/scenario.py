@@ -1,6 +1,6 @@
 """Scenario files (config/scenarios/*.yaml): one file holds everything a run needs. No ROS.
 
-``python -m quad_psmc.scenario prepare NAME|PATH --mode M --out DIR [--seed N] [--realtime]``
+``python -m quad_psmc.io.scenario prepare NAME|PATH --mode M --out DIR [--seed N] [--realtime]``
 validates the scenario and writes ``DIR/params/<node>.yaml`` (ROS 2 parameter files, one per
 node) plus ``DIR/scenario.yaml`` (the resolved scenario), then prints the nodes to start, one
 per line. A malformed file gets one line naming the bad key and exit code 2.
@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .config import ConfigError, config_dir, read_yaml
-from .controllers import MODES
-from .topics import BAG_TOPICS, WIND
-from .trajectories import TRAJECTORIES, trajectory_params
+from quad_psmc.io.config import ConfigError, config_dir, read_yaml
+from quad_psmc.controllers import MODES
+from quad_psmc.io.topics import BAG_TOPICS, WIND
+from quad_psmc.core.trajectories import TRAJECTORIES, trajectory_params
 
 TOP_KEYS = {'description', 'duration', 'seed', 'dt', 'trajectory', 'initial_state', 'wind', 'uncertainty',
             'controller', 'substeps'}
@@ -138,7 +138,7 @@ def _check_wind(where, wind):
         raise ConfigError(f'{where}: expected a mapping')
     model = {k: v for k, v in wind.items() if k not in WIND_COUPLING_KEYS}
     try:
-        from .dryden import DrydenParams
+        from quad_psmc.core.wind.dryden import DrydenParams
     except ImportError:
         raise ConfigError(f'{where}: the Dryden wind model is not available in this build') from None
     try:
@@ -158,7 +158,7 @@ def preview_for(mode: str, gain_set_name: str) -> tuple[int, float]:
     """(rows, step) of the trajectory's preview that ``mode`` needs with that gain set: the MPC's
     own horizon and prediction step (so it gets its rows exactly, no interpolation); for the other
     modes, which use row 0 only, the tuned MPCs' so that a run-time switch to them works."""
-    from .config import gain_set
+    from quad_psmc.io.config import gain_set
     source = mode if mode in ('nmpc', 'psmc') else 'nmpc'
     g = gain_set(gain_set_name if mode in ('nmpc', 'psmc') else 'tuned', source)
     return int(g.get('horizon', 15)) + 1, float(g.get('prediction_step', 0.01))
@@ -230,7 +230,7 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='quad_psmc.scenario', description=__doc__.split('\n')[0])
+    ap = argparse.ArgumentParser(prog='quad_psmc.io.scenario', description=__doc__.split('\n')[0])
     sub = ap.add_subparsers(dest='cmd', required=True)
     p = sub.add_parser('prepare', help='write per-node parameter files for a run')
     p.add_argument('scenario')

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import topics as T
-from .bag_reader import align
-from .model import QuadParams
+from quad_psmc.io import topics as T
+from quad_psmc.io.bag_reader import align
+from quad_psmc.core.model import QuadParams
 
 FIGSIZE = (10.0, 7.0)
 DPI = 100
@@ -75,7 +75,7 @@ def labels_and_styles(runs) -> list[tuple[str, str, str]]:
 
 
 def _short(run) -> str:
-    from .analyze import run_name
+    from quad_psmc.analysis.analyze import run_name
     return run_name(run.bag)
 
 
@@ -132,7 +132,7 @@ class _RunSeries:
 
 
 def _phases(runs, window):
-    from .analyze import _intersect, disturbance_windows
+    from quad_psmc.analysis.analyze import _intersect, disturbance_windows
     seen = {}
     for r in runs:
         for name, w in disturbance_windows(r.scenario).items():

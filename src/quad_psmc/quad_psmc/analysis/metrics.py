@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .model import QuadParams
+from quad_psmc.core.model import QuadParams
 
 INPUTS = ('T', 'tau_x', 'tau_y', 'tau_z')
 AXES = ('x', 'y', 'z')

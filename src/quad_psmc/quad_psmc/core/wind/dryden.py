@@ -17,7 +17,7 @@ Usage::
     wind = DrydenWind(DrydenParams(w20='moderate', t_on=10.0, t_off=30.0, seed=1))
     g = wind.step()   # [u_E, v_N, w_U, p, q, r] at wind.t, then t += dt
 
-CLI: ``python -m quad_psmc.dryden --duration 600 --seed 1 --w20 moderate --out FILE``.
+CLI: ``python -m quad_psmc.core.wind.dryden --duration 600 --seed 1 --w20 moderate --out FILE``.
 """
 from __future__ import annotations
 
@@ -599,7 +599,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv=None) -> int:
-    ap = _Parser(prog='python -m quad_psmc.dryden',
+    ap = _Parser(prog='python -m quad_psmc.core.wind.dryden',
                  description='Generate a seeded Dryden (MIL-F-8785C) gust sample and check its statistics.')
     ap.add_argument('--duration', type=float, default=600.0, help='seconds (default 600)')
     ap.add_argument('--seed', type=int, default=0)

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import topics as T
-from .model import euler_from_quaternion
+from quad_psmc.io import topics as T
+from quad_psmc.core.model import euler_from_quaternion
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 SQLITE_MAGIC = b'SQLite format 3\x00'
@@ -171,7 +171,7 @@ def _diag_generic(msg):
 
 def quaternions_to_euler(q: np.ndarray) -> np.ndarray:
     """(n, 4) quaternions ``(x, y, z, w)`` -> (n, 3) ZYX Euler angles (vectorised
-    :func:`quad_psmc.model.euler_from_quaternion`)."""
+    :func:`quad_psmc.core.model.euler_from_quaternion`)."""
     x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     phi = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     theta = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
