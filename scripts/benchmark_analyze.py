@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """How long does ``analyze`` take on a 60 s bag? Writes a synthetic bag shaped like a run's
 (6000 steps at 10 ms, the ten topics run_scenario.sh records, MCAP and sqlite3) and times the
-analysis in-process (read + metrics) and as the command (``python -m quad_psmc.analysis.analyze``,
+analysis in-process (read + metrics) and as the command (``python -m quad_psmc.cli.analyze``,
 interpreter start-up included).
 
     source scripts/env.sh && python scripts/benchmark_analyze.py [--duration 60] [--keep DIR]
@@ -113,7 +113,8 @@ def main(argv=None) -> int:
             m = analyze_bag(bag)
             best = min(best, time.perf_counter() - t0)
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, '-m', 'quad_psmc.analysis.analyze', str(bag), '--quiet'], capture_output=True,
+        r = subprocess.run([sys.executable, '-m', 'quad_psmc.cli.analyze', str(bag), '--quiet'],
+                           capture_output=True,
                            text=True)
         t_cli = time.perf_counter() - t0
         if r.returncode != 0:

@@ -40,7 +40,7 @@ quickflag=(); [ -n "$QUICK" ] && quickflag=(--quick)
 
 build_report() {
   echo "analysing the runs and writing the report ..."
-  python -m quad_psmc.analysis.report build "$RUNS" --out "$OUT" "${quickflag[@]}"
+  python -m quad_psmc.cli.report build "$RUNS" --out "$OUT" "${quickflag[@]}"
 }
 if [ -n "$REPORT_ONLY" ]; then build_report; exit $?; fi
 
@@ -74,7 +74,7 @@ for s in "${SCENARIOS[@]}"; do
   for variant in base sat; do
     [ "$variant" = sat ] && { [ "$s" = case2_square_wind ] && has_mode dsmc || continue; }
     extra=(); [ "$variant" = sat ] && extra=(--saturate)
-    line="$(python -m quad_psmc.analysis.report derive-scenario "$s" --out "$RUNS/scenarios/$variant/$s.yaml" \
+    line="$(python -m quad_psmc.cli.report derive-scenario "$s" --out "$RUNS/scenarios/$variant/$s.yaml" \
             "${quickflag[@]}" "${extra[@]}")"
     SCEN_FILE[$s/$variant]="${line%%$'\t'*}"; DURATION[$s/$variant]="${line##*$'\t'}"
   done
@@ -119,7 +119,7 @@ for r in "${runs[@]}"; do
   "$ROOT/scripts/run_scenario.sh" "${SCEN_FILE[$s/$variant]}" "$m" --out "$dir" --gain-set "$g" \
     > "$RUNS/logs/$name.log" 2>&1 < /dev/null &
   cur_pid=$!
-  python -m quad_psmc.analysis.report watch "$dir/bag" --total "${DURATION[$s/$variant]}" --pid "$cur_pid" \
+  python -m quad_psmc.cli.report watch "$dir/bag" --total "${DURATION[$s/$variant]}" --pid "$cur_pid" \
     --label "[$i/$n] $name" &
   watch_pid=$!
   rc=0; wait "$cur_pid" || rc=$?

@@ -53,7 +53,7 @@ extra=()
 [ -n "$SEED" ] && extra+=(--seed "$SEED")
 [ -n "$REALTIME" ] && extra+=(--realtime)
 [ -n "$GAINSET" ] && extra+=(--gain-set "$GAINSET")
-nodes="$(python -m quad_psmc.io.scenario prepare "$SCENARIO" --mode "$MODE" --out "$OUT" "${extra[@]}")" || exit 2
+nodes="$(python -m quad_psmc.cli.scenario prepare "$SCENARIO" --mode "$MODE" --out "$OUT" "${extra[@]}")" || exit 2
 
 graph_start "$OUT" $nodes
 status=0

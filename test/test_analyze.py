@@ -15,7 +15,8 @@ import yaml
 
 from bagtools import M, NS, TS, pose, status, vec3, wrench, write_bag
 from quad_psmc.io import topics as T
-from quad_psmc.analysis.analyze import analyze_bag, csv_text, main as analyze_main, markdown_table
+from quad_psmc.analysis.analyze import analyze_bag, csv_text, markdown_table
+from quad_psmc.cli.analyze import main as analyze_main
 from quad_psmc.io.bag_reader import McapProgress, parse_diagnostic_array, parse_stamped, read_run
 from quad_psmc.core.model import QuadParams
 

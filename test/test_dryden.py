@@ -20,7 +20,9 @@ import scipy.integrate
 import scipy.linalg
 from scipy import signal
 
+from quad_psmc.cli import dryden as dryden_cli
 from quad_psmc.core.wind import dryden as D
+from quad_psmc.core.wind import spectra
 from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 
 FAST = dict(altitude_m=3.048, w20='moderate', airspeed=25.0, dt=0.02, span=0.5)
@@ -71,9 +73,10 @@ def test_scales_and_sigmas_hand_computed():
 def test_std_standard_error_formula():
     p = DrydenParams(airspeed=3.0)
     k = DrydenWind(p).consts
-    assert D.std_standard_error('u', p, 1000.0) == pytest.approx(math.sqrt(k['L_u'] / (2 * 3.0 * 1000.0)), rel=1e-5)
+    assert spectra.std_standard_error('u', p, 1000.0) == pytest.approx(
+        math.sqrt(k['L_u'] / (2 * 3.0 * 1000.0)), rel=1e-5)
     # v, w: int rho^2 = 0.625 L / V
-    assert D.std_standard_error('w', p, 1000.0) == pytest.approx(
+    assert spectra.std_standard_error('w', p, 1000.0) == pytest.approx(
         math.sqrt(0.625 * k['L_w'] / (2 * 3.0 * 1000.0)), rel=1e-5)
 
 
@@ -113,14 +116,14 @@ def test_analytic_psd_matches_spec_formulas():
     phi_q = (w / V) ** 2 / (1 + (4 * b * w / (math.pi * V)) ** 2) * phi_w
     phi_r = (w / V) ** 2 / (1 + (3 * b * w / (math.pi * V)) ** 2) * phi_v
     for c, ref in zip(D.COMPONENTS, (phi_u, phi_v, phi_w, phi_p, phi_q, phi_r)):
-        assert np.allclose(D.analytic_psd(c, w, p), ref, rtol=1e-12, atol=0), c
+        assert np.allclose(spectra.analytic_psd(c, w, p), ref, rtol=1e-12, atol=0), c
 
 
 @pytest.mark.parametrize('comp', D.COMPONENTS)
 def test_analytic_variance_equals_integral_of_analytic_psd(comp):
     """Lyapunov variance of the state-space realisation == integral of the MIL-F-8785C |H|^2."""
     p = DrydenParams(w20='moderate', airspeed=5.0)
-    f = lambda w: float(D.analytic_psd(comp, w, p))  # noqa: E731
+    f = lambda w: float(spectra.analytic_psd(comp, w, p))  # noqa: E731
     total = sum(scipy.integrate.quad(f, a, b, limit=200)[0] for a, b in
                 zip([0, 1e-3, 1e-1, 1, 10, 100], [1e-3, 1e-1, 1, 10, 100, np.inf]))
     assert D.analytic_variance(comp, p) == pytest.approx(total, rel=1e-6)
@@ -176,7 +179,7 @@ def test_autocorrelation(fast, comp):
     var = np.mean(y * y)
     lags = np.round(np.array([0.25, 0.5, 1.0, 2.0]) * k['L_' + comp] / k['V'] / p.dt).astype(int)
     est = np.array([np.mean(y[:-m] * y[m:]) / var for m in lags])
-    th = D.analytic_autocorrelation(comp, lags * p.dt, p)
+    th = spectra.analytic_autocorrelation(comp, lags * p.dt, p)
     print(f'acf {comp} est-theory', np.round(est - th, 4))
     assert np.abs(est - th).max() < 0.05, (est, th)
 
@@ -206,13 +209,13 @@ def test_psd_linear(fast, slow, comp):
     fs = 1 / p.dt
     fc = _corner_hz(comp, p)
     f, S = signal.welch(Y[:, i], fs=fs, nperseg=2 ** 14)
-    S_th = 2 * np.pi * D.analytic_psd(comp, 2 * np.pi * f, p)
+    S_th = 2 * np.pi * spectra.analytic_psd(comp, 2 * np.pi * f, p)
     f_lo = 0.02 * fc if comp == 'w' else 0.2 * fc
     errs.append(_band_errors(f, S, S_th, np.geomspace(f_lo, fs / 10, 12 if comp == 'w' else 10)))
     if comp != 'w':  # 0.02 .. 0.2 V/L from the coarse, longer record
         p, Y = slow
         f, S = signal.welch(Y[:, i], fs=1 / p.dt, nperseg=2 ** 13)
-        S_th = 2 * np.pi * D.analytic_psd(comp, 2 * np.pi * f, p)
+        S_th = 2 * np.pi * spectra.analytic_psd(comp, 2 * np.pi * f, p)
         errs.append(_band_errors(f, S, S_th, np.geomspace(0.02 * fc, 0.2 * fc, 4)))
     errs = np.concatenate(errs)
     print(f'psd {comp}: {len(errs)} bands, max |err| {np.abs(errs).max():.3f}, mean |err| {np.abs(errs).mean():.3f}')
@@ -226,7 +229,7 @@ def _aliased_psd(comp, f, p, m_max=400):
     out = np.zeros_like(f)
     for m in np.array_split(np.arange(-m_max, m_max + 1), 8):
         ff = np.abs(f[:, None] + m[None, :] * fs)
-        out += (2 * np.pi * D.analytic_psd(comp, 2 * np.pi * ff, p)).sum(axis=1)
+        out += (2 * np.pi * spectra.analytic_psd(comp, 2 * np.pi * ff, p)).sum(axis=1)
     return out
 
 
@@ -368,19 +371,19 @@ def test_step_cost():
 
 def test_write_sample_and_cli(tmp_path, capsys):
     p = DrydenParams(seed=5, t_on=1.0, t_off=5.0)
-    csv = D.write_sample(tmp_path / 'w.csv', p, 10.0)
+    csv = dryden_cli.write_sample(tmp_path / 'w.csv', p, 10.0)
     data = np.loadtxt(csv, delimiter=',', skiprows=1)
     assert Path(csv).read_text().splitlines()[0] == 't,u,v,w,p,q,r'
     assert data.shape == (1000, 7)
     assert np.allclose(data[:, 1:], DrydenWind(p).sample(1000), rtol=1e-8, atol=1e-12)
-    npz = np.load(D.write_sample(tmp_path / 'w.npz', p, 10.0, raw=True))
+    npz = np.load(dryden_cli.write_sample(tmp_path / 'w.npz', p, 10.0, raw=True))
     assert np.array_equal(npz['q'], DrydenWind(p).raw_sample(1000)[:, 4])
 
-    rc = D.main(['--duration', '60', '--seed', '1', '--w20', 'moderate', '--out', str(tmp_path / 'c.npz')])
+    rc = dryden_cli.main(['--duration', '60', '--seed', '1', '--w20', 'moderate', '--out', str(tmp_path / 'c.npz')])
     out = capsys.readouterr().out
     assert rc == 0 and 'ratio' in out and (tmp_path / 'c.npz').exists()
     for bad in (['--w20', 'strong'], ['--duration', 'abc'], ['--dt', '-1'], ['--bogus']):
-        rc = D.main(bad)
+        rc = dryden_cli.main(bad)
         err = capsys.readouterr().err
         assert rc == 2, bad
         assert err.count('\n') == 1 and 'error' in err and 'Traceback' not in err, err
@@ -388,7 +391,7 @@ def test_write_sample_and_cli(tmp_path, capsys):
 
 def test_cli_module_bad_arg_exit_code():
     env_path = str(Path(D.__file__).resolve().parents[3])
-    r = subprocess.run([sys.executable, '-m', 'quad_psmc.core.wind.dryden', '--w20', 'hurricane'],
+    r = subprocess.run([sys.executable, '-m', 'quad_psmc.cli.dryden', '--w20', 'hurricane'],
                        capture_output=True, text=True, env={'PYTHONPATH': env_path}, timeout=60)
     assert r.returncode == 2
     assert r.stderr.count('\n') == 1 and 'w20' in r.stderr and 'Traceback' not in r.stderr

@@ -7,7 +7,8 @@ import pytest
 
 from bagtools import pose, status, vec3, wrench, write_bag
 from quad_psmc.io import topics as T
-from quad_psmc.analysis.analyze import analyze_bag, main as analyze_main
+from quad_psmc.analysis.analyze import analyze_bag
+from quad_psmc.cli.analyze import main as analyze_main
 from quad_psmc.analysis.metrics import armse_deg, bound_violations, cee, cse, prmse_cm
 from quad_psmc.core.model import QuadParams
 

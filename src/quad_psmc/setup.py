@@ -34,8 +34,8 @@ setup(
             'controller = quad_psmc.nodes.controller_node:main',
             'recorder = quad_psmc.nodes.recorder_node:main',
             'wind = quad_psmc.nodes.wind_node:main',
-            'analyze = quad_psmc.analysis.analyze:main',
-            'dryden = quad_psmc.core.wind.dryden:main',
+            'analyze = quad_psmc.cli.analyze:main',
+            'dryden = quad_psmc.cli.dryden:main',
         ],
     },
 )

@@ -6,13 +6,12 @@ them, with ``scenario``, ``mode``, ``gain_set``, ``saturate`` and the disturbanc
 returns one verdict per claim with the numbers that decide it. Everything that reads bags or
 writes files is in :func:`build`.
 
-``python -m quad_psmc.analysis.report build RUNS --out DIR``        analyse RUNS/index.tsv's runs, write DIR/REPORT.md
-``python -m quad_psmc.analysis.report derive-scenario NAME --out F``  a scenario copy (--quick, --saturate)
-``python -m quad_psmc.analysis.report watch BAGDIR --total S --pid P``  progress of a run being recorded
+``python -m quad_psmc.cli.report build RUNS --out DIR``        analyse RUNS/index.tsv's runs, write DIR/REPORT.md
+``python -m quad_psmc.cli.report derive-scenario NAME --out F``  a scenario copy (--quick, --saturate)
+``python -m quad_psmc.cli.report watch BAGDIR --total S --pid P``  progress of a run being recorded
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import datetime as _dt
 import json
@@ -800,43 +799,3 @@ def watch(bag_dir: Path, total_s: float, pid: int, label: str = '', interval: fl
         stream.write('\r' + ' ' * 100 + '\r')
         stream.flush()
     return 0
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='quad_psmc.analysis.report', description=__doc__.split('\n')[0])
-    sub = ap.add_subparsers(dest='cmd', required=True)
-    b = sub.add_parser('build', help='analyse the runs of RUNS/index.tsv and write OUT/REPORT.md and figures')
-    b.add_argument('runs')
-    b.add_argument('--out', required=True)
-    b.add_argument('--quick', action='store_true')
-    d = sub.add_parser('derive-scenario', help='write a scenario copy (shortened and/or with DSMC saturation)')
-    d.add_argument('scenario')
-    d.add_argument('--out', required=True)
-    d.add_argument('--quick', action='store_true')
-    d.add_argument('--saturate', action='store_true')
-    w = sub.add_parser('watch', help='print the progress of a run being recorded until PID exits')
-    w.add_argument('bag')
-    w.add_argument('--total', type=float, required=True)
-    w.add_argument('--pid', type=int, required=True)
-    w.add_argument('--label', default='')
-    args = ap.parse_args(argv)
-    try:
-        if args.cmd == 'build':
-            f = build(Path(args.runs), Path(args.out), quick=args.quick)
-            print(f'report: {f}')
-        elif args.cmd == 'derive-scenario':
-            f = write_derived_scenario(args.scenario, Path(args.out), args.quick, args.saturate)
-            from quad_psmc.io.scenario import load_scenario
-            print(f"{f}\t{load_scenario(str(f))['duration']:g}")
-        else:
-            return watch(Path(args.bag), args.total, args.pid, args.label)
-    except KeyboardInterrupt:
-        return 130
-    except Exception as exc:  # noqa: BLE001 - one line
-        print(f'report: error: {type(exc).__name__}: {exc}', file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -7,28 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quad_psmc.core.model import QuadParams
-
-
-@dataclass
-class Preview:
-    """Reference over a horizon: row 0 is the current step k, row j is step k + j.
-
-    ``pos, vel, acc`` are (n, 3) world-frame arrays; ``yaw, yaw_rate`` are (n,).
-    """
-
-    t: np.ndarray
-    pos: np.ndarray
-    vel: np.ndarray
-    acc: np.ndarray
-    yaw: np.ndarray
-    yaw_rate: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.t)
-
-    def is_finite(self) -> bool:
-        # a NaN or inf anywhere makes the sum non-finite: one reduction per array, no temporaries
-        return all(math.isfinite(a.sum()) for a in (self.t, self.pos, self.vel, self.acc, self.yaw, self.yaw_rate))
+from quad_psmc.core.reference import Preview  # noqa: F401 - the type every compute() takes
 
 
 @dataclass

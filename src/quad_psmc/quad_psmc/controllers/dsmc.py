@@ -18,9 +18,12 @@ import math
 
 import numpy as np
 
+from quad_psmc.core.state import PHID, PSI, PSID, THETAD
 from quad_psmc.io.config import gain_set
 from quad_psmc.core.model import QuadParams, wrap_angle
-from quad_psmc.controllers.base import attitude_gains, ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
+from quad_psmc.controllers.base import (attitude_gains, ControlOutput,
+                                        Controller, FilteredDifference, thrust_and_attitude)
+from quad_psmc.core.reference import Preview
 
 GAIN_KEYS = ('lambda', 'mu', 'sigma', 'eta', 'saturate', 'rate_filter_tau', 'max_tilt_deg')
 
@@ -98,15 +101,15 @@ class DSMC(Controller):
             V[i] = a + drag[i] / p.m * x[2 * i + 1]   # V = a - f(x), f = -k/m v
         V[2] += p.g
         # Never a downward-pointing thrust (theta_d would flip); tilt limited by max_tilt.
-        T, phi_d, theta_d = thrust_and_attitude(V, x[10], p.m, self.max_tilt)
+        T, phi_d, theta_d = thrust_and_attitude(V, x[PSI], p.m, self.max_tilt)
         psi_d, psi_rate_d = float(ref.yaw[0]), float(ref.yaw_rate[0])
         att_rate = self._att_rate.update([phi_d, theta_d])
         # attitude channels: r[k+1] extrapolated with the filtered rate (no reference acceleration)
         refs = ((phi_d, att_rate[0]), (theta_d, att_rate[1]), (psi_d, psi_rate_d))
         inertia = (p.Ix, p.Iy, p.Iz)
-        f_ang = ((p.Iy - p.Iz) / p.Ix * x[9] * x[11],
-                 (p.Iz - p.Ix) / p.Iy * x[7] * x[11],
-                 (p.Ix - p.Iy) / p.Iz * x[7] * x[9])
+        f_ang = ((p.Iy - p.Iz) / p.Ix * x[THETAD] * x[PSID],
+                 (p.Iz - p.Ix) / p.Iy * x[PHID] * x[PSID],
+                 (p.Ix - p.Iy) / p.Iz * x[PHID] * x[THETAD])
         tau = np.zeros(3)
         for j, (r_p, r_v) in enumerate(refs):
             i = 3 + j

@@ -17,9 +17,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from quad_psmc.core.state import PHID, PSI, PSID, THETAD
 from quad_psmc.io.config import gain_set
 from quad_psmc.core.model import QuadParams, wrap_angle
-from quad_psmc.controllers.base import attitude_gains, ControlOutput, Controller, FilteredDifference, Preview, thrust_and_attitude
+from quad_psmc.controllers.base import (attitude_gains, ControlOutput,
+                                        Controller, FilteredDifference, thrust_and_attitude)
+from quad_psmc.core.reference import Preview
 from quad_psmc.controllers.dsmc import check_gain_vector
 
 COMMON_KEYS = ('rate_filter_tau', 'max_tilt_deg')
@@ -67,15 +70,15 @@ class CascadeController(Controller):
             a = self._accel(i, e, e_dot, ref.acc[0, i])
             V[i] = a + drag[i] / p.m * x[2 * i + 1]   # V = a - f(x), f = -k/m v
         V[2] += p.g
-        T, phi_d, theta_d = thrust_and_attitude(V, x[10], p.m, self.max_tilt)
+        T, phi_d, theta_d = thrust_and_attitude(V, x[PSI], p.m, self.max_tilt)
         att_rate = self._att_rate.update([phi_d, theta_d])
         psi_d, psi_rate_d = float(ref.yaw[0]), float(ref.yaw_rate[0])
         psi_acc_d = 0.0   # the preview carries no yaw acceleration
         refs = ((phi_d, att_rate[0], 0.0), (theta_d, att_rate[1], 0.0), (psi_d, psi_rate_d, psi_acc_d))
         inertia = (p.Ix, p.Iy, p.Iz)
-        f_ang = ((p.Iy - p.Iz) / p.Ix * x[9] * x[11],
-                 (p.Iz - p.Ix) / p.Iy * x[7] * x[11],
-                 (p.Ix - p.Iy) / p.Iz * x[7] * x[9])
+        f_ang = ((p.Iy - p.Iz) / p.Ix * x[THETAD] * x[PSID],
+                 (p.Iz - p.Ix) / p.Iy * x[PHID] * x[PSID],
+                 (p.Ix - p.Iy) / p.Iz * x[PHID] * x[THETAD])
         tau = np.zeros(3)
         for j, (r_p, r_v, r_a) in enumerate(refs):
             e = r_p - x[6 + 2 * j]

@@ -15,6 +15,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from quad_psmc.core.state import PHI, PHID, PSI, PSID, THETA, THETAD, XD, YD, ZD, X, Y, Z
+
 #: Index helpers into the paper state.
 POS = (0, 2, 4)
 VEL = (1, 3, 5)
@@ -212,8 +214,8 @@ def plant_to_paper(s) -> np.ndarray:
 def paper_to_plant(x) -> tuple:
     """Paper state -> plant state (body rates from Euler rates)."""
     x = np.asarray(x, dtype=float)
-    om = euler_rates_to_body(x[6], x[8], (x[7], x[9], x[11]))
-    return (x[0], x[2], x[4], x[1], x[3], x[5], x[6], x[8], x[10], om[0], om[1], om[2])
+    om = euler_rates_to_body(x[PHI], x[THETA], (x[PHID], x[THETAD], x[PSID]))
+    return (x[X], x[Y], x[Z], x[XD], x[YD], x[ZD], x[PHI], x[THETA], x[PSI], om[0], om[1], om[2])
 
 
 def controller_model(x, u, p: QuadParams) -> np.ndarray:

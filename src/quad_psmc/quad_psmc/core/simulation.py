@@ -10,6 +10,7 @@ import numpy as np
 
 from quad_psmc.controllers.base import Controller
 from quad_psmc.core.model import Plant, QuadParams
+from quad_psmc.core.state import POS
 from quad_psmc.core.trajectories import Trajectory
 
 
@@ -25,7 +26,7 @@ class SimResult:
     compute_s: np.ndarray  # (n,)
 
     def position_error(self) -> np.ndarray:
-        return np.linalg.norm(self.ref_pos - self.x[:, [0, 2, 4]], axis=1)
+        return np.linalg.norm(self.ref_pos - self.x[:, POS], axis=1)
 
     def prmse_cm(self) -> float:
         return float(100 * np.sqrt(np.mean(self.position_error() ** 2)))

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from quad_psmc.controllers.base import Preview
+from quad_psmc.core.reference import Preview
 
 
 def _ramp(t, t_ramp: float):

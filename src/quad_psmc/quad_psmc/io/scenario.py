@@ -1,20 +1,19 @@
 """Scenario files (config/scenarios/*.yaml): one file holds everything a run needs. No ROS.
 
-``python -m quad_psmc.io.scenario prepare NAME|PATH --mode M --out DIR [--seed N] [--realtime]``
+``python -m quad_psmc.cli.scenario prepare NAME|PATH --mode M --out DIR [--seed N] [--realtime]``
 validates the scenario and writes ``DIR/params/<node>.yaml`` (ROS 2 parameter files, one per
 node) plus ``DIR/scenario.yaml`` (the resolved scenario), then prints the nodes to start, one
 per line. A malformed file gets one line naming the bad key and exit code 2.
 """
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from quad_psmc.core.state import ANGLE_RATES, ANGLES, POS, VEL
 from quad_psmc.io.config import ConfigError, config_dir, read_yaml
 from quad_psmc.controllers import MODES
 from quad_psmc.io.topics import BAG_TOPICS, WIND
@@ -99,8 +98,8 @@ def load_scenario(name_or_path: str) -> dict:
     rate = _vec(f'{where}: initial_state.euler_rate_deg', st.get('euler_rate_deg', [0, 0, 0]), 3)
     if any(abs(a) >= 90 for a in ang[:2]):
         raise ConfigError(f'{where}: initial_state.euler_deg roll and pitch must be within (-90, 90)')
-    x0[[0, 2, 4]], x0[[1, 3, 5]] = pos, vel
-    x0[[6, 8, 10]], x0[[7, 9, 11]] = np.radians(ang), np.radians(rate)
+    x0[POS], x0[VEL] = pos, vel
+    x0[ANGLES], x0[ANGLE_RATES] = np.radians(ang), np.radians(rate)
     out['initial_state'] = x0.tolist()
     unc = s.get('uncertainty')
     if unc is not None:
@@ -227,36 +226,3 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
     resolved = dict(s, mode=mode, realtime=realtime)
     (out / 'scenario.yaml').write_text(yaml.safe_dump(resolved, sort_keys=False))
     return ['plant'] + nodes
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='quad_psmc.io.scenario', description=__doc__.split('\n')[0])
-    sub = ap.add_subparsers(dest='cmd', required=True)
-    p = sub.add_parser('prepare', help='write per-node parameter files for a run')
-    p.add_argument('scenario')
-    p.add_argument('--mode', required=True)
-    p.add_argument('--out', required=True)
-    p.add_argument('--seed', type=int)
-    p.add_argument('--realtime', action='store_true')
-    p.add_argument('--preview-points', type=int, help="preview rows (default: the mode's horizon + 1)")
-    p.add_argument('--preview-step', type=float, help="preview spacing in s (default: the mode's prediction step)")
-    p.add_argument('--gain-set')
-    sub.add_parser('list', help='list the shipped scenarios')
-    args = ap.parse_args(argv)
-    try:
-        if args.cmd == 'list':
-            for f in sorted((config_dir() / 'scenarios').glob('*.yaml')):
-                print(f'{f.stem:24s} {load_scenario(str(f))["description"]}')
-            return 0
-        s = load_scenario(args.scenario)
-        nodes = prepare(s, args.mode, Path(args.out), args.seed, args.realtime, args.preview_points,
-                        args.preview_step, args.gain_set)
-        print('\n'.join(nodes))
-        return 0
-    except ConfigError as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -21,25 +21,7 @@ from std_msgs.msg import Float64MultiArray
 from quad_psmc.ros import interface as ri
 from quad_psmc.io.config import ConfigError, GAIN_SETS, config_dir, gain_set, load_params_file, quad_params
 from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class
-from quad_psmc.controllers.base import Preview
-
-
-def resample(ref: Preview, n: int, step: float) -> Preview:
-    """The reference at t0 + j*step, j < n. Rows are picked when ``step`` is a whole multiple of
-    the preview's spacing (exact); otherwise interpolated, and held past the preview's end."""
-    if n == 1:
-        return Preview(ref.t[:1], ref.pos[:1], ref.vel[:1], ref.acc[:1], ref.yaw[:1], ref.yaw_rate[:1])
-    if len(ref) > 1:
-        m = step / (ref.t[1] - ref.t[0])
-        if abs(m - round(m)) < 1e-6 and round(m) >= 1 and (n - 1) * round(m) < len(ref):
-            idx = slice(0, (n - 1) * round(m) + 1, round(m))
-            return Preview(ref.t[idx], ref.pos[idx], ref.vel[idx], ref.acc[idx], ref.yaw[idx], ref.yaw_rate[idx])
-    ts = ref.t[0] + step * np.arange(n)
-
-    def interp(a):
-        return np.column_stack([np.interp(ts, ref.t, a[:, i]) for i in range(a.shape[1])])
-    return Preview(ts, interp(ref.pos), interp(ref.vel), interp(ref.acc), np.interp(ts, ref.t, ref.yaw),
-                   np.interp(ts, ref.t, ref.yaw_rate))
+from quad_psmc.core.reference import resample
 
 
 class ControllerNode(Node):

@@ -26,7 +26,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from quad_psmc.io.config import ConfigError
-from quad_psmc.controllers.base import Preview
+from quad_psmc.core.reference import Preview
 from quad_psmc.core.model import body_to_euler_rates, euler_from_quaternion, quaternion_from_euler
 
 from quad_psmc.io.topics import (  # noqa: F401 - re-exported for the nodes

@@ -17,21 +17,18 @@ Usage::
     wind = DrydenWind(DrydenParams(w20='moderate', t_on=10.0, t_off=30.0, seed=1))
     g = wind.step()   # [u_E, v_N, w_U, p, q, r] at wind.t, then t += dt
 
-CLI: ``python -m quad_psmc.core.wind.dryden --duration 600 --seed 1 --w20 moderate --out FILE``.
+Analytic spectra: ``quad_psmc.core.wind.spectra``; samples and statistics from the shell:
+``ros2 run quad_psmc dryden --duration 600 --seed 1 --w20 moderate --out FILE``.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
-import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
-import scipy.integrate
 import scipy.linalg
 
 FT = 0.3048  #: metres per foot
@@ -345,52 +342,6 @@ def _component_index(component: str) -> int:
         raise ValueError(f"component: allowed {', '.join(COMPONENTS)}, got {component!r}") from None
 
 
-def analytic_psd(component: str, omega, params: DrydenParams | None = None) -> np.ndarray:
-    """MIL-F-8785C PSD ``Phi(omega) = |H(j omega)|^2`` of a raw component, ONE-SIDED in omega.
-
-    ``omega`` in rad/s (>= 0); the result is in (m/s)^2/(rad/s) (or (rad/s)^2/(rad/s)) and
-    ``int_0^inf Phi d omega = variance``. The one-sided PSD per Hz, as scipy.signal.welch returns
-    it (``scaling='density'``), is ``S(f) = 2 pi Phi(2 pi f)``.
-    """
-    p = params if params is not None else DrydenParams()
-    _component_index(component)
-    k = _filter_constants(p)
-    V = k['V']
-    w = np.asarray(omega, dtype=float)
-
-    def dryden2(T, K):
-        x2 = (T * w) ** 2
-        return K * K * (1.0 + 3.0 * x2) / (1.0 + x2) ** 2
-
-    if component == 'u':
-        return k['K_u'] ** 2 / (1.0 + (k['T_u'] * w) ** 2)
-    if component == 'v':
-        return dryden2(k['T_v'], k['K_v'])
-    if component == 'w':
-        return dryden2(k['T_w'], k['K_w'])
-    if component == 'p':
-        return k['K_p'] ** 2 / (1.0 + (k['T_p'] * w) ** 2)
-    if component == 'q':
-        return (w / V) ** 2 / (1.0 + (k['T_q'] * w) ** 2) * dryden2(k['T_w'], k['K_w'])
-    return (w / V) ** 2 / (1.0 + (k['T_r'] * w) ** 2) * dryden2(k['T_v'], k['K_v'])  # 'r'
-
-
-def analytic_autocorrelation(component: str, tau, params: DrydenParams | None = None) -> np.ndarray:
-    """Normalised autocorrelation of u, v or w at lags tau (s) (frozen turbulence, x = V tau).
-
-    u: ``exp(-V tau / L_u)``; v, w: ``(1 - V tau / (2 L)) exp(-V tau / L)``.
-    """
-    p = params if params is not None else DrydenParams()
-    k = _filter_constants(p)
-    x = np.abs(np.asarray(tau, dtype=float)) * k['V']
-    if component == 'u':
-        return np.exp(-x / k['L_u'])
-    if component in ('v', 'w'):
-        L = k['L_v'] if component == 'v' else k['L_w']
-        return (1.0 - x / (2.0 * L)) * np.exp(-x / L)
-    raise ValueError(f"component: allowed u, v, w, got {component!r}")
-
-
 # --------------------------------------------------------------------------------------------
 # Generator
 # --------------------------------------------------------------------------------------------
@@ -520,128 +471,3 @@ class DrydenWind:
         are the same realisation (sample = envelope * rotate(raw) + mean).
         """
         return self._take(n, 'raw')[0]
-
-
-# --------------------------------------------------------------------------------------------
-# Files and CLI
-# --------------------------------------------------------------------------------------------
-def write_sample(path, params: DrydenParams, duration: float, raw: bool = False) -> Path:
-    """Write ``duration`` seconds from t = 0 to ``path`` (.npz or .csv; columns t,u,v,w,p,q,r).
-
-    By default the columns are what step() returns (u = East, v = North, w = Up, enveloped, with
-    mean wind); ``raw=True`` writes the stationary gust-axes components instead.
-    """
-    duration = float(duration)
-    if not math.isfinite(duration) or duration <= 0.0:
-        raise ValueError(f"duration: must be a finite number > 0 (s), got {duration!r}")
-    path = Path(path)
-    wind = DrydenWind(params)
-    n = int(round(duration / params.dt))
-    Y = wind.raw_sample(n) if raw else wind.sample(n)
-    t = np.arange(n) * params.dt
-    if path.suffix.lower() == '.npz':
-        np.savez(path, t=t, **{c: Y[:, i] for i, c in enumerate(COMPONENTS)},
-                 raw=np.array(raw), params=np.array(repr(params.to_dict())))
-    else:
-        np.savetxt(path, np.column_stack([t, Y]), delimiter=',', header='t,u,v,w,p,q,r', comments='',
-                   fmt='%.9g')
-    return path
-
-
-def std_standard_error(component: str, params: DrydenParams, duration: float) -> float:
-    """Approximate relative standard error of a sample std over ``duration`` s of one record.
-
-    For a Gaussian process, var(sample variance) ~ 2 int R(tau)^2 dtau / T and
-    ``int R^2 dtau = pi int_0^inf Phi(omega)^2 d omega`` (Phi one-sided in omega), so the relative
-    error of the std is ``0.5 sqrt(2 pi int Phi^2 / (sigma^4 T))``. For u this is sqrt(L_u/(2 V T)).
-    """
-    var = analytic_variance(component, params)
-    k = _filter_constants(params)
-    scale = k['V'] / k['L_u']  # split the integral around the slowest corner and the fast ones
-
-    def f(w):
-        return float(analytic_psd(component, w, params)) ** 2
-
-    edges = [0.0, 0.01 * scale, scale, 100 * scale, 1e4 * scale, np.inf]
-    i2 = sum(scipy.integrate.quad(f, a, b, limit=200)[0] for a, b in zip(edges[:-1], edges[1:]))
-    return 0.5 * math.sqrt(2.0 * math.pi * i2 / (var * var * duration))
-
-
-def statistics_report(params: DrydenParams, duration: float) -> tuple[str, dict]:
-    """Text table of per-component sample std vs analytic std over ``duration`` s (raw gusts)."""
-    wind = DrydenWind(params)
-    n = int(round(duration / params.dt))
-    Y = wind.raw_sample(n)
-    k = wind.consts
-    lines = [
-        f"Dryden MIL-F-8785C: h={dryden_scales(params.altitude_m)['h_ft']:.1f} ft "
-        f"(altitude {params.altitude_m:g} m), "
-        f"W20={params.w20:.3f} m/s, V={k['V']:.3f} m/s, b={params.span:.3f} m, dt={params.dt:g} s, "
-        f"seed={params.seed}, {n} steps ({n * params.dt:g} s)",
-        f"L_u=L_v={k['L_u']:.3f} m, L_w={k['L_w']:.3f} m",
-        f"{'comp':>4} {'sample std':>12} {'analytic std':>13} {'ratio':>7} {'~1-sigma':>9}",
-    ]
-    ratios = {}
-    for i, c in enumerate(COMPONENTS):
-        s = float(np.std(Y[:, i]))
-        a = math.sqrt(analytic_variance(c, params))
-        ratios[c] = s / a
-        unit = 'm/s' if i < 3 else 'rad/s'
-        se = std_standard_error(c, params, n * params.dt)
-        lines.append(f"{c:>4} {s:12.5f} {a:13.5f} {s / a:7.4f} {se:9.4f}  {unit}")
-    return '\n'.join(lines), ratios
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2, no usage dump
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
-        sys.exit(2)
-
-
-def main(argv=None) -> int:
-    ap = _Parser(prog='python -m quad_psmc.core.wind.dryden',
-                 description='Generate a seeded Dryden (MIL-F-8785C) gust sample and check its statistics.')
-    ap.add_argument('--duration', type=float, default=600.0, help='seconds (default 600)')
-    ap.add_argument('--seed', type=int, default=0)
-    ap.add_argument('--w20', default='light', help="m/s or light|moderate|severe (default light)")
-    ap.add_argument('--altitude', type=float, default=DrydenParams.altitude_m, help='m (clipped to >= 10 ft)')
-    ap.add_argument('--airspeed', type=float, default=DrydenParams.airspeed, help='m/s')
-    ap.add_argument('--v-min', type=float, default=DrydenParams.v_min, help='m/s')
-    ap.add_argument('--span', type=float, default=DrydenParams.span, help='m')
-    ap.add_argument('--dt', type=float, default=DrydenParams.dt, help='s')
-    ap.add_argument('--mean-speed', type=float, default=0.0, help='m/s')
-    ap.add_argument('--mean-direction', type=float, default=0.0, help='deg from +x (East), CCW')
-    ap.add_argument('--t-on', type=float, default=0.0)
-    ap.add_argument('--t-off', type=float, default=math.inf)
-    ap.add_argument('--ramp', type=float, default=DrydenParams.ramp_time, help='ramp time (s)')
-    ap.add_argument('--raw', action='store_true', help='write stationary gust-axes components')
-    ap.add_argument('--out', default=None, help='output .npz or .csv (columns t,u,v,w,p,q,r)')
-    try:
-        a = ap.parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a bad argument (2, message already printed)
-        return exc.code if isinstance(exc.code, int) else 2
-    prog = ap.prog
-    try:
-        params = DrydenParams(altitude_m=a.altitude, w20=a.w20, airspeed=a.airspeed, v_min=a.v_min,
-                              span=a.span, dt=a.dt, mean_speed=a.mean_speed,
-                              mean_direction_deg=a.mean_direction, t_on=a.t_on, t_off=a.t_off,
-                              ramp_time=a.ramp, seed=a.seed)
-        if not math.isfinite(a.duration) or a.duration < params.dt:
-            raise ValueError(f"duration: must be a finite number >= dt ({params.dt:g} s), got {a.duration!r}")
-    except ValueError as exc:
-        sys.stderr.write(f"{prog}: error: {exc}\n")
-        return 2
-    text, _ = statistics_report(params, a.duration)
-    print(text)
-    if a.out:
-        try:
-            path = write_sample(a.out, params, a.duration, raw=a.raw)
-        except OSError as exc:
-            sys.stderr.write(f"{prog}: error: cannot write {a.out}: {exc.strerror or exc}\n")
-            return 1
-        print(f"wrote {path} ({'raw gust axes' if a.raw else 'world ENU, enveloped'})")
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

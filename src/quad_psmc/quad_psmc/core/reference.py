@@ -1,0 +1,49 @@
+"""The reference over a horizon that every controller reads (``Preview``), and its resampling
+to a controller's own step. No ROS."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Preview:
+    """Reference over a horizon: row 0 is the current step k, row j is step k + j.
+
+    ``pos, vel, acc`` are (n, 3) world-frame arrays; ``yaw, yaw_rate`` are (n,).
+    """
+
+    t: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+    yaw: np.ndarray
+    yaw_rate: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def is_finite(self) -> bool:
+        # a NaN or inf anywhere makes the sum non-finite: one reduction per array, no temporaries
+        return all(math.isfinite(a.sum()) for a in (self.t, self.pos, self.vel, self.acc, self.yaw, self.yaw_rate))
+
+
+
+def resample(ref: Preview, n: int, step: float) -> Preview:
+    """The reference at t0 + j*step, j < n. Rows are picked when ``step`` is a whole multiple of
+    the preview's spacing (exact); otherwise interpolated, and held past the preview's end."""
+    if n == 1:
+        return Preview(ref.t[:1], ref.pos[:1], ref.vel[:1], ref.acc[:1], ref.yaw[:1], ref.yaw_rate[:1])
+    if len(ref) > 1:
+        m = step / (ref.t[1] - ref.t[0])
+        if abs(m - round(m)) < 1e-6 and round(m) >= 1 and (n - 1) * round(m) < len(ref):
+            idx = slice(0, (n - 1) * round(m) + 1, round(m))
+            return Preview(ref.t[idx], ref.pos[idx], ref.vel[idx], ref.acc[idx], ref.yaw[idx], ref.yaw_rate[idx])
+    ts = ref.t[0] + step * np.arange(n)
+
+    def interp(a):
+        return np.column_stack([np.interp(ts, ref.t, a[:, i]) for i in range(a.shape[1])])
+    return Preview(ts, interp(ref.pos), interp(ref.vel), interp(ref.acc), np.interp(ts, ref.t, ref.yaw),
+                   np.interp(ts, ref.t, ref.yaw_rate))
