@@ -132,7 +132,7 @@ class ControllerNode(Node):
 
     def _on_preview(self, m):
         ref = ri.preview_from_msg(m)
-        ns = int(round(ref.t[0] * ri.NS)) if len(ref) and np.isfinite(ref.t[0]) else -1
+        ns = int(round(ref.t[0] * ri.NS_PER_S)) if len(ref) and np.isfinite(ref.t[0]) else -1
         self.previews[ns] = ref
         self._try(ns)
 
@@ -166,7 +166,7 @@ class ControllerNode(Node):
                 u, att, level, message = self._safe(x), np.zeros(3), ri.DIAG_ERROR, 'controller output non-finite'
         dt_ms = (time.perf_counter() - t0) * 1e3
         inject = self.get_parameter('fault_injection.nan_command_at').value
-        if 0 <= inject <= ns / ri.NS:
+        if 0 <= inject <= ns / ri.NS_PER_S:
             u = np.full(4, np.nan)
         self.pub_cmd.publish(ri.make_wrench(ns, u))
         self.pub_att.publish(ri.make_vector3(ns, att))

@@ -74,7 +74,7 @@ class PlantNode(Node):
         flat = {k: g(k).value for k in defaults}
         self.params: QuadParams = quad_params(flat)
         self.dt = float(g('dt').value)
-        self.dt_ns = int(round(self.dt * ri.NS))
+        self.dt_ns = int(round(self.dt * ri.NS_PER_S))
         self.duration = float(g('duration').value)
         self.n_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
         x0 = np.asarray(g('initial_state').value, dtype=float)

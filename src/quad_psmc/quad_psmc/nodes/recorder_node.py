@@ -64,10 +64,10 @@ class RecorderNode(Node):
                 raise ValueError(f"bag '{self.out}' already exists (set overwrite:=true to replace it)")
             shutil.rmtree(self.out)
         self.out.parent.mkdir(parents=True, exist_ok=True)
-        self.dt_ns = int(round(g('dt').value * ri.NS))
+        self.dt_ns = int(round(g('dt').value * ri.NS_PER_S))
         self.progress_every = int(g('progress_every').value)
         self.writer = SegmentedBagWriter(self.out, {t: ri.BAG_TOPICS[t] for t in topics}, storage,
-                                         int(round(g('segment_s').value * ri.NS)))
+                                         int(round(g('segment_s').value * ri.NS_PER_S)))
         self.closed = False
         self.last = {}
         self.step_topics = [t for t in STEP_TOPICS if t in topics]

@@ -49,12 +49,12 @@ class TrajectoryNode(Node):
             raise ValueError(f"unknown trajectory kind '{kind}'; valid: {', '.join(sorted(TRAJECTORIES))}")
         kw = {name: g(f'{kind}.{name}').value for name in _kind_defaults(kind)}
         self.traj = make_trajectory(kind, origin=g('origin').value, yaw=g('yaw').value, **kw)
-        self.dt_ns = int(round(g('dt').value * ri.NS))
+        self.dt_ns = int(round(g('dt').value * ri.NS_PER_S))
         self.n_preview = int(g('preview.points').value)
         self.preview_step = float(g('preview.step').value)
         self.lead = int(g('lead_steps').value)
         self.nan_at = float(g('fault_injection.nan_reference_at').value)
-        n = int(round(g('duration').value * ri.NS)) // self.dt_ns
+        n = int(round(g('duration').value * ri.NS_PER_S)) // self.dt_ns
         self.last_k = n - 1 if n > 0 else None
         self.pub_ref = self.create_publisher(PoseStamped, ri.REF_POSE, ri.STEP_QOS)
         self.pub_preview = self.create_publisher(Float64MultiArray, ri.PREVIEW, ri.STEP_QOS)
@@ -75,8 +75,8 @@ class TrajectoryNode(Node):
         while self.next_k <= k_last:
             k = self.next_k
             ns = k * self.dt_ns
-            ref = self.traj.preview(ns / ri.NS, self.n_preview, self.preview_step)
-            if 0 <= self.nan_at <= ns / ri.NS:
+            ref = self.traj.preview(ns / ri.NS_PER_S, self.n_preview, self.preview_step)
+            if 0 <= self.nan_at <= ns / ri.NS_PER_S:
                 ref.pos[:] = np.nan
             self.pub_ref.publish(ri.make_pose(ns, ref.pos[0], (0.0, 0.0, ref.yaw[0])))
             self.pub_preview.publish(ri.make_preview(ref))

@@ -38,10 +38,10 @@ class WindNode(Node):
                 description=f'Dryden model: {f.name} (see docs/wind.md)', read_only=True, dynamic_typing=True))
         values = {f.name: self.get_parameter(f'dryden.{f.name}').value for f in dataclasses.fields(DrydenParams)}
         self.model = DrydenWind(DrydenParams.from_dict(values))
-        self.dt_ns = int(round(self.model.params.dt * ri.NS))
+        self.dt_ns = int(round(self.model.params.dt * ri.NS_PER_S))
         self.lead = int(self.get_parameter('lead_steps').value)
         self.nan_at = float(self.get_parameter('fault_injection.nan_wind_at').value)
-        n = int(round(self.get_parameter('duration').value * ri.NS)) // self.dt_ns
+        n = int(round(self.get_parameter('duration').value * ri.NS_PER_S)) // self.dt_ns
         self.last_k = n - 1 if n > 0 else None
         self.pub = self.create_publisher(TwistStamped, ri.WIND, ri.STEP_QOS)
         self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS)
@@ -66,7 +66,7 @@ class WindNode(Node):
             k_last = min(k_last, self.last_k)
         while self.next_k <= k_last:
             g = self.model.step()
-            if 0 <= self.nan_at <= self.next_k * self.dt_ns / ri.NS:
+            if 0 <= self.nan_at <= self.next_k * self.dt_ns / ri.NS_PER_S:
                 g = g * float('nan')
             self.pub.publish(ri.make_twist(self.next_k * self.dt_ns, g[:3], g[3:]))
             self.next_k += 1
