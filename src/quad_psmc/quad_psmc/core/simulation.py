@@ -1,17 +1,18 @@
-"""In-process closed loop (no ROS): the same plant, trajectory and controller objects the nodes
-wrap, stepped in one Python loop. Used by the tests and as the reference the ROS graph must match.
-"""
+"""In-process closed loop (no ROS): the same plant, trajectory, disturbance and controller objects
+the nodes wrap, and the same control step (``core.step.ControlStep``), in one Python loop. Used
+by the tests, the campaigns and as the reference the ROS graph must match."""
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from quad_psmc.controllers.base import Controller
+from quad_psmc.core.disturbances import UncertaintySchedule, WindCoupling
 from quad_psmc.core.model import Plant, QuadParams
 from quad_psmc.core.state import POS
-from quad_psmc.core.trajectories import Trajectory
+from quad_psmc.core.step import ControlStep, DomainLimits
+from quad_psmc.core.trajectories import Trajectory, make_trajectory
+from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 
 
 @dataclass
@@ -24,6 +25,9 @@ class SimResult:
     u_applied: np.ndarray  # (n, 4)
     att_ref: np.ndarray    # (n, 3)
     compute_s: np.ndarray  # (n,)
+    rescued: np.ndarray    # (n,) bool: the rescue controller flew this step
+    safe_hold: np.ndarray  # (n,) bool: a hover command was held (non-finite input or output)
+    stopped: str | None = None   # why the run ended early (``stop_when``), else None
 
     def position_error(self) -> np.ndarray:
         return np.linalg.norm(self.ref_pos - self.x[:, POS], axis=1)
@@ -31,45 +35,53 @@ class SimResult:
     def prmse_cm(self) -> float:
         return float(100 * np.sqrt(np.mean(self.position_error() ** 2)))
 
+    @property
+    def rescues(self) -> int:
+        return int(self.rescued.sum())
 
-def run_closed_loop(controller: Controller, trajectory: Trajectory, duration: float,
+
+_FIELDS = ('t', 'x', 'ref_pos', 'ref_yaw', 'u_cmd', 'u_applied', 'att_ref', 'compute_s', 'rescued', 'safe_hold')
+
+
+def run_closed_loop(controller, trajectory: Trajectory, duration: float,
                     params: QuadParams | None = None, x0=None, dt: float = 0.01,
-                    substeps: int = 10, disturbance=None) -> SimResult:
-    """Simulate ``duration`` seconds. ``disturbance(k, t)`` may return a dict of
-    ``Plant.step`` keyword arguments (force, torque, mass, inertia, input_disturbance)."""
+                    substeps: int = 10, disturbance=None, rescue=None, limits: DomainLimits | None = None,
+                    stop_when=None) -> SimResult:
+    """Simulate ``duration`` seconds. ``disturbance(k, t)`` may return a dict of ``Plant.step``
+    keyword arguments (force, torque, mass, inertia, input_disturbance). ``rescue`` (and
+    ``limits``) as in ``ControlStep``: pass the controller node's rescue to reproduce the graph.
+    ``stop_when(t, x)`` may return a reason to stop before step k (recorded in ``stopped``)."""
     params = params or QuadParams()
     plant = Plant(params, dt=dt, substeps=substeps)
     plant.set_paper_state(np.zeros(12) if x0 is None else x0)
+    step = ControlStep(controller, params.hover_thrust, dt, rescue, limits)
     n = int(round(duration / dt))
-    nh = controller.horizon + 1
-    out = {k: [] for k in ('t', 'x', 'ref_pos', 'ref_yaw', 'u_cmd', 'u_applied', 'att_ref', 'compute_s')}
+    rows = controller.horizon + 1
+    spacing = getattr(controller, 'preview_step', dt)
+    out = {k: [] for k in _FIELDS}
+    stopped = None
     for k in range(n):
         t = k * dt
         x = plant.paper_state
-        ref = trajectory.preview(t, nh, getattr(controller, 'preview_step', dt))
-        t0 = time.perf_counter()
-        res = controller.compute(x, ref)
-        out['compute_s'].append(time.perf_counter() - t0)
-        kwargs = disturbance(k, t) if disturbance else {}
-        applied = plant.step(res.u, **kwargs)
-        out['t'].append(t)
-        out['x'].append(x)
-        out['ref_pos'].append(ref.pos[0])
-        out['ref_yaw'].append(ref.yaw[0])
-        out['u_cmd'].append(res.u)
-        out['u_applied'].append(applied)
-        out['att_ref'].append(res.attitude_ref)
-    return SimResult(**{k: np.asarray(v, dtype=float) for k, v in out.items()})
+        if stop_when is not None and (stopped := stop_when(t, x)):
+            break
+        ref = trajectory.preview(t, rows, spacing)
+        res = step(x, ref)
+        applied = plant.step(res.u, **(disturbance(k, t) if disturbance else {}))
+        for key, value in (('t', t), ('x', x), ('ref_pos', ref.pos[0]), ('ref_yaw', ref.yaw[0]), ('u_cmd', res.u),
+                           ('u_applied', applied), ('att_ref', res.attitude_ref), ('compute_s', res.compute_s),
+                           ('rescued', res.rescued), ('safe_hold', res.safe_hold)):
+            out[key].append(value)
+    arrays = {k: np.asarray(v, dtype=bool if k in ('rescued', 'safe_hold') else float) for k, v in out.items()}
+    return SimResult(**arrays, stopped=stopped)
 
 
 def scenario_disturbance(scenario: dict, params: QuadParams):
     """The plant-side disturbances of a loaded scenario (``quad_psmc.io.scenario.load_scenario``) as a
     ``disturbance(k, t)`` callable for ``run_closed_loop``: the same objects the nodes use."""
-    from quad_psmc.core.disturbances import UncertaintySchedule, WindCoupling
     wind = coupling = unc = None
     w = dict(scenario.get('wind') or {})
     if w:
-        from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
         coupling = WindCoupling(**{k: w.pop(k) for k in ('force_gain', 'torque_gain') if k in w})
         wind = DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
     if scenario.get('uncertainty'):
@@ -86,12 +98,13 @@ def scenario_disturbance(scenario: dict, params: QuadParams):
     return disturbance
 
 
-def run_scenario_in_process(scenario: dict, controller: Controller, params: QuadParams | None = None,
-                            duration: float | None = None) -> SimResult:
+def run_scenario_in_process(scenario: dict, controller, params: QuadParams | None = None,
+                            duration: float | None = None, rescue=None, limits: DomainLimits | None = None,
+                            stop_when=None) -> SimResult:
     """A scenario file's run without ROS (same trajectory, initial state, wind and uncertainty)."""
-    from quad_psmc.core.trajectories import make_trajectory
     params = params or QuadParams()
     traj = make_trajectory(**scenario['trajectory'])
     return run_closed_loop(controller, traj, duration or scenario['duration'], params,
                            x0=np.asarray(scenario['initial_state']), dt=scenario['dt'],
-                           substeps=scenario['substeps'], disturbance=scenario_disturbance(scenario, params))
+                           substeps=scenario['substeps'], disturbance=scenario_disturbance(scenario, params),
+                           rescue=rescue, limits=limits, stop_when=stop_when)

@@ -21,7 +21,11 @@ from std_msgs.msg import Float64MultiArray
 from quad_psmc.ros import interface as ri
 from quad_psmc.io.config import ConfigError, GAIN_SETS, config_dir, gain_set, load_params_file, quad_params
 from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class
-from quad_psmc.core.reference import resample
+from quad_psmc.core.step import ControlStep, DomainLimits
+
+
+#: per-step controller facts forwarded to /quad/controller/status when the law reports them
+STATUS_KEYS = ('solver_status', 'iterations', 'fallback', 'fallbacks_total', 'terminal_band_active', 'saturated')
 
 
 class ControllerNode(Node):
@@ -36,6 +40,11 @@ class ControllerNode(Node):
         self.declare_parameter('fault_injection.nan_command_at', -1.0,
                                d('test hook: publish a NaN command at this sim time (s), bypassing every guard; '
                                  '-1: off', -1.0, 86400.0))
+        self.declare_parameter('rescue.max_tilt', DomainLimits.max_tilt_rad,
+                               d('an MPC law is handed only states with |phi|, |theta| below this (rad); beyond it '
+                                 'a saturated DSMC (tuned set) flies, counted as a rescue', 0.1, 3.2, read_only=True))
+        self.declare_parameter('rescue.max_rate', DomainLimits.max_rate_rad_s,
+                               d('... and body rates below this (rad/s)', 1.0, 1000.0, read_only=True))
         defaults = load_params_file(config_dir() / 'quadrotor.yaml')
         for key, value in defaults.items():
             self.declare_parameter(key, float(value), d(f'model parameter {key} (SI)', read_only=True))
@@ -64,9 +73,10 @@ class ControllerNode(Node):
                      self.create_subscription(TwistStamped, ri.TWIST, self._on_twist, q),
                      self.create_subscription(Float64MultiArray, ri.PREVIEW, self._on_preview, q)]
         self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS)
-        self.safe_holds = 0
-        self.rescues = 0
-        self.rescue = controller_class('dsmc')(self.params, self.dt, dict(gain_set('tuned', 'dsmc'), saturate=True))
+        limits = DomainLimits(float(self.get_parameter('rescue.max_tilt').value),
+                              float(self.get_parameter('rescue.max_rate').value))
+        rescue = controller_class('dsmc')(self.params, self.dt, dict(gain_set('tuned', 'dsmc'), saturate=True))
+        self.step = ControlStep(self.ctrl, self.params.hover_thrust, self.dt, rescue, limits)
         self.done = False
         self._ready_pub = None
         self.timer = self.create_timer(0.02, self._check_ready)
@@ -145,51 +155,22 @@ class ControllerNode(Node):
             self._step(ns, ri.state_from_msgs(pose, twist), ref)
 
     def _step(self, ns, x, ref):
-        ctrl = self.ctrl
-        t0 = time.perf_counter()
-        level, message, info = ri.DIAG_OK, self.mode, {}
-        if not (np.all(np.isfinite(x)) and ref.is_finite()):
-            u, att, level, message = self._safe(x), np.zeros(3), ri.DIAG_ERROR, 'non-finite state or reference'
-        elif hasattr(ctrl, 'warmup') and not self._in_ocp_domain(x):
-            # an optimiser is never handed a tumbling vehicle (|phi| or |theta| beyond its bounds,
-            # body rates beyond 30 rad/s): fatrop was seen not to return on such states
-            out = self.rescue.compute(x, resample(ref, 1, self.dt))
-            self.rescues += 1
-            u, att, level, message = out.u, out.attitude_ref, ri.DIAG_WARN, 'state outside the OCP domain: DSMC'
-            info = {'fallback': 'dsmc'}
-        else:
-            step = getattr(ctrl, 'preview_step', self.dt)
-            ref = resample(ref, ctrl.horizon + 1, step)
-            out = ctrl.compute(x, ref)
-            u, att, info = out.u, out.attitude_ref, out.info
-            if not (np.all(np.isfinite(u)) and np.all(np.isfinite(att))):
-                u, att, level, message = self._safe(x), np.zeros(3), ri.DIAG_ERROR, 'controller output non-finite'
-        dt_ms = (time.perf_counter() - t0) * 1e3
+        self.step.controller = self.ctrl
+        out = self.step(x, ref)
+        u = out.u
+        if out.safe_hold and (self.step.safe_holds == 1 or self.step.safe_holds % 100 == 0):
+            self.get_logger().error(f'{out.message}: holding hover command ({self.step.safe_holds} steps)')
         inject = self.get_parameter('fault_injection.nan_command_at').value
         if 0 <= inject <= ns / ri.NS_PER_S:
             u = np.full(4, np.nan)
         self.pub_cmd.publish(ri.make_wrench(ns, u))
-        self.pub_att.publish(ri.make_vector3(ns, att))
-        values = {'mode': self.mode, 'compute_time_ms': dt_ms, 'safe_holds': self.safe_holds,
-                  'rescues': self.rescues}
-        for key in ('solver_status', 'iterations', 'fallback', 'fallbacks_total', 'terminal_band_active',
-                    'saturated'):
-            if key in info:
-                values[key] = info[key]
-        if info.get('fallback'):
-            level = max(level, ri.DIAG_WARN)
-        self.pub_status.publish(ri.make_diagnostics(ns, 'controller', level, message, values))
-
-    @staticmethod
-    def _in_ocp_domain(x) -> bool:
-        return abs(x[6]) < 1.5 and abs(x[8]) < 1.5 and max(abs(x[7]), abs(x[9]), abs(x[11])) < 30.0
-
-    def _safe(self, x):
-        """A hover-like command within the input bounds, for inputs that cannot be trusted."""
-        self.safe_holds += 1
-        if self.safe_holds == 1 or self.safe_holds % 100 == 0:
-            self.get_logger().error(f'non-finite input: holding hover command ({self.safe_holds} steps)')
-        return np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
+        self.pub_att.publish(ri.make_vector3(ns, out.attitude_ref))
+        values = {'mode': self.mode, 'compute_time_ms': out.compute_s * 1e3, 'safe_holds': self.step.safe_holds,
+                  'rescues': self.step.rescues}
+        for key in STATUS_KEYS:
+            if key in out.info:
+                values[key] = out.info[key]
+        self.pub_status.publish(ri.make_diagnostics(ns, 'controller', out.level, out.message or self.mode, values))
 
 
 def main(args=None):
