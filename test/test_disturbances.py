@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 import yaml
+from conftest import tuned
 
 from quad_psmc.io.config import ConfigError
 from quad_psmc.controllers.dsmc import DSMC
@@ -82,20 +83,20 @@ def test_disturbances_move_the_vehicle(case, nominal_kind, margin):
     """DSMC (tuned) on case 2 and 3: PRMSE at least `margin` times (and 1 cm more than) the same
     trajectory without the disturbance."""
     s = load_scenario(case)
-    disturbed = run_scenario_in_process(s, DSMC(P)).prmse_cm()
+    disturbed = run_scenario_in_process(s, DSMC(P, 0.01, tuned('dsmc'))).prmse_cm()
     calm = dict(s)
     calm.pop('wind', None)
     calm.pop('uncertainty', None)
-    nominal = run_scenario_in_process(calm, DSMC(P)).prmse_cm()
+    nominal = run_scenario_in_process(calm, DSMC(P, 0.01, tuned('dsmc'))).prmse_cm()
     assert disturbed > margin * nominal and disturbed > nominal + 1.0, (disturbed, nominal)
     assert disturbed < 100.0  # and the tuned DSMC still holds on
 
 
 def test_same_seed_same_run_different_seed_different_run():
     s = load_scenario('case2_square_wind')
-    a = run_scenario_in_process(s, DSMC(P), duration=15.0)
-    b = run_scenario_in_process(s, DSMC(P), duration=15.0)
-    c = run_scenario_in_process(dict(s, seed=s['seed'] + 1), DSMC(P), duration=15.0)
+    a = run_scenario_in_process(s, DSMC(P, 0.01, tuned('dsmc')), duration=15.0)
+    b = run_scenario_in_process(s, DSMC(P, 0.01, tuned('dsmc')), duration=15.0)
+    c = run_scenario_in_process(dict(s, seed=s['seed'] + 1), DSMC(P, 0.01, tuned('dsmc')), duration=15.0)
     assert np.array_equal(a.x, b.x)
     assert not np.array_equal(a.x, c.x)
     assert np.array_equal(a.x[:1000], c.x[:1000])   # identical before the gust window opens at 10 s
@@ -160,8 +161,9 @@ def test_trajectories_are_smooth_and_consistent():
 
 def test_run_closed_loop_with_a_constant_disturbance_offsets_dsmc():
     # no integral action: a constant 0.2 N push leaves a steady offset F / (m sigma lambda)
-    r = run_closed_loop(DSMC(P), make_trajectory('hover'), 15.0, disturbance=lambda k, t: {'force': (0.2, 0, 0)})
-    c = DSMC(P)
+    r = run_closed_loop(DSMC(P, 0.01, tuned('dsmc')), make_trajectory('hover'), 15.0,
+                        disturbance=lambda k, t: {'force': (0.2, 0, 0)})
+    c = DSMC(P, 0.01, tuned('dsmc'))
     k_eff = c.sigma[0] * c.lam[0]
     # in the boundary layer the pseudo-sign adds mu/eta to sigma
     k_eff_bl = (c.sigma[0] + c.mu[0] / c.eta) * c.lam[0]

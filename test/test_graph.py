@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import tuned
 import yaml
 
 from quad_psmc.io import topics as T
@@ -149,7 +150,7 @@ def test_case2_graph_equals_in_process(case2_runs):
     from quad_psmc.io.scenario import load_scenario
     from quad_psmc.core.simulation import run_scenario_in_process
     s = load_scenario('case2_square_wind')
-    sim = run_scenario_in_process(s, DSMC(QuadParams()))
+    sim = run_scenario_in_process(s, DSMC(QuadParams(), 0.01, tuned('dsmc')))
     m = json.loads((case2_runs['a'] / 'metrics.json').read_text())
     assert m['prmse_cm'] == pytest.approx(sim.prmse_cm(), rel=1e-3)
     assert m['prmse_cm'] > 2.0   # the gusts do move it

@@ -41,18 +41,6 @@ class Controller:
         raise NotImplementedError
 
 
-def attitude_gains(g: dict) -> tuple[float, float]:
-    """(rate filter tau in s, max tilt in rad) from the ``rate_filter_tau`` and ``max_tilt_deg``
-    gains every cascade controller has, validated with one-line messages."""
-    rate_tau = float(g['rate_filter_tau'])
-    if not (math.isfinite(rate_tau) and rate_tau >= 0):
-        raise ValueError(f"gain 'rate_filter_tau' must be >= 0, got {g['rate_filter_tau']}")
-    max_tilt = math.radians(float(g['max_tilt_deg']))
-    if not (0 < max_tilt <= math.pi / 2):
-        raise ValueError(f"gain 'max_tilt_deg' must be in (0, 90], got {g['max_tilt_deg']}")
-    return rate_tau, max_tilt
-
-
 def thrust_and_attitude(V, psi: float, m: float, max_tilt: float):
     """Thrust and desired roll/pitch from the wanted ``V = R e_z T/m`` (eqs. 17-19, SPEC 4).
 

@@ -19,10 +19,9 @@ import math
 import numpy as np
 
 from quad_psmc.core.state import PHID, PSI, PSID, THETAD
-from quad_psmc.io.config import gain_set
 from quad_psmc.core.model import QuadParams, wrap_angle
-from quad_psmc.controllers.base import (attitude_gains, ControlOutput,
-                                        Controller, FilteredDifference, thrust_and_attitude)
+from quad_psmc.controllers.base import ControlOutput, Controller, FilteredDifference, thrust_and_attitude
+from quad_psmc.controllers.gains import attitude_gains, check_gain_keys, check_gain_vector
 from quad_psmc.core.reference import Preview
 
 GAIN_KEYS = ('lambda', 'mu', 'sigma', 'eta', 'saturate', 'rate_filter_tau', 'max_tilt_deg')
@@ -33,29 +32,13 @@ def psign(s, eta):
     return s / (abs(s) + eta)
 
 
-def check_gain_vector(name: str, value, n: int = 6, positive: bool = True) -> np.ndarray:
-    """Validate a gain array: right length, finite, >= 0 (> 0 when ``positive``)."""
-    arr = np.asarray(value, dtype=float).ravel()
-    if arr.size != n:
-        raise ValueError(f"gain '{name}' needs {n} values, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"gain '{name}' must be finite, got {arr.tolist()}")
-    if np.any(arr < 0) or (positive and np.any(arr <= 0)):
-        raise ValueError(f"gain '{name}' must be {'> 0' if positive else '>= 0'}, got {arr.tolist()}")
-    return arr
-
-
 class DSMC(Controller):
     name = 'dsmc'
     horizon = 0   # row 0 of the preview is all it needs
 
-    def __init__(self, params: QuadParams, dt: float = 0.01, gains: dict | None = None):
+    def __init__(self, params: QuadParams, dt: float, gains: dict):
         super().__init__(params, dt)
-        # missing gains come from the tuned set (config/controllers/tuned.yaml)
-        g = {**gain_set('tuned', 'dsmc'), **(gains or {})}
-        unknown = sorted(set(g) - set(GAIN_KEYS))
-        if unknown:
-            raise ValueError(f"unknown dsmc gain(s) {unknown}; allowed: {list(GAIN_KEYS)}")
+        g = check_gain_keys('dsmc', gains, GAIN_KEYS)
         self.lam = check_gain_vector('lambda', g['lambda'])
         self.mu = check_gain_vector('mu', g['mu'], positive=False)
         self.sigma = check_gain_vector('sigma', g['sigma'], positive=False)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quad_psmc.controllers.dsmc import check_gain_vector
+from quad_psmc.controllers.gains import check_gain_vector
 from quad_psmc.controllers.smc import COMMON_KEYS, CascadeController
 
 

@@ -18,12 +18,10 @@ from __future__ import annotations
 import numpy as np
 
 from quad_psmc.core.state import PHID, PSI, PSID, THETAD
-from quad_psmc.io.config import gain_set
 from quad_psmc.core.model import QuadParams, wrap_angle
-from quad_psmc.controllers.base import (attitude_gains, ControlOutput,
-                                        Controller, FilteredDifference, thrust_and_attitude)
+from quad_psmc.controllers.base import ControlOutput, Controller, FilteredDifference, thrust_and_attitude
+from quad_psmc.controllers.gains import attitude_gains, check_gain_keys, check_gain_vector
 from quad_psmc.core.reference import Preview
-from quad_psmc.controllers.dsmc import check_gain_vector
 
 COMMON_KEYS = ('rate_filter_tau', 'max_tilt_deg')
 
@@ -33,16 +31,9 @@ class CascadeController(Controller):
 
     gain_keys: tuple = COMMON_KEYS
 
-    def __init__(self, params: QuadParams, dt: float = 0.01, gains: dict | None = None):
+    def __init__(self, params: QuadParams, dt: float, gains: dict):
         super().__init__(params, dt)
-        # missing gains come from the tuned set (config/controllers/tuned.yaml)
-        g = {**gain_set('tuned', self.name), **(gains or {})}
-        unknown = sorted(set(g) - set(self.gain_keys))
-        if unknown:
-            raise ValueError(f"unknown {self.name} gain(s) {unknown}; allowed: {list(self.gain_keys)}")
-        missing = sorted(set(self.gain_keys) - set(g))
-        if missing:
-            raise ValueError(f"missing {self.name} gain(s) {missing}")
+        g = check_gain_keys(self.name, gains, self.gain_keys)
         self.rate_tau, self.max_tilt = attitude_gains(g)
         self._set_gains(g)
         self.reset()
