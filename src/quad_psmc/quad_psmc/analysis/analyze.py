@@ -201,8 +201,9 @@ def metrics_from_data(data: RunData, meta: dict | None = None, window=None, para
             for v in st:
                 counts[v] = counts.get(v, 0) + 1
             out['solver_status_counts'] = dict(sorted(counts.items(), key=lambda kv: -kv[1]))
-        holds = status_series(data, 'safe_holds', window)
-        out['safe_holds'] = int(np.nanmax(holds)) if len(holds) else 0
+        for key in ('safe_holds', 'rescues'):   # running counters of the controller's step
+            counter = status_series(data, key, window)
+            out[key] = int(np.nanmax(counter)) if len(counter) else 0
     else:
         skipped['compute_time_ms'] = f'no {T.CTRL_STATUS}'
     windows = disturbance_windows(scenario)

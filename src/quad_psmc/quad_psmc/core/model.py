@@ -204,6 +204,14 @@ def rk4_step(f, s, dt):
     return tuple(a + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4))
 
 
+def measured_paper_state(pos, quat, vel, body_rates) -> np.ndarray:
+    """Paper state from what the pose and twist messages carry (docs/model.md §8.3): position,
+    orientation quaternion (x, y, z, w), world velocity and body rates."""
+    phi, theta, psi = euler_from_quaternion(*quat)
+    dphi, dtheta, dpsi = body_to_euler_rates(phi, theta, body_rates)
+    return np.array([pos[0], vel[0], pos[1], vel[1], pos[2], vel[2], phi, dphi, theta, dtheta, psi, dpsi])
+
+
 def plant_to_paper(s) -> np.ndarray:
     """Plant state -> paper state (Euler rates from body rates)."""
     x, y, z, vx, vy, vz, phi, theta, psi, wx, wy, wz = s
@@ -255,6 +263,14 @@ class Plant:
     @property
     def paper_state(self) -> np.ndarray:
         return plant_to_paper(self.s)
+
+    @property
+    def measured_state(self) -> np.ndarray:
+        """The paper state as the controller receives it over /quad/pose and /quad/twist: the
+        attitude through its quaternion (so angles are in their canonical range, phi and psi in
+        (-pi, pi], theta in [-pi/2, pi/2]) and the Euler rates from the body rates at those angles."""
+        s = self.s
+        return measured_paper_state(s[0:3], quaternion_from_euler(s[6], s[7], s[8]), s[3:6], s[9:12])
 
     def set_paper_state(self, x) -> None:
         self.s = tuple(float(v) for v in paper_to_plant(x))

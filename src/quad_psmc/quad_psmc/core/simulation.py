@@ -62,7 +62,7 @@ def run_closed_loop(controller, trajectory: Trajectory, duration: float,
     stopped = None
     for k in range(n):
         t = k * dt
-        x = plant.paper_state
+        x = plant.measured_state   # what the controller node would decode from pose and twist
         if stop_when is not None and (stopped := stop_when(t, x)):
             break
         ref = trajectory.preview(t, rows, spacing)

@@ -12,7 +12,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchS
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from quad_psmc.core.model import body_to_euler_rates, euler_from_quaternion, quaternion_from_euler
+from quad_psmc.core.model import measured_paper_state, quaternion_from_euler
 from quad_psmc.core.reference import Preview
 from quad_psmc.io.topics import PREVIEW_FIELDS
 
@@ -86,10 +86,8 @@ def make_vector3(ns: int, v, frame='world') -> Vector3Stamped:
 def state_from_msgs(pose: PoseStamped, twist: TwistStamped) -> np.ndarray:
     """Paper state (SPEC 1) from the plant's pose and twist (body rates -> Euler rates)."""
     p, q = pose.pose.position, pose.pose.orientation
-    phi, theta, psi = euler_from_quaternion(q.x, q.y, q.z, q.w)
     v, w = twist.twist.linear, twist.twist.angular
-    dphi, dtheta, dpsi = body_to_euler_rates(phi, theta, (w.x, w.y, w.z))
-    return np.array([p.x, v.x, p.y, v.y, p.z, v.z, phi, dphi, theta, dtheta, psi, dpsi])
+    return measured_paper_state((p.x, p.y, p.z), (q.x, q.y, q.z, q.w), (v.x, v.y, v.z), (w.x, w.y, w.z))
 
 
 def make_preview(ref: Preview) -> Float64MultiArray:
