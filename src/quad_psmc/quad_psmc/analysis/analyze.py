@@ -18,7 +18,7 @@ import csv
 import io
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -166,10 +166,29 @@ def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, fu
                 skipped[k + (suffix or ('_cmd' if k == 'bound_violations' else ''))] = f'no {topic}'
 
 
+def expand_ctrl_status(data: RunData) -> RunData:
+    """``data`` with every compact controller status (message CTRL_STATUS_UNCHANGED: only the
+    per-step keys) completed from the last full status before it: its other keys and its message.
+    A bag whose statuses are all full (older bags) is returned as it is."""
+    entries = data.ctrl_status
+    if not any(e[2] == T.CTRL_STATUS_UNCHANGED for e in entries):
+        return data
+    out, full = [], None
+    for ns, level, message, values in entries:
+        if message == T.CTRL_STATUS_UNCHANGED and full is not None:
+            out.append((ns, level, full[2], {**full[3], **values}))
+        else:
+            out.append((ns, level, message, values))
+            if message != T.CTRL_STATUS_UNCHANGED:
+                full = (ns, level, message, values)
+    return replace(data, ctrl_status=out)
+
+
 def metrics_from_data(data: RunData, meta: dict | None = None, window=None, params: QuadParams | None = None,
                       scenario: dict | None = None) -> dict:
     """SPEC 7 metrics of one bag's data (see :func:`analyze_bag`)."""
     params = params or QuadParams()
+    data = expand_ctrl_status(data)
     out = {'bag': str(data.path), **(meta or {})}
     skipped = {}
     modes = [m for m in dict.fromkeys(status_strings(data, 'mode'))]

@@ -11,10 +11,14 @@ WIND = '/quad/wind'
 ATT_REF = '/quad/controller/attitude_ref'
 PREVIEW = '/quad/reference/preview'          # std_msgs/Float64MultiArray, rows of PREVIEW_FIELDS
 APPLIED = '/quad/applied_wrench'             # geometry_msgs/WrenchStamped, after rotor clipping
-CTRL_STATUS = '/quad/controller/status'      # diagnostic_msgs/DiagnosticArray, one per step
+CTRL_STATUS = '/quad/controller/status'      # diagnostic_msgs/DiagnosticArray, one per step (full or compact)
 RUN_STATUS = '/sil/run_status'               # diagnostic_msgs/DiagnosticArray, latched: run end/fault
 READY = '/sil/ready'                         # std_msgs/String (JSON), latched: node is matched
 RECORDER_PROGRESS = '/sil/recorder/progress'  # std_msgs/String (JSON): last complete step written
+
+#: message of a compact /quad/controller/status: it carries only the per-step keys (mode, compute
+#: time, iterations); every other key, and the message, are those of the last full status before it
+CTRL_STATUS_UNCHANGED = 'unchanged'
 
 PREVIEW_FIELDS = ('t', 'x', 'y', 'z', 'vx', 'vy', 'vz', 'ax', 'ay', 'az', 'yaw', 'yaw_rate')
 

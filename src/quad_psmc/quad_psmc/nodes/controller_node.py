@@ -1,9 +1,12 @@
 """Controller node: ``-p mode:=dsmc|nmpc|psmc``; one control law per step, whichever mode is set.
 
 Inputs: /quad/pose + /quad/twist (the state at t_k) and /quad/reference/preview (the reference
-from t_k on). Output, stamped t_k: /quad/cmd, /quad/controller/attitude_ref and a per-step
-/quad/controller/status (compute time, solver status, fallbacks). ``mode`` may be changed at
-run time (``ros2 param set``); invalid values are rejected with the reason.
+from t_k on), taken as bytes (ros/wire.py). Output, stamped t_k: /quad/cmd first (the plant waits
+for it), then /quad/controller/attitude_ref and /quad/controller/status: every step, a full status
+(compute time, solver status, fallbacks...) when anything but the compute time, iterations and
+mode changed or every ``status.full_every`` steps, else a compact one with only those three
+(message 'unchanged'; the analyser fills in the rest). ``mode`` may be changed at run time
+(``ros2 param set``); invalid values are rejected with the reason.
 A non-finite state or reference never yields a non-finite command: the node holds a hover
 command within the input bounds and reports it.
 """
@@ -19,6 +22,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchS
 from std_msgs.msg import Float64MultiArray
 
 from quad_psmc.ros import interface as ri
+from quad_psmc.ros import wire
 from quad_psmc.io.config import ConfigError, GAIN_SETS, config_dir, gain_set, load_params_file, quad_params
 from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class
 from quad_psmc.core.step import ControlStep, DomainLimits
@@ -40,6 +44,9 @@ class ControllerNode(Node):
         self.declare_parameter('fault_injection.nan_command_at', -1.0,
                                d('test hook: publish a NaN command at this sim time (s), bypassing every guard; '
                                  '-1: off', -1.0, 86400.0))
+        self.declare_parameter('status.full_every', 100,
+                               d('steps between full /quad/controller/status messages when nothing changes '
+                                 '(1: every step full)', 1, 100000, integer=True, read_only=True))
         self.declare_parameter('rescue.max_tilt', DomainLimits.max_tilt_rad,
                                d('an MPC law is handed only states with |phi|, |theta| below this (rad); beyond it '
                                  'a saturated DSMC (tuned set) flies, counted as a rescue', 0.1, 3.2, read_only=True))
@@ -68,11 +75,12 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(WrenchStamped, ri.CMD, q)
         self.pub_att = self.create_publisher(Vector3Stamped, ri.ATT_REF, q)
         self.pub_status = self.create_publisher(ri.DiagnosticArray, ri.CTRL_STATUS, q)
+        self.status = wire.StatusThrottle(int(self.get_parameter('status.full_every').value))
         self.poses, self.twists, self.previews = {}, {}, {}
-        self.subs = [self.create_subscription(PoseStamped, ri.POSE, self._on_pose, q),
-                     self.create_subscription(TwistStamped, ri.TWIST, self._on_twist, q),
-                     self.create_subscription(Float64MultiArray, ri.PREVIEW, self._on_preview, q)]
-        self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS)
+        self.subs = [self.create_subscription(PoseStamped, ri.POSE, self._on_pose, q, raw=True),
+                     self.create_subscription(TwistStamped, ri.TWIST, self._on_twist, q, raw=True),
+                     self.create_subscription(Float64MultiArray, ri.PREVIEW, self._on_preview, q, raw=True)]
+        self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS, raw=True)
         limits = DomainLimits(float(self.get_parameter('rescue.max_tilt').value),
                               float(self.get_parameter('rescue.max_rate').value))
         rescue = controller_class('dsmc')(self.params, self.dt, dict(gain_set('tuned', 'dsmc'), saturate=True))
@@ -130,18 +138,18 @@ class ControllerNode(Node):
         if self.get_parameter('exit_on_finish').value:
             self.done = True
 
-    def _on_pose(self, m):
-        ns = ri.stamp_ns(m.header.stamp)
-        self.poses[ns] = m
+    def _on_pose(self, data):
+        ns, values = wire.POSE.decode(data)
+        self.poses[ns] = values
         self._try(ns)
 
-    def _on_twist(self, m):
-        ns = ri.stamp_ns(m.header.stamp)
-        self.twists[ns] = m
+    def _on_twist(self, data):
+        ns, values = wire.TWIST.decode(data)
+        self.twists[ns] = values
         self._try(ns)
 
-    def _on_preview(self, m):
-        ref = ri.preview_from_msg(m)
+    def _on_preview(self, data):
+        ref = wire.preview_from_bytes(data)
         ns = int(round(ref.t[0] * ri.NS_PER_S)) if len(ref) and np.isfinite(ref.t[0]) else -1
         self.previews[ns] = ref
         self._try(ns)
@@ -150,9 +158,10 @@ class ControllerNode(Node):
         if ns in self.poses and ns in self.twists and ns in self.previews:
             pose, twist, ref = self.poses.pop(ns), self.twists.pop(ns), self.previews.pop(ns)
             for buf in (self.poses, self.twists, self.previews):
-                for old in [s for s in buf if s < ns]:
-                    del buf[old]
-            self._step(ns, ri.state_from_msgs(pose, twist), ref)
+                if buf and min(buf) < ns:
+                    for old in [s for s in buf if s < ns]:
+                        del buf[old]
+            self._step(ns, wire.paper_state(pose, twist), ref)
 
     def _step(self, ns, x, ref):
         self.step.controller = self.ctrl
@@ -163,14 +172,14 @@ class ControllerNode(Node):
         inject = self.get_parameter('fault_injection.nan_command_at').value
         if 0 <= inject <= ns / ri.NS_PER_S:
             u = np.full(4, np.nan)
-        self.pub_cmd.publish(ri.make_wrench(ns, u))
-        self.pub_att.publish(ri.make_vector3(ns, out.attitude_ref))
+        self.pub_cmd.publish(wire.wrench(ns, u))     # first: the plant waits for it
+        self.pub_att.publish(wire.vector3(ns, out.attitude_ref))
         values = {'mode': self.mode, 'compute_time_ms': out.compute_s * 1e3, 'safe_holds': self.step.safe_holds,
                   'rescues': self.step.rescues}
         for key in STATUS_KEYS:
             if key in out.info:
                 values[key] = out.info[key]
-        self.pub_status.publish(ri.make_diagnostics(ns, 'controller', out.level, out.message or self.mode, values))
+        self.pub_status.publish(self.status.encode(ns, 'controller', out.level, out.message or self.mode, values))
 
 
 def main(args=None):

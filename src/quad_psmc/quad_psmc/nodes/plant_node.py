@@ -23,6 +23,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from std_msgs.msg import String
 
 from quad_psmc.ros import interface as ri
+from quad_psmc.ros import wire
 from quad_psmc.io.config import load_params_file, config_dir, quad_params
 from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
 from quad_psmc.core.model import Plant, QuadParams
@@ -109,10 +110,11 @@ class PlantNode(Node):
         self.ready: dict[str, dict] = {}
         self.recorder_step = -1
         self.recorder_finished = False
+        # per-step inputs are taken as bytes (ros/wire.py): no rclpy message object per step
         self.input_subs = {
-            'controller': self.create_subscription(WrenchStamped, ri.CMD, self._on_cmd, q),
-            'wind': self.create_subscription(ri.TwistStamped, ri.WIND, self._on_wind, q),
-            'recorder': self.create_subscription(String, ri.RECORDER_PROGRESS, self._on_progress, q)}
+            'controller': self.create_subscription(WrenchStamped, ri.CMD, self._on_cmd, q, raw=True),
+            'wind': self.create_subscription(TwistStamped, ri.WIND, self._on_wind, q, raw=True),
+            'recorder': self.create_subscription(String, ri.RECORDER_PROGRESS, self._on_progress, q, raw=True)}
         self.create_subscription(String, ri.READY, self._on_ready, ri.LATCHED_QOS)
         self.exit_code = 0
         self.misses = 0
@@ -126,12 +128,13 @@ class PlantNode(Node):
                 return SetParametersResult(successful=False, reason=f"'{p.name}' is fixed once the plant runs")
         return SetParametersResult(successful=True)
 
-    def _on_cmd(self, m):
-        self.cmds[ri.stamp_ns(m.header.stamp)] = ri.wrench_to_u(m)
+    def _on_cmd(self, data):
+        ns, u = wire.wrench_u(data)
+        self.cmds[ns] = u
 
-    def _on_wind(self, m):
-        lin, ang = m.twist.linear, m.twist.angular
-        self.winds[ri.stamp_ns(m.header.stamp)] = (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+    def _on_wind(self, data):
+        ns, gust = wire.TWIST.decode(data)
+        self.winds[ns] = gust
 
     def _on_ready(self, m):
         try:
@@ -140,8 +143,8 @@ class PlantNode(Node):
         except (ValueError, KeyError, TypeError):
             self.get_logger().warning(f'ignoring malformed ready message: {m.data!r}')
 
-    def _on_progress(self, m):
-        info = json.loads(m.data)
+    def _on_progress(self, data):
+        info = json.loads(wire.string(data))
         self.recorder_step = max(self.recorder_step, int(info.get('step', -1)))
         self.recorder_finished = self.recorder_finished or bool(info.get('finished'))
 
@@ -179,11 +182,11 @@ class PlantNode(Node):
         x = self.plant.s
         # the controller's inputs first: they are on the lockstep's critical path; the rest
         # (clock, the previous step's applied wrench) goes out while the controller computes
-        self.pub_pose.publish(ri.make_pose(ns, x[0:3], x[6:9]))
-        self.pub_twist.publish(ri.make_twist(ns, x[3:6], x[9:12]))
-        self.pub_clock.publish(ri.make_clock(ns))
+        self.pub_pose.publish(wire.pose(ns, x[0:3], x[6:9]))
+        self.pub_twist.publish(wire.twist(ns, x[3:6], x[9:12]))
+        self.pub_clock.publish(wire.clock(ns))
         if self.applied is not None:
-            self.pub_applied.publish(ri.make_wrench(*self.applied))
+            self.pub_applied.publish(wire.wrench(*self.applied))
             self.applied = None
 
     def _missing(self, ns, k):
@@ -267,7 +270,7 @@ class PlantNode(Node):
             self.exit_code = getattr(exc, 'code', 1)
         wall = time.monotonic() - t_start
         if self.applied is not None:  # the last step's applied wrench (no state t_N: nothing answers it)
-            self.pub_applied.publish(ri.make_wrench(*self.applied))
+            self.pub_applied.publish(wire.wrench(*self.applied))
             self.applied = None
         values = {'steps': k, 'sim_time_s': k * self.dt, 'wall_time_s': wall,
                   'speed_x_realtime': (k * self.dt / wall) if wall > 0 else math.inf,

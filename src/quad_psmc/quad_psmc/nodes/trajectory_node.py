@@ -13,6 +13,7 @@ from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Float64MultiArray
 
 from quad_psmc.ros import interface as ri
+from quad_psmc.ros import wire
 from quad_psmc.core.trajectories import TRAJECTORIES, make_trajectory, trajectory_params
 
 
@@ -58,7 +59,8 @@ class TrajectoryNode(Node):
         self.last_k = n - 1 if n > 0 else None
         self.pub_ref = self.create_publisher(PoseStamped, ri.REF_POSE, ri.STEP_QOS)
         self.pub_preview = self.create_publisher(Float64MultiArray, ri.PREVIEW, ri.STEP_QOS)
-        self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS)
+        self.preview_codec = wire.PreviewCodec(self.n_preview)
+        self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS, raw=True)
         self.next_k = 0
         self._publish_until(self.lead)
         self._ready_pub = None
@@ -78,12 +80,12 @@ class TrajectoryNode(Node):
             ref = self.traj.preview(ns / ri.NS_PER_S, self.n_preview, self.preview_step)
             if 0 <= self.nan_at <= ns / ri.NS_PER_S:
                 ref.pos[:] = np.nan
-            self.pub_ref.publish(ri.make_pose(ns, ref.pos[0], (0.0, 0.0, ref.yaw[0])))
-            self.pub_preview.publish(ri.make_preview(ref))
+            self.pub_ref.publish(wire.pose(ns, ref.pos[0], (0.0, 0.0, ref.yaw[0])))
+            self.pub_preview.publish(self.preview_codec.encode(ref))
             self.next_k += 1
 
-    def _on_clock(self, m):
-        k = ri.stamp_ns(m.clock) // self.dt_ns
+    def _on_clock(self, data):
+        k = wire.stamp_ns(data) // self.dt_ns
         if self.next_k <= k + self.lead // 2:  # top up in batches: fewer wake-ups, same messages
             self._publish_until(k + self.lead)
 

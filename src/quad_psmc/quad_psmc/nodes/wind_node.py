@@ -15,6 +15,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from quad_psmc.ros import interface as ri
+from quad_psmc.ros import wire
 from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 
 
@@ -44,8 +45,8 @@ class WindNode(Node):
         n = int(round(self.get_parameter('duration').value * ri.NS_PER_S)) // self.dt_ns
         self.last_k = n - 1 if n > 0 else None
         self.pub = self.create_publisher(TwistStamped, ri.WIND, ri.STEP_QOS)
-        self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS)
-        self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS)
+        self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS, raw=True)
+        self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS, raw=True)
         self.next_k = 0
         self.done = False
         self._publish_until(self.lead)
@@ -68,11 +69,11 @@ class WindNode(Node):
             g = self.model.step()
             if 0 <= self.nan_at <= self.next_k * self.dt_ns / ri.NS_PER_S:
                 g = g * float('nan')
-            self.pub.publish(ri.make_twist(self.next_k * self.dt_ns, g[:3], g[3:]))
+            self.pub.publish(wire.twist(self.next_k * self.dt_ns, g[:3], g[3:]))
             self.next_k += 1
 
-    def _on_clock(self, m):
-        k = ri.stamp_ns(m.clock) // self.dt_ns
+    def _on_clock(self, data):
+        k = wire.stamp_ns(data) // self.dt_ns
         if self.next_k <= k + self.lead // 2:
             self._publish_until(k + self.lead)
 
