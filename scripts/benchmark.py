@@ -1,43 +1,173 @@
 #!/usr/bin/env python3
-"""Benchmark of the SIL: lockstep speed of the ROS graph and start-up time to the first step.
+"""Benchmark of the SIL graph: how close the lockstep graph gets to the DDS round-trip floor.
 
-    scripts/benchmark.py [--scenario helix] [--mode dsmc] [--repeat 3]
+    python scripts/benchmark.py [--modes dsmc,nmpc,psmc] [--repeat 1] [--scenario helix]
+                                [--floor-n 2000] [--no-floor] [--no-in-process] [--realtime 60]
+                                [--profile DIR] [--keep DIR]
 
-Prints, for each run: simulated seconds per wall second of the lockstep graph, the time from
-launching the node processes to the plant's first step, and the in-process loop's speed for
-the same scenario (the ceiling the graph's messaging overhead is measured against).
-Run it through scripts/env.sh (or from scripts/benchmark.sh, which sets up first).
+Prints, in one run:
+- the round-trip floor: one PoseStamped -> WrenchStamped round trip between two rclpy processes
+  (scripts/roundtrip.py), typed (rclpy messages) and raw (bytes, as the nodes send them), and the
+  lockstep speed a graph doing nothing else would reach at 100 Hz;
+- per mode and repeat, a lockstep graph run (scripts/run_scenario.sh): its speed over the stepping
+  alone, including start-up (launch to the last step), and for the whole script (analysis and
+  shut-down included), the fraction of the raw floor's speed it reaches, the start-up to the
+  first step, CPU seconds per simulated second of every node (while stepping; and over the
+  process' life) and the controller's step time in the graph (median, p99; from the bag's
+  /quad/controller/status);
+- per mode, the same scenario in process (no ROS): the speed and the controller's step time
+  (median, p99);
+- with ``--realtime S``: a real-time PSMC run of S simulated seconds and its deadline misses.
+
+The machine's load average is printed first and last: on a shared machine compare only ratios
+measured within the same minute. ``--profile DIR`` leaves a cProfile of every node per run
+(QUAD_PSMC_PROFILE_DIR); ``--keep DIR`` keeps the runs' folders (bags, logs, metrics).
 """
+from __future__ import annotations
+
 import argparse
 import json
 import os
+import re
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
+import yaml
+
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'src' / 'quad_psmc'))
+NODES = ('plant', 'controller', 'trajectory', 'wind', 'recorder')
+TICK = os.sysconf('SC_CLK_TCK')
 
 
-def graph_run(scenario, mode, out):
-    t0 = time.time()
-    r = subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), scenario, mode, '--out', str(out)],
-                       capture_output=True, text=True)
+# --- CPU of the graph's processes -------------------------------------------------------------------
+def _proc_table() -> dict:
+    """pid -> (parent pid, node name or None, CPU seconds so far)."""
+    out = {}
+    for p in os.listdir('/proc'):
+        if not p.isdigit():
+            continue
+        try:
+            with open(f'/proc/{p}/stat') as f:
+                stat = f.read()
+            with open(f'/proc/{p}/cmdline') as f:
+                cmd = f.read().split('\0')
+        except OSError:
+            continue
+        fields = stat.rsplit(')', 1)[1].split()
+        out[int(p)] = (int(fields[1]), _node_name(cmd), (int(fields[11]) + int(fields[12])) / TICK)
+    return out
+
+
+def _node_name(cmd) -> str | None:
+    for arg in cmd:
+        base = os.path.basename(arg)
+        if base in NODES or base == 'analyze':
+            return base
+        m = re.fullmatch(r'quad_psmc\.(?:nodes\.(\w+)_node|cli\.(analyze))', arg)
+        if m:
+            return m.group(1) or m.group(2)
+    return None
+
+
+class CpuSampler(threading.Thread):
+    """Samples the CPU time of every node process below ``root_pid`` every ``period`` seconds."""
+
+    def __init__(self, root_pid: int, period: float = 0.02):
+        super().__init__(daemon=True)
+        self.root, self.period = root_pid, period
+        self.samples: dict[tuple[int, str], list[tuple[float, float]]] = {}
+        self.stop = threading.Event()
+
+    def run(self):
+        while not self.stop.is_set():
+            table, now = _proc_table(), time.time()
+            family, grew = {self.root}, True
+            while grew:
+                grew = False
+                for pid, (ppid, _, _) in table.items():
+                    if ppid in family and pid not in family:
+                        family.add(pid)
+                        grew = True
+            for pid in family:
+                _, name, cpu = table.get(pid, (0, None, 0.0))
+                if name:
+                    self.samples.setdefault((pid, name), []).append((now, cpu))
+            self.stop.wait(self.period)
+
+    def cpu(self, name: str, t0: float, t1: float) -> tuple[float, float]:
+        """(CPU seconds of node ``name`` between wall times t0 and t1, over its whole life)."""
+        inside = life = 0.0
+        for (_, n), s in self.samples.items():
+            if n != name:
+                continue
+            life += s[-1][1]
+            inside += _at(s, t1) - _at(s, t0)
+        return inside, life
+
+
+def _at(samples, t):
+    """CPU at wall time t (linear between samples; the last sample after the process ended)."""
+    prev = samples[0]
+    for s in samples:
+        if s[0] >= t:
+            if s[0] == prev[0]:
+                return s[1]
+            return prev[1] + (s[1] - prev[1]) * (t - prev[0]) / (s[0] - prev[0])
+        prev = s
+    return samples[-1][1]
+
+
+# --- the measurements ------------------------------------------------------------------------------
+def floor(n: int) -> dict:
+    r = subprocess.run([sys.executable, str(ROOT / 'scripts' / 'roundtrip.py'), '--n', str(n), '--json'],
+                       capture_output=True, text=True, timeout=600)
     if r.returncode != 0:
-        sys.exit(f'benchmark: run failed: {r.stderr.strip()}')
+        sys.exit(f'benchmark: roundtrip failed: {r.stderr.strip()}')
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def graph_run(scenario: str, mode: str, out: Path, extra=(), profile: Path | None = None) -> dict:
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    if profile:
+        env['QUAD_PSMC_PROFILE_DIR'] = str(profile)
+    t0 = time.time()
+    proc = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), scenario, mode, '--out', str(out), *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    sampler = CpuSampler(proc.pid)
+    sampler.start()
+    _, err = proc.communicate()
+    t_end = time.time()
+    sampler.stop.set()
+    sampler.join()
+    if proc.returncode != 0:
+        sys.exit(f'benchmark: {mode} run failed: {err.strip()}')
     m = json.loads((out / 'metrics.json').read_text())
-    return {'speed': m['speed_x_realtime'], 'startup': m['first_step_unix_s'] - t0, 'wall': time.time() - t0,
-            'prmse_cm': m['prmse_cm'], 'p50_ms': m['compute_time_ms']['p50']}
+    first, wall = m['first_step_unix_s'], m['wall_time_s']
+    sim = m['steps'] * 0.01
+    cpu = {}
+    for name in NODES + ('analyze',):
+        inside, life = sampler.cpu(name, first, first + wall)
+        if life > 0:
+            cpu[name] = (inside / sim, life / sim)
+    ct = m.get('compute_time_ms') or {}
+    return {'speed': m['speed_x_realtime'], 'speed_with_startup': sim / (first + wall - t0),
+            'speed_script': sim / (t_end - t0), 'startup': first - t0, 'sim': sim, 'cpu': cpu,
+            'p50_ms': ct.get('p50'), 'p99_ms': ct.get('p99'), 'prmse_cm': m.get('prmse_cm'),
+            'deadline_misses': m.get('deadline_misses'), 'steps': m['steps']}
 
 
-def in_process(scenario, mode):
-    from quad_psmc.io.config import quad_params
+def in_process(scenario: str, mode: str) -> dict:
+    import numpy as np
     from quad_psmc.controllers import make_controller
-    from quad_psmc.io.config import gain_set
-    from quad_psmc.io.scenario import load_scenario
     from quad_psmc.core.simulation import run_scenario_in_process
+    from quad_psmc.io.config import gain_set, quad_params
+    from quad_psmc.io.scenario import load_scenario
     s = load_scenario(scenario)
     p = quad_params()
     ctrl = make_controller(mode, p, s['dt'], gain_set('tuned', mode))
@@ -45,31 +175,90 @@ def in_process(scenario, mode):
         ctrl.warmup()
     t0 = time.perf_counter()
     r = run_scenario_in_process(s, ctrl, p)
-    return {'speed': s['duration'] / (time.perf_counter() - t0), 'prmse_cm': r.prmse_cm()}
+    wall = time.perf_counter() - t0
+    ms = np.asarray(r.compute_s) * 1e3
+    return {'speed': s['duration'] / wall, 'p50_ms': float(np.median(ms)), 'p99_ms': float(np.percentile(ms, 99)),
+            'prmse_cm': r.prmse_cm()}
+
+
+def _load() -> str:
+    la = os.getloadavg()
+    n = os.cpu_count() or 1
+    busy = ' -- UNDER LOAD: compare only ratios measured in the same minute' if la[0] > 0.5 * n else ''
+    return f'load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f} on {n} cores{busy}'
+
+
+def _fmt_ms(v) -> str:
+    return f'{v:.3f}' if isinstance(v, (int, float)) else '-'
+
+
+def _print_run(mode, i, r, floor_speed):
+    frac = f', {100 * r["speed"] / floor_speed:.0f} % of the floor' if floor_speed else ''
+    print(f'{mode:5s} run {i + 1}: lockstep {r["speed"]:5.1f}x real time stepping{frac}; '
+          f'{r["speed_with_startup"]:4.1f}x with start-up; {r["speed_script"]:4.1f}x whole script; '
+          f'start-up to first step {r["startup"]:.2f} s; controller step in the graph p50 {_fmt_ms(r["p50_ms"])} / '
+          f'p99 {_fmt_ms(r["p99_ms"])} ms; PRMSE {r["prmse_cm"]:.3f} cm')
+    cpu = ', '.join(f'{n} {a:.3f} ({b:.3f})' for n, (a, b) in r['cpu'].items())
+    total = sum(a for a, _ in r['cpu'].values())
+    print(f'      CPU s per simulated s while stepping (whole life): {cpu}; graph total {total:.3f} '
+          f'= {total * r["speed"]:.2f} cores busy')
+
+
+def realtime_run(seconds: float, keep: Path) -> dict:
+    scen = yaml.safe_load((ROOT / 'config' / 'scenarios' / 'helix.yaml').read_text())
+    scen['duration'] = float(seconds)
+    f = keep / 'helix_realtime.yaml'
+    f.write_text(yaml.safe_dump(scen))
+    return graph_run(str(f), 'psmc', keep / 'realtime-psmc', ('--realtime',))
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--modes', default='dsmc,nmpc,psmc', help='comma-separated (default dsmc,nmpc,psmc)')
+    ap.add_argument('--repeat', type=int, default=1, help='graph runs per mode (default 1)')
     ap.add_argument('--scenario', default='helix')
-    ap.add_argument('--mode', default='dsmc')
-    ap.add_argument('--repeat', type=int, default=3)
+    ap.add_argument('--floor-n', type=int, default=2000, help='round trips of the floor measurement')
+    ap.add_argument('--no-floor', action='store_true')
+    ap.add_argument('--no-in-process', action='store_true')
+    ap.add_argument('--realtime', type=float, default=0.0, metavar='S',
+                    help='also a real-time PSMC helix of S simulated seconds (deadline misses)')
+    ap.add_argument('--profile', type=Path, help='leave a cProfile of every node in DIR/<mode>-<run>/')
+    ap.add_argument('--keep', type=Path, help='keep the run folders in DIR')
     args = ap.parse_args()
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    print(f'# quad_psmc benchmark: {args.scenario} / {args.mode}, {os.cpu_count()} cores, '
-          f'{time.strftime("%Y-%m-%d %H:%M")}')
-    rows = []
-    with tempfile.TemporaryDirectory() as d:
-        for i in range(args.repeat):
-            r = graph_run(args.scenario, args.mode, Path(d) / f'run{i}')
-            rows.append(r)
-            print(f'graph run {i + 1}: lockstep {r["speed"]:6.1f}x real time, start-up to first step '
-                  f'{r["startup"]:5.2f} s, whole script {r["wall"]:5.1f} s, controller p50 {r["p50_ms"]:.3f} ms, '
-                  f'PRMSE {r["prmse_cm"]:.3f} cm')
-    ip = in_process(args.scenario, args.mode)
-    med = statistics.median(r['speed'] for r in rows)
-    print(f'in-process loop (no ROS): {ip["speed"]:6.1f}x real time, PRMSE {ip["prmse_cm"]:.3f} cm')
-    print(f'median lockstep speed: {med:.1f}x real time; median start-up: '
-          f'{statistics.median(r["startup"] for r in rows):.2f} s')
+    modes = [m for m in args.modes.split(',') if m]
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    print(f'# quad_psmc benchmark, {args.scenario}, {time.strftime("%Y-%m-%d %H:%M")}, {_load()}')
+    floor_speed = None
+    if not args.no_floor:
+        fl = floor(args.floor_n)
+        for w, r in fl.items():
+            print(f'round-trip floor, {w:5s}: median {r["median_ms"]:.3f} ms (p10 {r["p10_ms"]:.3f}, '
+                  f'p90 {r["p90_ms"]:.3f}), CPU {r["cpu_ms"]:.3f} ms per round trip '
+                  f'-> {10.0 / r["median_ms"]:.0f}x real time')
+        floor_speed = 10.0 / fl['raw']['median_ms']
+    with tempfile.TemporaryDirectory() as tmp:
+        keep = args.keep or Path(tmp)
+        keep.mkdir(parents=True, exist_ok=True)
+        for mode in modes:
+            runs = []
+            for i in range(args.repeat):
+                prof = args.profile / f'{mode}-{i + 1}' if args.profile else None
+                runs.append(graph_run(args.scenario, mode, keep / f'{mode}-{i + 1}', profile=prof))
+                _print_run(mode, i, runs[-1], floor_speed)
+            if args.repeat > 1:
+                med = statistics.median(r['speed'] for r in runs)
+                print(f'{mode:5s} median of {len(runs)}: {med:.1f}x stepping, '
+                      f'{statistics.median(r["speed_with_startup"] for r in runs):.1f}x with start-up, '
+                      f'start-up {statistics.median(r["startup"] for r in runs):.2f} s')
+            if not args.no_in_process:
+                ip = in_process(args.scenario, mode)
+                print(f'{mode:5s} in process (no ROS): {ip["speed"]:5.1f}x real time, controller step p50 '
+                      f'{ip["p50_ms"]:.3f} / p99 {ip["p99_ms"]:.3f} ms, PRMSE {ip["prmse_cm"]:.3f} cm')
+        if args.realtime > 0:
+            r = realtime_run(args.realtime, keep)
+            print(f'real time psmc {args.realtime:g} s: {r["deadline_misses"]} deadline misses of {r["steps"]} steps, '
+                  f'controller step p50 {_fmt_ms(r["p50_ms"])} / p99 {_fmt_ms(r["p99_ms"])} ms')
+    print(f'# done, {_load()}')
 
 
 if __name__ == '__main__':

@@ -97,8 +97,10 @@ graph_start() {
   for node in "$@"; do
     extra=()
     for p in "${GRAPH_PARAMS[@]}"; do [ "${p%%:*}" = "$node" ] && extra+=(-p "${p#*:}"); done
-    ros2 run quad_psmc "$node" --ros-args --params-file "$out/params/$node.yaml" -r __node:="$node" "${extra[@]}" \
-      > "$out/logs/$node.log" 2>&1 < /dev/null &
+    # `python -m` rather than `ros2 run`: the same node main without two extra interpreter starts
+    # (ros2's and the entry-point script's package-metadata scan), about 0.2 s of CPU per node
+    python -m "quad_psmc.nodes.${node}_node" --ros-args --params-file "$out/params/$node.yaml" -r __node:="$node" \
+      "${extra[@]}" > "$out/logs/$node.log" 2>&1 < /dev/null &
     GRAPH_PIDS+=($!)
     GRAPH_NAMES+=("$node")
   done

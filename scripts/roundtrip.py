@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -67,11 +68,17 @@ def pong(wire: str, limit: float):
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     rclpy, node, ex, qos = _setup('roundtrip_pong')
     pub = node.create_publisher(WrenchStamped, PONG, qos)
-    state = {'stop': False}
+    state = {'stop': False, 'n': 0, 'cpu0': None}
+
+    def count():
+        if state['cpu0'] is None:
+            state['cpu0'] = _cpu()
+        state['n'] += 1
     if wire == 'raw':
         from quad_psmc.ros.wire import stamp_ns, wrench
 
         def cb(data):
+            count()
             ns = stamp_ns(data)
             if ns < 0:
                 state['stop'] = True
@@ -79,6 +86,7 @@ def pong(wire: str, limit: float):
         node.create_subscription(PoseStamped, PING, cb, qos, raw=True)
     else:
         def cb(m):
+            count()
             if m.header.stamp.sec < 0:
                 state['stop'] = True
             w = WrenchStamped()
@@ -90,8 +98,15 @@ def pong(wire: str, limit: float):
     t0 = time.monotonic()
     while not state['stop'] and time.monotonic() - t0 < limit:
         ex.spin_once(timeout_sec=0.1)
+    cpu = _cpu() - state['cpu0'] if state['cpu0'] is not None else 0.0
+    print(json.dumps({'cpu_s': cpu, 'n': state['n']}), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
+
+
+def _cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)   # every thread of the process (DDS's too)
+    return r.ru_utime + r.ru_stime
 
 
 def ping(wire: str, n: int, warmup: int, limit: float) -> dict:
@@ -122,6 +137,8 @@ def ping(wire: str, n: int, warmup: int, limit: float) -> dict:
             raise SystemExit('roundtrip: the pong process never matched')
     times = []
     for k in range(1, warmup + n + 1):
+        if k == warmup + 1:
+            cpu0 = _cpu()
         t0 = time.perf_counter()
         send(k)
         while k not in got:
@@ -131,6 +148,7 @@ def ping(wire: str, n: int, warmup: int, limit: float) -> dict:
         got.discard(k)
         if k > warmup:
             times.append(time.perf_counter() - t0)
+    cpu = _cpu() - cpu0
     if wire == 'raw':
         pub.publish(POSE.encode(-1, (0.0,) * 7))
     else:
@@ -141,22 +159,27 @@ def ping(wire: str, n: int, warmup: int, limit: float) -> dict:
     rclpy.try_shutdown()
     times.sort()
     ms = [t * 1e3 for t in times]
-    return {'wire': wire, 'n': n, 'median_ms': statistics.median(ms), 'mean_ms': statistics.fmean(ms),
+    return {'wire': wire, 'n': n, 'ping_cpu_ms': 1e3 * cpu / n, 'median_ms': statistics.median(ms),
+            'mean_ms': statistics.fmean(ms),
             'p10_ms': ms[len(ms) // 10], 'p90_ms': ms[(9 * len(ms)) // 10], 'p99_ms': ms[(99 * len(ms)) // 100]}
 
 
 def measure(wire: str, n: int, warmup: int, limit: float) -> dict:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     proc = subprocess.Popen([sys.executable, __file__, '--role', 'pong', '--wire', wire, '--timeout', str(limit)],
-                            env=env)
+                            env=env, stdout=subprocess.PIPE, text=True)
     try:
-        return ping(wire, n, warmup, limit)
+        out = ping(wire, n, warmup, limit)
     finally:
         try:
-            proc.wait(timeout=10)
+            text, _ = proc.communicate(timeout=10)
         except subprocess.TimeoutExpired:
             proc.terminate()
-            proc.wait(timeout=5)
+            text, _ = proc.communicate(timeout=5)
+    pong_side = json.loads(text.strip().splitlines()[-1]) if text.strip() else {'cpu_s': float('nan'), 'n': 1}
+    out['pong_cpu_ms'] = 1e3 * pong_side['cpu_s'] / max(pong_side['n'], 1)
+    out['cpu_ms'] = out['ping_cpu_ms'] + out['pong_cpu_ms']
+    return out
 
 
 def main():
@@ -185,7 +208,8 @@ def main():
     for w, r in out.items():
         print(f'{w:5s} round trip (PoseStamped -> WrenchStamped, 2 processes, ROS_DOMAIN_ID {domain}): '
               f'median {r["median_ms"]:.3f} ms, p10 {r["p10_ms"]:.3f}, p90 {r["p90_ms"]:.3f}, p99 {r["p99_ms"]:.3f} '
-              f'({r["n"]} round trips) -> at most {10.0 / r["median_ms"]:.1f}x real time at 100 Hz')
+              f'({r["n"]} round trips); CPU per round trip {r["cpu_ms"]:.3f} ms (ping {r["ping_cpu_ms"]:.3f}, '
+              f'pong {r["pong_cpu_ms"]:.3f}) -> at most {10.0 / r["median_ms"]:.1f}x real time at 100 Hz')
 
 
 if __name__ == '__main__':

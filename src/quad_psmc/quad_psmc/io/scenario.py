@@ -193,7 +193,7 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
         if k in wind:
             plant[f'wind_coupling.{k}'] = wind.pop(k)
     traj = {'kind': s['trajectory']['kind'], 'dt': dt, 'duration': s['duration'], 'preview.points': preview_points,
-            'preview.step': preview_step}
+            'preview.step': preview_step, 'exit_on_finish': True}
     for k, v in s['trajectory'].items():
         if k in ('origin', 'yaw'):
             traj[k] = v

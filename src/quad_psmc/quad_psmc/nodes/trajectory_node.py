@@ -38,6 +38,7 @@ class TrajectoryNode(Node):
                                                   0.0, 86400.0, read_only=True))
         self.declare_parameter('lead_steps', 50, d('steps published ahead of /clock', 1, 400, integer=True,
                                                    read_only=True))
+        self.declare_parameter('exit_on_finish', False, d('exit when the plant reports the run finished'))
         self.declare_parameter('fault_injection.nan_reference_at', -1.0,
                                d('test hook: NaN references from this sim time (s); -1: off', -1.0, 86400.0,
                                  read_only=True))
@@ -61,7 +62,9 @@ class TrajectoryNode(Node):
         self.pub_preview = self.create_publisher(Float64MultiArray, ri.PREVIEW, ri.STEP_QOS)
         self.preview_codec = wire.PreviewCodec(self.n_preview)
         self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS, raw=True)
+        self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS, raw=True)
         self.next_k = 0
+        self.done = False
         self._publish_until(self.lead)
         self._ready_pub = None
         self.timer = self.create_timer(0.02, self._check_ready)
@@ -70,6 +73,10 @@ class TrajectoryNode(Node):
         if self.sub_clock.get_publisher_count() > 0:
             self._ready_pub = ri.announce_ready(self, 'trajectory')
             self.timer.cancel()
+
+    def _on_run_status(self, data):
+        if self.get_parameter('exit_on_finish').value:
+            self.done = True
 
     def _publish_until(self, k_last):
         if self.last_k is not None:

@@ -60,6 +60,21 @@ def run_node(factory, prog: str, args=None) -> int:
     KeyboardInterrupt in the node's own code (rclpy's handler would shut the context down first),
     so a node can still publish its last word and close its files.
     """
+    profile_dir = os.environ.get('QUAD_PSMC_PROFILE_DIR')
+    if profile_dir:   # a cProfile of the whole node, written at exit (scripts/benchmark.py --profile)
+        import cProfile
+        profiler = cProfile.Profile()
+        profiler.enable()
+        try:
+            return _run_node(factory, prog, args)
+        finally:
+            profiler.disable()
+            os.makedirs(profile_dir, exist_ok=True)
+            profiler.dump_stats(os.path.join(profile_dir, f'{prog}.prof'))
+    return _run_node(factory, prog, args)
+
+
+def _run_node(factory, prog: str, args=None) -> int:
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     # explicitly: a node started in the background of a script inherits SIGINT ignored
     signal.signal(signal.SIGINT, _terminate)
