@@ -13,6 +13,7 @@ from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Float64MultiArray
 
 from quad_psmc.ros import interface as ri
+from quad_psmc.ros import wire
 from quad_psmc.core.trajectories import TRAJECTORIES, make_trajectory, trajectory_params
 
 
@@ -37,6 +38,7 @@ class TrajectoryNode(Node):
                                                   0.0, 86400.0, read_only=True))
         self.declare_parameter('lead_steps', 50, d('steps published ahead of /clock', 1, 400, integer=True,
                                                    read_only=True))
+        self.declare_parameter('exit_on_finish', False, d('exit when the plant reports the run finished'))
         self.declare_parameter('fault_injection.nan_reference_at', -1.0,
                                d('test hook: NaN references from this sim time (s); -1: off', -1.0, 86400.0,
                                  read_only=True))
@@ -58,8 +60,11 @@ class TrajectoryNode(Node):
         self.last_k = n - 1 if n > 0 else None
         self.pub_ref = self.create_publisher(PoseStamped, ri.REF_POSE, ri.STEP_QOS)
         self.pub_preview = self.create_publisher(Float64MultiArray, ri.PREVIEW, ri.STEP_QOS)
-        self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS)
+        self.preview_codec = wire.PreviewCodec(self.n_preview)
+        self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS, raw=True)
+        self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS, raw=True)
         self.next_k = 0
+        self.done = False
         self._publish_until(self.lead)
         self._ready_pub = None
         self.timer = self.create_timer(0.02, self._check_ready)
@@ -68,6 +73,10 @@ class TrajectoryNode(Node):
         if self.sub_clock.get_publisher_count() > 0:
             self._ready_pub = ri.announce_ready(self, 'trajectory')
             self.timer.cancel()
+
+    def _on_run_status(self, data):
+        if self.get_parameter('exit_on_finish').value:
+            self.done = True
 
     def _publish_until(self, k_last):
         if self.last_k is not None:
@@ -78,12 +87,12 @@ class TrajectoryNode(Node):
             ref = self.traj.preview(ns / ri.NS_PER_S, self.n_preview, self.preview_step)
             if 0 <= self.nan_at <= ns / ri.NS_PER_S:
                 ref.pos[:] = np.nan
-            self.pub_ref.publish(ri.make_pose(ns, ref.pos[0], (0.0, 0.0, ref.yaw[0])))
-            self.pub_preview.publish(ri.make_preview(ref))
+            self.pub_ref.publish(wire.pose(ns, ref.pos[0], (0.0, 0.0, ref.yaw[0])))
+            self.pub_preview.publish(self.preview_codec.encode(ref))
             self.next_k += 1
 
-    def _on_clock(self, m):
-        k = ri.stamp_ns(m.clock) // self.dt_ns
+    def _on_clock(self, data):
+        k = wire.stamp_ns(data) // self.dt_ns
         if self.next_k <= k + self.lead // 2:  # top up in batches: fewer wake-ups, same messages
             self._publish_until(k + self.lead)
 
