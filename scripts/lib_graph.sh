@@ -9,6 +9,7 @@ GRAPH_DOMAIN_LOCK=""
 GRAPH_KILLED=0
 GRAPH_WATCHDOG_S=${GRAPH_WATCHDOG_S:-2}    # a SIGSTOPped node is detected within this (+0.1 s)
 GRAPH_HEARTBEAT_S=${GRAPH_HEARTBEAT_S:-5}  # a hung plant is detected within this (+1 s)
+GRAPH_PROGRESS_PID=""
 
 # Pick a free ROS_DOMAIN_ID (1..100) unless one is set, so parallel runs never cross-talk.
 graph_claim_domain() {
@@ -45,8 +46,31 @@ _graph_wait_exit() {
   ! kill -0 "$1" 2>/dev/null
 }
 
+# graph_progress OUT LABEL: the progress line of the run (QUAD_PSMC_PROGRESS=0: none), on stderr:
+# live on a terminal, a line every 10 s otherwise. It follows the plant's heartbeat file.
+graph_progress() {
+  [ "${QUAD_PSMC_PROGRESS:-1}" = 0 ] && return 0
+  python -m quad_psmc.cli.progress watch "$1/logs/plant.heartbeat" --pid $$ --label "$2" < /dev/null &
+  GRAPH_PROGRESS_PID=$!
+}
+
+# graph_progress_stop: end the progress line (before a message, or at the end of the run)
+graph_progress_stop() {
+  [ -n "$GRAPH_PROGRESS_PID" ] || return 0
+  kill -TERM "$GRAPH_PROGRESS_PID" 2>/dev/null || true
+  wait "$GRAPH_PROGRESS_PID" 2>/dev/null || true
+  GRAPH_PROGRESS_PID=""
+}
+
+# _graph_say MESSAGE: one line on stderr, below the progress line
+_graph_say() {
+  graph_progress_stop
+  echo "$*" >&2
+}
+
 graph_stop() {
   local i pid p r
+  graph_progress_stop
   [ ${#GRAPH_PIDS[@]} -eq 0 ] && { _graph_release_domain; return 0; }
   for pid in "${GRAPH_PIDS[@]}"; do kill -CONT "$pid" 2>/dev/null || true; done  # a SIGSTOPped node
   # The plant first: it publishes the run's end (with the reason) and the recorder, which
@@ -64,7 +88,7 @@ graph_stop() {
       kill -TERM "$pid" 2>/dev/null || true
       if ! _graph_wait_exit "$pid" 2; then
         kill -KILL "$pid" 2>/dev/null || true; GRAPH_KILLED=1
-        echo "run_scenario: ${GRAPH_NAMES[$i]} did not stop; killed" >&2
+        _graph_say "run_scenario: ${GRAPH_NAMES[$i]} did not stop; killed"
       fi
     fi
     wait "$pid" 2>/dev/null || true
@@ -81,7 +105,7 @@ _graph_release_domain() {
 
 graph_on_signal() {
   set +e   # the clean-up must run to its end whatever a killed helper command returns
-  echo "run_scenario: interrupted; stopping the graph" >&2
+  _graph_say "run_scenario: interrupted; stopping the graph"
   graph_stop
   exit 130
 }
@@ -124,7 +148,7 @@ graph_wait() {
         if [ "$state" = T ]; then
           [ -z "${stopped_since[$i]:-}" ] && stopped_since[$i]=$SECONDS
           if [ $((SECONDS - stopped_since[i])) -ge "$GRAPH_WATCHDOG_S" ]; then
-            echo "run_scenario: node '$name' is stopped (SIGSTOP?) for ${GRAPH_WATCHDOG_S} s; stopping the run" >&2
+            _graph_say "run_scenario: node '$name' is stopped (SIGSTOP?) for ${GRAPH_WATCHDOG_S} s; stopping the run"
             graph_stop; return 1
           fi
         else
@@ -139,18 +163,18 @@ graph_wait() {
       elif [ "$i" = "$rec_i" ]; then rec_rc=$rc
       elif [ "$rc" != 0 ] && [ -z "$plant_rc" ]; then
         # a helper node exits 0 only once the plant has announced the end of the run
-        echo "run_scenario: node '$name' exited with status $rc during the run: $(tail -n 1 "$out/logs/$name.log")" >&2
+        _graph_say "run_scenario: node '$name' exited with status $rc during the run: $(tail -n 1 "$out/logs/$name.log")"
         graph_stop; return 1
       fi
     done
     if [ -n "$plant_rc" ] && [ "$plant_rc" != 0 ]; then
-      echo "run_scenario: plant failed (status $plant_rc): $(grep -m1 -E 'error' "$out/logs/plant.log" || tail -n 1 "$out/logs/plant.log")" >&2
+      _graph_say "run_scenario: plant failed (status $plant_rc): $(grep -m1 -E 'error' "$out/logs/plant.log" || tail -n 1 "$out/logs/plant.log")"
       # give the recorder a moment to close the bag with the fault in it
       local t=$((SECONDS + 5)); while [ -z "$rec_rc" ] && kill -0 "${GRAPH_PIDS[$rec_i]}" 2>/dev/null && [ $SECONDS -lt $t ]; do sleep 0.1; done
       graph_stop; return 1
     fi
     if [ -n "$rec_rc" ] && [ "$rec_rc" != 0 ]; then
-      echo "run_scenario: recorder failed (status $rec_rc): $(tail -n 1 "$out/logs/recorder.log")" >&2
+      _graph_say "run_scenario: recorder failed (status $rec_rc): $(tail -n 1 "$out/logs/recorder.log")"
       graph_stop; return 1
     fi
     if [ -n "$plant_rc" ] && [ -n "$rec_rc" ]; then graph_stop; return 0; fi
@@ -160,7 +184,7 @@ graph_wait() {
       age=$(stat -c %Y "$hb" 2>/dev/null || true)
       [ -n "$age" ] && age=$(( $(date +%s) - age )) || age=0
       if [ "$age" -ge "$GRAPH_HEARTBEAT_S" ]; then
-        echo "run_scenario: plant unresponsive (no heartbeat for ${age} s); stopping the run" >&2
+        _graph_say "run_scenario: plant unresponsive (no heartbeat for ${age} s); stopping the run"
         graph_stop; return 1
       fi
     fi

@@ -1,15 +1,39 @@
 #!/usr/bin/env bash
 # Run one scenario in the ROS 2 node graph (no launch files) and analyse its bag.
-#   scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime] [--gain-set S]
-#                           [--param NODE:NAME:=VALUE ...]
-# SCENARIO: a name from config/scenarios/ or a path to a .yaml; MODE: dsmc | nmpc | psmc.
-# --param overrides one ROS parameter of one node, e.g. --param controller:dsmc.saturate:=true.
-# Leaves DIR/bag/ (rosbag2, MCAP), DIR/metrics.json, DIR/params/ (the exact node parameters),
-# DIR/logs/ (one log per node). Default DIR: bags/<scenario>-<mode>-<seed>.
-# Every process started here is stopped on exit, Ctrl-C or a failing node.
+# Usage: scripts/run_scenario.sh --help (its lists of modes and scenarios come from the
+# controller registry and config/scenarios/, so they are always the current ones).
 set -eo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; }
+GRAPH_NODES="plant, trajectory, controller, recorder, wind"
+# shellcheck source=scripts/lib_usage.sh
+source "$ROOT/scripts/lib_usage.sh"
+usage() {
+  usage_lists
+  cat <<EOF
+Run one scenario in the ROS 2 node graph (no launch files) and analyse its bag.
+
+usage: scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime] [--gain-set SET]
+                               [--param NODE:NAME:=VALUE ...]
+
+  SCENARIO          a name from config/scenarios/ or a path to a .yaml; shipped:
+$(usage_wrap "$USAGE_SCENARIOS" '                      ')
+  MODE              the controller: $USAGE_MODES
+  --seed N          the wind and uncertainty seed (default: the scenario's)
+  --out DIR         where the run goes (default: bags/<scenario>-<mode>-<seed>)
+  --realtime        the plant on a 100 Hz wall clock instead of lockstep
+  --gain-set SET    $USAGE_GAIN_SETS, or a path to a gain-set YAML (default: tuned)
+  --param NODE:NAME:=VALUE
+                    one ROS parameter of one node (NODE: $GRAPH_NODES),
+                    e.g. --param controller:dsmc.saturate:=true
+  -h, --help        this text
+
+Leaves DIR/bag/ (rosbag2, MCAP), DIR/metrics.json, DIR/params/ (the exact node parameters),
+DIR/logs/ (one log per node) and DIR/scenario.yaml. Every process started here is stopped on
+exit, Ctrl-C (exit 130) or a failing node (exit 1, naming it). Progress (simulated time,
+real-time factor, ETA) is one live line on a terminal, else a line every 10 s
+(QUAD_PSMC_PROGRESS=0: none).
+EOF
+}
 
 SCENARIO="" MODE="" SEED="" OUT="" REALTIME="" GAINSET=""
 GRAPH_PARAMS=()
@@ -22,7 +46,7 @@ while [ $# -gt 0 ]; do
     --param)
       case "${2:-}" in
         plant:*:=*|trajectory:*:=*|controller:*:=*|recorder:*:=*|wind:*:=*) GRAPH_PARAMS+=("$2");;
-        *) echo "run_scenario: --param needs NODE:NAME:=VALUE with NODE one of plant, trajectory, controller, recorder, wind" >&2; exit 2;;
+        *) echo "run_scenario: --param needs NODE:NAME:=VALUE with NODE one of $GRAPH_NODES" >&2; exit 2;;
       esac; shift 2;;
     -h|--help) usage; exit 0;;
     -*) echo "run_scenario: unknown option '$1'" >&2; usage >&2; exit 2;;
@@ -56,6 +80,7 @@ extra=()
 nodes="$(python -m quad_psmc.cli.scenario prepare "$SCENARIO" --mode "$MODE" --out "$OUT" "${extra[@]}")" || exit 2
 
 graph_start "$OUT" $nodes
+graph_progress "$OUT" "$name/$MODE"
 status=0
 graph_wait "$OUT" || status=$?
 if [ "$status" -eq 0 ]; then

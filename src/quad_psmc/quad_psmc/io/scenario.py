@@ -26,13 +26,18 @@ UNCERTAINTY_KEYS = {'mass_window', 'amplitude', 'frequency', 'gamma', 'du_window
 WIND_COUPLING_KEYS = {'force_gain', 'torque_gain'}
 
 
+def scenario_names() -> list[str]:
+    """The shipped scenarios (the files in config/scenarios/), sorted."""
+    return sorted(f.stem for f in (config_dir() / 'scenarios').glob('*.yaml'))
+
+
 def scenario_path(name_or_path: str) -> Path:
     p = Path(name_or_path)
     if p.suffix in ('.yaml', '.yml') or p.exists():
         return p
     cand = config_dir() / 'scenarios' / f'{name_or_path}.yaml'
     if not cand.is_file():
-        avail = sorted(f.stem for f in (config_dir() / 'scenarios').glob('*.yaml'))
+        avail = scenario_names()
         raise ConfigError(f"unknown scenario '{name_or_path}'; available: {', '.join(avail)} (or a .yaml path)")
     return cand
 

@@ -50,8 +50,10 @@ class PlantNode(Node):
                                d(f'roles that must be ready before step 0, of {list(ROLES)}', read_only=True))
         self.declare_parameter('start_timeout', 120.0, d('max seconds to wait for the graph', 1.0, 3600.0))
         self.declare_parameter('step_timeout', 5.0, d('lockstep: max seconds to wait for a step input', 0.1, 3600.0))
-        self.declare_parameter('heartbeat_file', '', d('file touched every 0.5 s (wall) while the plant runs; '
-                                                       'the run script\'s watchdog reads it', read_only=True))
+        self.declare_parameter('heartbeat_file', '', d('file written every 0.2 s (wall) while the plant runs: '
+                                                       '"unix_time step dt duration" (step -1: not started); '
+                                                       'the run script\'s watchdog and progress line read it',
+                                                       read_only=True))
         self.declare_parameter('recorder_window', 50, d('steps the plant may run ahead of the recorder', 1, 400,
                                                         integer=True))
         self.declare_parameter('wind_coupling.force_gain', list(DEFAULT_FORCE_GAIN),
@@ -145,12 +147,12 @@ class PlantNode(Node):
         self.recorder_step = max(self.recorder_step, int(info.get('step', -1)))
         self.recorder_finished = self.recorder_finished or bool(info.get('finished'))
 
-    def _beat(self):
+    def _beat(self, k=-1, force=False):
         now = time.monotonic()
-        if self.heartbeat and now - self._beat_at > 0.5:
+        if self.heartbeat and (force or now - self._beat_at > 0.2):
             self._beat_at = now
             with open(self.heartbeat, 'w') as f:
-                f.write(f'{time.time():.3f}\n')
+                f.write(f'{time.time():.3f} {k} {self.dt:g} {self.duration:g}\n')
 
     # -- the run ------------------------------------------------------------------------------------
     def _wait_for_graph(self, executor):
@@ -227,7 +229,7 @@ class PlantNode(Node):
                 if ri.stop_requested():
                     raise ri.FatalNodeError(f'stopped by {ri.stop_requested()} at step {k}', code=130)
                 ns = k * self.dt_ns
-                self._beat()
+                self._beat(k)
                 self._publish_state(k)
                 if self.realtime:
                     deadline = t_start + (k + 1) * self.dt
@@ -256,7 +258,7 @@ class PlantNode(Node):
                             raise ri.FatalNodeError(f'lockstep stalled at step {k} (t={k * self.dt:.2f} s): '
                                                     f'no input from {who} within {step_timeout:g} s')
                         executor.spin_once(timeout_sec=0.1)
-                        self._beat()
+                        self._beat(k)
                     u = self.cmds.pop(ns)
                     t_mark = time.monotonic()
                     self.wait_s += t_mark - t_wait
@@ -280,18 +282,19 @@ class PlantNode(Node):
         log(f'{reason}: {k} steps, {k * self.dt:.2f} s simulated in {wall:.2f} s '
             f'({values["speed_x_realtime"]:.1f}x real time), {self.misses} deadline misses; '
             f'waited {self.wait_s:.2f} s for inputs, worked {self.work_s:.2f} s')
-        self._linger(executor)
+        self._beat(k, force=True)   # the last step, at once
+        self._linger(executor, k)
         if level != ri.DIAG_OK:
             raise ri.FatalNodeError(reason, code=self.exit_code)
 
-    def _linger(self, executor):
+    def _linger(self, executor, k):
         """Keep the latched run status alive until the recorder has it (or briefly)."""
         t0 = time.monotonic()
         limit = 10.0 if 'recorder' in self.wait_for else 0.5
         while time.monotonic() - t0 < limit and not self.recorder_finished and not (
                 ri.stop_requested() and time.monotonic() - t0 > 2.0):
             executor.spin_once(timeout_sec=0.05)
-            self._beat()
+            self._beat(k)
 
 
 def main(args=None):

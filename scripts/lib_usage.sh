@@ -1,0 +1,22 @@
+# shellcheck shell=bash
+# Help texts that list what this build offers (sourced by the scripts' usage functions): the
+# modes from the controller registry, the scenarios from config/scenarios/, the gain sets from
+# config/controllers/, via `python -m quad_psmc.cli.registry` — never a typed list.
+
+# usage_lists: set USAGE_MODES, USAGE_SCENARIOS, USAGE_GAIN_SETS (comma separated)
+usage_lists() {
+  local root lists
+  root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+  USAGE_MODES="(run scripts/setup.sh first to list them)"
+  USAGE_SCENARIOS="$USAGE_MODES" USAGE_GAIN_SETS="$USAGE_MODES"
+  [ -x "$root/.venv/bin/python" ] || return 0
+  # shellcheck disable=SC1091
+  lists="$(source "$root/scripts/env.sh" >/dev/null 2>&1
+           python -m quad_psmc.cli.registry modes scenarios gain-sets --sep ', ' 2>/dev/null)" || return 0
+  { read -r USAGE_MODES; read -r USAGE_SCENARIOS; read -r USAGE_GAIN_SETS; } <<< "$lists"
+}
+
+# usage_wrap TEXT INDENT: TEXT wrapped to 96 columns, every line starting with INDENT
+usage_wrap() {
+  echo "$1" | fold -s -w $((96 - ${#2})) | sed "s/^/$2/; s/ *$//"
+}

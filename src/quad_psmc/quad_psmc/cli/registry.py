@@ -1,0 +1,42 @@
+"""``python -m quad_psmc.cli.registry modes|scenarios|gain-sets ...``: what this build offers, one
+line per list asked for (space separated; ``--sep``), read from the registries so that help texts
+never list a mode or scenario that is gone or miss a new one: the controller registry
+(``controllers.MODES``), the scenario folder (``config/scenarios/*.yaml``) and the gain-set
+files (``config/controllers/*.yaml``)."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from quad_psmc.controllers import MODES
+from quad_psmc.io.config import ConfigError, config_dir
+from quad_psmc.io.scenario import scenario_names
+
+
+def modes() -> list[str]:
+    return list(MODES)
+
+
+def gain_sets() -> list[str]:
+    return sorted(f.stem for f in (config_dir() / 'controllers').glob('*.yaml'))
+
+
+LISTS = {'modes': modes, 'scenarios': scenario_names, 'gain-sets': gain_sets}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='registry', description=__doc__.split('\n\n')[0].replace('``', ''))
+    ap.add_argument('lists', nargs='+', choices=list(LISTS), metavar='LIST', help=f"one of {', '.join(LISTS)}")
+    ap.add_argument('--sep', default=' ', help="separator within a line (default: a space)")
+    args = ap.parse_args(argv)
+    try:
+        for name in args.lists:
+            print(args.sep.join(LISTS[name]()))
+    except ConfigError as exc:
+        print(f'registry: error: {exc}', file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
