@@ -1,29 +1,83 @@
 #!/usr/bin/env bash
-# The main job: set up if needed, fly a scenario with each implemented controller in the ROS 2
-# graph (lockstep), record bags, and print the comparison table.
-#   scripts/demo.sh [SCENARIO]      (default: helix)
+# The main job: set up if needed, fly the paper's case 2 (Dryden gusts) with DSMC, NMPC and PSMC
+# in the ROS 2 graph (lockstep), and show what differs: table, figures, the paper's claims.
+# Usage: scripts/demo.sh --help
 set -eo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+DEMO_MODES=(dsmc nmpc psmc)
+DEFAULT_SCENARIO=case2_square_wind
+# shellcheck source=scripts/lib_usage.sh
+source "$ROOT/scripts/lib_usage.sh"
+usage() {
+  usage_lists
+  cat <<EOF
+Fly scenarios with DSMC, NMPC and PSMC (tuned gains) in the lockstep ROS 2 graph, then print a
+compact comparison table, the paths of the figures, and one sentence per claim of the paper that
+these runs decide (verdicts computed by quad_psmc.analysis.report, not typed).
+
+usage: scripts/demo.sh [SCENARIO ...]
+
+  SCENARIO    default: $DEFAULT_SCENARIO (the paper's case 2: square at 1 m, Dryden gusts in
+              10-30 s). A name or a path to a .yaml; several are flown one after the other
+              (e.g. $DEFAULT_SCENARIO case3_helix_mismatch). Shipped:
+$(usage_wrap "$USAGE_SCENARIOS" '              ')
+  -h, --help  this text
+
+Modes flown: ${DEMO_MODES[*]} (of this build's $USAGE_MODES; a mode that cannot load here
+is skipped with a note). Runs go to bags/demo-SCENARIO-MODE/, figures to bags/demo-SCENARIO/figures/.
+Sets itself up on first use (scripts/setup.sh). Single runs: scripts/run_scenario.sh --help.
+EOF
+}
+
+scenarios=()
+for a in "$@"; do
+  case "$a" in
+    -h|--help) usage; exit 0;;
+    -*) echo "demo: unknown option '$a'" >&2; usage >&2; exit 2;;
+    *) scenarios+=("$a");;
+  esac
+done
+[ ${#scenarios[@]} -gt 0 ] || scenarios=("$DEFAULT_SCENARIO")
+
 cd "$ROOT"
 "$ROOT/scripts/setup.sh"
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-SCENARIO="${1:-helix}"
-modes=()
-for mode in dsmc nmpc psmc; do
-  if python -c "import sys; from quad_psmc.controllers import controller_class as c; c(sys.argv[1])" "$mode" 2>/dev/null; then
-    modes+=("$mode")
-  else
-    echo "[demo] mode $mode is not available in this build; skipped"
-  fi
-done
-bags=()
-for mode in "${modes[@]}"; do
-  out="$ROOT/bags/demo-$SCENARIO-$mode"
-  echo "[demo] $SCENARIO with $mode -> $out"
-  "$ROOT/scripts/run_scenario.sh" "$SCENARIO" "$mode" --out "$out"
-  bags+=("$out/bag")
+t_start=$SECONDS
+
+# the modes this build can load (one python start for all)
+mapfile -t modes < <(python - "${DEMO_MODES[@]}" <<'PY'
+import sys
+from quad_psmc.controllers import ModeUnavailable, controller_class
+for m in sys.argv[1:]:
+    try:
+        controller_class(m)
+        print(m)
+    except ModeUnavailable as exc:
+        print(f'[demo] {exc}; skipped', file=sys.stderr)
+PY
+)
+[ ${#modes[@]} -gt 0 ] || { echo "demo: no controller available" >&2; exit 1; }
+
+all_bags=()
+for scen in "${scenarios[@]}"; do
+  name="$(basename "${scen%.yaml}")"
+  python -m quad_psmc.cli.scenario describe "$scen" --prefix "[demo] $name: " || exit 2
+  for mode in "${modes[@]}"; do
+    out="$ROOT/bags/demo-$name-$mode"
+    echo "[demo] $name with $mode -> ${out#"$ROOT"/}"
+    "$ROOT/scripts/run_scenario.sh" "$scen" "$mode" --out "$out"
+    all_bags+=("$out/bag")
+  done
 done
 echo
-ros2 run quad_psmc analyze "${bags[@]}"
+for scen in "${scenarios[@]}"; do
+  name="$(basename "${scen%.yaml}")"
+  bags=(); for mode in "${modes[@]}"; do bags+=("$ROOT/bags/demo-$name-$mode/bag"); done
+  ros2 run quad_psmc analyze "${bags[@]}" --plot "$ROOT/bags/demo-$name/figures"
+  echo
+done
+ros2 run quad_psmc analyze "${all_bags[@]}" --claims --no-table
+echo
+echo "[demo] done in $((SECONDS - t_start)) s (after set-up)"

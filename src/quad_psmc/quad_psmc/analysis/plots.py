@@ -402,3 +402,151 @@ def plot_runs(runs, outdir, prefix: str = '', window=None, params: QuadParams | 
     if w is not None:
         files.append(w)
     return files
+
+
+# --- one figure per run: where it went, how far off, how hard it pushed ----------------------------------
+OVERVIEW_SIZE = (12.0, 8.0)
+
+
+def _bound_share(v: np.ndarray, lo: float, hi: float) -> float:
+    """The largest share of its eq. 28 bound an input reaches (1 = at the bound)."""
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return math.nan
+    shares = [float(v.max()) / hi if hi > 0 else -math.inf, float(v.min()) / lo if lo < 0 else -math.inf]
+    return max(shares)
+
+
+def _overview_inputs(axes, s, colour, phases, params):
+    lo_b, hi_b = np.asarray(params.u_min, float), np.asarray(params.u_max, float)
+    names = ('T [N]', 'tau_x [N m]', 'tau_y [N m]', 'tau_z [N m]')
+    for j, ax in enumerate(axes):
+        _shade(ax, phases)
+        ax.set_title(names[j], fontsize=9)
+        ax.set_xlabel('t [s]', fontsize=8)
+        ax.grid(True, lw=0.3)
+        ax.tick_params(labelsize=7)
+        if s.u is None or not len(s.u):
+            continue
+        v = s.u[:, j]
+        fin = v[np.isfinite(v)]
+        span_b = hi_b[j] - lo_b[j]
+        dlo, dhi = (float(fin.min()), float(fin.max())) if len(fin) else (lo_b[j], hi_b[j])
+        near = dhi > hi_b[j] - 0.35 * span_b / 2 or dlo < lo_b[j] + 0.35 * span_b / 2
+        base = (min(dlo, lo_b[j]) if near else dlo, max(dhi, hi_b[j]) if near else dhi)
+        base = (max(base[0], lo_b[j] - span_b), min(base[1], hi_b[j] + span_b))
+        lim, _ = _limits(base, [v], 1e-3 * span_b)
+        ax.plot(s.u_t, v, color=colour, lw=0.8)
+        for b in (lo_b[j], hi_b[j]):
+            ax.axhline(b, color='k', ls=(0, (4, 2)), lw=0.9)
+        ax.set_ylim(lim[0], lim[1] + 0.15 * (lim[1] - lim[0]))   # room for the note
+        share = _bound_share(v, lo_b[j], hi_b[j])
+        bounds = f'{lo_b[j]:.3g} to {hi_b[j]:.3g}' if lo_b[j] != -hi_b[j] else f'±{hi_b[j]:.3g}'
+        where = '' if near else f' ({bounds}, out of view)'
+        ax.text(0.02, 0.96, f'peak {100 * share:.0f} % of the bound{where}', transform=ax.transAxes, fontsize=7,
+                va='top', color='0.25', bbox={'facecolor': 'white', 'alpha': 0.7, 'lw': 0, 'pad': 1})
+
+
+def _overview_errors(ax_p, ax_a, s, colour, phases):
+    for ax, t, v, label in ((ax_p, s.ref_t, getattr(s, 'err_pos', None), '|position error| [m]'),
+                            (ax_a, s.att_t, s.att_err, '|attitude error| [deg]')):
+        _shade(ax, phases)
+        if t is not None and v is not None and len(v):
+            ax.plot(t, v, color=colour, lw=1.0)
+            fin = v[np.isfinite(v)]
+            if len(fin):
+                top = max(3 * float(np.percentile(fin, 90)), 1e-3)
+                ymax = min(float(fin.max()) * 1.05, top) if fin.max() > 0 else 1e-3
+                ax.set_ylim(0, max(ymax, 1e-3))
+                if fin.max() > ymax * 1.0001:
+                    ax.text(0.99, 0.96, f'peak {fin.max():.3g} off scale', transform=ax.transAxes, ha='right',
+                            va='top', fontsize=7, color='0.25')
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(True, lw=0.3)
+        ax.tick_params(labelsize=7)
+    ax_a.set_xlabel('t [s]', fontsize=8)
+
+
+def _overview_path(ax, s, colour):
+    p = s.pos.copy()
+    if s.ref is not None and len(s.ref):
+        ref = s.ref[:, :3]
+        ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], color='k', ls='--', lw=1.0)
+        base = ref[np.all(np.isfinite(ref), axis=1)]
+    else:
+        base = p[np.all(np.isfinite(p), axis=1)]
+    lo, hi = (base.min(axis=0), base.max(axis=0)) if len(base) else (np.full(3, -1.0), np.full(3, 1.0))
+    span = np.maximum(hi - lo, 0.5)
+    out = np.any((p < lo - span) | (p > hi + span) | ~np.isfinite(p), axis=1)
+    p[out] = np.nan     # a diverged run: drawn until it leaves the box
+    ax.plot(p[:, 0], p[:, 1], p[:, 2], color=colour, lw=1.1)
+    fin = p[np.all(np.isfinite(p), axis=1)]
+    if len(fin):
+        lo, hi = np.minimum(lo, fin.min(axis=0)), np.maximum(hi, fin.max(axis=0))
+    pad = 0.05 * np.maximum(hi - lo, 0.5)
+    for setter, a, b in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), lo - pad, hi + pad):
+        setter(a, b)
+    for setter, name in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), ('x [m]', 'y [m]', 'z [m]')):
+        setter(name, fontsize=8)
+    ax.tick_params(labelsize=7)
+    return bool(out.any())
+
+
+def _overview_title(run, label) -> str:
+    m = run.metrics
+    parts = [f"{m.get('scenario') or _short(run)} — {label}"]
+    if m.get('gain_set'):
+        parts[0] += f" (gains {m['gain_set']})"
+    nums = []
+    if m.get('prmse_cm') is not None:
+        nums.append(f"PRMSE {m['prmse_cm']:.3g} cm")
+    if m.get('max_position_error_m') is not None:
+        nums.append(f"max error {m['max_position_error_m']:.3g} m")
+    for name, ph in (m.get('phases') or {}).items():
+        if ph.get('max_position_error_m') is not None:
+            nums.append(f"{PHASE_STYLE.get(name, ('', name))[1]}: {ph['max_position_error_m']:.3g} m")
+    if m.get('run_status') not in (None, 'finished'):
+        nums.append(f"run ended: {m['run_status']}"[:80])
+    return parts[0] + ('\n' + ', '.join(nums) if nums else '')
+
+
+def plot_overview(run, s, style, phases, path: Path, params: QuadParams) -> Path:
+    """One run on one page: 3-D path against the reference, position and attitude error against
+    time with the disturbance windows shaded, and the four inputs against the eq. 28 bounds."""
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    label, colour, _ls = style
+    fig = Figure(figsize=OVERVIEW_SIZE, dpi=DPI, layout='constrained')
+    gs = fig.add_gridspec(3, 4, height_ratios=(1, 1, 1.05))
+    off = _overview_path(fig.add_subplot(gs[0:2, 0:2], projection='3d'), s, colour)
+    ax_p = fig.add_subplot(gs[0, 2:4])
+    ax_a = fig.add_subplot(gs[1, 2:4], sharex=ax_p)
+    _overview_errors(ax_p, ax_a, s, colour, phases)
+    _overview_inputs([fig.add_subplot(gs[2, j]) for j in range(4)], s, colour, phases, params)
+    handles = [Line2D([], [], color=colour, lw=1.4, label=label + (' (off scale)' if off else '')),
+               Line2D([], [], color='k', ls='--', lw=1.0, label='reference'),
+               Line2D([], [], color='k', ls=(0, (4, 2)), lw=0.9, label='eq. 28 bounds')]
+    _add_phase_handles(handles, phases)
+    fig.suptitle(_overview_title(run, label), fontsize=10)
+    _legend(fig, handles)
+    return _save(fig, path)
+
+
+def plot_overviews(runs, outdir, window=None, params: QuadParams | None = None) -> list[Path]:
+    """``overview-RUN.png`` per run (analyze.Run objects) in ``outdir``; returns the files."""
+    import matplotlib
+    matplotlib.use('Agg', force=True)
+    params = params or QuadParams()
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    styles = labels_and_styles(runs)
+    files, used = [], set()
+    for run, style in zip(runs, styles):
+        name = _short(run)
+        stem, i = f'overview-{name}', 2
+        while stem in used:
+            stem, i = f'overview-{name}-{i}', i + 1
+        used.add(stem)
+        files.append(plot_overview(run, _RunSeries(run, window), style, _phases([run], window),
+                                   outdir / f'{stem}.png', params))
+    return files

@@ -18,6 +18,7 @@ import json
 import math
 import os
 import subprocess
+import textwrap
 import sys
 import time
 from pathlib import Path
@@ -177,6 +178,7 @@ def evaluate_claims(runs: list[dict], gain_set: str, span=None) -> list[dict]:
     def done(c, verdict, evidence, missing=()):
         c['verdict'] = verdict
         c['evidence'] = (evidence + (f" Not included: {'; '.join(missing)}." if missing else '')).strip()
+        c['numbers'], c['not_included'] = evidence.strip(), list(missing)   # the two parts, for claim_sentences
         claims.append(c)
 
     def usable(scen, ctrl):
@@ -525,6 +527,22 @@ def claims_markdown(claims: list[dict]) -> str:
         lines.append(f"| {i} | {c['claim']} ({c['paper']}) | {mark[c['verdict']]} | {c['evidence']} | "
                      f"{c['criterion']} | {figs} |")
     return '\n'.join(lines)
+
+
+def claim_sentences(claims: list[dict], runs: list[dict] = (), width: int = 100) -> list[str]:
+    """One sentence per decided claim (verdicts from :func:`evaluate_claims`, never typed), wrapped
+    to ``width``: the claim, where the paper makes it, the verdict and the numbers that decide it.
+    A claim decided on fewer runs than it names says so (the scenarios of ``runs``). Claims that
+    are 'not tested' are left out."""
+    scen = ', '.join(dict.fromkeys(str(m.get('scenario')) for m in runs if m.get('scenario')))
+    out = []
+    for c in claims:
+        if c['verdict'] == 'not tested':
+            continue
+        scope = f' on the runs made ({scen}; the claim also covers runs not made)' if c.get('not_included') else ' here'
+        text = f"{c['claim']} ({c['paper']}): {c['verdict'].upper()}{scope}. {c.get('numbers', c['evidence'])}"
+        out += textwrap.wrap(text, width, initial_indent='- ', subsequent_indent='  ')
+    return out
 
 
 def table3_disagreements(runs: list[dict], gain_set: str, factor: float = 3.0) -> list[str]:

@@ -1,34 +1,61 @@
-"""``python -m quad_psmc.cli.scenario list|prepare``: list the scenarios, or turn one into per-node parameter files."""
+"""``python -m quad_psmc.cli.scenario list|describe|prepare``: list the scenarios, describe one, or
+turn one into per-node parameter files."""
 from __future__ import annotations
 
 import argparse
 import sys
 from pathlib import Path
 
+from quad_psmc.cli.registry import gain_sets, modes
 from quad_psmc.io.config import ConfigError, config_dir
-from quad_psmc.io.scenario import load_scenario, prepare
+from quad_psmc.io.scenario import load_scenario, prepare, scenario_names
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='scenario', description=__doc__.split('\n')[0])
+def _epilog() -> str:
+    try:
+        scen = ', '.join(scenario_names())
+        gains = ', '.join(gain_sets())
+    except ConfigError as exc:
+        scen = gains = f'(cannot list: {exc})'
+    return f"modes: {', '.join(modes())}\nscenarios (config/scenarios/): {scen}\ngain sets: {gains}"
+
+
+def parse_args(argv):
+    ap = argparse.ArgumentParser(prog='scenario', description=' '.join(__doc__.split()).replace('``', ''),
+                                 epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest='cmd', required=True)
-    p = sub.add_parser('prepare', help='write per-node parameter files for a run')
-    p.add_argument('scenario')
-    p.add_argument('--mode', required=True)
+    p = sub.add_parser('prepare', help='write per-node parameter files for a run', epilog=_epilog(),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('scenario', help='a scenario name or a path to a .yaml')
+    p.add_argument('--mode', required=True, help=f"the controller: {', '.join(modes())}")
     p.add_argument('--out', required=True)
     p.add_argument('--seed', type=int)
     p.add_argument('--realtime', action='store_true')
     p.add_argument('--preview-points', type=int, help="preview rows (default: the mode's horizon + 1)")
     p.add_argument('--preview-step', type=float, help="preview spacing in s (default: the mode's prediction step)")
-    p.add_argument('--gain-set')
-    sub.add_parser('list', help='list the shipped scenarios')
-    args = ap.parse_args(argv)
+    p.add_argument('--gain-set', help='a gain set name or a path to a gain-set YAML (default: tuned)')
+    d = sub.add_parser('describe', help='one line: the description, duration and seed of a scenario')
+    d.add_argument('scenario')
+    d.add_argument('--prefix', default='')
+    sub.add_parser('list', help='list the shipped scenarios (config/scenarios/)')
+    return ap.parse_args(argv)
+
+
+def describe(s: dict) -> str:
+    return f"{s['description']} ({s['duration']:g} s simulated, seed {s['seed']})"
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
     try:
         if args.cmd == 'list':
             for f in sorted((config_dir() / 'scenarios').glob('*.yaml')):
                 print(f'{f.stem:24s} {load_scenario(str(f))["description"]}')
             return 0
         s = load_scenario(args.scenario)
+        if args.cmd == 'describe':
+            print(args.prefix + describe(s))
+            return 0
         nodes = prepare(s, args.mode, Path(args.out), args.seed, args.realtime, args.preview_points,
                         args.preview_step, args.gain_set)
         print('\n'.join(nodes))
