@@ -267,7 +267,8 @@ def evaluate_claims(runs: list[dict], gain_set: str, span=None) -> list[dict]:
             ex = _exceeds(m, span=span)
             bad += [f'{s} {INPUTS[j]} {ex[j][1]} steps (worst {_f(ex[j][0])})' for j in range(4) if ex[j]]
         done(c, 'holds' if not bad else 'does not hold',
-             (f"within bounds in all {len(present)} scenarios run" if not bad else 'exceeded: ' + '; '.join(bad)) + '.',
+             (('within bounds in ' + (f'all {len(present)} scenarios run' if len(present) > 1 else present[0][0]))
+              if not bad else 'exceeded: ' + '; '.join(bad)) + '.',
              miss)
 
     # 6. DSMC with saturation deviates under wind (case 2)
@@ -540,7 +541,8 @@ def claim_sentences(claims: list[dict], runs: list[dict] = (), width: int = 100)
         if c['verdict'] == 'not tested':
             continue
         scope = f' on the runs made ({scen}; the claim also covers runs not made)' if c.get('not_included') else ' here'
-        text = f"{c['claim']} ({c['paper']}): {c['verdict'].upper()}{scope}. {c.get('numbers', c['evidence'])}"
+        numbers = c.get('numbers', c['evidence'])
+        text = f"{c['claim']} ({c['paper']}): {c['verdict'].upper()}{scope}. {numbers[:1].upper()}{numbers[1:]}"
         out += textwrap.wrap(text, width, initial_indent='- ', subsequent_indent='  ')
     return out
 

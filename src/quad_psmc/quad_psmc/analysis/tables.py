@@ -21,15 +21,15 @@ from quad_psmc.analysis.analyze import _cols, run_label, run_name
 from quad_psmc.analysis.metrics import INPUTS
 
 #: the disturbance windows as the tables name them
-PHASE_NAMES = {'wind': 'gusts', 'mass_variation': 'mass var.', 'input_disturbance': 'du'}
+PHASE_NAMES = {'wind': 'gusts', 'mass_variation': 'mass', 'input_disturbance': 'du'}
 PHASE_TITLES = {'wind': 'wind gusts', 'mass_variation': 'mass/inertia variation', 'input_disturbance': 'input '
                 'disturbance du'}
 _UNITS = {'T': 'N^2', 'tau_x': '(N m)^2', 'tau_y': '(N m)^2', 'tau_z': '(N m)^2'}
 
 
 def fmt_sig(v, digits: int = 3) -> str:
-    """A number rounded to ``digits`` significant digits, fixed point from 1e-3 to 1e4 (integers
-    shown whole), scientific outside; '-' for None."""
+    """A number rounded to ``digits`` significant digits, fixed point from 1e-3 to 1e4, scientific
+    outside; ints as they are, '-' for None."""
     if v is None:
         return '-'
     if isinstance(v, bool):
@@ -117,12 +117,15 @@ def render(rows: list[dict], cols: list[Column], markdown: bool = False, sep: st
 
 
 def fit(rows: list[dict], cols: list[Column], width: int) -> tuple[list[str], list[Column]]:
-    """Render, leaving out the highest-priority columns until the lines fit ``width``."""
+    """Render, leaving out the highest-priority columns until the lines fit ``width`` (then
+    closing the gaps to one space)."""
     cols = list(cols)
     while True:
         lines = render(rows, cols)
-        if max(map(len, lines)) <= width or not any(c.priority for c in cols):
+        if max(map(len, lines)) <= width:
             return lines, cols
+        if not any(c.priority for c in cols):
+            return render(rows, cols, sep=' '), cols
         worst = max(c.priority for c in cols)
         cols = [c for c in cols if c.priority != worst]
 
@@ -192,16 +195,17 @@ def compact_table(rows: list[dict], width: int = 100, markdown: bool = False) ->
         else:
             lines, kept = fit(grp, cols, width)
             dropped |= {' '.join(h for h in c.header if h) for c in cols if c not in kept}
-            title = textwrap.shorten(group_title(key, grp), width, placeholder=' ...')
+            title = '\n'.join(textwrap.wrap(group_title(key, grp), width, subsequent_indent='  '))
         blocks.append('\n'.join([title] + (['', *lines] if markdown else lines) + notes(grp, labels, width)))
     text = '\n\n'.join(blocks)
-    foot = ['PRMSE eq. 30, ARMSE eq. 31, CEE eq. 29 (sum of squared input steps); "bound viol.": steps with a '
-            'commanded input beyond eq. 28.']
+    if markdown:
+        return text
+    foot = ('PRMSE eq. 30, ARMSE eq. 31, CEE eq. 29 (sum of squared input steps); bound viol.: steps with a '
+            'commanded input beyond eq. 28.')
     if dropped:
-        foot.append(f"Left out to fit {width} columns: {', '.join(sorted(dropped))}.")
-    foot.append('--wide: every column; --format md|csv|json for machines.')
-    wrapped = [ln for f in foot for ln in textwrap.wrap(f, width)]
-    return text + '\n' + '\n'.join(wrapped)
+        foot += f" Left out to fit {width} columns: {', '.join(sorted(dropped))}."
+    foot += ' All columns: --wide; for machines: --format md|csv|json.'
+    return text + '\n\n' + '\n'.join(textwrap.wrap(foot, width))
 
 
 def wide_table(rows: list[dict], markdown: bool = False) -> str:

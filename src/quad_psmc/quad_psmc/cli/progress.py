@@ -20,7 +20,9 @@ exits.
 from __future__ import annotations
 
 import argparse
+import io
 import math
+import os
 import shutil
 import signal
 import sys
@@ -115,8 +117,11 @@ class Progress:
     def _draw(self) -> None:
         prefix = f'{self.label}: ' if self.label else ''
         if self.tty:
-            cols = self.width or shutil.get_terminal_size((100, 20)).columns
-            body = prefix + self.bar(24) + ' ' + self.text()
+            cols = self.width or self._columns()
+            text = self.text()
+            body = prefix + self.bar(24) + ' ' + text
+            if len(body) > cols - 1:        # a narrow terminal: the numbers matter more than the bar
+                body = prefix + text
             body = body[:cols - 1]
             pad = max(self._width - len(body), 0)
             self._width = len(body)
@@ -124,6 +129,12 @@ class Progress:
         else:
             self.stream.write(prefix + self.text() + '\n')
         self.stream.flush()
+
+    def _columns(self) -> int:
+        try:
+            return os.get_terminal_size(self.stream.fileno()).columns or 100
+        except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+            return shutil.get_terminal_size((100, 20)).columns
 
     def message(self, line: str) -> None:
         """A line of its own (the bar is redrawn below it)."""
