@@ -23,9 +23,10 @@ usage: scripts/demo.sh [SCENARIO ...]
 $(usage_wrap "$USAGE_SCENARIOS" '              ')
   -h, --help  this text
 
-Modes flown: ${DEMO_MODES[*]} (of this build's $USAGE_MODES; a mode that cannot load here
-is skipped with a note). Runs go to bags/demo-SCENARIO-MODE/, figures to bags/demo-SCENARIO/figures/.
-Sets itself up on first use (scripts/setup.sh). Single runs: scripts/run_scenario.sh --help.
+Modes flown: ${DEMO_MODES[*]}, the paper's three (this build has: $USAGE_MODES);
+a mode that cannot load here is skipped with a note. Runs go to bags/demo-SCENARIO-MODE/,
+figures to bags/demo-SCENARIO/figures/. Sets itself up on first use (scripts/setup.sh).
+One run with any mode: scripts/run_scenario.sh --help.
 EOF
 }
 

@@ -1,19 +1,37 @@
 #!/usr/bin/env bash
 # Reproduce the paper's study (Meradi et al. 2022, Section 3) in the ROS 2 graph and write a report.
-#   scripts/reproduce_paper.sh [--out DIR] [--runs DIR] [--quick] [--modes LIST] [--gain-sets LIST] [--report-only]
-# Runs case1_figure8, case2_square_wind (also DSMC with saturation), case3_helix_mismatch, table3_line and
-# table3_line_wind with every available controller (default --modes dsmc,smc,ibc,nmpc,psmc; smc and ibc on the Table 3 lines only; a mode this build
-# cannot load is skipped with a note) for each gain set (default --gain-sets tuned,paper), one
-# run_scenario.sh run each, then analyses the bags: DIR/REPORT.md (Table 3 beside the paper's, every
-# claim checked: holds / does not hold) and DIR/figures/*.png.
-# Defaults: DIR = docs/report, runs (bags, logs) in bags/reproduce. --quick: durations and disturbance
-# windows x0.3 (a smoke run; DIR = bags/reproduce-quick/report, runs in bags/reproduce-quick).
-# --report-only: rebuild the report from the runs already in the runs folder.
+# Usage: scripts/reproduce_paper.sh --help (modes and gain sets listed from the registries).
 set -eo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; }
+SCENARIOS=(case1_figure8 case2_square_wind case3_helix_mismatch table3_line table3_line_wind)
+# shellcheck source=scripts/lib_usage.sh
+source "$ROOT/scripts/lib_usage.sh"
+usage() {
+  usage_lists
+  cat <<EOF
+Reproduce the paper's study (Meradi et al. 2022, Section 3) in the ROS 2 graph and write a report.
 
-OUT="" RUNS="" QUICK="" MODES="dsmc,smc,ibc,nmpc,psmc" GAINSETS="tuned,paper" REPORT_ONLY=""
+usage: scripts/reproduce_paper.sh [--out DIR] [--runs DIR] [--quick] [--modes LIST]
+                                  [--gain-sets LIST] [--report-only]
+
+Runs ${SCENARIOS[*]}
+with every available controller (case 2 also with DSMC with saturation; smc and ibc on the
+Table 3 lines only; a mode this build cannot load is skipped with a note) for each gain set, one
+run_scenario.sh run each, then analyses the bags: DIR/REPORT.md (Table 3 beside the paper's,
+every claim checked: holds / does not hold) and DIR/figures/*.png.
+
+  --modes LIST      comma separated, of: $USAGE_MODES (default: all of them)
+  --gain-sets LIST  comma separated, of: $USAGE_GAIN_SETS (default: tuned,paper)
+  --out DIR         the report (default: docs/report)
+  --runs DIR        the runs: bags, logs (default: bags/reproduce)
+  --quick           durations and disturbance windows x0.3: a smoke run
+                    (DIR = bags/reproduce-quick/report, runs in bags/reproduce-quick)
+  --report-only     rebuild the report from the runs already in the runs folder
+  -h, --help        this text
+EOF
+}
+
+OUT="" RUNS="" QUICK="" MODES="" GAINSETS="tuned,paper" REPORT_ONLY=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) OUT="${2:?--out needs a value}"; shift 2;;
@@ -44,11 +62,12 @@ build_report() {
 }
 if [ -n "$REPORT_ONLY" ]; then build_report; exit $?; fi
 
-SCENARIOS=(case1_figure8 case2_square_wind case3_helix_mismatch table3_line table3_line_wind)
+[ -n "$MODES" ] || MODES="$(python -m quad_psmc.cli.registry modes --sep ,)"   # every registered mode
 IFS=',' read -r -a want_modes <<< "$MODES"
 IFS=',' read -r -a gain_sets <<< "$GAINSETS"
+known_gains="$(python -m quad_psmc.cli.registry gain-sets --sep ,)"
 for g in "${gain_sets[@]}"; do
-  case "$g" in tuned|paper) ;; *) echo "reproduce_paper: unknown gain set '$g' (tuned, paper)" >&2; exit 2;; esac
+  case ",$known_gains," in *",$g,"*) ;; *) echo "reproduce_paper: unknown gain set '$g' ($known_gains)" >&2; exit 2;; esac
 done
 
 notes="$RUNS/notes.txt" index="$RUNS/index.tsv"
@@ -116,11 +135,10 @@ for r in "${runs[@]}"; do
   name="$s-$label-$g"; dir="$RUNS/$name"
   rm -rf "$dir"; mkdir -p "$RUNS/logs"
   t0=$(date +%s.%N)
-  "$ROOT/scripts/run_scenario.sh" "${SCEN_FILE[$s/$variant]}" "$m" --out "$dir" --gain-set "$g" \
-    > "$RUNS/logs/$name.log" 2>&1 < /dev/null &
+  QUAD_PSMC_PROGRESS=0 "$ROOT/scripts/run_scenario.sh" "${SCEN_FILE[$s/$variant]}" "$m" --out "$dir" \
+    --gain-set "$g" > "$RUNS/logs/$name.log" 2>&1 < /dev/null &
   cur_pid=$!
-  python -m quad_psmc.cli.report watch "$dir/bag" --total "${DURATION[$s/$variant]}" --pid "$cur_pid" \
-    --label "[$i/$n] $name" &
+  python -m quad_psmc.cli.progress watch "$dir/logs/plant.heartbeat" --pid "$cur_pid" --label "[$i/$n] $name" &
   watch_pid=$!
   rc=0; wait "$cur_pid" || rc=$?
   cur_pid=""

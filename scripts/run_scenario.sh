@@ -23,8 +23,8 @@ $(usage_wrap "$USAGE_SCENARIOS" '                      ')
   --realtime        the plant on a 100 Hz wall clock instead of lockstep
   --gain-set SET    $USAGE_GAIN_SETS, or a path to a gain-set YAML (default: tuned)
   --param NODE:NAME:=VALUE
-                    one ROS parameter of one node (NODE: $GRAPH_NODES),
-                    e.g. --param controller:dsmc.saturate:=true
+                    one ROS parameter of one node, e.g. --param controller:dsmc.saturate:=true
+                    (NODE: $GRAPH_NODES)
   -h, --help        this text
 
 Leaves DIR/bag/ (rosbag2, MCAP), DIR/metrics.json, DIR/params/ (the exact node parameters),
