@@ -6,7 +6,8 @@ import sys
 from pathlib import Path
 
 from quad_psmc.analysis.analyze import csv_text, json_text, load_run, markdown_table, parse_window
-from quad_psmc.analysis.report import claim_sentences, evaluate_claims
+from quad_psmc.analysis.claims import evaluate_claims
+from quad_psmc.analysis.report import claim_sentences
 from quad_psmc.analysis.tables import compact_table, wide_table
 from quad_psmc.io.bag_reader import BagError
 

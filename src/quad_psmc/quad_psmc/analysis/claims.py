@@ -1,0 +1,490 @@
+"""The paper's qualitative claims as a registry of small checks (``CLAIMS``, in the paper's
+order): each takes a ``ClaimContext`` (the gain set, the input span, the runs' metrics dicts and
+two helpers) and records one verdict with the numbers that decide it; its criterion is stated
+next to it. Pure: metrics dicts in, verdict dicts out; ``report.build`` reads the bags."""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+from collections.abc import Callable
+
+import numpy as np
+
+from quad_psmc.analysis.metrics import INPUTS
+from quad_psmc.core.model import QuadParams
+
+#: our controller -> the paper's Table 3 row it stands beside (the paper's SMC and IBC are ref.
+#: [28]'s: our `smc` (continuous SMC, boundary layer) and `ibc` (integral backstepping) are their
+#: counterparts; DSMC is compared with SMC too). PSMC is not in Table 3.
+PAPER_COUNTERPART = {'smc': 'SMC', 'ibc': 'IBC', 'nmpc': 'NMPC', 'dsmc': 'SMC'}
+
+SCENARIOS = ('case1_figure8', 'case2_square_wind', 'case3_helix_mismatch', 'table3_line', 'table3_line_wind')
+CONTROLLERS = ('dsmc', 'dsmc-sat', 'smc', 'ibc', 'nmpc', 'psmc')
+PAPER_CONTROLLERS = ('dsmc', 'nmpc', 'psmc')
+FIGURE_KINDS = ('tracking', 'inputs', 'path3d', 'error', 'wind')
+
+# --- criteria (what "holds" means; stated in the report) -------------------------------------------
+SETTLE_BY_S = 10.0          # case 1 "tracks": error < settle_tol_m (0.1 m) from 10 s (half a figure) on
+WIND_TRACK_TOL_M = 0.2      # "tracks under wind": max error during the gusts below half the paper's 0.4 m
+NMPC_DEVIATION_M = (0.2, 0.8)  # "deviates up to 0.4 m": the max error during the gusts within a factor 2
+SAT_FACTOR = 1.5            # "DSMC with saturation deviates": 1.5 x unsaturated DSMC's max error, and > tol
+BOUND_TOL = 1e-3            # an input exceeds its bound by more than 0.1 % of its range (solver tolerances)
+TABLE3_PRMSE_CM, TABLE3_ARMSE_DEG = 0.06, 0.09
+DIVERGED_M = 10.0           # a max position error beyond this is a diverged run
+
+
+def u_span():
+    p = QuadParams()
+    return (np.asarray(p.u_max, float) - np.asarray(p.u_min, float)).tolist()
+
+
+def controller_of(m: dict) -> str:
+    mode = m.get('mode') or '?'
+    return f'{mode}-sat' if mode == 'dsmc' and m.get('saturate') else str(mode)
+
+
+def figure_name(scenario: str, gain_set: str, kind: str) -> str:
+    return f'figures/{scenario}-{gain_set}-{kind}.png'
+
+
+# --- the claims (pure) ------------------------------------------------------------------------------
+def _pick(runs, scenario, controller, gain_set):
+    for m in runs:
+        if m.get('scenario') == scenario and controller_of(m) == controller and m.get('gain_set') == gain_set:
+            return m
+    return None
+
+
+def _usable(m) -> bool:
+    return m is not None and 'error' not in m and 'steps' in m
+
+
+def _finished(m) -> bool:
+    return m.get('run_status', 'finished') == 'finished'
+
+
+def _diverged(m) -> bool:
+    e = m.get('max_position_error_m')
+    return (not _finished(m)) or e is None or not math.isfinite(e) or e > DIVERGED_M
+
+
+def _phase(m, name) -> dict | None:
+    return (m.get('phases') or {}).get(name)
+
+
+def _status_note(m) -> str:
+    if not _finished(m):
+        return f" (run ended: {m.get('run_status')})"
+    return ' (diverged)' if _diverged(m) else ''
+
+
+def _trivial(m) -> str:
+    """A caveat for claims about exceeded limits decided on a diverged run."""
+    return (' Trivially so: the run diverged, and a diverging loop exceeds every limit; the paper describes a '
+            'DSMC that tracks.') if _diverged(m) else ''
+
+
+def _f(v, unit='', digits=3):
+    if v is None:
+        return 'n/a'
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
+    a = abs(v)
+    s = f'{v:.{digits}g}' if (a >= 1e-3 and a < 1e5) or v == 0 else f'{v:.2e}'
+    return f'{s} {unit}'.rstrip()
+
+
+def _exceeds(m, key='bound_violations_cmd', span=None):
+    """Per input: (worst excess, steps) when it exceeds its bound by more than BOUND_TOL of its range."""
+    bv = m.get(key) or {}
+    span = span or u_span()
+    worst = bv.get('worst_excess') or [0.0] * 4
+    count = bv.get('count') or [0] * 4
+    return [(float(worst[j]), int(count[j])) if worst[j] > BOUND_TOL * span[j] else None for j in range(4)]
+
+
+def _missing(runs, scenario, controllers, gain_set):
+    out = []
+    for c in controllers:
+        m = _pick(runs, scenario, c, gain_set)
+        if m is None:
+            out.append(f'{c} not run')
+        elif not _usable(m):
+            out.append(f"{c} run failed ({m.get('error', 'no metrics')})")
+    return out
+
+
+def _claim(cid, text, paper, figures, criterion):
+    return {'id': cid, 'claim': text, 'paper': paper, 'figures': figures, 'criterion': criterion,
+            'verdict': 'not tested', 'evidence': ''}
+
+
+def _settle(m):
+    return m.get('settle_time_s')
+
+
+
+class ClaimContext(NamedTuple):
+    g: str                      # the gain set the runs were flown with
+    span: list                  # eq. 28 range of each input (for the bound tolerance)
+    runs: list                  # metrics dicts
+    usable: Callable            # usable(scenario, controller) -> metrics dict or None
+    done: Callable              # done(claim, verdict, evidence, missing=()) records the verdict
+    F: Callable                 # F(scenario, *figure kinds) -> figure paths
+
+
+#: the claim checks, in the paper's order
+CLAIMS: list[Callable[[ClaimContext], None]] = []
+
+
+def register(check):
+    CLAIMS.append(check)
+    return check
+
+
+@register
+def claim_dsmc_torque_limits_case1(ctx: ClaimContext) -> None:
+    """1. DSMC exceeds the pitch and yaw torque limits in case 1"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('dsmc_torque_limits_case1', 'DSMC exceeds the pitch and yaw torque limits in case 1',
+               'Sec. 3.1, Fig. 3(g)-(h)', F('case1_figure8', 'inputs'),
+               f'commanded tau_y and tau_z both beyond their eq. 28 bounds by more than {BOUND_TOL:.1%} of the range')
+    m = usable('case1_figure8', 'dsmc')
+    if m is None:
+        done(c, 'not tested', '', _missing(runs, 'case1_figure8', ['dsmc'], g))
+    else:
+        ex = _exceeds(m, span=span)
+        parts = [f'{INPUTS[j]}: ' + ('within bounds' if ex[j] is None else
+                                     f'{ex[j][1]} steps over, worst excess {_f(ex[j][0])}') for j in (2, 3)]
+        done(c, 'holds' if ex[2] and ex[3] else 'does not hold',
+             f"DSMC commanded {'; '.join(parts)}{_status_note(m)}.{_trivial(m)}")
+
+
+@register
+def claim_all_track_case1(ctx: ClaimContext) -> None:
+    """2. all controllers track the figure-8 (case 1)"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('all_track_case1', 'All controllers track the figure-8 (case 1)', 'Sec. 3.1, Fig. 3(a)-(d), (i)',
+               F('case1_figure8', 'tracking', 'path3d', 'error'),
+               f'each controller\'s position error stays below the settling tolerance (0.1 m) from '
+               f't = {SETTLE_BY_S:g} s to the end')
+    present = [(k, usable('case1_figure8', k)) for k in PAPER_CONTROLLERS]
+    present = [(k, m) for k, m in present if m is not None]
+    miss = _missing(runs, 'case1_figure8', PAPER_CONTROLLERS, g)
+    if not present:
+        done(c, 'not tested', '', miss)
+    else:
+        ok = {k: (_settle(m) is not None and _settle(m) <= SETTLE_BY_S and not _diverged(m)) for k, m in present}
+        ev = '; '.join(f"{k}: settled at {_f(_settle(m), 's')}, PRMSE {_f(m.get('prmse_cm'), 'cm')}{_status_note(m)}"
+                       for k, m in present)
+        done(c, 'holds' if all(ok.values()) else 'does not hold', ev + '.', miss)
+
+
+@register
+def claim_nmpc_wind_deviation_case2(ctx: ClaimContext) -> None:
+    """3. NMPC deviates up to 0.4 m under wind (case 2)"""
+    g, span, runs, usable, done, F = ctx
+    lo, hi = NMPC_DEVIATION_M
+    c = _claim('nmpc_wind_deviation_case2', 'NMPC deviates up to 0.4 m under wind (case 2)',
+               'Sec. 3.2, Fig. 5(a)-(b)', F('case2_square_wind', 'tracking', 'error', 'wind'),
+               f'NMPC\'s max position error during the gusts between {lo:g} and {hi:g} m (0.4 m within a factor 2)')
+    m = usable('case2_square_wind', 'nmpc')
+    if m is None:
+        done(c, 'not tested', '', _missing(runs, 'case2_square_wind', ['nmpc'], g))
+    else:
+        ph = _phase(m, 'wind') or {}
+        e = ph.get('max_position_error_m')
+        ax = ph.get('position_error_max_axis_m') or [None] * 3
+        verdict = 'holds' if e is not None and lo <= e <= hi else 'does not hold'
+        done(c, verdict, f"NMPC max error during the gusts {_f(e, 'm')} (x {_f(ax[0], 'm')}, y {_f(ax[1], 'm')})"
+                         f"{_status_note(m)}.")
+
+
+@register
+def claim_dsmc_psmc_track_wind_case2(ctx: ClaimContext) -> None:
+    """4. DSMC and PSMC track under wind (case 2)"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('dsmc_psmc_track_wind_case2', 'DSMC and PSMC track under wind (case 2)', 'Sec. 3.2, Fig. 5(a)-(d), (i)',
+               F('case2_square_wind', 'tracking', 'path3d', 'error'),
+               f'max position error during the gusts below {WIND_TRACK_TOL_M:g} m (half the 0.4 m the paper calls '
+               'a failure) for each, and no divergence')
+    present = [(k, usable('case2_square_wind', k)) for k in ('dsmc', 'psmc')]
+    present = [(k, m) for k, m in present if m is not None]
+    miss = _missing(runs, 'case2_square_wind', ('dsmc', 'psmc'), g)
+    if not present:
+        done(c, 'not tested', '', miss)
+    else:
+        errs = {k: (_phase(m, 'wind') or {}).get('max_position_error_m') for k, m in present}
+        ok = all(errs[k] is not None and errs[k] < WIND_TRACK_TOL_M and not _diverged(m) for k, m in present)
+        nm = usable('case2_square_wind', 'nmpc')
+        ev = '; '.join(f"{k}: max error during the gusts {_f(errs[k], 'm')}{_status_note(m)}" for k, m in present)
+        if nm is not None:
+            ev += f"; for comparison nmpc: {_f((_phase(nm, 'wind') or {}).get('max_position_error_m'), 'm')}"
+        done(c, 'holds' if ok else 'does not hold', ev + '.', miss)
+
+
+@register
+def claim_psmc_within_bounds(ctx: ClaimContext) -> None:
+    """5. PSMC keeps its inputs within bounds (all cases)"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('psmc_within_bounds', 'PSMC keeps its inputs within bounds (all cases)',
+               'Sec. 3.2-3.3, Figs. 3(e)-(h), 5(e)-(h), 6(e)-(h)',
+               [figure_name(s, g, 'inputs') for s in SCENARIOS[:3]],
+               f'in every scenario run, PSMC\'s commanded input never beyond eq. 28 by more than {BOUND_TOL:.1%} '
+               'of the range')
+    present = [(s, usable(s, 'psmc')) for s in SCENARIOS]
+    present = [(s, m) for s, m in present if m is not None]
+    miss = [f'{s}: {x}' for s in SCENARIOS for x in _missing(runs, s, ['psmc'], g)]
+    if not present:
+        done(c, 'not tested', '', miss)
+    else:
+        bad = []
+        for s, m in present:
+            ex = _exceeds(m, span=span)
+            bad += [f'{s} {INPUTS[j]} {ex[j][1]} steps (worst {_f(ex[j][0])})' for j in range(4) if ex[j]]
+        done(c, 'holds' if not bad else 'does not hold',
+             (('within bounds in ' + (f'all {len(present)} scenarios run' if len(present) > 1 else present[0][0]))
+              if not bad else 'exceeded: ' + '; '.join(bad)) + '.',
+             miss)
+
+
+@register
+def claim_dsmc_sat_deviates_wind_case2(ctx: ClaimContext) -> None:
+    """6. DSMC with saturation deviates under wind (case 2)"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('dsmc_sat_deviates_wind_case2', 'DSMC with saturation deviates under wind (case 2)',
+               'Sec. 3.2, Fig. 5(a)-(d) (dash-dotted)', F('case2_square_wind', 'tracking', 'error'),
+               f'saturated DSMC\'s max position error at least {SAT_FACTOR:g} x the unsaturated DSMC\'s and above '
+               f'{WIND_TRACK_TOL_M:g} m (or it diverges)')
+    ms, mu = usable('case2_square_wind', 'dsmc-sat'), usable('case2_square_wind', 'dsmc')
+    if ms is None or mu is None:
+        done(c, 'not tested', '', _missing(runs, 'case2_square_wind', ['dsmc-sat', 'dsmc'], g))
+    else:
+        es, eu = ms.get('max_position_error_m'), mu.get('max_position_error_m')
+        deviates = _diverged(ms) or (es is not None and eu is not None and es >= SAT_FACTOR * eu
+                                     and es > WIND_TRACK_TOL_M)
+        ev = (f"max position error: saturated {_f(es, 'm')}{_status_note(ms)}, unsaturated {_f(eu, 'm')}"
+              f"{_status_note(mu)} (ratio {_f(es / eu if es is not None and eu else None)}).")
+        if _diverged(mu):
+            ev += ' The unsaturated DSMC diverges too, so saturation is not what makes it deviate.'
+        done(c, 'holds' if deviates and not _diverged(mu) else 'does not hold', ev)
+
+
+@register
+def claim_dsmc_limits_mismatch_case3(ctx: ClaimContext) -> None:
+    """7. DSMC exceeds input limits under mismatch (case 3)"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('dsmc_limits_mismatch_case3', 'DSMC exceeds the input limits under model mismatch (case 3)',
+               'Sec. 3.3, Fig. 6(e)-(h)', F('case3_helix_mismatch', 'inputs'),
+               'DSMC\'s commanded input beyond eq. 28 (more than 0.1 % of the range) on some input during the '
+               'mass/inertia variation')
+    m = usable('case3_helix_mismatch', 'dsmc')
+    if m is None:
+        done(c, 'not tested', '', _missing(runs, 'case3_helix_mismatch', ['dsmc'], g))
+    else:
+        ph = _phase(m, 'mass_variation')
+        if ph is None or 'bound_violations_cmd' not in ph:
+            done(c, 'not tested', 'the run has no mass-variation window (scenario.yaml missing?).')
+        else:
+            ex = _exceeds(ph, span=span)
+            du = _phase(m, 'input_disturbance')
+            exd = _exceeds(du, span=span) if du and 'bound_violations_cmd' in du else [None] * 4
+            desc = lambda ex: ', '.join(f'{INPUTS[j]} {ex[j][1]} steps' for j in range(4) if ex[j]) or 'none'  # noqa: E731
+            done(c, 'holds' if any(ex) else 'does not hold',
+                 f'exceeding inputs during the mass/inertia variation: {desc(ex)}; during the input disturbance '
+                 f'du: {desc(exd)}{_status_note(m)}.{_trivial(m)}')
+
+
+@register
+def claim_nmpc_lowest_cee(ctx: ClaimContext) -> None:
+    """8. NMPC has the lowest control effort (CEE)"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('nmpc_lowest_cee', 'NMPC has the lowest control effort (CEE)', 'Sec. 3 (Table 3), Sec. 3.2',
+               [figure_name(s, g, 'inputs') for s in ('table3_line', 'table3_line_wind', 'case2_square_wind')],
+               'in every scenario where NMPC and DSMC or PSMC ran, NMPC\'s CEE is the lowest on each of the four '
+               'inputs')
+    pairs, lost = 0, []
+    for s in SCENARIOS:
+        nm = usable(s, 'nmpc')
+        others = [(k, usable(s, k)) for k in ('dsmc', 'psmc')]
+        others = [(k, o) for k, o in others if o is not None and o.get('cee')]
+        if nm is None or not nm.get('cee') or not others:
+            continue
+        for j in range(4):
+            pairs += 1
+            best = min(others, key=lambda ko: ko[1]['cee'][j])
+            if not nm['cee'][j] <= best[1]['cee'][j]:
+                lost.append(f"{s} {INPUTS[j]}: {best[0]} {_f(best[1]['cee'][j])} < nmpc {_f(nm['cee'][j])}")
+    if not pairs:
+        done(c, 'not tested', 'needs NMPC and DSMC or PSMC in the same scenario.',
+             [f'{s}: {x}' for s in SCENARIOS for x in _missing(runs, s, ['nmpc'], g)])
+    else:
+        done(c, 'holds' if not lost else 'does not hold',
+             f'NMPC lowest in {pairs - len(lost)} of {pairs} (scenario, input) pairs'
+             + (f"; exceptions: {'; '.join(lost[:8])}{' ...' if len(lost) > 8 else ''}" if lost else '') + '.')
+
+
+@register
+def claim_psmc_best_mismatch_case3(ctx: ClaimContext) -> None:
+    """9. PSMC tracks best under mismatch (case 3)"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('psmc_best_mismatch_case3', 'PSMC tracks best under model mismatch (case 3)', 'Sec. 3.3, Fig. 6(a)-(d)',
+               F('case3_helix_mismatch', 'tracking', 'error'),
+               'PSMC\'s PRMSE over the run is the lowest of the controllers run (DSMC, NMPC)')
+    ps = usable('case3_helix_mismatch', 'psmc')
+    others = [(k, usable('case3_helix_mismatch', k)) for k in ('dsmc', 'nmpc')]
+    others = [(k, o) for k, o in others if o is not None]
+    miss = _missing(runs, 'case3_helix_mismatch', ('psmc', 'dsmc', 'nmpc'), g)
+    if ps is None or not others:
+        done(c, 'not tested', '', miss)
+    else:
+        p = ps.get('prmse_cm', math.inf)
+        holds = all(p < o.get('prmse_cm', math.inf) for _, o in others) and not _diverged(ps)
+        done(c, 'holds' if holds else 'does not hold',
+             '; '.join(f"{k}: PRMSE {_f(o.get('prmse_cm'), 'cm')}{_status_note(o)}"
+                       for k, o in [('psmc', ps)] + others) + '.', miss)
+
+
+@register
+def claim_table3_nominal_small_errors(ctx: ClaimContext) -> None:
+    """10. Table 3 nominal: small errors for every controller"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('table3_nominal_small_errors',
+               f'Without disturbances every controller tracks the line with PRMSE < {TABLE3_PRMSE_CM:g} cm and '
+               f'ARMSE < {TABLE3_ARMSE_DEG:g} deg', 'Sec. 3, Table 3', F('table3_line', 'tracking', 'error'),
+               'PRMSE and ARMSE of each controller run on table3_line below those values')
+    present = [(k, usable('table3_line', k)) for k in PAPER_CONTROLLERS]
+    present = [(k, m) for k, m in present if m is not None]
+    miss = _missing(runs, 'table3_line', PAPER_CONTROLLERS, g)
+    if not present:
+        done(c, 'not tested', '', miss)
+    else:
+        ok = all(m.get('prmse_cm', math.inf) < TABLE3_PRMSE_CM and m.get('armse_deg', math.inf) < TABLE3_ARMSE_DEG
+                 for _, m in present)
+        done(c, 'holds' if ok else 'does not hold',
+             '; '.join(f"{k}: PRMSE {_f(m.get('prmse_cm'), 'cm')}, ARMSE {_f(m.get('armse_deg'), 'deg')}"
+                       f"{_status_note(m)}" for k, m in present) + '.', miss)
+
+
+@register
+def claim_table3_wind_smc_better(ctx: ClaimContext) -> None:
+    """11. Table 3 with disturbances: SMC (here DSMC) tracks better than NMPC"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('table3_wind_smc_better', 'With disturbances the sliding mode controller tracks better than NMPC '
+               '(lower PRMSE and ARMSE)', 'Sec. 3, Table 3', F('table3_line_wind', 'tracking', 'error'),
+               'DSMC\'s PRMSE and ARMSE below NMPC\'s on table3_line_wind (the paper\'s SMC is ref. [28]\'s)')
+    d, n = usable('table3_line_wind', 'dsmc'), usable('table3_line_wind', 'nmpc')
+    if d is None or n is None:
+        done(c, 'not tested', '', _missing(runs, 'table3_line_wind', ['dsmc', 'nmpc'], g))
+    else:
+        ok = d.get('prmse_cm', math.inf) < n.get('prmse_cm', math.inf) and \
+            d.get('armse_deg', math.inf) < n.get('armse_deg', math.inf)
+        done(c, 'holds' if ok else 'does not hold',
+             f"dsmc: PRMSE {_f(d.get('prmse_cm'), 'cm')}, ARMSE {_f(d.get('armse_deg'), 'deg')}; nmpc: PRMSE "
+             f"{_f(n.get('prmse_cm'), 'cm')}, ARMSE {_f(n.get('armse_deg'), 'deg')}.")
+
+
+@register
+def claim_nmpc_slowest(ctx: ClaimContext) -> None:
+    """12. NMPC has the highest computational burden"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('nmpc_slowest', 'NMPC has a higher computational burden than the sliding mode controller',
+               'Sec. 3, Table 3', [], 'NMPC\'s mean compute time per step above DSMC\'s in each Table 3 scenario')
+    rows, ok = [], True
+    for s in ('table3_line', 'table3_line_wind'):
+        d, n = usable(s, 'dsmc'), usable(s, 'nmpc')
+        if d is None or n is None or 'compute_time_ms' not in d or 'compute_time_ms' not in n:
+            continue
+        td, tn = d['compute_time_ms']['mean'], n['compute_time_ms']['mean']
+        ok &= tn > td
+        rows.append(f"{s}: nmpc {_f(tn, 'ms')}, dsmc {_f(td, 'ms')}")
+    if not rows:
+        done(c, 'not tested', '', [f'{s}: {x}' for s in ('table3_line', 'table3_line_wind')
+                                   for x in _missing(runs, s, ('dsmc', 'nmpc'), g)])
+    else:
+        done(c, 'holds' if ok else 'does not hold', '; '.join(rows) + '.')
+
+
+@register
+def claim_faster_response_case1(ctx: ClaimContext) -> None:
+    """13. DSMC and PSMC respond faster than NMPC (case 1)"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('faster_response_case1', 'DSMC and PSMC respond faster than NMPC (case 1)', 'Sec. 3.1, Fig. 3(a)-(d)',
+               F('case1_figure8', 'error'), 'settling time (error below 0.1 m for good) of DSMC and PSMC below NMPC\'s')
+    n = usable('case1_figure8', 'nmpc')
+    present = [(k, usable('case1_figure8', k)) for k in ('dsmc', 'psmc')]
+    present = [(k, m) for k, m in present if m is not None]
+    miss = _missing(runs, 'case1_figure8', ('dsmc', 'psmc', 'nmpc'), g)
+    if n is None or not present:
+        done(c, 'not tested', '', miss)
+    else:
+        tn = _settle(n) if _settle(n) is not None else math.inf
+        ok = all(_settle(m) is not None and _settle(m) < tn for _, m in present)
+        done(c, 'holds' if ok else 'does not hold',
+             '; '.join(f"{k}: settled at {_f(_settle(m), 's')}" for k, m in present + [('nmpc', n)]) + '.', miss)
+
+
+@register
+def claim_psmc_less_chattering_case2(ctx: ClaimContext) -> None:
+    """14. PSMC has less chattering than DSMC under wind (case 2)"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('psmc_less_chattering_case2', 'PSMC chatters less than DSMC under wind (case 2)',
+               'Sec. 3.2, Fig. 5(e)-(h)', F('case2_square_wind', 'inputs'),
+               'PSMC\'s CEE during the gusts below DSMC\'s on each of the four inputs')
+    p, d = usable('case2_square_wind', 'psmc'), usable('case2_square_wind', 'dsmc')
+    pp, dp = (_phase(p, 'wind') if p else None), (_phase(d, 'wind') if d else None)
+    if not (pp and dp and pp.get('cee') and dp.get('cee')):
+        done(c, 'not tested', '', _missing(runs, 'case2_square_wind', ['psmc', 'dsmc'], g))
+    else:
+        lower = [pp['cee'][j] < dp['cee'][j] for j in range(4)]
+        done(c, 'holds' if all(lower) else 'does not hold',
+             '; '.join(f"{INPUTS[j]}: psmc {_f(pp['cee'][j])} vs dsmc {_f(dp['cee'][j])}" for j in range(4)) + '.')
+
+
+@register
+def claim_dsmc_limits_wind_case2(ctx: ClaimContext) -> None:
+    """15. DSMC exceeds the control limits under wind (case 2)"""
+    g, span, runs, usable, done, F = ctx
+    c = _claim('dsmc_limits_wind_case2', 'DSMC exceeds the roll/pitch torque limits under wind (case 2)',
+               'Sec. 3.2, Fig. 5(f)-(g)', F('case2_square_wind', 'inputs'),
+               'DSMC\'s commanded tau_x or tau_y beyond eq. 28 (more than 0.1 % of the range) during the gusts')
+    d = usable('case2_square_wind', 'dsmc')
+    ph = _phase(d, 'wind') if d else None
+    if ph is None or 'bound_violations_cmd' not in ph:
+        done(c, 'not tested', '', _missing(runs, 'case2_square_wind', ['dsmc'], g))
+    else:
+        ex = _exceeds(ph, span=span)
+        done(c, 'holds' if ex[1] or ex[2] else 'does not hold',
+             f"during the gusts: tau_x {'within bounds' if not ex[1] else f'{ex[1][1]} steps over'}, "
+             f"tau_y {'within bounds' if not ex[2] else f'{ex[2][1]} steps over'}; "
+             f"worst |tau_x|, |tau_y| excess {_f((ph['bound_violations_cmd']['worst_excess'] or [0] * 4)[1])}, "
+             f"{_f((ph['bound_violations_cmd']['worst_excess'] or [0] * 4)[2])}{_status_note(d)}.{_trivial(d)}")
+
+
+def evaluate_claims(runs: list[dict], gain_set: str, span=None) -> list[dict]:
+    """Every claim of the paper (the ``CLAIMS`` registry, in order) checked on ``runs`` (metrics
+    dicts) of one gain set.
+
+    Verdicts: 'holds', 'does not hold', or 'not tested' (a run it needs is missing or failed).
+    A claim about several controllers is decided on those that ran; ``evidence`` names the
+    others."""
+    span = span or u_span()
+    claims = []
+
+    def done(c, verdict, evidence, missing=()):
+        c['verdict'] = verdict
+        c['evidence'] = (evidence + (f" Not included: {'; '.join(missing)}." if missing else '')).strip()
+        c['numbers'], c['not_included'] = evidence.strip(), list(missing)   # the two parts, for claim_sentences
+        claims.append(c)
+
+    def usable(scen, ctrl):
+        m = _pick(runs, scen, ctrl, gain_set)
+        return m if _usable(m) else None
+
+    def figures(scen, *kinds):
+        return [figure_name(scen, gain_set, k) for k in kinds]
+
+    ctx = ClaimContext(gain_set, span, runs, usable, done, figures)
+    for check in CLAIMS:
+        check(ctx)
+    return claims
