@@ -50,6 +50,16 @@ class Trajectory:
         p, v, a = self._local(ts)
         return Preview(ts, self.origin + p, v, a, np.full(n, self.yaw), np.zeros(n))
 
+    def previews(self, t0s, n: int, h: float) -> list[Preview]:
+        """``[preview(t0, n, h) for t0 in t0s]`` in one vectorised evaluation: the same arithmetic
+        element by element, so the same values, at a fraction of the per-call numpy overhead."""
+        t0s = np.asarray(t0s, dtype=float)
+        ts = t0s[:, None] + (h * np.arange(n))[None, :]
+        p, v, a = self._local(ts.ravel())
+        shape = (len(t0s), n, 3)
+        pos, v, a = self.origin + p.reshape(shape), v.reshape(shape), a.reshape(shape)
+        return [Preview(ts[k], pos[k], v[k], a[k], np.full(n, self.yaw), np.zeros(n)) for k in range(len(t0s))]
+
     def sample(self, t: float):
         """(pos, vel, acc, yaw, yaw_rate) at time t."""
         r = self.preview(t, 1, 0.0)

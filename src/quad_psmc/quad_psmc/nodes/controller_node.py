@@ -69,6 +69,7 @@ class ControllerNode(Node):
         self.controllers = {}
         self.ctrl = self._build(mode)
         self.mode = mode
+        self.nan_command_at = float(self.get_parameter('fault_injection.nan_command_at').value)
         self.add_on_set_parameters_callback(self._on_set)
 
         q = ri.STEP_QOS
@@ -118,6 +119,8 @@ class ControllerNode(Node):
                 ctrl.reset()
                 self.ctrl, self.mode = ctrl, p.value
                 self.get_logger().info(f'mode switched to {p.value}')
+            elif p.name == 'fault_injection.nan_command_at':
+                self.nan_command_at = float(p.value)
             elif '.' in p.name and p.name.split('.', 1)[0] in MODES:
                 mode, key = p.name.split('.', 1)
                 try:
@@ -169,8 +172,7 @@ class ControllerNode(Node):
         u = out.u
         if out.safe_hold and (self.step.safe_holds == 1 or self.step.safe_holds % 100 == 0):
             self.get_logger().error(f'{out.message}: holding hover command ({self.step.safe_holds} steps)')
-        inject = self.get_parameter('fault_injection.nan_command_at').value
-        if 0 <= inject <= ns / ri.NS_PER_S:
+        if 0 <= self.nan_command_at <= ns / ri.NS_PER_S:
             u = np.full(4, np.nan)
         self.pub_cmd.publish(wire.wrench(ns, u))     # first: the plant waits for it
         self.pub_att.publish(wire.vector3(ns, out.attitude_ref))

@@ -81,15 +81,18 @@ class TrajectoryNode(Node):
     def _publish_until(self, k_last):
         if self.last_k is not None:
             k_last = min(k_last, self.last_k)
-        while self.next_k <= k_last:
-            k = self.next_k
+        if self.next_k > k_last:
+            return
+        steps = range(self.next_k, k_last + 1)
+        # one vectorised evaluation for the whole batch (the same values as one call per step)
+        refs = self.traj.previews([k * self.dt_ns / ri.NS_PER_S for k in steps], self.n_preview, self.preview_step)
+        for k, ref in zip(steps, refs):
             ns = k * self.dt_ns
-            ref = self.traj.preview(ns / ri.NS_PER_S, self.n_preview, self.preview_step)
             if 0 <= self.nan_at <= ns / ri.NS_PER_S:
                 ref.pos[:] = np.nan
             self.pub_ref.publish(wire.pose(ns, ref.pos[0], (0.0, 0.0, ref.yaw[0])))
             self.pub_preview.publish(self.preview_codec.encode(ref))
-            self.next_k += 1
+            self.next_k = k + 1
 
     def _on_clock(self, data):
         k = wire.stamp_ns(data) // self.dt_ns

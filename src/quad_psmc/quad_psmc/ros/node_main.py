@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 import traceback
 
 import rclpy
@@ -40,14 +41,20 @@ def _terminate(signum, frame):
 
 
 _PARENT = os.getppid() if os.environ.get('QUAD_PSMC_EXIT_WITH_PARENT') else None
+_PARENT_CHECK_S = 0.1            # the parent is looked up at most this often (a syscall per call)
+_PARENT_CHECKED = {'at': -1.0}
 
 
 def stop_requested():
     """Why this node should stop: the signal (SIGINT/SIGTERM) that asked it to, or, under
     run_scenario.sh (QUAD_PSMC_EXIT_WITH_PARENT=1), 'parent exited' when the script that started
-    it is gone (e.g. SIGKILLed: its clean-up never ran); else None."""
-    if _STOP['signal'] is None and _PARENT is not None and os.getppid() != _PARENT:
-        _STOP['signal'] = 'parent exited'
+    it is gone (e.g. SIGKILLed: its clean-up never ran; noticed within 0.1 s); else None."""
+    if _STOP['signal'] is None and _PARENT is not None:
+        now = time.monotonic()
+        if now - _PARENT_CHECKED['at'] >= _PARENT_CHECK_S:
+            _PARENT_CHECKED['at'] = now
+            if os.getppid() != _PARENT:
+                _STOP['signal'] = 'parent exited'
     return _STOP['signal']
 
 
@@ -107,9 +114,13 @@ def _run_node(factory, prog: str, args=None) -> int:
         code = 70
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the clean-up short
+        t0 = time.monotonic()
         if node is not None:
             if hasattr(node, 'close'):
                 node.close()
             node.destroy_node()
         rclpy.try_shutdown()
+        if node is not None and time.monotonic() - t0 > 1.0:   # diagnosing a slow exit (watchdog)
+            print(f'{prog}: note: clean-up (close, destroy, rclpy shutdown) took {time.monotonic() - t0:.1f} s',
+                  file=sys.stderr)
     return code
