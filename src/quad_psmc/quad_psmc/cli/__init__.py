@@ -1,0 +1,1 @@
+"""Command-line mains (thin: argument parsing and display over the library modules)."""

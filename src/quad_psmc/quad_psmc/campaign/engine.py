@@ -1,0 +1,241 @@
+"""The campaign engine: the Dask client, task submission, retries, resume. No ROS.
+
+Default cluster: a ``distributed.LocalCluster`` on 127.0.0.1 with one single-threaded worker
+process per core, no dashboard, ``allowed-failures`` 1 (a task whose worker dies is run once
+more elsewhere; if that worker dies too, the run is recorded as ``fault``). ``scheduler=ADDRESS``
+sends the same tasks to an existing Dask cluster (start its scheduler with
+``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=1`` for the same retry rule).
+
+Progress is reported through ``on_event(kind, counts, row)`` (kinds ``start``, ``row``,
+``tick`` about once a second, ``end``); the display lives with the command-line mains.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import re
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..config import quad_params
+from .results import DONE, ResultsTable, atomic_write, code_revision, make_row
+from .runner import DIVERGENCE_LIMIT_M, run_task
+from .spec import CampaignError, Plan, RunSpec, overrides_text, write_scenario_files
+
+ENGINES = ('inproc', 'graph')
+CONNECT_TIMEOUT_S = 5
+#: the graph engine never runs more ROS graphs at once on the local machine than this
+GRAPH_MAX_PARALLEL = 2
+ROOT = Path(__file__).resolve().parents[4]
+
+
+@dataclass
+class Options:
+    engine: str = 'inproc'
+    workers: int | None = None          # LocalCluster worker processes (default: one per core)
+    scheduler: str | None = None        # tcp://HOST:PORT of an existing Dask scheduler
+    resume: bool = False
+    limit_m: float = DIVERGENCE_LIMIT_M
+
+
+@dataclass
+class Counts:
+    total: int = 0
+    before: int = 0                     # rows already recorded when the campaign (re)started
+    to_run: int = 0
+    done: int = 0                       # runs recorded in this session
+    finished: int = 0
+    diverged: int = 0
+    faults: int = 0
+    workers: int = 0
+    started: float = field(default_factory=time.monotonic)
+    interrupted: bool = False
+
+    @property
+    def elapsed(self) -> float:
+        return time.monotonic() - self.started
+
+
+def scheduler_address(text: str) -> str:
+    m = re.fullmatch(r'(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[\w.-]+):(\d{1,5})', text.strip())
+    if not m or not 0 < int(m.group(3)) < 65536:
+        raise CampaignError(f"--scheduler '{text}': expected tcp://HOST:PORT")
+    return f'{m.group(1) or "tcp"}://{m.group(2)}:{m.group(3)}'
+
+
+def connect(opts: Options):
+    """(client, cluster or None); CampaignError when the scheduler cannot be reached."""
+    import dask
+    from distributed import Client, LocalCluster
+    logging.getLogger('distributed').setLevel(logging.CRITICAL)
+    if opts.scheduler:
+        addr = scheduler_address(opts.scheduler)
+        try:
+            return Client(addr, timeout=CONNECT_TIMEOUT_S), None
+        except (OSError, TimeoutError) as exc:
+            text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise CampaignError(f'cannot reach the Dask scheduler at {addr}: {text}') from None
+    n = opts.workers or os.cpu_count() or 1
+    if opts.engine == 'graph':
+        n = min(n, GRAPH_MAX_PARALLEL)
+    with dask.config.set({'distributed.scheduler.allowed-failures': 1}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
+    return Client(cluster), cluster
+
+
+def _cost(spec: RunSpec, plan: Plan) -> float:
+    """A rough relative cost, to start the longest runs first (shorter tail, same results)."""
+    s = plan.scenarios[spec.scenario].resolved
+    return s['duration'] * (10.0 if spec.mode in ('nmpc', 'psmc') else 1.0)
+
+
+class Campaign:
+    def __init__(self, plan: Plan, out: Path, opts: Options, on_event=None):
+        if opts.engine not in ENGINES:
+            raise CampaignError(f"unknown engine '{opts.engine}'; valid: {', '.join(ENGINES)}")
+        if opts.workers is not None and opts.workers < 1:
+            raise CampaignError('--workers must be at least 1')
+        self.plan, self.out, self.opts = plan, Path(out), opts
+        self.on_event = on_event or (lambda kind, counts, row=None: None)
+        self.table = ResultsTable(self.out)
+        self.counts = Counts(total=len(plan.specs))
+        self.params = quad_params()
+        self.revision = code_revision(ROOT)
+        self.scenario_files: dict[str, Path] = {}
+
+    # -- the run folder -------------------------------------------------------------------------
+    def prepare(self) -> list[RunSpec]:
+        """Check DIR against --resume, load what is recorded, return the runs still to do."""
+        meta_file = self.out / 'campaign.json'
+        if self.table.exists() and not self.opts.resume:
+            raise CampaignError(f'{self.out} already holds a campaign; --resume continues it (or use another --out)')
+        if self.opts.resume and meta_file.exists():
+            try:
+                meta = json.loads(meta_file.read_text())
+            except (OSError, ValueError):
+                meta = {}
+            for k, v in self._meta().items():
+                if k in ('overrides', 'engine') and k in meta and meta[k] != v:
+                    raise CampaignError(f"{self.out} was run with {k} '{meta[k]}', not '{v}'; use another --out")
+        if self.opts.engine == 'graph' and not (ROOT / 'scripts' / 'run_scenario.sh').is_file():
+            raise CampaignError(f'--engine graph needs scripts/run_scenario.sh (not found under {ROOT})')
+        rows = self.table.load() if self.opts.resume else {}
+        todo = [s for s in self.plan.specs if rows.get(s.key, {}).get('status') not in DONE]
+        self.counts.before = len(self.plan.specs) - len(todo)
+        self.counts.to_run = len(todo)
+        return todo
+
+    def _meta(self) -> dict:
+        return {'overrides': overrides_text(self.plan.overrides), 'engine': self.opts.engine,
+                'code_revision': self.revision, 'grid': {
+                    'scenarios': list(self.plan.scenarios), 'modes': sorted({s.mode for s in self.plan.specs}),
+                    'gain_sets': list(self.plan.gain_sets), 'seeds': sorted({s.seed for s in self.plan.specs})}}
+
+    def _write_folder(self) -> None:
+        self.out.mkdir(parents=True, exist_ok=True)
+        atomic_write(self.out / 'campaign.json', json.dumps(self._meta(), indent=2) + '\n')
+        if self.opts.engine == 'graph':
+            self.scenario_files = write_scenario_files(self.plan, self.out / 'scenarios')
+
+    def task(self, spec: RunSpec) -> dict:
+        t = {'run_id': spec.run_id, 'engine': self.opts.engine, 'mode': spec.mode, 'gain_set': spec.gain_set,
+             'gain_set_source': self.plan.gain_sets[spec.gain_set], 'scenario': self.plan.scenario_for(spec),
+             'gains': self.plan.gains_for(spec), 'params': self.params, 'limit_m': self.opts.limit_m}
+        if self.opts.engine == 'graph':
+            t.update(root=str(ROOT), run_dir=str(self.table.runs_dir / spec.run_id),
+                     scenario_file=str(self.scenario_files[spec.scenario]))
+        return t
+
+    # -- running ----------------------------------------------------------------------------------
+    def run(self) -> Counts:
+        todo = self.prepare()
+        if not todo:
+            self._write_folder()
+            self.table.rewrite(order=[s.key for s in self.plan.specs])
+            self.on_event('start', self.counts)
+            self.on_event('end', self.counts)
+            return self.counts
+        client, cluster = connect(self.opts)
+        try:
+            self._write_folder()
+            self.counts.workers = sum(client.nthreads().values())
+            self.counts.started = time.monotonic()
+            self.on_event('start', self.counts)
+            self._loop(client, todo)
+        except KeyboardInterrupt:
+            self.counts.interrupted = True
+        finally:
+            self.table.rewrite(order=[s.key for s in self.plan.specs])
+            _close(client, cluster)
+        self.on_event('end', self.counts)
+        return self.counts
+
+    def _in_flight(self) -> int:
+        if self.opts.engine == 'graph':
+            return min(self.opts.workers or GRAPH_MAX_PARALLEL, GRAPH_MAX_PARALLEL) if not self.opts.scheduler \
+                else (self.opts.workers or GRAPH_MAX_PARALLEL)
+        return max(4, 4 * max(self.counts.workers, 1))
+
+    def _loop(self, client, todo: list[RunSpec]) -> None:
+        from distributed import wait
+        pending = deque(sorted(todo, key=lambda s: -_cost(s, self.plan)))
+        running = {}
+        limit = self._in_flight()
+        while pending or running:
+            while pending and len(running) < limit:
+                spec = pending.popleft()
+                fut = client.submit(run_task, self.task(spec), key=f'quad_psmc-{spec.run_id}-{time.time_ns()}',
+                                    pure=False)
+                running[fut] = spec
+            try:
+                done, _ = wait(list(running), timeout=1.0, return_when='FIRST_COMPLETED')
+            except TimeoutError:
+                done = ()
+            for fut in done:
+                self._record(running.pop(fut), _result(fut))
+            self.on_event('tick', self.counts)
+
+    def _record(self, spec: RunSpec, result: dict) -> None:
+        row = make_row(spec, result, self.opts.engine, self.revision)
+        metrics = result.get('metrics') or None
+        if metrics is not None:
+            metrics = dict(metrics, campaign={k: row[k] for k in ('status', 'reason', 'diverged_at_s', 'wall_s',
+                                                                  'overrides', 'code_revision', 'engine')})
+        self.table.record(row, metrics)
+        c = self.counts
+        c.done += 1
+        c.finished += row['status'] == 'finished'
+        c.diverged += row['status'] == 'diverged'
+        c.faults += row['status'] == 'fault'
+        self.on_event('row', c, row)
+
+
+def _result(fut) -> dict:
+    """The task's result, or a ``fault`` for a task Dask gave up on (KilledWorker, lost cluster)."""
+    from distributed import KilledWorker
+    try:
+        return fut.result()
+    except KilledWorker:
+        reason = 'worker process died while running it, twice (KilledWorker)'
+    except Exception as exc:  # noqa: BLE001 - recorded as a fault row
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else ''
+        reason = f'{type(exc).__name__}: {text}' if text else type(exc).__name__
+    return {'status': 'fault', 'reason': reason, 'diverged_at_s': None, 'metrics': {}, 'wall_s': math.nan}
+
+
+def _close(client, cluster) -> None:
+    for obj in (client, cluster):
+        if obj is None:
+            continue
+        try:
+            obj.close()
+        except Exception:  # noqa: BLE001 - closing a dead cluster must not hide the result
+            pass
+
+
+__all__ = ['Campaign', 'Counts', 'ENGINES', 'Options', 'connect', 'scheduler_address']

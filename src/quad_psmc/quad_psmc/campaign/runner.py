@@ -1,0 +1,271 @@
+"""One campaign run, executed on a Dask worker: ``run_task(task) -> result``.
+
+``inproc``: the in-process closed loop (``simulation.run_scenario_in_process``); its arrays are
+laid out as the bag of the same run would hold them (the same quaternion round trip of the
+poses, the same status strings) and handed to the analyser's own ``metrics_from_data``, so an
+in-process row and a graph row are computed by the same functions from the same arrays.
+``graph``: ``scripts/run_scenario.sh`` (the script claims its own ROS_DOMAIN_ID), then the
+``metrics.json`` it leaves.
+
+A run that diverges (position error above ``DIVERGENCE_LIMIT_M`` or a non-finite state) is
+``diverged`` with the time; in-process it stops there. Any error is ``fault`` with a one-line
+reason; nothing is raised to Dask (a deterministic error retried would fail again). Nothing
+global is seeded or read: the task dict carries everything the run depends on.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import topics as T
+from ..analyze import analyze_bag, metrics_from_data
+from ..bag_reader import RunData, Series, align, quaternions_to_euler, read_run
+from ..controllers import make_controller
+from ..model import quaternion_from_euler
+from ..scenario import WIND_COUPLING_KEYS
+from ..simulation import run_scenario_in_process
+from ..trajectories import make_trajectory
+
+DIVERGENCE_LIMIT_M = 10.0
+#: test hook: "RUN_ID:N:FILE" kills the worker process running RUN_ID on its first N attempts
+#: (each attempt appends a line to FILE), to exercise the retry and the ``fault`` row
+KILL_HOOK_ENV = 'QUAD_PSMC_CAMPAIGN_KILL'
+
+
+def one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return f'{type(exc).__name__}: {text.splitlines()[0]}' if text else type(exc).__name__
+
+
+# --- divergence ----------------------------------------------------------------------------------
+def divergence_reason(t: float, x, err_m: float, limit: float = DIVERGENCE_LIMIT_M) -> str | None:
+    if not np.all(np.isfinite(x)):
+        return f'non-finite state at t={t:.2f} s'
+    if not err_m <= limit:
+        return f'position error {err_m:.3g} m > {limit:g} m at t={t:.2f} s'
+    return None
+
+
+class DivergenceGuard:
+    """``stop_when(t, x)`` hook of the in-process loop; remembers when and why it fired."""
+
+    def __init__(self, trajectory, limit: float = DIVERGENCE_LIMIT_M):
+        self.traj, self.limit = trajectory, limit
+        self.t: float | None = None
+        self.reason: str | None = None
+
+    def __call__(self, t: float, x) -> str | None:
+        err = float(np.linalg.norm(self.traj.preview(t, 1, 0.0).pos[0] - np.asarray(x)[[0, 2, 4]]))
+        reason = divergence_reason(t, x, err, self.limit)
+        if reason:
+            self.t, self.reason = t, reason
+        return reason
+
+
+def first_divergence(t_s, ref_pos, pos, limit: float = DIVERGENCE_LIMIT_M):
+    """(time, reason) of the first recorded step beyond the limit (or non-finite), else None."""
+    pos = np.asarray(pos, float)
+    e = np.linalg.norm(np.asarray(ref_pos, float) - pos, axis=1)
+    bad = np.flatnonzero(~(e <= limit) | ~np.all(np.isfinite(pos), axis=1))
+    if not len(bad):
+        return None
+    i = int(bad[0])
+    return float(t_s[i]), divergence_reason(float(t_s[i]), pos[i], float(e[i]), limit)
+
+
+# --- the in-process run as bag arrays ------------------------------------------------------------
+class InfoRecorder:
+    """Wraps a controller and keeps each step's ``info`` (solver status, fallbacks, ...)."""
+
+    def __init__(self, ctrl):
+        self._ctrl = ctrl
+        self.infos: list[dict] = []
+
+    def __getattr__(self, name):
+        return getattr(self._ctrl, name)
+
+    def compute(self, x, ref):
+        out = self._ctrl.compute(x, ref)
+        self.infos.append(out.info)
+        return out
+
+
+def _diag_str(v) -> str:
+    """A value as the nodes put it into a DiagnosticStatus (ros_interface.make_diagnostics)."""
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else str(v)
+    return str(v)
+
+
+def _pose_series(ns, pos, euler) -> Series:
+    """What the analyser reads back from a PoseStamped: position and the quaternion's Euler angles."""
+    q = np.array([quaternion_from_euler(*(float(a) for a in e)) for e in euler]).reshape(-1, 4)
+    return Series(ns, np.column_stack([pos, quaternions_to_euler(q)]) if len(ns) else np.zeros((0, 6)))
+
+
+#: the controller node's status keys taken from a step's ``info``
+_INFO_KEYS = ('solver_status', 'iterations', 'fallback', 'fallbacks_total', 'terminal_band_active', 'saturated')
+
+
+def _ctrl_status(ns, mode: str, compute_ms, infos) -> list:
+    out = []
+    for t, ms, info in zip(ns, compute_ms, infos):
+        values = {'mode': mode, 'compute_time_ms': float(ms), 'safe_holds': 0, 'rescues': 0}
+        values.update({k: info[k] for k in _INFO_KEYS if k in info})
+        out.append((int(t), 1 if info.get('fallback') else 0, mode, {k: _diag_str(v) for k, v in values.items()}))
+    return out
+
+
+def wind_samples(scenario: dict, n: int) -> np.ndarray:
+    """The gust samples of the first ``n`` steps (the wind node's sequence: same model, seed, dt)."""
+    from ..dryden import DrydenParams, DrydenWind
+    w = {k: v for k, v in scenario['wind'].items() if k not in WIND_COUPLING_KEYS}
+    model = DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
+    return np.array([model.step() for _ in range(n)], dtype=float).reshape(n, 6)
+
+
+def sim_run_data(sim, scenario: dict, mode: str, infos, wall_s: float, stop_reason: str | None) -> RunData:
+    """The in-process result laid out as ``bag_reader.read_run`` returns a bag of the same run."""
+    dt_ns = int(round(scenario['dt'] * 1e9))
+    n = len(sim.t)
+    ns = np.arange(n, dtype=np.int64) * dt_ns
+    x = np.asarray(sim.x, float).reshape(n, 12)
+    data = RunData(Path('in-process'))
+    data.series[T.POSE] = _pose_series(ns, x[:, [0, 2, 4]], x[:, [6, 8, 10]])
+    ref_euler = np.column_stack([np.zeros(n), np.zeros(n), np.asarray(sim.ref_yaw, float)])
+    data.series[T.REF_POSE] = _pose_series(ns, np.asarray(sim.ref_pos, float).reshape(n, 3), ref_euler)
+    data.series[T.ATT_REF] = Series(ns, np.asarray(sim.att_ref, float).reshape(n, 3))
+    data.series[T.CMD] = Series(ns, np.asarray(sim.u_cmd, float).reshape(n, 4))
+    data.series[T.APPLIED] = Series(ns, np.asarray(sim.u_applied, float).reshape(n, 4))
+    if scenario.get('wind'):
+        data.series[T.WIND] = Series(ns, wind_samples(scenario, n))
+    data.ctrl_status = _ctrl_status(ns, mode, np.asarray(sim.compute_s) * 1e3, infos)
+    values = {'steps': n, 'deadline_misses': 0, 'wall_time_s': wall_s,
+              'speed_x_realtime': n * scenario['dt'] / wall_s if wall_s > 0 else math.inf}
+    data.run_status = {'t_ns': n * dt_ns, 'level': 2 if stop_reason else 0, 'message': stop_reason or 'finished',
+                       'values': {k: _diag_str(v) for k, v in values.items()}}
+    return data
+
+
+def run_meta(task: dict) -> dict:
+    """What the analyser takes from a graph run's folder (analyze.run_metadata)."""
+    s = task['scenario']
+    meta = {'scenario': s['name'], 'mode': task['mode'], 'seed': s['seed'], 'gain_set': task['gain_set']}
+    sat = ((s.get('controller') or {}).get('dsmc') or {}).get('saturate')
+    if sat is not None:
+        meta['saturate'] = bool(sat)
+    return meta
+
+
+def run_inproc(task: dict) -> dict:
+    s, mode = task['scenario'], task['mode']
+    ctrl = InfoRecorder(make_controller(mode, task['params'], s['dt'], dict(task['gains'])))
+    guard = DivergenceGuard(make_trajectory(**s['trajectory']), task.get('limit_m', DIVERGENCE_LIMIT_M))
+    t0 = time.perf_counter()
+    sim = run_scenario_in_process(s, ctrl, task['params'], stop_when=guard)
+    wall = time.perf_counter() - t0
+    data = sim_run_data(sim, s, mode, ctrl.infos, wall, guard.reason)
+    metrics = metrics_from_data(data, run_meta(task), params=task['params'], scenario=s)
+    if guard.reason:
+        return {'status': 'diverged', 'reason': guard.reason, 'diverged_at_s': guard.t, 'metrics': metrics}
+    return {'status': 'finished', 'reason': '', 'diverged_at_s': None, 'metrics': metrics}
+
+
+# --- the graph run -------------------------------------------------------------------------------
+def _first_complaint(text: str) -> str:
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    for ln in lines:
+        if ln.startswith(('run_scenario', 'error')) or ': error' in ln:
+            return ln[:300]
+    return lines[-1][:300] if lines else ''
+
+
+def _run_script(cmd, env, timeout: float) -> tuple[int, str]:
+    """Run the script in its own session (stoppable as a group); it gets SIGTERM if this worker
+    process dies (setpriv --pdeathsig), so a killed campaign leaves no graph behind."""
+    if shutil.which('setpriv'):
+        cmd = ['setpriv', '--pdeathsig', 'TERM', '--'] + cmd
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                            text=True, env=env, start_new_session=True)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+        return proc.returncode, out
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGINT)          # the script stops its graph on SIGINT
+        try:
+            out, _ = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            out, _ = proc.communicate()
+        return -1, f'run_scenario: no result within {timeout:.0f} s (stopped)\n{out}'
+
+
+def run_graph(task: dict) -> dict:
+    s = task['scenario']
+    run_dir = Path(task['run_dir'])
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    run_dir.mkdir(parents=True)
+    cmd = [str(Path(task['root']) / 'scripts' / 'run_scenario.sh'), str(task['scenario_file']), task['mode'],
+           '--seed', str(s['seed']), '--out', str(run_dir), '--gain-set', task['gain_set_source']]
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}   # the script claims one
+    rc, out = _run_script(cmd, env, timeout=120 + 30 * s['duration'])
+    (run_dir / 'logs').mkdir(exist_ok=True)
+    (run_dir / 'logs' / 'run_scenario.log').write_text(out)
+    mfile = run_dir / 'metrics.json'
+    metrics = None
+    if mfile.is_file():
+        metrics = json.loads(mfile.read_text())
+    elif (run_dir / 'bag').is_dir():
+        try:
+            metrics = analyze_bag(run_dir / 'bag', params=task['params'])
+        except Exception:  # noqa: BLE001 - the run's own failure is the reason to report
+            metrics = None
+    res = {'status': 'finished', 'reason': '', 'diverged_at_s': None, 'metrics': metrics or {}}
+    err = (metrics or {}).get('max_position_error_m')
+    if metrics and (err is None or not err <= task.get('limit_m', DIVERGENCE_LIMIT_M)):
+        data = read_run(run_dir / 'bag', topics=[T.POSE, T.REF_POSE])
+        t, a = align(data, [T.POSE, T.REF_POSE])
+        hit = first_divergence(t / 1e9, a[T.REF_POSE][:, :3], a[T.POSE][:, :3], task.get('limit_m', DIVERGENCE_LIMIT_M))
+        if hit:
+            return dict(res, status='diverged', diverged_at_s=hit[0], reason=hit[1])
+    if rc != 0 or not metrics:
+        return dict(res, status='fault', reason=_first_complaint(out) or f'run_scenario.sh exited {rc}')
+    return res
+
+
+# --- entry point on the worker -------------------------------------------------------------------
+def _kill_hook(run_id: str) -> None:
+    spec = os.environ.get(KILL_HOOK_ENV, '')
+    rid, _, rest = spec.partition(':')
+    if not spec or rid != run_id:
+        return
+    times, _, marker = rest.partition(':')
+    with open(marker, 'a+') as f:
+        f.seek(0)
+        attempts = len(f.read().splitlines())
+        f.write(f'{os.getpid()}\n')
+        f.flush()
+    if attempts < int(times):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def run_task(task: dict) -> dict:
+    """Run one campaign task; returns status, reason, diverged_at_s, metrics and wall_s."""
+    _kill_hook(task['run_id'])
+    t0 = time.perf_counter()
+    try:
+        res = run_graph(task) if task['engine'] == 'graph' else run_inproc(task)
+    except Exception as exc:  # noqa: BLE001 - a run's failure is a row, never a crashed campaign
+        res = {'status': 'fault', 'reason': one_line(exc), 'diverged_at_s': None, 'metrics': {}}
+    res['wall_s'] = time.perf_counter() - t0
+    res['run_id'] = task['run_id']
+    return res
