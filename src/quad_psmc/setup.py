@@ -36,6 +36,8 @@ setup(
             'wind = quad_psmc.nodes.wind_node:main',
             'analyze = quad_psmc.cli.analyze:main',
             'dryden = quad_psmc.cli.dryden:main',
+            'campaign = quad_psmc.cli.campaign:main',
+            'campaign-summary = quad_psmc.cli.campaign_summary:main',
         ],
     },
 )

@@ -2,9 +2,10 @@
 
 Default cluster: a ``distributed.LocalCluster`` on 127.0.0.1 with one single-threaded worker
 process per core, no dashboard, ``allowed-failures`` 1 (a task whose worker dies is run once
-more elsewhere; if that worker dies too, the run is recorded as ``fault``). ``scheduler=ADDRESS``
-sends the same tasks to an existing Dask cluster (start its scheduler with
-``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=1`` for the same retry rule).
+more elsewhere; if that worker dies too, the run is recorded as ``fault``), ``worker-saturation``
+1.0. ``scheduler=ADDRESS`` sends the same tasks to an existing Dask cluster (start its scheduler
+with ``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=1`` and
+``DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION=1.0`` for the same retry rule).
 
 Progress is reported through ``on_event(kind, counts, row)`` (kinds ``start``, ``row``,
 ``tick`` about once a second, ``end``); the display lives with the command-line mains.
@@ -82,7 +83,10 @@ def connect(opts: Options):
     n = opts.workers or os.cpu_count() or 1
     if opts.engine == 'graph':
         n = min(n, GRAPH_MAX_PARALLEL)
-    with dask.config.set({'distributed.scheduler.allowed-failures': 1}):
+    # one task per worker thread at a time: a worker that dies takes only the run it was running
+    # with it (with the default 1.1, a run merely queued there would count as a failure too)
+    with dask.config.set({'distributed.scheduler.allowed-failures': 1,
+                          'distributed.scheduler.worker-saturation': 1.0}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
                                dashboard_address=None, silence_logs=logging.CRITICAL)
     return Client(cluster), cluster

@@ -35,8 +35,8 @@ from ..simulation import run_scenario_in_process
 from ..trajectories import make_trajectory
 
 DIVERGENCE_LIMIT_M = 10.0
-#: test hook: "RUN_ID:N:FILE" kills the worker process running RUN_ID on its first N attempts
-#: (each attempt appends a line to FILE), to exercise the retry and the ``fault`` row
+#: test hook: "RUN_ID:N:FILE[,...]" kills the worker process running RUN_ID on its first N
+#: attempts (each attempt appends a line to FILE), to exercise the retry and the ``fault`` row
 KILL_HOOK_ENV = 'QUAD_PSMC_CAMPAIGN_KILL'
 
 
@@ -244,18 +244,18 @@ def run_graph(task: dict) -> dict:
 
 # --- entry point on the worker -------------------------------------------------------------------
 def _kill_hook(run_id: str) -> None:
-    spec = os.environ.get(KILL_HOOK_ENV, '')
-    rid, _, rest = spec.partition(':')
-    if not spec or rid != run_id:
-        return
-    times, _, marker = rest.partition(':')
-    with open(marker, 'a+') as f:
-        f.seek(0)
-        attempts = len(f.read().splitlines())
-        f.write(f'{os.getpid()}\n')
-        f.flush()
-    if attempts < int(times):
-        os.kill(os.getpid(), signal.SIGKILL)
+    for spec in filter(None, os.environ.get(KILL_HOOK_ENV, '').split(',')):
+        rid, _, rest = spec.partition(':')
+        if rid != run_id:
+            continue
+        times, _, marker = rest.partition(':')
+        with open(marker, 'a+') as f:
+            f.seek(0)
+            attempts = len(f.read().splitlines())
+            f.write(f'{os.getpid()}\n')
+            f.flush()
+        if attempts < int(times):
+            os.kill(os.getpid(), signal.SIGKILL)
 
 
 def run_task(task: dict) -> dict:
