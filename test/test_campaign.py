@@ -379,15 +379,17 @@ POSITION = ('prmse_cm', 'max_position_error_m', 'position_error_max_axis_m.', 'p
 def test_inproc_and_graph_rows_agree(scen, tmp_path):
     windy = scen.split(',')[0]
     args = ['--scenarios', windy, '--modes', 'dsmc', '--seeds', '2']
-    r = campaign(*args, '--out', tmp_path / 'g', '--engine', 'graph', timeout=300)
-    assert r.returncode == 0, r.stderr
+    rg = campaign(*args, '--out', tmp_path / 'g', '--engine', 'graph', timeout=300)
     r = campaign(*args, '--out', tmp_path / 'i')
     assert r.returncode == 0, r.stderr
     (g,), (i,) = rows_of(tmp_path / 'g').values(), rows_of(tmp_path / 'i').values()
+    log = tmp_path / 'g' / 'runs' / 'windy-dsmc-tuned-2' / 'logs' / 'run_scenario.log'
+    assert rg.returncode == 0, (rg.stderr, g['reason'], log.read_text() if log.exists() else '')
     assert (tmp_path / 'g' / 'runs' / 'windy-dsmc-tuned-2' / 'bag' / 'metadata.yaml').is_file()
     assert g['status'] == i['status'] == 'finished' and g['engine'] == 'graph'
     graph_only = {'startup_s', 'first_step_unix_s'}
-    assert set(without_machine(g)) - graph_only == set(without_machine(i))
+    assert set(without_machine(g)) - graph_only == set(without_machine(i)), \
+        set(without_machine(g)) ^ set(without_machine(i))
     for k, v in without_machine(i).items():
         if k in ('engine',):
             continue
