@@ -1,0 +1,117 @@
+#!/usr/bin/env python3
+"""Wall time of the full study as one campaign, what each part costs, and the 1 -> 2 worker speed-up.
+
+    python scripts/benchmark_campaign.py                       # the full study: 20 seeds (long)
+    python scripts/benchmark_campaign.py --seeds 0 --param duration=2   # a quick check of the same grid
+    python scripts/benchmark_campaign.py --speedup-only --speedup-seeds 0-3
+
+The study: cases 1-3, table3_line, table3_line_wind x dsmc, smc, ibc, nmpc, psmc x tuned, paper
+x seeds (default 0-19), in-process engine, default LocalCluster (one worker per core). The MPC
+solvers are compiled (or loaded from the cache) before the clock starts. Then a DSMC-only
+campaign over the same scenarios runs with --workers 1 and --workers 2 and the ratio is printed.
+Every campaign goes through the real command (python -m quad_psmc.cli.campaign) into a fresh
+folder. The load average is printed: numbers measured on a busy machine are not final.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = 'case1_figure8,case2_square_wind,case3_helix_mismatch,table3_line,table3_line_wind'
+MODES = 'dsmc,smc,ibc,nmpc,psmc'
+GAIN_SETS = 'tuned,paper'
+
+
+def campaign(out: Path, scenarios: str, modes: str, gain_sets: str, seeds: str, params, workers=None) -> float:
+    cmd = [sys.executable, '-m', 'quad_psmc.cli.campaign', '--scenarios', scenarios, '--modes', modes,
+           '--gain-sets', gain_sets, '--seeds', seeds, '--out', str(out), '--progress-interval', '30']
+    cmd += [a for p in params for a in ('--param', p)]
+    if workers:
+        cmd += ['--workers', str(workers)]
+    t0 = time.monotonic()
+    r = subprocess.run(cmd, cwd=ROOT)
+    wall = time.monotonic() - t0
+    if r.returncode not in (0, 1):
+        raise SystemExit(f'benchmark_campaign: campaign exited {r.returncode}')
+    return wall
+
+
+def warm_solvers(modes: str, gain_sets: str) -> float:
+    """Build every MPC once here, so compiling is not part of the campaign's time."""
+    from quad_psmc.config import gain_set, quad_params
+    from quad_psmc.controllers import make_controller
+    t0 = time.monotonic()
+    p = quad_params()
+    for m in modes.split(','):
+        if m in ('nmpc', 'psmc'):
+            for g in gain_sets.split(','):
+                make_controller(m, p, 0.01, gain_set(g, m))
+    return time.monotonic() - t0
+
+
+def costs(out: Path) -> None:
+    with open(out / 'runs.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    by = {'mode': defaultdict(float), 'scenario': defaultdict(float), 'mode/gain_set': defaultdict(float)}
+    status = defaultdict(int)
+    for r in rows:
+        w = float(r['wall_s'] or 0)
+        by['mode'][r['mode']] += w
+        by['scenario'][r['scenario']] += w
+        by['mode/gain_set'][f"{r['mode']}/{r['gain_set']}"] += w
+        status[r['status']] += 1
+    total = sum(by['mode'].values())
+    print(f'  runs: {len(rows)} ({", ".join(f"{v} {k}" for k, v in sorted(status.items()))}); '
+          f'summed run time {total:.0f} s')
+    for what, d in by.items():
+        ranked = sorted(d.items(), key=lambda kv: -kv[1])
+        parts = ', '.join(f'{k} {v:.0f} s ({100 * v / max(total, 1e-9):.0f} %)' for k, v in ranked)
+        print(f'  by {what}: {parts}')
+
+
+def load() -> str:
+    return '/'.join(f'{x:.1f}' for x in os.getloadavg())
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--seeds', default='0-19', help='seeds of the full study (default 0-19)')
+    ap.add_argument('--param', action='append', default=[], help='scenario override passed to every campaign')
+    ap.add_argument('--workers', type=int, help='workers of the full study (default: one per core)')
+    ap.add_argument('--speedup-seeds', default='0-3', help='seeds of the DSMC-only speed-up campaign')
+    ap.add_argument('--speedup-only', action='store_true', help='skip the full study')
+    ap.add_argument('--no-speedup', action='store_true', help='skip the 1 vs 2 worker measurement')
+    ap.add_argument('--out', help='keep the campaign folders here (default: a temporary folder)')
+    args = ap.parse_args(argv)
+    base = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix='quad_psmc-bench-'))
+    base.mkdir(parents=True, exist_ok=True)
+    print(f'benchmark_campaign: {os.cpu_count()} cores, load average {load()} -> {base}')
+    if not args.speedup_only:
+        w = warm_solvers(MODES, GAIN_SETS)
+        print(f'MPC solvers ready in {w:.1f} s (compiled or loaded from the cache; not counted)')
+        out = base / 'study'
+        wall = campaign(out, SCENARIOS, MODES, GAIN_SETS, args.seeds, args.param, args.workers)
+        print(f'full study ({SCENARIOS}; {MODES}; {GAIN_SETS}; seeds {args.seeds}'
+              f'{"; " + " ".join(args.param) if args.param else ""}): {wall:.1f} s wall '
+              f'({wall / 60:.1f} min; target <= 25 min for 20 seeds), load average now {load()}')
+        costs(out)
+    if not args.no_speedup:
+        walls = {}
+        for n in (1, 2):
+            walls[n] = campaign(base / f'dsmc-{n}w', SCENARIOS, 'dsmc', GAIN_SETS, args.speedup_seeds, args.param, n)
+        print(f'DSMC-only campaign (seeds {args.speedup_seeds}): 1 worker {walls[1]:.1f} s, '
+              f'2 workers {walls[2]:.1f} s, speed-up {walls[1] / walls[2]:.2f}x (target >= 1.7x), '
+              f'load average now {load()}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
