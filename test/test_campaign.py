@@ -22,7 +22,7 @@ from quad_psmc.campaign.runner import DivergenceGuard, first_divergence
 from quad_psmc.campaign.spec import CampaignError, apply_overrides, build_plan, parse_param, parse_seeds
 from quad_psmc.campaign.summary import bootstrap_ci, summarize
 from quad_psmc.cli.progress import Progress
-from quad_psmc.trajectories import make_trajectory
+from quad_psmc.core.trajectories import make_trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 DASK = Path(sys.executable).parent / 'dask'

@@ -22,10 +22,10 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..config import quad_params
-from .results import DONE, ResultsTable, atomic_write, code_revision, make_row
-from .runner import DIVERGENCE_LIMIT_M, run_task
-from .spec import CampaignError, Plan, RunSpec, overrides_text, write_scenario_files
+from quad_psmc.campaign.results import DONE, ResultsTable, atomic_write, code_revision, make_row
+from quad_psmc.campaign.runner import DIVERGENCE_LIMIT_M, run_task
+from quad_psmc.campaign.spec import CampaignError, Plan, RunSpec, overrides_text, write_scenario_files
+from quad_psmc.io.config import quad_params
 
 ENGINES = ('inproc', 'graph')
 CONNECT_TIMEOUT_S = 5
@@ -149,7 +149,8 @@ class Campaign:
     def task(self, spec: RunSpec) -> dict:
         t = {'run_id': spec.run_id, 'engine': self.opts.engine, 'mode': spec.mode, 'gain_set': spec.gain_set,
              'gain_set_source': self.plan.gain_sets[spec.gain_set], 'scenario': self.plan.scenario_for(spec),
-             'gains': self.plan.gains_for(spec), 'params': self.params, 'limit_m': self.opts.limit_m}
+             'gains': self.plan.gains_for(spec), 'rescue_gains': self.plan.rescue_gains(), 'params': self.params,
+             'limit_m': self.opts.limit_m}
         if self.opts.engine == 'graph':
             t.update(root=str(ROOT), run_dir=str(self.table.runs_dir / spec.run_id),
                      scenario_file=str(self.scenario_files[spec.scenario]))

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..metrics import INPUTS
-from .summary import group_rows
+from quad_psmc.analysis.metrics import INPUTS
+from quad_psmc.campaign.summary import group_rows
 
 DPI = 110
 

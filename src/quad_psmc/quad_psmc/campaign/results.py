@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..metrics import flatten
+from quad_psmc.analysis.metrics import flatten
 
 KEY_COLUMNS = ('scenario', 'mode', 'gain_set', 'seed', 'overrides')
 STATUS_COLUMNS = ('status', 'reason', 'diverged_at_s', 'wall_s', 'engine', 'code_revision')

@@ -25,14 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import topics as T
-from ..analyze import analyze_bag, metrics_from_data
-from ..bag_reader import RunData, Series, align, quaternions_to_euler, read_run
-from ..controllers import make_controller
-from ..model import quaternion_from_euler
-from ..scenario import WIND_COUPLING_KEYS
-from ..simulation import run_scenario_in_process
-from ..trajectories import make_trajectory
+from quad_psmc.analysis.analyze import analyze_bag, metrics_from_data
+from quad_psmc.controllers import make_controller
+from quad_psmc.core.model import quaternion_from_euler
+from quad_psmc.core.simulation import run_scenario_in_process
+from quad_psmc.core.step import DomainLimits
+from quad_psmc.core.trajectories import make_trajectory
+from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
+from quad_psmc.io import topics as T
+from quad_psmc.io.bag_reader import RunData, Series, align, quaternions_to_euler, read_run
+from quad_psmc.io.scenario import WIND_COUPLING_KEYS
 
 DIVERGENCE_LIMIT_M = 10.0
 #: test hook: "RUN_ID:N:FILE[,...]" kills the worker process running RUN_ID on its first N
@@ -111,22 +113,43 @@ def _pose_series(ns, pos, euler) -> Series:
     return Series(ns, np.column_stack([pos, quaternions_to_euler(q)]) if len(ns) else np.zeros((0, 6)))
 
 
-#: the controller node's status keys taken from a step's ``info``
+#: the controller node's status keys taken from a step's ``info`` (nodes/controller_node.STATUS_KEYS)
 _INFO_KEYS = ('solver_status', 'iterations', 'fallback', 'fallbacks_total', 'terminal_band_active', 'saturated')
 
 
-def _ctrl_status(ns, mode: str, compute_ms, infos) -> list:
+def _step_info(sim, infos) -> list[tuple[int, str, dict]]:
+    """(level, message, info) of each step as ``core.step.ControlStep`` produced it: a rescued step
+    is the rescue's, a safe hold has none, any other step is the law's (``infos``, one per call)."""
+    calls = iter(infos)
     out = []
-    for t, ms, info in zip(ns, compute_ms, infos):
-        values = {'mode': mode, 'compute_time_ms': float(ms), 'safe_holds': 0, 'rescues': 0}
-        values.update({k: info[k] for k in _INFO_KEYS if k in info})
-        out.append((int(t), 1 if info.get('fallback') else 0, mode, {k: _diag_str(v) for k, v in values.items()}))
+    for x, rescued, hold in zip(sim.x, sim.rescued, sim.safe_hold):
+        if rescued:
+            out.append((1, 'state outside the OCP domain: DSMC', {'fallback': 'dsmc'}))
+        elif hold:
+            called = bool(np.all(np.isfinite(x)))     # the law ran and its output was not finite
+            if called:
+                next(calls, None)
+            out.append((2, 'controller output non-finite' if called else 'non-finite state or reference', {}))
+        else:
+            info = next(calls, {})
+            out.append((1 if info.get('fallback') else 0, '', info))
+    return out
+
+
+def _ctrl_status(ns, mode: str, sim, infos) -> list:
+    """The /quad/controller/status entries the node publishes for these steps."""
+    out = []
+    holds, rescues = np.cumsum(sim.safe_hold), np.cumsum(sim.rescued)
+    for k, (t, (level, message, info)) in enumerate(zip(ns, _step_info(sim, infos))):
+        values = {'mode': mode, 'compute_time_ms': float(sim.compute_s[k]) * 1e3, 'safe_holds': int(holds[k]),
+                  'rescues': int(rescues[k])}
+        values.update({key: info[key] for key in _INFO_KEYS if key in info})
+        out.append((int(t), level, message or mode, {key: _diag_str(v) for key, v in values.items()}))
     return out
 
 
 def wind_samples(scenario: dict, n: int) -> np.ndarray:
     """The gust samples of the first ``n`` steps (the wind node's sequence: same model, seed, dt)."""
-    from ..dryden import DrydenParams, DrydenWind
     w = {k: v for k, v in scenario['wind'].items() if k not in WIND_COUPLING_KEYS}
     model = DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
     return np.array([model.step() for _ in range(n)], dtype=float).reshape(n, 6)
@@ -147,7 +170,7 @@ def sim_run_data(sim, scenario: dict, mode: str, infos, wall_s: float, stop_reas
     data.series[T.APPLIED] = Series(ns, np.asarray(sim.u_applied, float).reshape(n, 4))
     if scenario.get('wind'):
         data.series[T.WIND] = Series(ns, wind_samples(scenario, n))
-    data.ctrl_status = _ctrl_status(ns, mode, np.asarray(sim.compute_s) * 1e3, infos)
+    data.ctrl_status = _ctrl_status(ns, mode, sim, infos)
     values = {'steps': n, 'deadline_misses': 0, 'wall_time_s': wall_s,
               'speed_x_realtime': n * scenario['dt'] / wall_s if wall_s > 0 else math.inf}
     data.run_status = {'t_ns': n * dt_ns, 'level': 2 if stop_reason else 0, 'message': stop_reason or 'finished',
@@ -168,14 +191,16 @@ def run_meta(task: dict) -> dict:
 def run_inproc(task: dict) -> dict:
     s, mode = task['scenario'], task['mode']
     ctrl = InfoRecorder(make_controller(mode, task['params'], s['dt'], dict(task['gains'])))
+    # the controller node's rescue: saturated DSMC (tuned) when an MPC is handed a tumbling state
+    rescue = make_controller('dsmc', task['params'], s['dt'], dict(task['rescue_gains']))
     guard = DivergenceGuard(make_trajectory(**s['trajectory']), task.get('limit_m', DIVERGENCE_LIMIT_M))
     t0 = time.perf_counter()
-    sim = run_scenario_in_process(s, ctrl, task['params'], stop_when=guard)
+    sim = run_scenario_in_process(s, ctrl, task['params'], rescue=rescue, limits=DomainLimits(), stop_when=guard)
     wall = time.perf_counter() - t0
-    data = sim_run_data(sim, s, mode, ctrl.infos, wall, guard.reason)
+    data = sim_run_data(sim, s, mode, ctrl.infos, wall, sim.stopped)
     metrics = metrics_from_data(data, run_meta(task), params=task['params'], scenario=s)
-    if guard.reason:
-        return {'status': 'diverged', 'reason': guard.reason, 'diverged_at_s': guard.t, 'metrics': metrics}
+    if sim.stopped:
+        return {'status': 'diverged', 'reason': sim.stopped, 'diverged_at_s': guard.t, 'metrics': metrics}
     return {'status': 'finished', 'reason': '', 'diverged_at_s': None, 'metrics': metrics}
 
 

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import yaml
 
-from ..config import GAIN_SETS, ConfigError, gain_set, read_yaml
-from ..controllers import ModeUnavailable, controller_class
-from ..scenario import WIND_COUPLING_KEYS, load_scenario, scenario_path
+from quad_psmc.controllers import ModeUnavailable, controller_class
+from quad_psmc.io.config import GAIN_SETS, ConfigError, gain_set, read_yaml
+from quad_psmc.io.scenario import WIND_COUPLING_KEYS, load_scenario, scenario_path
 
 #: sections whose presence switches a disturbance on: an override below them is applied only to
 #: the scenarios that already have the section (it never adds gusts to a calm scenario)
@@ -146,6 +146,11 @@ class Plan:
     def scenario_for(self, spec: RunSpec) -> dict:
         """The resolved scenario of one run (its seed set)."""
         return dict(self.scenarios[spec.scenario].resolved, seed=int(spec.seed))
+
+    @staticmethod
+    def rescue_gains() -> dict:
+        """The controller node's rescue controller: DSMC, tuned set, saturated."""
+        return dict(gain_set('tuned', 'dsmc'), saturate=True)
 
     def gains_for(self, spec: RunSpec) -> dict:
         """The controller's gains as the controller node builds them: the gain set, then the

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..metrics import INPUTS
+from quad_psmc.analysis.metrics import INPUTS
 
 GROUP = ('scenario', 'mode', 'gain_set')
 KEY_METRICS = ('prmse_cm', 'max_position_error_m', 'armse_deg',

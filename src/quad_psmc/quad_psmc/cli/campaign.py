@@ -17,10 +17,10 @@ import signal
 import sys
 from pathlib import Path
 
-from ..campaign.engine import ENGINES, Campaign, Options
-from ..campaign.spec import CampaignError, build_plan, parse_names, parse_param, parse_seeds
-from .args import OneLineParser
-from .progress import Progress
+from quad_psmc.campaign.engine import ENGINES, Campaign, Options
+from quad_psmc.campaign.spec import CampaignError, build_plan, parse_names, parse_param, parse_seeds
+from quad_psmc.cli.args import OneLineParser
+from quad_psmc.cli.progress import Progress
 
 PROG = 'campaign'
 

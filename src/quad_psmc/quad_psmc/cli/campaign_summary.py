@@ -11,9 +11,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..campaign.results import read_csv
-from ..campaign.summary import summarize, summary_csv, summary_json, summary_markdown
-from .args import OneLineParser
+from quad_psmc.campaign.results import read_csv
+from quad_psmc.campaign.summary import summarize, summary_csv, summary_json, summary_markdown
+from quad_psmc.cli.args import OneLineParser
 
 PROG = 'campaign-summary'
 
@@ -47,7 +47,7 @@ def main(argv=None) -> int:
     (out / 'summary.md').write_text(md)
     files = []
     if not args.no_figures:
-        from ..campaign.figures import plot_all
+        from quad_psmc.campaign.figures import plot_all
         files = plot_all(rows, out / 'figures')
     sys.stdout.write(md)
     print(f"{PROG}: {len(rows)} runs in {len(summary)} groups -> {out / 'summary.md'}"
