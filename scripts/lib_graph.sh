@@ -7,6 +7,7 @@ GRAPH_NAMES=()
 GRAPH_PARAMS=("${GRAPH_PARAMS[@]}")  # NODE:NAME:=VALUE overrides, set by the caller
 GRAPH_DOMAIN_LOCK=""
 GRAPH_KILLED=0
+GRAPH_FAULT_DIR=""   # each node's last word (QUAD_PSMC_FAULT_FILE), kept off the run folder's disk
 GRAPH_WATCHDOG_S=${GRAPH_WATCHDOG_S:-2}    # a SIGSTOPped node is detected within this (+0.1 s)
 GRAPH_HEARTBEAT_S=${GRAPH_HEARTBEAT_S:-5}  # a hung plant is detected within this (+1 s)
 
@@ -77,6 +78,17 @@ graph_stop() {
 
 _graph_release_domain() {
   if [ -n "$GRAPH_DOMAIN_LOCK" ]; then rm -rf "$GRAPH_DOMAIN_LOCK"; GRAPH_DOMAIN_LOCK=""; fi
+  if [ -n "$GRAPH_FAULT_DIR" ]; then rm -rf "$GRAPH_FAULT_DIR"; GRAPH_FAULT_DIR=""; fi
+}
+
+# _graph_reason OUT NAME [PATTERN]: why a node stopped: its fault file (written even when the run
+# folder's disk is full), else the first log line matching PATTERN, else the log's last line.
+_graph_reason() {
+  local f="${GRAPH_FAULT_DIR:+$GRAPH_FAULT_DIR/$2.fault}" line=""
+  [ -n "$f" ] && [ -s "$f" ] && line=$(head -n 1 "$f" 2>/dev/null)
+  [ -z "$line" ] && [ -n "${3:-}" ] && line=$(grep -m1 -E "$3" "$1/logs/$2.log" 2>/dev/null)
+  [ -z "$line" ] && line=$(tail -n 1 "$1/logs/$2.log" 2>/dev/null)
+  echo "${line:-(no log: is the disk of the run folder full?)}"
 }
 
 graph_on_signal() {
@@ -94,10 +106,13 @@ graph_start() {
   local p; local -a extra
   # nodes stop by themselves if this script dies without cleaning up (SIGKILL)
   export QUAD_PSMC_EXIT_WITH_PARENT=1
+  # in memory (/dev/shm) if possible: a full disk under the run folder must not hide why it failed
+  GRAPH_FAULT_DIR=$(mktemp -d /dev/shm/quad_psmc-run.XXXXXX 2>/dev/null || mktemp -d 2>/dev/null || true)
   for node in "$@"; do
     extra=()
     for p in "${GRAPH_PARAMS[@]}"; do [ "${p%%:*}" = "$node" ] && extra+=(-p "${p#*:}"); done
-    ros2 run quad_psmc "$node" --ros-args --params-file "$out/params/$node.yaml" -r __node:="$node" "${extra[@]}" \
+    QUAD_PSMC_FAULT_FILE="${GRAPH_FAULT_DIR:+$GRAPH_FAULT_DIR/$node.fault}" \
+      ros2 run quad_psmc "$node" --ros-args --params-file "$out/params/$node.yaml" -r __node:="$node" "${extra[@]}" \
       > "$out/logs/$node.log" 2>&1 < /dev/null &
     GRAPH_PIDS+=($!)
     GRAPH_NAMES+=("$node")
@@ -139,18 +154,20 @@ graph_wait() {
       elif [ "$i" = "$rec_i" ]; then rec_rc=$rc
       elif [ "$rc" != 0 ] && [ -z "$plant_rc" ]; then
         # a helper node exits 0 only once the plant has announced the end of the run
-        echo "run_scenario: node '$name' exited with status $rc during the run: $(tail -n 1 "$out/logs/$name.log")" >&2
+        echo "run_scenario: node '$name' exited with status $rc during the run: $(_graph_reason "$out" "$name")" >&2
         graph_stop; return 1
       fi
     done
     if [ -n "$plant_rc" ] && [ "$plant_rc" != 0 ]; then
-      echo "run_scenario: plant failed (status $plant_rc): $(grep -m1 -E 'error' "$out/logs/plant.log" || tail -n 1 "$out/logs/plant.log")" >&2
+      echo "run_scenario: plant failed (status $plant_rc): $(_graph_reason "$out" plant error)" >&2
       # give the recorder a moment to close the bag with the fault in it
       local t=$((SECONDS + 5)); while [ -z "$rec_rc" ] && kill -0 "${GRAPH_PIDS[$rec_i]}" 2>/dev/null && [ $SECONDS -lt $t ]; do sleep 0.1; done
       graph_stop; return 1
     fi
     if [ -n "$rec_rc" ] && [ "$rec_rc" != 0 ]; then
-      echo "run_scenario: recorder failed (status $rec_rc): $(tail -n 1 "$out/logs/recorder.log")" >&2
+      local why; why=$(_graph_reason "$out" recorder 'error')
+      [ "$rec_rc" -ge 128 ] && why="killed by signal $((rec_rc - 128)); the bag is unclosed: its intact chunks are readable, \`ros2 run quad_psmc bag-recover $out/bag\` closes it"
+      echo "run_scenario: recorder failed (status $rec_rc): $why" >&2
       graph_stop; return 1
     fi
     if [ -n "$plant_rc" ] && [ -n "$rec_rc" ]; then graph_stop; return 0; fi

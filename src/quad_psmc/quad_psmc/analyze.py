@@ -1,4 +1,4 @@
-"""``ros2 run quad_psmc analyze BAG... [--json FILE] [--csv FILE] [--window T0:T1] [--plot DIR] [--quiet]``
+"""``ros2 run quad_psmc analyze BAG... [--json FILE] [--csv FILE] [--window T0:T1] [--plot DIR] [--salvage] [--quiet]``
 
 SPEC 7 metrics from bags, one comparison table for any number of them (Markdown on stdout,
 ``--csv``, ``--json``), and with ``--plot DIR`` the paper's figures (tracking per axis, inputs
@@ -8,8 +8,10 @@ Works on any bag holding the contract's topics (ours or a real ``ros2 bag record
 sqlite3). Scenario, mode, seed and gain set come from the run folder beside the bag
 (``scenario.yaml``, ``params/controller.yaml``, as run_scenario.sh leaves them), else from the
 bag itself (the mode is in /quad/controller/status). Metrics whose topics are missing are
-skipped, and the table says which and why. A damaged bag gets one line naming the file and the
-damage, and a non-zero exit status.
+skipped, and the table says which and why. A damaged bag (every CRC is checked) gets one line
+naming the file, the damage and the time range it costs, and a non-zero exit status; with
+``--salvage`` its intact part is analysed, with a warning (``damage`` in the metrics). The JSON is
+strict: a non-finite number is written as ``null`` and its key listed in ``non_finite``.
 """
 from __future__ import annotations
 
@@ -243,9 +245,9 @@ def metrics_from_data(data: RunData, meta: dict | None = None, window=None, para
     return out
 
 
-def analyze_bag(bag, window=None, params: QuadParams | None = None) -> dict:
+def analyze_bag(bag, window=None, params: QuadParams | None = None, salvage: bool = False) -> dict:
     """SPEC 7 metrics of one bag (optionally inside ``window`` = (t0, t1) s of simulation time)."""
-    return load_run(bag, window, params).metrics
+    return load_run(bag, window, params, salvage).metrics
 
 
 @dataclass
@@ -261,11 +263,16 @@ class Run:
         return run_label(self.metrics)
 
 
-def load_run(bag, window=None, params: QuadParams | None = None) -> Run:
+def load_run(bag, window=None, params: QuadParams | None = None, salvage: bool = False) -> Run:
     bag = Path(bag)
-    data = read_run(bag)
+    data = read_run(bag, salvage=salvage)
     scen = run_scenario(bag)
-    return Run(bag, metrics_from_data(data, run_metadata(bag), window, params, scen), data, scen)
+    m = metrics_from_data(data, run_metadata(bag), window, params, scen)
+    if data.damage:
+        m['damage'] = data.damage
+    if data.warnings:
+        m['warnings'] = data.warnings
+    return Run(bag, m, data, scen)
 
 
 # --- tables --------------------------------------------------------------------------------------
@@ -329,8 +336,30 @@ def _json_default(o):
     raise TypeError(type(o).__name__)
 
 
+def _finite(v, key: str, flags: list):
+    """``v`` with every non-finite number replaced by None; their keys appended to ``flags``."""
+    if isinstance(v, dict):
+        return {k: _finite(x, f'{key}.{k}' if key else str(k), flags) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite(x, f'{key}[{i}]', flags) for i, x in enumerate(v)]
+    if isinstance(v, (float, np.floating)) and not math.isfinite(v):
+        flags.append(key)
+        return None
+    return v
+
+
+def strict_row(row: dict) -> dict:
+    """A metrics dict that is valid JSON: NaN/inf -> null, listed in ``non_finite``."""
+    flags: list = []
+    out = _finite(row, '', flags)
+    if flags:
+        out['non_finite'] = flags
+    return out
+
+
 def json_text(rows: list[dict]) -> str:
-    return json.dumps(rows[0] if len(rows) == 1 else rows, indent=2, default=_json_default) + '\n'
+    rows = [strict_row(r) for r in rows]
+    return json.dumps(rows[0] if len(rows) == 1 else rows, indent=2, default=_json_default, allow_nan=False) + '\n'
 
 
 def parse_window(text: str):
@@ -351,12 +380,16 @@ def main(argv=None) -> int:
     ap.add_argument('--window', type=parse_window, metavar='T0:T1',
                     help='restrict metrics (and plots) to a time window (s)')
     ap.add_argument('--plot', metavar='DIR', help='write PNG figures of all bags, overlaid, into DIR')
+    ap.add_argument('--salvage', action='store_true',
+                    help='analyse the intact part of a damaged or truncated bag (with a warning)')
     ap.add_argument('--quiet', action='store_true', help='no table on stdout')
     args = ap.parse_args(argv)
     runs, failed = [], 0
     for bag in args.bags:
         try:
-            runs.append(load_run(bag, args.window))
+            runs.append(load_run(bag, args.window, salvage=args.salvage))
+            for w in runs[-1].data.warnings:
+                print(f'analyze: warning: {w}', file=sys.stderr)
         except BagError as exc:
             print(f'analyze: error: {exc}', file=sys.stderr)
             failed += 1

@@ -1,14 +1,19 @@
 """Reading a run's bag (MCAP or sqlite3, ours or a real ``ros2 bag record``) into aligned arrays.
 
-Uses ``rosbags`` only (no ROS install needed). The contract's fixed-layout messages (PoseStamped,
-TwistStamped, WrenchStamped, Vector3Stamped, DiagnosticArray) are parsed straight from their CDR
-bytes with ``struct`` (about 20 times faster than a generic deserialisation); anything else, or a
-message whose bytes do not fit the layout, goes through ``rosbags`` deserialisation. Any damage
-is reported as a one-line BagError naming the file and what is wrong with it.
+No ROS install needed. MCAP files are walked by :mod:`quad_psmc.io.mcap_scan`, which checks every
+CRC (chunks, data section, summary); sqlite3 bags are read with ``rosbags``. The contract's
+fixed-layout messages (PoseStamped, TwistStamped, WrenchStamped, Vector3Stamped, DiagnosticArray)
+are parsed straight from their CDR bytes with ``struct`` (about 20 times faster than a generic
+deserialisation); anything else, or a message whose bytes do not fit the layout, goes through
+``rosbags`` deserialisation. Damage is a one-line BagError naming the file, what is wrong and
+the time range it costs; with ``salvage=True`` the intact part is read and the damage becomes a
+warning (``RunData.warnings``, ``RunData.damage``).
 
 A bag may be given as its directory (with ``metadata.yaml``), as the directory of a run whose
-recorder never wrote ``metadata.yaml`` (its single ``.mcap``/``.db3`` is read), or as the storage
-file itself.
+recorder never wrote ``metadata.yaml`` (its ``.mcap`` files, or its single ``.db3``, are read), or
+as the storage file itself. An MCAP file without a footer is a damaged file when ``metadata.yaml``
+says the bag was closed, and an unclosed one (its recorder was killed) when there is no
+``metadata.yaml``: its intact chunks are read with a warning; ``bag-recover`` closes it.
 """
 from __future__ import annotations
 
@@ -19,8 +24,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from . import topics as T
+from .io import mcap_scan
+from .io.bag_repair import storage_files as mcap_files
 from .model import euler_from_quaternion
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
@@ -47,6 +55,8 @@ class RunData:
     counts: dict = field(default_factory=dict)
     types: dict = field(default_factory=dict)      # every topic in the bag -> message type
     fast_path: dict = field(default_factory=dict)  # topic -> messages parsed from raw CDR
+    warnings: list = field(default_factory=list)   # one line each: unclosed files, salvaged damage
+    damage: list = field(default_factory=list)     # salvaged damage: {file, what, offset, t0_s, t1_s}
 
     def has(self, topic: str) -> bool:
         return topic in self.series and len(self.series[topic].t_ns) > 0
@@ -181,7 +191,7 @@ def quaternions_to_euler(q: np.ndarray) -> np.ndarray:
 
 # --- locating the storage and diagnosing damage --------------------------------------------------
 def _resolve(path: Path) -> Path:
-    """What to give rosbags: the bag directory, or a lone storage file."""
+    """The bag directory, or a lone storage file."""
     if not path.exists():
         raise BagError(f'{path}: no such bag')
     if path.is_file():
@@ -199,8 +209,14 @@ def _resolve(path: Path) -> Path:
         return _resolve(path / 'bag')   # a run folder: its bag
     if not files:
         raise BagError(f'{path}: unreadable bag: no metadata.yaml and no .mcap/.db3 file in the directory')
+    if all(f.suffix == '.mcap' for f in files):
+        return path   # the split files of a bag whose recorder never wrote metadata.yaml: all of them
     raise BagError(f'{path}: unreadable bag: no metadata.yaml and {len(files)} storage files '
                    f'({", ".join(f.name for f in files)}); give one of them')
+
+
+def _load_yaml(text: str):
+    return yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
 
 
 def storage_files(path: Path) -> list[Path]:
@@ -211,35 +227,44 @@ def storage_files(path: Path) -> list[Path]:
     meta = path / 'metadata.yaml'
     if meta.is_file():
         try:
-            import yaml
-            info = (yaml.safe_load(meta.read_text()) or {}).get('rosbag2_bagfile_information') or {}
+            info = (_load_yaml(meta.read_text()) or {}).get('rosbag2_bagfile_information') or {}
             files = [path / f for f in info.get('relative_file_paths') or []]
         except Exception:  # noqa: BLE001 - diagnosed separately
             files = []
-    return files or [f for f in sorted(path.iterdir()) if f.suffix in STORAGE_SUFFIXES]
+    if files:
+        return files
+    found = [f for f in sorted(path.iterdir()) if f.suffix in STORAGE_SUFFIXES]
+    return mcap_files(path) if found and all(f.suffix == '.mcap' for f in found) else found
+
+
+def diagnose_metadata(path: Path) -> tuple[Path, str] | None:
+    """(file, what is wrong) with a bag directory's ``metadata.yaml`` or the files it lists."""
+    meta = Path(path) / 'metadata.yaml'
+    if not (Path(path).is_dir() and meta.is_file()):
+        return None
+    try:
+        info = _load_yaml(meta.read_text())
+    except yaml.YAMLError as exc:
+        where = getattr(exc, 'problem_mark', None)
+        at = f' at line {where.line + 1}' if where is not None else ''
+        return meta, f'malformed metadata.yaml (YAML error{at})'
+    if not isinstance(info, dict) or not isinstance(info.get('rosbag2_bagfile_information'), dict):
+        return meta, "metadata.yaml has no 'rosbag2_bagfile_information' mapping"
+    listed = info['rosbag2_bagfile_information'].get('relative_file_paths')
+    if not listed:
+        return meta, 'metadata.yaml lists no storage files (relative_file_paths)'
+    for f in listed:
+        if not (Path(path) / f).is_file():
+            return Path(path) / f, 'storage file listed in metadata.yaml is missing'
+    return None
 
 
 def diagnose(path: Path) -> tuple[Path, str] | None:
     """(damaged file, what is wrong with it), or None when nothing obvious is wrong."""
     path = Path(path)
-    if path.is_dir():
-        meta = path / 'metadata.yaml'
-        if meta.is_file():
-            import yaml
-            try:
-                info = yaml.safe_load(meta.read_text())
-            except yaml.YAMLError as exc:
-                where = getattr(exc, 'problem_mark', None)
-                at = f' at line {where.line + 1}' if where is not None else ''
-                return meta, f'malformed metadata.yaml (YAML error{at})'
-            if not isinstance(info, dict) or not isinstance(info.get('rosbag2_bagfile_information'), dict):
-                return meta, "metadata.yaml has no 'rosbag2_bagfile_information' mapping"
-            listed = info['rosbag2_bagfile_information'].get('relative_file_paths')
-            if not listed:
-                return meta, 'metadata.yaml lists no storage files (relative_file_paths)'
-            for f in listed:
-                if not (path / f).is_file():
-                    return path / f, 'storage file listed in metadata.yaml is missing'
+    damage = diagnose_metadata(path)
+    if damage:
+        return damage
     for f in storage_files(path):
         damage = _diagnose_file(f)
         if damage:
@@ -327,30 +352,101 @@ def _one_line(exc: BaseException) -> str:
 
 
 # --- reading ------------------------------------------------------------------------------------
-def read_run(path, topics=None) -> RunData:
+def read_run(path, topics=None, salvage: bool = False) -> RunData:
     """Every contract topic of the bag at ``path`` (or only ``topics``) as time-sorted arrays.
 
     Values: pose topics (x, y, z, phi, theta, psi); twist topics (vx, vy, vz, p, q, r); wrench
     topics (T, tau_x, tau_y, tau_z); attitude_ref (phi_d, theta_d, psi_d). Stamps are the
-    messages' header stamps (simulation time)."""
-    from rosbags.highlevel import AnyReader
+    messages' header stamps (simulation time). Damage raises BagError unless ``salvage``."""
     path = Path(path)
     target = _resolve(path)
     data = RunData(path)
     wanted = set(EXTRACT) | set(STATUS_TOPICS)
     if topics is not None:
         wanted &= set(topics)
+    files = storage_files(target)
+    if files and all(_is_mcap(f) for f in files):
+        damage = diagnose_metadata(target)
+        if damage:
+            raise BagError(f'{damage[0]}: unreadable bag: {damage[1]}')
+        _read_mcap(files, data, wanted, salvage, _closed_expected(target))
+    else:
+        _read_rosbags(target, data, wanted)
+    return data
+
+
+def _is_mcap(f: Path) -> bool:
+    if f.suffix == '.mcap':
+        return True
+    try:
+        with f.open('rb') as fh:
+            return fh.read(8) == MCAP_MAGIC
+    except OSError:
+        return False
+
+
+def _closed_expected(target: Path) -> bool:
+    """metadata.yaml is written when a bag is closed: its files must have their footers."""
+    return (target if target.is_dir() else target.parent).joinpath('metadata.yaml').is_file()
+
+
+def _read_mcap(files, data: RunData, wanted, salvage: bool, closed_expected: bool) -> None:
+    groups: dict[str, list] = {}
+    for i, f in enumerate(files):
+        try:
+            s = mcap_scan.scan(f, want=wanted.__contains__)
+        except mcap_scan.McapError as exc:
+            raise BagError(f'{f}: unreadable bag: {exc}') from None
+        for cid, ch in s.channels.items():
+            data.types.setdefault(ch.topic, s.type_of(cid))
+        _mcap_problems(f, s, data, salvage, closed_expected or i < len(files) - 1)
+        for cid, raws in s.collected.items():
+            if raws:
+                groups.setdefault(s.topic_of(cid), []).append((s.type_of(cid), raws))
+    store = []
+
+    def deserialize(raw, msgtype):
+        if not store:
+            from rosbags.typesys import Stores, get_typestore
+            store.append(get_typestore(Stores.ROS2_JAZZY))
+        return store[0].deserialize_cdr(bytes(raw), msgtype)
+    for topic, gs in groups.items():
+        data.counts[topic] = sum(len(raws) for _, raws in gs)
+        _parse_topic(deserialize, topic, gs, data)
+
+
+def _mcap_problems(f: Path, s, data: RunData, salvage: bool, must_be_closed: bool) -> None:
+    held = mcap_scan.fmt_range(s.start_ns, s.end_ns) if s.start_ns is not None else 'no message'
+    if not s.closed:
+        if must_be_closed and not salvage:
+            raise BagError(f'{f}: unreadable bag: {s.truncated}; `bag-recover` closes it, --salvage reads its '
+                           f'intact chunks ({held})')
+        if must_be_closed:
+            data.warnings.append(f'{f}: {s.truncated}; read its intact chunks only ({held})')
+        else:
+            data.warnings.append(f'{f}: unclosed (its recorder stopped without closing it): read {held} from its '
+                                 f'intact chunks; `ros2 run quad_psmc bag-recover {f.parent}` closes it')
+    for d in s.damage:
+        if not salvage:
+            raise BagError(f'{f}: unreadable bag: {mcap_scan.describe(d)} (--salvage analyses the intact part)')
+        data.warnings.append(f'{f}: {mcap_scan.describe(d)}; analysing the intact part')
+        data.damage.append({'file': str(f), 'what': d.what, 'offset': d.offset, 'lost': d.lost,
+                            't0_s': None if d.start_ns is None else d.start_ns / 1e9,
+                            't1_s': None if d.end_ns is None else d.end_ns / 1e9})
+
+
+def _read_rosbags(target: Path, data: RunData, wanted) -> None:
+    from rosbags.highlevel import AnyReader
     raws: dict[str, list] = {}
-    generic: dict[str, list] = {}
     try:
         with AnyReader([target]) as reader:
             data.types = {c.topic: c.msgtype for c in reader.connections}
             conns = [c for c in reader.connections if c.topic in wanted]
             for conn, _, raw in reader.messages(connections=conns):
-                raws.setdefault(conn.topic, []).append((conn, raw))
-            for topic, items in raws.items():
-                data.counts[topic] = len(items)
-                _parse_topic(reader, topic, items, data, generic)
+                raws.setdefault(conn.topic, {}).setdefault(conn.msgtype, []).append(raw)
+            for topic, by_type in raws.items():
+                data.counts[topic] = sum(len(v) for v in by_type.values())
+                _parse_topic(reader.deserialize, topic, list(by_type.items()), data)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises many kinds (incl. bare OverflowError) on damage
@@ -364,23 +460,24 @@ def read_run(path, topics=None) -> RunData:
         files = storage_files(target) if target.exists() else []
         name = files[0] if len(files) == 1 else target
         raise BagError(f'{name}: unreadable bag: corrupt or unsupported content ({_one_line(exc)})') from None
-    return data
 
 
-def _parse_topic(reader, topic, items, data: RunData, generic):
+def _parse_topic(deserialize, topic, groups, data: RunData):
+    """``groups``: [(msgtype, [raw, ...])] of one topic."""
     if topic in STATUS_TOPICS:
         entries = []
         fast = 0
-        for conn, raw in items:
-            try:
-                if conn.msgtype != 'diagnostic_msgs/msg/DiagnosticArray':
-                    raise _Layout('type')
-                ns, statuses = parse_diagnostic_array(raw)
-                fast += 1
-            except (_Layout, struct.error, IndexError):
-                ns, statuses = _diag_generic(reader.deserialize(raw, conn.msgtype))
-            for level, _name, message, _hw, values in statuses:
-                entries.append((ns, level, message, values))
+        for msgtype, raws in groups:
+            for raw in raws:
+                try:
+                    if msgtype != 'diagnostic_msgs/msg/DiagnosticArray':
+                        raise _Layout('type')
+                    ns, statuses = parse_diagnostic_array(raw)
+                    fast += 1
+                except (_Layout, struct.error, IndexError):
+                    ns, statuses = _diag_generic(deserialize(raw, msgtype))
+                for level, _name, message, _hw, values in statuses:
+                    entries.append((ns, level, message, values))
         data.fast_path[topic] = fast
         entries.sort(key=lambda e: e[0])
         if topic == T.CTRL_STATUS:
@@ -391,20 +488,24 @@ def _parse_topic(reader, topic, items, data: RunData, generic):
         return
     ts, vs = [], []
     fast = 0
-    for conn, raw in items:
-        layout = _LAYOUT.get(conn.msgtype)
-        try:
-            if layout is None or EXTRACT[topic] is not layout[0]:
-                raise _Layout('type')
-            ns, vals = parse_stamped(raw, layout[1])
-            if layout[2] is not None:
-                vals = tuple(vals[i] for i in layout[2])
-            fast += 1
-        except (_Layout, struct.error):
-            msg = reader.deserialize(raw, conn.msgtype)
-            ns, vals = _stamp(msg.header), EXTRACT[topic](msg)
-        ts.append(ns)
-        vs.append(vals)
+    extract = EXTRACT[topic]
+    for msgtype, raws in groups:
+        layout = _LAYOUT.get(msgtype)
+        n_doubles = layout[1] if layout is not None and extract is layout[0] else None
+        pick = layout[2] if n_doubles else None
+        for raw in raws:
+            try:
+                if n_doubles is None:
+                    raise _Layout('type')
+                ns, vals = parse_stamped(raw, n_doubles)
+                if pick is not None:
+                    vals = tuple(vals[i] for i in pick)
+                fast += 1
+            except (_Layout, struct.error):
+                msg = deserialize(raw, msgtype)
+                ns, vals = _stamp(msg.header), extract(msg)
+            ts.append(ns)
+            vs.append(vals)
     data.fast_path[topic] = fast
     t = np.asarray(ts, dtype=np.int64)
     v = np.asarray(vs, dtype=float).reshape(len(ts), -1)

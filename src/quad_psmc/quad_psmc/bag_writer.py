@@ -1,146 +1,381 @@
-"""A rosbag2 writer that never loses more than one segment: no ROS, rosbags only.
+"""A rosbag2 bag as ``ros2 bag record`` (Jazzy, MCAP storage) writes it, safe against a killed
+recorder and a full disk. No ROS.
 
-The bag is a standard multi-file rosbag2 bag (``bag_0.mcap``, ``bag_1.mcap``, ... and one
-``metadata.yaml``), as ``ros2 bag record --max-bag-duration`` writes. Each file is written by a
-``rosbags`` Writer in a hidden folder and moved into the bag when it is closed, and
-``metadata.yaml`` is rewritten (atomically) after every closed file. A recorder killed at any
-moment (SIGKILL) therefore leaves a readable bag holding every closed segment; only the open one
-(at most ``segment_s`` of simulated time) is lost, left behind as ``.open_<i>/``.
+One MCAP file per run (``bag_0.mcap``; split only by size, ``max_bag_size``, into ``bag_1.mcap``
+... each time-ordered after the previous), written with the official ``mcap`` writer: chunked,
+CRCs on every chunk, on the data section and on the summary, optional zstd or lz4 chunk
+compression, profile ``ros2``, schemas ``ros2msg`` with their full definitions, channel metadata
+``offered_qos_profiles`` and ``topic_type_hash``, a ``rosbag2`` metadata record per file and at
+the end ``metadata.yaml`` version 9 (see :mod:`quad_psmc.io.rosbag2_meta`).
+
+Time order: the log time of a message is its header stamp (simulation time). Messages that come
+in ahead of others (trajectory and wind publish 50 steps ahead) wait in a small heap until every
+``expected`` topic has passed their stamp, so log times never decrease in the file. A topic that
+falls more than ``buffer_s`` behind no longer holds the others back; its late messages are logged
+at the current log time (their header stamps are untouched) and counted in ``late``.
+
+Crash safety: a chunk is written as soon as it spans ``flush_s`` of log time (or holds
+``chunk_bytes``), straight to the file descriptor, so a recorder killed with SIGKILL loses only
+the open chunk and the heap; the file is then unclosed (no summary) but every chunk in it is
+intact: the analyser reads it, ``bag-recover`` closes it. ``durable_ns`` is the stamp up to which
+every expected topic is on disk (what the recorder reports to the plant).
+
+Write errors (a full disk): the writer stops, cuts the partly written chunk off, closes the file
+(summary from the intact chunks) if there is room, and ``error`` says what happened, e.g.
+``no space left on device while writing bag_0.mcap; bag holds 0.00-2.61 s``.
 """
 from __future__ import annotations
 
+import heapq
 import os
-import shutil
 from pathlib import Path
 
-import yaml
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.interfaces import ConnectionExtRosbag2
-from rosbags.rosbag2.metadata import dump_qos_v8
-from rosbags.typesys import Stores, get_typestore
+from .io import bag_repair, mcap_scan
+from .io.rosbag2_meta import FileInfo, TopicInfo, bag_metadata, qos_yaml, serialized_metadata
 
-STORAGE = {'mcap': (StoragePlugin.MCAP, '.mcap'), 'sqlite3': (StoragePlugin.SQLITE3, '.db3')}
-_Dumper = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+STORAGE = {'mcap': '.mcap', 'sqlite3': '.db3'}
+COMPRESSION = ('none', 'zstd', 'lz4')
+LIBRARY = 'quad_psmc recorder (mcap-python)'
 
 
-class _SegmentWriter(Writer):
-    """rosbags' Writer whose close() returns the file's metadata instead of writing it.
-
-    rosbags dumps the metadata twice with ruamel.yaml per file (about 40 ms); a segment needs it
-    once, in memory, and the bag's merged metadata.yaml is written by us with libyaml. The
-    metadata is the same dict rosbags builds (rosbags 0.11, storage version 8).
-    """
-
-    def close(self) -> dict:
-        duration = max(0, self.max_timestamp - self.min_timestamp)
-        count = sum(self.counts.values())
-        info = {
-            'version': self.version,
-            'storage_identifier': self.storage_plugin.name.lower(),
-            'relative_file_paths': [self.storage.path.name],
-            'duration': {'nanoseconds': duration},
-            'starting_time': {'nanoseconds_since_epoch': self.min_timestamp},
-            'message_count': count,
-            'topics_with_message_count': [
-                {'topic_metadata': {'name': x.topic, 'type': x.msgtype,
-                                    'serialization_format': x.ext.serialization_format,
-                                    'offered_qos_profiles': dump_qos_v8(x.ext.offered_qos_profiles),
-                                    'type_description_hash': x.digest},
-                 'message_count': self.counts[x.id]}
-                for x in self.connections if isinstance(x.ext, ConnectionExtRosbag2)],
-            'compression_format': '',
-            'compression_mode': '',
-            'files': [{'path': self.storage.path.name, 'starting_time': {'nanoseconds_since_epoch': self.min_timestamp},
-                       'duration': {'nanoseconds': duration}, 'message_count': count}],
-            'custom_data': None,
-            'ros_distro': 'jazzy',
-        }
-        self.storage.close(self.version, yaml.dump(info, Dumper=_Dumper, default_flow_style=False).strip())
-        self.storage = None
-        return info
+def compression_available(name: str) -> bool:
+    """Whether chunk compression ``name`` can be written with the installed packages."""
+    if name == 'none':
+        return True
+    try:
+        __import__({'zstd': 'zstandard', 'lz4': 'lz4.frame'}[name])
+    except ImportError:
+        return False
+    return True
 
 
-class SegmentedBagWriter:
-    def __init__(self, path, topics: dict, storage: str = 'mcap', segment_ns: int = 1_000_000_000):
-        if storage not in STORAGE:
-            raise ValueError(f"storage must be one of {', '.join(STORAGE)}, got '{storage}'")
-        if segment_ns <= 0:
-            raise ValueError('segment length must be > 0')
-        self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=False)
-        self.topics = dict(topics)           # topic -> msgtype
-        self.plugin, self.ext = STORAGE[storage]
-        self.storage = storage
-        self.segment_ns = int(segment_ns)
-        self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        self.index = 0
-        self.writer = None
-        self.conns = {}
-        self.closed_meta: list[dict] = []    # per closed file: its own metadata
-        self.counts = dict.fromkeys(self.topics, 0)
-        self._open()
+def _typestore():
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS2_JAZZY)
 
-    # -- segments ---------------------------------------------------------------------------------
-    def _open(self):
-        tmp = self.path / f'.open_{self.index}'
-        self.writer = _SegmentWriter(tmp, version=8, storage_plugin=self.plugin)
-        self.writer.open()
-        self.conns = {t: self.writer.add_connection(t, mt, typestore=self.typestore) for t, mt in self.topics.items()}
 
-    def _close_segment(self):
-        tmp = self.path / f'.open_{self.index}'
-        meta = self.writer.close()
-        self.writer = None
-        src = tmp / meta['relative_file_paths'][0]
-        name = f'bag_{self.index}{self.ext}'
-        os.replace(src, self.path / name)
-        shutil.rmtree(tmp)
-        meta['files'][0]['path'] = name
-        meta['relative_file_paths'] = [name]
-        self.closed_meta.append(meta)
-        self._write_metadata()
-        self.index += 1
+class _FdStream:
+    """The file the mcap writer writes through: every write goes to the OS at once (no user-space
+    buffer a SIGKILL could lose), and ``offset`` counts only bytes the OS accepted."""
 
-    def _write_metadata(self):
-        metas = [m for m in self.closed_meta if m['message_count'] > 0] or self.closed_meta[:1]
-        starts = [m['starting_time']['nanoseconds_since_epoch'] for m in metas]
-        ends = [m['starting_time']['nanoseconds_since_epoch'] + m['duration']['nanoseconds'] for m in metas]
-        topics = {}
-        for m in self.closed_meta:
-            for t in m['topics_with_message_count']:
-                name = t['topic_metadata']['name']
-                entry = topics.setdefault(name, {'message_count': 0, 'topic_metadata': t['topic_metadata']})
-                entry['message_count'] += t['message_count']
-        info = dict(self.closed_meta[0])
-        info.update({
-            'starting_time': {'nanoseconds_since_epoch': min(starts)},
-            'duration': {'nanoseconds': max(ends) - min(starts)},
-            'message_count': sum(m['message_count'] for m in self.closed_meta),
-            'topics_with_message_count': list(topics.values()),
-            'relative_file_paths': [m['relative_file_paths'][0] for m in self.closed_meta],
-            'files': [m['files'][0] for m in self.closed_meta],
-            'ros_distro': 'jazzy',
-        })
-        tmp = self.path / '.metadata.yaml.tmp'
-        tmp.write_text(yaml.dump({'rosbag2_bagfile_information': info}, Dumper=_Dumper, sort_keys=False))
-        os.replace(tmp, self.path / 'metadata.yaml')
+    def __init__(self, path: Path):
+        self.path = path
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        self.offset = 0
 
-    # -- writing ----------------------------------------------------------------------------------
-    def write(self, topic: str, ns: int, data) -> None:
-        self.writer.write(self.conns[topic], ns, data)
-        self.counts[topic] += 1
+    def write(self, data) -> int:
+        mv = memoryview(data).cast('B')
+        while mv:
+            n = os.write(self.fd, mv)
+            self.offset += n
+            mv = mv[n:]
+        return len(data)
 
-    def advance(self, watermark_ns: int) -> None:
-        """All step data up to ``watermark_ns`` is in: close the segment once past its end."""
-        if watermark_ns >= (self.index + 1) * self.segment_ns:
-            self._close_segment()
-            self._open()
+    def tell(self) -> int:
+        return self.offset
+
+    def flush(self) -> None:
+        pass
 
     def close(self) -> None:
-        if self.writer is not None:
-            self._close_segment()
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
 
 
-def open_segments(path) -> list[Path]:
-    """Segments a killed writer left open (lost data), for the analyser to report."""
-    return sorted(Path(path).glob('.open_*'))
+class _McapFile:
+    """One storage file of the bag."""
+
+    def __init__(self, path: Path, compression: str, typestore):
+        from mcap.writer import CompressionType, Writer
+        self.path = path
+        self.stream = _FdStream(path)
+        comp = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4}[compression]
+        # chunks are cut by the BagWriter (by log time), never by the mcap writer's size check
+        self.writer = Writer(self.stream, chunk_size=1 << 62, compression=comp, enable_crcs=True,
+                             enable_data_crcs=True)
+        self.writer.start(profile='ros2', library=LIBRARY)
+        self.typestore = typestore
+        self.schemas: dict[str, int] = {}
+        self.channels: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+        self.start_ns: int | None = None
+        self.end_ns: int | None = None
+        self.good = self.stream.offset     # end of the last complete write (header, chunk, ...)
+
+    def channel(self, t: TopicInfo) -> int:
+        if t.type not in self.schemas:
+            try:
+                text, _ = self.typestore.generate_msgdef(t.type, ros_version=2)
+                enc, data = 'ros2msg', text.encode()
+            except Exception:  # noqa: BLE001 - a type the store does not know: schemaless, as rosbag2 does
+                enc, data = '', b''
+            self.schemas[t.type] = self.writer.register_schema(t.type, enc, data)
+        cid = self.writer.register_channel(t.name, t.serialization_format, self.schemas[t.type],
+                                           {'offered_qos_profiles': qos_yaml(t.qos), 'topic_type_hash': t.type_hash})
+        self.channels[t.name] = cid
+        self.counts.setdefault(t.name, 0)
+        return cid
+
+    def add(self, topic: str, cid: int, log_ns: int, data, stamp_ns: int) -> None:
+        self.writer.add_message(cid, log_ns, data, stamp_ns)
+        self.counts[topic] += 1
+        if self.start_ns is None:
+            self.start_ns = log_ns
+        self.end_ns = log_ns
+
+    def flush(self) -> None:
+        self.writer.flush()
+        self.good = self.stream.offset
+
+    def info(self) -> FileInfo:
+        return FileInfo(self.path.name, self.start_ns or 0, self.end_ns or 0, sum(self.counts.values()),
+                        dict(self.counts))
+
+    def finish(self, bag_info: dict) -> None:
+        self.writer.add_metadata('rosbag2', {'serialized_metadata': serialized_metadata(bag_info)})
+        self.writer.finish()
+        self.stream.close()
+
+    def abandon(self) -> None:
+        """After a write error: cut what was partly written, then close the file if there is room."""
+        try:
+            os.ftruncate(self.stream.fd, self.good)
+        except OSError:
+            pass
+        self.stream.close()
+        try:
+            mcap_scan.close_in_place(self.path)
+        except (OSError, mcap_scan.McapError):
+            pass   # left unclosed: readable as it is, bag-recover closes it once there is room
+
+
+class BagWriter:
+    """Time-ordered, chunk-flushed rosbag2 bag (see the module docstring).
+
+    ``topics`` maps topic -> message type; ``add_topic`` may refine a topic's offered QoS and type
+    hash before its first message (the recorder does so once it has seen the publisher)."""
+
+    def __init__(self, path, topics: dict, *, storage: str = 'mcap', compression: str = 'none',
+                 expected=None, flush_s: float = 0.2, chunk_bytes: int = 4 << 20, max_bag_size: int = 0,
+                 buffer_s: float = 1.0):
+        if storage not in STORAGE:
+            raise ValueError(f"storage must be one of {', '.join(STORAGE)}, got '{storage}'")
+        if compression not in COMPRESSION:
+            raise ValueError(f"compression must be one of {', '.join(COMPRESSION)}, got '{compression}'")
+        if not compression_available(compression):
+            raise ValueError(f"compression '{compression}' needs a package that is not installed")
+        if storage == 'sqlite3' and compression != 'none':
+            raise ValueError('chunk compression is an MCAP feature (storage sqlite3 takes none)')
+        if flush_s <= 0 or buffer_s <= 0 or chunk_bytes <= 0 or max_bag_size < 0:
+            raise ValueError('flush_s, buffer_s and chunk_bytes must be > 0, max_bag_size >= 0')
+        self.path = Path(path)
+        self.path.mkdir(parents=True, exist_ok=False)
+        self.storage, self.compression = storage, compression
+        self.typestore = _typestore()
+        self.topics = {name: TopicInfo(name, typ, type_hash=self._hash(typ)) for name, typ in topics.items()}
+        self.flush_ns, self.buffer_ns = int(flush_s * 1e9), int(buffer_s * 1e9)
+        self.chunk_bytes, self.max_bag_size = int(chunk_bytes), int(max_bag_size)
+        self._last = dict.fromkeys(expected if expected is not None else self.topics, -1)
+        self._heap: list = []
+        self._seq = 0
+        self._max_ns = -1
+        self._log_ns = -1                 # log time of the last message handed to the file
+        self._chunk_start: int | None = None
+        self._chunk_size = 0
+        self.durable_ns = -1
+        self.counts = dict.fromkeys(self.topics, 0)
+        self.late = 0
+        self.dropped = 0
+        self.error: str | None = None
+        self.closed_files: list[FileInfo] = []
+        self.file = None
+        self._sqlite = None
+        self._open()
+
+    def _hash(self, typ: str) -> str:
+        try:
+            return self.typestore.hash_rihs01(typ)
+        except Exception:  # noqa: BLE001 - unknown to the store
+            return ''
+
+    def add_topic(self, name: str, msgtype: str, qos=None, type_hash: str | None = None) -> None:
+        t = self.topics.get(name) or TopicInfo(name, msgtype, type_hash=self._hash(msgtype))
+        if qos is not None:
+            t.qos = list(qos)
+        if type_hash:
+            t.type_hash = type_hash
+        self.topics[name] = t
+        self.counts.setdefault(name, 0)
+
+    # -- files -------------------------------------------------------------------------------------
+    def _open(self) -> None:
+        name = f'{self.path.name}_{len(self.closed_files)}{STORAGE[self.storage]}'
+        if self.storage == 'mcap':
+            self.file = _McapFile(self.path / name, self.compression, self.typestore)
+        else:
+            self.file = _SqliteFile(self.path, self.typestore)
+
+    def _roll(self) -> None:
+        """Size split: close this file (time-ordered before the next one) and open the next."""
+        self.closed_files.append(self.file.info())
+        self.file.finish(self._metadata())
+        self._open()
+
+    def _metadata(self, extra: FileInfo | None = None) -> dict:
+        files = self.closed_files + ([extra] if extra else [])
+        return bag_metadata(list(self.topics.values()), files, self.storage)
+
+    # -- writing -----------------------------------------------------------------------------------
+    def write(self, topic: str, ns: int, data) -> None:
+        """Take one serialized message stamped ``ns``; it reaches the file in stamp order."""
+        if self.error is not None:
+            self.dropped += 1
+            return
+        heapq.heappush(self._heap, (ns, self._seq, topic, data))
+        self._seq += 1
+        last = self._last
+        if topic in last and ns > last[topic]:
+            last[topic] = ns
+        if ns > self._max_ns:
+            self._max_ns = ns
+        self._release(min(last.values()) if last else ns + 1)
+
+    def _release(self, low: int) -> None:
+        heap = self._heap
+        upto = max(low, self._max_ns - self.buffer_ns)
+        if not heap or heap[0][0] >= upto:
+            return
+        try:
+            while heap and heap[0][0] < upto:
+                ns, _, topic, data = heapq.heappop(heap)
+                self._emit(topic, ns, data)
+            if self._chunk_start is not None and (self._log_ns - self._chunk_start >= self.flush_ns
+                                                  or self._chunk_size >= self.chunk_bytes):
+                self._flush(low)
+        except OSError as exc:
+            self._fail(exc)
+
+    def _emit(self, topic: str, ns: int, data) -> None:
+        if ns < self._log_ns:
+            self.late += 1
+        log = ns if ns > self._log_ns else self._log_ns
+        self._log_ns = log
+        f = self.file
+        cid = f.channels.get(topic)
+        if cid is None:
+            if topic not in self.topics:
+                raise KeyError(f"topic '{topic}' was not added to the bag")
+            cid = f.channel(self.topics[topic])
+        f.add(topic, cid, log, data, ns)
+        self.counts[topic] += 1
+        if self._chunk_start is None:
+            self._chunk_start = log
+        self._chunk_size += len(data) + 31
+
+    def _flush(self, low: int) -> None:
+        self.file.flush()
+        self._chunk_start, self._chunk_size = None, 0
+        self.durable_ns = max(self.durable_ns, min(self._log_ns, low - 1))
+        if self.max_bag_size and self.storage == 'mcap' and self.file.stream.offset >= self.max_bag_size:
+            self._roll()
+
+    def close(self) -> None:
+        """Write everything still held, close the last file and write ``metadata.yaml``."""
+        if self.file is None:
+            return
+        try:
+            if self.error is None:
+                while self._heap:
+                    ns, _, topic, data = heapq.heappop(self._heap)
+                    self._emit(topic, ns, data)
+                self.file.flush()
+                self.durable_ns = max(self.durable_ns, self._log_ns)
+                info = self.file.info()
+                self.file.finish(self._metadata(info))
+                self.closed_files.append(info)
+                self.file = None
+                self._write_metadata()
+        except OSError as exc:
+            self._fail(exc)
+        self.file = None
+
+    def _write_metadata(self) -> None:
+        if self.storage == 'mcap':   # (rosbags wrote the sqlite3 bag's, version 9)
+            bag_repair.write_metadata(self.path, self._metadata())
+
+    # -- errors ------------------------------------------------------------------------------------
+    def held_range(self) -> tuple[int, int] | None:
+        """Log-time range of what the bag holds on disk."""
+        starts = [f.start_ns for f in self.closed_files if f.message_count]
+        if self.file is not None and getattr(self.file, 'start_ns', None) is not None:
+            starts.append(self.file.start_ns)
+        if not starts or self.durable_ns < 0:
+            return None
+        return min(starts), self.durable_ns
+
+    def _fail(self, exc: OSError) -> None:
+        f = self.file
+        name = f.path.name if f is not None else self.path.name
+        what = (exc.strerror or type(exc).__name__).lower() if isinstance(exc, OSError) else str(exc)
+        held = self.held_range()
+        holds = f'bag holds {mcap_scan.fmt_range(*held)}' if held else 'bag holds no message'
+        self.error = f'{what} while writing {name}; {holds}'
+        self.dropped += len(self._heap)
+        self._heap.clear()
+        if f is not None and self.storage == 'mcap':
+            f.abandon()
+        self.file = None
+        try:
+            if self.storage == 'mcap':
+                self._write_metadata_after_failure()
+        except OSError:
+            pass
+
+    def _write_metadata_after_failure(self) -> None:
+        files = bag_repair.storage_files(self.path)
+        if files:
+            bag_repair.write_metadata(self.path, bag_repair.metadata_from_files(files))
+
+
+class _SqliteFile:
+    """storage sqlite3: rosbags' writer (version 9 metadata; committed at close, so a killed
+    recorder loses the whole file; MCAP is the crash-safe storage)."""
+
+    def __init__(self, path: Path, typestore):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        self.path = path / f'{path.name}.db3'
+        path.rmdir()   # rosbags creates the directory itself
+        self.w = Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3)
+        self.w.open()
+        self.typestore = typestore
+        self.channels: dict = {}
+        self.counts: dict = {}
+        self.start_ns = None
+        self.end_ns = None
+        self.stream = None
+
+    def channel(self, t: TopicInfo):
+        from rosbags.rosbag2.metadata import parse_qos
+        conn = self.w.add_connection(t.name, t.type, typestore=self.typestore,
+                                     serialization_format=t.serialization_format,
+                                     offered_qos_profiles=parse_qos(t.qos) if t.qos else ())
+        self.channels[t.name] = conn
+        self.counts.setdefault(t.name, 0)
+        return conn
+
+    def add(self, topic, conn, log_ns, data, stamp_ns):
+        self.w.write(conn, log_ns, bytes(data))
+        self.counts[topic] += 1
+        self.start_ns = log_ns if self.start_ns is None else self.start_ns
+        self.end_ns = log_ns
+
+    def flush(self):
+        pass
+
+    def info(self) -> FileInfo:
+        return FileInfo(self.path.name, self.start_ns or 0, self.end_ns or 0, sum(self.counts.values()),
+                        dict(self.counts))
+
+    def finish(self, bag_info):
+        self.w.close()

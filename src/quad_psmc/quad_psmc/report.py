@@ -616,7 +616,7 @@ def _git_rev(root: Path) -> str:
 
 def build(runs_dir: Path, out: Path, quick: bool = False, log=print) -> Path:
     """Analyse the runs of ``runs_dir/index.tsv``; write ``out``/REPORT.md, figures/, metrics.json."""
-    from .analyze import load_run
+    from .analyze import load_run, strict_row
     from .bag_reader import BagError
     from .plots import plot_runs
     runs_dir, out = Path(runs_dir), Path(out)
@@ -656,7 +656,8 @@ def build(runs_dir: Path, out: Path, quick: bool = False, log=print) -> Path:
                 figures[(scen, g)] = [f.relative_to(out).as_posix() for f in files]
                 log(f'figures: {scen} ({g}): {len(files)} files')
     claims = {g: evaluate_claims(metrics, g) for g in gain_sets}
-    (out / 'metrics.json').write_text(json.dumps({'runs': metrics, 'claims': claims}, indent=1, default=str) + '\n')
+    doc = strict_row({'runs': metrics, 'claims': claims})   # strict JSON: NaN/inf -> null (listed)
+    (out / 'metrics.json').write_text(json.dumps(doc, indent=1, default=str, allow_nan=False) + '\n')
     notes = (runs_dir / 'notes.txt').read_text().strip().splitlines() if (runs_dir / 'notes.txt').is_file() else []
     text = report_markdown(metrics, claims, figures, index, notes, quick=quick, root=Path(__file__).resolve())
     report = out / 'REPORT.md'
@@ -771,6 +772,7 @@ def watch(bag_dir: Path, total_s: float, pid: int, label: str = '', interval: fl
     """Print the simulated time a run has recorded (from its growing MCAP) until process ``pid``
     exits. On a terminal one updating line; otherwise a line every 15 s."""
     from .bag_reader import McapProgress
+    from .io.bag_repair import storage_files
     stream = stream or sys.stdout
     tty = stream.isatty()
     prog = None
@@ -778,10 +780,9 @@ def watch(bag_dir: Path, total_s: float, pid: int, label: str = '', interval: fl
     last_print = 0.0
     shown = False
     while _alive(pid):
-        if prog is None:
-            files = sorted(Path(bag_dir).glob('*.mcap')) if Path(bag_dir).is_dir() else []
-            if files:
-                prog = McapProgress(files[0])
+        files = storage_files(Path(bag_dir)) if Path(bag_dir).is_dir() else []
+        if files and (prog is None or prog.path != files[-1]):
+            prog = McapProgress(files[-1])    # the file being written (split by size: the newest)
         ns = prog.poll() if prog else None
         now = time.monotonic()
         sim = (ns or 0) / 1e9

@@ -5,6 +5,7 @@ Everything ROS-specific that more than one node needs lives here, so the nodes s
 from __future__ import annotations
 
 import array
+import importlib
 import json
 import math
 import os
@@ -63,6 +64,12 @@ def raw_stamp_ns(data: bytes) -> int:
 
 
 # --- conversions ----------------------------------------------------------------------------------
+def message_class(msgtype: str):
+    """The rclpy message class of ``pkg/msg/Name``."""
+    pkg, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)
+
+
 def make_clock(ns: int) -> Clock:
     m = Clock()
     set_stamp(m.clock, ns)
@@ -185,6 +192,18 @@ def make_executor():
         return rclpy.executors.SingleThreadedExecutor()
 
 
+def report_fault(line: str) -> None:
+    """Also write a node's last word to ``$QUAD_PSMC_FAULT_FILE`` (run_scenario.sh keeps it off
+    the run folder, so the reason survives a full disk under the logs); best effort."""
+    path = os.environ.get('QUAD_PSMC_FAULT_FILE')
+    if path:
+        try:
+            with open(path, 'w') as f:
+                f.write(line + '\n')
+        except OSError:
+            pass
+
+
 class FatalNodeError(RuntimeError):
     """Stops a node with a one-line message and a non-zero exit code."""
 
@@ -210,6 +229,14 @@ def stop_requested():
     if _STOP['signal'] is None and _PARENT is not None and os.getppid() != _PARENT:
         _STOP['signal'] = 'parent exited'
     return _STOP['signal']
+
+
+def _say(line: str) -> None:
+    report_fault(line)
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except OSError:   # stderr on a full disk
+        pass
 
 
 def run_node(factory, prog: str, args=None) -> int:
@@ -238,18 +265,17 @@ def run_node(factory, prog: str, args=None) -> int:
                 executor.spin_once(timeout_sec=0.1)
         code = getattr(node, 'exit_code', 0)
     except (ConfigError, ValueError, ParameterException, InvalidParameterTypeException) as exc:
-        print(f'{prog}: error: {exc}', file=sys.stderr)
+        _say(f'{prog}: error: {exc}')
         code = 2
     except FatalNodeError as exc:
-        print(f'{prog}: error: {exc}', file=sys.stderr)
+        _say(f'{prog}: error: {exc}')
         code = exc.code
     except (KeyboardInterrupt, ExternalShutdownException):
         code = getattr(node, 'exit_code', 0) if node is not None else 0
     except Exception as exc:  # a bug: one line by default, the traceback with QUAD_PSMC_DEBUG=1
         if os.environ.get('QUAD_PSMC_DEBUG'):
             traceback.print_exc()
-        print(f'{prog}: internal error: {type(exc).__name__}: {exc} (QUAD_PSMC_DEBUG=1 shows the traceback)',
-              file=sys.stderr)
+        _say(f'{prog}: internal error: {type(exc).__name__}: {exc} (QUAD_PSMC_DEBUG=1 shows the traceback)')
         code = 70
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the clean-up short

@@ -31,3 +31,15 @@ BAG_TOPICS = {
     CTRL_STATUS: 'diagnostic_msgs/msg/DiagnosticArray',
     RUN_STATUS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
+
+#: The QoS every contract publisher offers (ros_interface.STEP_QOS / LATCHED_QOS), as plain data:
+#: what a bag records as ``offered_qos_profiles`` where DDS discovery cannot tell (history, depth).
+STEP_QOS_DEPTH = 500
+LATCHED_QOS_DEPTH = 20
+LATCHED_TOPICS = (RUN_STATUS, READY)
+
+
+def contract_qos(topic: str) -> dict:
+    """history, depth, reliability, durability of the contract's publisher of ``topic``."""
+    depth = LATCHED_QOS_DEPTH if topic in LATCHED_TOPICS else STEP_QOS_DEPTH
+    return {'history': 'keep_last', 'depth': depth, 'reliability': 'reliable', 'durability': 'transient_local'}

@@ -149,8 +149,11 @@ class PlantNode(Node):
         now = time.monotonic()
         if self.heartbeat and now - self._beat_at > 0.5:
             self._beat_at = now
-            with open(self.heartbeat, 'w') as f:
-                f.write(f'{time.time():.3f}\n')
+            try:
+                with open(self.heartbeat, 'w') as f:
+                    f.write(f'{time.time():.3f}\n')
+            except OSError:   # a full disk: the file's mtime is the beat; the recorder names the error
+                pass
 
     # -- the run ------------------------------------------------------------------------------------
     def _wait_for_graph(self, executor):

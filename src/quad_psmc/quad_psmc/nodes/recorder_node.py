@@ -1,12 +1,15 @@
-"""Recorder node: writes every topic of the contract to a rosbag2 bag (MCAP or sqlite3) with rosbags.
+"""Recorder node: every topic of the contract into one rosbag2 bag, as ``ros2 bag record`` does.
 
-Messages are taken raw (no deserialization) and written with their own header stamp, i.e.
-simulation time, as the bag timestamp. The recorder tells the plant on /sil/recorder/progress
-the last step it holds completely (every step topic has reached it), which bounds how far the
-plant may run ahead, so a slow disk can never make the bag lose samples. The bag is split into
-closed files of ``segment_s`` simulated seconds (``bag_0.mcap``, ...; see bag_writer.py), so a
-recorder killed with SIGKILL loses at most the open segment. On the plant's final run status
-(or SIGINT/SIGTERM) it closes the bag, readable by ``ros2 bag info``.
+Messages are taken raw (``raw=True``: the serialized bytes, never deserialized) and logged at
+their header stamp (simulation time), time-ordered (see bag_writer.py: one chunked, CRC-checked
+MCAP per run, split only by size; ``metadata.yaml`` version 9 with each topic's offered QoS and
+type hash, read from its publisher when the first message comes). The recorder tells the plant on
+/sil/recorder/progress the last step whose messages are all on disk, which bounds how far the
+plant may run ahead (``recorder_window``): a SIGKILL of the recorder loses at most that, plus the
+open chunk (``flush_s``). A write error (a full disk) ends the recording: the reason, e.g. ``no
+space left on device while writing bag_0.mcap; bag holds 0.00-2.61 s``, goes to the progress
+topic, stderr and the run script's fault file, and the node exits 1 with what it could close. On
+the plant's final run status (or SIGINT/SIGTERM) it closes the bag.
 """
 from __future__ import annotations
 
@@ -20,7 +23,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from .. import ros_interface as ri
-from ..bag_writer import STORAGE, SegmentedBagWriter
+from ..bag_writer import COMPRESSION, STORAGE, BagWriter, compression_available
+from ..io.rosbag2_meta import qos_profile
+from ..topics import contract_qos
 
 #: Topics that carry one message per step; the progress watermark is the minimum over them.
 STEP_TOPICS = (ri.POSE, ri.TWIST, ri.REF_POSE, ri.CMD, ri.ATT_REF, ri.APPLIED, ri.CTRL_STATUS)
@@ -29,10 +34,23 @@ RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityP
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def _msg_class(msgtype: str):
-    pkg, _, name = msgtype.split('/')
-    import importlib
-    return getattr(importlib.import_module(f'{pkg}.msg'), name)
+def offered_qos(topic: str, infos) -> list[dict]:
+    """The publishers' offered QoS of ``topic`` in rosbag2's form, one profile per publisher, as
+    ``ros2 bag record`` stores them. DDS discovery does not carry history and depth (rmw reports
+    'unknown', 0); for the contract's topics they are filled in with what our publishers declare
+    (topics.contract_qos), so that a replay offers the same depth."""
+    known = contract_qos(topic)
+    out = []
+    for info in infos:
+        q = info.qos_profile
+        p = qos_profile(int(q.history), q.depth, int(q.reliability), int(q.durability), q.deadline.nanoseconds,
+                        q.lifespan.nanoseconds, int(q.liveliness), q.liveliness_lease_duration.nanoseconds,
+                        q.avoid_ros_namespace_conventions)
+        if p['history'] == 'unknown' and (p['reliability'], p['durability']) == (known['reliability'],
+                                                                               known['durability']):
+            p['history'], p['depth'] = known['history'], known['depth']
+        out.append(p)
+    return out
 
 
 class RecorderNode(Node):
@@ -41,6 +59,7 @@ class RecorderNode(Node):
         d = ri.describe
         self.declare_parameter('output', 'bags/run/bag', d('bag directory to create', read_only=True))
         self.declare_parameter('storage', 'mcap', d('storage plugin: mcap | sqlite3', read_only=True))
+        self.declare_parameter('compression', 'none', d('MCAP chunk compression: none | zstd | lz4', read_only=True))
         self.declare_parameter('overwrite', False, d('replace an existing bag directory', read_only=True))
         self.declare_parameter('topics', list(ri.BAG_TOPICS), d('topics to record', read_only=True))
         self.declare_parameter('require', ['all'],
@@ -48,12 +67,19 @@ class RecorderNode(Node):
                                  'every recorded topic but the run status', read_only=True))
         self.declare_parameter('progress_every', 10, d('steps between progress messages', 1, 1000, integer=True))
         self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
-        self.declare_parameter('segment_s', 0.5, d('simulated seconds per bag file (the most a crash can lose)',
-                                                   0.1, 3600.0, read_only=True))
+        self.declare_parameter('flush_s', 0.2, d('simulated seconds per chunk (the most a SIGKILL loses besides the '
+                                                 "plant's lead); keep below the plant's recorder_window",
+                                                 0.01, 0.4, read_only=True))
+        self.declare_parameter('max_bag_size', 0, d('split into a new file past this many bytes (0: never)',
+                                                    0, 2**62, integer=True, read_only=True))
         g = self.get_parameter
-        storage = g('storage').value
+        storage, compression = g('storage').value, g('compression').value
         if storage not in STORAGE:
             raise ValueError(f"'storage' must be one of {', '.join(STORAGE)}, got '{storage}'")
+        if compression not in COMPRESSION:
+            raise ValueError(f"'compression' must be one of {', '.join(COMPRESSION)}, got '{compression}'")
+        if not compression_available(compression):
+            raise ValueError(f"'compression' {compression} needs a Python package that is not installed")
         topics = list(g('topics').value)
         unknown = [t for t in topics if t not in ri.BAG_TOPICS]
         if unknown:
@@ -66,8 +92,9 @@ class RecorderNode(Node):
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self.dt_ns = int(round(g('dt').value * ri.NS))
         self.progress_every = int(g('progress_every').value)
-        self.writer = SegmentedBagWriter(self.out, {t: ri.BAG_TOPICS[t] for t in topics}, storage,
-                                         int(round(g('segment_s').value * ri.NS)))
+        self.writer = BagWriter(self.out, {t: ri.BAG_TOPICS[t] for t in topics}, storage=storage,
+                                compression=compression, expected=[t for t in topics if t != ri.RUN_STATUS],
+                                flush_s=float(g('flush_s').value), max_bag_size=int(g('max_bag_size').value))
         self.closed = False
         self.last = {}
         self.step_topics = [t for t in STEP_TOPICS if t in topics]
@@ -75,7 +102,7 @@ class RecorderNode(Node):
         for topic in topics:
             qos = ri.LATCHED_QOS if topic == ri.RUN_STATUS else RECORD_QOS
             self.subs[topic] = self.create_subscription(
-                _msg_class(ri.BAG_TOPICS[topic]), topic, self._writer_cb(topic), qos, raw=True)
+                ri.message_class(ri.BAG_TOPICS[topic]), topic, self._writer_cb(topic), qos, raw=True)
         self.pub_progress = self.create_publisher(String, ri.RECORDER_PROGRESS, ri.STEP_QOS)
         req = list(g('require').value)
         self.required = [t for t in (self.subs if req == ['all'] else req) if t in self.subs and t != ri.RUN_STATUS]
@@ -83,6 +110,7 @@ class RecorderNode(Node):
         self.final_ns = None
         self.final_at = 0.0
         self.done = False
+        self.failure: str | None = None
         self.exit_code = 0
         self._ready_pub = None
         self.timer = self.create_timer(0.02, self._check_ready)
@@ -92,14 +120,30 @@ class RecorderNode(Node):
             self._ready_pub = ri.announce_ready(self, 'recorder', output=str(self.out))
             self.timer.cancel()
 
+    def _describe_topic(self, topic: str) -> None:
+        """Offered QoS and type hash of the topic's publishers (at its first message)."""
+        try:
+            infos = self.get_publishers_info_by_topic(topic)
+        except Exception:  # noqa: BLE001 - the bag keeps the contract's profile then
+            infos = []
+        qos = offered_qos(topic, infos) or [qos_profile(**contract_qos(topic))]
+        hashes = [str(i.topic_type_hash) for i in infos if str(getattr(i, 'topic_type_hash', '')).startswith('RIHS')]
+        self.writer.add_topic(topic, ri.BAG_TOPICS[topic], qos, hashes[0] if hashes else None)
+
     def _writer_cb(self, topic):
         is_step = topic in self.step_topics
         write = self.writer.write
         last = self.last
+        seen = []
 
         def cb(data):
+            if not seen:
+                seen.append(True)
+                self._describe_topic(topic)
             ns = ri.raw_stamp_ns(data)
             write(topic, ns, data)
+            if self.writer.error is not None and self.failure is None:
+                self.failure = self.writer.error
             if is_step:
                 last[topic] = ns
                 self._progress()
@@ -110,42 +154,55 @@ class RecorderNode(Node):
         return cb
 
     def _watermark(self) -> int:
+        """The last step whose messages on every step topic have come in and are on disk."""
         if len(self.last) < len(self.step_topics):
             return -1
-        return min(self.last.values()) // self.dt_ns
+        received = min(self.last.values()) // self.dt_ns
+        durable = self.writer.durable_ns
+        return min(received, durable // self.dt_ns) if durable >= 0 else -1
 
     def _progress(self):
-        step = self._watermark()
+        received = min(self.last.values()) // self.dt_ns if len(self.last) == len(self.step_topics) else -1
         # done when every step topic reached the last step, or 1 s after a run that ended on a
         # fault (the failed step's data never comes)
-        finished = self.final_ns is not None and (step >= self.final_ns // self.dt_ns - 1 or not self.step_topics
+        finished = self.final_ns is not None and (received >= self.final_ns // self.dt_ns - 1 or not self.step_topics
                                                   or time.monotonic() - self.final_at > 1.0)
-        if step - self.reported >= self.progress_every or finished:
-            self.reported = step
-            if step >= 0:
-                self.writer.advance(step * self.dt_ns)
-            self.pub_progress.publish(String(data=json.dumps({'step': step, 'finished': finished})))
         if finished and not self.done:
-            self.close()
+            self.close()          # the bag is closed before the plant hears it is finished
             self.done = True
+        step = self._watermark() if not finished else received
+        if step - self.reported >= self.progress_every or finished or self.failure:
+            self.reported = step
+            info = {'step': step, 'finished': finished}
+            if self.failure:
+                info['error'] = self.failure
+            self.pub_progress.publish(String(data=json.dumps(info)))
 
     def run(self, executor):
         """Spin until the run ends; on SIGINT/SIGTERM wait a moment for the plant's last word
         (its run status says why the run ended), then close the bag."""
-        while not self.done and not ri.stop_requested():
+        while not self.done and not ri.stop_requested() and self.failure is None:
             executor.spin_once(timeout_sec=0.1)
             if self.final_ns is not None:
                 self._progress()
         t0 = time.monotonic()
-        while not self.done and self.final_ns is None and time.monotonic() - t0 < 2.0:
+        while not self.done and self.final_ns is None and self.failure is None and time.monotonic() - t0 < 2.0:
             executor.spin_once(timeout_sec=0.05)
+        if self.failure is not None:
+            self.close()
+            self._progress()
+            raise ri.FatalNodeError(self.failure)
 
     def close(self):
         if not self.closed:
             self.closed = True
             self.writer.close()
+            if self.writer.error is not None:
+                self.failure = self.failure or self.writer.error
+                return
             summary = ', '.join(f'{t} {n}' for t, n in self.writer.counts.items())
-            self.get_logger().info(f'bag closed: {self.out} ({summary})')
+            late = f'; {self.writer.late} late messages logged at the current time' if self.writer.late else ''
+            self.get_logger().info(f'bag closed: {self.out} ({summary}){late}')
 
 
 def main(args=None):

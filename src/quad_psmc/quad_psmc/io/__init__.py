@@ -1,0 +1,1 @@
+"""Files: configuration, scenarios, bags (reading, writing, checking). No ROS."""
