@@ -36,6 +36,8 @@ setup(
             'wind = quad_psmc.nodes.wind_node:main',
             'analyze = quad_psmc.analyze:main',
             'dryden = quad_psmc.dryden:main',
+            'bag-recover = quad_psmc.cli.bag_recover:main',
+            'play = quad_psmc.nodes.play_node:main',
         ],
     },
 )

@@ -29,6 +29,7 @@ import yaml
 from . import topics as T
 from .io import mcap_scan
 from .io.bag_repair import storage_files as mcap_files
+from .io.rosbag2_meta import normalize_qos, parse_qos_yaml
 from .model import euler_from_quaternion
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
@@ -553,6 +554,72 @@ def status_strings(data: RunData, key: str, window=None) -> list[str]:
             if key in values and (window is None or window[0] - 1e-12 <= t_ns / 1e9 <= window[1] + 1e-12)]
 
 
+# --- every message, in log-time order (replay) ------------------------------------------------------
+@dataclass
+class BagTopic:
+    name: str
+    type: str
+    qos: list                      # offered QoS profiles as recorded (rosbag2 version-9 dicts)
+    count: int = 0
+
+
+def read_messages(path, topics=None, salvage: bool = False) -> tuple[dict, list, list]:
+    """({topic: BagTopic}, [(log_ns, topic, raw bytes)] in log-time order, warnings) of every
+    message of the bag at ``path`` (or only those of ``topics``), CRCs checked as by read_run."""
+    target = _resolve(Path(path))
+    files = storage_files(target)
+    keep = None if topics is None else set(topics)
+    if not (files and all(_is_mcap(f) for f in files)):
+        return _messages_rosbags(target, keep)
+    damage = diagnose_metadata(target)
+    if damage:
+        raise BagError(f'{damage[0]}: unreadable bag: {damage[1]}')
+    info: dict[str, BagTopic] = {}
+    out: list = []
+    data = RunData(Path(path))
+    for i, f in enumerate(files):
+        try:
+            s = mcap_scan.scan(f, want=lambda topic: False, ordered=True)
+        except mcap_scan.McapError as exc:
+            raise BagError(f'{f}: unreadable bag: {exc}') from None
+        _mcap_problems(f, s, data, salvage, _closed_expected(target) or i < len(files) - 1)
+        names = {}
+        for cid, ch in s.channels.items():
+            if keep is None or ch.topic in keep:
+                names[cid] = ch.topic
+                qos = parse_qos_yaml((ch.metadata or {}).get('offered_qos_profiles', ''))
+                info.setdefault(ch.topic, BagTopic(ch.topic, s.type_of(cid), qos))
+        for log_ns, cid, raw in s.ordered:
+            topic = names.get(cid)
+            if topic is not None:
+                out.append((log_ns, topic, bytes(raw)))
+                info[topic].count += 1
+    out.sort(key=lambda m: m[0])   # stable: file order within one log time
+    return info, out, data.warnings
+
+
+def _messages_rosbags(target: Path, keep) -> tuple[dict, list, list]:
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2.metadata import dump_qos_v9
+    info, out = {}, []
+    try:
+        with AnyReader([target]) as reader:
+            conns = [c for c in reader.connections if keep is None or c.topic in keep]
+            for c in conns:
+                qos = [normalize_qos(q) for q in dump_qos_v9(getattr(c.ext, 'offered_qos_profiles', []) or [])]
+                info.setdefault(c.topic, BagTopic(c.topic, c.msgtype, qos))
+            for conn, log_ns, raw in reader.messages(connections=conns):
+                out.append((log_ns, conn.topic, bytes(raw)))
+                info[conn.topic].count += 1
+    except Exception as exc:  # noqa: BLE001 - one line naming the bag, as read_run
+        damage = diagnose(target)
+        if damage:
+            raise BagError(f'{damage[0]}: unreadable bag: {damage[1]}') from None
+        raise BagError(f'{target}: unreadable bag: corrupt or unsupported content ({_one_line(exc)})') from None
+    out.sort(key=lambda m: m[0])
+    return info, out, []
+
+
 # --- progress of a bag being written -------------------------------------------------------------
 class McapProgress:
     """The stamp of the last message in a *growing* MCAP file, from its complete chunk records
@@ -593,5 +660,6 @@ class McapProgress:
         return self.last_ns
 
 
-__all__ = ['BagError', 'RunData', 'Series', 'align', 'diagnose', 'euler_from_quaternion', 'read_run',
+__all__ = ['BagError', 'BagTopic', 'RunData', 'Series', 'align', 'diagnose', 'euler_from_quaternion', 'read_messages',
+           'read_run',
            'status_series', 'status_strings', 'parse_stamped', 'parse_diagnostic_array', 'McapProgress']

@@ -276,6 +276,9 @@ class BagWriter:
     def _flush(self, low: int) -> None:
         self.file.flush()
         self._chunk_start, self._chunk_size = None, 0
+        # every message of a publishing expected topic up to its slowest one's stamp is on disk (a
+        # topic that never published, e.g. one without a publisher, does not hold this back)
+        low = min((v for v in self._last.values() if v >= 0), default=low)
         self.durable_ns = max(self.durable_ns, min(self._log_ns, low - 1))
         if self.max_bag_size and self.storage == 'mcap' and self.file.stream.offset >= self.max_bag_size:
             self._roll()

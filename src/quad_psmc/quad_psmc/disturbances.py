@@ -91,3 +91,30 @@ class UncertaintySchedule:
             out['input_disturbance'] = self.du
             out['disturbance_after_mixer'] = self.du_after_mixer
         return out
+
+
+class RecordedWind:
+    """Gusts replayed from samples, e.g. the /quad/wind of an earlier run's bag (scenario key
+    ``wind: {from_bag: PATH}``): the interface of ``DrydenWind`` (``step()`` gives the next step's
+    ``[u, v, w, p, q, r]``), the recorded values bit for bit; a step without a sample is calm."""
+
+    def __init__(self, t_ns, values, dt: float, source: str = ''):
+        self.t_ns = np.asarray(t_ns, dtype=np.int64)
+        self.values = np.asarray(values, dtype=float).reshape(len(self.t_ns), 6)
+        self.dt_ns = int(round(dt * 1e9))
+        self.source = source
+        self._by_ns = {int(t): i for i, t in enumerate(self.t_ns)}
+        self.k = 0
+
+    def restart(self) -> RecordedWind:
+        """The same samples from step 0 (one stepping object per run)."""
+        return RecordedWind(self.t_ns, self.values, self.dt_ns / 1e9, self.source)
+
+    def at_ns(self, ns: int) -> np.ndarray:
+        i = self._by_ns.get(int(ns))
+        return self.values[i].copy() if i is not None else np.zeros(6)
+
+    def step(self) -> np.ndarray:
+        v = self.at_ns(self.k * self.dt_ns)
+        self.k += 1
+        return v

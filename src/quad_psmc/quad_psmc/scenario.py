@@ -15,8 +15,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .bag_reader import BagError, read_run
 from .config import ConfigError, config_dir, read_yaml
 from .controllers import MODES
+from .disturbances import RecordedWind
 from .topics import BAG_TOPICS, WIND
 from .trajectories import TRAJECTORIES, trajectory_params
 
@@ -25,6 +27,9 @@ TOP_KEYS = {'description', 'duration', 'seed', 'dt', 'trajectory', 'initial_stat
 STATE_KEYS = {'position', 'velocity', 'euler_deg', 'euler_rate_deg'}
 UNCERTAINTY_KEYS = {'mass_window', 'amplitude', 'frequency', 'gamma', 'du_window', 'du', 'du_after_mixer'}
 WIND_COUPLING_KEYS = {'force_gain', 'torque_gain'}
+#: ``wind: {from_bag: PATH}``: the gusts recorded in an earlier bag (t_on/t_off only label the
+#: analyser's wind phase; by default the source run's)
+FROM_BAG_KEYS = {'from_bag', 't_on', 't_off'} | WIND_COUPLING_KEYS
 
 
 def scenario_path(name_or_path: str) -> Path:
@@ -125,7 +130,9 @@ def load_scenario(name_or_path: str) -> dict:
             u['gamma'] = _num(f'{where}: uncertainty.gamma', unc['gamma'], -0.5, 0.5)
         out['uncertainty'] = u
     wind = s.get('wind')
-    if wind is not None:
+    if isinstance(wind, dict) and 'from_bag' in wind:
+        out['wind'] = _recorded_wind(f'{where}: wind', wind, path.parent, out['dt'])
+    elif wind is not None:
         out['wind'] = _check_wind(f'{where}: wind', wind)
     ctrl = s.get('controller') or {}
     _keys(f'{where}: controller', ctrl, {'gain_set'} | set(MODES))
@@ -148,6 +155,39 @@ def _check_wind(where, wind):
     for k in WIND_COUPLING_KEYS & set(wind):
         _vec(f'{where}.{k}', wind[k], 3)
     return dict(wind)
+
+
+def _recorded_wind(where, wind: dict, base: Path, dt: float) -> dict:
+    """``wind: {from_bag: PATH}``: the source bag's /quad/wind, checked, as a RecordedWind in
+    ``recorded`` (not written to scenario.yaml); the source run's wind window when it has one."""
+    _keys(where, wind, FROM_BAG_KEYS)
+    src = wind['from_bag']
+    if not isinstance(src, str) or not src:
+        raise ConfigError(f'{where}.from_bag: expected the path of a bag or run folder, got {src!r}')
+    path = Path(src).expanduser()
+    if not path.is_absolute() and not path.exists():
+        path = base / path
+    try:
+        data = read_run(path, topics=[WIND])
+    except BagError as exc:
+        raise ConfigError(f'{where}.from_bag: {exc}') from None
+    if not data.has(WIND):
+        raise ConfigError(f'{where}.from_bag: {path} has no {WIND} messages')
+    gusts = data.series[WIND]
+    if np.any(gusts.t_ns % int(round(dt * 1e9))):
+        raise ConfigError(f"{where}.from_bag: the gusts in {path} are not on this scenario's {dt:g} s steps")
+    out = {'from_bag': str(path.resolve())}
+    near = (path / 'scenario.yaml', path.parent / 'scenario.yaml', path.parent.parent / 'scenario.yaml')
+    source = next((f for f in near if f.is_file()), None)   # the source run folder's scenario
+    src_wind = ((read_yaml(source) or {}).get('wind') or {}) if source else {}
+    for k in ('t_on', 't_off'):
+        v = wind.get(k, src_wind.get(k) if isinstance(src_wind, dict) else None)
+        if v is not None:
+            out[k] = _num(f'{where}.{k}', v, 0)
+    for k in WIND_COUPLING_KEYS & set(wind):
+        out[k] = _vec(f'{where}.{k}', wind[k], 3)
+    out['recorded'] = RecordedWind(gusts.t_ns, gusts.values, dt, str(path))
+    return out
 
 
 def _params_file(path: Path, params: dict) -> None:
@@ -219,12 +259,17 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
     _params_file(pdir / 'trajectory.yaml', traj)
     _params_file(pdir / 'controller.yaml', ctrl)
     _params_file(pdir / 'recorder.yaml', rec)
-    if 'wind' in s:
+    if 'from_bag' in wind:
+        _params_file(pdir / 'wind.yaml', {'exit_on_finish': True, 'duration': s['duration'],
+                                          'from_bag': wind['from_bag'], 'dryden.dt': dt})
+    elif 'wind' in s:
         wind['seed'] = s['seed']
         wind['dt'] = dt
         _params_file(pdir / 'wind.yaml', {'exit_on_finish': True, 'duration': s['duration'],
                                           **{f'dryden.{k}': v for k, v in wind.items()}})
     resolved = dict(s, mode=mode, realtime=realtime)
+    if 'wind' in s:
+        resolved['wind'] = {k: v for k, v in s['wind'].items() if k != 'recorded'}
     (out / 'scenario.yaml').write_text(yaml.safe_dump(resolved, sort_keys=False))
     return ['plant'] + nodes
 

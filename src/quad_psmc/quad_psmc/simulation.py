@@ -68,9 +68,8 @@ def scenario_disturbance(scenario: dict, params: QuadParams):
     wind = coupling = unc = None
     w = dict(scenario.get('wind') or {})
     if w:
-        from .dryden import DrydenParams, DrydenWind
         coupling = WindCoupling(**{k: w.pop(k) for k in ('force_gain', 'torque_gain') if k in w})
-        wind = DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
+        wind = _wind_source(w, scenario)
     if scenario.get('uncertainty'):
         unc = UncertaintySchedule(**scenario['uncertainty'], seed=scenario['seed'])
     inertia = (params.Ix, params.Iy, params.Iz)
@@ -83,6 +82,18 @@ def scenario_disturbance(scenario: dict, params: QuadParams):
             out.update(unc.at(t, params.m, inertia))
         return out
     return disturbance
+
+
+def _wind_source(w: dict, scenario: dict):
+    """The gusts of a scenario's ``wind``: the samples of an earlier bag (``from_bag``, read by
+    ``scenario.load_scenario`` into ``recorded``) or the seeded Dryden model."""
+    if 'from_bag' in w:
+        if 'recorded' not in w:
+            raise ValueError('wind.from_bag: load the scenario with quad_psmc.scenario.load_scenario '
+                             '(it reads the recorded gusts)')
+        return w['recorded'].restart()
+    from .dryden import DrydenParams, DrydenWind
+    return DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
 
 
 def run_scenario_in_process(scenario: dict, controller: Controller, params: QuadParams | None = None,

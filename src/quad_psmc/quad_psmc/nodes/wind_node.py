@@ -3,7 +3,9 @@
 The gust sequence depends only on the seed and time, so, like the trajectory, the node
 publishes ``lead_steps`` ahead of /clock (lockstep and real time alike); each sample carries the
 stamp of the step it belongs to. linear = gust velocity (m/s, world ENU), angular = gust rates
-(rad/s). Parameters: every field of ``quad_psmc.dryden.DrydenParams`` as ``dryden.<field>``.
+(rad/s). Parameters: every field of ``quad_psmc.dryden.DrydenParams`` as ``dryden.<field>``; or
+``from_bag:=PATH``: the gusts recorded in an earlier bag (its /quad/wind, bit for bit, on the
+steps of ``dryden.dt``; calm past its end), so that another controller flies the same history.
 """
 from __future__ import annotations
 
@@ -15,6 +17,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from .. import ros_interface as ri
+from ..bag_reader import BagError, read_run
+from ..disturbances import RecordedWind
 from ..dryden import DrydenParams, DrydenWind
 
 
@@ -36,9 +40,13 @@ class WindNode(Node):
                 default = 'light'
             self.declare_parameter(f'dryden.{f.name}', default, ParameterDescriptor(
                 description=f'Dryden model: {f.name} (see docs/wind.md)', read_only=True, dynamic_typing=True))
+        self.declare_parameter('from_bag', '', d('replay the /quad/wind of this bag instead of the Dryden model',
+                                                  read_only=True))
         values = {f.name: self.get_parameter(f'dryden.{f.name}').value for f in dataclasses.fields(DrydenParams)}
-        self.model = DrydenWind(DrydenParams.from_dict(values))
-        self.dt_ns = int(round(self.model.params.dt * ri.NS))
+        params = DrydenParams.from_dict(values)
+        self.model = self._recorded(params.dt) if self.get_parameter('from_bag').value else DrydenWind(params)
+        self.seed = params.seed if isinstance(self.model, DrydenWind) else None
+        self.dt_ns = int(round(params.dt * ri.NS))
         self.lead = int(self.get_parameter('lead_steps').value)
         self.nan_at = float(self.get_parameter('fault_injection.nan_wind_at').value)
         n = int(round(self.get_parameter('duration').value * ri.NS)) // self.dt_ns
@@ -54,8 +62,20 @@ class WindNode(Node):
 
     def _check_ready(self):
         if self.sub_clock.get_publisher_count() > 0:
-            self._ready_pub = ri.announce_ready(self, 'wind', seed=self.model.params.seed)
+            self._ready_pub = ri.announce_ready(self, 'wind', seed=self.seed)
             self.timer.cancel()
+
+    def _recorded(self, dt: float) -> RecordedWind:
+        src = self.get_parameter('from_bag').value
+        try:
+            data = read_run(src, topics=[ri.WIND])
+        except BagError as exc:
+            raise ValueError(f"'from_bag': {exc}") from None
+        if not data.has(ri.WIND):
+            raise ValueError(f"'from_bag': {src} has no {ri.WIND} messages")
+        s = data.series[ri.WIND]
+        self.get_logger().info(f'replaying {len(s.t_ns)} gust samples of {src}')
+        return RecordedWind(s.t_ns, s.values, dt, src)
 
     def _on_run_status(self, m):
         if self.get_parameter('exit_on_finish').value:
