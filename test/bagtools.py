@@ -54,3 +54,21 @@ def write_bag(path, messages, storage='mcap'):
                 conns[topic] = w.add_connection(topic, T.BAG_TOPICS[topic], typestore=TS)
             w.write(conns[topic], ns, TS.serialize_cdr(msg, T.BAG_TOPICS[topic]))
     return path
+
+
+def wait_for_sim_time(out, seconds, timeout=60, proc=None):
+    """Until the run in ``out`` (run_scenario.sh's folder) has ``seconds`` of simulation time on
+    disk (the end of its bag's last complete chunk)."""
+    import time
+
+    from quad_psmc.bag_reader import McapProgress
+    prog = McapProgress(Path(out) / 'bag' / 'bag_0.mcap')
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        ns = prog.poll()
+        if ns is not None and ns >= seconds * NS:
+            return
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f'run ended (status {proc.returncode}) before {seconds} s were recorded')
+        time.sleep(0.05)
+    raise AssertionError(f'run did not reach {seconds} s of simulation time')

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
+from bagtools import wait_for_sim_time
 from quad_psmc import topics as T
 from quad_psmc.analyze import analyze_bag
 from quad_psmc.bag_reader import read_run
@@ -35,12 +36,9 @@ def start(scenario, out, *extra, mode='dsmc'):
 
 
 def wait_for_segments(out, n, timeout=60):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        if (out / 'bag' / f'bag_{n}.mcap').exists():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f'run did not reach segment {n}')
+    """Until the bag holds n half seconds (the old recorder's n-th 0.5 s file; the bag is one
+    chunked file now)."""
+    wait_for_sim_time(out, 0.5 * n, timeout)
 
 
 def node_pid(out, node):
@@ -75,7 +73,7 @@ def test_killed_controller_is_named_and_everything_stops(tmp_path):
     assert shm_segments() - shm_before == set()   # the killed node's DDS shared memory is cleaned
     # the bag is closed and readable, and holds the run up to the fault
     m = analyze_bag(out / 'bag')
-    assert m['steps'] >= 150 and 'stopped by SIGINT' in m['run_status']   # 3 closed 0.5 s files at least
+    assert m['steps'] >= 150 and 'stopped by SIGINT' in m['run_status']   # 1.5 s on disk at least
 
 
 def test_stopped_controller_is_detected_by_the_watchdog(tmp_path):
@@ -119,7 +117,7 @@ def test_recorder_killed_with_sigkill_loses_at_most_one_second(tmp_path):
     assert p.returncode == 1 and 'recorder failed' in err
     plant_log = (out / 'logs' / 'plant.log').read_text()
     k_stop = int(re.search(r'stopped by SIGINT at step (\d+)', plant_log).group(1))
-    m = analyze_bag(out / 'bag')     # readable as it is: every closed segment
+    m = analyze_bag(out / 'bag')     # readable as it is: every complete chunk (an unclosed file)
     assert m['steps'] >= k_stop - 100, (m['steps'], k_stop)    # at most 1 s of 100 Hz steps lost
     assert m['prmse_cm'] < 1.0
     assert leftovers(out) == []

@@ -52,8 +52,8 @@ def test_bag_holds_every_contract_topic_with_sim_stamps(helix_runs):
     data = read_run(bag)
     n = int(HELIX['duration'] / 0.01)
     meta, counts = bag_counts(bag)
-    assert meta['storage_identifier'] == 'mcap' and meta['version'] == 8
-    assert len(meta['relative_file_paths']) >= int(HELIX['duration'])   # 1 s segments
+    assert meta['storage_identifier'] == 'mcap' and meta['version'] == 9
+    assert meta['relative_file_paths'] == ['bag_0.mcap']   # one time-ordered file per run (no split by size)
     # exactly one message per step on each step topic: a run's bag is deterministic
     for topic in (T.POSE, T.TWIST, T.CLOCK, T.CMD, T.ATT_REF, T.APPLIED, T.CTRL_STATUS):
         assert counts[topic] == n, topic

@@ -3,13 +3,13 @@ controller's mode can be switched at run time (parameter service) without a jump
 the new law asks for."""
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from bagtools import wait_for_sim_time
 from quad_psmc import topics as T
 from quad_psmc.analyze import analyze_bag
 from quad_psmc.bag_reader import align, read_run
@@ -68,10 +68,7 @@ def test_mode_switch_at_run_time(tmp_path):
     p = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario(tmp_path, 'helix', 30.0)), 'dsmc',
                           '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        t0 = time.monotonic()
-        while not (out / 'bag' / 'bag_4.mcap').exists():
-            assert time.monotonic() - t0 < 60 and p.poll() is None, 'run did not start'
-            time.sleep(0.05)
+        wait_for_sim_time(out, 2.0, 60, p)   # (was: the old recorder's fifth 0.5 s file)
         domain = int((out / 'logs' / 'ros_domain_id').read_text())
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=domain)
