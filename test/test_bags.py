@@ -535,6 +535,13 @@ def test_a_full_disk_ends_the_run_with_the_reason_printed(small_disk, tmp_path):
     assert m, r.stderr
     held = float(m.group(1))
     assert 1.0 < held < 30.0
-    data = read_run(out / 'bag', salvage=True)      # what it says it holds is there
+    # the room it held from the start closed the bag: summary, CRCs, metadata.yaml, all of it readable
+    bag = out / 'bag'
+    assert sorted(p.name for p in bag.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
+    chk = check_mcap(bag / 'bag_0.mcap')
+    assert log_times_never_decrease(chk['messages'])
+    assert_rosbag2_v9(bag)
+    data = read_run(bag)
     t = data.series[T.POSE].t_ns
-    assert t[0] == 0 and abs(t[-1] / NS - held) <= 0.011
+    assert data.warnings == [] and t[0] == 0 and abs(t[-1] / NS - held) <= 0.011   # what it says it holds
+    assert not (out / 'metrics.json').exists()

@@ -21,11 +21,14 @@ intact: the analyser reads it, ``bag-recover`` closes it. ``durable_ns`` is the 
 every expected topic is on disk (what the recorder reports to the plant).
 
 Write errors (a full disk): the writer stops, cuts the partly written chunk off, closes the file
-(summary from the intact chunks) if there is room, and ``error`` says what happened, e.g.
-``no space left on device while writing bag_0.mcap; bag holds 0.00-2.61 s``.
+(summary from the intact chunks) and writes ``metadata.yaml``, and ``error`` says what happened,
+e.g. ``no space left on device while writing bag_0.mcap; bag holds 0.00-2.61 s``. The room for
+that is held from the start: a hidden ``.reserve`` file in the bag, grown with the summary it
+will have to make room for (about 128 bytes per chunk) and deleted before the file is closed.
 """
 from __future__ import annotations
 
+import errno
 import heapq
 import os
 from pathlib import Path
@@ -81,6 +84,35 @@ class _FdStream:
         if self.fd is not None:
             os.close(self.fd)
             self.fd = None
+
+
+class _Reserve:
+    """Disk space held for closing the bag when the disk fills up (see the module docstring)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.size = 0
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o644)
+
+    def ensure(self, size: int) -> None:
+        if self.fd is not None and size > self.size:
+            try:
+                os.posix_fallocate(self.fd, 0, size)
+            except OSError as exc:
+                if exc.errno in (errno.EOPNOTSUPP, errno.EINVAL):   # no fallocate here: write it
+                    os.pwrite(self.fd, bytes(size - self.size), self.size)
+                else:
+                    raise
+            self.size = size
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+            try:
+                self.path.unlink()
+            except OSError:
+                pass
 
 
 class _McapFile:
@@ -190,8 +222,16 @@ class BagWriter:
         self.error: str | None = None
         self.closed_files: list[FileInfo] = []
         self.file = None
-        self._sqlite = None
+        self._reserve = _Reserve(self.path / '.reserve') if storage == 'mcap' else None
+        self._n_chunks = 0
         self._open()
+        self._hold()
+
+    def _hold(self) -> None:
+        """Keep room for DataEnd, the summary (schemas, channels, ~128 bytes per chunk index) and
+        metadata.yaml."""
+        if self._reserve is not None:
+            self._reserve.ensure(65536 + 128 * self._n_chunks + 1024 * len(self.topics))
 
     def _hash(self, typ: str) -> str:
         try:
@@ -220,6 +260,7 @@ class BagWriter:
         """Size split: close this file (time-ordered before the next one) and open the next."""
         self.closed_files.append(self.file.info())
         self.file.finish(self._metadata())
+        self._n_chunks = 0
         self._open()
 
     def _metadata(self, extra: FileInfo | None = None) -> dict:
@@ -275,6 +316,8 @@ class BagWriter:
 
     def _flush(self, low: int) -> None:
         self.file.flush()
+        self._n_chunks += 1
+        self._hold()
         self._chunk_start, self._chunk_size = None, 0
         # every message of a publishing expected topic up to its slowest one's stamp is on disk (a
         # topic that never published, e.g. one without a publisher, does not hold this back)
@@ -294,6 +337,8 @@ class BagWriter:
                     self._emit(topic, ns, data)
                 self.file.flush()
                 self.durable_ns = max(self.durable_ns, self._log_ns)
+                if self._reserve is not None:
+                    self._reserve.release()       # the room held for what follows
                 info = self.file.info()
                 self.file.finish(self._metadata(info))
                 self.closed_files.append(info)
@@ -326,6 +371,8 @@ class BagWriter:
         self.error = f'{what} while writing {name}; {holds}'
         self.dropped += len(self._heap)
         self._heap.clear()
+        if self._reserve is not None:
+            self._reserve.release()               # room to close the file and write metadata.yaml
         if f is not None and self.storage == 'mcap':
             f.abandon()
         self.file = None

@@ -45,8 +45,12 @@ def metadata_from_files(files: list[Path]) -> dict:
 def write_metadata(bag: Path, info: dict) -> None:
     """``metadata.yaml`` atomically (a crash never leaves half a file)."""
     tmp = Path(bag) / '.metadata.yaml.tmp'
-    tmp.write_text(dump_metadata(info))
-    os.replace(tmp, Path(bag) / 'metadata.yaml')
+    try:
+        tmp.write_text(dump_metadata(info))
+        os.replace(tmp, Path(bag) / 'metadata.yaml')
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def recover(bag) -> list[str]:
@@ -73,6 +77,7 @@ def recover(bag) -> list[str]:
                      f'{mcap_scan.fmt_range(s.start_ns, s.end_ns)}'
                      + (f'; cut {cut} bytes of a partly written record' if cut else ''))
     directory = bag.parent if bag.is_file() else bag
+    (directory / '.reserve').unlink(missing_ok=True)   # room a killed recorder held for closing the bag
     write_metadata(directory, metadata_from_files(storage_files(directory)))
     lines.append(f'{directory / "metadata.yaml"}: written (version 9)')
     return lines
