@@ -36,9 +36,9 @@ def start(scenario, out, *extra, mode='dsmc'):
 
 
 def wait_for_segments(out, n, timeout=60):
-    """Until the bag holds n half seconds (the old recorder's n-th 0.5 s file; the bag is one
-    chunked file now)."""
-    wait_for_sim_time(out, 0.5 * n, timeout)
+    """Until the bag holds what the old recorder's bag_<n>.mcap meant: (n + 1) closed 0.5 s files
+    (the bag is one chunked file now)."""
+    wait_for_sim_time(out, 0.5 * (n + 1), timeout)
 
 
 def node_pid(out, node):
