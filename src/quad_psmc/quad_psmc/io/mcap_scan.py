@@ -240,8 +240,7 @@ class _Walker:
         s.closed = True
         summary_start, _, crc = _FOOTER.unpack_from(buf, f + 9)
         if crc and zlib.crc32(buf[summary_start:f + 9 + 16] if 8 <= summary_start <= f else b'') != crc:
-            s.damage.append(Damage(f, 'summary CRC mismatch (the index at the end of the file; no message lost)',
-                                   lost=False))
+            s.damage.append(Damage(f, 'summary CRC mismatch (the index at the end of the file)', lost=False))
             return None
         if not 8 <= summary_start <= f:
             return None
@@ -256,8 +255,7 @@ class _Walker:
                 off += 9 + length
         except Exception:  # noqa: BLE001 - a summary without CRC that does not parse: not trusted
             s.summary_chunks.clear()
-            s.damage.append(Damage(off, 'corrupt summary (the index at the end of the file; no message lost)',
-                                   lost=False))
+            s.damage.append(Damage(off, 'corrupt summary (the index at the end of the file)', lost=False))
             return None
         return summary_start
 
@@ -271,7 +269,7 @@ class _Walker:
             if problem == 'tail':
                 break                            # the record its writer was writing when it stopped
             if problem:
-                off = self._resync(off, f'corrupt MCAP: {problem} at byte {off}')
+                off = self._resync(off, f'corrupt MCAP: {problem}')
                 clean = False
                 if off is None:
                     return
@@ -293,7 +291,7 @@ class _Walker:
                 (crc,) = _U32.unpack_from(buf, off + 9) if length >= 4 else (0,)
                 if crc and clean and zlib.crc32(buf[:off]) != crc:
                     s.damage.append(Damage(off, 'data section CRC mismatch outside the messages (a chunk header or '
-                                                'an index; no message lost)', lost=False))
+                                                'an index)', lost=False))
                 return
             elif op == Opcode.FOOTER:
                 return
@@ -376,7 +374,7 @@ def fmt_range(start_ns, end_ns) -> str:
 
 def describe(d: Damage) -> str:
     if not d.lost:
-        return f'{d.what} at byte {d.offset}'
+        return f'{d.what} at byte {d.offset}; no message lost'
     if d.start_ns is None and d.end_ns is None:
         return f'{d.what} at byte {d.offset}: messages lost (time range unknown)'
     return f'{d.what} at byte {d.offset}: {fmt_range(d.start_ns, d.end_ns)} lost'
