@@ -545,3 +545,46 @@ def test_a_full_disk_ends_the_run_with_the_reason_printed(small_disk, tmp_path):
     t = data.series[T.POSE].t_ns
     assert data.warnings == [] and t[0] == 0 and abs(t[-1] / NS - held) <= 0.011   # what it says it holds
     assert not (out / 'metrics.json').exists()
+
+
+def test_an_unchunked_mcap_without_crcs_reads_the_same(tmp_path):
+    """rosbag2's own MCAP layouts: schemas and channels outside chunks, no chunk CRCs (its
+    default), or no chunks at all (its 'fastwrite' preset)."""
+    from mcap.writer import CompressionType, Writer
+    ours = tmp_path / 'ours'
+    write_run_bag(ours, 2.0)
+    want = analyze_bag(ours)
+    _, msgs, _ = read_messages(ours)
+    topics, _, _ = read_messages(ours)
+    for chunked in (False, True):
+        bag = tmp_path / f'fast{chunked}'
+        bag.mkdir()
+        with (bag / 'fast_0.mcap').open('wb') as f:
+            w = Writer(f, use_chunking=chunked, enable_crcs=False, compression=CompressionType.NONE)
+            w.start(profile='ros2', library='rosbag2-like')
+            ids = {}
+            for name, t in topics.items():
+                sid = w.register_schema(t.type, 'ros2msg', b'')
+                ids[name] = w.register_channel(name, 'cdr', sid, {'offered_qos_profiles': '', 'topic_type_hash': ''})
+            for log, topic, raw in msgs:
+                w.add_message(ids[topic], log + 1_700_000_000 * NS, raw, log)
+            w.finish()
+        got = analyze_bag(bag)
+        for key in ('steps', 'prmse_cm', 'armse_deg', 'cse', 'cee', 'compute_time_ms', 'wind', 'run_status'):
+            assert got[key] == want[key], (chunked, key)
+
+
+def test_sqlite3_storage_is_still_written_and_read(tmp_path):
+    bag = tmp_path / 'bag'
+    w = BagWriter(bag, dict(T.BAG_TOPICS), storage='sqlite3', expected=EXPECTED)
+    for t in T.BAG_TOPICS:
+        w.add_topic(t, T.BAG_TOPICS[t], [qos_profile(**T.contract_qos(t))])
+    for topic, ns, raw in run_messages(2.0):
+        w.write(topic, ns, raw)
+    w.close()
+    m = meta(bag)
+    assert m['version'] == 9 and m['storage_identifier'] == 'sqlite3'
+    assert all(t['topic_metadata']['offered_qos_profiles'] for t in m['topics_with_message_count'])
+    assert analyze_bag(bag)['steps'] == 201
+    topics, msgs, _ = read_messages(bag)
+    assert len(msgs) == sum(t.count for t in topics.values()) and topics[T.POSE].qos[0]['depth'] == 500
