@@ -3,7 +3,7 @@
 (6000 steps at 10 ms, the ten topics run_scenario.sh records) as the recorder writes it (MCAP,
 0.2 s chunks, every CRC checked on reading), with zstd chunks, and with rosbags (sqlite3; MCAP
 without CRCs, as older bags) and times the analysis in-process (read + metrics) and as the
-command (``python -m quad_psmc.analyze``, interpreter start-up included).
+command (``python -m quad_psmc.cli.analyze``, interpreter start-up included).
 
     source scripts/env.sh && python scripts/benchmark_analyze.py [--duration 60] [--keep DIR]
 """
@@ -26,8 +26,8 @@ def run_messages(duration: float = 60.0, dt: float = 0.01, lead: int = 50):
     ``lead`` steps ahead, the applied wrench one step late, the run status at the end."""
     from rosbags.typesys import Stores, get_typestore
 
-    from quad_psmc import topics as T
-    from quad_psmc.model import quaternion_from_euler
+    from quad_psmc.io import topics as T
+    from quad_psmc.core.model import quaternion_from_euler
     ts = get_typestore(Stores.ROS2_JAZZY)
     M = ts.types
     V3, Time = M['geometry_msgs/msg/Vector3'], M['builtin_interfaces/msg/Time']
@@ -104,10 +104,10 @@ def write_run_bag(path: Path, duration: float = 60.0, dt: float = 0.01, storage:
     """A bag with every contract topic, one message per step. ``storage``: 'mcap' (the recorder's
     writer: chunked, CRC-checked, time-ordered; ``writer`` options such as compression go to it),
     'sqlite3' or 'mcap-rosbags' (rosbags' writers, as older quad_psmc bags and other tools)."""
-    from quad_psmc import topics as T
+    from quad_psmc.io import topics as T
     count = 0
     if storage == 'mcap':
-        from quad_psmc.bag_writer import BagWriter
+        from quad_psmc.io.bag_writer import BagWriter
         from quad_psmc.io.rosbag2_meta import qos_profile
         w = BagWriter(path, dict(T.BAG_TOPICS), expected=[t for t in T.BAG_TOPICS if t != T.RUN_STATUS], **writer)
         for t in T.BAG_TOPICS:
@@ -135,7 +135,7 @@ def main(argv=None) -> int:
     ap.add_argument('--repeat', type=int, default=3, help='timed repetitions (the best is reported)')
     ap.add_argument('--keep', metavar='DIR', help='write the bags into DIR (kept) instead of a temporary folder')
     args = ap.parse_args(argv)
-    from quad_psmc.analyze import analyze_bag
+    from quad_psmc.analysis.analyze import analyze_bag
     tmp = tempfile.TemporaryDirectory() if not args.keep else None
     base = Path(args.keep or tmp.name)
     base.mkdir(parents=True, exist_ok=True)
@@ -156,7 +156,8 @@ def main(argv=None) -> int:
             m = analyze_bag(bag)
             best = min(best, time.perf_counter() - t0)
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, '-m', 'quad_psmc.analyze', str(bag), '--quiet'], capture_output=True,
+        r = subprocess.run([sys.executable, '-m', 'quad_psmc.cli.analyze', str(bag), '--quiet'],
+                           capture_output=True,
                            text=True)
         t_cli = time.perf_counter() - t0
         if r.returncode != 0:

@@ -17,10 +17,11 @@ import yaml
 
 from bagtools import wait_for_sim_time
 from mcap_check import check_mcap, log_times_never_decrease
-from quad_psmc import topics as T
-from quad_psmc.analyze import analyze_bag, json_text, main as analyze_main
-from quad_psmc.bag_reader import BagError, read_messages, read_run
-from quad_psmc.bag_writer import BagWriter, compression_available
+from quad_psmc.io import topics as T
+from quad_psmc.analysis.analyze import analyze_bag, json_text
+from quad_psmc.cli.analyze import main as analyze_main
+from quad_psmc.io.bag_reader import BagError, read_messages, read_run
+from quad_psmc.io.bag_writer import BagWriter, compression_available
 from quad_psmc.cli.bag_recover import main as recover_main
 from quad_psmc.io import mcap_scan
 from quad_psmc.io.rosbag2_meta import qos_profile
@@ -316,9 +317,9 @@ def test_old_style_segmented_bags_are_still_read(tmp_path):
 
 # --- replayed wind, in process ---------------------------------------------------------------------------------
 def test_wind_from_bag_reproduces_the_recorded_gusts_in_process(tmp_path):
-    from quad_psmc.model import QuadParams
-    from quad_psmc.scenario import load_scenario, prepare
-    from quad_psmc.simulation import scenario_disturbance
+    from quad_psmc.core.model import QuadParams
+    from quad_psmc.io.scenario import load_scenario, prepare
+    from quad_psmc.core.simulation import scenario_disturbance
     src = tmp_path / 'src' / 'bag'
     write_run_bag(src, 2.0)
     (tmp_path / 'src' / 'scenario.yaml').write_text(yaml.safe_dump({'wind': {'t_on': 0.5, 't_off': 1.5}}))
@@ -343,8 +344,8 @@ def test_wind_from_bag_reproduces_the_recorded_gusts_in_process(tmp_path):
 
 
 def test_wind_from_bag_errors_are_one_line(tmp_path):
-    from quad_psmc.config import ConfigError
-    from quad_psmc.scenario import load_scenario
+    from quad_psmc.io.config import ConfigError
+    from quad_psmc.io.scenario import load_scenario
     f = tmp_path / 's.yaml'
     f.write_text(yaml.safe_dump({'duration': 1.0, 'trajectory': {'kind': 'hover'},
                                  'wind': {'from_bag': str(tmp_path / 'nope')}}))
@@ -468,9 +469,9 @@ def test_wind_from_bag_flies_a_new_run_through_the_same_gusts(source_run, tmp_pa
     assert np.abs(a.values).max() > 0.5
     # the in-process loop flies the same gusts: the graph run equals it
     from quad_psmc.controllers import make_controller
-    from quad_psmc.config import gain_set, quad_params
-    from quad_psmc.scenario import load_scenario
-    from quad_psmc.simulation import run_scenario_in_process
+    from quad_psmc.io.config import gain_set, quad_params
+    from quad_psmc.io.scenario import load_scenario
+    from quad_psmc.core.simulation import run_scenario_in_process
     sim = run_scenario_in_process(load_scenario(str(f)), make_controller('smc', quad_params(), 0.01,
                                                                          gain_set('tuned', 'smc')))
     pos = read_run(tmp_path / 'replay' / 'bag').series[T.POSE].values[:, :3]

@@ -13,8 +13,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..io.bag_repair import recover, storage_files
-from ..io.mcap_scan import McapError
+from quad_psmc.io.bag_repair import recover, storage_files
+from quad_psmc.io.mcap_scan import McapError
 
 
 def _bag(path: Path) -> Path:

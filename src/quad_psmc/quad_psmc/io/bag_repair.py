@@ -6,8 +6,8 @@ import os
 import re
 from pathlib import Path
 
-from . import mcap_scan
-from .rosbag2_meta import FileInfo, TopicInfo, bag_metadata, dump_metadata, parse_qos_yaml
+from quad_psmc.io import mcap_scan
+from quad_psmc.io.rosbag2_meta import FileInfo, TopicInfo, bag_metadata, dump_metadata, parse_qos_yaml
 
 
 def storage_files(bag: Path) -> list[Path]:

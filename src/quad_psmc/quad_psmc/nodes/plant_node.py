@@ -22,10 +22,10 @@ from rosgraph_msgs.msg import Clock
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from std_msgs.msg import String
 
-from .. import ros_interface as ri
-from ..config import load_params_file, config_dir, quad_params
-from ..disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
-from ..model import Plant, QuadParams
+from quad_psmc.ros import interface as ri
+from quad_psmc.io.config import load_params_file, config_dir, quad_params
+from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
+from quad_psmc.core.model import Plant, QuadParams
 
 ROLES = ('controller', 'trajectory', 'recorder', 'wind')
 PROCESS_START = time.time()
@@ -74,7 +74,7 @@ class PlantNode(Node):
         flat = {k: g(k).value for k in defaults}
         self.params: QuadParams = quad_params(flat)
         self.dt = float(g('dt').value)
-        self.dt_ns = int(round(self.dt * ri.NS))
+        self.dt_ns = int(round(self.dt * ri.NS_PER_S))
         self.duration = float(g('duration').value)
         self.n_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
         x0 = np.asarray(g('initial_state').value, dtype=float)

@@ -21,9 +21,9 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
-from .. import ros_interface as ri
-from ..bag_reader import BagError, read_messages
-from ..topics import contract_qos
+from quad_psmc.ros import interface as ri
+from quad_psmc.io.bag_reader import BagError, read_messages
+from quad_psmc.io.topics import contract_qos
 
 
 def parse_args(argv):
@@ -60,7 +60,7 @@ class PlayNode(Node):
                 raise ValueError(f"topic(s) {', '.join(missing)} not in the bag; it has {', '.join(sorted(topics))}")
         if not msgs:
             raise ValueError(f'{args.bag}: no message to replay')
-        t0 = msgs[0][0] + int(args.start * ri.NS)
+        t0 = msgs[0][0] + int(args.start * ri.NS_PER_S)
         self.msgs = [m for m in msgs if m[0] >= t0]
         self.pubs = {name: self.create_publisher(ri.message_class(t.type), name, ri.qos_from_recorded(t.qos))
                      for name, t in topics.items()}
@@ -90,7 +90,7 @@ class PlayNode(Node):
         start_wall = time.monotonic()
         last_clock = None
         for log_ns, topic, raw in self.msgs:
-            due = start_wall + (log_ns - start_log) / ri.NS / rate
+            due = start_wall + (log_ns - start_log) / ri.NS_PER_S / rate
             while (wait := due - time.monotonic()) > 0:
                 if ri.stop_requested():
                     return

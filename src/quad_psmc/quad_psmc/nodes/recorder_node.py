@@ -22,10 +22,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from .. import ros_interface as ri
-from ..bag_writer import COMPRESSION, STORAGE, BagWriter, compression_available
-from ..io.rosbag2_meta import qos_profile
-from ..topics import contract_qos
+from quad_psmc.ros import interface as ri
+from quad_psmc.io.bag_writer import COMPRESSION, STORAGE, BagWriter, compression_available
+from quad_psmc.io.rosbag2_meta import qos_profile
+from quad_psmc.io.topics import contract_qos
 
 #: Topics that carry one message per step; the progress watermark is the minimum over them.
 STEP_TOPICS = (ri.POSE, ri.TWIST, ri.REF_POSE, ri.CMD, ri.ATT_REF, ri.APPLIED, ri.CTRL_STATUS)
@@ -90,7 +90,7 @@ class RecorderNode(Node):
                 raise ValueError(f"bag '{self.out}' already exists (set overwrite:=true to replace it)")
             shutil.rmtree(self.out)
         self.out.parent.mkdir(parents=True, exist_ok=True)
-        self.dt_ns = int(round(g('dt').value * ri.NS))
+        self.dt_ns = int(round(g('dt').value * ri.NS_PER_S))
         self.progress_every = int(g('progress_every').value)
         self.writer = BagWriter(self.out, {t: ri.BAG_TOPICS[t] for t in topics}, storage=storage,
                                 compression=compression, expected=[t for t in topics if t != ri.RUN_STATUS],

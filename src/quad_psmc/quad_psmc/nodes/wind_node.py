@@ -3,7 +3,7 @@
 The gust sequence depends only on the seed and time, so, like the trajectory, the node
 publishes ``lead_steps`` ahead of /clock (lockstep and real time alike); each sample carries the
 stamp of the step it belongs to. linear = gust velocity (m/s, world ENU), angular = gust rates
-(rad/s). Parameters: every field of ``quad_psmc.dryden.DrydenParams`` as ``dryden.<field>``; or
+(rad/s). Parameters: every field of ``quad_psmc.core.wind.dryden.DrydenParams`` as ``dryden.<field>``; or
 ``from_bag:=PATH``: the gusts recorded in an earlier bag (its /quad/wind, bit for bit, on the
 steps of ``dryden.dt``; calm past its end), so that another controller flies the same history.
 """
@@ -16,10 +16,10 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from .. import ros_interface as ri
-from ..bag_reader import BagError, read_run
-from ..disturbances import RecordedWind
-from ..dryden import DrydenParams, DrydenWind
+from quad_psmc.ros import interface as ri
+from quad_psmc.io.bag_reader import BagError, read_run
+from quad_psmc.core.disturbances import RecordedWind
+from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 
 
 class WindNode(Node):
@@ -46,10 +46,10 @@ class WindNode(Node):
         params = DrydenParams.from_dict(values)
         self.model = self._recorded(params.dt) if self.get_parameter('from_bag').value else DrydenWind(params)
         self.seed = params.seed if isinstance(self.model, DrydenWind) else None
-        self.dt_ns = int(round(params.dt * ri.NS))
+        self.dt_ns = int(round(params.dt * ri.NS_PER_S))
         self.lead = int(self.get_parameter('lead_steps').value)
         self.nan_at = float(self.get_parameter('fault_injection.nan_wind_at').value)
-        n = int(round(self.get_parameter('duration').value * ri.NS)) // self.dt_ns
+        n = int(round(self.get_parameter('duration').value * ri.NS_PER_S)) // self.dt_ns
         self.last_k = n - 1 if n > 0 else None
         self.pub = self.create_publisher(TwistStamped, ri.WIND, ri.STEP_QOS)
         self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS)
@@ -86,7 +86,7 @@ class WindNode(Node):
             k_last = min(k_last, self.last_k)
         while self.next_k <= k_last:
             g = self.model.step()
-            if 0 <= self.nan_at <= self.next_k * self.dt_ns / ri.NS:
+            if 0 <= self.nan_at <= self.next_k * self.dt_ns / ri.NS_PER_S:
                 g = g * float('nan')
             self.pub.publish(ri.make_twist(self.next_k * self.dt_ns, g[:3], g[3:]))
             self.next_k += 1

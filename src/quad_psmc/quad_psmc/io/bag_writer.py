@@ -33,8 +33,8 @@ import heapq
 import os
 from pathlib import Path
 
-from .io import bag_repair, mcap_scan
-from .io.rosbag2_meta import FileInfo, TopicInfo, bag_metadata, qos_yaml, serialized_metadata
+from quad_psmc.io import bag_repair, mcap_scan
+from quad_psmc.io.rosbag2_meta import FileInfo, TopicInfo, bag_metadata, qos_yaml, serialized_metadata
 
 STORAGE = {'mcap': '.mcap', 'sqlite3': '.db3'}
 COMPRESSION = ('none', 'zstd', 'lz4')

@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import topics as T
-from .io import mcap_scan
-from .io.bag_repair import storage_files as mcap_files
-from .io.rosbag2_meta import normalize_qos, parse_qos_yaml
-from .model import euler_from_quaternion
+from quad_psmc.core.model import euler_from_quaternion
+from quad_psmc.io import mcap_scan
+from quad_psmc.io import topics as T
+from quad_psmc.io.bag_repair import storage_files as mcap_files
+from quad_psmc.io.rosbag2_meta import normalize_qos, parse_qos_yaml
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 SQLITE_MAGIC = b'SQLite format 3\x00'
@@ -182,7 +182,7 @@ def _diag_generic(msg):
 
 def quaternions_to_euler(q: np.ndarray) -> np.ndarray:
     """(n, 4) quaternions ``(x, y, z, w)`` -> (n, 3) ZYX Euler angles (vectorised
-    :func:`quad_psmc.model.euler_from_quaternion`)."""
+    :func:`quad_psmc.core.model.euler_from_quaternion`)."""
     x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     phi = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     theta = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
