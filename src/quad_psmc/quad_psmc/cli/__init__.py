@@ -1,1 +1,2 @@
-"""Command-line mains (thin: argument parsing and display over the library modules)."""
+"""Command-line mains (thin: argument parsing and display over the library modules; no rclpy:
+the ones that need it live in nodes/)."""

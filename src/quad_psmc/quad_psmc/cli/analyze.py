@@ -1,4 +1,5 @@
-"""``ros2 run quad_psmc analyze BAG...``: metrics, tables and figures of any bags."""
+"""``ros2 run quad_psmc analyze BAG... [--salvage]``: metrics, tables and figures of any bags (every
+CRC checked; a damaged bag is one line and exit 1, or with --salvage its intact part, with a warning)."""
 from __future__ import annotations
 
 import argparse
@@ -42,6 +43,8 @@ def parse_args(argv):
     ap.add_argument('--claims', action='store_true',
                     help="after the table, one sentence per claim of the paper that these runs decide")
     ap.add_argument('--no-table', action='store_true', help='no table (figures and claims only)')
+    ap.add_argument('--salvage', action='store_true',
+                    help='analyse the intact part of a damaged or truncated bag (with a warning)')
     ap.add_argument('--quiet', action='store_true', help='nothing on stdout')
     return ap.parse_args(argv)
 
@@ -68,11 +71,13 @@ def claims_text(rows, width: int) -> str:
     return '\n'.join(lines).rstrip('\n') if lines else 'The paper\'s claims: no run has a gain set, none decided.'
 
 
-def load(bags, window):
+def load(bags, window, salvage=False):
     runs, failed = [], 0
     for bag in bags:
         try:
-            runs.append(load_run(bag, window))
+            runs.append(load_run(bag, window, salvage=salvage))
+            for w in runs[-1].data.warnings:
+                print(f'analyze: warning: {w}', file=sys.stderr)
         except BagError as exc:
             print(f'analyze: error: {exc}', file=sys.stderr)
             failed += 1
@@ -85,7 +90,7 @@ def load(bags, window):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    runs, failed = load(args.bags, args.window)
+    runs, failed = load(args.bags, args.window, args.salvage)
     rows = [r.metrics for r in runs]
     files = []
     try:

@@ -154,8 +154,11 @@ class PlantNode(Node):
         now = time.monotonic()
         if self.heartbeat and (force or now - self._beat_at > 0.2):
             self._beat_at = now
-            with open(self.heartbeat, 'w') as f:
-                f.write(f'{time.time():.3f} {k} {self.dt:g} {self.duration:g}\n')
+            try:
+                with open(self.heartbeat, 'w') as f:
+                    f.write(f'{time.time():.3f} {k} {self.dt:g} {self.duration:g}\n')
+            except OSError:   # a full disk: the file's mtime is the beat; the recorder names the error
+                pass
 
     # -- the run ------------------------------------------------------------------------------------
     def _wait_for_graph(self, executor):

@@ -3,6 +3,7 @@ diagnostics. Every message of one control step carries that step's simulation-ti
 from __future__ import annotations
 
 import array
+import importlib
 import math
 import struct
 
@@ -36,6 +37,12 @@ def raw_stamp_ns(data: bytes) -> int:
 
 
 # --- conversions ----------------------------------------------------------------------------------
+def message_class(msgtype: str):
+    """The rclpy message class of ``pkg/msg/Name``."""
+    pkg, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)
+
+
 def make_clock(ns: int) -> Clock:
     m = Clock()
     set_stamp(m.clock, ns)

@@ -58,6 +58,26 @@ def stop_requested():
     return _STOP['signal']
 
 
+def report_fault(line: str) -> None:
+    """Also write a node's last word to ``$QUAD_PSMC_FAULT_FILE`` (run_scenario.sh keeps it off
+    the run folder, so the reason survives a full disk under the logs); best effort."""
+    path = os.environ.get('QUAD_PSMC_FAULT_FILE')
+    if path:
+        try:
+            with open(path, 'w') as f:
+                f.write(line + '\n')
+        except OSError:
+            pass
+
+
+def _say(line: str) -> None:
+    report_fault(line)
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except OSError:   # stderr on a full disk
+        pass
+
+
 def run_node(factory, prog: str, args=None) -> int:
     """The five-line main of every node: init, build, spin, clean shutdown, exit code.
 
@@ -99,18 +119,17 @@ def _run_node(factory, prog: str, args=None) -> int:
                 executor.spin_once(timeout_sec=0.1)
         code = getattr(node, 'exit_code', 0)
     except (ConfigError, ValueError, ParameterException, InvalidParameterTypeException) as exc:
-        print(f'{prog}: error: {exc}', file=sys.stderr)
+        _say(f'{prog}: error: {exc}')
         code = 2
     except FatalNodeError as exc:
-        print(f'{prog}: error: {exc}', file=sys.stderr)
+        _say(f'{prog}: error: {exc}')
         code = exc.code
     except (KeyboardInterrupt, ExternalShutdownException):
         code = getattr(node, 'exit_code', 0) if node is not None else 0
     except Exception as exc:  # a bug: one line by default, the traceback with QUAD_PSMC_DEBUG=1
         if os.environ.get('QUAD_PSMC_DEBUG'):
             traceback.print_exc()
-        print(f'{prog}: internal error: {type(exc).__name__}: {exc} (QUAD_PSMC_DEBUG=1 shows the traceback)',
-              file=sys.stderr)
+        _say(f'{prog}: internal error: {type(exc).__name__}: {exc} (QUAD_PSMC_DEBUG=1 shows the traceback)')
         code = 70
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the clean-up short
