@@ -23,7 +23,7 @@ from std_msgs.msg import Float64MultiArray
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
-from quad_psmc.io.config import ConfigError, GAIN_SETS, config_dir, gain_set, load_params_file, quad_params
+from quad_psmc.io.config import ConfigError, GAIN_SETS, gain_set
 from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class
 from quad_psmc.core.step import ControlStep, DomainLimits
 
@@ -52,10 +52,7 @@ class ControllerNode(Node):
                                  'a saturated DSMC (tuned set) flies, counted as a rescue', 0.1, 3.2, read_only=True))
         self.declare_parameter('rescue.max_rate', DomainLimits.max_rate_rad_s,
                                d('... and body rates below this (rad/s)', 1.0, 1000.0, read_only=True))
-        defaults = load_params_file(config_dir() / 'quadrotor.yaml')
-        for key, value in defaults.items():
-            self.declare_parameter(key, float(value), d(f'model parameter {key} (SI)', read_only=True))
-        self.params = quad_params({k: self.get_parameter(k).value for k in defaults})
+        self.params = ri.declare_model_parameters(self)
         self.dt = float(self.get_parameter('dt').value)
         gs = self.get_parameter('gain_set').value
         self.gain_keys = {}
@@ -87,8 +84,7 @@ class ControllerNode(Node):
         rescue = controller_class('dsmc')(self.params, self.dt, dict(gain_set('tuned', 'dsmc'), saturate=True))
         self.step = ControlStep(self.ctrl, self.params.hover_thrust, self.dt, rescue, limits)
         self.done = False
-        self._ready_pub = None
-        self.timer = self.create_timer(0.02, self._check_ready)
+        self.ready = ri.ReadyWhenMatched(self, 'controller', self.subs, lambda: {'mode': self.mode})
 
     # -- controllers --------------------------------------------------------------------------------
     def _gains(self, mode, overrides=None):
@@ -132,11 +128,6 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     # -- data -----------------------------------------------------------------------------------------
-    def _check_ready(self):
-        if all(s.get_publisher_count() > 0 for s in self.subs):
-            self._ready_pub = ri.announce_ready(self, 'controller', mode=self.mode)
-            self.timer.cancel()
-
     def _on_run_status(self, m):
         if self.get_parameter('exit_on_finish').value:
             self.done = True

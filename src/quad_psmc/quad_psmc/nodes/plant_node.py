@@ -24,7 +24,6 @@ from std_msgs.msg import String
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
-from quad_psmc.io.config import load_params_file, config_dir, quad_params
 from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
 from quad_psmc.core.model import Plant, QuadParams
 
@@ -36,9 +35,7 @@ class PlantNode(Node):
     def __init__(self):
         super().__init__('plant')
         d = ri.describe
-        defaults = load_params_file(config_dir() / 'quadrotor.yaml')
-        for key, value in defaults.items():
-            self.declare_parameter(key, float(value), d(f'Table 1 parameter {key} (SI)', read_only=True))
+        self.params: QuadParams = ri.declare_model_parameters(self)
         self.declare_parameter('duration', 10.0, d('simulated seconds to run (0 = until stopped)', 0.0, 86400.0))
         self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
         self.declare_parameter('substeps', 5, d('RK4 substeps per control period', 1, 1000, integer=True,
@@ -74,8 +71,6 @@ class PlantNode(Node):
         self.add_on_set_parameters_callback(self._on_set)
 
         g = self.get_parameter
-        flat = {k: g(k).value for k in defaults}
-        self.params: QuadParams = quad_params(flat)
         self.dt = float(g('dt').value)
         self.dt_ns = int(round(self.dt * ri.NS_PER_S))
         self.duration = float(g('duration').value)

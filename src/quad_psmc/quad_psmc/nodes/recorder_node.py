@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
@@ -29,6 +30,9 @@ from quad_psmc.io.topics import contract_qos
 
 #: Topics that carry one message per step; the progress watermark is the minimum over them.
 STEP_TOPICS = (ri.POSE, ri.TWIST, ri.REF_POSE, ri.CMD, ri.ATT_REF, ri.APPLIED, ri.CTRL_STATUS)
+
+#: seconds the recorder waits for the last step's messages after the plant's run status
+FINISHED_GRACE_S, FAULT_GRACE_S = 10.0, 1.0
 
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -109,16 +113,12 @@ class RecorderNode(Node):
         self.reported = -1
         self.final_ns = None
         self.final_at = 0.0
+        self.final_grace = 1.0
         self.done = False
         self.failure: str | None = None
         self.exit_code = 0
-        self._ready_pub = None
-        self.timer = self.create_timer(0.02, self._check_ready)
-
-    def _check_ready(self):
-        if all(self.subs[t].get_publisher_count() > 0 for t in self.required):
-            self._ready_pub = ri.announce_ready(self, 'recorder', output=str(self.out))
-            self.timer.cancel()
+        self.ready = ri.ReadyWhenMatched(self, 'recorder', [self.subs[t] for t in self.required],
+                                         lambda: {'output': str(self.out)})
 
     def _describe_topic(self, topic: str) -> None:
         """Offered QoS and type hash of the topic's publishers (at its first message)."""
@@ -150,6 +150,11 @@ class RecorderNode(Node):
             elif topic == ri.RUN_STATUS:
                 self.final_ns = ns
                 self.final_at = time.monotonic()
+                # a finished run's last step is on its way (the plant has it): wait as long as a
+                # lockstep step may take; after a fault the failed step's data never comes
+                status = deserialize_message(data, ri.DiagnosticArray).status
+                finished_ok = bool(status) and status[0].message == 'finished'
+                self.final_grace = FINISHED_GRACE_S if finished_ok else FAULT_GRACE_S
                 self._progress()
         return cb
 
@@ -163,10 +168,10 @@ class RecorderNode(Node):
 
     def _progress(self):
         received = min(self.last.values()) // self.dt_ns if len(self.last) == len(self.step_topics) else -1
-        # done when every step topic reached the last step, or 1 s after a run that ended on a
-        # fault (the failed step's data never comes)
+        # done when every step topic reached the last step, or (FAULT_GRACE_S after a fault, or
+        # FINISHED_GRACE_S on a heavily loaded machine) when it will not come
         finished = self.final_ns is not None and (received >= self.final_ns // self.dt_ns - 1 or not self.step_topics
-                                                  or time.monotonic() - self.final_at > 1.0)
+                                                  or time.monotonic() - self.final_at > self.final_grace)
         if finished and not self.done:
             self.close()          # the bag is closed before the plant hears it is finished
             self.done = True

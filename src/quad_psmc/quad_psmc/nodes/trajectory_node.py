@@ -7,13 +7,12 @@ step they are the reference for.
 from __future__ import annotations
 
 import numpy as np
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Float64MultiArray
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
+from quad_psmc.ros.lookahead import LookAheadNode
 from quad_psmc.core.trajectories import TRAJECTORIES, make_trajectory, trajectory_params
 
 
@@ -23,7 +22,7 @@ def _kind_defaults(kind):
             for name, v in trajectory_params(kind).items()}
 
 
-class TrajectoryNode(Node):
+class TrajectoryNode(LookAheadNode):
     def __init__(self):
         super().__init__('trajectory')
         d = ri.describe
@@ -34,11 +33,6 @@ class TrajectoryNode(Node):
         self.declare_parameter('preview.points', 16, d('samples in the preview, row 0 = current step', 1, 500,
                                                        integer=True, read_only=True))
         self.declare_parameter('preview.step', 0.01, d('time between preview samples (s)', 1e-3, 1.0, read_only=True))
-        self.declare_parameter('duration', 0.0, d('run length (s): nothing is published past it (0: unbounded)',
-                                                  0.0, 86400.0, read_only=True))
-        self.declare_parameter('lead_steps', 50, d('steps published ahead of /clock', 1, 400, integer=True,
-                                                   read_only=True))
-        self.declare_parameter('exit_on_finish', False, d('exit when the plant reports the run finished'))
         self.declare_parameter('fault_injection.nan_reference_at', -1.0,
                                d('test hook: NaN references from this sim time (s); -1: off', -1.0, 86400.0,
                                  read_only=True))
@@ -51,39 +45,15 @@ class TrajectoryNode(Node):
             raise ValueError(f"unknown trajectory kind '{kind}'; valid: {', '.join(sorted(TRAJECTORIES))}")
         kw = {name: g(f'{kind}.{name}').value for name in _kind_defaults(kind)}
         self.traj = make_trajectory(kind, origin=g('origin').value, yaw=g('yaw').value, **kw)
-        self.dt_ns = int(round(g('dt').value * ri.NS_PER_S))
         self.n_preview = int(g('preview.points').value)
         self.preview_step = float(g('preview.step').value)
-        self.lead = int(g('lead_steps').value)
         self.nan_at = float(g('fault_injection.nan_reference_at').value)
-        n = int(round(g('duration').value * ri.NS_PER_S)) // self.dt_ns
-        self.last_k = n - 1 if n > 0 else None
         self.pub_ref = self.create_publisher(PoseStamped, ri.REF_POSE, ri.STEP_QOS)
         self.pub_preview = self.create_publisher(Float64MultiArray, ri.PREVIEW, ri.STEP_QOS)
         self.preview_codec = wire.PreviewCodec(self.n_preview)
-        self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS, raw=True)
-        self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS, raw=True)
-        self.next_k = 0
-        self.done = False
-        self._publish_until(self.lead)
-        self._ready_pub = None
-        self.timer = self.create_timer(0.02, self._check_ready)
+        self.start(g('dt').value, 'trajectory')
 
-    def _check_ready(self):
-        if self.sub_clock.get_publisher_count() > 0:
-            self._ready_pub = ri.announce_ready(self, 'trajectory')
-            self.timer.cancel()
-
-    def _on_run_status(self, data):
-        if self.get_parameter('exit_on_finish').value:
-            self.done = True
-
-    def _publish_until(self, k_last):
-        if self.last_k is not None:
-            k_last = min(k_last, self.last_k)
-        if self.next_k > k_last:
-            return
-        steps = range(self.next_k, k_last + 1)
+    def publish_steps(self, steps):
         # one vectorised evaluation for the whole batch (the same values as one call per step)
         refs = self.traj.previews([k * self.dt_ns / ri.NS_PER_S for k in steps], self.n_preview, self.preview_step)
         for k, ref in zip(steps, refs):
@@ -92,12 +62,6 @@ class TrajectoryNode(Node):
                 ref.pos[:] = np.nan
             self.pub_ref.publish(wire.pose(ns, ref.pos[0], (0.0, 0.0, ref.yaw[0])))
             self.pub_preview.publish(self.preview_codec.encode(ref))
-            self.next_k = k + 1
-
-    def _on_clock(self, data):
-        k = wire.stamp_ns(data) // self.dt_ns
-        if self.next_k <= k + self.lead // 2:  # top up in batches: fewer wake-ups, same messages
-            self._publish_until(k + self.lead)
 
 
 def main(args=None):

@@ -7,6 +7,8 @@ import json
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from std_msgs.msg import String
 
+from quad_psmc.core.model import QuadParams
+from quad_psmc.io.config import config_dir, load_params_file, quad_params
 from quad_psmc.io.topics import READY
 from quad_psmc.ros.qos import LATCHED_QOS
 
@@ -26,3 +28,27 @@ def announce_ready(node, role: str, **extra):
     pub = node.create_publisher(String, READY, LATCHED_QOS)
     pub.publish(String(data=json.dumps({'role': role, 'node': node.get_fully_qualified_name(), **extra})))
     return pub
+
+
+class ReadyWhenMatched:
+    """Announce ``role`` on /sil/ready once every subscription in ``subscriptions`` has a matched
+    publisher (polled every 20 ms); ``extra()`` gives the announcement's other fields then."""
+
+    def __init__(self, node, role: str, subscriptions, extra=dict):
+        self.node, self.role, self.subscriptions, self.extra = node, role, list(subscriptions), extra
+        self.publisher = None   # kept: the latched announcement lives as long as its publisher
+        self.timer = node.create_timer(0.02, self._check)
+
+    def _check(self):
+        if all(s.get_publisher_count() > 0 for s in self.subscriptions):
+            self.publisher = announce_ready(self.node, self.role, **self.extra())
+            self.timer.cancel()
+
+
+def declare_model_parameters(node) -> QuadParams:
+    """Declare Table 1 (config/quadrotor.yaml, ``quad.*``) as read-only parameters of ``node``
+    and return the model they give (the plant's truth and the controllers' model share them)."""
+    defaults = load_params_file(config_dir() / 'quadrotor.yaml')
+    for key, value in defaults.items():
+        node.declare_parameter(key, float(value), describe(f'Table 1 model parameter {key} (SI)', read_only=True))
+    return quad_params({k: node.get_parameter(k).value for k in defaults})
