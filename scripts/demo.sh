@@ -43,22 +43,11 @@ done
 cd "$ROOT"
 "$ROOT/scripts/setup.sh"
 # shellcheck disable=SC1091
-source "$ROOT/scripts/env.sh"
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+source "$ROOT/scripts/env.sh"   # (DDS on loopback only)
 t_start=$SECONDS
 
-# the modes this build can load (one python start for all)
-mapfile -t modes < <(python - "${DEMO_MODES[@]}" <<'PY'
-import sys
-from quad_psmc.controllers import ModeUnavailable, controller_class
-for m in sys.argv[1:]:
-    try:
-        controller_class(m)
-        print(m)
-    except ModeUnavailable as exc:
-        print(f'[demo] {exc}; skipped', file=sys.stderr)
-PY
-)
+# the modes this build can load, of those the demo flies
+mapfile -t modes < <(python -m quad_psmc.cli.registry loadable-modes --sep $'\n' | grep -Fx -f <(printf '%s\n' "${DEMO_MODES[@]}"))
 [ ${#modes[@]} -gt 0 ] || { echo "demo: no controller available" >&2; exit 1; }
 
 all_bags=()

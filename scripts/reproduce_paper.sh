@@ -3,7 +3,6 @@
 # Usage: scripts/reproduce_paper.sh --help (modes and gain sets listed from the registries).
 set -eo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-SCENARIOS=(case1_figure8 case2_square_wind case3_helix_mismatch table3_line table3_line_wind)
 # shellcheck source=scripts/lib_usage.sh
 source "$ROOT/scripts/lib_usage.sh"
 usage() {
@@ -49,9 +48,10 @@ if [ -n "$QUICK" ]; then
 else
   RUNS="${RUNS:-$ROOT/bags/reproduce}"; OUT="${OUT:-$ROOT/docs/report}"
 fi
-[ -x "$ROOT/.venv/bin/python" ] && [ -d "$ROOT/install/quad_psmc" ] || "$ROOT/scripts/setup.sh"
+source "$ROOT/scripts/lib_common.sh"; qp_ensure_setup "$ROOT"
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
+read -r -a SCENARIOS <<< "$(python -m quad_psmc.cli.registry study-scenarios)"   # the claims' scenarios
 mkdir -p "$RUNS" "$OUT"
 RUNS="$(cd "$RUNS" && pwd)"; OUT="$(cd "$OUT" && pwd)"
 quickflag=(); [ -n "$QUICK" ] && quickflag=(--quick)
@@ -74,16 +74,9 @@ notes="$RUNS/notes.txt" index="$RUNS/index.tsv"
 : > "$notes"
 printf 'scenario\tcontroller\tmode\tgain_set\tstatus\texit_status\twall_s\trun_dir\tmessage\n' > "$index"
 
-# Which controllers this build can load.
-modes=()
-for m in "${want_modes[@]}"; do
-  if err="$(python -c "from quad_psmc.controllers import controller_class; controller_class('$m')" 2>&1)"; then
-    modes+=("$m")
-  else
-    msg="mode '$m' skipped: $(echo "$err" | tail -n 1)"
-    echo "$msg"; echo "$msg" >> "$notes"
-  fi
-done
+# Which of the wanted controllers this build can load.
+mapfile -t modes < <(python -m quad_psmc.cli.registry loadable-modes --sep $'\n' 2> >(tee -a "$notes") \
+                     | grep -Fx -f <(printf '%s\n' "${want_modes[@]}"))
 [ ${#modes[@]} -gt 0 ] || { echo "reproduce_paper: no controller available" >&2; exit 1; }
 has_mode() { local x; for x in "${modes[@]}"; do [ "$x" = "$1" ] && return 0; done; return 1; }
 

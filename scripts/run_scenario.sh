@@ -57,10 +57,9 @@ done
 if [ -z "$SCENARIO" ] || [ -z "$MODE" ]; then usage >&2; exit 2; fi
 case "$SEED" in ""|*[!0-9]*) [ -n "$SEED" ] && { echo "run_scenario: --seed must be a non-negative integer" >&2; exit 2; };; esac
 
-[ -x "$ROOT/.venv/bin/python" ] && [ -d "$ROOT/install/quad_psmc" ] || "$ROOT/scripts/setup.sh"
+source "$ROOT/scripts/lib_common.sh"; qp_ensure_setup "$ROOT"
 # shellcheck disable=SC1091
-source "$ROOT/scripts/env.sh"
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+source "$ROOT/scripts/env.sh"   # (DDS on loopback only)
 
 name="$(basename "${SCENARIO%.yaml}")"
 OUT="${OUT:-$ROOT/bags/$name-$MODE-${SEED:-0}}"

@@ -6,8 +6,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 "$ROOT/scripts/setup.sh"
 # shellcheck disable=SC1091
-source "$ROOT/scripts/env.sh"
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+source "$ROOT/scripts/env.sh"   # (DDS on loopback only)
 # This run's own DDS domain (the graph tests' runs claim their own through run_scenario.sh).
 export QUAD_PSMC_CACHE_DIR="${QUAD_PSMC_CACHE_DIR:-$ROOT/.cache/quad_psmc}"
 echo "[test] ruff"

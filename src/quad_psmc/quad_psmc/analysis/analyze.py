@@ -24,115 +24,38 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from quad_psmc.analysis.metrics import (
+    INPUTS,
+    SETTLE_TOL_M,
+    armse_deg,
+    axis_max_errors_m,
+    bound_violations,
+    cee,
+    cse,
+    flatten,
+    intersect_windows,
+    max_position_error_m,
+    prmse_cm,
+    settle_time_s,
+    timing,
+    wind_stats,
+)
+from quad_psmc.core.model import QuadParams
 from quad_psmc.io import topics as T
 from quad_psmc.io.bag_reader import BagError, RunData, align, read_run, status_series, status_strings
-from quad_psmc.analysis.metrics import (INPUTS, axis_max_errors_m, bound_violations, cee,
-                                        cse, flatten, settle_time_s, timing)
-from quad_psmc.analysis.metrics import SETTLE_TOL_M, armse_deg, max_position_error_m, prmse_cm, wind_stats
-from quad_psmc.core.model import QuadParams
+from quad_psmc.io.run_folder import bag_dir, run_dir, run_metadata, run_name, run_scenario  # noqa: F401 - the run API
+from quad_psmc.io.scenario import disturbance_windows
 
 #: disturbance windows of a scenario: phase name -> (section, key(s))
 PHASES = ('wind', 'mass_variation', 'input_disturbance')
 _NO_FALLBACK = ('', 'none', 'false', '0', 'null')
 
 
-# --- run metadata --------------------------------------------------------------------------------
-def bag_dir(bag: Path) -> Path:
-    """The rosbag2 directory of ``bag`` (a bag directory, its storage file, or a run folder)."""
-    bag = Path(bag)
-    if bag.is_file():
-        return bag.parent
-    if bag.is_dir() and not (bag / 'metadata.yaml').exists() and (bag / 'bag').is_dir():
-        return bag / 'bag'
-    return bag
-
-
-def run_dir(bag: Path) -> Path:
-    """The run folder (run_scenario.sh's DIR) that holds the bag directory."""
-    return bag_dir(bag).parent
-
-
-def run_name(bag) -> str:
-    d = bag_dir(Path(bag))
-    return d.parent.name if d.name == 'bag' and d.parent.name else d.name
-
-
-def _read_yaml(f: Path):
-    try:
-        return yaml.safe_load(f.read_text()) if f.is_file() else None
-    except (OSError, yaml.YAMLError):
-        return None
-
-
-def run_scenario(bag) -> dict | None:
-    """The resolved scenario (``scenario.yaml`` beside the bag), or None."""
-    s = _read_yaml(run_dir(bag) / 'scenario.yaml')
-    return s if isinstance(s, dict) else None
-
-
-def controller_params(bag) -> dict:
-    """The controller node's parameters of the run (``params/controller.yaml``), flat, or {}."""
-    p = _read_yaml(run_dir(bag) / 'params' / 'controller.yaml')
-    if not isinstance(p, dict):
-        return {}
-    for v in p.values():
-        if isinstance(v, dict) and isinstance(v.get('ros__parameters'), dict):
-            return v['ros__parameters']
-    return {}
-
-
-def run_metadata(bag: Path) -> dict:
-    """Scenario, mode, seed, gain set and variant from the run folder (written by
-    run_scenario.sh); keys it cannot find are left out."""
-    out = {}
-    s = run_scenario(bag)
-    if s is not None:
-        out = {'scenario': s.get('name'), 'mode': s.get('mode'), 'seed': s.get('seed')}
-    params = controller_params(bag)
-    ctrl = (s or {}).get('controller') or {}
-    if params.get('mode') and not out.get('mode'):
-        out['mode'] = params['mode']
-    gain = params.get('gain_set') or ctrl.get('gain_set')
-    if gain is None and (params or s is not None):
-        gain = 'tuned'   # the controller's default
-    if gain is not None:
-        out['gain_set'] = Path(str(gain)).stem if str(gain).endswith(('.yaml', '.yml')) else str(gain)
-    sat = params.get('dsmc.saturate', (ctrl.get('dsmc') or {}).get('saturate'))
-    if sat is not None:
-        out['saturate'] = bool(sat)
-    return {k: v for k, v in out.items() if v is not None}
-
-
 def run_label(m: dict) -> str:
     """The controller as the report names it: mode, ``-sat`` for DSMC with saturation."""
     mode = m.get('mode') or '?'
     return f'{mode}-sat' if mode == 'dsmc' and m.get('saturate') else str(mode)
-
-
-def disturbance_windows(scenario: dict | None) -> dict:
-    """Phase name -> (t0, t1) s of the scenario's wind and uncertainty windows (pure)."""
-    out = {}
-    if not scenario:
-        return out
-    w = scenario.get('wind')
-    if isinstance(w, dict) and 't_on' in w and 't_off' in w:
-        out['wind'] = (float(w['t_on']), float(w['t_off']))
-    u = scenario.get('uncertainty')
-    if isinstance(u, dict):
-        if u.get('mass_window'):
-            out['mass_variation'] = tuple(float(x) for x in u['mass_window'])
-        if u.get('du_window'):
-            out['input_disturbance'] = tuple(float(x) for x in u['du_window'])
-    return out
-
-
-def _intersect(a, b):
-    if b is None:
-        return a
-    lo, hi = max(a[0], b[0]), min(a[1], b[1])
-    return (lo, hi) if hi > lo else None
 
 
 # --- metrics -------------------------------------------------------------------------------------
@@ -246,7 +169,7 @@ def metrics_from_data(data: RunData, meta: dict | None = None, window=None, para
         skipped['run_status'] = f'no {T.RUN_STATUS} (bag not recorded by quad_psmc, or run cut short)'
     phases = {}
     for name, w in windows.items():
-        w = _intersect(w, window)
+        w = intersect_windows(w, window)
         if w is None:
             continue
         ph = {'window_s': list(w)}

@@ -142,3 +142,11 @@ def flatten(metrics: dict, prefix: str = '') -> dict:
         else:
             out[key] = v
     return out
+
+
+def intersect_windows(a, b):
+    """The overlap of time windows ``a`` and ``b`` ((t0, t1) s; ``b`` None: no limit), or None."""
+    if b is None:
+        return a
+    lo, hi = max(a[0], b[0]), min(a[1], b[1])
+    return (lo, hi) if hi > lo else None

@@ -19,9 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
+from quad_psmc.analysis.metrics import intersect_windows
+from quad_psmc.core.model import QuadParams
 from quad_psmc.io import topics as T
 from quad_psmc.io.bag_reader import align
-from quad_psmc.core.model import QuadParams
+from quad_psmc.io.run_folder import run_name
+from quad_psmc.io.scenario import disturbance_windows
 
 FIGSIZE = (10.0, 7.0)
 DPI = 100
@@ -75,7 +78,6 @@ def labels_and_styles(runs) -> list[tuple[str, str, str]]:
 
 
 def _short(run) -> str:
-    from quad_psmc.analysis.analyze import run_name
     return run_name(run.bag)
 
 
@@ -132,11 +134,10 @@ class _RunSeries:
 
 
 def _phases(runs, window):
-    from quad_psmc.analysis.analyze import _intersect, disturbance_windows
     seen = {}
     for r in runs:
         for name, w in disturbance_windows(r.scenario).items():
-            w = _intersect(w, window)
+            w = intersect_windows(w, window)
             if w is not None:
                 seen.setdefault((name, w), None)
     return list(seen)

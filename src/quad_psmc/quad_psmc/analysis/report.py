@@ -18,15 +18,34 @@ import json
 import math
 import os
 import subprocess
-import textwrap
 import sys
+import textwrap
 import time
 from pathlib import Path
 
+import yaml
 
-from quad_psmc.analysis.claims import (CONTROLLERS, DIVERGED_M, PAPER_COUNTERPART, SCENARIOS, _diverged, _f, _finished,
-                                       _pick, _status_note, _usable, controller_of, evaluate_claims)
+from quad_psmc.analysis.analyze import load_run, strict_row
+from quad_psmc.analysis.claims import (
+    CONTROLLERS,
+    DIVERGED_M,
+    PAPER_COUNTERPART,
+    SCENARIOS,
+    _diverged,
+    _f,
+    _finished,
+    _pick,
+    _status_note,
+    _usable,
+    controller_of,
+    evaluate_claims,
+)
 from quad_psmc.analysis.metrics import INPUTS
+from quad_psmc.analysis.plots import plot_runs
+from quad_psmc.io.bag_reader import BagError, McapProgress
+from quad_psmc.io.bag_repair import storage_files
+from quad_psmc.io.config import read_yaml
+from quad_psmc.io.scenario import load_scenario, scenario_path
 
 # --- the paper's numbers ---------------------------------------------------------------------------
 #: Table 3 of the paper (straight line; IBC and SMC from its ref. [28]). The PDF's table is laid
@@ -210,10 +229,7 @@ def derived_scenario(raw: dict, quick: bool = False, saturate: bool = False) -> 
 
 
 def write_derived_scenario(name: str, out: Path, quick=False, saturate=False) -> Path:
-    import yaml
 
-    from quad_psmc.io.config import read_yaml
-    from quad_psmc.io.scenario import load_scenario, scenario_path
     raw = read_yaml(scenario_path(name))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -244,9 +260,6 @@ def _git_rev(root: Path) -> str:
 
 def build(runs_dir: Path, out: Path, quick: bool = False, log=print) -> Path:
     """Analyse the runs of ``runs_dir/index.tsv``; write ``out``/REPORT.md, figures/, metrics.json."""
-    from quad_psmc.analysis.analyze import load_run, strict_row
-    from quad_psmc.io.bag_reader import BagError
-    from quad_psmc.analysis.plots import plot_runs
     runs_dir, out = Path(runs_dir), Path(out)
     index = read_index(runs_dir)
     (out / 'figures').mkdir(parents=True, exist_ok=True)
@@ -399,8 +412,6 @@ def _alive(pid: int) -> bool:
 def watch(bag_dir: Path, total_s: float, pid: int, label: str = '', interval: float = 1.0, stream=None) -> int:
     """Print the simulated time a run has recorded (from its growing MCAP) until process ``pid``
     exits. On a terminal one updating line; otherwise a line every 15 s."""
-    from quad_psmc.io.bag_reader import McapProgress
-    from quad_psmc.io.bag_repair import storage_files
     stream = stream or sys.stdout
     tty = stream.isatty()
     prog = None

@@ -17,7 +17,8 @@ import textwrap
 from dataclasses import dataclass
 from collections.abc import Callable
 
-from quad_psmc.analysis.analyze import _cols, run_label, run_name
+from quad_psmc.analysis.analyze import _cols, run_label
+from quad_psmc.io.run_folder import run_name
 from quad_psmc.analysis.metrics import INPUTS
 
 #: the disturbance windows as the tables name them

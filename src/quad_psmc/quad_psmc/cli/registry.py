@@ -1,5 +1,5 @@
-"""``python -m quad_psmc.cli.registry modes|scenarios|gain-sets ...``: what this build offers, one
-line per list asked for (space separated; ``--sep``), read from the registries so that help texts
+"""``python -m quad_psmc.cli.registry modes|loadable-modes|scenarios|study-scenarios|gain-sets ...``:
+what this build offers, one line per list asked for (space separated; ``--sep``), read from the registries so that help texts
 never list a mode or scenario that is gone or miss a new one: the controller registry
 (``controllers.MODES``), the scenario folder (``config/scenarios/*.yaml``) and the gain-set
 files (``config/controllers/*.yaml``)."""
@@ -8,7 +8,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from quad_psmc.controllers import MODES
+from quad_psmc.analysis.claims import SCENARIOS as STUDY_SCENARIOS
+from quad_psmc.controllers import MODES, ModeUnavailable, controller_class
 from quad_psmc.io.config import ConfigError, config_dir
 from quad_psmc.io.scenario import scenario_names
 
@@ -21,7 +22,25 @@ def gain_sets() -> list[str]:
     return sorted(f.stem for f in (config_dir() / 'controllers').glob('*.yaml'))
 
 
-LISTS = {'modes': modes, 'scenarios': scenario_names, 'gain-sets': gain_sets}
+def loadable_modes() -> list[str]:
+    """The registered modes this build can load (CasADi present, ...); the others on stderr."""
+    out = []
+    for m in MODES:
+        try:
+            controller_class(m)
+            out.append(m)
+        except ModeUnavailable as exc:
+            print(f'registry: {exc}; skipped', file=sys.stderr)
+    return out
+
+
+def study_scenarios() -> list[str]:
+    """The scenarios of the paper's study (the claims and the report are decided on these)."""
+    return list(STUDY_SCENARIOS)
+
+
+LISTS = {'modes': modes, 'loadable-modes': loadable_modes, 'scenarios': scenario_names, 'gain-sets': gain_sets,
+         'study-scenarios': study_scenarios}
 
 
 def main(argv=None) -> int:

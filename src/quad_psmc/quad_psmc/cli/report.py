@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from quad_psmc.analysis.report import build, watch, write_derived_scenario
+from quad_psmc.io.scenario import load_scenario
 
 
 def main(argv=None) -> int:
@@ -32,7 +33,6 @@ def main(argv=None) -> int:
             print(f'report: {f}')
         elif args.cmd == 'derive-scenario':
             f = write_derived_scenario(args.scenario, Path(args.out), args.quick, args.saturate)
-            from quad_psmc.io.scenario import load_scenario
             print(f"{f}\t{load_scenario(str(f))['duration']:g}")
         else:
             return watch(Path(args.bag), args.total, args.pid, args.label)

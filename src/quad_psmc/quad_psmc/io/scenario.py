@@ -20,6 +20,8 @@ from quad_psmc.io.config import ConfigError, config_dir, read_yaml
 from quad_psmc.controllers import MODES
 from quad_psmc.io.topics import BAG_TOPICS, WIND
 from quad_psmc.core.trajectories import TRAJECTORIES, trajectory_params
+from quad_psmc.core.wind.dryden import DrydenParams
+from quad_psmc.io.config import gain_set
 
 TOP_KEYS = {'description', 'duration', 'seed', 'dt', 'trajectory', 'initial_state', 'wind', 'uncertainty',
             'controller', 'substeps'}
@@ -149,10 +151,6 @@ def _check_wind(where, wind):
         raise ConfigError(f'{where}: expected a mapping')
     model = {k: v for k, v in wind.items() if k not in WIND_COUPLING_KEYS}
     try:
-        from quad_psmc.core.wind.dryden import DrydenParams
-    except ImportError:
-        raise ConfigError(f'{where}: the Dryden wind model is not available in this build') from None
-    try:
         DrydenParams.from_dict(model)
     except ValueError as exc:
         raise ConfigError(f'{where}: {exc}') from None
@@ -202,7 +200,6 @@ def preview_for(mode: str, gain_set_name: str) -> tuple[int, float]:
     """(rows, step) of the trajectory's preview that ``mode`` needs with that gain set: the MPC's
     own horizon and prediction step (so it gets its rows exactly, no interpolation); for the other
     modes, which use row 0 only, the tuned MPCs' so that a run-time switch to them works."""
-    from quad_psmc.io.config import gain_set
     source = mode if mode in ('nmpc', 'psmc') else 'nmpc'
     g = gain_set(gain_set_name if mode in ('nmpc', 'psmc') else 'tuned', source)
     return int(g.get('horizon', 15)) + 1, float(g.get('prediction_step', 0.01))
@@ -276,3 +273,20 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
         resolved['wind'] = {k: v for k, v in s['wind'].items() if k != 'recorded'}
     (out / 'scenario.yaml').write_text(yaml.safe_dump(resolved, sort_keys=False))
     return ['plant'] + nodes
+
+
+def disturbance_windows(scenario: dict | None) -> dict:
+    """Phase name -> (t0, t1) s of the scenario's wind and uncertainty windows (pure)."""
+    out = {}
+    if not scenario:
+        return out
+    w = scenario.get('wind')
+    if isinstance(w, dict) and 't_on' in w and 't_off' in w:
+        out['wind'] = (float(w['t_on']), float(w['t_off']))
+    u = scenario.get('uncertainty')
+    if isinstance(u, dict):
+        if u.get('mass_window'):
+            out['mass_variation'] = tuple(float(x) for x in u['mass_window'])
+        if u.get('du_window'):
+            out['input_disturbance'] = tuple(float(x) for x in u['du_window'])
+    return out
