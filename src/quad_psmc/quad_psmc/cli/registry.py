@@ -1,5 +1,6 @@
 """``python -m quad_psmc.cli.registry modes|loadable-modes|scenarios|study-scenarios|gain-sets ...``:
-what this build offers, one line per list asked for (space separated; ``--sep``), read from the registries so that help texts
+what this build offers, one line per list asked for (space separated; ``--sep``), read from the
+registries so that help texts
 never list a mode or scenario that is gone or miss a new one: the controller registry
 (``controllers.MODES``), the scenario folder (``config/scenarios/*.yaml``) and the gain-set
 files (``config/controllers/*.yaml``)."""
