@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_scenario
 import yaml
 
 from bagtools import wait_for_sim_time
@@ -369,11 +370,6 @@ def test_read_messages_gives_the_recorded_qos_and_order(tmp_path):
 WIND_RUN = {'description': 'bag tests', 'duration': 4.0, 'seed': 5, 'trajectory': {'kind': 'helix', 't_ramp': 1.0},
             'wind': {'w20': 'moderate', 't_on': 0.5, 't_off': 3.5, 'ramp_time': 0.5}}
 DOMAINS = iter(range(160, 170))    # this helper's range for nodes started by hand
-
-
-def run_scenario(scenario, mode, out, *extra, timeout=180):
-    return subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario), mode, '--out', str(out), *extra],
-                          capture_output=True, text=True, timeout=timeout)
 
 
 def ros_env():

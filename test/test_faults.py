@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import start_scenario
 import yaml
 
 from bagtools import wait_for_sim_time
@@ -31,8 +32,7 @@ def scenario_file(tmp_path, duration=20.0, kind='helix', name='fault'):
 
 
 def start(scenario, out, *extra, mode='dsmc'):
-    return subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario), mode, '--out', str(out), *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return start_scenario(scenario, mode, out, *extra)
 
 
 def wait_for_segments(out, n, timeout=60):
@@ -95,9 +95,7 @@ def test_stalled_input_names_the_step_and_the_node(tmp_path):
     caught by the plant's lockstep timeout, which names the step and the node."""
     out = tmp_path / 'run'
     env = dict(os.environ, GRAPH_WATCHDOG_S='1000')
-    p = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario_file(tmp_path)), 'dsmc', '--out',
-                          str(out), '--param', 'plant:step_timeout:=1.5'], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    p = start_scenario(scenario_file(tmp_path), 'dsmc', out, '--param', 'plant:step_timeout:=1.5', env=env)
     wait_for_segments(out, 2)
     os.kill(node_pid(out, 'controller'), signal.SIGSTOP)
     _, err = p.communicate(timeout=60)

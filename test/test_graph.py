@@ -1,12 +1,12 @@
 """The ROS 2 node graph end to end: run_scenario.sh in lockstep, the bag it leaves, determinism,
 agreement with the in-process loop, and clear failures."""
 import json
-import os
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_scenario
 from conftest import tuned
 import yaml
 
@@ -23,11 +23,6 @@ pytestmark = pytest.mark.ros
 
 HELIX = {'description': 'short helix for tests', 'duration': 6.0, 'seed': 3,
          'trajectory': {'kind': 'helix', 'radius': 1.0, 'period': 15.0, 'climb_rate': 0.05, 't_ramp': 3.0}}
-
-
-def run_scenario(scenario, mode, out, *extra, timeout=180):
-    return subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario), mode, '--out', str(out), *extra],
-                          capture_output=True, text=True, timeout=timeout, env=os.environ.copy())
 
 
 @pytest.fixture(scope='module')

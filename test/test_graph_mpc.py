@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_scenario
 import yaml
 
 from bagtools import wait_for_sim_time
@@ -40,8 +41,7 @@ def scenario(tmp_path, kind, duration=6.0):
                                            ('square', 0.5)])
 def test_mpc_modes_track_every_trajectory_in_the_graph(tmp_path, mode, kind, bound_cm):
     out = tmp_path / 'run'
-    r = subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario(tmp_path, kind)), mode, '--out',
-                        str(out)], capture_output=True, text=True, timeout=180)
+    r = run_scenario(scenario(tmp_path, kind), mode, out)
     assert r.returncode == 0, r.stderr
     m = analyze_bag(out / 'bag')
     assert m['steps'] == 600 and m['mode'] == mode

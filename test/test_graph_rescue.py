@@ -1,12 +1,11 @@
 """A tumbling run flies the same in the graph and in process: the controller node and the
 in-process loop take the same control step (core/step.py), rescue included."""
 import json
-import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_scenario
 import yaml
 
 from quad_psmc.io.inproc import run_in_process
@@ -23,9 +22,7 @@ def test_tumbling_case_rescues_identically_in_graph_and_in_process(tmp_path):
     base['duration'] = 2.0
     scen = tmp_path / 'case1_short.yaml'
     scen.write_text(yaml.safe_dump(base))
-    r = subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scen), 'psmc', '--gain-set', 'paper',
-                        '--out', str(tmp_path / 'run')], capture_output=True, text=True, timeout=300,
-                       env=os.environ.copy())
+    r = run_scenario(scen, 'psmc', tmp_path / 'run', '--gain-set', 'paper')
     assert r.returncode == 0, r.stderr + r.stdout
     graph = json.loads((tmp_path / 'run' / 'metrics.json').read_text())
     sim = run_in_process(load_scenario(str(scen)), 'psmc', 'paper')
