@@ -1,4 +1,4 @@
-"""Statistical and API tests of the discrete Dryden wind (quad_psmc.core.wind.dryden, SPEC 5).
+"""Statistical and API tests of the discrete Dryden wind (quad_psmc.core.wind.dryden, docs/model.md §5).
 
 Statistics are checked on long seeded records at a *fast* configuration (V = 25 m/s, so the
 correlation time L_u/V = 0.92 s is short and 10^4 s of data holds ~10^4 correlation times).
@@ -103,7 +103,7 @@ def test_discretisation_is_exact(dt, airspeed):
 
 
 def test_analytic_psd_matches_spec_formulas():
-    """analytic_psd == the SPEC 5 / MIL-F-8785C formulas written out independently here."""
+    """analytic_psd == the docs/model.md §5 / MIL-F-8785C formulas written out independently here."""
     p = DrydenParams(altitude_m=20.0, w20=12.0, airspeed=0.3, v_min=1.5, span=0.5)
     V, b = 1.5, 0.5  # airspeed below v_min -> V = v_min
     sc, sg = D.dryden_scales(20.0), D.dryden_sigmas(20.0, 12.0)

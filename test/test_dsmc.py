@@ -1,4 +1,4 @@
-"""DSMC (SPEC 4) in-process: the law itself, the tuned set on every trajectory, the paper set."""
+"""DSMC (docs/model.md §4) in-process: the law itself, the tuned set on every trajectory, the paper set."""
 import math
 
 import numpy as np
@@ -26,7 +26,7 @@ def test_paper_gain_set_is_table2_verbatim():
 
 
 def test_virtual_command_equals_the_closed_form():
-    # SPEC 4: a = r_a + lambda e_v + sigma s + mu psign(s) for a reference with constant acceleration
+    # docs/model.md §4: a = r_a + lambda e_v + sigma s + mu psign(s) for a reference with constant acceleration
     c = DSMC(P, 0.01, TUNED)
     ref = make_trajectory('line', speed=0.0).preview(0.0, 2, 0.01)
     ref.acc[:] = [0.3, 0.0, 0.0]

@@ -130,7 +130,7 @@ def test_case2_wind_is_deterministic_per_seed(case2_runs):
     assert len(wa.t_ns) >= 5000
     assert np.array_equal(wa.values, wb.values) and np.array_equal(wa.t_ns, wb.t_ns)
     assert not np.array_equal(wa.values, wc.values)
-    # gusts only inside [10, 30] s (SPEC 6), so before 10 s the seeds agree: zero wind
+    # gusts only inside [10, 30] s (docs/model.md §6), so before 10 s the seeds agree: zero wind
     early = wa.t_ns < 10 * 1e9
     assert np.all(wa.values[early] == 0) and np.all(wc.values[early] == 0)
     inside = (wa.t_ns > 11e9) & (wa.t_ns < 29e9)

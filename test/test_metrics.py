@@ -1,4 +1,4 @@
-"""SPEC 7 metrics against hand computation, on arrays and on a tiny synthetic bag."""
+"""docs/model.md §7 metrics against hand computation, on arrays and on a tiny synthetic bag."""
 import json
 import math
 

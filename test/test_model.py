@@ -96,7 +96,7 @@ def test_euler_kinematics_are_inverse_and_match_rotation():
         q = quaternion_from_euler(phi, theta, psi)
         assert np.linalg.norm(q) == pytest.approx(1.0)
         assert euler_from_quaternion(*q) == pytest.approx((phi, theta, psi), abs=1e-12)
-    # R e_z of eq. 1 equals the thrust direction used in SPEC 3's translational equations
+    # R e_z of eq. 1 equals the thrust direction used in docs/model.md §3's translational equations
     phi, theta, psi = 0.3, -0.2, 1.1
     ez = rotation_zyx(phi, theta, psi)[:, 2]
     x = np.zeros(12)

@@ -1,4 +1,4 @@
-"""NMPC and PSMC (SPEC 4): the OCP (dynamics, bounds), solver agreement, the tuned sets in closed loop,
+"""NMPC and PSMC (docs/model.md §4): the OCP (dynamics, bounds), solver agreement, the tuned sets in closed loop,
 input bounds, the fallback chain, the solver cache and the paper sets' documented x-y failure.
 
 Closed loops run in-process (simulation.run_closed_loop) with the preview sampled at the

@@ -1,6 +1,6 @@
 """``ros2 run quad_psmc analyze BAG... [--json FILE] [--csv FILE] [--window T0:T1] [--plot DIR] [--salvage] [--quiet]``
 
-SPEC 7 metrics from bags, one comparison table for any number of them (Markdown on stdout,
+docs/model.md §7 metrics from bags, one comparison table for any number of them (Markdown on stdout,
 ``--csv``, ``--json``), and with ``--plot DIR`` the paper's figures (tracking per axis, inputs
 with their bounds, 3-D path, position error, wind), all bags overlaid.
 
@@ -111,7 +111,7 @@ def expand_ctrl_status(data: RunData) -> RunData:
 
 def metrics_from_data(data: RunData, meta: dict | None = None, window=None, params: QuadParams | None = None,
                       scenario: dict | None = None) -> dict:
-    """SPEC 7 metrics of one bag's data (see :func:`analyze_bag`)."""
+    """docs/model.md §7 metrics of one bag's data (see :func:`analyze_bag`)."""
     params = params or QuadParams()
     data = expand_ctrl_status(data)
     out = {'bag': str(data.path), **(meta or {})}
@@ -189,7 +189,7 @@ def metrics_from_data(data: RunData, meta: dict | None = None, window=None, para
 
 
 def analyze_bag(bag, window=None, params: QuadParams | None = None, salvage: bool = False) -> dict:
-    """SPEC 7 metrics of one bag (optionally inside ``window`` = (t0, t1) s of simulation time)."""
+    """docs/model.md §7 metrics of one bag (optionally inside ``window`` = (t0, t1) s of simulation time)."""
     return load_run(bag, window, params, salvage).metrics
 
 

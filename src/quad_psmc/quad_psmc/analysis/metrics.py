@@ -1,4 +1,4 @@
-"""The paper's performance indexes (eqs. 29-31) and this project's extras (SPEC 7). No ROS.
+"""The paper's performance indexes (eqs. 29-31) and this project's extras (docs/model.md §7). No ROS.
 
 All functions take plain arrays aligned on control steps.
 """
@@ -99,7 +99,7 @@ def timing(ms: np.ndarray) -> dict:
 
 def tracking_metrics(ref_pos, pos, ref_euler, euler, u_cmd, u_applied=None, compute_ms=None,
                      params: QuadParams | None = None) -> dict:
-    """Everything of SPEC 7 that the aligned arrays allow."""
+    """Everything of docs/model.md §7 that the aligned arrays allow."""
     params = params or QuadParams()
     out = {'steps': len(pos)}
     if ref_pos is not None:

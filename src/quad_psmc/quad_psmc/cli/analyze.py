@@ -27,7 +27,8 @@ time, inputs against the eq. 28 bounds).
 
 
 def parse_args(argv):
-    ap = argparse.ArgumentParser(prog='analyze', description='SPEC 7 metrics and figures of quad_psmc bags',
+    ap = argparse.ArgumentParser(prog='analyze',
+                                 description="The paper's metrics (eqs. 29-31, docs/model.md §7) and figures of bags",
                                  epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('bags', nargs='+', metavar='BAG', help='bag directories (or .mcap/.db3 files, or run folders)')
     ap.add_argument('--format', choices=FORMATS, default='text',

@@ -22,7 +22,7 @@ class ControlOutput:
 class Controller:
     """Base class. Subclasses set ``name`` and implement ``compute``.
 
-    ``compute(x, ref)`` takes the paper state (SPEC 1) at step k and a ``Preview`` whose row 0
+    ``compute(x, ref)`` takes the paper state (docs/model.md §1) at step k and a ``Preview`` whose row 0
     is step k, and returns the command for step k. ``horizon`` says how many preview rows
     beyond row 0 the controller needs.
     """
@@ -42,7 +42,7 @@ class Controller:
 
 
 def thrust_and_attitude(V, psi: float, m: float, max_tilt: float):
-    """Thrust and desired roll/pitch from the wanted ``V = R e_z T/m`` (eqs. 17-19, SPEC 4).
+    """Thrust and desired roll/pitch from the wanted ``V = R e_z T/m`` (eqs. 17-19, docs/model.md §4).
 
     ``V[2]`` is floored at 1e-3 (never a downward thrust) and the tilt limited to ``max_tilt``
     (rad); then ``T = m |V|``, ``phi_d = asin((V1 s_psi - V2 c_psi) m/T)``,

@@ -1,4 +1,4 @@
-"""Discrete sliding mode control (paper 2.2.1, derived consistently as SPEC 4 asks).
+"""Discrete sliding mode control (paper 2.2.1, derived consistently as docs/model.md §4 asks).
 
 Per channel i (x, y, z, phi, theta, psi): surface ``s = e_v + lambda e_p`` with ``e = r - x``;
 Gao's reaching law with the pseudo-sign ``s[k+1] = (1 - h sigma) s - h mu psign(s)``; the
@@ -56,7 +56,7 @@ class DSMC(Controller):
         self._att_rate = FilteredDifference(self.dt, self.rate_tau, 2)
 
     def _channel(self, i, r_p, r_v, r_p1, r_v1, x_p, x_v):
-        """Acceleration wanted by channel i (SPEC 4); errors on angles are wrapped for yaw."""
+        """Acceleration wanted by channel i (docs/model.md §4); errors on angles are wrapped for yaw."""
         h = self.dt
         e_p = r_p - x_p
         if i == 5:

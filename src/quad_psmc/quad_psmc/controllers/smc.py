@@ -8,7 +8,7 @@ with a boundary layer, and the acceleration wanted
 so that ``s_dot = -k sat(s/phi) - eta s`` (+ the model error). Position: ``V = a + k_drag/m x_dot``
 (+ g on z) -> thrust and desired roll/pitch exactly as DSMC (``base.thrust_and_attitude``, measured
 yaw); desired-angle rates by the same filtered difference, desired-angle accelerations taken as 0;
-torques ``tau = J (a - f(x))`` with the gyroscopic terms of SPEC 3 compensated.
+torques ``tau = J (a - f(x))`` with the gyroscopic terms of docs/model.md §3 compensated.
 
 ``CascadeController`` is the shared position -> attitude structure (also used by ``ibc.IBC``):
 a subclass gives only ``_accel(i, e, e_dot, r_ddot)``, the acceleration wanted by channel i.

@@ -1,4 +1,5 @@
-"""What the plant suffers and the controllers do not know (SPEC 5 coupling, SPEC 6 schedule). No ROS.
+"""What the plant suffers and the controllers do not know (docs/model.md §5.6 coupling, §6.4 schedule).
+No ROS.
 
 Wind coupling: the paper adds the gust as a velocity disturbance without a coupling law, and
 Table 1's drag (5.6e-4 N per m/s) would turn even a severe gust into micro-newtons. The plant
@@ -44,7 +45,7 @@ class WindCoupling:
 
 @dataclass
 class UncertaintySchedule:
-    """Case 3 (SPEC 6): ``m~ = m (1 + a sin(f t) + gamma)``, ``I~ = (1 + a sin(f t)) I`` inside
+    """Case 3 (docs/model.md §6): ``m~ = m (1 + a sin(f t) + gamma)``, ``I~ = (1 + a sin(f t)) I`` inside
     ``mass_window``; ``u~ = u + du`` inside ``du_window``. ``gamma`` is drawn once from
     ``U(-0.125, 0.125)`` with ``seed`` (or given).
 

@@ -1,9 +1,9 @@
 """Quadrotor physics: parameters, rotor mixer, truth dynamics and the controllers' model.
 
-No ROS here. Conventions (SPEC 1-3): world ENU with z up, body FLU, ZYX Euler angles.
+No ROS here. Conventions (docs/model.md §1-3): world ENU with z up, body FLU, ZYX Euler angles.
 
 Two state layouts are used:
-- *paper state* (SPEC 1, paper eq. 5), what controllers see:
+- *paper state* (docs/model.md §1, paper eq. 5), what controllers see:
   ``[x, xd, y, yd, z, zd, phi, phid, theta, thetad, psi, psid]``;
 - *plant state*, what the truth model integrates:
   ``[x, y, z, vx, vy, vz, phi, theta, psi, p, q, r]`` with body rates ``p, q, r``.
@@ -104,7 +104,7 @@ def rotation_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
 
 
 def euler_rates_to_body(phi: float, theta: float, rates) -> np.ndarray:
-    """``Omega = W(phi, theta) eta_dot`` (SPEC 2, the corrected eq. 3)."""
+    """``Omega = W(phi, theta) eta_dot`` (docs/model.md §2, the corrected eq. 3)."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     dphi, dtheta, dpsi = rates
@@ -160,7 +160,7 @@ class RotorMixer:
         return np.sqrt(np.clip(w2, self.w2_min, self.w2_max))
 
     def apply(self, u) -> np.ndarray:
-        """The wrench the rotors really produce for the commanded ``u`` (SPEC 2)."""
+        """The wrench the rotors really produce for the commanded ``u`` (docs/model.md §2)."""
         u = np.asarray(u, dtype=float)
         if not np.all(np.isfinite(u)):
             raise ValueError(f'non-finite command {u.tolist()}')
@@ -170,7 +170,7 @@ class RotorMixer:
 
 def plant_derivative(s, T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0),
                      mass=None, inertia=None):
-    """Truth dynamics (SPEC 2) on the plant state; plain floats for speed.
+    """Truth dynamics (docs/model.md §2) on the plant state; plain floats for speed.
 
     ``force``/``torque`` are external disturbances (world-frame N, body-frame N·m); ``mass``
     and ``inertia`` override the nominal values (uncertainty schedule).
@@ -227,7 +227,7 @@ def paper_to_plant(x) -> tuple:
 
 
 def controller_model(x, u, p: QuadParams) -> np.ndarray:
-    """The controllers' model, SPEC 3 (paper eqs. 7, 32, 33 corrected), numpy version."""
+    """The controllers' model, docs/model.md §3 (paper eqs. 7, 32, 33 corrected), numpy version."""
     _, xd, _, yd, _, zd, phi, phid, theta, thetad, psi, psid = x
     T, tx, ty, tz = u
     cf, sf = math.cos(phi), math.sin(phi)

@@ -1,7 +1,7 @@
-"""Topic names and types of the ROS interface contract (SPEC 8). No ROS import: the analyser
+"""Topic names and types of the ROS interface contract (docs/model.md §8). No ROS import: the analyser
 and the scenario tools use these names too."""
 
-# Names fixed by SPEC 8; the last group is this project's design.
+# Names fixed by docs/model.md §8; the last group is this project's design.
 CLOCK = '/clock'
 POSE = '/quad/pose'
 TWIST = '/quad/twist'

@@ -1,4 +1,4 @@
-"""Plant simulator node: the truth model (SPEC 2) stepping in lockstep or in real time.
+"""Plant simulator node: the truth model (docs/model.md §2) stepping in lockstep or in real time.
 
 Lockstep (default): at step k the plant publishes /clock, pose and twist stamped t_k, then
 waits until the command for t_k (and the wind sample for t_k, and the recorder being no more
@@ -70,31 +70,31 @@ class PlantNode(Node):
                                d('mass offset gamma; NaN: drawn from U(-0.125, 0.125) with the seed'))
         self.add_on_set_parameters_callback(self._on_set)
 
-        g = self.get_parameter
-        self.dt = float(g('dt').value)
+        param = self.get_parameter
+        self.dt = float(param('dt').value)
         self.dt_ns = int(round(self.dt * ri.NS_PER_S))
-        self.duration = float(g('duration').value)
+        self.duration = float(param('duration').value)
         self.n_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
-        x0 = np.asarray(g('initial_state').value, dtype=float)
+        x0 = np.asarray(param('initial_state').value, dtype=float)
         if x0.size != 12 or not np.all(np.isfinite(x0)):
             raise ValueError(f"'initial_state' needs 12 finite values, got {x0.size}")
-        self.plant = Plant(self.params, dt=self.dt, substeps=int(g('substeps').value))
+        self.plant = Plant(self.params, dt=self.dt, substeps=int(param('substeps').value))
         self.plant.set_paper_state(x0)
-        self.realtime = bool(g('realtime').value)
-        self.recorder_window = int(g('recorder_window').value)
-        self.heartbeat = g('heartbeat_file').value or None
+        self.realtime = bool(param('realtime').value)
+        self.recorder_window = int(param('recorder_window').value)
+        self.heartbeat = param('heartbeat_file').value or None
         self._beat_at = 0.0
-        self.wait_for = list(g('wait_for').value)
+        self.wait_for = list(param('wait_for').value)
         bad = [r for r in self.wait_for if r not in ROLES]
         if bad:
             raise ValueError(f"'wait_for' has unknown role(s) {bad}; valid: {', '.join(ROLES)}")
-        self.coupling = WindCoupling(g('wind_coupling.force_gain').value, g('wind_coupling.torque_gain').value)
+        self.coupling = WindCoupling(param('wind_coupling.force_gain').value, param('wind_coupling.torque_gain').value)
         self.uncertainty = UncertaintySchedule(
-            mass_window=tuple(g('uncertainty.mass_window').value), amplitude=g('uncertainty.amplitude').value,
-            frequency=g('uncertainty.frequency').value, du_window=tuple(g('uncertainty.du_window').value),
-            du=tuple(g('uncertainty.du').value), seed=g('uncertainty.seed').value,
-            du_after_mixer=g('uncertainty.du_after_mixer').value,
-            gamma=None if math.isnan(g('uncertainty.gamma').value) else g('uncertainty.gamma').value)
+            mass_window=tuple(param('uncertainty.mass_window').value), amplitude=param('uncertainty.amplitude').value,
+            frequency=param('uncertainty.frequency').value, du_window=tuple(param('uncertainty.du_window').value),
+            du=tuple(param('uncertainty.du').value), seed=param('uncertainty.seed').value,
+            du_after_mixer=param('uncertainty.du_after_mixer').value,
+            gamma=None if math.isnan(param('uncertainty.gamma').value) else param('uncertainty.gamma').value)
 
         q = ri.STEP_QOS
         self.pub_clock = self.create_publisher(Clock, ri.CLOCK, q)

@@ -76,29 +76,29 @@ class RecorderNode(Node):
                                                  0.01, 0.4, read_only=True))
         self.declare_parameter('max_bag_size', 0, d('split into a new file past this many bytes (0: never)',
                                                     0, 2**62, integer=True, read_only=True))
-        g = self.get_parameter
-        storage, compression = g('storage').value, g('compression').value
+        param = self.get_parameter
+        storage, compression = param('storage').value, param('compression').value
         if storage not in STORAGE:
             raise ValueError(f"'storage' must be one of {', '.join(STORAGE)}, got '{storage}'")
         if compression not in COMPRESSION:
             raise ValueError(f"'compression' must be one of {', '.join(COMPRESSION)}, got '{compression}'")
         if not compression_available(compression):
             raise ValueError(f"'compression' {compression} needs a Python package that is not installed")
-        topics = list(g('topics').value)
+        topics = list(param('topics').value)
         unknown = [t for t in topics if t not in ri.BAG_TOPICS]
         if unknown:
             raise ValueError(f"'topics' has unknown topic(s) {unknown}; known: {', '.join(ri.BAG_TOPICS)}")
-        self.out = Path(g('output').value)
+        self.out = Path(param('output').value)
         if self.out.exists():
-            if not g('overwrite').value:
+            if not param('overwrite').value:
                 raise ValueError(f"bag '{self.out}' already exists (set overwrite:=true to replace it)")
             shutil.rmtree(self.out)
         self.out.parent.mkdir(parents=True, exist_ok=True)
-        self.dt_ns = int(round(g('dt').value * ri.NS_PER_S))
-        self.progress_every = int(g('progress_every').value)
+        self.dt_ns = int(round(param('dt').value * ri.NS_PER_S))
+        self.progress_every = int(param('progress_every').value)
         self.writer = BagWriter(self.out, {t: ri.BAG_TOPICS[t] for t in topics}, storage=storage,
                                 compression=compression, expected=[t for t in topics if t != ri.RUN_STATUS],
-                                flush_s=float(g('flush_s').value), max_bag_size=int(g('max_bag_size').value))
+                                flush_s=float(param('flush_s').value), max_bag_size=int(param('max_bag_size').value))
         self.closed = False
         self.last = {}
         self.step_topics = [t for t in STEP_TOPICS if t in topics]
@@ -108,7 +108,7 @@ class RecorderNode(Node):
             self.subs[topic] = self.create_subscription(
                 ri.message_class(ri.BAG_TOPICS[topic]), topic, self._writer_cb(topic), qos, raw=True)
         self.pub_progress = self.create_publisher(String, ri.RECORDER_PROGRESS, ri.STEP_QOS)
-        req = list(g('require').value)
+        req = list(param('require').value)
         self.required = [t for t in (self.subs if req == ['all'] else req) if t in self.subs and t != ri.RUN_STATUS]
         self.reported = -1
         self.final_ns = None

@@ -39,19 +39,19 @@ class TrajectoryNode(LookAheadNode):
         for kind in TRAJECTORIES:
             for name, default in _kind_defaults(kind).items():
                 self.declare_parameter(f'{kind}.{name}', default, d(f'{kind} trajectory: {name}', read_only=True))
-        g = self.get_parameter
-        kind = g('kind').value
+        param = self.get_parameter
+        kind = param('kind').value
         if kind not in TRAJECTORIES:
             raise ValueError(f"unknown trajectory kind '{kind}'; valid: {', '.join(sorted(TRAJECTORIES))}")
-        kw = {name: g(f'{kind}.{name}').value for name in _kind_defaults(kind)}
-        self.traj = make_trajectory(kind, origin=g('origin').value, yaw=g('yaw').value, **kw)
-        self.n_preview = int(g('preview.points').value)
-        self.preview_step = float(g('preview.step').value)
-        self.nan_at = float(g('fault_injection.nan_reference_at').value)
+        kw = {name: param(f'{kind}.{name}').value for name in _kind_defaults(kind)}
+        self.traj = make_trajectory(kind, origin=param('origin').value, yaw=param('yaw').value, **kw)
+        self.n_preview = int(param('preview.points').value)
+        self.preview_step = float(param('preview.step').value)
+        self.nan_at = float(param('fault_injection.nan_reference_at').value)
         self.pub_ref = self.create_publisher(PoseStamped, ri.REF_POSE, ri.STEP_QOS)
         self.pub_preview = self.create_publisher(Float64MultiArray, ri.PREVIEW, ri.STEP_QOS)
         self.preview_codec = wire.PreviewCodec(self.n_preview)
-        self.start(g('dt').value, 'trajectory')
+        self.start(param('dt').value, 'trajectory')
 
     def publish_steps(self, steps):
         # one vectorised evaluation for the whole batch (the same values as one call per step)

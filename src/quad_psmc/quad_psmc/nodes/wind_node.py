@@ -1,4 +1,4 @@
-"""Wind disturbance node: Dryden gusts (SPEC 5) on /quad/wind, one sample per control step.
+"""Wind disturbance node: Dryden gusts (docs/model.md §5) on /quad/wind, one sample per control step.
 
 The gust sequence depends only on the seed and time, so, like the trajectory, the node
 publishes ``lead_steps`` ahead of /clock (lockstep and real time alike); each sample carries the

@@ -91,7 +91,7 @@ def make_vector3(ns: int, v, frame='world') -> Vector3Stamped:
 
 
 def state_from_msgs(pose: PoseStamped, twist: TwistStamped) -> np.ndarray:
-    """Paper state (SPEC 1) from the plant's pose and twist (body rates -> Euler rates)."""
+    """Paper state (docs/model.md §1) from the plant's pose and twist (body rates -> Euler rates)."""
     p, q = pose.pose.position, pose.pose.orientation
     v, w = twist.twist.linear, twist.twist.angular
     return measured_paper_state((p.x, p.y, p.z), (q.x, q.y, q.z, q.w), (v.x, v.y, v.z), (w.x, w.y, w.z))

@@ -120,7 +120,7 @@ def vector3(ns: int, v) -> bytes:
 
 
 def paper_state(pose_values, twist_values) -> np.ndarray:
-    """Paper state (SPEC 1) from a pose's 7 and a twist's 6 doubles (body rates -> Euler rates);
+    """Paper state (docs/model.md §1) from a pose's 7 and a twist's 6 doubles (body rates -> Euler rates);
     the same arithmetic as ``messages.state_from_msgs``."""
     px, py, pz, qx, qy, qz, qw = pose_values
     vx, vy, vz, wx, wy, wz = twist_values

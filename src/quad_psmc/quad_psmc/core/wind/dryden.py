@@ -1,4 +1,4 @@
-"""Discrete Dryden turbulence, MIL-F-8785C low-altitude form (SPEC 5). No ROS here.
+"""Discrete Dryden turbulence, MIL-F-8785C low-altitude form (docs/model.md §5). No ROS here.
 
 Six gust components are produced: linear ``u, v, w`` (m/s) and angular ``p, q, r`` (rad/s).
 Each is white noise shaped by the MIL-F-8785C transfer functions, realised as one 8-state linear
