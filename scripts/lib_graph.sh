@@ -163,6 +163,8 @@ graph_wait() {
       [ -n "$age" ] && age=$(( $(date +%s) - age )) || age=0
       if [ "$age" -ge "$GRAPH_HEARTBEAT_S" ]; then
         echo "run_scenario: plant unresponsive (no heartbeat for ${age} s); stopping the run" >&2
+        # its Python stacks into its log (faulthandler, see ros/node_main.py), then stop
+        kill -USR1 "${GRAPH_PIDS[$plant_i]}" 2>/dev/null || true; sleep 0.3 || true
         graph_stop; return 1
       fi
     fi

@@ -2,6 +2,7 @@
 flag so a node can publish its last word and close its files."""
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -82,6 +83,9 @@ def run_node(factory, prog: str, args=None) -> int:
 
 
 def _run_node(factory, prog: str, args=None) -> int:
+    # SIGUSR1 prints every thread's Python stack to stderr (run_scenario.sh's watchdog sends it to
+    # a node it finds unresponsive before stopping the run, so the node's log shows where it hung)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     # explicitly: a node started in the background of a script inherits SIGINT ignored
     signal.signal(signal.SIGINT, _terminate)
