@@ -175,33 +175,57 @@ def plant_derivative(s, T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.
     ``force``/``torque`` are external disturbances (world-frame N, body-frame N·m); ``mass``
     and ``inertia`` override the nominal values (uncertainty schedule).
     """
-    x, y, z, vx, vy, vz, phi, theta, psi, wx, wy, wz = s
+    return derivative(T, tau, p, force, torque, mass, inertia)(s)
+
+
+def derivative(T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0), mass=None, inertia=None):
+    """``f(s)``: :func:`plant_derivative` for one held input and disturbance, with everything that
+    does not depend on the state worked out once (the plant calls it 4 x substeps times a step)."""
     m = p.m if mass is None else mass
     ix, iy, iz = (p.Ix, p.Iy, p.Iz) if inertia is None else inertia
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
     tm = T / m
-    ax = (cf * st * cp + sf * sp) * tm + (-p.kx * vx + force[0]) / m
-    ay = (cf * st * sp - sf * cp) * tm + (-p.ky * vy + force[1]) / m
-    az = cf * ct * tm - p.g + (-p.kz * vz + force[2]) / m
-    tt = st / ct
-    dphi = wx + sf * tt * wy + cf * tt * wz
-    dtheta = cf * wy - sf * wz
-    dpsi = (sf * wy + cf * wz) / ct
-    dwx = ((iy - iz) * wy * wz + tau[0] + torque[0]) / ix
-    dwy = ((iz - ix) * wz * wx + tau[1] + torque[1]) / iy
-    dwz = ((ix - iy) * wx * wy + tau[2] + torque[2]) / iz
-    return (vx, vy, vz, ax, ay, az, dphi, dtheta, dpsi, dwx, dwy, dwz)
+    nkx, nky, nkz, g = -p.kx, -p.ky, -p.kz, p.g
+    f0, f1, f2 = force
+    t0, t1, t2 = tau
+    q0, q1, q2 = torque
+    iyz, izx, ixy = iy - iz, iz - ix, ix - iy
+    cos, sin = math.cos, math.sin
+
+    def f(s):
+        _, _, _, vx, vy, vz, phi, theta, psi, wx, wy, wz = s
+        cf, sf = cos(phi), sin(phi)
+        ct, st = cos(theta), sin(theta)
+        cp, sp = cos(psi), sin(psi)
+        tt = st / ct
+        return (vx, vy, vz,
+                (cf * st * cp + sf * sp) * tm + (nkx * vx + f0) / m,
+                (cf * st * sp - sf * cp) * tm + (nky * vy + f1) / m,
+                cf * ct * tm - g + (nkz * vz + f2) / m,
+                wx + sf * tt * wy + cf * tt * wz,
+                cf * wy - sf * wz,
+                (sf * wy + cf * wz) / ct,
+                (iyz * wy * wz + t0 + q0) / ix,
+                (izx * wz * wx + t1 + q1) / iy,
+                (ixy * wx * wy + t2 + q2) / iz)
+    return f
 
 
 def rk4_step(f, s, dt):
     """One classical RK4 step of ``s' = f(s)`` on tuples of floats."""
-    k1 = f(s)
-    k2 = f(tuple(a + 0.5 * dt * b for a, b in zip(s, k1)))
-    k3 = f(tuple(a + 0.5 * dt * b for a, b in zip(s, k2)))
-    k4 = f(tuple(a + dt * b for a, b in zip(s, k3)))
-    return tuple(a + dt / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4))
+    return rk4(f, s, dt, 1)
+
+
+def rk4(f, s, dt, n: int):
+    """``n`` classical RK4 steps of ``s' = f(s)`` on tuples of floats (list comprehensions: about
+    twice as fast as generators; the arithmetic, and so every bit of the result, is the same)."""
+    hh, d6 = 0.5 * dt, dt / 6.0
+    for _ in range(n):
+        k1 = f(s)
+        k2 = f([a + hh * b for a, b in zip(s, k1)])
+        k3 = f([a + hh * b for a, b in zip(s, k2)])
+        k4 = f([a + dt * b for a, b in zip(s, k3)])
+        s = tuple([a + d6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)])
+    return s
 
 
 def plant_to_paper(s) -> np.ndarray:
@@ -277,15 +301,8 @@ class Plant:
         T, tau = float(applied[0]), (float(applied[1]), float(applied[2]), float(applied[3]))
         force = tuple(float(v) for v in force)
         torque = tuple(float(v) for v in torque)
-        p = self.p
-
-        def f(s):
-            return plant_derivative(s, T, tau, p, force, torque, mass, inertia)
-
-        h = self.dt / self.substeps
-        s = self.s
-        for _ in range(self.substeps):
-            s = rk4_step(f, s, h)
+        f = derivative(T, tau, self.p, force, torque, mass, inertia)
+        s = rk4(f, self.s, self.dt / self.substeps, self.substeps)
         if not all(math.isfinite(v) for v in s):
             raise FloatingPointError(f'plant state became non-finite at t={self.t + self.dt:.3f} s')
         self.s = s
