@@ -9,6 +9,7 @@ GRAPH_DOMAIN_LOCK=""
 GRAPH_KILLED=0
 GRAPH_WATCHDOG_S=${GRAPH_WATCHDOG_S:-2}    # a SIGSTOPped node is detected within this (+0.1 s)
 GRAPH_HEARTBEAT_S=${GRAPH_HEARTBEAT_S:-5}  # a hung plant is detected within this (+1 s)
+GRAPH_EXIT_S=${GRAPH_EXIT_S:-20}           # a plant whose run has ended gets this long to exit
 
 # Pick a free ROS_DOMAIN_ID (1..100) unless one is set, so parallel runs never cross-talk.
 graph_claim_domain() {
@@ -115,7 +116,7 @@ graph_wait() {
     [ "${GRAPH_NAMES[$i]}" = recorder ] && rec_i=$i
   done
   local -a stopped_since=()
-  local hb="$out/logs/plant.heartbeat" age state
+  local hb="$out/logs/plant.heartbeat" age state limit
   while :; do
     for i in "${!GRAPH_PIDS[@]}"; do
       pid=${GRAPH_PIDS[$i]}; name=${GRAPH_NAMES[$i]}
@@ -161,7 +162,11 @@ graph_wait() {
       # (commands here may be hit by the Ctrl-C meant for the graph: never let that end the script)
       age=$(stat -c %Y "$hb" 2>/dev/null || true)
       [ -n "$age" ] && age=$(( $(date +%s) - age )) || age=0
-      if [ "$age" -ge "$GRAPH_HEARTBEAT_S" ]; then
+      # once the run has ended (its status published) the plant only lingers and exits: a slow
+      # exit on a loaded machine is not a hung step
+      limit=$GRAPH_HEARTBEAT_S
+      case "$(cat "$hb" 2>/dev/null || true)" in *ended*) limit=$GRAPH_EXIT_S;; esac
+      if [ "$age" -ge "$limit" ]; then
         echo "run_scenario: plant unresponsive (no heartbeat for ${age} s); stopping the run" >&2
         # its Python stacks into its log (faulthandler, see ros/node_main.py), then stop
         kill -USR1 "${GRAPH_PIDS[$plant_i]}" 2>/dev/null || true; sleep 0.3 || true

@@ -86,7 +86,7 @@ class PlantNode(Node):
         self.realtime = bool(g('realtime').value)
         self.recorder_window = int(g('recorder_window').value)
         self.heartbeat = g('heartbeat_file').value or None
-        self._beat_at = 0.0
+        self._beat_at, self._beat_state = 0.0, 'running'
         self.wait_for = list(g('wait_for').value)
         bad = [r for r in self.wait_for if r not in ROLES]
         if bad:
@@ -148,12 +148,14 @@ class PlantNode(Node):
         self.recorder_step = max(self.recorder_step, int(info.get('step', -1)))
         self.recorder_finished = self.recorder_finished or bool(info.get('finished'))
 
-    def _beat(self):
+    def _beat(self, state='running'):
+        """Touch the heartbeat file (every 0.5 s): '<unix time> running', or '... ended' once the
+        run is over (run_scenario.sh then allows the exit more time than a hung step)."""
         now = time.monotonic()
-        if self.heartbeat and now - self._beat_at > 0.5:
-            self._beat_at = now
+        if self.heartbeat and (now - self._beat_at > 0.5 or state != self._beat_state):
+            self._beat_at, self._beat_state = now, state
             with open(self.heartbeat, 'w') as f:
-                f.write(f'{time.time():.3f}\n')
+                f.write(f'{time.time():.3f} {state}\n')
 
     # -- the run ------------------------------------------------------------------------------------
     def _wait_for_graph(self, executor):
@@ -279,6 +281,7 @@ class PlantNode(Node):
                   'mode': 'realtime' if self.realtime else 'lockstep',
                   'lockstep_wait_s': self.wait_s, 'lockstep_work_s': self.work_s}
         self.pub_status.publish(ri.make_diagnostics(k * self.dt_ns, 'plant', level, reason, values))
+        self._beat('ended')
         log = self.get_logger().info if level == ri.DIAG_OK else self.get_logger().error
         log(f'{reason}: {k} steps, {k * self.dt:.2f} s simulated in {wall:.2f} s '
             f'({values["speed_x_realtime"]:.1f}x real time), {self.misses} deadline misses; '
@@ -294,7 +297,7 @@ class PlantNode(Node):
         while time.monotonic() - t0 < limit and not self.recorder_finished and not (
                 ri.stop_requested() and time.monotonic() - t0 > 2.0):
             executor.spin_once(timeout_sec=0.05)
-            self._beat()
+            self._beat('ended')
 
 
 def main(args=None):

@@ -90,7 +90,7 @@ def _run_node(factory, prog: str, args=None) -> int:
     # explicitly: a node started in the background of a script inherits SIGINT ignored
     signal.signal(signal.SIGINT, _terminate)
     signal.signal(signal.SIGTERM, _terminate)
-    node = None
+    node = executor = None
     code = 0
     try:
         node = factory()
@@ -119,6 +119,8 @@ def _run_node(factory, prog: str, args=None) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the clean-up short
         t0 = time.monotonic()
+        if executor is not None:   # explicitly: left to the interpreter's exit, its teardown can stall
+            executor.shutdown(timeout_sec=2.0)
         if node is not None:
             if hasattr(node, 'close'):
                 node.close()
