@@ -83,7 +83,7 @@ class PlantNode(Node):
         self.realtime = bool(param('realtime').value)
         self.recorder_window = int(param('recorder_window').value)
         self.heartbeat = param('heartbeat_file').value or None
-        self._beat_at = 0.0
+        self._beat_at, self._beat_state = 0.0, 'running'
         self.wait_for = list(param('wait_for').value)
         bad = [r for r in self.wait_for if r not in ROLES]
         if bad:
@@ -145,13 +145,17 @@ class PlantNode(Node):
         self.recorder_step = max(self.recorder_step, int(info.get('step', -1)))
         self.recorder_finished = self.recorder_finished or bool(info.get('finished'))
 
-    def _beat(self, k=-1, force=False):
+    def _beat(self, k=-1, force=False, state='running'):
+        """Write the heartbeat file (at most every 0.2 s wall, and on a change of state):
+        '<unix time> <step> <dt> <duration> <state>'. run_scenario.sh's progress line reads the
+        step, its watchdog the file's age, and 'ended' once the run is over (then the plant only
+        lingers and exits, which may take longer than a step on a loaded machine)."""
         now = time.monotonic()
-        if self.heartbeat and (force or now - self._beat_at > 0.2):
-            self._beat_at = now
+        if self.heartbeat and (force or now - self._beat_at > 0.2 or state != self._beat_state):
+            self._beat_at, self._beat_state = now, state
             try:
                 with open(self.heartbeat, 'w') as f:
-                    f.write(f'{time.time():.3f} {k} {self.dt:g} {self.duration:g}\n')
+                    f.write(f'{time.time():.3f} {k} {self.dt:g} {self.duration:g} {state}\n')
             except OSError:   # a full disk: the file's mtime is the beat; the recorder names the error
                 pass
 
@@ -283,7 +287,7 @@ class PlantNode(Node):
         log(f'{reason}: {k} steps, {k * self.dt:.2f} s simulated in {wall:.2f} s '
             f'({values["speed_x_realtime"]:.1f}x real time), {self.misses} deadline misses; '
             f'waited {self.wait_s:.2f} s for inputs, worked {self.work_s:.2f} s')
-        self._beat(k, force=True)   # the last step, at once
+        self._beat(k, force=True, state='ended')   # the last step, at once
         self._linger(executor, k)
         if level != ri.DIAG_OK:
             raise ri.FatalNodeError(reason, code=self.exit_code)
@@ -295,7 +299,7 @@ class PlantNode(Node):
         while time.monotonic() - t0 < limit and not self.recorder_finished and not (
                 ri.stop_requested() and time.monotonic() - t0 > 2.0):
             executor.spin_once(timeout_sec=0.05)
-            self._beat(k)
+            self._beat(k, state='ended')
 
 
 def main(args=None):

@@ -2,6 +2,7 @@
 flag so a node can publish its last word and close its files."""
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -102,11 +103,14 @@ def run_node(factory, prog: str, args=None) -> int:
 
 
 def _run_node(factory, prog: str, args=None) -> int:
+    # SIGUSR1 prints every thread's Python stack to stderr (run_scenario.sh's watchdog sends it to
+    # a node it finds unresponsive before stopping the run, so the node's log shows where it hung)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     # explicitly: a node started in the background of a script inherits SIGINT ignored
     signal.signal(signal.SIGINT, _terminate)
     signal.signal(signal.SIGTERM, _terminate)
-    node = None
+    node = executor = None
     code = 0
     try:
         node = factory()
@@ -134,6 +138,8 @@ def _run_node(factory, prog: str, args=None) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the clean-up short
         t0 = time.monotonic()
+        if executor is not None:   # explicitly: left to the interpreter's exit, its teardown can stall
+            executor.shutdown(timeout_sec=2.0)
         if node is not None:
             if hasattr(node, 'close'):
                 node.close()
