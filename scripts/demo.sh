@@ -15,31 +15,35 @@ Fly scenarios with DSMC, NMPC and PSMC (tuned gains) in the lockstep ROS 2 graph
 compact comparison table, the paths of the figures, and one sentence per claim of the paper that
 these runs decide (verdicts computed by quad_psmc.analysis.report, not typed).
 
-usage: scripts/demo.sh [SCENARIO ...]
+usage: scripts/demo.sh [--out DIR] [SCENARIO ...]
 
   SCENARIO    default: $DEFAULT_SCENARIO (the paper's case 2: square at 1 m, Dryden gusts in
               10-30 s). A name or a path to a .yaml; several are flown one after the other
               (e.g. $DEFAULT_SCENARIO case3_helix_mismatch). Shipped:
 $(usage_wrap "$USAGE_SCENARIOS" '              ')
+  --out DIR   where the runs and figures go (default: bags)
   -h, --help  this text
 
 Modes flown: ${DEMO_MODES[*]}, the paper's three (this build has: $USAGE_MODES);
-a mode that cannot load here is skipped with a note. Runs go to bags/demo-SCENARIO-MODE/,
-figures to bags/demo-SCENARIO/figures/. Sets itself up on first use (scripts/setup.sh).
+a mode that cannot load here is skipped with a note. Runs go to DIR/demo-SCENARIO-MODE/,
+figures to DIR/demo-SCENARIO/figures/. Sets itself up on first use (scripts/setup.sh).
 One run with any mode: scripts/run_scenario.sh --help.
 EOF
 }
 
-scenarios=()
-for a in "$@"; do
-  case "$a" in
+scenarios=() OUT=""
+while [ $# -gt 0 ]; do
+  case "$1" in
     -h|--help) usage; exit 0;;
-    -*) echo "demo: unknown option '$a'" >&2; usage >&2; exit 2;;
-    *) scenarios+=("$a");;
+    --out) OUT="${2:?--out needs a value}"; shift 2;;
+    -*) echo "demo: unknown option '$1'" >&2; usage >&2; exit 2;;
+    *) scenarios+=("$1"); shift;;
   esac
 done
 [ ${#scenarios[@]} -gt 0 ] || scenarios=("$DEFAULT_SCENARIO")
 
+OUT="${OUT:-$ROOT/bags}"
+mkdir -p "$OUT" && OUT="$(cd "$OUT" && pwd)"
 cd "$ROOT"
 "$ROOT/scripts/setup.sh"
 # shellcheck disable=SC1091
@@ -66,7 +70,7 @@ for scen in "${scenarios[@]}"; do
   name="$(basename "${scen%.yaml}")"
   python -m quad_psmc.cli.scenario describe "$scen" --prefix "[demo] $name: " || exit 2
   for mode in "${modes[@]}"; do
-    out="$ROOT/bags/demo-$name-$mode"
+    out="$OUT/demo-$name-$mode"
     echo "[demo] $name with $mode -> ${out#"$ROOT"/}"
     "$ROOT/scripts/run_scenario.sh" "$scen" "$mode" --out "$out"
     all_bags+=("$out/bag")
@@ -75,8 +79,8 @@ done
 echo
 for scen in "${scenarios[@]}"; do
   name="$(basename "${scen%.yaml}")"
-  bags=(); for mode in "${modes[@]}"; do bags+=("$ROOT/bags/demo-$name-$mode/bag"); done
-  ros2 run quad_psmc analyze "${bags[@]}" --plot "$ROOT/bags/demo-$name/figures"
+  bags=(); for mode in "${modes[@]}"; do bags+=("$OUT/demo-$name-$mode/bag"); done
+  ros2 run quad_psmc analyze "${bags[@]}" --plot "$OUT/demo-$name/figures"
   echo
 done
 ros2 run quad_psmc analyze "${all_bags[@]}" --claims --no-table
