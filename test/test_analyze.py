@@ -4,6 +4,7 @@ import csv
 import io
 import json
 import math
+import re
 import shutil
 import sys
 import time
@@ -218,7 +219,7 @@ def test_one_bad_bag_among_good_ones(tmp_path, capsys):
     rc = analyze_main([str(good), str(tmp_path / 'nope')])
     cap = capsys.readouterr()
     assert rc == 1 and len(cap.err.strip().splitlines()) == 1 and 'no such bag' in cap.err
-    assert '| good |' in cap.out     # the good bag's row is still printed
+    assert re.search(r'^nmpc +[0-9]', cap.out, re.M), cap.out     # the good bag's row is still printed
 
 
 def test_bag_without_metadata_yaml_is_read_from_its_storage_file(tmp_path):

@@ -252,7 +252,8 @@ def test_build_writes_the_report_from_bags(tmp_path):
     assert '**holds**' in line and 'saturated 0.5 m, unsaturated 0.05 m' in line
     assert 'nmpc run failed' in text
     figs = sorted(p.name for p in (out / 'figures').glob('*.png'))
-    assert figs == [f'case2_square_wind-tuned-{k}.png' for k in ('error', 'inputs', 'path3d', 'tracking')]
+    assert figs == sorted(f'case2_square_wind-tuned-{k}.png' for k in ('error', 'inputs', 'overview-dsmc',
+                                                                       'overview-dsmc-sat', 'path3d', 'tracking'))
     for p in figs:
         assert f'(figures/{p})' in text
     data = json.loads((out / 'metrics.json').read_text())

@@ -532,8 +532,10 @@ def plot_overview(run, s, style, phases, path: Path, params: QuadParams) -> Path
     return _save(fig, path)
 
 
-def plot_overviews(runs, outdir, window=None, params: QuadParams | None = None) -> list[Path]:
-    """``overview-RUN.png`` per run (analyze.Run objects) in ``outdir``; returns the files."""
+def plot_overviews(runs, outdir, window=None, params: QuadParams | None = None, prefix: str = '',
+                   names: list[str] | None = None) -> list[Path]:
+    """``PREFIXoverview-NAME.png`` per run (analyze.Run objects) in ``outdir``, NAME the run's
+    folder unless ``names`` gives one per run; returns the files."""
     import matplotlib
     matplotlib.use('Agg', force=True)
     params = params or QuadParams()
@@ -541,11 +543,11 @@ def plot_overviews(runs, outdir, window=None, params: QuadParams | None = None) 
     outdir.mkdir(parents=True, exist_ok=True)
     styles = labels_and_styles(runs)
     files, used = [], set()
-    for run, style in zip(runs, styles):
-        name = _short(run)
-        stem, i = f'overview-{name}', 2
+    for k, (run, style) in enumerate(zip(runs, styles)):
+        name = names[k] if names else _short(run)
+        stem, i = f'{prefix}overview-{name}', 2
         while stem in used:
-            stem, i = f'overview-{name}-{i}', i + 1
+            stem, i = f'{prefix}overview-{name}-{i}', i + 1
         used.add(stem)
         files.append(plot_overview(run, _RunSeries(run, window), style, _phases([run], window),
                                    outdir / f'{stem}.png', params))

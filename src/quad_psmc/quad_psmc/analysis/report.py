@@ -62,6 +62,8 @@ SCENARIOS = ('case1_figure8', 'case2_square_wind', 'case3_helix_mismatch', 'tabl
 CONTROLLERS = ('dsmc', 'dsmc-sat', 'smc', 'ibc', 'nmpc', 'psmc')
 PAPER_CONTROLLERS = ('dsmc', 'nmpc', 'psmc')
 FIGURE_KINDS = ('tracking', 'inputs', 'path3d', 'error', 'wind')
+#: scenarios whose report also shows one overview figure per controller (analysis.plots.plot_overview)
+OVERVIEW_SCENARIOS = ('case2_square_wind',)
 
 # --- criteria (what "holds" means; stated in the report) -------------------------------------------
 SETTLE_BY_S = 10.0          # case 1 "tracks": error < settle_tol_m (0.1 m) from 10 s (half a figure) on
@@ -637,7 +639,7 @@ def build(runs_dir: Path, out: Path, quick: bool = False, log=print) -> Path:
     """Analyse the runs of ``runs_dir/index.tsv``; write ``out``/REPORT.md, figures/, metrics.json."""
     from quad_psmc.analysis.analyze import load_run
     from quad_psmc.io.bag_reader import BagError
-    from quad_psmc.analysis.plots import plot_runs
+    from quad_psmc.analysis.plots import plot_overviews, plot_runs
     runs_dir, out = Path(runs_dir), Path(out)
     index = read_index(runs_dir)
     (out / 'figures').mkdir(parents=True, exist_ok=True)
@@ -672,6 +674,9 @@ def build(runs_dir: Path, out: Path, quick: bool = False, log=print) -> Path:
             runs = [loaded[(scen, g, c)] for c in CONTROLLERS if (scen, g, c) in loaded]
             if runs:
                 files = plot_runs(runs, out / 'figures', prefix=f'{scen}-{g}-')
+                if scen in OVERVIEW_SCENARIOS:   # one page per controller: path, errors, inputs vs bounds
+                    files += plot_overviews(runs, out / 'figures', prefix=f'{scen}-{g}-',
+                                            names=[controller_of(r.metrics) for r in runs])
                 figures[(scen, g)] = [f.relative_to(out).as_posix() for f in files]
                 log(f'figures: {scen} ({g}): {len(files)} files')
     claims = {g: evaluate_claims(metrics, g) for g in gain_sets}
