@@ -337,12 +337,14 @@ def test_plots_show_the_runs(tmp_path):
     assert analyze_main([str(b_dir / 'bag'), '--plot', str(tmp_path / 'pb'), '--quiet']) == 0
     assert analyze_main([str(a), str(b_dir / 'bag'), '--plot', str(tmp_path / 'pab'), '--quiet']) == 0
     names = {'tracking.png', 'inputs.png', 'path3d.png', 'error.png', 'wind.png'}
-    overviews = {'pa': {'overview-a.png'}, 'pb': {'overview-b.png'}, 'pab': {'overview-a.png', 'overview-b.png'}}
+    # one overview per bag, named by controller (a: DSMC with saturation, from its scenario.yaml)
+    overviews = {'pa': {'overview-dsmc-sat.png'}, 'pb': {'overview-nmpc.png'},
+                 'pab': {'overview-dsmc-sat.png', 'overview-nmpc.png'}}
     for d in ('pa', 'pb', 'pab'):
         assert {f.name for f in (tmp_path / d).glob('*.png')} == names | overviews[d]
-    ov = _img(tmp_path / 'pa' / 'overview-a.png')
+    ov = _img(tmp_path / 'pa' / 'overview-dsmc-sat.png')
     assert ov.shape[:2] == (800, 1200) and ov.std() > 0.01
-    assert not np.array_equal(ov, _img(tmp_path / 'pab' / 'overview-b.png')[:, :, :ov.shape[2]])
+    assert not np.array_equal(ov, _img(tmp_path / 'pab' / 'overview-nmpc.png')[:, :, :ov.shape[2]])
     for f in names:
         ia = _img(tmp_path / 'pa' / f)
         assert ia.shape[:2] == (700, 1000), f          # 10 x 7 in at 100 dpi

@@ -15,6 +15,7 @@ scale and marked "off scale" in the legend.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -534,17 +535,21 @@ def plot_overview(run, s, style, phases, path: Path, params: QuadParams) -> Path
 
 def plot_overviews(runs, outdir, window=None, params: QuadParams | None = None, prefix: str = '',
                    names: list[str] | None = None) -> list[Path]:
-    """``PREFIXoverview-NAME.png`` per run (analyze.Run objects) in ``outdir``, NAME the run's
-    folder unless ``names`` gives one per run; returns the files."""
+    """``PREFIXoverview-NAME.png`` per run (analyze.Run objects) in ``outdir``; NAME from ``names``,
+    else the controller (``dsmc-sat`` for DSMC with saturation) where that tells the runs apart, else the run's
+    folder. Returns the files."""
     import matplotlib
     matplotlib.use('Agg', force=True)
     params = params or QuadParams()
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     styles = labels_and_styles(runs)
+    if names is None:
+        labels = [re.sub(r'[^\w.+-]+', '_', r.label) for r in runs]
+        names = labels if len(set(labels)) == len(labels) else [_short(r) for r in runs]
     files, used = [], set()
     for k, (run, style) in enumerate(zip(runs, styles)):
-        name = names[k] if names else _short(run)
+        name = names[k]
         stem, i = f'{prefix}overview-{name}', 2
         while stem in used:
             stem, i = f'{prefix}overview-{name}-{i}', i + 1
