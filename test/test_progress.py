@@ -3,9 +3,18 @@ otherwise, and the watcher that follows a plant heartbeat."""
 from __future__ import annotations
 
 import io
+import os
+import pty
 import re
+import subprocess
+from pathlib import Path
+
+import pytest
 
 from quad_psmc.cli.progress import Progress, format_seconds, read_heartbeat, watch
+
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 class Clock:
@@ -108,3 +117,46 @@ def test_heartbeat_of_an_old_plant_is_ignored(tmp_path):
     assert read_heartbeat(f) is None and read_heartbeat(tmp_path / 'none') is None
     f.write_text('1797367001.619 400 0.01 4\n')
     assert read_heartbeat(f) == (400, 0.01, 4.0)
+
+
+# --- run_scenario.sh: a live line on a terminal, a few plain lines in a log ---------------------------------
+def _short_scenario(tmp_path, duration=3.0):
+    f = tmp_path / 'short.yaml'
+    f.write_text(f'description: progress test\nduration: {duration}\nseed: 0\ntrajectory: {{kind: helix}}\n')
+    return f
+
+
+@pytest.mark.ros
+def test_run_scenario_progress_in_a_log(tmp_path):
+    r = subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(_short_scenario(tmp_path)), 'dsmc',
+                        '--out', str(tmp_path / 'run')], capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith('short/dsmc: ')]
+    assert '\r' not in r.stderr and 1 <= len(lines) <= 4, r.stderr
+    assert re.match(r'short/dsmc: 3\.0/3\.0 s \(100 %\), elapsed \d\d:\d\d, done, [\d.]+x real time$', lines[-1])
+
+
+@pytest.mark.ros
+def test_run_scenario_progress_on_a_terminal(tmp_path):
+    master, slave = pty.openpty()
+    p = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(_short_scenario(tmp_path, 6.0)), 'dsmc',
+                          '--out', str(tmp_path / 'run')], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                         stderr=slave)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:       # the terminal's other end closed: the run is over
+            break
+        if not data:
+            break
+        chunks.append(data)
+    assert p.wait(timeout=180) == 0
+    os.close(master)
+    text = b''.join(chunks).decode(errors='replace')
+    frames = [f for f in re.split(r'[\r\n]+', text) if f.startswith('short/dsmc: ')]
+    assert len(frames) >= 4, text                   # redrawn while it runs, not once at the end
+    assert text.count('\n') <= 3, text              # ... on one line
+    sims = [float(m.group(1)) for f in frames for m in [re.search(r'\] ([\d.]+)/6\.0 s', f)] if m]
+    assert sims == sorted(sims) and sims[-1] == 6.0 and 'x real time' in frames[-1] and 'ETA' in ''.join(frames)
