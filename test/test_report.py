@@ -11,8 +11,8 @@ import yaml
 
 from bagtools import pose, status, vec3, wrench, write_bag
 from quad_psmc.io import topics as T
-from quad_psmc.analysis.report import (PAPER_TABLE3, build, derived_scenario, evaluate_claims, table3_disagreements,
-                              table3_markdown, watch, write_derived_scenario)
+from quad_psmc.analysis.report import (PAPER_TABLE3, build, claim_sentences, derived_scenario, evaluate_claims,
+                                       table3_disagreements, table3_markdown, watch, write_derived_scenario)
 from quad_psmc.io.scenario import load_scenario
 
 SPAN = [9.3585, 1.1698, 1.1698, 0.1014]
@@ -265,3 +265,22 @@ def test_watch_returns_when_the_run_ends(tmp_path):
     buf = io.StringIO()
     assert watch(tmp_path / 'nobag', 10.0, p.pid, 'x', interval=0.05, stream=buf) == 0
     p.wait()
+
+
+def test_claim_sentences_follow_the_verdicts():
+    """The demo's sentences (analyze --claims): one per decided claim, the verdict evaluate_claims
+    gave, never one for a claim the runs cannot decide; a claim decided on part of its runs says so."""
+    case2 = [m for m in paper_world() if m['scenario'] == 'case2_square_wind' and not m['saturate']]
+    claims = evaluate_claims(case2, 'tuned', span=SPAN)
+    lines = claim_sentences(claims, case2, width=100)
+    assert lines and max(map(len, lines)) <= 100
+    sentences = ' '.join(ln.strip() for ln in lines).split('- ')[1:]
+    decided = [c for c in claims if c['verdict'] != 'not tested']
+    assert len(sentences) == len(decided) < len(claims)
+    for c, s in zip(decided, sentences):
+        assert s.startswith(c['claim']) and f": {c['verdict'].upper()} " in s
+    psmc = next(s for c, s in zip(decided, sentences) if c['id'] == 'psmc_within_bounds')
+    assert 'on the runs made (case2_square_wind' in psmc
+    broken = BREAKS['dsmc_psmc_track_wind_case2'](copy.deepcopy(case2))
+    text = ' '.join(claim_sentences(evaluate_claims(broken, 'tuned', span=SPAN), broken))
+    assert 'DSMC and PSMC track under wind (case 2) (Sec. 3.2, Fig. 5(a)-(d), (i)): DOES NOT HOLD here' in text

@@ -543,8 +543,7 @@ def claim_sentences(claims: list[dict], runs: list[dict] = (), width: int = 100)
         if c['verdict'] == 'not tested':
             continue
         scope = f' on the runs made ({scen}; the claim also covers runs not made)' if c.get('not_included') else ' here'
-        numbers = c.get('numbers', c['evidence'])
-        text = f"{c['claim']} ({c['paper']}): {c['verdict'].upper()}{scope}. {numbers[:1].upper()}{numbers[1:]}"
+        text = f"{c['claim']} ({c['paper']}): {c['verdict'].upper()}{scope} — {c.get('numbers', c['evidence'])}"
         out += textwrap.wrap(text, width, initial_indent='- ', subsequent_indent='  ')
     return out
 

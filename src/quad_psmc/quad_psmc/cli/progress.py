@@ -119,9 +119,9 @@ class Progress:
         if self.tty:
             cols = self.width or self._columns()
             text = self.text()
-            body = prefix + self.bar(24) + ' ' + text
-            if len(body) > cols - 1:        # a narrow terminal: the numbers matter more than the bar
-                body = prefix + text
+            room = cols - 1 - len(prefix) - len(text) - 3
+            # a narrow terminal: a shorter bar, then none (the numbers matter more)
+            body = prefix + (self.bar(min(24, room)) + ' ' if room >= 8 else '') + text
             body = body[:cols - 1]
             pad = max(self._width - len(body), 0)
             self._width = len(body)
