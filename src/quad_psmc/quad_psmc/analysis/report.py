@@ -41,11 +41,14 @@ from quad_psmc.analysis.claims import (
     evaluate_claims,
 )
 from quad_psmc.analysis.metrics import INPUTS
-from quad_psmc.analysis.plots import plot_runs
+from quad_psmc.analysis.plots import plot_overviews, plot_runs
 from quad_psmc.io.bag_reader import BagError, McapProgress
 from quad_psmc.io.bag_repair import storage_files
 from quad_psmc.io.config import read_yaml
 from quad_psmc.io.scenario import load_scenario, scenario_path
+
+#: scenarios whose report also shows one overview figure per controller (analysis.plots.plot_overview)
+OVERVIEW_SCENARIOS = ('case2_square_wind',)
 
 # --- the paper's numbers ---------------------------------------------------------------------------
 #: Table 3 of the paper (straight line; IBC and SMC from its ref. [28]). The PDF's table is laid
@@ -169,8 +172,7 @@ def claim_sentences(claims: list[dict], runs: list[dict] = (), width: int = 100)
         if c['verdict'] == 'not tested':
             continue
         scope = f' on the runs made ({scen}; the claim also covers runs not made)' if c.get('not_included') else ' here'
-        numbers = c.get('numbers', c['evidence'])
-        text = f"{c['claim']} ({c['paper']}): {c['verdict'].upper()}{scope}. {numbers[:1].upper()}{numbers[1:]}"
+        text = f"{c['claim']} ({c['paper']}): {c['verdict'].upper()}{scope} — {c.get('numbers', c['evidence'])}"
         out += textwrap.wrap(text, width, initial_indent='- ', subsequent_indent='  ')
     return out
 
@@ -294,6 +296,9 @@ def build(runs_dir: Path, out: Path, quick: bool = False, log=print) -> Path:
             runs = [loaded[(scen, g, c)] for c in CONTROLLERS if (scen, g, c) in loaded]
             if runs:
                 files = plot_runs(runs, out / 'figures', prefix=f'{scen}-{g}-')
+                if scen in OVERVIEW_SCENARIOS:   # one page per controller: path, errors, inputs vs bounds
+                    files += plot_overviews(runs, out / 'figures', prefix=f'{scen}-{g}-',
+                                            names=[controller_of(r.metrics) for r in runs])
                 figures[(scen, g)] = [f.relative_to(out).as_posix() for f in files]
                 log(f'figures: {scen} ({g}): {len(files)} files')
     claims = {g: evaluate_claims(metrics, g) for g in gain_sets}
