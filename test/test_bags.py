@@ -589,3 +589,15 @@ def test_sqlite3_storage_is_still_written_and_read(tmp_path):
     assert analyze_bag(bag)['steps'] == 201
     topics, msgs, _ = read_messages(bag)
     assert len(msgs) == sum(t.count for t in topics.values()) and topics[T.POSE].qos[0]['depth'] == 500
+
+
+def test_a_topic_nobody_publishes_does_not_hold_the_bag_back(tmp_path):
+    bag = tmp_path / 'bag'
+    w = writer(bag)
+    w.set_expected([t for t in EXPECTED if t != T.WIND])    # (the recorder: topics with a publisher)
+    for topic, ns, raw in run_messages(2.0):
+        if topic != T.WIND:
+            w.write(topic, ns, raw)
+    assert w.durable_ns >= 1.7 * NS and w.late == 0
+    w.close()
+    assert log_times_never_decrease(check_mcap(bag / 'bag_0.mcap')['messages'])

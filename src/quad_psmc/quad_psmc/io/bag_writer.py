@@ -248,6 +248,12 @@ class BagWriter:
         self.topics[name] = t
         self.counts.setdefault(name, 0)
 
+    def set_expected(self, topics) -> None:
+        """The topics whose stamps hold the others back (e.g. those that have a publisher now: a
+        topic nobody publishes must not stall the bag)."""
+        last = self._last
+        self._last = {t: last.get(t, -1) for t in topics}
+
     # -- files -------------------------------------------------------------------------------------
     def _open(self) -> None:
         name = f'{self.path.name}_{len(self.closed_files)}{STORAGE[self.storage]}'

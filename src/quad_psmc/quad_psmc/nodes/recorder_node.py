@@ -92,8 +92,9 @@ class RecorderNode(Node):
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self.dt_ns = int(round(g('dt').value * ri.NS_PER_S))
         self.progress_every = int(g('progress_every').value)
+        self.expected = [t for t in topics if t != ri.RUN_STATUS]
         self.writer = BagWriter(self.out, {t: ri.BAG_TOPICS[t] for t in topics}, storage=storage,
-                                compression=compression, expected=[t for t in topics if t != ri.RUN_STATUS],
+                                compression=compression, expected=self.expected,
                                 flush_s=float(g('flush_s').value), max_bag_size=int(g('max_bag_size').value))
         self.closed = False
         self.last = {}
@@ -146,11 +147,12 @@ class RecorderNode(Node):
                 self.failure = self.writer.error
             if is_step:
                 last[topic] = ns
-                self._progress()
             elif topic == ri.RUN_STATUS:
                 self.final_ns = ns
                 self.final_at = time.monotonic()
-                self._progress()
+            # after every message, not only the step topics': the one that lets a chunk be
+            # flushed may be any (a late /quad/wind backlog), and the plant may be waiting for it
+            self._progress()
         return cb
 
     def _watermark(self) -> int:
@@ -181,10 +183,14 @@ class RecorderNode(Node):
     def run(self, executor):
         """Spin until the run ends; on SIGINT/SIGTERM wait a moment for the plant's last word
         (its run status says why the run ended), then close the bag."""
+        checked = 0.0
         while not self.done and not ri.stop_requested() and self.failure is None:
             executor.spin_once(timeout_sec=0.1)
             if self.final_ns is not None:
                 self._progress()
+            if time.monotonic() - checked > 0.5:   # only published topics hold the bag's order back
+                checked = time.monotonic()
+                self.writer.set_expected([t for t in self.expected if self.subs[t].get_publisher_count() > 0])
         t0 = time.monotonic()
         while not self.done and self.final_ns is None and self.failure is None and time.monotonic() - t0 < 2.0:
             executor.spin_once(timeout_sec=0.05)
