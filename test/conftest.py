@@ -1,0 +1,29 @@
+"""Suite-wide settings: Hypothesis profile (small and deterministic) and per-test timeouts.
+
+Hypothesis: ``derandomize=True`` draws the same examples on every run (a failure reproduces
+without a database), ``database=None`` leaves no ``.hypothesis/`` folder behind, and the example
+counts stay small so the property tests cost seconds. ``HYPOTHESIS_PROFILE=thorough`` runs 20x
+more examples (still derandomized) for a deeper look by hand.
+
+Timeouts (pytest-timeout): pytest.ini sets the default for every test; a graph test (``-m ros``)
+that carries no explicit ``@pytest.mark.timeout`` gets ``ROS_TIMEOUT_S`` instead, because one
+of them starts a whole node graph and flies a scenario.
+"""
+import os
+
+import pytest
+from hypothesis import HealthCheck, settings
+
+#: per-test limit (s) of a ``-m ros`` graph test without its own timeout marker
+ROS_TIMEOUT_S = 900
+
+settings.register_profile('quad_psmc', max_examples=25, derandomize=True, database=None, deadline=None,
+                          print_blob=False, suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile('thorough', parent=settings.get_profile('quad_psmc'), max_examples=500)
+settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'quad_psmc'))
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.get_closest_marker('ros') is not None and item.get_closest_marker('timeout') is None:
+            item.add_marker(pytest.mark.timeout(ROS_TIMEOUT_S))
