@@ -164,8 +164,9 @@ def test_quaternion_is_the_rotation_of_the_euler_angles():
         assert euler_from_quaternion(*(-q)) == pytest.approx(tuple(eta), abs=1e-9)   # same rotation
     # hand case: yaw 90 deg is (0, 0, sin 45, cos 45)
     assert quaternion_from_euler(0, 0, math.pi / 2) == pytest.approx((0, 0, math.sqrt(0.5), math.sqrt(0.5)))
-    # past the pitch singularity the arcsine argument is clipped, never NaN
+    # past the pitch singularity the arcsine argument is clipped to [-1, 1], never NaN or an error
     assert euler_from_quaternion(0.0, math.sqrt(0.5) + 1e-12, 0.0, math.sqrt(0.5))[1] == pytest.approx(math.pi / 2)
+    assert euler_from_quaternion(0.0, -math.sqrt(0.5) - 1e-12, 0.0, math.sqrt(0.5))[1] == pytest.approx(-math.pi / 2)
 
 
 def test_wrap_angle_hand_values():
@@ -296,7 +297,11 @@ def test_plant_clips_rotors_and_places_the_input_disturbance():
 
 
 def test_plant_time_bookkeeping():
+    default = Plant(P)
+    assert default.t == 0.0 and default.k == 0 and default.s == (0.0,) * 12
+    assert default.dt / default.substeps == pytest.approx(1e-3)      # SPEC 2: 1 ms RK4 substeps
     plant = Plant(P, dt=0.02, substeps=2)
+    assert plant.t == 0.0
     for _ in range(7):
         plant.step([P.m * P.g, 0, 0, 0])
     assert plant.k == 7 and plant.t == 7 * 0.02
@@ -359,6 +364,17 @@ def test_mixer_hand_cases_and_inverse():
         w2 = np.clip(rotor_speeds_squared(u), P.w_min**2, P.w_max**2)
         assert mix.apply(u) == pytest.approx(rotor_wrench(w2), rel=1e-12, abs=1e-15)
         assert mix.rotor_speeds(u) == pytest.approx(np.sqrt(w2), rel=1e-12)
+
+
+def test_mixer_clips_to_a_non_zero_minimum_speed():
+    p = QuadParams(w_min=60.0, w_max=250.0)
+    mix = RotorMixer(p)
+    assert mix.params is p
+    for u in ([0.3, 0, 0, 0], [4.0, 0.3, 0.0, 0.0], [4.0, 0.0, 0.0, -0.04], [30.0, 0, 0, 0]):
+        w2 = np.clip(rotor_speeds_squared(u, p), 60.0**2, 250.0**2)
+        assert mix.apply(u) == pytest.approx(rotor_wrench(w2, p), rel=1e-12, abs=1e-15)
+        assert mix.rotor_speeds(u) == pytest.approx(np.sqrt(w2), rel=1e-12)
+    assert mix.rotor_speeds([0.3, 0, 0, 0]) == pytest.approx(np.full(4, 60.0))
 
 
 def test_input_bounds_from_the_rotor_limits():

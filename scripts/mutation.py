@@ -1,0 +1,277 @@
+#!/usr/bin/env python3
+"""Mutation testing of the maths modules with mutmut (issue 16); run it through scripts/mutation.sh.
+
+    scripts/mutation.sh [--jobs N] [--keep] [--show] [MODULE...]
+
+MODULE is a module of the package by name, with or without its sub-package: ``model``,
+``core.model``, ``quad_psmc.core.model``, ``dryden``, ``wind/dryden`` ... (found under
+src/quad_psmc/quad_psmc, so the names work before and after the layout move). Without modules:
+the default set below. Prints killed / survived / equivalent per module and the total score
+``killed / (mutants - equivalent)``; exits 1 if a non-equivalent mutant survives.
+
+How: the package, test/ and pytest.ini are copied to ``.mutation/`` (gitignored, rebuilt on every
+run unless ``--keep``), where a generated ``setup.cfg`` configures mutmut (``.mutation/mutants/``
+is mutmut's own copy). mutmut runs every mutant against the tests that execute its function,
+drawn from the fast subset TESTS (the per-mutant run stays well under 60 s). Mutants listed as
+equivalent in docs/testing.md (``| `module.mangled_name__mutmut_N` | reason |``) are excluded from
+the score; one listed there that no longer survives is reported as stale.
+"""
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / 'src' / 'quad_psmc' / 'quad_psmc'
+WORK = ROOT / '.mutation'
+DOC = ROOT / 'docs' / 'testing.md'
+SEP = '\u01c1'   # mutmut's class/method separator in mangled names
+
+#: modules run without arguments
+DEFAULT = ['model', 'trajectories', 'disturbances', 'dryden', 'metrics', 'base', 'dsmc', 'smc', 'ibc',
+           'nmpc', 'psmc', 'bag_reader']
+
+#: functions left out per module, with the reason (docs/testing.md repeats it): what is not
+#: mathematics (parsing, validation messages, file output, the command line)
+EXCLUDE = {
+    'model': ({'QuadParams.from_dict', 'QuadParams.validate'}, 'parameter-file parsing and validation'),
+    'trajectories': ({'trajectory_params'}, 'signature introspection for the scenario tools'),
+    'dryden': ({'DrydenParams.__post_init__', 'DrydenParams.from_dict', 'DrydenParams.keys',
+                'DrydenParams.to_dict', 'write_sample', 'statistics_report', '_Parser.error', 'main'},
+               'parameter validation, file output and the command line'),
+}
+#: modules where only these functions are mathematics (the rest reads files)
+ONLY = {
+    'bag_reader': ({'align', 'quaternions_to_euler', 'status_series', 'status_strings'},
+                   'only the alignment of the read series is in scope; the rest parses storage files'),
+}
+
+#: the fast test subset that drives the mutants (mutmut runs, per mutant, only those of these
+#: tests that execute the mutated function)
+TESTS = ['test/test_equations_model.py', 'test/test_equations_controllers.py', 'test/test_equations_dryden.py',
+         'test/test_equations_metrics.py', 'test/test_properties.py', 'test/test_model.py', 'test/test_metrics.py',
+         'test/test_dsmc.py', 'test/test_ibc_smc.py', 'test/test_disturbances.py', 'test/test_dryden.py',
+         *(f'test/test_mpc.py::test_{t}' for t in (
+             'paper_sets_are_table2_verbatim', 'bad_gains_give_one_line_errors', 'specific_gain_errors',
+             'psmc_predicted_surfaces_and_reference_law'))]
+#: left out of the subset: whole closed-loop flights (seconds each, and they run for every mutant of
+#: the plant and the laws; the equation tests pin those functions directly), long statistical
+#: records, timing checks, subprocesses (they would import the unmutated package), the CLI
+DESELECT = ('not (tracks_every_trajectory or shipped_scenarios or recovers_case1 or disturbances_move_the_vehicle '
+            'or same_seed_same_run or saturate_option_clips or integral_removes or constant_disturbance_offsets '
+            'or paper_gains_diverge or test_std_matches_sigma or test_cross_covariances or test_autocorrelation '
+            'or test_psd_linear or test_psd_angular or test_stationary_from_t0 or test_step_cost '
+            'or test_write_sample_and_cli or test_cli_module_bad_arg)')
+#: lines never mutated: the wording of error messages and warnings (validation tests pin it where
+#: it matters) and string-only continuation lines of such messages
+DO_NOT_MUTATE = [r'raise \w+(Error|Exception|Unavailable)\(', r'warnings\.warn\(', r'^\s*f?[\'"][^\'"]*[\'"]\)*,?\s*$']
+
+KILLED = {1, 3}
+TIMEOUT = {36, 24, -24, 152, 255}
+CRASHED = {-11, -9}
+NO_TESTS = {5, 33}
+
+
+def find_module(name: str) -> Path:
+    """The .py file of module ``name`` under the package (unique match on the path's tail)."""
+    rel = name.removeprefix('quad_psmc.').removesuffix('.py').replace('.', '/')
+    hits = [p for p in PKG.rglob('*.py') if p.relative_to(PKG).with_suffix('').as_posix() == rel
+            or p.relative_to(PKG).with_suffix('').as_posix().endswith('/' + rel)]
+    if len(hits) != 1:
+        where = ', '.join(str(h.relative_to(PKG)) for h in hits) or 'none'
+        sys.exit(f'mutation: module {name!r} must match exactly one file under {PKG.relative_to(ROOT)} ({where})')
+    return hits[0]
+
+
+def functions(path: Path) -> list[str]:
+    """Top-level functions and methods (``Class.method``) that mutmut mutates (not decorated ones
+    except classmethods/staticmethods)."""
+    out = []
+
+    def plain(fn):
+        return all(isinstance(d, ast.Name) and d.id in ('classmethod', 'staticmethod') for d in fn.decorator_list)
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and plain(node):
+            out.append(node.name)
+        elif isinstance(node, ast.ClassDef):
+            out += [f'{node.name}.{f.name}' for f in node.body
+                    if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef)) and plain(f)]
+    return out
+
+
+def mangled(qual: str) -> str:
+    if '.' in qual:
+        cls, meth = qual.split('.')
+        return f'x{SEP}{cls}{SEP}{meth}'
+    return f'x_{qual}'
+
+
+class Module:
+    def __init__(self, name: str):
+        self.path = find_module(name)
+        self.rel = self.path.relative_to(PKG)
+        self.short = self.path.stem
+        self.dotted = 'quad_psmc.' + self.rel.with_suffix('').as_posix().replace('/', '.')
+        allf = functions(self.path)
+        if self.short in ONLY:
+            self.functions = [f for f in allf if f in ONLY[self.short][0]]
+        else:
+            self.functions = [f for f in allf if f not in EXCLUDE.get(self.short, (set(),))[0]]
+        self.patterns = [f'{self.dotted}.{mangled(f)}__mutmut_*' for f in self.functions]
+
+    def short_key(self, key: str) -> str:
+        return self.short + key[len(self.dotted):]
+
+
+def prepare(modules: list[Module], keep: bool) -> None:
+    if WORK.exists() and not keep:
+        shutil.rmtree(WORK)
+    (WORK / 'src').mkdir(parents=True, exist_ok=True)
+    if not keep or not (WORK / 'src' / 'quad_psmc').exists():
+        shutil.copytree(PKG, WORK / 'src' / 'quad_psmc', ignore=shutil.ignore_patterns('__pycache__'),
+                        dirs_exist_ok=True)
+        shutil.copytree(ROOT / 'test', WORK / 'test', ignore=shutil.ignore_patterns('__pycache__'),
+                        dirs_exist_ok=True)
+    shutil.copy2(ROOT / 'pytest.ini', WORK / 'pytest.ini')
+
+    def lst(items):
+        return '\n' + '\n'.join(f'    {i}' for i in items)
+    cfg = ['[mutmut]', 'source_paths = src/quad_psmc',
+           'only_mutate =' + lst(f'src/quad_psmc/{m.rel.as_posix()}' for m in modules),
+           'also_copy =' + lst(['pytest.ini']),
+           'pytest_add_cli_args_test_selection =' + lst([*TESTS, '-k', DESELECT]),
+           'pytest_add_cli_args =' + lst(['-p', 'no:cacheprovider', '-o', 'addopts=', '--timeout=120']),
+           'do_not_mutate_patterns =' + lst(DO_NOT_MUTATE),
+           'timeout_multiplier = 5.0', 'timeout_constant = 5.0', 'use_git_change_detection = false']
+    (WORK / 'setup.cfg').write_text('\n'.join(cfg) + '\n')
+
+
+def run_mutmut(modules: list[Module], jobs: int) -> int:
+    env = dict(os.environ)
+    # the package must come from mutmut's copy only: drop every path that holds the original
+    env['PYTHONPATH'] = os.pathsep.join(p for p in env.get('PYTHONPATH', '').split(os.pathsep)
+                                        if p and not (Path(p) / 'quad_psmc').exists())
+    env.setdefault('QUAD_PSMC_CONFIG_DIR', str(ROOT / 'config'))
+    env.setdefault('QUAD_PSMC_CACHE_DIR', str(ROOT / '.cache' / 'quad_psmc'))
+    env['MPLBACKEND'] = 'Agg'
+    patterns = [p for m in modules for p in m.patterns]
+    log = WORK / 'mutmut.log'
+    cmd = [sys.executable, '-m', 'mutmut', 'run', '--max-children', str(jobs), *patterns]
+    print(f'[mutation] mutmut over {", ".join(m.short for m in modules)} ({len(patterns)} functions, '
+          f'{jobs} workers); log: {log.relative_to(ROOT)}', flush=True)
+    with log.open('w') as fh:
+        return subprocess.run(cmd, cwd=WORK, env=env, stdout=fh, stderr=subprocess.STDOUT).returncode
+
+
+def equivalents() -> dict[str, str]:
+    out = {}
+    if DOC.is_file():
+        for line in DOC.read_text().splitlines():
+            m = re.match(r'\|\s*`([\w.\u01c1]+__mutmut_\d+)`\s*\|\s*(.+?)\s*\|\s*$', line)
+            if m:
+                out[m.group(1)] = m.group(2)
+    return out
+
+
+def results(modules: list[Module]) -> dict:
+    out = {}
+    for m in modules:
+        meta = WORK / 'mutants' / 'src' / 'quad_psmc' / (m.rel.as_posix() + '.meta')
+        data = json.loads(meta.read_text()) if meta.is_file() else {'exit_code_by_key': {}, 'durations_by_key': {}}
+        prefixes = tuple(f'{m.dotted}.{mangled(f)}__mutmut_' for f in m.functions)
+        codes = {k: v for k, v in data['exit_code_by_key'].items() if k.startswith(prefixes)}
+        out[m.short] = (codes, data.get('durations_by_key', {}))
+    return out
+
+
+def report(modules: list[Module], res: dict, show: bool) -> int:
+    eq = equivalents()
+    rows, survivors, stale, unchecked = [], [], [], []
+    tot = {'n': 0, 'killed': 0, 'survived': 0, 'equivalent': 0}
+    slowest = (0.0, '')
+    for m in modules:
+        codes, durations = res[m.short]
+        n = killed = survived = equiv = 0
+        for key, code in sorted(codes.items()):
+            short = m.short_key(key)
+            n += 1
+            dead = code in KILLED or code in TIMEOUT or code in CRASHED
+            if code is None:
+                unchecked.append(short)
+            elif short in eq:
+                if dead:
+                    stale.append(short)
+                    killed += 1
+                else:
+                    equiv += 1
+            elif dead:
+                killed += 1
+            else:
+                survived += 1
+                survivors.append((short, key, 'no tests' if code in NO_TESTS else f'exit {code}'))
+            d = durations.get(key, 0.0) or 0.0
+            if d > slowest[0]:
+                slowest = (d, short)
+        denom = n - equiv
+        rows.append((m.short, n, killed, survived, equiv, 100.0 * killed / denom if denom else float('nan')))
+        for k, v in (('n', n), ('killed', killed), ('survived', survived), ('equivalent', equiv)):
+            tot[k] += v
+    print(f'\n{"module":<14}{"mutants":>8}{"killed":>8}{"survived":>9}{"equiv":>7}{"score":>8}')
+    for name, n, k, s, e, score in rows:
+        print(f'{name:<14}{n:>8}{k:>8}{s:>9}{e:>7}{score:>7.1f}%')
+    denom = tot['n'] - tot['equivalent']
+    total = 100.0 * tot['killed'] / denom if denom else float('nan')
+    print(f'{"total":<14}{tot["n"]:>8}{tot["killed"]:>8}{tot["survived"]:>9}{tot["equivalent"]:>7}{total:>7.1f}%')
+    print(f'[mutation] score {total:.1f} % (killed / (mutants - equivalent)); slowest mutant run '
+          f'{slowest[0]:.1f} s ({slowest[1]})')
+    if unchecked:
+        print(f'[mutation] {len(unchecked)} mutants not checked (interrupted run?): {", ".join(unchecked[:10])}')
+    if stale:
+        print(f'[mutation] listed as equivalent but killed now (remove from {DOC.relative_to(ROOT)}): '
+              + ', '.join(stale))
+    if survivors:
+        print(f'[mutation] {len(survivors)} surviving mutants (kill them with a test or list them as equivalent):')
+        for short, key, why in survivors:
+            print(f'  {short}  ({why})')
+            if show:
+                diff = subprocess.run([sys.executable, '-m', 'mutmut', 'show', key], cwd=WORK, capture_output=True,
+                                      text=True).stdout
+                print('    ' + '\n    '.join(line for line in diff.splitlines() if line.startswith(('+', '-'))
+                                           and not line.startswith(('+++', '---'))))
+    return 1 if survivors else 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='mutation.sh', description=__doc__.split('\n\n')[0])
+    ap.add_argument('modules', nargs='*', metavar='MODULE', help=f'default: {" ".join(DEFAULT)}')
+    ap.add_argument('--jobs', type=int, default=int(os.environ.get('MUTATION_JOBS', '2')),
+                    help='parallel mutant workers (default 2, or $MUTATION_JOBS)')
+    ap.add_argument('--keep', action='store_true', help='reuse .mutation/ (mutmut re-runs only what changed)')
+    ap.add_argument('--show', action='store_true', help='print the diff of every surviving mutant')
+    ap.add_argument('--report-only', action='store_true', help='no run: the report of the last run')
+    args = ap.parse_args(argv)
+    modules = [Module(n) for n in (args.modules or DEFAULT)]
+    t0 = time.monotonic()
+    if not args.report_only:
+        prepare(modules, args.keep)
+        rc = run_mutmut(modules, args.jobs)
+        if rc != 0:
+            tail = (WORK / 'mutmut.log').read_text(errors='replace').splitlines()[-15:]
+            print(f'[mutation] mutmut failed (exit {rc}); the end of its log:')
+            print('  ' + '\n  '.join(tail))
+            return 2
+    rc = report(modules, results(modules), args.show)
+    print(f'[mutation] {time.monotonic() - t0:.0f} s')
+    return rc
+
+
+if __name__ == '__main__':
+    sys.exit(main())
