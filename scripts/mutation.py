@@ -36,8 +36,8 @@ DOC = ROOT / 'docs' / 'testing.md'
 SEP = '\u01c1'   # mutmut's class/method separator in mangled names
 
 #: modules run without arguments
-DEFAULT = ['model', 'trajectories', 'disturbances', 'dryden', 'metrics', 'base', 'dsmc', 'smc', 'ibc',
-           'nmpc', 'psmc', 'bag_reader']
+DEFAULT = ['model', 'trajectories', 'disturbances', 'wind.dryden', 'wind.spectra', 'metrics', 'base', 'dsmc', 'smc',
+           'ibc', 'nmpc', 'psmc', 'bag_reader']
 
 #: functions left out per module, with the reason (docs/testing.md repeats it): what is not
 #: mathematics (parsing, validation messages, file output, the command line)

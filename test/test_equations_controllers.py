@@ -12,13 +12,16 @@ import math
 import numpy as np
 import pytest
 
-from quad_psmc.controllers.base import FilteredDifference, Preview, thrust_and_attitude
+from quad_psmc.controllers.base import ControlOutput, FilteredDifference, thrust_and_attitude
+from quad_psmc.core.reference import Preview
 from quad_psmc.controllers.dsmc import DSMC, psign
 from quad_psmc.controllers.ibc import IBC
 from quad_psmc.controllers.nmpc import NMPC
+from quad_psmc.controllers.ocp import canonical_euler, horizon_reference
 from quad_psmc.controllers.psmc import PSMC
 from quad_psmc.controllers.smc import SMC
-from quad_psmc.model import QuadParams
+from quad_psmc.core.model import QuadParams
+from quad_psmc.core.step import LEVEL_WARN, LEVEL_ERROR, ControlStep
 
 P = QuadParams()
 H = 0.01
@@ -461,3 +464,102 @@ def test_predicted_plans_follow_the_spec3_model():
         X, U = c.last_plan
         gaps = [X[k + 1] - step(X[k], U[k], 0.05) for k in range(15)]
         assert np.abs(gaps).max() < 1e-7
+
+
+# --------------------------------------------------------------------------------------------
+# the MPC's measured-state branch, horizon reference and fallback (docs/model.md 4.2.2-4.2.5)
+# --------------------------------------------------------------------------------------------
+def test_canonical_euler_is_the_same_rotation_in_the_box():
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        x = rng.normal(0, 1, 12)
+        x[[6, 8, 10]] = rng.uniform(-9, 9, 3)
+        c = canonical_euler(x)
+        assert rot(*c[[6, 8, 10]]) == pytest.approx(rot(*x[[6, 8, 10]]), abs=1e-12)
+        assert -math.pi <= c[6] < math.pi and -math.pi <= c[10] < math.pi and abs(c[8]) <= math.pi / 2
+        flipped = abs(wrap(x[8])) > math.pi / 2
+        assert c[9] == pytest.approx(-x[9] if flipped else x[9])
+        assert c[[0, 1, 2, 3, 4, 5, 7, 11]] == pytest.approx(x[[0, 1, 2, 3, 4, 5, 7, 11]])
+    # hand case: pitch 100 deg is roll 180, pitch 80, yaw 180
+    x = np.zeros(12)
+    x[8], x[9] = math.radians(100), 0.3
+    c = canonical_euler(x)
+    assert c[[6, 8, 10]] == pytest.approx([-math.pi, math.radians(80), -math.pi]) and c[9] == -0.3
+    x[8], x[6] = 0.2, 2 * math.pi + 0.1                  # after a full roll: level again, in the box
+    assert canonical_euler(x)[[6, 8]] == pytest.approx([0.1, 0.2])
+
+
+def test_horizon_reference_by_flatness():
+    N, h = 6, 0.05
+    t = np.arange(N + 1) * h
+    acc = np.column_stack([0.8 * np.sin(3 * t), -0.5 + 0.2 * t, 0.3 * np.cos(2 * t)])
+    yaw = 0.4 + 0.5 * t
+    ref = Preview(t, np.outer(1 + t, [1.0, 2.0, 3.0]), np.tile([0.1, 0.2, 0.3], (N + 1, 1)), acc,
+                  yaw - 2 * math.pi, np.full(N + 1, 0.5))        # the yaw of the preview on another branch
+    r, u_ref, att0 = horizon_reference(ref, N, h, 0.3, P, 'diff', 'flatness')
+    phi, theta = np.zeros(N + 1), np.zeros(N + 1)
+    for j in range(N + 1):
+        nV, phi[j], theta[j] = attitude_for(acc[j] + P.g * EZ, yaw[j])
+        assert u_ref[j] == pytest.approx([P.m * nV, 0, 0, 0])
+    assert r[:, [0, 2, 4]] == pytest.approx(ref.pos) and r[:, [1, 3, 5]] == pytest.approx(ref.vel)
+    assert r[:, 6] == pytest.approx(phi) and r[:, 8] == pytest.approx(theta)
+    # rates: central differences inside, one-sided at the ends
+    for col, ang in ((7, phi), (9, theta)):
+        rate = [(ang[1] - ang[0]) / h] + [(ang[j + 1] - ang[j - 1]) / (2 * h) for j in range(1, N)] + [
+            (ang[N] - ang[N - 1]) / h]
+        assert r[:, col] == pytest.approx(rate)
+    assert r[:, 10] == pytest.approx(yaw)                # moved to the branch of the measured yaw
+    assert r[:, 11] == pytest.approx(np.full(N + 1, 0.5))
+    assert att0 == pytest.approx([phi[0], theta[0], yaw[0] - 2 * math.pi])
+    r0, _, _ = horizon_reference(ref, N, h, 0.3, P, 'zero', 'level')
+    assert r0[:, [6, 7, 8, 9]] == pytest.approx(np.zeros((N + 1, 4)))
+    # a falling reference (a_z < -g) never asks for a downward thrust: V_z floored at 1e-3
+    ref.acc[:] = [0.0, 0.0, -2 * P.g]
+    _, u_ref, _ = horizon_reference(ref, N, h, 0.3, P, 'diff', 'flatness')
+    assert u_ref[:, 0] == pytest.approx(np.full(N + 1, P.m * 1e-3))
+
+
+def test_fallback_flies_the_last_plan_then_dsmc():
+    c = NMPC(P, 0.01, dict(MPC_BASE, Q=NMPC_Q))              # h = 0.05: one stage lasts five control steps
+    ref = line_preview(15, 0.05)
+    out = c.compute(X0_SMALL, ref)
+    _, U = c.last_plan
+    c.force_failure(80)
+    for k in range(1, 80):
+        out = c.compute(X0_SMALL, ref)
+        j = k * 0.01 / 0.05
+        if int(math.floor(j + 1e-9)) < 15:
+            assert out.info['fallback'] == 'shifted'
+            assert out.u == pytest.approx(np.clip(U[int(math.floor(j + 1e-9))], P.u_min, P.u_max))
+        else:
+            assert out.info['fallback'] == 'dsmc'         # the plan ran out after 15 stages = 75 steps
+            assert np.all(out.u >= P.u_min) and np.all(out.u <= P.u_max)
+    assert out.info['fallbacks_total'] == 79
+
+
+def test_domain_guard_hands_a_tumbling_vehicle_to_the_rescue():
+    class Law:
+        horizon, needs_domain = 0, True
+
+        def compute(self, x, ref):
+            return ControlOutput(u=np.array([1.0, 0, 0, 0]), attitude_ref=np.zeros(3))
+
+    class Rescue(Law):
+        def compute(self, x, ref):
+            return ControlOutput(u=np.array([2.0, 0, 0, 0]), attitude_ref=np.zeros(3))
+    step = ControlStep(Law(), P.m * P.g, 0.01, rescue=Rescue())
+    ref = preview_row([0, 0, 0], [0, 0, 0])
+    for i, lim in ((6, 1.5), (8, 1.5), (7, 30.0), (9, 30.0), (11, 30.0)):
+        x = np.zeros(12)
+        x[i] = lim * 0.999
+        assert step(x, ref).u[0] == 1.0 and not step(x, ref).rescued
+        x[i] = -lim
+        out = step(x, ref)
+        assert out.u[0] == 2.0 and out.rescued and out.level == LEVEL_WARN
+    x = np.zeros(12)
+    x[10], x[1] = 3.0, 50.0                               # yaw and velocities are not limited
+    assert step(x, ref).u[0] == 1.0
+    x[0] = math.nan
+    out = step(x, ref)
+    assert out.safe_hold and out.u == pytest.approx([P.m * P.g, 0, 0, 0]) and out.level == LEVEL_ERROR
+    assert step.rescues == 5 and step.safe_holds == 1

@@ -10,8 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from quad_psmc import dryden as D
-from quad_psmc.dryden import DrydenParams, DrydenWind
+from quad_psmc.core.wind import dryden as D
+from quad_psmc.core.wind import spectra
+from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 
 FT = 0.3048
 KT = 1852.0 / 3600.0
@@ -69,7 +70,7 @@ def test_analytic_psd_and_variance_are_the_squared_transfer_functions(case):
     p = DrydenParams(**case)
     k = mil_f_8785c(**case)
     for comp, H in zip(D.COMPONENTS, zip(*[spec5_transfer_functions(k, 1j * w) for w in OMEGAS])):
-        assert D.analytic_psd(comp, OMEGAS, p) == pytest.approx(np.abs(np.array(H))**2, rel=1e-10)
+        assert spectra.analytic_psd(comp, OMEGAS, p) == pytest.approx(np.abs(np.array(H))**2, rel=1e-10)
     for comp, sigma in (('u', k['s_u']), ('v', k['s_v']), ('w', k['s_w'])):
         assert D.analytic_variance(comp, p) == pytest.approx(sigma**2, rel=1e-9)
     assert DrydenWind(p).sigmas['u'] == pytest.approx(k['s_u'], rel=1e-9)
@@ -78,7 +79,7 @@ def test_analytic_psd_and_variance_are_the_squared_transfer_functions(case):
         assert consts[key] == pytest.approx(k[key], rel=1e-12)
     assert consts['sigma_u'] == pytest.approx(k['s_u']) and consts['sigma_w'] == pytest.approx(k['s_w'])
     with pytest.raises(ValueError, match='component'):
-        D.analytic_psd('x', OMEGAS, p)
+        spectra.analytic_psd('x', OMEGAS, p)
 
 
 @pytest.mark.parametrize('case', CASES)
@@ -101,13 +102,13 @@ def test_discrete_autocovariance_is_the_continuous_one(case):
     assert np.abs(Phi @ P @ Phi.T + Qd - P).max() <= 1e-10 * np.abs(P).max()
     # the normalised autocorrelation helper gives the same curves
     tau = np.array([0.0, 0.3, 2.0])
-    assert D.analytic_autocorrelation('u', tau, p) == pytest.approx(np.exp(-V * tau / k['L_u']))
+    assert spectra.analytic_autocorrelation('u', tau, p) == pytest.approx(np.exp(-V * tau / k['L_u']))
     x = V * tau / k['L_w']
-    assert D.analytic_autocorrelation('w', -tau, p) == pytest.approx((1 - x / 2) * np.exp(-x))
+    assert spectra.analytic_autocorrelation('w', -tau, p) == pytest.approx((1 - x / 2) * np.exp(-x))
     x = V * tau / k['L_v']
-    assert D.analytic_autocorrelation('v', tau, p) == pytest.approx((1 - x / 2) * np.exp(-x))
+    assert spectra.analytic_autocorrelation('v', tau, p) == pytest.approx((1 - x / 2) * np.exp(-x))
     with pytest.raises(ValueError, match='component'):
-        D.analytic_autocorrelation('p', tau, p)
+        spectra.analytic_autocorrelation('p', tau, p)
 
 
 def test_matrix_square_root_of_a_singular_covariance():

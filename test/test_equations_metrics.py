@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from bagtools import pose, status, vec3, wrench, write_bag
-from quad_psmc import topics as T
-from quad_psmc.analyze import analyze_bag
-from quad_psmc.bag_reader import align, read_run, status_series, status_strings
-from quad_psmc.metrics import (armse_deg, axis_max_errors_m, bound_violations, cee, cse, flatten,
+from quad_psmc.io import topics as T
+from quad_psmc.analysis.analyze import analyze_bag
+from quad_psmc.io.bag_reader import align, read_run, status_series, status_strings
+from quad_psmc.analysis.metrics import (armse_deg, axis_max_errors_m, bound_violations, cee, cse, flatten,
                                max_position_error_m, prmse_cm, settle_time_s, timing, tracking_metrics,
                                wind_stats)
-from quad_psmc.model import QuadParams
+from quad_psmc.core.model import QuadParams
 
 P = QuadParams()
 MS = 1_000_000

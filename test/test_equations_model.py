@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from quad_psmc.disturbances import UncertaintySchedule, WindCoupling
-from quad_psmc.model import (Plant, QuadParams, RotorMixer, body_to_euler_rates, controller_model,
+from quad_psmc.core.disturbances import UncertaintySchedule, WindCoupling
+from quad_psmc.core.model import (Plant, QuadParams, RotorMixer, body_to_euler_rates, controller_model,
                              euler_from_quaternion, euler_rates_to_body, paper_to_plant, plant_derivative,
                              plant_to_paper, quaternion_from_euler, rk4_step, rotation_zyx, wrap_angle)
-from quad_psmc.trajectories import make_trajectory
+from quad_psmc.core.trajectories import make_trajectory
 
 P = QuadParams()
 EZ = np.array([0.0, 0.0, 1.0])

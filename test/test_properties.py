@@ -15,15 +15,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bagtools import write_bag
-from quad_psmc.analyze import analyze_bag
-from quad_psmc.metrics import flatten
-from quad_psmc.controllers.base import Preview
+from quad_psmc.analysis.analyze import analyze_bag
+from quad_psmc.analysis.metrics import flatten
+from quad_psmc.core.reference import Preview
 from quad_psmc.controllers.dsmc import DSMC
 from quad_psmc.controllers.ibc import IBC
 from quad_psmc.controllers.nmpc import NMPC
 from quad_psmc.controllers.psmc import PSMC
 from quad_psmc.controllers.smc import SMC
-from quad_psmc.model import Plant, QuadParams, RotorMixer, plant_derivative
+from quad_psmc.core.model import Plant, QuadParams, RotorMixer, plant_derivative
 from test_equations_controllers import DSMC_G, IBC_G, MPC_BASE, NMPC_Q, PSMC_G, SMC_G, rot
 from test_equations_metrics import faulty_messages
 
