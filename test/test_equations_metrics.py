@@ -41,7 +41,8 @@ def test_tracking_errors_by_hand():
     assert axis_max_errors_m(ref, pos) == pytest.approx([1.0, 0.3, 0.4])
     assert math.isnan(prmse_cm(np.zeros((0, 3)), np.zeros((0, 3))))
     assert math.isnan(max_position_error_m(np.zeros((0, 3)), np.zeros((0, 3))))
-    assert all(math.isnan(v) for v in axis_max_errors_m(np.zeros((0, 3)), np.zeros((0, 3))))
+    empty = axis_max_errors_m(np.zeros((0, 3)), np.zeros((0, 3)))
+    assert len(empty) == 3 and all(math.isnan(v) for v in empty)
 
 
 def test_armse_by_hand_with_wrapping():
@@ -57,13 +58,16 @@ def test_settle_time_by_hand():
     t = np.arange(6) * 0.5
     ref = np.zeros((6, 3))
 
+    ref[:, 1] = 5.0                     # a reference away from the origin: error = ref - pos, not ref + pos
+
     def pos(errs):
         p = np.zeros((6, 3))
-        p[:, 1] = errs
+        p[:, 1] = 5.0 - np.asarray(errs)
         return p
     assert settle_time_s(t, ref, pos([0.5, 0.2, 0.05, 0.2, 0.05, 0.01])) == pytest.approx(2.0)
     assert settle_time_s(t, ref, pos([0.0] * 6)) == 0.0
-    assert settle_time_s(t, ref, pos([0.0, 0.0, 0.0, 0.0, 0.0, 0.1])) is None     # at the tolerance: not settled
+    assert settle_time_s(t, ref, pos([0.0, 0.0, 0.0, 0.0, 0.0, 0.125]), tol_m=0.125) is None   # at the tolerance
+    assert settle_time_s(t, ref, pos([0.0, 0.0, 0.0, 0.0, 0.0, 0.2])) is None
     assert settle_time_s(t, ref, pos([0.5, 0.09, NAN, 0.0, 0.0, 0.0])) == pytest.approx(1.5)   # NaN: not settled
     assert settle_time_s(t, ref, pos([0.5, 0.3, 0.0, 0.0, 0.0, 0.0]), tol_m=0.4) == pytest.approx(0.5)
     assert settle_time_s(t[:0], ref[:0], ref[:0]) is None
@@ -74,7 +78,9 @@ def test_wind_stats_and_timing_by_hand():
     s = wind_stats(w)
     assert s['rms'] == pytest.approx([math.sqrt(12.5), math.sqrt(2), 1.0, math.sqrt(0.05), 0.0, math.sqrt(0.02)])
     assert s['max_abs'] == pytest.approx([4.0, 2.0, 1.0, 0.3, 0.0, 0.2])
-    assert all(math.isnan(v) for v in wind_stats(np.zeros((0, 6)))['rms'])
+    empty = wind_stats(np.zeros((0, 6)))
+    assert set(empty) == {'rms', 'max_abs'} and len(empty['rms']) == len(empty['max_abs']) == 6
+    assert all(math.isnan(v) for v in empty['rms'] + empty['max_abs'])
     ms = np.arange(1, 101, dtype=float)[::-1]
     tm = timing(ms)
     assert tm['mean'] == pytest.approx(50.5) and tm['max'] == 100.0

@@ -399,10 +399,17 @@ def test_wind_coupling_hand_values():
     c = WindCoupling(force_gain=(0.1, 0.2, 0.3), torque_gain=(0.01, 0.02, 0.004))
     F, Tw = c.wrench([1.0, -2.0, 3.0, 0.5, -1.0, 2.0])
     assert F == pytest.approx((0.1, -0.4, 0.9)) and Tw == pytest.approx((0.005, -0.02, 0.008))
-    F, Tw = WindCoupling().wrench([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
-    assert F == pytest.approx((0.2, 0.2, 0.2)) and Tw == pytest.approx((0.02, 0.02, 0.002))
-    with pytest.raises(ValueError, match='force_gain'):
+    F, Tw = WindCoupling().wrench([2.0, -3.0, 0.5, 4.0, -2.0, 3.0])
+    assert F == pytest.approx((0.4, -0.6, 0.1)) and Tw == pytest.approx((0.08, -0.04, 0.006))
+    assert WindCoupling(force_gain=(0, 0, 0), torque_gain=(0, 0, 0)).wrench([1.0] * 6) == ((0, 0, 0), (0, 0, 0))
+    with pytest.raises(ValueError, match=r"'wind_coupling.force_gain' needs 3 finite non-negative values"):
         WindCoupling(force_gain=(-1.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"'wind_coupling.torque_gain' needs 3"):
+        WindCoupling(torque_gain=(-0.1, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"'wind_coupling.torque_gain' needs 3"):
+        WindCoupling(torque_gain=(0.1, 0.0))
+    with pytest.raises(ValueError, match=r"'wind_coupling.force_gain' needs 3"):
+        WindCoupling(force_gain=(0.1, float('nan'), 0.0))
 
 
 def test_uncertainty_schedule_hand_values():
@@ -430,8 +437,16 @@ def test_uncertainty_schedule_hand_values():
     assert UncertaintySchedule(seed=3).gamma == UncertaintySchedule(seed=3).gamma
     with pytest.raises(ValueError, match='amplitude'):
         UncertaintySchedule(amplitude=1.0)
+    assert UncertaintySchedule(amplitude=0.0, mass_window=(0.0, 1.0), gamma=0.0).at(0.5, 2.0, (1, 1, 1))['mass'] == 2.0
     with pytest.raises(ValueError, match='mass_window'):
         UncertaintySchedule(mass_window=(2.0, 1.0))
+    with pytest.raises(ValueError, match='du_window'):
+        UncertaintySchedule(du_window=(1.0, 2.0, 3.0))
+    with pytest.raises(ValueError, match=r"'uncertainty.du' needs 4 finite values"):
+        UncertaintySchedule(du=(1.0, 2.0, 3.0))
+    # du may be negative (it is a disturbance, not a gain)
+    assert UncertaintySchedule(du=(-1.0, -0.1, 0.0, 0.0), du_window=(0, 1)).at(0.5, 1, (1, 1, 1))[
+        'input_disturbance'] == (-1.0, -0.1, 0.0, 0.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -495,6 +510,39 @@ def test_helix_and_figure8_hand_values():
     assert p == pytest.approx([2.0 * math.sin(th), 0.6 * math.sin(2 * th), 0.4 * math.sin(th)])
 
 
+def test_default_shapes_are_the_documented_ones():
+    """docs/model.md 6.1 / README: the defaults, checked against the shape formulas by hand."""
+    t = 9.0
+    p, _, _, _, _ = make_trajectory('helix').sample(t)          # r 1 m, 15 s per turn, +5 cm/s, 3 s ramp
+    th = 2 * math.pi / 15.0 * (t - 1.5)
+    assert p == pytest.approx([math.sin(th), 1 - math.cos(th), 0.05 * (t - 1.5)])
+    p, _, _, _, _ = make_trajectory('figure8').sample(t)        # 2 m x 1 m, 0.5 m incline, 20 s, 3 s ramp
+    th = 2 * math.pi / 20.0 * (t - 1.5)
+    assert p == pytest.approx([2.0 * math.sin(th), 0.5 * math.sin(2 * th), 0.5 * math.sin(th)])
+    p, v, _, _, _ = make_trajectory('line').sample(t)           # along (1, 1, 0.5), 0.5 m/s, 2 s ramp
+    d = np.array([1.0, 1.0, 0.5]) / 1.5
+    assert p == pytest.approx(0.5 * (t - 1.0) * d) and v == pytest.approx(0.5 * d)
+    sq = make_trajectory('square')                               # 2 m side at 1 m, 5 s segments
+    assert sq.sample(5.0)[0] == pytest.approx([0, 0, 1.0]) and sq.sample(10.0)[0] == pytest.approx([2.0, 0, 1.0])
+    assert sq.sample(15.0)[0] == pytest.approx([2.0, 2.0, 1.0])
+
+
+def test_trajectory_argument_checks_and_short_ramps():
+    with pytest.raises(ValueError, match='origin'):
+        make_trajectory('hover', origin=(0.0, 0.0))
+    with pytest.raises(ValueError, match='origin'):
+        make_trajectory('hover', origin=(0.0, float('nan'), 0.0))
+    line = make_trajectory('line', direction=(0.3, 0.4, 0.0), speed=1.0, t_ramp=0.8)   # |d| = 0.5: normalised
+    p, v, a, _, _ = line.sample(0.4)                            # half way up a 0.8 s ramp
+    assert v == pytest.approx(0.5 * np.array([0.6, 0.8, 0.0])) and a == pytest.approx(1.5 / 0.8 * np.array(
+        [0.6, 0.8, 0.0]))
+    assert p == pytest.approx(0.8 * (1 / 8 - 1 / 32) * np.array([0.6, 0.8, 0.0]))
+    ref = make_trajectory('line', speed=1.0, t_ramp=0.0).preview(1.0, 4, 0.5)   # no ramp: constant speed
+    assert np.linalg.norm(ref.vel, axis=1) == pytest.approx(np.ones(4)) and ref.acc == pytest.approx(np.zeros((4, 3)))
+    sq = make_trajectory('square', segment_time=0.5, side=1.0, altitude=2.0)
+    assert sq.sample(1.0)[0] == pytest.approx([1.0, 0.0, 2.0])
+
+
 def test_square_corners_and_laps():
     sq = make_trajectory('square', side=1.5, altitude=0.8, segment_time=4.0, origin=(1.0, 0.0, 0.0))
     corners = [(0, 0, 0.8), (1.5, 0, 0.8), (1.5, 1.5, 0.8), (0, 1.5, 0.8), (0, 0, 0.8)]
@@ -506,7 +554,12 @@ def test_square_corners_and_laps():
     p, v, a, _, _ = sq.sample(4.0 + 2.0)
     assert p == pytest.approx([1.0 + 0.75, 0, 0.8]) and v == pytest.approx([1.5 * 30 / 16 / 4.0, 0, 0])
     assert a == pytest.approx([0, 0, 0], abs=1e-12)
-    # the second lap repeats the four sides, not the climb
-    assert sq.sample(4.0 * 5 + 1.3)[0] == pytest.approx(sq.sample(4.0 * 1 + 1.3)[0])
+    # the fourth side back to the first corner, half way: (0, L/2, z)
+    assert sq.sample(4.0 * 4 + 2.0)[0] == pytest.approx([1.0, 0.75, 0.8])
+    # later laps repeat the four sides, not the climb
+    for lap in (1, 2, 3):
+        for k in range(4):
+            t = 4.0 * (1 + 4 * lap + k) + 1.3
+            assert sq.sample(t)[0] == pytest.approx(sq.sample(4.0 * (1 + k) + 1.3)[0]), t
     with pytest.raises(ValueError, match='segment_time'):
         make_trajectory('square', segment_time=0.0)
