@@ -1,22 +1,36 @@
-"""Nonlinear MPC (paper 2.2.2, SPEC 4): direct multiple shooting, RK4, cost eq. 22.
+"""Nonlinear MPC (paper 2.2.2): direct multiple shooting, RK4, cost eq. 22.
 
-``min sum_{k<N} ||r_k - x_k||_Q^2 + ||u_ref,k - u_k||_R^2 + ||r_N - x_N||_H^2`` subject to the model
-(SPEC 3) discretised with step ``h`` (``prediction_step``), ``x_0 = x(t)``, the input box of eq. 28
-and ``|phi|, |theta| <= pi/2``, ``psi in [-pi, pi]``. ``r_k`` holds position and velocity from the
-trajectory, ``phi_d, theta_d`` from the flatness of the reference acceleration and yaw (their rates
-by finite differences over the horizon, or 0), ``psi_d`` and its rate. ``u_ref = [m |a + g e_z|, 0, 0, 0]``.
-See docs/mpc.md for the solvers and the two parameter sets.
+``min sum_{k<N} ||r_k - x_k||_Q^2 + ||u_ref,k - u_k||_R^2 + ||r_N - x_N||_H^2`` subject to the
+controllers' model discretised with step ``h`` (``prediction_step``), ``x_0 = x(t)``, the input box of
+eq. 28 and ``|phi|, |theta| <= pi/2``, ``psi in [-pi, pi]``. ``r_k`` holds position and velocity from
+the trajectory, ``phi_d, theta_d`` from the flatness of the reference acceleration and yaw (their
+rates by finite differences over the horizon, or 0), ``psi_d`` and its rate.
+``u_ref = [m |a + g e_z|, 0, 0, 0]``. See docs/mpc.md for the solvers and the two parameter sets.
 """
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
 
-from .ocp import NU, NX, PredictiveController, ShootingOCP, gain_float, gain_vector
+from .ocp import NU, NX, OCPCosts, PredictiveController, gain_float, gain_vector
 
 PAPER_Q = [0.5, 0.05, 0.5, 0.05, 60.0, 20.0, 20.0, 3.0, 20.0, 3.0, 65.0, 53.5]
 N_STAGE = NX + NU          # r_k, u_ref_k
 N_GLOB = NX + NU + NX      # Q, R, H
+
+
+def _wsq(w, e):
+    return ca.sum1(w * e**2)
+
+
+def _stage_cost(x, u, pk, glob):
+    r, ur = pk[:NX], pk[NX:NX + NU]
+    Q, R = glob[:NX], glob[NX:NX + NU]
+    return _wsq(Q, r - x) + _wsq(R, ur - u)
+
+
+def _terminal_cost(x, pk, glob, _e):
+    return _wsq(glob[NX + NU:], pk[:NX] - x)
 
 
 class NMPC(PredictiveController):
@@ -32,24 +46,11 @@ class NMPC(PredictiveController):
         else:
             self.H = gain_float(g, 'H_scale', 10.0) * self.Q
 
-    def _build_ocp(self, solver: str, compile: bool) -> ShootingOCP:
-        def stage_cost(x, u, pk, glob):
-            r, ur = pk[:NX], pk[NX:NX + NU]
-            Q, R = glob[:NX], glob[NX:NX + NU]
-            return _wsq(Q, r - x) + _wsq(R, ur - u)
+    def _costs(self) -> OCPCosts:
+        return OCPCosts(_stage_cost, _terminal_cost, N_STAGE, N_GLOB)
 
-        def terminal_cost(x, pk, glob, _e):
-            return _wsq(glob[NX + NU:], pk[:NX] - x)
+    def _settings(self) -> np.ndarray:
+        return np.concatenate([self.Q, self.R, self.H])
 
-        name = f'nmpc_N{self.N}_h{self.h * 1e3:g}ms_{self.integrator}'.replace('.', 'p')
-        return ShootingOCP(name, self.p, self.N, self.h, self.integrator, stage_cost, terminal_cost, N_STAGE,
-                           N_GLOB, solver=solver, tol=self.tol, max_iter=self.max_iter, mu_init=self.mu_init,
-                           compile=compile)
-
-    def _parameters(self, x0, r, u_ref):
-        stages = np.concatenate([r, u_ref], axis=1).ravel()
-        return np.concatenate([x0, stages, self.Q, self.R, self.H]), {}
-
-
-def _wsq(w, e):
-    return ca.sum1(w * e**2)
+    def _stages_sx(self, x0, r, u_ref, settings):
+        return ca.horzcat(r, u_ref), settings, []

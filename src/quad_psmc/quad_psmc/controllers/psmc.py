@@ -1,4 +1,4 @@
-"""Predictive sliding mode control (paper 2.2.3, SPEC 4).
+"""Predictive sliding mode control (paper 2.2.3).
 
 Same multiple-shooting structure and constraints as NMPC (integrator ``euler`` as the paper's
 eq. 25c, or ``rk4``). Per channel i (x, y, z, phi, theta, psi) the predicted sliding variables are,
@@ -20,16 +20,16 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .ocp import (NU, NX, PredictiveController, ShootingOCP, gain_bool, gain_choice, gain_float,
-                  gain_vector)
+from .ocp import NU, NX, OCPCosts, PredictiveController, gain_bool, gain_choice, gain_float, gain_vector
 
-NS = 6
+N_SURFACES = 6
 PAPER = {'lambda': [0.05, 0.05, 18.5, 10.0, 10.0, 11.0],
          'mu': [0.85, 0.85, 0.005, 0.22, 0.22, 0.35],
          'sigma': [1.0, 1.0, 1.5, 0.55, 0.55, 1.85]}
 REACHING_LAWS = ('linear', 'psign')
-N_STAGE = NX + NU + NS             # r_k, u_ref_k, s_ref_k
-N_GLOB = NU + NS + NS + NS + NS + 1  # R, Ws, Wt, lambda, band, penalty
+N_STAGE = NX + NU + N_SURFACES                 # r_k, u_ref_k, s_ref_k
+_GLOB_SIZES = (NU, N_SURFACES, N_SURFACES, N_SURFACES, N_SURFACES, 1)   # R, Ws, Wt, lambda, band, penalty
+N_GLOB = sum(_GLOB_SIZES)
 _POS = np.array([0, 2, 4, 6, 8, 10])
 _VEL = _POS + 1
 _NO_BAND = 1e9
@@ -44,6 +44,44 @@ def surfaces(x, r, lam):
     return (r[..., _VEL] - x[..., _VEL]) + lam * (r[..., _POS] - x[..., _POS])
 
 
+def reaching_law(s0, N: int, h: float, sigma, mu, eta, psign):
+    """Eq. 24 over the horizon: ``[s_ref[0] .. s_ref[N]]`` from ``s_ref[0] = s0`` (numpy or CasADi);
+    ``psign`` 0 (linear law) or 1 (the pseudo-sign of eqs. 15/20)."""
+    s = [s0]
+    for _ in range(N):
+        sj = s[-1]
+        reach = sj + psign * (sj / (abs(sj) + eta) - sj)
+        s.append((1 - h * sigma) * sj - h * mu * reach)
+    return s
+
+
+def _split(glob):
+    out, o = [], 0
+    for n in _GLOB_SIZES:
+        out.append(glob[o:o + n])
+        o += n
+    return out   # R, Ws, Wt, lam, band, penalty
+
+
+def _stage_cost(x, u, pk, glob):
+    r, ur, sr = pk[:NX], pk[NX:NX + NU], pk[NX + NU:]
+    R, Ws, _, lam, _, _ = _split(glob)
+    return ca.sum1(R * (ur - u)**2) + ca.sum1(Ws * (surfaces(x, r, lam) - sr)**2)
+
+
+def _terminal_cost(x, pk, glob, e):
+    r, sr = pk[:NX], pk[NX + NU:]
+    _, _, Wt, lam, _, rho = _split(glob)
+    return ca.sum1(Wt * (surfaces(x, r, lam) - sr)**2) + rho * (ca.sum1(e) + ca.sum1(e**2))
+
+
+def _terminal_band(x, pk, glob, e):
+    _, _, _, lam, band, _ = _split(glob)
+    s = surfaces(x, pk[:NX], lam)
+    c = ca.vertcat(s - e - band, s + e + band)     # <= 0 and >= 0
+    return c, [-np.inf] * N_SURFACES + [0.0] * N_SURFACES, [0.0] * N_SURFACES + [np.inf] * N_SURFACES
+
+
 class PSMC(PredictiveController):
     name = 'psmc'
     _default_integrator = 'euler'
@@ -51,13 +89,14 @@ class PSMC(PredictiveController):
                       'band_penalty', 'band_tol')
 
     def _parse_specific(self, g: dict) -> None:
-        self.lam = gain_vector(g, 'lambda', NS, PAPER['lambda'], positive=True)
-        self.mu = gain_vector(g, 'mu', NS, PAPER['mu'])
-        self.sigma = gain_vector(g, 'sigma', NS, PAPER['sigma'])
+        ns = N_SURFACES
+        self.lam = gain_vector(g, 'lambda', ns, PAPER['lambda'], positive=True)
+        self.mu = gain_vector(g, 'mu', ns, PAPER['mu'])
+        self.sigma = gain_vector(g, 'sigma', ns, PAPER['sigma'])
         self.eta = gain_float(g, 'eta', 0.05, lo=0.0, lo_open=True)
         self.law = gain_choice(g, 'reaching_law', 'linear', REACHING_LAWS)
-        self.Ws = gain_vector(g, 'Ws', NS, [1.0] * NS)
-        self.Wt = gain_vector(g, 'Wt', NS, 10 * self.Ws)
+        self.Ws = gain_vector(g, 'Ws', ns, [1.0] * ns)
+        self.Wt = gain_vector(g, 'Wt', ns, 10 * self.Ws)
         self.band_on = gain_bool(g, 'terminal_band', True)
         self.band_penalty = gain_float(g, 'band_penalty', 1e3)
         self.band_tol = gain_float(g, 'band_tol', 1e-6, lo=0.0, lo_open=True)
@@ -75,54 +114,30 @@ class PSMC(PredictiveController):
         super().reset()
         self.band_active_total = 0
 
-    def _build_ocp(self, solver: str, compile: bool) -> ShootingOCP:
-        def split(glob):
-            o = 0
-            out = []
-            for n in (NU, NS, NS, NS, NS, 1):
-                out.append(glob[o:o + n])
-                o += n
-            return out   # R, Ws, Wt, lam, band, penalty
+    def _costs(self) -> OCPCosts:
+        return OCPCosts(_stage_cost, _terminal_cost, N_STAGE, N_GLOB, terminal_ineq=_terminal_band,
+                        n_slack=N_SURFACES)
 
-        def stage_cost(x, u, pk, glob):
-            r, ur, sr = pk[:NX], pk[NX:NX + NU], pk[NX + NU:]
-            R, Ws, _, lam, _, _ = split(glob)
-            return ca.sum1(R * (ur - u)**2) + ca.sum1(Ws * (surfaces(x, r, lam) - sr)**2)
+    def _settings(self) -> np.ndarray:
+        band = self.band if self.band_on else np.full(N_SURFACES, _NO_BAND)
+        return np.concatenate([self.R, self.Ws, self.Wt, self.lam, band, [self.band_penalty],
+                               self.sigma, self.mu, [self.eta, float(self.law == 'psign')]])
 
-        def terminal_cost(x, pk, glob, e):
-            r, sr = pk[:NX], pk[NX + NU:]
-            _, _, Wt, lam, _, rho = split(glob)
-            return ca.sum1(Wt * (surfaces(x, r, lam) - sr)**2) + rho * (ca.sum1(e) + ca.sum1(e**2))
-
-        def terminal_ineq(x, pk, glob, e):
-            _, _, _, lam, band, _ = split(glob)
-            s = surfaces(x, pk[:NX], lam)
-            c = ca.vertcat(s - e - band, s + e + band)     # <= 0 and >= 0
-            return c, [-np.inf] * NS + [0.0] * NS, [0.0] * NS + [np.inf] * NS
-
-        name = f'psmc_N{self.N}_h{self.h * 1e3:g}ms_{self.integrator}'.replace('.', 'p')
-        return ShootingOCP(name, self.p, self.N, self.h, self.integrator, stage_cost, terminal_cost, N_STAGE, N_GLOB,
-                           terminal_ineq=terminal_ineq, n_slack=NS, solver=solver, tol=self.tol,
-                           max_iter=self.max_iter, mu_init=self.mu_init, compile=compile)
+    def _stages_sx(self, x0, r, u_ref, settings):
+        ns = N_SURFACES
+        glob, rest = settings[:N_GLOB], settings[N_GLOB:]
+        sigma, mu, eta, psign = rest[:ns], rest[ns:2 * ns], rest[2 * ns], rest[2 * ns + 1]
+        s0 = surfaces(x0, r[0, :], _split(glob)[3])
+        s_ref = ca.horzcat(*reaching_law(s0, self.N, self.h, sigma, mu, eta, psign)).T
+        return ca.horzcat(r, u_ref, s_ref), glob, [s0]
 
     def reference_surfaces(self, s0: np.ndarray) -> np.ndarray:
         """Eq. 24 over the horizon from the measured surface, (N+1, 6)."""
-        h = self.h
-        s = np.empty((self.N + 1, NS))
-        s[0] = s0
-        for j in range(self.N):
-            sj = s[j]
-            reach = sj if self.law == 'linear' else sj / (np.abs(sj) + self.eta)
-            s[j + 1] = (1 - h * self.sigma) * sj - h * self.mu * reach
-        return s
+        return np.array(reaching_law(np.asarray(s0, dtype=float), self.N, self.h, self.sigma, self.mu, self.eta,
+                                     float(self.law == 'psign')))
 
-    def _parameters(self, x0, r, u_ref):
-        s0 = surfaces(x0, r[0], self.lam)
-        s_ref = self.reference_surfaces(s0)
-        stages = np.concatenate([r, u_ref, s_ref], axis=1).ravel()
-        band = self.band if self.band_on else np.full(NS, _NO_BAND)
-        glob = np.concatenate([self.R, self.Ws, self.Wt, self.lam, band, [self.band_penalty]])
-        return np.concatenate([x0, stages, glob]), {'surfaces': s0}
+    def _extras_info(self, extras) -> dict:
+        return {'surfaces': extras[0].full().ravel()}
 
     def _post(self, info: dict, sol: dict) -> None:
         e = self.ocp.unpack(sol['x'])[2]

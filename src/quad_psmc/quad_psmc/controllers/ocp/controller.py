@@ -1,0 +1,247 @@
+"""The receding-horizon controller shared by NMPC and PSMC: gains, the compiled reference function,
+the solver (real-time iteration or a converged NLP solver), the shifted warm start, the fallback chain
+and the per-step bookkeeping (docs/mpc.md)."""
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from ...model import QuadParams
+from ..base import ControlOutput, Controller, Preview
+from .dynamics import NU, NX
+from .fallback import FallbackChain
+from .gains import check_keys, parse_common
+from .nlp import OCPCosts, ShootingOCP
+from .nlpsolver import NLPSolver
+from .reference import PreviewSX, canonical_euler, horizon_reference_sx
+from .rti import RTISolver
+
+
+def shift_map(ocp: ShootingOCP, shift: float):
+    """Gather indices and weights that move a solution ``shift`` stages on: ``w[ia] (1 - a) + w[ib] a``.
+
+    States are interpolated linearly, inputs piecewise constant, the tail held, slacks kept.
+    """
+    N = ocp.N
+    t = np.minimum(np.arange(N + 1) + shift, N)
+    i0 = np.minimum(np.floor(t + 1e-9).astype(int), N)
+    a = t - i0
+    ia, ib, aw = np.arange(ocp.nv), np.arange(ocp.nv), np.zeros(ocp.nv)
+    ia[ocp.xi], ib[ocp.xi], aw[ocp.xi] = ocp.xi[i0], ocp.xi[np.minimum(i0 + 1, N)], a[:, None]
+    iu = ocp.ui[np.minimum(i0[:N], N - 1)]
+    ia[ocp.ui], ib[ocp.ui] = iu, iu
+    return ia, ib, aw
+
+
+class PredictiveController(Controller):
+    """Receding-horizon controller on a ``ShootingOCP``; subclasses define the costs.
+
+    Subclasses set ``name``, ``_specific_keys`` and implement ``_parse_specific(g)``, ``_costs()``,
+    ``_settings()`` (their numeric reference options and weights) and
+    ``_stages_sx(x0, r, u_ref, settings) -> (stage parameters (N+1, n_stage), glob, extra outputs)``;
+    stage parameters start with ``[r_k (12), u_ref_k (4)]``. Optional: ``_extras_info(extras)`` and
+    ``_post(info, sol)``.
+    """
+
+    name = 'predictive'
+    _specific_keys: tuple = ()
+    _default_integrator = 'rk4'
+
+    def __init__(self, params: QuadParams, dt: float = 0.01, gains: dict | None = None):
+        super().__init__(params, dt)
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f'dt must be > 0, got {dt}')
+        g = dict(gains or {})
+        check_keys(self.name, g, self._specific_keys)
+        c = parse_common(g, dt, self._default_integrator)
+        self.gains = c
+        self.solver_name, self.N, self.h, self.integrator, self.R = c.solver, c.N, c.h, c.integrator, c.R
+        self.tol, self.max_iter, self.mu_init, self.budget_s = c.tol, c.max_iter, c.mu_init, c.budget_s
+        self.force_failure_every, self.att_mode, self.rate_mode = c.force_failure_every, c.att_mode, c.rate_mode
+        self.compile, self.rti = c.compile, c.rti
+        self._parse_specific(g)
+        self.fallback = FallbackChain(params, dt, self.h, self.N, c.fallback_dsmc)
+        self.ocp: NLPSolver | RTISolver | None = None
+        self._ref_fn = None
+        self._settings_vec = np.concatenate([[float(self.att_mode == 'flatness'), float(self.rate_mode == 'diff')],
+                                             self._settings()])
+        self._u_min, self._u_max = params.u_min, params.u_max
+        self._shift_maps = {}
+        self._forced_pending = 0
+        self.reset()
+
+    # -- interface -----------------------------------------------------------------------------------
+    @property
+    def horizon(self) -> int:  # preview rows needed beyond row 0
+        return self.N
+
+    @property
+    def preview_step(self) -> float:
+        """Sampling step (s) of the Preview this controller expects (its prediction step)."""
+        return self.h
+
+    def reset(self) -> None:
+        self._k = 0
+        self._plan = None          # (k_plan, X, U) of the last good solve
+        self._warm = None          # (w, lam_x, lam_g, k) from the last finite solve
+        self.fallbacks_total = 0
+        self.failures_total = 0
+        self.fallback.reset()
+
+    def warmup(self) -> None:
+        """Build or load the compiled solver and solve one hover problem; then reset."""
+        self._ensure_ocp()
+        n = self.N + 1
+        z = np.zeros((n, 3))
+        self.compute(np.zeros(NX), Preview(self.h * np.arange(n), z, z, z, np.zeros(n), np.zeros(n)))
+        self.reset()
+
+    def force_failure(self, n: int = 1) -> None:
+        """Test hook: the next ``n`` solves are treated as failed (the solver is not run)."""
+        self._forced_pending += int(n)
+
+    @property
+    def last_plan(self):
+        """(X (N+1, 12), U (N, 4)) of the last good solve, or None."""
+        return None if self._plan is None else (self._plan[1], self._plan[2])
+
+    # -- building ------------------------------------------------------------------------------------
+    @property
+    def problem_name(self) -> str:
+        return f'{self.name}_N{self.N}_h{self.h * 1e3:g}ms_{self.integrator}'.replace('.', 'p')
+
+    def _ensure_ocp(self):
+        if self.ocp is None:
+            rti = self.solver_name == 'rti'
+            ocp = ShootingOCP(self.problem_name, self.p, self.N, self.h, self.integrator, self._costs(),
+                              layout='qp' if rti else 'nlp')
+            ref_fn = self._reference_function(ocp)
+            if rti:
+                solver = RTISolver(ocp, self.rti, self.compile, companions=[ref_fn])
+            else:
+                solver = NLPSolver(ocp, self.solver_name, self.tol, self.max_iter, self.mu_init, self.compile,
+                                   companions=[ref_fn])
+            self._ref_fn = solver.functions[ref_fn.name()]
+            self._u_ref_idx = NX + np.arange(self.N)[:, None] * ocp.costs.n_stage + NX + np.arange(NU)
+            self.ocp = solver
+        return self.ocp
+
+    def _reference_function(self, ocp: ShootingOCP) -> ca.Function:
+        """``(x0, pos, vel, acc, yaw, yaw_rate, settings) -> (P, attitude_ref, extras...)``: the
+        parameter vector of the OCP from the canonical state and the preview, in one compiled call."""
+        x0, ref = ca.SX.sym('x0', NX), PreviewSX.symbols(self.N + 1)
+        s = ca.SX.sym('settings', self._settings_vec.size)
+        r, u_ref, att0 = horizon_reference_sx(ref, x0[10], self.h, self.p, s[0], s[1])
+        stages, glob, extras = self._stages_sx(x0, r, u_ref, s[2:])
+        P = ca.vertcat(x0, ca.vec(stages.T), glob)
+        assert P.shape[0] == ocp.np_, 'stage parameters do not match the OCP'
+        return ca.Function(f'{ocp.name}_reference', [x0, *ref.inputs(), s], [P, att0, *extras])
+
+    # -- one step ------------------------------------------------------------------------------------
+    def _inputs(self, x, ref: Preview):
+        """Checked canonical state and the preview's first N+1 rows as the reference function's inputs."""
+        x = np.asarray(x, dtype=float).ravel()
+        if x.size != NX or not math.isfinite(x.sum()):
+            raise ValueError(f'{self.name}: state must be 12 finite values')
+        if not ref.is_finite():
+            raise ValueError(f'{self.name}: preview contains non-finite values')
+        n = self.N + 1
+        if len(ref) < n:
+            raise ValueError(f'preview has {len(ref)} rows; this controller needs horizon + 1 = {n}')
+        step = float(ref.t[1] - ref.t[0])
+        if abs(step - self.h) > 1e-6:
+            raise ValueError(f'preview sampled every {step:g} s; this controller needs preview_step = {self.h:g} s')
+        rows = (ref.pos, ref.vel, ref.acc, ref.yaw, ref.yaw_rate)
+        if len(ref) > n:
+            rows = tuple(a[:n] for a in rows)
+        return canonical_euler(x), rows
+
+    def compute(self, x: np.ndarray, ref: Preview) -> ControlOutput:
+        ocp = self._ensure_ocp()
+        x0, rows = self._inputs(x, ref)   # angles in the boxes' branch; the yaw reference follows (short way)
+        P, att0, *extras = self._ref_fn.call([x0, *rows, self._settings_vec])
+        info = {'solver': self.solver_name, 'fallback': None, 'iterations': 0, 'solve_time_s': 0.0}
+        prev_plan = self._plan       # what a fallback shifts along (the plan known at the deadline)
+        sol, reason, info['solver_status'] = self._solve(ocp, x0, P)
+        if sol is not None:
+            info.update(solve_time_s=sol['time_s'], iterations=sol['iterations'], cost=sol['f'])
+        if reason is None:
+            u = self._plan[2][0]
+            self.fallback.solved()
+        else:
+            self.failures_total += 1
+            self.fallbacks_total += 1
+            u, info['fallback'] = self.fallback.command(prev_plan, self._k, x0, ref)
+            info['failure_reason'] = reason
+        u = np.minimum(np.maximum(u, self._u_min), self._u_max)
+        info['fallbacks_total'] = self.fallbacks_total
+        if extras:
+            info.update(self._extras_info(extras))
+        if sol is not None and reason in (None, 'over_budget'):
+            self._post(info, sol)
+        self._k += 1
+        return ControlOutput(u=u, attitude_ref=att0.full().ravel(), info=info)
+
+    def _solve(self, ocp, x0, P):
+        """(solution or None, failure reason or None, status string) of this step's solve."""
+        if self._forced_pending > 0 or (self.force_failure_every > 0
+                                        and (self._k + 1) % self.force_failure_every == 0):
+            self._forced_pending = max(0, self._forced_pending - 1)
+            return None, 'forced', 'forced_failure'
+        w0, lam_x0, lam_g0 = self._initial_guess(x0, P)
+        try:
+            sol = ocp.solve(P, w0, lam_x0=lam_x0, lam_g0=lam_g0, cold=self._warm is None)
+        except Exception as exc:  # a solver exception must not take the command away
+            return None, 'exception', f'exception: {str(exc).splitlines()[0][:120]}'
+        if not all(math.isfinite(float(np.sum(sol[k]))) for k in ('x', 'lam_x', 'lam_g') if k in sol):
+            self._warm = None
+            return sol, 'non_finite', 'non_finite'
+        self._warm = (sol['x'], sol.get('lam_x'), sol.get('lam_g'), self._k)
+        if not sol['ok']:
+            return sol, 'solver_failed', sol['status']
+        X, U, _ = ocp.unpack(sol['x'])
+        self._plan = (self._k, X, U)
+        if self.budget_s > 0 and sol['time_s'] > self.budget_s:
+            # Late: at the deadline the vehicle got the fallback. The late plan is kept as warm start
+            # and as the plan later fallbacks shift along.
+            return sol, 'over_budget', sol['status'] + '+over_budget'
+        return sol, None, sol['status']
+
+    def _initial_guess(self, x0, P):
+        """Shifted last solution (with its duals for warm IPOPT), or states held at x0 and u_ref."""
+        ocp = self.ocp.ocp
+        if self._warm is None:
+            u_ref = np.asarray(P, dtype=float).ravel()[self._u_ref_idx]
+            return ocp.pack(np.tile(x0, (self.N + 1, 1)), np.clip(u_ref, self._u_min, self._u_max)), None, None
+        w, lam_x, lam_g, k_prev = self._warm
+        delta = self._k - k_prev
+        m = self._shift_maps.get(delta)
+        if m is None:
+            m = self._shift_maps[delta] = shift_map(ocp, delta * self.dt / self.h)
+        ia, ib, aw = m
+        w0 = w[ia] * (1 - aw) + w[ib] * aw
+        w0[:NX] = x0
+        if self.solver_name == 'ipopt':
+            return w0, lam_x, lam_g
+        return w0, None, None
+
+    # -- subclass API --------------------------------------------------------------------------------
+    def _post(self, info: dict, sol: dict) -> None:
+        """Subclass hook: add solution-dependent info."""
+
+    def _extras_info(self, extras) -> dict:
+        return {}
+
+    def _parse_specific(self, g: dict) -> None:
+        raise NotImplementedError
+
+    def _costs(self) -> OCPCosts:
+        raise NotImplementedError
+
+    def _settings(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _stages_sx(self, x0, r, u_ref, settings):
+        raise NotImplementedError
