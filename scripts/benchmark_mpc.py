@@ -1,18 +1,24 @@
 #!/usr/bin/env python3
-"""Per-step solve times of NMPC and PSMC for each solver on one in-process closed-loop run.
+"""NMPC and PSMC in process: per mode and solver the solve and whole-step times and the in-process
+loop's real-time factor; the real-time iteration's accuracy against the converged solver; where a
+step's time goes outside the solver; the PRMSE table of docs/mpc.md.
 
-    python scripts/benchmark_mpc.py [--gain-set tuned|paper] [--trajectory helix] [--duration 15]
-                                    [--modes nmpc,psmc] [--solvers ipopt_paper,ipopt,fatrop]
+    python scripts/benchmark_mpc.py [--modes nmpc,psmc] [--solvers rti,fatrop,ipopt] [--scenario helix]
+                                    [--duration 30] [--repeat 3]
+    python scripts/benchmark_mpc.py --accuracy [--modes nmpc,psmc] [--duration 20]
+    python scripts/benchmark_mpc.py --profile [--modes nmpc,psmc] [--solvers rti]
     python scripts/benchmark_mpc.py --table [--gain-set paper] [--duration 20]
 
-``--table``: PRMSE per trajectory (and from case 1's start, and under a 2 s push) for the gain
-set as configured (its own solver), the numbers of docs/mpc.md.
+Timing: each (mode, solver) runs the scenario (default helix, 30 s) in process with
+``simulation.run_scenario_in_process``; the solvers of a mode take turns within each repeat, so
+they share the machine's load. "solve" is the solver call (all RTI iterations), "step" the whole
+``compute()``, "RTx" simulated seconds per wall second of the whole loop (plant, trajectory,
+controller). No time budget (every solver closes the loop by itself). All code is compiled (cached;
+a new problem compiles once, ~5-15 s).
 
-For every (mode, solver): the solver's wall time per step (median, p99, max), the whole
-``compute()`` per step, iterations, fallbacks, PRMSE, the largest |u - u_fatrop| along the run and
-in-process steps per second (plant + trajectory + controller). All solvers run on compiled code
-(cached; the first run of a new problem compiles it, ~10-15 s). The time budget is switched off so
-that every solver closes the loop by itself; ``>budget`` counts the steps that would have missed it.
+``--accuracy``: RTI against the converged FATROP solution on the five trajectories (from rest) and
+the paper's cases 1-3 (scenario files): PRMSE, and whether RTI is within 5 % (or 0.05 cm, whichever
+is larger) of the converged solver.
 """
 from __future__ import annotations
 
@@ -30,10 +36,16 @@ from quad_psmc.controllers.nmpc import NMPC  # noqa: E402
 from quad_psmc.controllers.ocp import SOLVERS  # noqa: E402
 from quad_psmc.controllers.psmc import PSMC  # noqa: E402
 from quad_psmc.model import QuadParams  # noqa: E402
-from quad_psmc.simulation import run_closed_loop  # noqa: E402
+from quad_psmc.scenario import load_scenario  # noqa: E402
+from quad_psmc.simulation import run_closed_loop, run_scenario_in_process  # noqa: E402
 from quad_psmc.trajectories import make_trajectory  # noqa: E402
 
 CLASSES = {'nmpc': NMPC, 'psmc': PSMC}
+TRAJECTORIES = ('hover', 'line', 'helix', 'figure8', 'square')
+CASES = ('case1_figure8', 'case2_square_wind', 'case3_helix_mismatch')
+CASE1_X0 = np.zeros(12)
+CASE1_X0[[0, 2, 4]] = [1.0, -0.5, 0.5]
+CASE1_X0[[6, 8, 10]] = np.radians([-15.0, 35.0, 40.0])
 
 
 class Recording:
@@ -49,27 +61,145 @@ class Recording:
         return out
 
 
+def controller(p, gains_name: str, mode: str, **overrides):
+    """A warmed-up controller of ``mode`` with the named gain set; the caller supplies the fallback
+    DSMC's gains (the tuned DSMC set, saturated), as the controller node does."""
+    gains = dict(gain_set(gains_name, mode), budget_ms=0.0, fallback_dsmc=gain_set('tuned', 'dsmc'))
+    ctrl = CLASSES[mode](p, 0.01, dict(gains, **overrides))
+    t0 = time.perf_counter()
+    ctrl.warmup()
+    ctrl.warmup_s = time.perf_counter() - t0
+    return ctrl
 
-CASE1_X0 = np.zeros(12)
-CASE1_X0[[0, 2, 4]] = [1.0, -0.5, 0.5]
-CASE1_X0[[6, 8, 10]] = np.radians([-15.0, 35.0, 40.0])
+
+def pct(a, q):
+    return float(np.percentile(a, q)) if len(a) else float('nan')
 
 
+# ---------------------------------------------------------------------------------------------------
+# timing
+# ---------------------------------------------------------------------------------------------------
+def timed_run(ctrl, scenario, p) -> dict:
+    ctrl.reset()
+    rec = Recording(ctrl)
+    t0 = time.perf_counter()
+    r = run_scenario_in_process(scenario, rec, p)
+    wall = time.perf_counter() - t0
+    return {'solve': np.array([i['solve_time_s'] for i in rec.infos]) * 1e3, 'step': r.compute_s * 1e3,
+            'iters': np.array([i['iterations'] for i in rec.infos]), 'fallbacks': ctrl.fallbacks_total,
+            'prmse': r.prmse_cm(), 'u': r.u_cmd, 'rtx': scenario['duration'] / wall}
+
+
+def timing(args, p) -> None:
+    scenario = load_scenario(args.scenario)
+    if args.duration:
+        scenario['duration'] = args.duration
+    solvers = [s for s in args.solvers.split(',') if s]
+    print(f"# {args.gain_set} gains, scenario {scenario['name']} {scenario['duration']:g} s in process, "
+          f"{args.repeat} repeat(s), solvers taking turns; times in ms")
+    print(f"{'mode':5} {'solver':11} {'solve med':>9} {'p99':>6} {'step med':>8} {'p99':>6} {'iter':>4} "
+          f"{'fallb':>5} {'PRMSE cm':>9} {'|du|max':>8} {'RTx':>6}")
+    for mode in args.modes.split(','):
+        ctrls = {s: controller(p, args.gain_set, mode, solver=s) for s in solvers}
+        runs = {s: [] for s in solvers}
+        for _ in range(args.repeat):
+            for s in solvers:
+                runs[s].append(timed_run(ctrls[s], scenario, p))
+        ref_u = runs[solvers[-1]][0]['u'] if 'fatrop' not in runs else runs['fatrop'][0]['u']
+        for s in solvers:
+            rs = runs[s]
+            solve, step = np.concatenate([r['solve'] for r in rs]), np.concatenate([r['step'] for r in rs])
+            du = float(np.abs(rs[0]['u'] - ref_u).max())
+            print(f"{mode:5} {s:11} {np.median(solve):9.3f} {pct(solve, 99):6.3f} {np.median(step):8.3f} "
+                  f"{pct(step, 99):6.3f} {np.median(np.concatenate([r['iters'] for r in rs])):4.0f} "
+                  f"{rs[0]['fallbacks']:5d} {rs[0]['prmse']:9.5f} {du:8.1e} "
+                  f"{np.median([r['rtx'] for r in rs]):6.1f}")
+    print('# |du|max: largest command difference along the run against fatrop; RTx: median over the repeats')
+
+
+# ---------------------------------------------------------------------------------------------------
+# accuracy of the real-time iteration
+# ---------------------------------------------------------------------------------------------------
+def accuracy_runs(ctrl, p, duration: float):
+    """(label, SimResult) for the five trajectories from rest and the cases 1-3."""
+    for kind in TRAJECTORIES:
+        ctrl.reset()
+        yield kind, run_closed_loop(ctrl, make_trajectory(kind), duration, p)
+    for name in CASES:
+        ctrl.reset()
+        yield name, run_scenario_in_process(load_scenario(name), ctrl, p)
+
+
+def accuracy(args, p) -> int:
+    print(f'# RTI against the converged solver (fatrop), {args.gain_set} gains; trajectories {args.duration:g} s '
+          'from rest, cases as their scenario files; PRMSE in cm; bound: 5 % or 0.05 cm, whichever is larger')
+    print(f"{'mode':5} {'run':22} {'converged':>10} {'rti':>10} {'ratio':>7} {'bound':>7} {'ok':>3} "
+          f"{'fallb c/r':>9} {'max err c/r m':>14}")
+    failures = 0
+    for mode in args.modes.split(','):
+        conv = controller(p, args.gain_set, mode, solver='fatrop')
+        rti = controller(p, args.gain_set, mode, solver='rti')
+        for (label, a), (_, b) in zip(accuracy_runs(conv, p, args.duration), accuracy_runs(rti, p, args.duration)):
+            pa, pb = a.prmse_cm(), b.prmse_cm()
+            bound = max(0.05 * pa, 0.05)
+            ok = abs(pb - pa) <= bound
+            failures += not ok
+            print(f"{mode:5} {label:22} {pa:10.4f} {pb:10.4f} {pb / max(pa, 1e-12):7.4f} {bound:7.3f} "
+                  f"{'yes' if ok else 'NO':>3} {conv.fallbacks_total:4d}/{rti.fallbacks_total:<4d} "
+                  f"{a.position_error().max():6.3f}/{b.position_error().max():<6.3f}")
+    return 1 if failures else 0
+
+
+# ---------------------------------------------------------------------------------------------------
+# where a step's time goes
+# ---------------------------------------------------------------------------------------------------
+def _timer(fn, name: str, acc: dict):
+    def wrapper(*a, **k):
+        t0 = time.perf_counter()
+        try:
+            return fn(*a, **k)
+        finally:
+            acc.setdefault(name, []).append(time.perf_counter() - t0)
+    return wrapper
+
+
+def profile(args, p) -> None:
+    scenario = load_scenario(args.scenario)
+    scenario['duration'] = args.duration or 10.0
+    print(f"# where compute() spends its time, {scenario['name']} {scenario['duration']:g} s, median us per step")
+    for mode in args.modes.split(','):
+        for s in [s for s in args.solvers.split(',') if s]:
+            ctrl = controller(p, args.gain_set, mode, solver=s)
+            acc = {}
+            for obj, name in ((ctrl, '_inputs'), (ctrl, '_solve'), (ctrl, '_initial_guess'), (ctrl.ocp, 'solve')):
+                setattr(obj, name, _timer(getattr(obj, name), name, acc))
+            ctrl._ref = _timer(ctrl._ref, 'reference', acc)
+            r = run_scenario_in_process(scenario, ctrl, p)
+            step = np.median(r.compute_s) * 1e6
+            med = {k: np.median(v) * 1e6 for k, v in acc.items()}
+            outside = step - med['_inputs'] - med['reference'] - med['_solve']
+            print(f"{mode:5} {s:11} step {step:6.1f} = inputs {med['_inputs']:5.1f} "
+                  f"+ reference {med['reference']:5.1f} "
+                  f"+ _solve {med['_solve']:6.1f} (guess {med['_initial_guess']:4.1f}, solver {med['solve']:6.1f}) "
+                  f"+ rest {outside:5.1f}")
+
+
+# ---------------------------------------------------------------------------------------------------
+# the docs table
+# ---------------------------------------------------------------------------------------------------
 def push(k, t):
     """0.2 N (x), -0.1 N (y) for 2 s."""
     return {'force': (0.2, -0.1, 0.0)} if 1.0 <= t < 3.0 else {}
 
 
 def table(args, p) -> None:
-    cases = [(k, None, None) for k in ('hover', 'line', 'helix', 'figure8', 'square')]
+    cases = [(k, None, None) for k in TRAJECTORIES]
     cases += [('figure8', CASE1_X0, 'case-1 start'), ('hover', None, 'push')]
     print(f'# {args.gain_set} gain set as configured, {args.duration:g} s each, in-process')
     print(f"{'mode':5} {'trajectory':22} {'PRMSE cm':>10} {'max cm':>9} {'xy RMSE cm':>10} {'z RMSE cm':>9} "
           f"{'fallb':>5} {'band':>5} {'step med':>8} {'p99':>6}")
     for mode in args.modes.split(','):
-        gains = gain_set(args.gain_set, mode)
-        ctrl = CLASSES[mode](p, 0.01, dict(gains, budget_ms=0.0))
-        ctrl.warmup()
+        ctrl = controller(p, args.gain_set, mode)
         for kind, x0, label in cases:
             ctrl.reset()
             name = kind + (f' ({label})' if label else '')
@@ -85,80 +215,34 @@ def table(args, p) -> None:
             band = getattr(ctrl, 'band_active_total', 0)
             step = r.compute_s * 1e3
             print(f'{mode:5} {name:22} {r.prmse_cm():10.4f} {100 * r.position_error().max():9.3f} {xy:10.4f} '
-                  f'{z:9.4f} {ctrl.fallbacks_total:5d} {band:5d} {np.median(step):8.2f} '
-                  f'{np.percentile(step, 99):6.2f}')
+                  f'{z:9.4f} {ctrl.fallbacks_total:5d} {band:5d} {np.median(step):8.2f} {pct(step, 99):6.2f}')
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--gain-set', default='tuned')
-    ap.add_argument('--trajectory', default='helix')
-    ap.add_argument('--duration', type=float, default=15.0)
+    ap.add_argument('--scenario', default='helix', help='scenario of the timing runs (name or path)')
+    ap.add_argument('--duration', type=float, default=None,
+                    help='simulated s (timing: the scenario\'s; --accuracy/--table: 20 s per trajectory)')
     ap.add_argument('--modes', default='nmpc,psmc')
-    ap.add_argument('--solvers', default='ipopt_paper,ipopt,fatrop')
-    ap.add_argument('--budget-ms', type=float, default=None, help='deadline to count against (default: the set\'s)')
-    ap.add_argument('--graph-scenario', default='case2_square_wind',
-                    help="also run this scenario in the lockstep graph per mode ('' to skip)")
-    ap.add_argument('--table', action='store_true', help='PRMSE table of the gain set instead of the solver timing')
+    ap.add_argument('--solvers', default='rti,fatrop,ipopt')
+    ap.add_argument('--repeat', type=int, default=1, help='timing runs per (mode, solver), taking turns')
+    what = ap.add_mutually_exclusive_group()
+    what.add_argument('--accuracy', action='store_true', help='RTI against the converged solver (PRMSE)')
+    what.add_argument('--profile', action='store_true', help="where compute()'s time goes outside the solver")
+    what.add_argument('--table', action='store_true', help='PRMSE table of the gain set (docs/mpc.md)')
     args = ap.parse_args(argv)
-    p = QuadParams()
-    if args.table:
-        table(args, p)
-        return 0
-    solvers = [s for s in args.solvers.split(',') if s]
-    for s in solvers:
-        if s not in SOLVERS:
+    for s in args.solvers.split(','):
+        if s and s not in SOLVERS:
             ap.error(f"unknown solver '{s}'; valid: {', '.join(SOLVERS)}")
-    print(f'# {args.gain_set} gain set, {args.trajectory} {args.duration:g} s from hover, in-process, dt = 10 ms')
-    print(f"{'mode':5} {'solver':12} {'solve med':>9} {'p99':>7} {'max':>7} {'step med':>9} {'p99':>7} "
-          f"{'iter':>5} {'>budget':>7} {'fallb':>5} {'PRMSE cm':>9} {'|du|max':>9} {'steps/s':>8}")
-    for mode in args.modes.split(','):
-        gains = gain_set(args.gain_set, mode)
-        budget = args.budget_ms if args.budget_ms is not None else float(gains.get('budget_ms', 0.0)) or 10.0
-        u_fast = None
-        rows = []
-        for solver in solvers:
-            ctrl = CLASSES[mode](p, 0.01, dict(gains, solver=solver, budget_ms=0.0))
-            t0 = time.perf_counter()
-            ctrl.warmup()
-            t_warm = time.perf_counter() - t0
-            rec = Recording(ctrl)
-            t0 = time.perf_counter()
-            r = run_closed_loop(rec, make_trajectory(args.trajectory), args.duration, p)
-            wall = time.perf_counter() - t0
-            solve = np.array([i['solve_time_s'] for i in rec.infos]) * 1e3
-            step = r.compute_s * 1e3
-            iters = np.array([i['iterations'] for i in rec.infos])
-            rows.append((solver, solve, step, iters, ctrl.fallbacks_total, r, wall, t_warm, ctrl.ocp.cache_hit))
-            if solver == 'fatrop':
-                u_fast = r.u_cmd
-        for solver, solve, step, iters, fb, r, wall, t_warm, hit in rows:
-            du = float(np.abs(r.u_cmd - u_fast).max()) if u_fast is not None else float('nan')
-            print(f'{mode:5} {solver:12} {np.median(solve):9.2f} {np.percentile(solve, 99):7.2f} {solve.max():7.2f} '
-                  f'{np.median(step):9.2f} {np.percentile(step, 99):7.2f} {np.median(iters):5.0f} '
-                  f'{int(np.sum(step > budget)):7d} {fb:5d} {r.prmse_cm():9.4f} {du:9.2e} {len(step) / wall:8.0f}'
-                  f'   (warmup {t_warm:.1f} s, {"cached" if hit else "compiled now"})')
-    print('# times in ms; "solve" = the NLP solver call, "step" = the whole compute(); '
-          f'>budget: steps over {budget:g} ms; |du|max vs the fatrop run')
-    if args.graph_scenario:
-        # the lockstep speed of a full case in the ROS graph (fast default solver), via run_scenario.sh
-        import json
-        import subprocess
-        import tempfile
-        root = Path(__file__).resolve().parents[1]
-        print(f'# lockstep ROS graph, {args.graph_scenario}, fast default solver')
-        for mode in args.modes.split(','):
-            with tempfile.TemporaryDirectory() as d:
-                r = subprocess.run([str(root / 'scripts' / 'run_scenario.sh'), args.graph_scenario, mode, '--out', d],
-                                   capture_output=True, text=True)
-                if r.returncode != 0:
-                    print(f'{mode:5} run failed: {r.stderr.strip()}')
-                    continue
-                m = json.loads((Path(d) / 'metrics.json').read_text())
-                t = m['compute_time_ms']
-                print(f"{mode:5} {m['speed_x_realtime']:5.1f}x real time ({m['steps']} steps in "
-                      f"{m['wall_time_s']:.1f} s), controller p50 {t['p50']:.2f} / p99 {t['p99']:.2f} ms, "
-                      f"PRMSE {m['prmse_cm']:.2f} cm")
+    p = QuadParams()
+    if args.accuracy or args.table:
+        args.duration = args.duration or 20.0
+        return accuracy(args, p) if args.accuracy else table(args, p) or 0
+    if args.profile:
+        profile(args, p)
+        return 0
+    timing(args, p)
     return 0
 
 

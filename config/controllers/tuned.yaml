@@ -15,9 +15,10 @@
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     # NMPC tuned: the same cost with a 50 ms prediction step (0.75 s horizon, N = 15) and position
-    # weights that dominate the attitude ones; FATROP on compiled code (~1.5 ms a step).
+    # weights that dominate the attitude ones. Real-time iteration (one Gauss-Newton SQP step a
+    # control step, HPIPM); solver: fatrop or ipopt give the converged optimum (docs/mpc.md).
     nmpc:
-      solver: fatrop
+      solver: rti
       horizon: 15
       prediction_step: 0.05
       integrator: rk4
@@ -33,7 +34,7 @@
     # PSMC tuned: 50 ms prediction step, RK4, surfaces as fast as the tuned DSMC's, position
     # surfaces weighted 100x the roll/pitch ones (those carry only the feed-forward attitude).
     psmc:
-      solver: fatrop
+      solver: rti
       horizon: 15
       prediction_step: 0.05
       integrator: rk4

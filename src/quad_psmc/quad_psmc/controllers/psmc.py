@@ -137,7 +137,7 @@ class PSMC(PredictiveController):
                                      float(self.law == 'psign')))
 
     def _extras_info(self, extras) -> dict:
-        return {'surfaces': extras[0].full().ravel()}
+        return {'surfaces': extras}
 
     def _post(self, info: dict, sol: dict) -> None:
         e = self.ocp.unpack(sol['x'])[2]

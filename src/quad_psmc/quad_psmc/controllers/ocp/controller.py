@@ -10,6 +10,7 @@ import numpy as np
 
 from ...model import QuadParams
 from ..base import ControlOutput, Controller, Preview
+from .buffers import BoundFunction
 from .dynamics import NU, NX
 from .fallback import FallbackChain
 from .gains import check_keys, parse_common
@@ -41,8 +42,8 @@ class PredictiveController(Controller):
     Subclasses set ``name``, ``_specific_keys`` and implement ``_parse_specific(g)``, ``_costs()``,
     ``_settings()`` (their numeric reference options and weights) and
     ``_stages_sx(x0, r, u_ref, settings) -> (stage parameters (N+1, n_stage), glob, extra outputs)``;
-    stage parameters start with ``[r_k (12), u_ref_k (4)]``. Optional: ``_extras_info(extras)`` and
-    ``_post(info, sol)``.
+    stage parameters start with ``[r_k (12), u_ref_k (4)]``. Optional: ``_extras_info(extras)`` (the
+    extra outputs as one array) and ``_post(info, sol)``.
     """
 
     name = 'predictive'
@@ -64,7 +65,6 @@ class PredictiveController(Controller):
         self._parse_specific(g)
         self.fallback = FallbackChain(params, dt, self.h, self.N, c.fallback_dsmc)
         self.ocp: NLPSolver | RTISolver | None = None
-        self._ref_fn = None
         self._settings_vec = np.concatenate([[float(self.att_mode == 'flatness'), float(self.rate_mode == 'diff')],
                                              self._settings()])
         self._u_min, self._u_max = params.u_min, params.u_max
@@ -123,21 +123,30 @@ class PredictiveController(Controller):
             else:
                 solver = NLPSolver(ocp, self.solver_name, self.tol, self.max_iter, self.mu_init, self.compile,
                                    companions=[ref_fn])
-            self._ref_fn = solver.functions[ref_fn.name()]
+            self._bind_reference(solver.functions[ref_fn.name()])
             self._u_ref_idx = NX + np.arange(self.N)[:, None] * ocp.costs.n_stage + NX + np.arange(NU)
             self.ocp = solver
         return self.ocp
 
     def _reference_function(self, ocp: ShootingOCP) -> ca.Function:
-        """``(x0, pos, vel, acc, yaw, yaw_rate, settings) -> (P, attitude_ref, extras...)``: the
-        parameter vector of the OCP from the canonical state and the preview, in one compiled call."""
-        x0, ref = ca.SX.sym('x0', NX), PreviewSX.symbols(self.N + 1)
-        s = ca.SX.sym('settings', self._settings_vec.size)
+        """``(v, settings) -> (P, aux)``: the OCP's parameter vector from ``v = [canonical state,
+        packed preview]`` in one compiled call; ``aux = [attitude_ref (3), extras...]``."""
+        n = self.N + 1
+        v, s = ca.SX.sym('v', NX + PreviewSX.size(n)), ca.SX.sym('settings', self._settings_vec.size)
+        x0, ref = v[:NX], PreviewSX.from_vector(v[NX:], n)
         r, u_ref, att0 = horizon_reference_sx(ref, x0[10], self.h, self.p, s[0], s[1])
         stages, glob, extras = self._stages_sx(x0, r, u_ref, s[2:])
         P = ca.vertcat(x0, ca.vec(stages.T), glob)
-        assert P.shape[0] == ocp.np_, 'stage parameters do not match the OCP'
-        return ca.Function(f'{ocp.name}_reference', [x0, *ref.inputs(), s], [P, att0, *extras])
+        if P.shape[0] != ocp.np_:
+            raise RuntimeError(f'{self.name}: {P.shape[0]} parameters built for an OCP of {ocp.np_}')
+        return ca.Function(f'{ocp.name}_reference', [v, s], [P, ca.vertcat(att0, *extras)])
+
+    def _bind_reference(self, fn: ca.Function) -> None:
+        self._ref = BoundFunction(fn)
+        np.copyto(self._ref.args[1], self._settings_vec)
+        buf = self._ref.args[0]
+        self._in_x0, self._in_rows = buf[:NX], PreviewSX.views(buf[NX:], self.N + 1)
+        self._P, self._aux = self._ref.res
 
     # -- one step ------------------------------------------------------------------------------------
     def _inputs(self, x, ref: Preview):
@@ -161,7 +170,10 @@ class PredictiveController(Controller):
     def compute(self, x: np.ndarray, ref: Preview) -> ControlOutput:
         ocp = self._ensure_ocp()
         x0, rows = self._inputs(x, ref)   # angles in the boxes' branch; the yaw reference follows (short way)
-        P, att0, *extras = self._ref_fn.call([x0, *rows, self._settings_vec])
+        self._in_x0[:] = x0
+        for view, a in zip(self._in_rows, rows):
+            view[...] = a
+        P, aux = self._ref()
         info = {'solver': self.solver_name, 'fallback': None, 'iterations': 0, 'solve_time_s': 0.0}
         prev_plan = self._plan       # what a fallback shifts along (the plan known at the deadline)
         sol, reason, info['solver_status'] = self._solve(ocp, x0, P)
@@ -177,12 +189,12 @@ class PredictiveController(Controller):
             info['failure_reason'] = reason
         u = np.minimum(np.maximum(u, self._u_min), self._u_max)
         info['fallbacks_total'] = self.fallbacks_total
-        if extras:
-            info.update(self._extras_info(extras))
+        if aux.size > 3:
+            info.update(self._extras_info(aux[3:].copy()))
         if sol is not None and reason in (None, 'over_budget'):
             self._post(info, sol)
         self._k += 1
-        return ControlOutput(u=u, attitude_ref=att0.full().ravel(), info=info)
+        return ControlOutput(u=u, attitude_ref=aux[:3].copy(), info=info)
 
     def _solve(self, ocp, x0, P):
         """(solution or None, failure reason or None, status string) of this step's solve."""
@@ -213,7 +225,7 @@ class PredictiveController(Controller):
         """Shifted last solution (with its duals for warm IPOPT), or states held at x0 and u_ref."""
         ocp = self.ocp.ocp
         if self._warm is None:
-            u_ref = np.asarray(P, dtype=float).ravel()[self._u_ref_idx]
+            u_ref = P[self._u_ref_idx]
             return ocp.pack(np.tile(x0, (self.N + 1, 1)), np.clip(u_ref, self._u_min, self._u_max)), None, None
         w, lam_x, lam_g, k_prev = self._warm
         delta = self._k - k_prev

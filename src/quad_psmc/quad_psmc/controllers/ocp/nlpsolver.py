@@ -6,7 +6,6 @@ import time
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 
 from .cache import compile_and_load
 from .gains import NLP_SOLVERS
@@ -32,8 +31,8 @@ class NLPSolver:
         self.compiled, self.cache_hit, self.library = False, False, None
         t0 = time.perf_counter()
         self.solver = self._make(compile, cache, companions)
+        self._constants()
         self.build_time_s = time.perf_counter() - t0
-        self._zx, self._zg = np.zeros(ocp.nv), np.zeros(ocp.ng)
 
     @property
     def plugin(self) -> str:
@@ -73,12 +72,18 @@ class NLPSolver:
         self.compiled, self.cache_hit, self.library = True, built.cache_hit, built.path
         return solver
 
+    def _constants(self) -> None:
+        """The call's constant arguments as CasADi matrices once (a numpy argument costs a conversion
+        per call)."""
+        ocp = self.ocp
+        self._bounds = [ca.DM(v) for v in (ocp.lbx, ocp.ubx, ocp.lbg, ocp.ubg)]
+        self._zx, self._zg = ca.DM.zeros(ocp.nv), ca.DM.zeros(ocp.ng)
+
     def solve(self, pvec, w0, lam_x0=None, lam_g0=None, cold: bool = False) -> dict:
         """One NLP solve: 'x', 'f', 'ok', 'status', 'iterations', 'time_s' (and 'lam_x', 'lam_g' for
         warm IPOPT). ``cold`` (no warm start) changes nothing here."""
-        ocp = self.ocp
-        args = [w0, pvec, ocp.lbx, ocp.ubx, ocp.lbg, ocp.ubg,
-                self._zx if lam_x0 is None else lam_x0, self._zg if lam_g0 is None else lam_g0]
+        args = [w0, pvec, *self._bounds, self._zx if lam_x0 is None else lam_x0,
+                self._zg if lam_g0 is None else lam_g0]
         t0 = time.perf_counter()
         res = self.solver.call(args)
         dt = time.perf_counter() - t0

@@ -76,13 +76,30 @@ class PreviewSX:
     yaw: ca.SX
     yaw_rate: ca.SX
 
-    @classmethod
-    def symbols(cls, n: int) -> PreviewSX:
-        return cls(*(ca.SX.sym(k, n, c) for k, c in (('pos', 3), ('vel', 3), ('acc', 3), ('yaw', 1),
-                                                    ('yaw_rate', 1))))
+    #: columns of pos, vel, acc, yaw, yaw_rate
+    COLUMNS = (3, 3, 3, 1, 1)
 
-    def inputs(self) -> list:
-        return [self.pos, self.vel, self.acc, self.yaw, self.yaw_rate]
+    @classmethod
+    def from_vector(cls, v, n: int) -> PreviewSX:
+        """The preview packed row-major array by array: ``[pos (n*3), vel, acc, yaw (n), yaw_rate]``."""
+        parts, o = [], 0
+        for c in cls.COLUMNS:
+            parts.append(ca.reshape(v[o:o + c * n], c, n).T)
+            o += c * n
+        return cls(*parts)
+
+    @classmethod
+    def size(cls, n: int) -> int:
+        return sum(cls.COLUMNS) * n
+
+    @staticmethod
+    def views(buf: np.ndarray, n: int) -> list:
+        """Writable views of a packed preview vector, shaped like the Preview's arrays."""
+        out, o = [], 0
+        for c in PreviewSX.COLUMNS:
+            out.append(buf[o:o + c * n].reshape(n, c) if c > 1 else buf[o:o + n])
+            o += c * n
+        return out
 
 
 def horizon_reference_sx(ref: PreviewSX, psi0, h: float, p: QuadParams, feedforward, rates):

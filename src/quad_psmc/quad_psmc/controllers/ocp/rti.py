@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 
 from .cache import compile_and_load
 from .dynamics import NU, NX
@@ -25,7 +24,6 @@ from .gains import RTI_QP_SOLVERS, RTIOptions
 from .nlp import ShootingOCP
 
 _NONE = ca.DM()
-
 
 def qp_data_function(ocp: ShootingOCP) -> ca.Function:
     """``(w, P) -> (H, grad J, A, lba, uba, lbx, ubx, J)``: the QP of one SQP step at ``w``."""
@@ -52,9 +50,11 @@ def qp_options(qp: str, ocp: ShootingOCP) -> dict:
     opts = {'error_on_fail': False}
     if qp == 'hpipm':
         opts.update(hpipm_structure(ocp))
-        # speed_abs: no residuals computed, exit on the barrier parameter (3-4 IPM iterations here);
-        # infinite bounds as +-1e6 (at 1e8 'speed' mode's residual test never passes)
-        opts.update(inf=1e6, hpipm={'mode': 'speed_abs', 'iter_max': 50})
+        # speed_abs: no residuals computed, exit once the barrier parameter is below res_m_max
+        # (3-6 IPM iterations here). Its default (1e-8) leaves active bounds' barrier bias in u
+        # (1.6e-5 N m seen); 1e-10 reaches the optimum to < 1e-8 at the same speed. Infinite bounds
+        # as +-1e6 (at 1e8 the residual-based modes never converge).
+        opts.update(inf=1e6, hpipm={'mode': 'speed_abs', 'res_m_max': 1e-10, 'iter_max': 50})
     elif qp == 'osqp':
         opts['osqp'] = {'verbose': False, 'eps_abs': 1e-9, 'eps_rel': 1e-9, 'max_iter': 20000, 'polish': True}
     else:   # qrqp: CasADi's own active-set solver
@@ -94,34 +94,37 @@ class RTISolver:
             self.functions = built.loaded
             self.compiled, self.cache_hit, self.library = True, built.cache_hit, built.path
 
-    def iterate(self, pvec, w: np.ndarray):
-        """One SQP step from ``w``: (new w, |d|_inf, QP ok, QP iterations, cost at ``w``)."""
-        H, g, A, lba, uba, lbx, ubx, J = self.qpdata.call([w, pvec])
+    def iterate(self, P: ca.DM, w: ca.DM):
+        """One SQP step at ``w``: (new w, step d, QP ok, QP iterations, cost at ``w``); DMs in and out
+        (no numpy conversion inside the iteration loop). A failed QP's step is not taken."""
+        H, g, A, lba, uba, lbx, ubx, J = self.qpdata.call([w, P])
         res = self.qp.call([H, g, A, lba, uba, lbx, ubx, _NONE, _NONE, _NONE, _NONE, _NONE])
         stats = self.qp.stats()
-        d = res[0].full().ravel()
-        return w + d, float(np.abs(d).max()), bool(stats.get('success', False)), \
-            int(stats.get('iter_count', 0)), float(J)
+        ok = bool(stats.get('success', False))
+        return (w + res[0] if ok else w), res[0], ok, int(stats.get('iter_count', 0)), float(J)
 
     def solve(self, pvec, w0, lam_x0=None, lam_g0=None, cold: bool = False) -> dict:
         """``options.iterations`` SQP steps (``cold_iterations`` at most when ``cold``; more while
         ``time_s`` allows), stopping early once a step is below ``tol``. Same keys as the NLP solve,
-        plus 'qp_iterations' (summed) and 'step' (|d|_inf of the last step). The QP needs no duals:
-        ``lam_x0``, ``lam_g0`` are ignored."""
+        plus 'qp_iterations' (summed) and 'step' (|d|_inf of the last step, None when one fixed
+        iteration made it not needed). The QP needs no duals: ``lam_x0``, ``lam_g0`` are ignored."""
         opt = self.options
         budget = opt.cold_iterations if cold else opt.iterations
         t0 = time.perf_counter()
-        w, it, qp_it, ok, step, f = np.asarray(w0, dtype=float), 0, 0, True, np.inf, float('nan')
-        while ok and step > opt.tol:
-            w_new, d, ok, n_qp, f = self.iterate(pvec, w)
+        P, w = ca.DM(pvec), ca.DM(w0)
+        it, qp_it, step = 0, 0, None
+        while True:
+            w, d, ok, n_qp, f = self.iterate(P, w)
             it, qp_it = it + 1, qp_it + n_qp
-            if ok:                     # a failed QP's step is not taken
-                w, step = w_new, d
-            if it >= budget and not self._time_for_another(t0, it, cold):
+            more = ok and (it < budget or self._time_for_another(t0, it, cold))
+            if not more:
+                break
+            step = max(map(abs, d.nonzeros()))
+            if step <= opt.tol:
                 break
         status = 'Solve_Succeeded' if ok else f'{opt.qp}_failed'
-        return {'x': w, 'f': f, 'ok': ok, 'status': status, 'iterations': it, 'qp_iterations': qp_it,
-                'step': step, 'time_s': time.perf_counter() - t0}
+        return {'x': w.full().ravel(), 'f': f, 'ok': ok, 'status': status, 'iterations': it,
+                'qp_iterations': qp_it, 'step': step, 'time_s': time.perf_counter() - t0}
 
     def _time_for_another(self, t0: float, it: int, cold: bool) -> bool:
         opt = self.options
