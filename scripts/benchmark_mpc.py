@@ -7,6 +7,7 @@ step's time goes outside the solver; the PRMSE table of docs/mpc.md.
                                     [--duration 30] [--repeat 3]
     python scripts/benchmark_mpc.py --accuracy [--modes nmpc,psmc] [--duration 20]
     python scripts/benchmark_mpc.py --profile [--modes nmpc,psmc] [--solvers rti]
+    python scripts/benchmark_mpc.py --candidates [--modes nmpc,psmc] [--duration 10]
     python scripts/benchmark_mpc.py --table [--gain-set paper] [--duration 20]
 
 Timing: each (mode, solver) runs the scenario (default helix, 30 s) in process with
@@ -18,11 +19,13 @@ a new problem compiles once, ~5-15 s).
 
 ``--accuracy``: RTI against the converged FATROP solution on the five trajectories (from rest) and
 the paper's cases 1-3 (scenario files): PRMSE, and whether RTI is within 5 % (or 0.05 cm, whichever
-is larger) of the converged solver.
+is larger) of the converged solver. ``--candidates``: the QP solvers HPIPM, OSQP, qrqp and FATROP
+stopped after one iteration, on the states of a converged run: solve time and command error.
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
 from pathlib import Path
@@ -41,6 +44,7 @@ from quad_psmc.simulation import run_closed_loop, run_scenario_in_process  # noq
 from quad_psmc.trajectories import make_trajectory  # noqa: E402
 
 CLASSES = {'nmpc': NMPC, 'psmc': PSMC}
+print = functools.partial(print, flush=True)  # noqa: A001 - progress while long runs go on
 TRAJECTORIES = ('hover', 'line', 'helix', 'figure8', 'square')
 CASES = ('case1_figure8', 'case2_square_wind', 'case3_helix_mismatch')
 CASE1_X0 = np.zeros(12)
@@ -185,6 +189,47 @@ def profile(args, p) -> None:
 
 
 # ---------------------------------------------------------------------------------------------------
+# which QP solver (or one-iteration NLP solver) for the real-time iteration
+# ---------------------------------------------------------------------------------------------------
+CANDIDATES = {'rti/hpipm': {'solver': 'rti', 'rti_qp': 'hpipm'}, 'rti/osqp': {'solver': 'rti', 'rti_qp': 'osqp'},
+              'rti/qrqp': {'solver': 'rti', 'rti_qp': 'qrqp'}, 'fatrop/1 iter': {'solver': 'fatrop', 'max_iter': 1}}
+
+
+def replay(ctrl, states, previews):
+    """The controller on a recorded run's states (its own warm start carried along): (u, solve ms)."""
+    ctrl.reset()
+    us, ts = [], []
+    for x, ref in zip(states, previews):
+        out = ctrl.compute(x, ref)
+        us.append(out.u)
+        ts.append(out.info['solve_time_s'] * 1e3)
+    return np.array(us), np.array(ts)
+
+
+def candidates(args, p) -> None:
+    """Replays a converged closed-loop run's states through each candidate: solve time and distance
+    of its command from the converged one. 'fatrop/1 iter' is FATROP stopped after one iteration
+    from the shifted warm start, its iterate taken as if it had succeeded."""
+    duration = args.duration or 10.0
+    print(f'# RTI candidates on the states of a converged (fatrop) run, {args.gain_set} gains, figure8 '
+          f'{duration:g} s; solve ms and |u - u_converged| (N, N m)')
+    print(f"{'mode':5} {'candidate':14} {'solve med':>9} {'p99':>7} {'|du| med':>9} {'|du| max':>9}")
+    traj = make_trajectory('figure8')
+    for mode in args.modes.split(','):
+        conv = controller(p, args.gain_set, mode, solver='fatrop')
+        states = run_closed_loop(conv, traj, duration, p).x
+        previews = [traj.preview(0.01 * k, conv.horizon + 1, conv.preview_step) for k in range(len(states))]
+        u_conv, _ = replay(conv, states, previews)
+        for name, over in CANDIDATES.items():
+            c = controller(p, args.gain_set, mode, **over)
+            if over['solver'] == 'fatrop':
+                c.ocp.status = lambda stats: (True, 'one_iteration')
+            u, t = replay(c, states, previews)
+            du = np.abs(u - u_conv).max(axis=1)
+            print(f'{mode:5} {name:14} {np.median(t):9.3f} {pct(t, 99):7.3f} {np.median(du):9.1e} {du.max():9.1e}')
+
+
+# ---------------------------------------------------------------------------------------------------
 # the docs table
 # ---------------------------------------------------------------------------------------------------
 def push(k, t):
@@ -231,6 +276,8 @@ def main(argv=None) -> int:
     what.add_argument('--accuracy', action='store_true', help='RTI against the converged solver (PRMSE)')
     what.add_argument('--profile', action='store_true', help="where compute()'s time goes outside the solver")
     what.add_argument('--table', action='store_true', help='PRMSE table of the gain set (docs/mpc.md)')
+    what.add_argument('--candidates', action='store_true',
+                      help='QP solvers (and one-iteration FATROP) for the real-time iteration: time and accuracy')
     args = ap.parse_args(argv)
     for s in args.solvers.split(','):
         if s and s not in SOLVERS:
@@ -239,8 +286,8 @@ def main(argv=None) -> int:
     if args.accuracy or args.table:
         args.duration = args.duration or 20.0
         return accuracy(args, p) if args.accuracy else table(args, p) or 0
-    if args.profile:
-        profile(args, p)
+    if args.profile or args.candidates:
+        (profile if args.profile else candidates)(args, p)
         return 0
     timing(args, p)
     return 0
