@@ -11,11 +11,12 @@ step's time goes outside the solver; the PRMSE table of docs/mpc.md.
     python scripts/benchmark_mpc.py --table [--gain-set paper] [--duration 20]
 
 Timing: each (mode, solver) runs the scenario (default helix, 30 s) in process with
-``simulation.run_scenario_in_process``; the solvers of a mode take turns within each repeat, so
-they share the machine's load. "solve" is the solver call (all RTI iterations), "step" the whole
-``compute()``, "RTx" simulated seconds per wall second of the whole loop (plant, trajectory,
-controller). No time budget (every solver closes the loop by itself). All code is compiled (cached;
-a new problem compiles once, ~5-15 s).
+``core.simulation.run_scenario_in_process`` (with the controller node's rescue); the solvers of a
+mode take turns within each repeat, so they share the machine's load. "solve" is the solver call
+(all RTI iterations), "step" the whole control step (``core.step``: guards and ``compute()``),
+"RTx" simulated seconds per wall second of the whole loop (plant, trajectory, controller). No time
+budget (every solver closes the loop by itself). All code is compiled (cached; a new problem
+compiles once, ~5-15 s).
 
 ``--accuracy``: RTI against the converged FATROP solution on the five trajectories (from rest) and
 the paper's cases 1-3 (scenario files): PRMSE, and whether RTI is within 5 % (or 0.05 cm, whichever
@@ -34,14 +35,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'quad_psmc'))
 
-from quad_psmc.config import gain_set  # noqa: E402
+from quad_psmc.io.config import gain_set  # noqa: E402
+from quad_psmc.controllers.dsmc import DSMC  # noqa: E402
 from quad_psmc.controllers.nmpc import NMPC  # noqa: E402
 from quad_psmc.controllers.ocp import SOLVERS  # noqa: E402
 from quad_psmc.controllers.psmc import PSMC  # noqa: E402
-from quad_psmc.model import QuadParams  # noqa: E402
-from quad_psmc.scenario import load_scenario  # noqa: E402
-from quad_psmc.simulation import run_closed_loop, run_scenario_in_process  # noqa: E402
-from quad_psmc.trajectories import make_trajectory  # noqa: E402
+from quad_psmc.core.model import QuadParams  # noqa: E402
+from quad_psmc.io.scenario import load_scenario  # noqa: E402
+from quad_psmc.core.simulation import run_closed_loop, run_scenario_in_process  # noqa: E402
+from quad_psmc.core.trajectories import make_trajectory  # noqa: E402
 
 CLASSES = {'nmpc': NMPC, 'psmc': PSMC}
 print = functools.partial(print, flush=True)  # noqa: A001 - progress while long runs go on
@@ -54,6 +56,8 @@ CASE1_X0[[6, 8, 10]] = np.radians([-15.0, 35.0, 40.0])
 
 class Recording:
     """Wraps a controller, keeps every step's info dict."""
+
+    needs_domain = True     # an optimiser: the loop's domain guard hands tumbling states to the rescue
 
     def __init__(self, ctrl):
         self.ctrl, self.infos = ctrl, []
@@ -76,6 +80,11 @@ def controller(p, gains_name: str, mode: str, **overrides):
     return ctrl
 
 
+def rescue(p):
+    """The controller node's rescue (saturated tuned DSMC) for the loop's domain guard."""
+    return DSMC(p, 0.01, dict(gain_set('tuned', 'dsmc'), saturate=True))
+
+
 def pct(a, q):
     return float(np.percentile(a, q)) if len(a) else float('nan')
 
@@ -87,7 +96,7 @@ def timed_run(ctrl, scenario, p) -> dict:
     ctrl.reset()
     rec = Recording(ctrl)
     t0 = time.perf_counter()
-    r = run_scenario_in_process(scenario, rec, p)
+    r = run_scenario_in_process(scenario, rec, p, rescue=rescue(p))
     wall = time.perf_counter() - t0
     return {'solve': np.array([i['solve_time_s'] for i in rec.infos]) * 1e3, 'step': r.compute_s * 1e3,
             'iters': np.array([i['iterations'] for i in rec.infos]), 'fallbacks': ctrl.fallbacks_total,
@@ -128,17 +137,17 @@ def accuracy_runs(ctrl, p, duration: float):
     """(label, SimResult) for the five trajectories from rest and the cases 1-3."""
     for kind in TRAJECTORIES:
         ctrl.reset()
-        yield kind, run_closed_loop(ctrl, make_trajectory(kind), duration, p)
+        yield kind, run_closed_loop(ctrl, make_trajectory(kind), duration, p, rescue=rescue(p))
     for name in CASES:
         ctrl.reset()
-        yield name, run_scenario_in_process(load_scenario(name), ctrl, p)
+        yield name, run_scenario_in_process(load_scenario(name), ctrl, p, rescue=rescue(p))
 
 
 def accuracy(args, p) -> int:
     print(f'# RTI against the converged solver (fatrop), {args.gain_set} gains; trajectories {args.duration:g} s '
           'from rest, cases as their scenario files; PRMSE in cm; bound: 5 % or 0.05 cm, whichever is larger')
     print(f"{'mode':5} {'run':22} {'converged':>10} {'rti':>10} {'ratio':>7} {'bound':>7} {'ok':>3} "
-          f"{'fallb c/r':>9} {'max err c/r m':>14}")
+          f"{'fallb c/r':>9} {'rescues c/r':>11} {'max err c/r m':>14}")
     failures = 0
     for mode in args.modes.split(','):
         conv = controller(p, args.gain_set, mode, solver='fatrop')
@@ -150,6 +159,7 @@ def accuracy(args, p) -> int:
             failures += not ok
             print(f"{mode:5} {label:22} {pa:10.4f} {pb:10.4f} {pb / max(pa, 1e-12):7.4f} {bound:7.3f} "
                   f"{'yes' if ok else 'NO':>3} {conv.fallbacks_total:4d}/{rti.fallbacks_total:<4d} "
+                  f"{a.rescues:5d}/{b.rescues:<5d} "
                   f"{a.position_error().max():6.3f}/{b.position_error().max():<6.3f}")
     return 1 if failures else 0
 
@@ -178,7 +188,7 @@ def profile(args, p) -> None:
             for obj, name in ((ctrl, '_inputs'), (ctrl, '_solve'), (ctrl, '_initial_guess'), (ctrl.ocp, 'solve')):
                 setattr(obj, name, _timer(getattr(obj, name), name, acc))
             ctrl._ref = _timer(ctrl._ref, 'reference', acc)
-            r = run_scenario_in_process(scenario, ctrl, p)
+            r = run_scenario_in_process(scenario, ctrl, p, rescue=rescue(p))
             step = np.median(r.compute_s) * 1e6
             med = {k: np.median(v) * 1e6 for k, v in acc.items()}
             outside = step - med['_inputs'] - med['reference'] - med['_solve']

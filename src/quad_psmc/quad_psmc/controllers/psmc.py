@@ -20,7 +20,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .ocp import NU, NX, OCPCosts, PredictiveController, gain_bool, gain_choice, gain_float, gain_vector
+from quad_psmc.controllers.ocp import (NU, NX, OCPCosts, PredictiveController, gain_bool, gain_choice, gain_float,
+                                       gain_vector)
+from quad_psmc.core.state import ANGLE_RATES, ANGLES, POS, VEL
 
 N_SURFACES = 6
 PAPER = {'lambda': [0.05, 0.05, 18.5, 10.0, 10.0, 11.0],
@@ -30,8 +32,8 @@ REACHING_LAWS = ('linear', 'psign')
 N_STAGE = NX + NU + N_SURFACES                 # r_k, u_ref_k, s_ref_k
 _GLOB_SIZES = (NU, N_SURFACES, N_SURFACES, N_SURFACES, N_SURFACES, 1)   # R, Ws, Wt, lambda, band, penalty
 N_GLOB = sum(_GLOB_SIZES)
-_POS = np.array([0, 2, 4, 6, 8, 10])
-_VEL = _POS + 1
+_POS = np.array(POS + ANGLES)            # the six channels' positions and angles ...
+_VEL = np.array(VEL + ANGLE_RATES)       # ... and their rates
 _NO_BAND = 1e9
 
 

@@ -3,7 +3,7 @@
 The gust sequence depends only on the seed and time, so, like the trajectory, the node
 publishes ``lead_steps`` ahead of /clock (lockstep and real time alike); each sample carries the
 stamp of the step it belongs to. linear = gust velocity (m/s, world ENU), angular = gust rates
-(rad/s). Parameters: every field of ``quad_psmc.dryden.DrydenParams`` as ``dryden.<field>``.
+(rad/s). Parameters: every field of ``quad_psmc.core.wind.dryden.DrydenParams`` as ``dryden.<field>``.
 """
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from .. import ros_interface as ri
-from ..dryden import DrydenParams, DrydenWind
+from quad_psmc.ros import interface as ri
+from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 
 
 class WindNode(Node):
@@ -38,10 +38,10 @@ class WindNode(Node):
                 description=f'Dryden model: {f.name} (see docs/wind.md)', read_only=True, dynamic_typing=True))
         values = {f.name: self.get_parameter(f'dryden.{f.name}').value for f in dataclasses.fields(DrydenParams)}
         self.model = DrydenWind(DrydenParams.from_dict(values))
-        self.dt_ns = int(round(self.model.params.dt * ri.NS))
+        self.dt_ns = int(round(self.model.params.dt * ri.NS_PER_S))
         self.lead = int(self.get_parameter('lead_steps').value)
         self.nan_at = float(self.get_parameter('fault_injection.nan_wind_at').value)
-        n = int(round(self.get_parameter('duration').value * ri.NS)) // self.dt_ns
+        n = int(round(self.get_parameter('duration').value * ri.NS_PER_S)) // self.dt_ns
         self.last_k = n - 1 if n > 0 else None
         self.pub = self.create_publisher(TwistStamped, ri.WIND, ri.STEP_QOS)
         self.sub_clock = self.create_subscription(Clock, ri.CLOCK, self._on_clock, ri.STEP_QOS)
@@ -66,7 +66,7 @@ class WindNode(Node):
             k_last = min(k_last, self.last_k)
         while self.next_k <= k_last:
             g = self.model.step()
-            if 0 <= self.nan_at <= self.next_k * self.dt_ns / ri.NS:
+            if 0 <= self.nan_at <= self.next_k * self.dt_ns / ri.NS_PER_S:
                 g = g * float('nan')
             self.pub.publish(ri.make_twist(self.next_k * self.dt_ns, g[:3], g[3:]))
             self.next_k += 1
