@@ -26,7 +26,8 @@ stopped after one iteration, on the states of a converged run: solve time and co
 from __future__ import annotations
 
 import argparse
-import functools
+import builtins
+import os
 import sys
 import time
 from pathlib import Path
@@ -46,7 +47,21 @@ from quad_psmc.core.simulation import run_closed_loop, run_scenario_in_process  
 from quad_psmc.core.trajectories import make_trajectory  # noqa: E402
 
 CLASSES = {'nmpc': NMPC, 'psmc': PSMC}
-print = functools.partial(print, flush=True)  # noqa: A001 - progress while long runs go on
+_LINES: list[str] = []
+
+
+def print(*parts):  # noqa: A001 - progress while long runs go on, and a copy for --out
+    line = ' '.join(str(x) for x in parts)
+    _LINES.append(line)
+    builtins.print(line, flush=True)
+
+
+def write_out(path: str, argv) -> None:
+    """What was printed, as markdown: the command, when, the machine's load, the output."""
+    load = ' '.join(f'{v:.1f}' for v in os.getloadavg())
+    Path(path).write_text(f"# `{' '.join(['python scripts/benchmark_mpc.py', *argv])}`\n\n"
+                          f"{time.strftime('%Y-%m-%d %H:%M')}, load average at the end {load} "
+                          f"({os.cpu_count()} cores)\n\n```\n" + '\n'.join(_LINES) + '\n```\n')
 TRAJECTORIES = ('hover', 'line', 'helix', 'figure8', 'square')
 CASES = ('case1_figure8', 'case2_square_wind', 'case3_helix_mismatch')
 CASE1_X0 = np.zeros(12)
@@ -286,6 +301,7 @@ def main(argv=None) -> int:
     what.add_argument('--accuracy', action='store_true', help='RTI against the converged solver (PRMSE)')
     what.add_argument('--profile', action='store_true', help="where compute()'s time goes outside the solver")
     what.add_argument('--table', action='store_true', help='PRMSE table of the gain set (docs/mpc.md)')
+    ap.add_argument('--out', help='also write the output (markdown, with the command and the load) here')
     what.add_argument('--candidates', action='store_true',
                       help='QP solvers (and one-iteration FATROP) for the real-time iteration: time and accuracy')
     args = ap.parse_args(argv)
@@ -293,14 +309,17 @@ def main(argv=None) -> int:
         if s and s not in SOLVERS:
             ap.error(f"unknown solver '{s}'; valid: {', '.join(SOLVERS)}")
     p = QuadParams()
+    rc = 0
     if args.accuracy or args.table:
         args.duration = args.duration or 20.0
-        return accuracy(args, p) if args.accuracy else table(args, p) or 0
-    if args.profile or args.candidates:
+        rc = accuracy(args, p) if args.accuracy else table(args, p) or 0
+    elif args.profile or args.candidates:
         (profile if args.profile else candidates)(args, p)
-        return 0
-    timing(args, p)
-    return 0
+    else:
+        timing(args, p)
+    if args.out:
+        write_out(args.out, sys.argv[1:] if argv is None else argv)
+    return rc
 
 
 if __name__ == '__main__':

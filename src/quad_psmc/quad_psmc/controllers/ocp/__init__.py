@@ -5,23 +5,25 @@
 - ``cache``      the on-disk cache of compiled CasADi functions
 - ``nlpsolver``  converged solvers: FATROP, IPOPT (warm), IPOPT as in the paper
 - ``rti``        the real-time iteration: Gauss-Newton SQP steps, QPs solved by HPIPM
-- ``reference``  the horizon reference from the preview (flatness), the angle-canonical state
+- ``flatness``   the horizon reference from the preview (flatness), the angle-canonical state
 - ``gains``      gain checking (one-line errors) and the common gain keys
 - ``fallback``   shifted plan, then saturated DSMC
 - ``controller`` ``PredictiveController``: one control step (reference, warm start, solve, fallback)
 
 See docs/mpc.md.
 """
-from .cache import CFLAGS, cache_dir
-from .controller import PredictiveController, shift_map
-from .dynamics import INTEGRATORS, NU, NX, discrete_step, model_sx, numpy_step
-from .fallback import FallbackChain, shifted_input
-from .gains import (ATT_RATE_REFS, ATT_REFS, COMMON_GAIN_KEYS, NLP_SOLVERS, RTI_QP_SOLVERS, SOLVERS, CommonGains,
-                    RTIOptions, gain_bool, gain_choice, gain_dict, gain_float, gain_int, gain_vector)
-from .nlp import OCPCosts, ShootingOCP
-from .nlpsolver import NLPSolver
-from .reference import canonical_euler, flatness_attitude, flatness_attitude_sx, horizon_reference_sx
-from .rti import RTISolver
+from quad_psmc.controllers.ocp.cache import CFLAGS, cache_dir
+from quad_psmc.controllers.ocp.controller import PredictiveController, shift_map
+from quad_psmc.controllers.ocp.dynamics import INTEGRATORS, NU, NX, discrete_step, model_sx, numpy_step
+from quad_psmc.controllers.ocp.fallback import FallbackChain, shifted_input
+from quad_psmc.controllers.ocp.flatness import (canonical_euler, flatness_attitude, flatness_attitude_sx,
+                                                horizon_reference_sx)
+from quad_psmc.controllers.ocp.gains import (ATT_RATE_REFS, ATT_REFS, COMMON_GAIN_KEYS, NLP_SOLVERS, RTI_QP_SOLVERS,
+                                             SOLVERS, CommonGains, RTIOptions, gain_bool, gain_choice, gain_dict,
+                                             gain_float, gain_int, gain_vector)
+from quad_psmc.controllers.ocp.nlp import OCPCosts, ShootingOCP
+from quad_psmc.controllers.ocp.nlpsolver import NLPSolver
+from quad_psmc.controllers.ocp.rti import RTISolver
 
 __all__ = ['ATT_RATE_REFS', 'ATT_REFS', 'CFLAGS', 'COMMON_GAIN_KEYS', 'CommonGains', 'FallbackChain',
            'INTEGRATORS', 'NLPSolver', 'NLP_SOLVERS', 'NU', 'NX', 'OCPCosts', 'PredictiveController',

@@ -8,16 +8,18 @@ import math
 import casadi as ca
 import numpy as np
 
-from ...model import QuadParams
-from ..base import ControlOutput, Controller, Preview
-from .buffers import BoundFunction
-from .dynamics import NU, NX
-from .fallback import FallbackChain
-from .gains import check_keys, parse_common
-from .nlp import OCPCosts, ShootingOCP
-from .nlpsolver import NLPSolver
-from .reference import PreviewSX, canonical_euler, horizon_reference_sx
-from .rti import RTISolver
+from quad_psmc.core.model import QuadParams
+from quad_psmc.core.reference import Preview
+from quad_psmc.core.state import PSI
+from quad_psmc.controllers.base import ControlOutput, Controller
+from quad_psmc.controllers.ocp.buffers import BoundFunction
+from quad_psmc.controllers.ocp.dynamics import NU, NX
+from quad_psmc.controllers.ocp.fallback import FallbackChain
+from quad_psmc.controllers.ocp.gains import check_keys, parse_common
+from quad_psmc.controllers.ocp.nlp import OCPCosts, ShootingOCP
+from quad_psmc.controllers.ocp.nlpsolver import NLPSolver
+from quad_psmc.controllers.ocp.flatness import PreviewSX, canonical_euler, horizon_reference_sx
+from quad_psmc.controllers.ocp.rti import RTISolver
 
 
 def shift_map(ocp: ShootingOCP, shift: float):
@@ -134,7 +136,7 @@ class PredictiveController(Controller):
         n = self.N + 1
         v, s = ca.SX.sym('v', NX + PreviewSX.size(n)), ca.SX.sym('settings', self._settings_vec.size)
         x0, ref = v[:NX], PreviewSX.from_vector(v[NX:], n)
-        r, u_ref, att0 = horizon_reference_sx(ref, x0[10], self.h, self.p, s[0], s[1])
+        r, u_ref, att0 = horizon_reference_sx(ref, x0[PSI], self.h, self.p, s[0], s[1])
         stages, glob, extras = self._stages_sx(x0, r, u_ref, s[2:])
         P = ca.vertcat(x0, ca.vec(stages.T), glob)
         if P.shape[0] != ocp.np_:

@@ -9,7 +9,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ...model import QuadParams, controller_model
+from quad_psmc.core.model import QuadParams, controller_model
+from quad_psmc.core.state import PHI, PHID, PSI, PSID, THETA, THETAD, XD, YD, ZD
 
 NX, NU = 12, 4
 INTEGRATORS = ('rk4', 'euler')
@@ -17,17 +18,16 @@ INTEGRATORS = ('rk4', 'euler')
 
 def model_sx(x, u, p: QuadParams):
     """The controllers' model as a CasADi expression; same as ``model.controller_model``."""
-    phi, theta, psi = x[6], x[8], x[10]
-    cf, sf, ct, st = ca.cos(phi), ca.sin(phi), ca.cos(theta), ca.sin(theta)
-    cp, sp = ca.cos(psi), ca.sin(psi)
+    cf, sf, ct, st = ca.cos(x[PHI]), ca.sin(x[PHI]), ca.cos(x[THETA]), ca.sin(x[THETA])
+    cp, sp = ca.cos(x[PSI]), ca.sin(x[PSI])
     T = u[0]
     return ca.vertcat(
-        x[1], (cf * st * cp + sf * sp) * T / p.m - p.kx / p.m * x[1],
-        x[3], (cf * st * sp - sf * cp) * T / p.m - p.ky / p.m * x[3],
-        x[5], cf * ct * T / p.m - p.g - p.kz / p.m * x[5],
-        x[7], (p.Iy - p.Iz) / p.Ix * x[9] * x[11] + u[1] / p.Ix,
-        x[9], (p.Iz - p.Ix) / p.Iy * x[7] * x[11] + u[2] / p.Iy,
-        x[11], (p.Ix - p.Iy) / p.Iz * x[7] * x[9] + u[3] / p.Iz)
+        x[XD], (cf * st * cp + sf * sp) * T / p.m - p.kx / p.m * x[XD],
+        x[YD], (cf * st * sp - sf * cp) * T / p.m - p.ky / p.m * x[YD],
+        x[ZD], cf * ct * T / p.m - p.g - p.kz / p.m * x[ZD],
+        x[PHID], (p.Iy - p.Iz) / p.Ix * x[THETAD] * x[PSID] + u[1] / p.Ix,
+        x[THETAD], (p.Iz - p.Ix) / p.Iy * x[PHID] * x[PSID] + u[2] / p.Iy,
+        x[PSID], (p.Ix - p.Iy) / p.Iz * x[PHID] * x[THETAD] + u[3] / p.Iz)
 
 
 def discrete_step(p: QuadParams, h: float, integrator: str) -> ca.Function:

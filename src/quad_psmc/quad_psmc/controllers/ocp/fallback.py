@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 
-from ...model import QuadParams
-from ..base import Preview
-from ..dsmc import DSMC
+from quad_psmc.core.model import QuadParams
+from quad_psmc.core.reference import Preview
+from quad_psmc.controllers.dsmc import DSMC
 
 
 def shifted_input(plan, k: int, dt: float, h: float, N: int):

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ...model import QuadParams, wrap_angle
-from .dynamics import NU
+from quad_psmc.core.model import QuadParams, wrap_angle
+from quad_psmc.core.state import PHI, PSI, THETA, THETAD
+from quad_psmc.controllers.ocp.dynamics import NU
 
 TWO_PI = 2 * math.pi
 
@@ -27,11 +28,11 @@ def canonical_euler(x) -> np.ndarray:
     changes sign).
     """
     x = np.array(x, dtype=float)
-    phi, theta, psi = wrap_angle(x[6]), wrap_angle(x[8]), wrap_angle(x[10])
+    phi, theta, psi = wrap_angle(float(x[PHI])), wrap_angle(float(x[THETA])), wrap_angle(float(x[PSI]))
     if abs(theta) > math.pi / 2:
         phi, theta, psi = wrap_angle(phi + math.pi), wrap_angle(math.pi - theta), wrap_angle(psi + math.pi)
-        x[9] = -x[9]
-    x[6], x[8], x[10] = phi, theta, psi
+        x[THETAD] = -x[THETAD]
+    x[PHI], x[THETA], x[PSI] = phi, theta, psi
     return x
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import INTEGRATORS
+from quad_psmc.controllers.ocp.dynamics import INTEGRATORS
 
 #: Converged NLP solvers (the reference) and the real-time iteration.
 NLP_SOLVERS = ('fatrop', 'ipopt', 'ipopt_paper')
@@ -78,8 +78,9 @@ def gain_dict(g: dict, key: str) -> dict | None:
 
 @dataclass(frozen=True)
 class RTIOptions:
-    """Real-time iteration: ``iterations`` SQP iterations per step (more, up to ``max_iterations``
-    ... see ``time_s``), ``cold_iterations`` (at most, stopping at ``tol``) without a warm start."""
+    """Real-time iteration: ``iterations`` SQP iterations per control step from the shifted last
+    solution; without a warm start up to ``cold_iterations``, stopping once a step is below ``tol``;
+    with ``time_s > 0`` more iterations (up to ``cold_iterations``) while they fit in ``time_s``."""
 
     qp: str = 'hpipm'
     iterations: int = 1

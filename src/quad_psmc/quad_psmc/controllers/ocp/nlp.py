@@ -27,11 +27,12 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from ...model import QuadParams
-from .dynamics import NU, NX, discrete_step, numpy_step
+from quad_psmc.core.model import QuadParams
+from quad_psmc.core.state import ANGLES
+from quad_psmc.controllers.ocp.dynamics import NU, NX, discrete_step, numpy_step
 
 LAYOUTS = ('nlp', 'qp')
-ANGLE_IDX = (6, 8, 10)
+ANGLE_IDX = tuple(ANGLES)
 ANGLE_LIM = (math.pi / 2, math.pi / 2, math.pi)
 
 

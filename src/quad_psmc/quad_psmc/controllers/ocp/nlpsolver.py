@@ -7,9 +7,9 @@ from pathlib import Path
 
 import casadi as ca
 
-from .cache import compile_and_load
-from .gains import NLP_SOLVERS
-from .nlp import ShootingOCP
+from quad_psmc.controllers.ocp.cache import compile_and_load
+from quad_psmc.controllers.ocp.gains import NLP_SOLVERS
+from quad_psmc.controllers.ocp.nlp import ShootingOCP
 
 NLP_FUNCTIONS = ('nlp_f', 'nlp_g', 'nlp_grad_f', 'nlp_grad', 'nlp_jac_g', 'nlp_hess_l')
 

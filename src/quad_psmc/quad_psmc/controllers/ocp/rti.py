@@ -18,10 +18,10 @@ from pathlib import Path
 
 import casadi as ca
 
-from .cache import compile_and_load
-from .dynamics import NU, NX
-from .gains import RTI_QP_SOLVERS, RTIOptions
-from .nlp import ShootingOCP
+from quad_psmc.controllers.ocp.cache import compile_and_load
+from quad_psmc.controllers.ocp.dynamics import NU, NX
+from quad_psmc.controllers.ocp.gains import RTI_QP_SOLVERS, RTIOptions
+from quad_psmc.controllers.ocp.nlp import ShootingOCP
 
 _NONE = ca.DM()
 
