@@ -46,7 +46,7 @@ def campaign(out: Path, scenarios: str, modes: str, gain_sets: str, seeds: str, 
 
 def warm_solvers(modes: str, gain_sets: str) -> float:
     """Build every MPC once here, so compiling is not part of the campaign's time."""
-    from quad_psmc.config import gain_set, quad_params
+    from quad_psmc.io.config import gain_set, quad_params
     from quad_psmc.controllers import make_controller
     t0 = time.monotonic()
     p = quad_params()

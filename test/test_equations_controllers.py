@@ -17,7 +17,9 @@ from quad_psmc.core.reference import Preview
 from quad_psmc.controllers.dsmc import DSMC, psign
 from quad_psmc.controllers.ibc import IBC
 from quad_psmc.controllers.nmpc import NMPC
-from quad_psmc.controllers.ocp import canonical_euler, horizon_reference
+from quad_psmc.controllers.ocp import canonical_euler, horizon_reference_sx
+from quad_psmc.controllers.ocp.flatness import PreviewSX
+from quad_psmc.io.config import gain_set
 from quad_psmc.controllers.psmc import PSMC
 from quad_psmc.controllers.smc import SMC
 from quad_psmc.core.model import QuadParams
@@ -330,7 +332,7 @@ def horizon_state_reference(ref, N):
 
 MPC_BASE = {'solver': 'fatrop', 'horizon': 15, 'prediction_step': 0.05, 'integrator': 'rk4',
             'R': [1.0, 0.02, 0.03, 0.004], 'tol': 1e-9, 'max_iter': 200, 'mu_init': 1e-3, 'compile': False,
-            'attitude_ref': 'flatness', 'attitude_rate_ref': 'diff'}
+            'attitude_ref': 'flatness', 'attitude_rate_ref': 'diff', 'fallback_dsmc': gain_set('tuned', 'dsmc')}
 NMPC_Q = [10.0, 1.0, 12.0, 1.5, 60.0, 10.0, 1.0, 0.1, 1.2, 0.2, 20.0, 2.0]
 PSMC_G = {'lambda': [3.0, 3.5, 4.0, 10.0, 11.0, 3.0], 'mu': [0.5, 0.6, 0.5, 0.5, 0.4, 0.2],
           'sigma': [3.0, 3.2, 3.0, 4.0, 4.5, 2.0], 'eta': 0.05, 'reaching_law': 'linear',
@@ -488,6 +490,20 @@ def test_canonical_euler_is_the_same_rotation_in_the_box():
     x[8], x[6] = 0.2, 2 * math.pi + 0.1                  # after a full roll: level again, in the box
     assert canonical_euler(x)[[6, 8]] == pytest.approx([0.1, 0.2])
 
+
+
+def horizon_reference(ref, N, h, psi0, p, rate_mode, attitude_mode):
+    """The code's horizon reference (a CasADi expression) evaluated numerically for ``ref``."""
+    import casadi as ca
+    n = N + 1
+    v, psi = ca.SX.sym('v', PreviewSX.size(n)), ca.SX.sym('psi')
+    feedforward, rates = float(attitude_mode == 'flatness'), float(rate_mode == 'diff')
+    r, u_ref, att0 = horizon_reference_sx(PreviewSX.from_vector(v, n), psi, h, p, feedforward, rates)
+    buf = np.zeros(PreviewSX.size(n))
+    for view, arr in zip(PreviewSX.views(buf, n), (ref.pos, ref.vel, ref.acc, ref.yaw, ref.yaw_rate)):
+        view[:] = np.asarray(arr)[:n]
+    out = ca.Function('horizon_reference', [v, psi], [r, u_ref, att0])(buf, psi0)
+    return np.array(out[0]), np.array(out[1]), np.array(out[2]).ravel()
 
 def test_horizon_reference_by_flatness():
     N, h = 6, 0.05

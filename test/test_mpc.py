@@ -348,8 +348,10 @@ def test_compiled_solver_is_cached_across_processes(tmp_path):
         import json, sys, time
         from quad_psmc.controllers.nmpc import NMPC
         from quad_psmc.core.model import QuadParams
+        from quad_psmc.io.config import gain_set
         t0 = time.perf_counter()
-        c = NMPC(QuadParams(), 0.01, {'horizon': 3, 'prediction_step': 0.02, 'solver': 'fatrop'})
+        c = NMPC(QuadParams(), 0.01, {'horizon': 3, 'prediction_step': 0.02, 'solver': 'fatrop',
+                                      'fallback_dsmc': gain_set('tuned', 'dsmc')})
         c.warmup()
         print(json.dumps({'compiled': c.ocp.compiled, 'hit': c.ocp.cache_hit, 'lib': str(c.ocp.library),
                           't': time.perf_counter() - t0}))
@@ -372,7 +374,7 @@ def test_without_a_compiler_it_warns_and_runs_uncompiled(tmp_path, monkeypatch):
     monkeypatch.setenv('QUAD_PSMC_CACHE_DIR', str(tmp_path))
     monkeypatch.setenv('CC', str(tmp_path / 'no-such-compiler'))
     with pytest.warns(RuntimeWarning, match='running uncompiled'):
-        c = NMPC(P, 0.01, {'horizon': 3, 'prediction_step': 0.02})
+        c = NMPC(P, 0.01, {'horizon': 3, 'prediction_step': 0.02, 'fallback_dsmc': gain_set('tuned', 'dsmc')})
         c.warmup()
     assert not c.ocp.compiled
     out = c.compute(np.zeros(12), make_trajectory('hover').preview(0.0, 4, 0.02))

@@ -16,7 +16,7 @@ from pathlib import Path
 import yaml
 
 from quad_psmc.controllers import ModeUnavailable, controller_class
-from quad_psmc.io.config import GAIN_SETS, ConfigError, gain_set, read_yaml
+from quad_psmc.io.config import ConfigError, GAIN_SETS, gain_set, read_yaml, rescue_dsmc_gains
 from quad_psmc.io.scenario import WIND_COUPLING_KEYS, load_scenario, scenario_path
 
 #: sections whose presence switches a disturbance on: an override below them is applied only to
@@ -150,7 +150,7 @@ class Plan:
     @staticmethod
     def rescue_gains() -> dict:
         """The controller node's rescue controller: DSMC, tuned set, saturated."""
-        return dict(gain_set('tuned', 'dsmc'), saturate=True)
+        return rescue_dsmc_gains()
 
     def gains_for(self, spec: RunSpec) -> dict:
         """The controller's gains as the controller node builds them: the gain set, then the

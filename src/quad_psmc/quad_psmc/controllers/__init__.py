@@ -13,6 +13,10 @@ MODES = {
 }
 
 
+#: the laws whose last fallback is a saturated DSMC: they take its gains as ``fallback_dsmc``
+FALLBACK_DSMC_MODES = ('nmpc', 'psmc')
+
+
 class ModeUnavailable(ValueError):
     pass
 

@@ -29,6 +29,8 @@ class Controller:
 
     name = 'base'
     horizon = 1
+    #: an optimisation-based law only ever sees states inside ``core.step.DomainLimits``
+    needs_domain = False
 
     def __init__(self, params: QuadParams, dt: float = 0.01):
         self.p = params

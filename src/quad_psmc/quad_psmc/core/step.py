@@ -78,8 +78,7 @@ class ControlStep:
         ctrl = self.controller
         if not (np.all(np.isfinite(x)) and ref.is_finite()):
             return self._hold('non-finite state or reference')
-        guarded = getattr(ctrl, 'needs_domain', hasattr(ctrl, 'warmup'))  # the optimisation-based laws
-        if self.rescue is not None and guarded and not self.limits.contains(x):
+        if self.rescue is not None and getattr(ctrl, 'needs_domain', False) and not self.limits.contains(x):
             self.rescues += 1
             res = self.rescue.compute(x, resample(ref, 1, self.dt))
             return StepOutput(res.u, res.attitude_ref, LEVEL_WARN, 'state outside the OCP domain: DSMC',

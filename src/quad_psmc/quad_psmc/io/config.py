@@ -11,6 +11,7 @@ from pathlib import Path
 
 import yaml
 
+from quad_psmc.controllers import FALLBACK_DSMC_MODES
 from quad_psmc.core.model import QuadParams
 
 GAIN_SETS = ('tuned', 'paper')
@@ -85,7 +86,9 @@ def quad_params(flat: dict | None = None) -> QuadParams:
 
 
 def gain_set(name: str, mode: str) -> dict:
-    """The ``mode.*`` gains of gain set ``name`` ('tuned', 'paper' or a path to a YAML file)."""
+    """The whole gain dict law ``mode`` is built with from gain set ``name`` ('tuned', 'paper' or a
+    path to a YAML file): its ``mode.*`` section, and for the MPC laws the DSMC gains of their last
+    fallback (``fallback_dsmc``, the rescue's set)."""
     if name in GAIN_SETS:
         path = config_dir() / 'controllers' / f'{name}.yaml'
     elif name.endswith(('.yaml', '.yml')):
@@ -94,4 +97,16 @@ def gain_set(name: str, mode: str) -> dict:
         raise ConfigError(f"unknown gain_set '{name}'; valid: {', '.join(GAIN_SETS)} or a .yaml path")
     flat = load_params_file(path)
     prefix = mode + '.'
-    return {k[len(prefix):]: v for k, v in flat.items() if k.startswith(prefix)}
+    gains = {k[len(prefix):]: v for k, v in flat.items() if k.startswith(prefix)}
+    if mode in FALLBACK_DSMC_MODES:   # the MPC laws' last fallback: a saturated DSMC with these gains
+        gains['fallback_dsmc'] = gain_set(RESCUE_GAIN_SET, 'dsmc')
+    return gains
+
+
+#: the gain set whose saturated DSMC is the controller node's rescue and the MPC laws' last fallback
+RESCUE_GAIN_SET = 'tuned'
+
+
+def rescue_dsmc_gains() -> dict:
+    """The rescue controller's gains: the tuned DSMC, saturated to eq. 28."""
+    return {**gain_set(RESCUE_GAIN_SET, 'dsmc'), 'saturate': True}

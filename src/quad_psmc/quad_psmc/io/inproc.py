@@ -8,12 +8,12 @@ from quad_psmc.controllers import make_controller
 from quad_psmc.core.model import QuadParams
 from quad_psmc.core.simulation import SimResult, run_scenario_in_process
 from quad_psmc.core.step import DomainLimits
-from quad_psmc.io.config import gain_set, quad_params
+from quad_psmc.io.config import gain_set, quad_params, rescue_dsmc_gains
 
 
 def rescue_controller(params: QuadParams, dt: float):
     """The controller node's rescue law: DSMC with the tuned gains, saturated to eq. 28."""
-    return make_controller('dsmc', params, dt, {**gain_set('tuned', 'dsmc'), 'saturate': True})
+    return make_controller('dsmc', params, dt, rescue_dsmc_gains())
 
 
 def build_controller(mode: str, gain_set_name: str, params: QuadParams, dt: float, overrides: dict | None = None):

@@ -23,7 +23,7 @@ from std_msgs.msg import Float64MultiArray
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
-from quad_psmc.io.config import ConfigError, GAIN_SETS, gain_set
+from quad_psmc.io.config import ConfigError, GAIN_SETS, gain_set, rescue_dsmc_gains
 from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class
 from quad_psmc.core.step import ControlStep, DomainLimits
 
@@ -55,12 +55,14 @@ class ControllerNode(Node):
         self.params = ri.declare_model_parameters(self)
         self.dt = float(self.get_parameter('dt').value)
         gs = self.get_parameter('gain_set').value
-        self.gain_keys = {}
+        self.gain_keys, self.fixed_gains = {}, {}
         for mode in MODES:
             gains = gain_set(gs, mode)
-            self.gain_keys[mode] = list(gains)
-            for key, value in gains.items():
-                self.declare_parameter(f'{mode}.{key}', value, d(f'{mode} gain {key} (gain set {gs})'))
+            # a mapping (the MPC's fallback DSMC gains) is no ROS parameter: it is passed as it is
+            self.fixed_gains[mode] = {k: v for k, v in gains.items() if isinstance(v, dict)}
+            self.gain_keys[mode] = [k for k in gains if k not in self.fixed_gains[mode]]
+            for key in self.gain_keys[mode]:
+                self.declare_parameter(f'{mode}.{key}', gains[key], d(f'{mode} gain {key} (gain set {gs})'))
         mode = self.get_parameter('mode').value
         check_mode(mode)
         self.controllers = {}
@@ -81,7 +83,7 @@ class ControllerNode(Node):
         self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS, raw=True)
         limits = DomainLimits(float(self.get_parameter('rescue.max_tilt').value),
                               float(self.get_parameter('rescue.max_rate').value))
-        rescue = controller_class('dsmc')(self.params, self.dt, dict(gain_set('tuned', 'dsmc'), saturate=True))
+        rescue = controller_class('dsmc')(self.params, self.dt, rescue_dsmc_gains())
         self.step = ControlStep(self.ctrl, self.params.hover_thrust, self.dt, rescue, limits)
         self.done = False
         self.ready = ri.ReadyWhenMatched(self, 'controller', self.subs, lambda: {'mode': self.mode})
@@ -89,6 +91,7 @@ class ControllerNode(Node):
     # -- controllers --------------------------------------------------------------------------------
     def _gains(self, mode, overrides=None):
         g = {k: self.get_parameter(f'{mode}.{k}').value for k in self.gain_keys[mode]}
+        g.update(self.fixed_gains[mode])
         g.update(overrides or {})
         return g
 

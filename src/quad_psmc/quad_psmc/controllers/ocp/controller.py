@@ -49,6 +49,7 @@ class PredictiveController(Controller):
     """
 
     name = 'predictive'
+    needs_domain = True   # never handed a tumbling vehicle (core/step.py's rescue flies it)
     _specific_keys: tuple = ()
     _default_integrator = 'rk4'
 

@@ -26,7 +26,10 @@ class FallbackChain:
 
     def __init__(self, params: QuadParams, dt: float, h: float, N: int, dsmc_gains: dict | None):
         self.dt, self.h, self.N = dt, h, N
-        self.dsmc = DSMC(params, dt, dict(dsmc_gains or {}, saturate=True))
+        if dsmc_gains is None:
+            raise ValueError("gain 'fallback_dsmc' missing: the DSMC gains of the last fallback "
+                             "(io.config.gain_set adds the rescue set's)")
+        self.dsmc = DSMC(params, dt, dict(dsmc_gains, saturate=True))
         self.dsmc_active = False
 
     def reset(self) -> None:
