@@ -34,40 +34,8 @@ PROCESS_START = time.time()
 class PlantNode(Node):
     def __init__(self):
         super().__init__('plant')
-        d = ri.describe
         self.params: QuadParams = ri.declare_model_parameters(self)
-        self.declare_parameter('duration', 10.0, d('simulated seconds to run (0 = until stopped)', 0.0, 86400.0))
-        self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
-        self.declare_parameter('substeps', 5, d('RK4 substeps per control period', 1, 1000, integer=True,
-                                                  read_only=True))
-        self.declare_parameter('initial_state', [0.0] * 12,
-                               d('initial paper state [x,xd,y,yd,z,zd,phi,phid,theta,thetad,psi,psid]',
-                                 read_only=True))
-        self.declare_parameter('realtime', False, d('run on a wall-clock timer instead of lockstep', read_only=True))
-        self.declare_parameter('wait_for', ['controller', 'trajectory'],
-                               d(f'roles that must be ready before step 0, of {list(ROLES)}', read_only=True))
-        self.declare_parameter('start_timeout', 120.0, d('max seconds to wait for the graph', 1.0, 3600.0))
-        self.declare_parameter('step_timeout', 5.0, d('lockstep: max seconds to wait for a step input', 0.1, 3600.0))
-        self.declare_parameter('heartbeat_file', '', d('file written every 0.2 s (wall) while the plant runs: '
-                                                       '"unix_time step dt duration" (step -1: not started); '
-                                                       'the run script\'s watchdog and progress line read it',
-                                                       read_only=True))
-        self.declare_parameter('recorder_window', 50, d('steps the plant may run ahead of the recorder', 1, 400,
-                                                        integer=True))
-        self.declare_parameter('wind_coupling.force_gain', list(DEFAULT_FORCE_GAIN),
-                               d('gust force per m/s of gust velocity (N s/m), world x y z'))
-        self.declare_parameter('wind_coupling.torque_gain', list(DEFAULT_TORQUE_GAIN),
-                               d('gust torque per rad/s of gust rate (N m s), body x y z'))
-        self.declare_parameter('uncertainty.mass_window', [0.0, 0.0], d('[t0, t1] of the mass/inertia variation'))
-        self.declare_parameter('uncertainty.amplitude', 0.4, d('sinusoid amplitude of the variation', 0.0, 0.99))
-        self.declare_parameter('uncertainty.frequency', 0.5, d('sinusoid frequency (rad/s)', 0.0, 100.0))
-        self.declare_parameter('uncertainty.du_window', [0.0, 0.0], d('[t0, t1] of the input disturbance'))
-        self.declare_parameter('uncertainty.du', [0.0, 0.0, 0.0, 0.0], d('additive input disturbance [T, tx, ty, tz]'))
-        self.declare_parameter('uncertainty.du_after_mixer', False,
-                               d('add du to the rotors\' wrench instead of to the command (see docs)'))
-        self.declare_parameter('uncertainty.seed', 0, d('seed for gamma', 0, 2**31 - 1, integer=True))
-        self.declare_parameter('uncertainty.gamma', float('nan'),
-                               d('mass offset gamma; NaN: drawn from U(-0.125, 0.125) with the seed'))
+        self._declare_parameters()
         self.add_on_set_parameters_callback(self._on_set)
 
         param = self.get_parameter
@@ -119,6 +87,43 @@ class PlantNode(Node):
         self.applied = None
 
     # -- callbacks --------------------------------------------------------------------------------
+
+    def _declare_parameters(self):
+        """Every run parameter, with its description and range (Table 1 is declared apart)."""
+        d = ri.describe
+        self.declare_parameter('duration', 10.0, d('simulated seconds to run (0 = until stopped)', 0.0, 86400.0))
+        self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
+        self.declare_parameter('substeps', 5, d('RK4 substeps per control period', 1, 1000, integer=True,
+                                                  read_only=True))
+        self.declare_parameter('initial_state', [0.0] * 12,
+                               d('initial paper state [x,xd,y,yd,z,zd,phi,phid,theta,thetad,psi,psid]',
+                                 read_only=True))
+        self.declare_parameter('realtime', False, d('run on a wall-clock timer instead of lockstep', read_only=True))
+        self.declare_parameter('wait_for', ['controller', 'trajectory'],
+                               d(f'roles that must be ready before step 0, of {list(ROLES)}', read_only=True))
+        self.declare_parameter('start_timeout', 120.0, d('max seconds to wait for the graph', 1.0, 3600.0))
+        self.declare_parameter('step_timeout', 5.0, d('lockstep: max seconds to wait for a step input', 0.1, 3600.0))
+        self.declare_parameter('heartbeat_file', '', d('file written every 0.2 s (wall) while the plant runs: '
+                                                       '"unix_time step dt duration state" (step -1: not started); '
+                                                       'the run script\'s watchdog and progress line read it',
+                                                       read_only=True))
+        self.declare_parameter('recorder_window', 50, d('steps the plant may run ahead of the recorder', 1, 400,
+                                                        integer=True))
+        self.declare_parameter('wind_coupling.force_gain', list(DEFAULT_FORCE_GAIN),
+                               d('gust force per m/s of gust velocity (N s/m), world x y z'))
+        self.declare_parameter('wind_coupling.torque_gain', list(DEFAULT_TORQUE_GAIN),
+                               d('gust torque per rad/s of gust rate (N m s), body x y z'))
+        self.declare_parameter('uncertainty.mass_window', [0.0, 0.0], d('[t0, t1] of the mass/inertia variation'))
+        self.declare_parameter('uncertainty.amplitude', 0.4, d('sinusoid amplitude of the variation', 0.0, 0.99))
+        self.declare_parameter('uncertainty.frequency', 0.5, d('sinusoid frequency (rad/s)', 0.0, 100.0))
+        self.declare_parameter('uncertainty.du_window', [0.0, 0.0], d('[t0, t1] of the input disturbance'))
+        self.declare_parameter('uncertainty.du', [0.0, 0.0, 0.0, 0.0], d('additive input disturbance [T, tx, ty, tz]'))
+        self.declare_parameter('uncertainty.du_after_mixer', False,
+                               d('add du to the rotors\' wrench instead of to the command (see docs)'))
+        self.declare_parameter('uncertainty.seed', 0, d('seed for gamma', 0, 2**31 - 1, integer=True))
+        self.declare_parameter('uncertainty.gamma', float('nan'),
+                               d('mass offset gamma; NaN: drawn from U(-0.125, 0.125) with the seed'))
+
     def _on_set(self, params):
         for p in params:
             if p.name.startswith(('wind_coupling.', 'uncertainty.')):
