@@ -148,12 +148,16 @@ def timing(args, p) -> None:
 # ---------------------------------------------------------------------------------------------------
 # accuracy of the real-time iteration
 # ---------------------------------------------------------------------------------------------------
-def accuracy_runs(ctrl, p, duration: float):
-    """(label, SimResult) for the five trajectories from rest and the cases 1-3."""
+def accuracy_runs(ctrl, p, duration: float, only=None):
+    """(label, SimResult) for the five trajectories from rest and the cases 1-3 (or those in ``only``)."""
     for kind in TRAJECTORIES:
+        if only and kind not in only:
+            continue
         ctrl.reset()
         yield kind, run_closed_loop(ctrl, make_trajectory(kind), duration, p, rescue=rescue(p))
     for name in CASES:
+        if only and name not in only:
+            continue
         ctrl.reset()
         yield name, run_scenario_in_process(load_scenario(name), ctrl, p, rescue=rescue(p))
 
@@ -167,7 +171,9 @@ def accuracy(args, p) -> int:
     for mode in args.modes.split(','):
         conv = controller(p, args.gain_set, mode, solver='fatrop')
         rti = controller(p, args.gain_set, mode, solver='rti')
-        for (label, a), (_, b) in zip(accuracy_runs(conv, p, args.duration), accuracy_runs(rti, p, args.duration)):
+        only = args.only.split(',') if args.only else None
+        for (label, a), (_, b) in zip(accuracy_runs(conv, p, args.duration, only),
+                                      accuracy_runs(rti, p, args.duration, only)):
             ok = compare(mode, label, a, b, conv.fallbacks_total, rti.fallbacks_total)
             if a.rescues or b.rescues:
                 # the vehicle tumbled (the rescue flew): the verdict is on the flight before that
@@ -317,6 +323,7 @@ def main(argv=None) -> int:
     what.add_argument('--accuracy', action='store_true', help='RTI against the converged solver (PRMSE)')
     what.add_argument('--profile', action='store_true', help="where compute()'s time goes outside the solver")
     what.add_argument('--table', action='store_true', help='PRMSE table of the gain set (docs/mpc.md)')
+    ap.add_argument('--only', help='--accuracy: only these runs (comma-separated trajectory or case names)')
     ap.add_argument('--out', help='also write the output (markdown, with the command and the load) here')
     what.add_argument('--candidates', action='store_true',
                       help='QP solvers (and one-iteration FATROP) for the real-time iteration: time and accuracy')
