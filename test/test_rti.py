@@ -8,14 +8,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quad_psmc.config import gain_set
+from quad_psmc.io.config import gain_set
 from quad_psmc.controllers.nmpc import NMPC
 from quad_psmc.controllers.ocp import ShootingOCP, shift_map
 from quad_psmc.controllers.psmc import PSMC
-from quad_psmc.model import QuadParams
-from quad_psmc.scenario import load_scenario
-from quad_psmc.simulation import run_scenario_in_process
-from quad_psmc.trajectories import make_trajectory
+from quad_psmc.core.model import QuadParams
+from quad_psmc.io.scenario import load_scenario
+from quad_psmc.core.simulation import run_scenario_in_process
+from quad_psmc.core.trajectories import make_trajectory
 
 P = QuadParams()
 CLASSES = {'nmpc': NMPC, 'psmc': PSMC}

@@ -13,7 +13,7 @@
 See docs/mpc.md.
 """
 from quad_psmc.controllers.ocp.cache import CFLAGS, cache_dir
-from quad_psmc.controllers.ocp.controller import PredictiveController, shift_map
+from quad_psmc.controllers.ocp.controller import PredictiveController
 from quad_psmc.controllers.ocp.dynamics import INTEGRATORS, NU, NX, discrete_step, model_sx, numpy_step
 from quad_psmc.controllers.ocp.fallback import FallbackChain, shifted_input
 from quad_psmc.controllers.ocp.flatness import (canonical_euler, flatness_attitude, flatness_attitude_sx,
@@ -21,7 +21,7 @@ from quad_psmc.controllers.ocp.flatness import (canonical_euler, flatness_attitu
 from quad_psmc.controllers.ocp.gains import (ATT_RATE_REFS, ATT_REFS, COMMON_GAIN_KEYS, NLP_SOLVERS, RTI_QP_SOLVERS,
                                              SOLVERS, CommonGains, RTIOptions, gain_bool, gain_choice, gain_dict,
                                              gain_float, gain_int, gain_vector)
-from quad_psmc.controllers.ocp.nlp import OCPCosts, ShootingOCP
+from quad_psmc.controllers.ocp.nlp import OCPCosts, ShootingOCP, shift_map
 from quad_psmc.controllers.ocp.nlpsolver import NLPSolver
 from quad_psmc.controllers.ocp.rti import RTISolver
 

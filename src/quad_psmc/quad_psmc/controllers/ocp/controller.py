@@ -16,26 +16,10 @@ from quad_psmc.controllers.ocp.buffers import BoundFunction
 from quad_psmc.controllers.ocp.dynamics import NU, NX
 from quad_psmc.controllers.ocp.fallback import FallbackChain
 from quad_psmc.controllers.ocp.gains import check_keys, parse_common
-from quad_psmc.controllers.ocp.nlp import OCPCosts, ShootingOCP
+from quad_psmc.controllers.ocp.nlp import OCPCosts, ShootingOCP, shift_map
 from quad_psmc.controllers.ocp.nlpsolver import NLPSolver
 from quad_psmc.controllers.ocp.flatness import PreviewSX, canonical_euler, horizon_reference_sx
 from quad_psmc.controllers.ocp.rti import RTISolver
-
-
-def shift_map(ocp: ShootingOCP, shift: float):
-    """Gather indices and weights that move a solution ``shift`` stages on: ``w[ia] (1 - a) + w[ib] a``.
-
-    States are interpolated linearly, inputs piecewise constant, the tail held, slacks kept.
-    """
-    N = ocp.N
-    t = np.minimum(np.arange(N + 1) + shift, N)
-    i0 = np.minimum(np.floor(t + 1e-9).astype(int), N)
-    a = t - i0
-    ia, ib, aw = np.arange(ocp.nv), np.arange(ocp.nv), np.zeros(ocp.nv)
-    ia[ocp.xi], ib[ocp.xi], aw[ocp.xi] = ocp.xi[i0], ocp.xi[np.minimum(i0 + 1, N)], a[:, None]
-    iu = ocp.ui[np.minimum(i0[:N], N - 1)]
-    ia[ocp.ui], ib[ocp.ui] = iu, iu
-    return ia, ib, aw
 
 
 class PredictiveController(Controller):
@@ -231,6 +215,9 @@ class PredictiveController(Controller):
             return ocp.pack(np.tile(x0, (self.N + 1, 1)), np.clip(u_ref, self._u_min, self._u_max)), None, None
         w, lam_x, lam_g, k_prev = self._warm
         delta = self._k - k_prev
+        shifted = getattr(self.ocp, 'shifted_guess', None)     # RTI: the shift on its own matrices
+        if shifted is not None:
+            return shifted(delta * self.dt / self.h), None, None
         m = self._shift_maps.get(delta)
         if m is None:
             m = self._shift_maps[delta] = shift_map(ocp, delta * self.dt / self.h)

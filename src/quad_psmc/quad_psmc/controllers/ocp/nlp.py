@@ -147,3 +147,19 @@ class ShootingOCP:
         """Shooting gaps ``x_{k+1} - F(x_k, u_k)`` evaluated independently in numpy, (N, 12)."""
         return np.stack([X[k + 1] - numpy_step(X[k], U[k], self.p, self.h, self.integrator)
                          for k in range(self.N)])
+
+
+def shift_map(ocp: ShootingOCP, shift: float):
+    """Gather indices and weights that move a solution ``shift`` stages on: ``w[ia] (1 - a) + w[ib] a``.
+
+    States are interpolated linearly, inputs piecewise constant, the tail held, slacks kept.
+    """
+    N = ocp.N
+    t = np.minimum(np.arange(N + 1) + shift, N)
+    i0 = np.minimum(np.floor(t + 1e-9).astype(int), N)
+    a = t - i0
+    ia, ib, aw = np.arange(ocp.nv), np.arange(ocp.nv), np.zeros(ocp.nv)
+    ia[ocp.xi], ib[ocp.xi], aw[ocp.xi] = ocp.xi[i0], ocp.xi[np.minimum(i0 + 1, N)], a[:, None]
+    iu = ocp.ui[np.minimum(i0[:N], N - 1)]
+    ia[ocp.ui], ib[ocp.ui] = iu, iu
+    return ia, ib, aw

@@ -17,22 +17,28 @@ import time
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from quad_psmc.controllers.ocp.cache import compile_and_load
 from quad_psmc.controllers.ocp.dynamics import NU, NX
 from quad_psmc.controllers.ocp.gains import RTI_QP_SOLVERS, RTIOptions
-from quad_psmc.controllers.ocp.nlp import ShootingOCP
+from quad_psmc.controllers.ocp.nlp import ShootingOCP, shift_map
 
 _NONE = ca.DM()
 
 def qp_data_function(ocp: ShootingOCP) -> ca.Function:
-    """``(w, P) -> (H, grad J, A, lba, uba, lbx, ubx, J)``: the QP of one SQP step at ``w``."""
+    """``(w, P) -> (H, grad J, A, lba, uba, lbx, ubx, J, w_lin)``: the QP of one SQP step at
+    ``w_lin``, which is ``w`` with its ``x_0`` (first in ``w``) replaced by the measured state
+    ``P[:12]`` (so the step's ``x_0`` part is zero)."""
     w, J, g, P = ocp.w, ocp.J, ocp.g, ocp.P
     H = ca.hessian(J, w)[0]
-    lbx = ca.vertcat(P[:NX] - w[:NX], ca.DM(ocp.lbx[NX:]) - w[NX:])   # x_0 (first in w) fixed
+    lbx = ca.vertcat(P[:NX] - w[:NX], ca.DM(ocp.lbx[NX:]) - w[NX:])
     ubx = ca.vertcat(P[:NX] - w[:NX], ca.DM(ocp.ubx[NX:]) - w[NX:])
     lba, uba = ca.DM(ocp.lbg) - g, ca.DM(ocp.ubg) - g
-    return ca.Function(f'{ocp.name}_qp', [w, P], [H, ca.gradient(J, w), ca.jacobian(g, w), lba, uba, lbx, ubx, J])
+    at_w = ca.Function('at_w', [w, P], [H, ca.gradient(J, w), ca.jacobian(g, w), lba, uba, lbx, ubx, J])
+    w_in = ca.SX.sym('w', ocp.nv)
+    w_lin = ca.vertcat(P[:NX], w_in[NX:])
+    return ca.Function(f'{ocp.name}_qp', [w_in, P], [*at_w(w_lin, P), w_lin])
 
 
 def hpipm_structure(ocp: ShootingOCP) -> dict:
@@ -74,6 +80,7 @@ class RTISolver:
         if ocp.layout != 'qp':
             raise ValueError("the real-time iteration needs the 'qp' layout")
         self.ocp, self.options = ocp, options
+        self._last, self._shift = None, {}        # last solution (CasADi), shift matrices by shift
         self.compiled, self.cache_hit, self.library = False, False, None
         t0 = time.perf_counter()
         qpdata = qp_data_function(ocp)
@@ -97,11 +104,11 @@ class RTISolver:
     def iterate(self, P: ca.DM, w: ca.DM):
         """One SQP step at ``w``: (new w, step d, QP ok, QP iterations, cost at ``w``); DMs in and out
         (no numpy conversion inside the iteration loop). A failed QP's step is not taken."""
-        H, g, A, lba, uba, lbx, ubx, J = self.qpdata.call([w, P])
+        H, g, A, lba, uba, lbx, ubx, J, w_lin = self.qpdata.call([w, P])
         res = self.qp.call([H, g, A, lba, uba, lbx, ubx, _NONE, _NONE, _NONE, _NONE, _NONE])
         stats = self.qp.stats()
         ok = bool(stats.get('success', False))
-        return (w + res[0] if ok else w), res[0], ok, int(stats.get('iter_count', 0)), float(J)
+        return (w_lin + res[0] if ok else w_lin), res[0], ok, int(stats.get('iter_count', 0)), float(J)
 
     def solve(self, pvec, w0, lam_x0=None, lam_g0=None, cold: bool = False) -> dict:
         """``options.iterations`` SQP steps (``cold_iterations`` at most when ``cold``; more while
@@ -111,7 +118,7 @@ class RTISolver:
         opt = self.options
         budget = opt.cold_iterations if cold else opt.iterations
         t0 = time.perf_counter()
-        P, w = ca.DM(pvec), ca.DM(w0)
+        P, w = ca.DM(pvec), (w0 if isinstance(w0, ca.DM) else ca.DM(w0))
         it, qp_it, step = 0, 0, None
         while True:
             w, d, ok, n_qp, f = self.iterate(P, w)
@@ -123,8 +130,26 @@ class RTISolver:
             if step <= opt.tol:
                 break
         status = 'Solve_Succeeded' if ok else f'{opt.qp}_failed'
-        return {'x': w.full().ravel(), 'f': f, 'ok': ok, 'status': status, 'iterations': it,
-                'qp_iterations': qp_it, 'step': step, 'time_s': time.perf_counter() - t0}
+        self._last = w
+        return {'x': np.fromiter(w.nonzeros(), float, self.ocp.nv), 'f': f, 'ok': ok, 'status': status,
+                'iterations': it, 'qp_iterations': qp_it, 'step': step, 'time_s': time.perf_counter() - t0}
+
+    def shifted_guess(self, shift: float) -> ca.DM:
+        """The last solution moved ``shift`` stages on (``nlp.shift_map``) as a CasADi matrix: the
+        warm start without a numpy round trip. Its ``x_0`` is replaced by the measurement in the QP."""
+        key = round(shift, 9)
+        M = self._shift.get(key)
+        if M is None:
+            ia, ib, aw = shift_map(self.ocp, shift)
+            rows = np.arange(self.ocp.nv)
+            two = (aw != 0) & (ib != ia)
+            r = np.concatenate([rows, rows[two]])
+            c = np.concatenate([ia, ib[two]])
+            v = np.concatenate([1 - aw, aw[two]])
+            M = ca.DM.triplet(r.tolist(), c.tolist(), v.tolist(), self.ocp.nv, self.ocp.nv)
+            w = ca.SX.sym('w', self.ocp.nv)
+            M = self._shift[key] = ca.Function('shift', [w], [ca.mtimes(M, w)])   # faster than DM mtimes
+        return M.call([self._last])[0]
 
     def _time_for_another(self, t0: float, it: int, cold: bool) -> bool:
         opt = self.options
