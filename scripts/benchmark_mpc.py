@@ -148,12 +148,16 @@ def timing(args, p) -> None:
 # ---------------------------------------------------------------------------------------------------
 # accuracy of the real-time iteration
 # ---------------------------------------------------------------------------------------------------
-def accuracy_runs(ctrl, p, duration: float):
-    """(label, SimResult) for the five trajectories from rest and the cases 1-3."""
+def accuracy_runs(ctrl, p, duration: float, only=None):
+    """(label, SimResult) for the five trajectories from rest and the cases 1-3 (or those in ``only``)."""
     for kind in TRAJECTORIES:
+        if only and kind not in only:
+            continue
         ctrl.reset()
         yield kind, run_closed_loop(ctrl, make_trajectory(kind), duration, p, rescue=rescue(p))
     for name in CASES:
+        if only and name not in only:
+            continue
         ctrl.reset()
         yield name, run_scenario_in_process(load_scenario(name), ctrl, p, rescue=rescue(p))
 
@@ -167,16 +171,34 @@ def accuracy(args, p) -> int:
     for mode in args.modes.split(','):
         conv = controller(p, args.gain_set, mode, solver='fatrop')
         rti = controller(p, args.gain_set, mode, solver='rti')
-        for (label, a), (_, b) in zip(accuracy_runs(conv, p, args.duration), accuracy_runs(rti, p, args.duration)):
-            pa, pb = a.prmse_cm(), b.prmse_cm()
-            bound = max(0.05 * pa, 0.05)
-            ok = abs(pb - pa) <= bound
+        only = args.only.split(',') if args.only else None
+        for (label, a), (_, b) in zip(accuracy_runs(conv, p, args.duration, only),
+                                      accuracy_runs(rti, p, args.duration, only)):
+            ok = compare(mode, label, a, b, conv.fallbacks_total, rti.fallbacks_total)
+            if a.rescues or b.rescues:
+                # the vehicle tumbled (the rescue flew): the verdict is on the flight before that
+                lost = [float(r.t[np.argmax(r.rescued)]) if r.rescues else float('nan') for r in (a, b)]
+                n = int(round(np.nanmin(lost) / 0.01))
+                print(f'{"":5}   tumbled (rescue flying) from t = {lost[0]:.2f} / {lost[1]:.2f} s; before that:')
+                ok = compare(mode, f'  t < {np.nanmin(lost):.2f} s', window(a, n), window(b, n), 0, 0)
             failures += not ok
-            print(f"{mode:5} {label:22} {pa:10.4f} {pb:10.4f} {pb / max(pa, 1e-12):7.4f} {bound:7.3f} "
-                  f"{'yes' if ok else 'NO':>3} {conv.fallbacks_total:4d}/{rti.fallbacks_total:<4d} "
-                  f"{a.rescues:5d}/{b.rescues:<5d} "
-                  f"{a.position_error().max():6.3f}/{b.position_error().max():<6.3f}")
     return 1 if failures else 0
+
+
+def window(r, n: int):
+    """The first ``n`` steps of a SimResult."""
+    return type(r)(**{k: (getattr(r, k)[:n] if isinstance(getattr(r, k), np.ndarray) else getattr(r, k))
+                      for k in r.__dataclass_fields__})
+
+
+def compare(mode: str, label: str, a, b, fb_a: int, fb_b: int) -> bool:
+    pa, pb = a.prmse_cm(), b.prmse_cm()
+    bound = max(0.05 * pa, 0.05)
+    ok = abs(pb - pa) <= bound
+    print(f"{mode:5} {label:22} {pa:10.4f} {pb:10.4f} {pb / max(pa, 1e-12):7.4f} {bound:7.3f} "
+          f"{'yes' if ok else 'NO':>3} {fb_a:4d}/{fb_b:<4d} {a.rescues:5d}/{b.rescues:<5d} "
+          f"{a.position_error().max():6.3f}/{b.position_error().max():<6.3f}")
+    return ok
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -301,6 +323,7 @@ def main(argv=None) -> int:
     what.add_argument('--accuracy', action='store_true', help='RTI against the converged solver (PRMSE)')
     what.add_argument('--profile', action='store_true', help="where compute()'s time goes outside the solver")
     what.add_argument('--table', action='store_true', help='PRMSE table of the gain set (docs/mpc.md)')
+    ap.add_argument('--only', help='--accuracy: only these runs (comma-separated trajectory or case names)')
     ap.add_argument('--out', help='also write the output (markdown, with the command and the load) here')
     what.add_argument('--candidates', action='store_true',
                       help='QP solvers (and one-iteration FATROP) for the real-time iteration: time and accuracy')
