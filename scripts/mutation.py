@@ -171,14 +171,56 @@ def run_mutmut(modules: list[Module], jobs: int) -> int:
         return subprocess.run(cmd, cwd=WORK, env=env, stdout=fh, stderr=subprocess.STDOUT).returncode
 
 
+AUTO_BEGIN, AUTO_END = '<!-- equivalents:rules begin -->', '<!-- equivalents:rules end -->'
+#: equivalence rules: (name, one-line reason, test on the mutant's (removed, added) source lines)
+_DTYPE = re.compile(r',\s*(dtype\s*=\s*)?(float|None)?\s*\)')
+
+
+def _dtype_only(removed: str, added: str) -> bool:
+    """The mutant only drops ``float`` (``dtype=float``) from np.asarray/np.array, or makes it None."""
+    return ('np.asarray(' in removed or 'np.array(' in removed) and removed != added and \
+        _DTYPE.sub(')', removed) == _DTYPE.sub(')', added)
+
+
+RULES = [('dtype', 'the dtype=float conversion of numeric input: without it an int input is promoted by the '
+          'float arithmetic that follows and a float input is unchanged, so every value is the same',
+          _dtype_only)]
+
+
 def equivalents() -> dict[str, str]:
+    """``| `module.name__mutmut_N` | ... | reason |`` rows of docs/testing.md: name -> reason."""
     out = {}
     if DOC.is_file():
         for line in DOC.read_text().splitlines():
-            m = re.match(r'\|\s*`([\w.\u01c1]+__mutmut_\d+)`\s*\|\s*(.+?)\s*\|\s*$', line)
+            m = re.match(r'\|\s*`([\w.\u01c1]+__mutmut_\d+)`\s*\|', line)
             if m:
-                out[m.group(1)] = m.group(2)
+                out[m.group(1)] = line.rstrip().rstrip('|').rsplit('|', 1)[-1].strip()
     return out
+
+
+def mutant_diff(key: str) -> tuple[str, str]:
+    """(removed, added) source of a mutant, each joined to one line."""
+    out = subprocess.run([sys.executable, '-m', 'mutmut', 'show', key], cwd=WORK, capture_output=True,
+                         text=True).stdout
+    lines = [ln for ln in out.splitlines() if not ln.startswith(('+++', '---'))]
+    removed = ' '.join(ln[1:].strip() for ln in lines if ln.startswith('-'))
+    added = ' '.join(ln[1:].strip() for ln in lines if ln.startswith('+'))
+    return removed, added
+
+
+def write_rule_equivalents(rows: list[tuple[str, str, str, str]]) -> None:
+    """Rewrite the generated part of docs/testing.md: (mutant, removed, added, rule) rows."""
+    text = DOC.read_text()
+    if AUTO_BEGIN not in text or AUTO_END not in text:
+        sys.exit(f'mutation: {DOC.relative_to(ROOT)} has no {AUTO_BEGIN} ... {AUTO_END} section')
+    reasons = {name: reason for name, reason, _ in RULES}
+    table = ['| mutant | change | reason |', '| --- | --- | --- |']
+    for name, removed, added, rule in sorted(rows):
+        change = f'`{removed}` -> `{added}`'.replace('|', '\\|')
+        table.append(f'| `{name}` | {change} | {rule}: {reasons[rule]} |')
+    head, rest = text.split(AUTO_BEGIN, 1)
+    _, tail = rest.split(AUTO_END, 1)
+    DOC.write_text(head + AUTO_BEGIN + '\n' + '\n'.join(table) + '\n' + AUTO_END + tail)
 
 
 def results(modules: list[Module]) -> dict:
@@ -192,9 +234,9 @@ def results(modules: list[Module]) -> dict:
     return out
 
 
-def report(modules: list[Module], res: dict, show: bool) -> int:
+def report(modules: list[Module], res: dict, show: bool, write: bool) -> int:
     eq = equivalents()
-    rows, survivors, stale, unchecked = [], [], [], []
+    rows, survivors, stale, unchecked, by_rule = [], [], [], [], []
     tot = {'n': 0, 'killed': 0, 'survived': 0, 'equivalent': 0}
     slowest = (0.0, '')
     for m in modules:
@@ -204,29 +246,38 @@ def report(modules: list[Module], res: dict, show: bool) -> int:
             short = m.short_key(key)
             n += 1
             dead = code in KILLED or code in TIMEOUT or code in CRASHED
-            if code is None:
-                unchecked.append(short)
-            elif short in eq:
-                if dead:
-                    stale.append(short)
-                    killed += 1
-                else:
-                    equiv += 1
-            elif dead:
-                killed += 1
-            else:
-                survived += 1
-                survivors.append((short, key, 'no tests' if code in NO_TESTS else f'exit {code}'))
             d = durations.get(key, 0.0) or 0.0
             if d > slowest[0]:
                 slowest = (d, short)
+            if code is None:
+                unchecked.append(short)
+                continue
+            if dead:
+                killed += 1
+                if short in eq:
+                    stale.append(short)
+                continue
+            removed, added = mutant_diff(key)
+            rule = next((name for name, _, test in RULES if test(removed, added)), None)
+            if rule is not None:
+                by_rule.append((short, removed, added, rule))
+            if short in eq or (write and rule is not None):
+                equiv += 1
+            else:
+                survived += 1
+                why = 'no tests' if code in NO_TESTS else f'exit {code}'
+                survivors.append((short, why + (f', matches rule {rule!r}: run with --write-equivalents'
+                                                if rule else ''), removed, added))
         denom = n - equiv
         rows.append((m.short, n, killed, survived, equiv, 100.0 * killed / denom if denom else float('nan')))
         for k, v in (('n', n), ('killed', killed), ('survived', survived), ('equivalent', equiv)):
             tot[k] += v
+    if write:
+        write_rule_equivalents(by_rule)
+        print(f'[mutation] wrote {len(by_rule)} rule-equivalent mutants to {DOC.relative_to(ROOT)}')
     print(f'\n{"module":<14}{"mutants":>8}{"killed":>8}{"survived":>9}{"equiv":>7}{"score":>8}')
-    for name, n, k, s, e, score in rows:
-        print(f'{name:<14}{n:>8}{k:>8}{s:>9}{e:>7}{score:>7.1f}%')
+    for name, n, k, sv, e, score in rows:
+        print(f'{name:<14}{n:>8}{k:>8}{sv:>9}{e:>7}{score:>7.1f}%')
     denom = tot['n'] - tot['equivalent']
     total = 100.0 * tot['killed'] / denom if denom else float('nan')
     print(f'{"total":<14}{tot["n"]:>8}{tot["killed"]:>8}{tot["survived"]:>9}{tot["equivalent"]:>7}{total:>7.1f}%')
@@ -239,13 +290,10 @@ def report(modules: list[Module], res: dict, show: bool) -> int:
               + ', '.join(stale))
     if survivors:
         print(f'[mutation] {len(survivors)} surviving mutants (kill them with a test or list them as equivalent):')
-        for short, key, why in survivors:
+        for short, why, removed, added in survivors:
             print(f'  {short}  ({why})')
             if show:
-                diff = subprocess.run([sys.executable, '-m', 'mutmut', 'show', key], cwd=WORK, capture_output=True,
-                                      text=True).stdout
-                print('    ' + '\n    '.join(line for line in diff.splitlines() if line.startswith(('+', '-'))
-                                           and not line.startswith(('+++', '---'))))
+                print(f'      - {removed}\n      + {added}')
     return 1 if survivors else 0
 
 
@@ -257,6 +305,8 @@ def main(argv=None) -> int:
     ap.add_argument('--keep', action='store_true', help='reuse .mutation/ (mutmut re-runs only what changed)')
     ap.add_argument('--show', action='store_true', help='print the diff of every surviving mutant')
     ap.add_argument('--report-only', action='store_true', help='no run: the report of the last run')
+    ap.add_argument('--write-equivalents', action='store_true',
+                    help='list the surviving mutants that match an equivalence rule in docs/testing.md')
     args = ap.parse_args(argv)
     modules = [Module(n) for n in (args.modules or DEFAULT)]
     t0 = time.monotonic()
@@ -268,7 +318,7 @@ def main(argv=None) -> int:
             print(f'[mutation] mutmut failed (exit {rc}); the end of its log:')
             print('  ' + '\n  '.join(tail))
             return 2
-    rc = report(modules, results(modules), args.show)
+    rc = report(modules, results(modules), args.show, args.write_equivalents)
     print(f'[mutation] {time.monotonic() - t0:.0f} s')
     return rc
 

@@ -412,6 +412,10 @@ def test_psmc_cost_of_the_plan(x0, penalty, band_active):
         assert slack > 1e-2 * terminal                 # the slack term matters here
         assert out.info['slack_max'] == pytest.approx(E.max(), abs=1e-12)
         assert out.info['band_active_total'] == 1
+        # x, z leave the band upwards, y downwards: each needs its slack, and the band is tight there
+        assert np.all(E[:3] > 1e-3) and np.sign(s[N, :3]) == pytest.approx([1, -1, 1])
+        assert np.abs(s[N, :3]) == pytest.approx(band[:3] + E[:3], abs=1e-6)
+        assert c.compute(x0, ref).info['band_active_total'] == 2      # counted per step
     else:
         assert out.info['slack_max'] < 1e-6
 
@@ -440,6 +444,39 @@ def test_psmc_without_band_and_with_the_psign_law():
     assert out.info['cost'] == pytest.approx(cost, rel=1e-8, abs=1e-9)
     assert np.abs(E).max() < 1e-6                      # no band: no slack needed
     assert out.info['terminal_band_active'] is False
+    band = h * mu / (1 - h * sig)
+    assert np.any(np.abs(s[N, :3]) > band[:3] + 1e-3)   # and the terminal surfaces do leave the band
+
+
+def test_psmc_info_without_a_solve():
+    c = PSMC(P, 0.01, dict(MPC_BASE, **PSMC_G))
+    c.force_failure(1)
+    out = c.compute(X0_SMALL, line_preview(15, 0.05))
+    assert out.info['fallback'] == 'dsmc'
+    assert out.info['terminal_band_active'] is False and math.isnan(out.info['slack_max'])
+    assert out.info['band_active_total'] == 0
+
+
+@pytest.mark.parametrize('cls,extra', [(NMPC, {'Q': NMPC_Q}), (PSMC, PSMC_G)])
+def test_solver_options_reach_the_ocp(cls, extra):
+    c = cls(P, 0.01, dict(MPC_BASE, **extra, solver='ipopt', tol=3e-8, max_iter=77, mu_init=0.02))
+    out = c.compute(X0_SMALL, line_preview(15, 0.05))
+    assert out.info['solver'] == 'ipopt' and out.info['fallback'] is None
+    ocp = c.ocp
+    assert (ocp.solver_name, ocp.tol, ocp.max_iter, ocp.mu_init) == ('ipopt', 3e-8, 77, 0.02)
+    assert not ocp.compiled and ocp.N == 15 and ocp.h == 0.05 and ocp.integrator == MPC_BASE['integrator']
+    assert ocp.name == f'{cls.name}_N15_h50ms_{MPC_BASE["integrator"]}'
+
+
+@pytest.mark.parametrize('cls,extra', [(NMPC, {'Q': NMPC_Q}), (PSMC, PSMC_G)])
+def test_compiled_solver_gives_the_same_plan(cls, extra):
+    """compile: true builds (or loads from $QUAD_PSMC_CACHE_DIR) the C code of the same NLP."""
+    ref = line_preview(15, 0.05)
+    fast = cls(P, 0.01, dict(MPC_BASE, **extra, compile=True))
+    a = fast.compute(X0_SMALL, ref)
+    assert fast.ocp.compiled
+    b = cls(P, 0.01, dict(MPC_BASE, **extra)).compute(X0_SMALL, ref)
+    assert a.u == pytest.approx(b.u, abs=1e-6) and a.info['cost'] == pytest.approx(b.info['cost'], rel=1e-6)
 
 
 def test_predicted_plans_follow_the_spec3_model():

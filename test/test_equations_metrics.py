@@ -3,6 +3,7 @@ and a late message: the expected numbers are computed here from the per-step val
 into the bag, pairing steps by their stamps, never with the code's own alignment.
 """
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ import pytest
 from bagtools import pose, status, vec3, wrench, write_bag
 from quad_psmc.io import topics as T
 from quad_psmc.analysis.analyze import analyze_bag
-from quad_psmc.io.bag_reader import align, read_run, status_series, status_strings
+from quad_psmc.io.bag_reader import align, quaternions_to_euler, read_run, status_series, status_strings
 from quad_psmc.analysis.metrics import (armse_deg, axis_max_errors_m, bound_violations, cee, cse, flatten,
                                max_position_error_m, prmse_cm, settle_time_s, timing, tracking_metrics,
                                wind_stats)
@@ -86,7 +87,19 @@ def test_wind_stats_and_timing_by_hand():
     assert tm['mean'] == pytest.approx(50.5) and tm['max'] == 100.0
     assert tm['p50'] == pytest.approx(50.5) and tm['p99'] == pytest.approx(99.01)   # linear interpolation
     assert timing(np.array([2.0, 4.0])) == pytest.approx({'mean': 3.0, 'p50': 3.0, 'p99': 3.98, 'max': 4.0})
+    assert set(timing(np.zeros(0))) == {'mean', 'p50', 'p99', 'max'}
     assert all(math.isnan(v) for v in timing(np.zeros(0)).values())
+
+
+def test_empty_inputs_give_nan_without_numpy_warnings():
+    empty3, empty4 = np.zeros((0, 3)), np.zeros((0, 4))
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')            # 'mean of empty slice' would be an error here
+        assert math.isnan(prmse_cm(empty3, empty3)) and math.isnan(armse_deg(empty3, empty3))
+        assert math.isnan(max_position_error_m(empty3, empty3))
+        assert cse(empty4) == [0.0] * 4 and cee(empty4) == [0.0] * 4
+        assert all(math.isnan(v) for v in timing(np.zeros(0)).values())
+        assert settle_time_s(np.zeros(0), empty3, empty3) is None
 
 
 def test_bound_violations_by_hand():
@@ -100,6 +113,14 @@ def test_bound_violations_by_hand():
     assert v['share'] == pytest.approx([0.5, 0.25, 0.25, 0.25])
     assert v['worst_excess'] == pytest.approx([1.0, 0.2, 0.1, 0.01])
     assert v['any_steps'] == 3
+    assert all(type(c) is int for c in v['count']) and type(v['any_steps']) is int
+    one = bound_violations(np.array([[hi[0] + 1.0, 0.0, 0.0, 0.0]]), P)
+    assert one['count'] == [1, 0, 0, 0] and one['share'] == pytest.approx([1.0, 0, 0, 0])
+    # exactly at the tolerance is not a violation: excess 2 = tol 0.5 x max(1, |4|) (binary-exact numbers)
+    q = QuadParams(b=1 / 1024, l=0.25, w_max=32.0)
+    assert q.u_max[0] == 4.0
+    assert bound_violations(np.array([[6.0, 0, 0, 0]]), q, tol=0.5)['count'][0] == 0
+    assert bound_violations(np.array([[6.5, 0, 0, 0]]), q, tol=0.5)['count'][0] == 1
     ok = bound_violations(np.array([[1.0, 0, 0, 0]]), P)
     assert ok == {'count': [0, 0, 0, 0], 'share': [0.0] * 4, 'worst_excess': [0.0] * 4, 'any_steps': 0}
     # the tolerance is relative to max(1, |bound|): 1e-9 N over 9.36 N is within it, 1e-7 N is not
@@ -134,6 +155,16 @@ def test_flatten_names_the_elements():
                     'phases.wind.cee.T': 5, 'phases.wind.cee.tau_x': 6, 'phases.wind.cee.tau_y': 7,
                     'phases.wind.cee.tau_z': 8, 'skipped': 'a: why; b: because', 'other.0': 9, 'other.1': 10,
                     'mode': 'dsmc'}
+    # more elements than names: the extra ones are numbered
+    assert flatten({'cse': [1, 2, 3, 4, 5]})['cse.4'] == 5
+
+
+def test_quaternion_batch_conversion_clips_the_pitch():
+    r = math.sqrt(0.5)
+    q = np.array([[0.0, r + 1e-12, 0.0, r], [0.0, -r - 1e-12, 0.0, r], [0.0, 0.0, math.sin(0.3), math.cos(0.3)]])
+    e = quaternions_to_euler(q)
+    assert e[:, 1] == pytest.approx([math.pi / 2, -math.pi / 2, 0.0]) and np.all(np.isfinite(e))
+    assert e[2] == pytest.approx([0.0, 0.0, 0.6])
 
 
 # --------------------------------------------------------------------------------------------
@@ -159,7 +190,7 @@ def faulty_messages():
             item = (T.POSE, ns, pose(ns, POS[k], EUL[k]))
             (late if k == LATE_POSE else msgs).append(item)
         msgs.append((T.REF_POSE, ns, pose(ns, REF[k], (0.0, 0.0, 0.0))))
-        if k == DUP_REF:                                     # duplicated: the same message twice
+        if k in (DUP_REF, LOST_POSE):                        # duplicated: the same message twice
             msgs.append((T.REF_POSE, ns, pose(ns, REF[k], (0.0, 0.0, 0.0))))
         if k != LOST_ATT:
             msgs.append((T.ATT_REF, ns, vec3(ns, ATT[k])))
@@ -191,7 +222,7 @@ def faulty_bag(tmp_path_factory):
 
 def test_align_pairs_steps_by_stamp(faulty_bag):
     data = read_run(faulty_bag)
-    assert data.counts[T.POSE] == N - 1 and data.counts[T.REF_POSE] == N + 1 and data.counts[T.CMD] == N + 1
+    assert data.counts[T.POSE] == N - 1 and data.counts[T.REF_POSE] == N + 2 and data.counts[T.CMD] == N + 1
     t, a = align(data, [T.POSE, T.REF_POSE])
     steps = hand_alignment(POSE_STEPS, range(N))
     assert list(t) == [k * STEP for k in steps]
@@ -218,8 +249,18 @@ def test_align_window_is_inclusive(faulty_bag):
     assert a[T.REF_POSE][:, 0] == pytest.approx([REF[k][0] for k in steps])
     t, _ = align(data, [T.CMD], window=(0.5, 0.9))
     assert len(t) == 0
+    # both ends are included with a 1e-12 s slack: a window from 1e-12 s still holds the step at 0
+    assert list(align(data, [T.CMD], window=(1e-12, 0.01))[0]) == [0, STEP]
+    assert list(align(data, [T.CMD], window=(-1.0, -1e-12))[0]) == [0]
+    t, a = align(data, [])
+    assert len(t) == 0 and t.dtype == np.int64 and a == {}
     assert status_series(data, 'compute_time_ms', window=(0.02, 0.04)) == pytest.approx([3.0, 4.0, 5.0])
+    assert status_series(data, 'compute_time_ms', window=(1e-12, 0.01)) == pytest.approx([1.0, 2.0])
+    assert status_series(data, 'compute_time_ms', window=(-1.0, -1e-12)) == pytest.approx([1.0])
     assert status_strings(data, 'mode', window=(0.0, 0.01)) == ['dsmc', 'dsmc']
+    assert status_strings(data, 'mode', window=(0.02, 0.04)) == ['dsmc'] * 3
+    assert status_strings(data, 'mode', window=(1e-12, 0.01)) == ['dsmc'] * 2
+    assert status_strings(data, 'mode', window=(-1.0, -1e-12)) == ['dsmc']
 
 
 def test_metrics_of_the_faulty_bag_by_hand(faulty_bag):
