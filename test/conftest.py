@@ -27,3 +27,11 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker('ros') is not None and item.get_closest_marker('timeout') is None:
             item.add_marker(pytest.mark.timeout(ROS_TIMEOUT_S))
+
+
+@pytest.fixture(autouse=True, scope='session')
+def _fresh_model_caches():
+    """Memoised model matrices are rebuilt in every session: a mutation run forks each mutant's
+    session from a process that already holds them (computed by the unmutated code)."""
+    from quad_psmc.core.wind import dryden
+    dryden._discrete.cache_clear()

@@ -111,10 +111,49 @@ def test_discrete_autocovariance_is_the_continuous_one(case):
         spectra.analytic_autocorrelation('p', tau, p)
 
 
+def test_realisation_shapes_and_defaults():
+    A, B, C, k = D.continuous_model(DrydenParams())
+    assert A.shape == (8, 8) and B.shape == (8, 4) and C.shape == (6, 8)    # 8 states, 4 noises, 6 outputs
+    default = mil_f_8785c(**{f: getattr(DrydenParams(), f) for f in ('altitude_m', 'w20', 'airspeed', 'v_min',
+                                                                      'span')})
+    assert D.analytic_variance('u') == pytest.approx(default['s_u']**2, rel=1e-9)
+    w = np.array([0.5, 3.0])
+    Hu = spec5_transfer_functions(default, 1j * w)[0]
+    assert spectra.analytic_psd('u', w) == pytest.approx(np.abs(Hu)**2, rel=1e-10)
+    assert spectra.analytic_autocorrelation('u', np.array([1.0])) == pytest.approx(
+        [math.exp(-default['V'] / default['L_u'])])
+    assert DrydenWind().consts['L_u'] == pytest.approx(default['L_u'])
+
+
+def test_generator_is_the_exact_recursion():
+    """x[0] ~ N(0, P), x[k+1] = Phi x[k] + L_q n[k], y = C x: reproduced from the seed by hand (past
+    the 256-sample refill boundary), with the Cholesky factors of P and Q_d computed here."""
+    p = DrydenParams(w20='moderate', airspeed=3.0, seed=11)
+    Phi, Qd, P, C = D.discrete_model(p)
+    rng = np.random.Generator(np.random.PCG64(11))
+    x = np.linalg.cholesky(0.5 * (P + P.T)) @ rng.standard_normal(8)
+    Lq = np.linalg.cholesky(0.5 * (Qd + Qd.T))
+    want = []
+    for _chunk in range(2):
+        noise = rng.standard_normal((256, 8)) @ Lq.T
+        for i in range(256):
+            want.append(C @ x)
+            x = Phi @ x + noise[i]
+    got = DrydenWind(p).raw_sample(300)
+    assert got == pytest.approx(np.array(want[:300]), rel=1e-9, abs=1e-12)
+    w = DrydenWind(p)
+    assert w.sample(0).shape == (0, 6) and w.raw_sample(0).shape == (0, 6) and w.t == 0.0
+    with pytest.raises(ValueError, match='n: must be >= 0'):
+        w.sample(-1)
+
+
 def test_matrix_square_root_of_a_singular_covariance():
     P = np.array([[4.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 9.0]])   # rank 2: Cholesky fails
     L = D._psd_sqrt(P)
     assert L @ L.T == pytest.approx(P, abs=1e-12)
+    N = np.diag([4.0, 9.0, -1e-14])                                     # rounding made it slightly indefinite
+    L = D._psd_sqrt(N)
+    assert np.all(np.isfinite(L)) and L @ L.T == pytest.approx(np.diag([4.0, 9.0, 0.0]), abs=1e-12)
     Q = np.array([[2.0, 0.5], [0.5, 1.0]])
     L = D._psd_sqrt(Q)
     assert L @ L.T == pytest.approx(Q, abs=1e-14) and L[0, 1] == 0.0   # the Cholesky factor
@@ -131,6 +170,8 @@ def test_envelope_hand_values(shape):
     # a ramp longer than half the window is clipped to half of it
     short = DrydenWind(DrydenParams(t_on=0.0, t_off=1.0, ramp_time=5.0, ramp_shape=shape))
     assert short.envelope(0.25) == pytest.approx(ramp(0.5)) and short.envelope(0.5) == pytest.approx(1.0)
+    late = DrydenWind(DrydenParams(t_on=10.0, t_off=11.0, ramp_time=5.0, ramp_shape=shape))   # ramps of 0.5 s
+    assert late.envelope(10.25) == pytest.approx(ramp(0.5)) and late.envelope(10.5) == pytest.approx(1.0)
     assert DrydenWind(DrydenParams(t_on=1.0, t_off=2.0, ramp_time=0.0)).envelope(1.0) == 1.0
 
 
@@ -158,7 +199,19 @@ def test_world_gusts_are_the_rotated_raw_gusts_plus_the_mean(mean_always):
 def test_w20_presets_and_numbers():
     assert D._resolve_w20(' Moderate ') == pytest.approx(30 * KT)
     assert D._resolve_w20('12.5') == 12.5 and D._resolve_w20(3) == 3.0
+    assert D._resolve_w20(0) == 0.0 and D._resolve_w20(0.5) == 0.5          # calm and light air are valid
     for bad in ('gale', -1.0, True, None, float('nan')):
-        with pytest.raises(ValueError, match='w20'):
+        with pytest.raises(ValueError, match=r"^w20: .*'light', 'moderate', 'severe' or a number >= 0 \(m/s\)"):
             D._resolve_w20(bad)
+    with pytest.raises(ValueError, match=r'^wind.w20: '):
+        D._resolve_w20('gale', key='wind.w20')
     assert DrydenParams(airspeed=0.2, v_min=0.7).V == 0.7 and DrydenParams(airspeed=3.0).V == 3.0
+
+
+def test_standard_error_of_the_std_uses_the_given_parameters():
+    """For u: 0.5 sqrt(2 pi int Phi^2 / (sigma^4 T)) = sqrt(L_u / (2 V T)), whatever the intensity."""
+    for w20 in ('light', 'severe'):
+        p = DrydenParams(w20=w20, airspeed=4.0, altitude_m=10.0)
+        k = mil_f_8785c(10.0, w20, 4.0, 1.0, 0.5)
+        assert spectra.std_standard_error('u', p, 500.0) == pytest.approx(
+            math.sqrt(k['L_u'] / (2 * 4.0 * 500.0)), rel=1e-6)
