@@ -59,3 +59,11 @@ def start_scenario(scenario, mode, out, *extra, env=None):
     return subprocess.Popen([str(RUN_SCENARIO), str(scenario), mode, '--out', str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
                             env=env or os.environ.copy())
+
+
+@pytest.fixture(autouse=True, scope='session')
+def _fresh_model_caches():
+    """Memoised model matrices are rebuilt in every session: a mutation run forks each mutant's
+    session from a process that already holds them (computed by the unmutated code)."""
+    from quad_psmc.core.wind import dryden
+    dryden._discrete.cache_clear()
