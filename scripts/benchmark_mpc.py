@@ -14,7 +14,9 @@ Timing: each (mode, solver) runs the scenario (default helix, 30 s) in process w
 ``core.simulation.run_scenario_in_process`` (with the controller node's rescue); the solvers of a
 mode take turns within each repeat, so they share the machine's load. "solve" is the solver call
 (all RTI iterations), "step" the whole control step (``core.step``: guards and ``compute()``),
-"RTx" simulated seconds per wall second of the whole loop (plant, trajectory, controller). No time
+"RTx" simulated seconds per wall second of the whole loop (plant, trajectory, controller), "RTx
+cpu" per second of this process's CPU time (on a loaded machine the wall clock also counts the
+time other processes had the core). No time
 budget (every solver closes the loop by itself). All code is compiled (cached; a new problem
 compiles once, ~5-15 s).
 
@@ -75,11 +77,13 @@ class Recording:
     needs_domain = True     # an optimiser: the loop's domain guard hands tumbling states to the rescue
 
     def __init__(self, ctrl):
-        self.ctrl, self.infos = ctrl, []
+        self.ctrl, self.infos, self.cpu = ctrl, [], []
         self.horizon, self.preview_step = ctrl.horizon, ctrl.preview_step
 
     def compute(self, x, ref):
+        c0 = time.thread_time()
         out = self.ctrl.compute(x, ref)
+        self.cpu.append(time.thread_time() - c0)
         self.infos.append(out.info)
         return out
 
@@ -110,12 +114,14 @@ def pct(a, q):
 def timed_run(ctrl, scenario, p) -> dict:
     ctrl.reset()
     rec = Recording(ctrl)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     r = run_scenario_in_process(scenario, rec, p, rescue=rescue(p))
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     return {'solve': np.array([i['solve_time_s'] for i in rec.infos]) * 1e3, 'step': r.compute_s * 1e3,
+            'cpu': np.array(rec.cpu) * 1e3,
             'iters': np.array([i['iterations'] for i in rec.infos]), 'fallbacks': ctrl.fallbacks_total,
-            'prmse': r.prmse_cm(), 'u': r.u_cmd, 'rtx': scenario['duration'] / wall}
+            'prmse': r.prmse_cm(), 'u': r.u_cmd, 'rtx': scenario['duration'] / wall,
+            'rtx_cpu': scenario['duration'] / cpu}
 
 
 def timing(args, p) -> None:
@@ -125,8 +131,9 @@ def timing(args, p) -> None:
     solvers = [s for s in args.solvers.split(',') if s]
     print(f"# {args.gain_set} gains, scenario {scenario['name']} {scenario['duration']:g} s in process, "
           f"{args.repeat} repeat(s), solvers taking turns; times in ms")
-    print(f"{'mode':5} {'solver':11} {'solve med':>9} {'p99':>6} {'step med':>8} {'p99':>6} {'iter':>4} "
-          f"{'fallb':>5} {'PRMSE cm':>9} {'|du|max':>8} {'RTx':>6}")
+    print(f"{'mode':5} {'solver':11} {'solve med':>9} {'p99':>6} {'step med':>8} {'p99':>6} {'cpu med':>7} {'p99':>6} "
+          f"{'iter':>4} "
+          f"{'fallb':>5} {'PRMSE cm':>9} {'|du|max':>8} {'RTx':>6} {'RTx cpu':>7}")
     for mode in args.modes.split(','):
         ctrls = {s: controller(p, args.gain_set, mode, solver=s) for s in solvers}
         runs = {s: [] for s in solvers}
@@ -137,12 +144,17 @@ def timing(args, p) -> None:
         for s in solvers:
             rs = runs[s]
             solve, step = np.concatenate([r['solve'] for r in rs]), np.concatenate([r['step'] for r in rs])
+            cpu = np.concatenate([r['cpu'] for r in rs])
             du = float(np.abs(rs[0]['u'] - ref_u).max())
             print(f"{mode:5} {s:11} {np.median(solve):9.3f} {pct(solve, 99):6.3f} {np.median(step):8.3f} "
-                  f"{pct(step, 99):6.3f} {np.median(np.concatenate([r['iters'] for r in rs])):4.0f} "
+                  f"{pct(step, 99):6.3f} {np.median(cpu):7.3f} {pct(cpu, 99):6.3f} "
+                  f"{np.median(np.concatenate([r['iters'] for r in rs])):4.0f} "
                   f"{rs[0]['fallbacks']:5d} {rs[0]['prmse']:9.5f} {du:8.1e} "
-                  f"{np.median([r['rtx'] for r in rs]):6.1f}")
-    print('# |du|max: largest command difference along the run against fatrop; RTx: median over the repeats')
+                  f"{np.median([r['rtx'] for r in rs]):6.1f} {np.median([r['rtx_cpu'] for r in rs]):7.1f}")
+    print('# cpu: the thread CPU time of compute() (what preemption by other processes does not add); '
+          '|du|max: largest command difference along the run against fatrop; RTx: simulated / wall seconds, '
+          'RTx cpu: simulated / process CPU seconds (what a loaded machine does not take away), medians over '
+          'the repeats')
 
 
 # ---------------------------------------------------------------------------------------------------
