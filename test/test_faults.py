@@ -11,8 +11,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import start_scenario
 import yaml
 
+from bagtools import wait_for_sim_time
 from quad_psmc.io import topics as T
 from quad_psmc.analysis.analyze import analyze_bag
 from quad_psmc.io.bag_reader import read_run
@@ -30,17 +32,13 @@ def scenario_file(tmp_path, duration=20.0, kind='helix', name='fault'):
 
 
 def start(scenario, out, *extra, mode='dsmc'):
-    return subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario), mode, '--out', str(out), *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return start_scenario(scenario, mode, out, *extra)
 
 
 def wait_for_segments(out, n, timeout=60):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        if (out / 'bag' / f'bag_{n}.mcap').exists():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f'run did not reach segment {n}')
+    """Until the bag holds what the old recorder's bag_<n>.mcap meant: (n + 1) closed 0.5 s files
+    (the bag is one chunked file now)."""
+    wait_for_sim_time(out, 0.5 * (n + 1), timeout)
 
 
 def node_pid(out, node):
@@ -75,7 +73,7 @@ def test_killed_controller_is_named_and_everything_stops(tmp_path):
     assert shm_segments() - shm_before == set()   # the killed node's DDS shared memory is cleaned
     # the bag is closed and readable, and holds the run up to the fault
     m = analyze_bag(out / 'bag')
-    assert m['steps'] >= 150 and 'stopped by SIGINT' in m['run_status']   # 3 closed 0.5 s files at least
+    assert m['steps'] >= 150 and 'stopped by SIGINT' in m['run_status']   # 1.5 s on disk at least
 
 
 def test_stopped_controller_is_detected_by_the_watchdog(tmp_path):
@@ -97,9 +95,7 @@ def test_stalled_input_names_the_step_and_the_node(tmp_path):
     caught by the plant's lockstep timeout, which names the step and the node."""
     out = tmp_path / 'run'
     env = dict(os.environ, GRAPH_WATCHDOG_S='1000')
-    p = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario_file(tmp_path)), 'dsmc', '--out',
-                          str(out), '--param', 'plant:step_timeout:=1.5'], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    p = start_scenario(scenario_file(tmp_path), 'dsmc', out, '--param', 'plant:step_timeout:=1.5', env=env)
     wait_for_segments(out, 2)
     os.kill(node_pid(out, 'controller'), signal.SIGSTOP)
     _, err = p.communicate(timeout=60)
@@ -119,7 +115,7 @@ def test_recorder_killed_with_sigkill_loses_at_most_one_second(tmp_path):
     assert p.returncode == 1 and 'recorder failed' in err
     plant_log = (out / 'logs' / 'plant.log').read_text()
     k_stop = int(re.search(r'stopped by SIGINT at step (\d+)', plant_log).group(1))
-    m = analyze_bag(out / 'bag')     # readable as it is: every closed segment
+    m = analyze_bag(out / 'bag')     # readable as it is: every complete chunk (an unclosed file)
     assert m['steps'] >= k_stop - 100, (m['steps'], k_stop)    # at most 1 s of 100 Hz steps lost
     assert m['prmse_cm'] < 1.0
     assert leftovers(out) == []

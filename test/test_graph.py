@@ -1,12 +1,13 @@
 """The ROS 2 node graph end to end: run_scenario.sh in lockstep, the bag it leaves, determinism,
 agreement with the in-process loop, and clear failures."""
 import json
-import os
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_scenario
+from conftest import tuned
 import yaml
 
 from quad_psmc.io import topics as T
@@ -22,11 +23,6 @@ pytestmark = pytest.mark.ros
 
 HELIX = {'description': 'short helix for tests', 'duration': 6.0, 'seed': 3,
          'trajectory': {'kind': 'helix', 'radius': 1.0, 'period': 15.0, 'climb_rate': 0.05, 't_ramp': 3.0}}
-
-
-def run_scenario(scenario, mode, out, *extra, timeout=180):
-    return subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario), mode, '--out', str(out), *extra],
-                          capture_output=True, text=True, timeout=timeout, env=os.environ.copy())
 
 
 @pytest.fixture(scope='module')
@@ -52,8 +48,8 @@ def test_bag_holds_every_contract_topic_with_sim_stamps(helix_runs):
     data = read_run(bag)
     n = int(HELIX['duration'] / 0.01)
     meta, counts = bag_counts(bag)
-    assert meta['storage_identifier'] == 'mcap' and meta['version'] == 8
-    assert len(meta['relative_file_paths']) >= int(HELIX['duration'])   # 1 s segments
+    assert meta['storage_identifier'] == 'mcap' and meta['version'] == 9
+    assert meta['relative_file_paths'] == ['bag_0.mcap']   # one time-ordered file per run (no split by size)
     # exactly one message per step on each step topic: a run's bag is deterministic
     for topic in (T.POSE, T.TWIST, T.CLOCK, T.CMD, T.ATT_REF, T.APPLIED, T.CTRL_STATUS):
         assert counts[topic] == n, topic
@@ -134,7 +130,7 @@ def test_case2_wind_is_deterministic_per_seed(case2_runs):
     assert len(wa.t_ns) >= 5000
     assert np.array_equal(wa.values, wb.values) and np.array_equal(wa.t_ns, wb.t_ns)
     assert not np.array_equal(wa.values, wc.values)
-    # gusts only inside [10, 30] s (SPEC 6), so before 10 s the seeds agree: zero wind
+    # gusts only inside [10, 30] s (docs/model.md §6), so before 10 s the seeds agree: zero wind
     early = wa.t_ns < 10 * 1e9
     assert np.all(wa.values[early] == 0) and np.all(wc.values[early] == 0)
     inside = (wa.t_ns > 11e9) & (wa.t_ns < 29e9)
@@ -149,7 +145,7 @@ def test_case2_graph_equals_in_process(case2_runs):
     from quad_psmc.io.scenario import load_scenario
     from quad_psmc.core.simulation import run_scenario_in_process
     s = load_scenario('case2_square_wind')
-    sim = run_scenario_in_process(s, DSMC(QuadParams()))
+    sim = run_scenario_in_process(s, DSMC(QuadParams(), 0.01, tuned('dsmc')))
     m = json.loads((case2_runs['a'] / 'metrics.json').read_text())
     assert m['prmse_cm'] == pytest.approx(sim.prmse_cm(), rel=1e-3)
     assert m['prmse_cm'] > 2.0   # the gusts do move it

@@ -3,13 +3,14 @@ controller's mode can be switched at run time (parameter service) without a jump
 the new law asks for."""
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_scenario
 import yaml
 
+from bagtools import wait_for_sim_time
 from quad_psmc.io import topics as T
 from quad_psmc.analysis.analyze import analyze_bag
 from quad_psmc.io.bag_reader import align, read_run
@@ -40,8 +41,7 @@ def scenario(tmp_path, kind, duration=6.0):
                                            ('square', 0.5)])
 def test_mpc_modes_track_every_trajectory_in_the_graph(tmp_path, mode, kind, bound_cm):
     out = tmp_path / 'run'
-    r = subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario(tmp_path, kind)), mode, '--out',
-                        str(out)], capture_output=True, text=True, timeout=180)
+    r = run_scenario(scenario(tmp_path, kind), mode, out)
     assert r.returncode == 0, r.stderr
     m = analyze_bag(out / 'bag')
     assert m['steps'] == 600 and m['mode'] == mode
@@ -68,10 +68,7 @@ def test_mode_switch_at_run_time(tmp_path):
     p = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario(tmp_path, 'helix', 30.0)), 'dsmc',
                           '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        t0 = time.monotonic()
-        while not (out / 'bag' / 'bag_4.mcap').exists():
-            assert time.monotonic() - t0 < 60 and p.poll() is None, 'run did not start'
-            time.sleep(0.05)
+        wait_for_sim_time(out, 2.0, 60, p)   # (was: the old recorder's fifth 0.5 s file)
         domain = int((out / 'logs' / 'ros_domain_id').read_text())
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=domain)

@@ -36,6 +36,10 @@ setup(
             'wind = quad_psmc.nodes.wind_node:main',
             'analyze = quad_psmc.cli.analyze:main',
             'dryden = quad_psmc.cli.dryden:main',
+            'campaign = quad_psmc.cli.campaign:main',
+            'campaign-summary = quad_psmc.cli.campaign_summary:main',
+            'bag-recover = quad_psmc.cli.bag_recover:main',
+            'play = quad_psmc.nodes.play_node:main',
         ],
     },
 )

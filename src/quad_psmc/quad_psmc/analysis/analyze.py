@@ -1,6 +1,6 @@
-"""``ros2 run quad_psmc analyze BAG... [--json FILE] [--csv FILE] [--window T0:T1] [--plot DIR] [--quiet]``
+"""``ros2 run quad_psmc analyze BAG... [--json FILE] [--csv FILE] [--window T0:T1] [--plot DIR] [--salvage] [--quiet]``
 
-SPEC 7 metrics from bags, one comparison table for any number of them (Markdown on stdout,
+docs/model.md §7 metrics from bags, one comparison table for any number of them (Markdown on stdout,
 ``--csv``, ``--json``), and with ``--plot DIR`` the paper's figures (tracking per axis, inputs
 with their bounds, 3-D path, position error, wind), all bags overlaid.
 
@@ -8,8 +8,10 @@ Works on any bag holding the contract's topics (ours or a real ``ros2 bag record
 sqlite3). Scenario, mode, seed and gain set come from the run folder beside the bag
 (``scenario.yaml``, ``params/controller.yaml``, as run_scenario.sh leaves them), else from the
 bag itself (the mode is in /quad/controller/status). Metrics whose topics are missing are
-skipped, and the table says which and why. A damaged bag gets one line naming the file and the
-damage, and a non-zero exit status.
+skipped, and the table says which and why. A damaged bag (every CRC is checked) gets one line
+naming the file, the damage and the time range it costs, and a non-zero exit status; with
+``--salvage`` its intact part is analysed, with a warning (``damage`` in the metrics). The JSON is
+strict: a non-finite number is written as ``null`` and its key listed in ``non_finite``.
 """
 from __future__ import annotations
 
@@ -18,119 +20,42 @@ import csv
 import io
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from quad_psmc.analysis.metrics import (
+    INPUTS,
+    SETTLE_TOL_M,
+    armse_deg,
+    axis_max_errors_m,
+    bound_violations,
+    cee,
+    cse,
+    flatten,
+    intersect_windows,
+    max_position_error_m,
+    prmse_cm,
+    settle_time_s,
+    timing,
+    wind_stats,
+)
+from quad_psmc.core.model import QuadParams
 from quad_psmc.io import topics as T
 from quad_psmc.io.bag_reader import BagError, RunData, align, read_run, status_series, status_strings
-from quad_psmc.analysis.metrics import (INPUTS, axis_max_errors_m, bound_violations, cee,
-                                        cse, flatten, settle_time_s, timing)
-from quad_psmc.analysis.metrics import SETTLE_TOL_M, armse_deg, max_position_error_m, prmse_cm, wind_stats
-from quad_psmc.core.model import QuadParams
+from quad_psmc.io.run_folder import bag_dir, run_dir, run_metadata, run_name, run_scenario  # noqa: F401 - the run API
+from quad_psmc.io.scenario import disturbance_windows
 
 #: disturbance windows of a scenario: phase name -> (section, key(s))
 PHASES = ('wind', 'mass_variation', 'input_disturbance')
 _NO_FALLBACK = ('', 'none', 'false', '0', 'null')
 
 
-# --- run metadata --------------------------------------------------------------------------------
-def bag_dir(bag: Path) -> Path:
-    """The rosbag2 directory of ``bag`` (a bag directory, its storage file, or a run folder)."""
-    bag = Path(bag)
-    if bag.is_file():
-        return bag.parent
-    if bag.is_dir() and not (bag / 'metadata.yaml').exists() and (bag / 'bag').is_dir():
-        return bag / 'bag'
-    return bag
-
-
-def run_dir(bag: Path) -> Path:
-    """The run folder (run_scenario.sh's DIR) that holds the bag directory."""
-    return bag_dir(bag).parent
-
-
-def run_name(bag) -> str:
-    d = bag_dir(Path(bag))
-    return d.parent.name if d.name == 'bag' and d.parent.name else d.name
-
-
-def _read_yaml(f: Path):
-    try:
-        return yaml.safe_load(f.read_text()) if f.is_file() else None
-    except (OSError, yaml.YAMLError):
-        return None
-
-
-def run_scenario(bag) -> dict | None:
-    """The resolved scenario (``scenario.yaml`` beside the bag), or None."""
-    s = _read_yaml(run_dir(bag) / 'scenario.yaml')
-    return s if isinstance(s, dict) else None
-
-
-def controller_params(bag) -> dict:
-    """The controller node's parameters of the run (``params/controller.yaml``), flat, or {}."""
-    p = _read_yaml(run_dir(bag) / 'params' / 'controller.yaml')
-    if not isinstance(p, dict):
-        return {}
-    for v in p.values():
-        if isinstance(v, dict) and isinstance(v.get('ros__parameters'), dict):
-            return v['ros__parameters']
-    return {}
-
-
-def run_metadata(bag: Path) -> dict:
-    """Scenario, mode, seed, gain set and variant from the run folder (written by
-    run_scenario.sh); keys it cannot find are left out."""
-    out = {}
-    s = run_scenario(bag)
-    if s is not None:
-        out = {'scenario': s.get('name'), 'mode': s.get('mode'), 'seed': s.get('seed')}
-    params = controller_params(bag)
-    ctrl = (s or {}).get('controller') or {}
-    if params.get('mode') and not out.get('mode'):
-        out['mode'] = params['mode']
-    gain = params.get('gain_set') or ctrl.get('gain_set')
-    if gain is None and (params or s is not None):
-        gain = 'tuned'   # the controller's default
-    if gain is not None:
-        out['gain_set'] = Path(str(gain)).stem if str(gain).endswith(('.yaml', '.yml')) else str(gain)
-    sat = params.get('dsmc.saturate', (ctrl.get('dsmc') or {}).get('saturate'))
-    if sat is not None:
-        out['saturate'] = bool(sat)
-    return {k: v for k, v in out.items() if v is not None}
-
-
 def run_label(m: dict) -> str:
     """The controller as the report names it: mode, ``-sat`` for DSMC with saturation."""
     mode = m.get('mode') or '?'
     return f'{mode}-sat' if mode == 'dsmc' and m.get('saturate') else str(mode)
-
-
-def disturbance_windows(scenario: dict | None) -> dict:
-    """Phase name -> (t0, t1) s of the scenario's wind and uncertainty windows (pure)."""
-    out = {}
-    if not scenario:
-        return out
-    w = scenario.get('wind')
-    if isinstance(w, dict) and 't_on' in w and 't_off' in w:
-        out['wind'] = (float(w['t_on']), float(w['t_off']))
-    u = scenario.get('uncertainty')
-    if isinstance(u, dict):
-        if u.get('mass_window'):
-            out['mass_variation'] = tuple(float(x) for x in u['mass_window'])
-        if u.get('du_window'):
-            out['input_disturbance'] = tuple(float(x) for x in u['du_window'])
-    return out
-
-
-def _intersect(a, b):
-    if b is None:
-        return a
-    lo, hi = max(a[0], b[0]), min(a[1], b[1])
-    return (lo, hi) if hi > lo else None
 
 
 # --- metrics -------------------------------------------------------------------------------------
@@ -166,10 +91,29 @@ def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, fu
                 skipped[k + (suffix or ('_cmd' if k == 'bound_violations' else ''))] = f'no {topic}'
 
 
+def expand_ctrl_status(data: RunData) -> RunData:
+    """``data`` with every compact controller status (message CTRL_STATUS_UNCHANGED: only the
+    per-step keys) completed from the last full status before it: its other keys and its message.
+    A bag whose statuses are all full (older bags) is returned as it is."""
+    entries = data.ctrl_status
+    if not any(e[2] == T.CTRL_STATUS_UNCHANGED for e in entries):
+        return data
+    out, full = [], None
+    for ns, level, message, values in entries:
+        if message == T.CTRL_STATUS_UNCHANGED and full is not None:
+            out.append((ns, level, full[2], {**full[3], **values}))
+        else:
+            out.append((ns, level, message, values))
+            if message != T.CTRL_STATUS_UNCHANGED:
+                full = (ns, level, message, values)
+    return replace(data, ctrl_status=out)
+
+
 def metrics_from_data(data: RunData, meta: dict | None = None, window=None, params: QuadParams | None = None,
                       scenario: dict | None = None) -> dict:
-    """SPEC 7 metrics of one bag's data (see :func:`analyze_bag`)."""
+    """docs/model.md §7 metrics of one bag's data (see :func:`analyze_bag`)."""
     params = params or QuadParams()
+    data = expand_ctrl_status(data)
     out = {'bag': str(data.path), **(meta or {})}
     skipped = {}
     modes = [m for m in dict.fromkeys(status_strings(data, 'mode'))]
@@ -201,8 +145,9 @@ def metrics_from_data(data: RunData, meta: dict | None = None, window=None, para
             for v in st:
                 counts[v] = counts.get(v, 0) + 1
             out['solver_status_counts'] = dict(sorted(counts.items(), key=lambda kv: -kv[1]))
-        holds = status_series(data, 'safe_holds', window)
-        out['safe_holds'] = int(np.nanmax(holds)) if len(holds) else 0
+        for key in ('safe_holds', 'rescues'):   # running counters of the controller's step
+            counter = status_series(data, key, window)
+            out[key] = int(np.nanmax(counter)) if len(counter) else 0
     else:
         skipped['compute_time_ms'] = f'no {T.CTRL_STATUS}'
     windows = disturbance_windows(scenario)
@@ -224,7 +169,7 @@ def metrics_from_data(data: RunData, meta: dict | None = None, window=None, para
         skipped['run_status'] = f'no {T.RUN_STATUS} (bag not recorded by quad_psmc, or run cut short)'
     phases = {}
     for name, w in windows.items():
-        w = _intersect(w, window)
+        w = intersect_windows(w, window)
         if w is None:
             continue
         ph = {'window_s': list(w)}
@@ -243,9 +188,9 @@ def metrics_from_data(data: RunData, meta: dict | None = None, window=None, para
     return out
 
 
-def analyze_bag(bag, window=None, params: QuadParams | None = None) -> dict:
-    """SPEC 7 metrics of one bag (optionally inside ``window`` = (t0, t1) s of simulation time)."""
-    return load_run(bag, window, params).metrics
+def analyze_bag(bag, window=None, params: QuadParams | None = None, salvage: bool = False) -> dict:
+    """docs/model.md §7 metrics of one bag (optionally inside ``window`` = (t0, t1) s of simulation time)."""
+    return load_run(bag, window, params, salvage).metrics
 
 
 @dataclass
@@ -261,11 +206,16 @@ class Run:
         return run_label(self.metrics)
 
 
-def load_run(bag, window=None, params: QuadParams | None = None) -> Run:
+def load_run(bag, window=None, params: QuadParams | None = None, salvage: bool = False) -> Run:
     bag = Path(bag)
-    data = read_run(bag)
+    data = read_run(bag, salvage=salvage)
     scen = run_scenario(bag)
-    return Run(bag, metrics_from_data(data, run_metadata(bag), window, params, scen), data, scen)
+    m = metrics_from_data(data, run_metadata(bag), window, params, scen)
+    if data.damage:
+        m['damage'] = data.damage
+    if data.warnings:
+        m['warnings'] = data.warnings
+    return Run(bag, m, data, scen)
 
 
 # --- tables --------------------------------------------------------------------------------------
@@ -329,8 +279,30 @@ def _json_default(o):
     raise TypeError(type(o).__name__)
 
 
+def _finite(v, key: str, flags: list):
+    """``v`` with every non-finite number replaced by None; their keys appended to ``flags``."""
+    if isinstance(v, dict):
+        return {k: _finite(x, f'{key}.{k}' if key else str(k), flags) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite(x, f'{key}[{i}]', flags) for i, x in enumerate(v)]
+    if isinstance(v, (float, np.floating)) and not math.isfinite(v):
+        flags.append(key)
+        return None
+    return v
+
+
+def strict_row(row: dict) -> dict:
+    """A metrics dict that is valid JSON: NaN/inf -> null, listed in ``non_finite``."""
+    flags: list = []
+    out = _finite(row, '', flags)
+    if flags:
+        out['non_finite'] = flags
+    return out
+
+
 def json_text(rows: list[dict]) -> str:
-    return json.dumps(rows[0] if len(rows) == 1 else rows, indent=2, default=_json_default) + '\n'
+    rows = [strict_row(r) for r in rows]
+    return json.dumps(rows[0] if len(rows) == 1 else rows, indent=2, default=_json_default, allow_nan=False) + '\n'
 
 
 def parse_window(text: str):

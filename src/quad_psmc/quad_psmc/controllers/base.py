@@ -22,13 +22,15 @@ class ControlOutput:
 class Controller:
     """Base class. Subclasses set ``name`` and implement ``compute``.
 
-    ``compute(x, ref)`` takes the paper state (SPEC 1) at step k and a ``Preview`` whose row 0
+    ``compute(x, ref)`` takes the paper state (docs/model.md §1) at step k and a ``Preview`` whose row 0
     is step k, and returns the command for step k. ``horizon`` says how many preview rows
     beyond row 0 the controller needs.
     """
 
     name = 'base'
     horizon = 1
+    #: an optimisation-based law only ever sees states inside ``core.step.DomainLimits``
+    needs_domain = False
 
     def __init__(self, params: QuadParams, dt: float = 0.01):
         self.p = params
@@ -41,20 +43,8 @@ class Controller:
         raise NotImplementedError
 
 
-def attitude_gains(g: dict) -> tuple[float, float]:
-    """(rate filter tau in s, max tilt in rad) from the ``rate_filter_tau`` and ``max_tilt_deg``
-    gains every cascade controller has, validated with one-line messages."""
-    rate_tau = float(g['rate_filter_tau'])
-    if not (math.isfinite(rate_tau) and rate_tau >= 0):
-        raise ValueError(f"gain 'rate_filter_tau' must be >= 0, got {g['rate_filter_tau']}")
-    max_tilt = math.radians(float(g['max_tilt_deg']))
-    if not (0 < max_tilt <= math.pi / 2):
-        raise ValueError(f"gain 'max_tilt_deg' must be in (0, 90], got {g['max_tilt_deg']}")
-    return rate_tau, max_tilt
-
-
 def thrust_and_attitude(V, psi: float, m: float, max_tilt: float):
-    """Thrust and desired roll/pitch from the wanted ``V = R e_z T/m`` (eqs. 17-19, SPEC 4).
+    """Thrust and desired roll/pitch from the wanted ``V = R e_z T/m`` (eqs. 17-19, docs/model.md §4).
 
     ``V[2]`` is floored at 1e-3 (never a downward thrust) and the tilt limited to ``max_tilt``
     (rad); then ``T = m |V|``, ``phi_d = asin((V1 s_psi - V2 c_psi) m/T)``,

@@ -8,7 +8,7 @@ with a boundary layer, and the acceleration wanted
 so that ``s_dot = -k sat(s/phi) - eta s`` (+ the model error). Position: ``V = a + k_drag/m x_dot``
 (+ g on z) -> thrust and desired roll/pitch exactly as DSMC (``base.thrust_and_attitude``, measured
 yaw); desired-angle rates by the same filtered difference, desired-angle accelerations taken as 0;
-torques ``tau = J (a - f(x))`` with the gyroscopic terms of SPEC 3 compensated.
+torques ``tau = J (a - f(x))`` with the gyroscopic terms of docs/model.md §3 compensated.
 
 ``CascadeController`` is the shared position -> attitude structure (also used by ``ibc.IBC``):
 a subclass gives only ``_accel(i, e, e_dot, r_ddot)``, the acceleration wanted by channel i.
@@ -18,12 +18,10 @@ from __future__ import annotations
 import numpy as np
 
 from quad_psmc.core.state import PHID, PSI, PSID, THETAD
-from quad_psmc.io.config import gain_set
 from quad_psmc.core.model import QuadParams, wrap_angle
-from quad_psmc.controllers.base import (attitude_gains, ControlOutput,
-                                        Controller, FilteredDifference, thrust_and_attitude)
+from quad_psmc.controllers.base import ControlOutput, Controller, FilteredDifference, thrust_and_attitude
+from quad_psmc.controllers.gains import attitude_gains, check_gain_keys, check_gain_vector
 from quad_psmc.core.reference import Preview
-from quad_psmc.controllers.dsmc import check_gain_vector
 
 COMMON_KEYS = ('rate_filter_tau', 'max_tilt_deg')
 
@@ -33,16 +31,9 @@ class CascadeController(Controller):
 
     gain_keys: tuple = COMMON_KEYS
 
-    def __init__(self, params: QuadParams, dt: float = 0.01, gains: dict | None = None):
+    def __init__(self, params: QuadParams, dt: float, gains: dict):
         super().__init__(params, dt)
-        # missing gains come from the tuned set (config/controllers/tuned.yaml)
-        g = {**gain_set('tuned', self.name), **(gains or {})}
-        unknown = sorted(set(g) - set(self.gain_keys))
-        if unknown:
-            raise ValueError(f"unknown {self.name} gain(s) {unknown}; allowed: {list(self.gain_keys)}")
-        missing = sorted(set(self.gain_keys) - set(g))
-        if missing:
-            raise ValueError(f"missing {self.name} gain(s) {missing}")
+        g = check_gain_keys(self.name, gains, self.gain_keys)
         self.rate_tau, self.max_tilt = attitude_gains(g)
         self._set_gains(g)
         self.reset()

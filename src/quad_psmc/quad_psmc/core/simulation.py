@@ -62,7 +62,7 @@ def run_closed_loop(controller, trajectory: Trajectory, duration: float,
     stopped = None
     for k in range(n):
         t = k * dt
-        x = plant.paper_state
+        x = plant.measured_state   # what the controller node would decode from pose and twist
         if stop_when is not None and (stopped := stop_when(t, x)):
             break
         ref = trajectory.preview(t, rows, spacing)
@@ -83,7 +83,7 @@ def scenario_disturbance(scenario: dict, params: QuadParams):
     w = dict(scenario.get('wind') or {})
     if w:
         coupling = WindCoupling(**{k: w.pop(k) for k in ('force_gain', 'torque_gain') if k in w})
-        wind = DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
+        wind = _wind_source(w, scenario)
     if scenario.get('uncertainty'):
         unc = UncertaintySchedule(**scenario['uncertainty'], seed=scenario['seed'])
     inertia = (params.Ix, params.Iy, params.Iz)
@@ -96,6 +96,17 @@ def scenario_disturbance(scenario: dict, params: QuadParams):
             out.update(unc.at(t, params.m, inertia))
         return out
     return disturbance
+
+
+def _wind_source(w: dict, scenario: dict):
+    """The gusts of a scenario's ``wind``: the samples of an earlier bag (``from_bag``, read by
+    ``io.scenario.load_scenario`` into ``recorded``) or the seeded Dryden model."""
+    if 'from_bag' in w:
+        if 'recorded' not in w:
+            raise ValueError('wind.from_bag: load the scenario with quad_psmc.io.scenario.load_scenario '
+                             '(it reads the recorded gusts)')
+        return w['recorded'].restart()
+    return DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
 
 
 def run_scenario_in_process(scenario: dict, controller, params: QuadParams | None = None,

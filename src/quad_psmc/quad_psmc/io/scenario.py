@@ -13,17 +13,29 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from quad_psmc.core.disturbances import RecordedWind
 from quad_psmc.core.state import ANGLE_RATES, ANGLES, POS, VEL
+from quad_psmc.io.bag_reader import BagError, read_run
 from quad_psmc.io.config import ConfigError, config_dir, read_yaml
 from quad_psmc.controllers import MODES
 from quad_psmc.io.topics import BAG_TOPICS, WIND
 from quad_psmc.core.trajectories import TRAJECTORIES, trajectory_params
+from quad_psmc.core.wind.dryden import DrydenParams
+from quad_psmc.io.config import gain_set
 
 TOP_KEYS = {'description', 'duration', 'seed', 'dt', 'trajectory', 'initial_state', 'wind', 'uncertainty',
             'controller', 'substeps'}
 STATE_KEYS = {'position', 'velocity', 'euler_deg', 'euler_rate_deg'}
 UNCERTAINTY_KEYS = {'mass_window', 'amplitude', 'frequency', 'gamma', 'du_window', 'du', 'du_after_mixer'}
 WIND_COUPLING_KEYS = {'force_gain', 'torque_gain'}
+#: ``wind: {from_bag: PATH}``: the gusts recorded in an earlier bag (t_on/t_off only label the
+#: analyser's wind phase; by default the source run's)
+FROM_BAG_KEYS = {'from_bag', 't_on', 't_off'} | WIND_COUPLING_KEYS
+
+
+def scenario_names() -> list[str]:
+    """The shipped scenarios (the files in config/scenarios/), sorted."""
+    return sorted(f.stem for f in (config_dir() / 'scenarios').glob('*.yaml'))
 
 
 def scenario_path(name_or_path: str) -> Path:
@@ -32,7 +44,7 @@ def scenario_path(name_or_path: str) -> Path:
         return p
     cand = config_dir() / 'scenarios' / f'{name_or_path}.yaml'
     if not cand.is_file():
-        avail = sorted(f.stem for f in (config_dir() / 'scenarios').glob('*.yaml'))
+        avail = scenario_names()
         raise ConfigError(f"unknown scenario '{name_or_path}'; available: {', '.join(avail)} (or a .yaml path)")
     return cand
 
@@ -124,7 +136,9 @@ def load_scenario(name_or_path: str) -> dict:
             u['gamma'] = _num(f'{where}: uncertainty.gamma', unc['gamma'], -0.5, 0.5)
         out['uncertainty'] = u
     wind = s.get('wind')
-    if wind is not None:
+    if isinstance(wind, dict) and 'from_bag' in wind:
+        out['wind'] = _recorded_wind(f'{where}: wind', wind, path.parent, out['dt'])
+    elif wind is not None:
         out['wind'] = _check_wind(f'{where}: wind', wind)
     ctrl = s.get('controller') or {}
     _keys(f'{where}: controller', ctrl, {'gain_set'} | set(MODES))
@@ -137,16 +151,45 @@ def _check_wind(where, wind):
         raise ConfigError(f'{where}: expected a mapping')
     model = {k: v for k, v in wind.items() if k not in WIND_COUPLING_KEYS}
     try:
-        from quad_psmc.core.wind.dryden import DrydenParams
-    except ImportError:
-        raise ConfigError(f'{where}: the Dryden wind model is not available in this build') from None
-    try:
         DrydenParams.from_dict(model)
     except ValueError as exc:
         raise ConfigError(f'{where}: {exc}') from None
     for k in WIND_COUPLING_KEYS & set(wind):
         _vec(f'{where}.{k}', wind[k], 3)
     return dict(wind)
+
+
+def _recorded_wind(where, wind: dict, base: Path, dt: float) -> dict:
+    """``wind: {from_bag: PATH}``: the source bag's /quad/wind, checked, as a RecordedWind in
+    ``recorded`` (not written to scenario.yaml); the source run's wind window when it has one."""
+    _keys(where, wind, FROM_BAG_KEYS)
+    src = wind['from_bag']
+    if not isinstance(src, str) or not src:
+        raise ConfigError(f'{where}.from_bag: expected the path of a bag or run folder, got {src!r}')
+    path = Path(src).expanduser()
+    if not path.is_absolute() and not path.exists():
+        path = base / path
+    try:
+        data = read_run(path, topics=[WIND])
+    except BagError as exc:
+        raise ConfigError(f'{where}.from_bag: {exc}') from None
+    if not data.has(WIND):
+        raise ConfigError(f'{where}.from_bag: {path} has no {WIND} messages')
+    gusts = data.series[WIND]
+    if np.any(gusts.t_ns % int(round(dt * 1e9))):
+        raise ConfigError(f"{where}.from_bag: the gusts in {path} are not on this scenario's {dt:g} s steps")
+    out = {'from_bag': str(path.resolve())}
+    near = (path / 'scenario.yaml', path.parent / 'scenario.yaml', path.parent.parent / 'scenario.yaml')
+    source = next((f for f in near if f.is_file()), None)   # the source run folder's scenario
+    src_wind = ((read_yaml(source) or {}).get('wind') or {}) if source else {}
+    for k in ('t_on', 't_off'):
+        v = wind.get(k, src_wind.get(k) if isinstance(src_wind, dict) else None)
+        if v is not None:
+            out[k] = _num(f'{where}.{k}', v, 0)
+    for k in WIND_COUPLING_KEYS & set(wind):
+        out[k] = _vec(f'{where}.{k}', wind[k], 3)
+    out['recorded'] = RecordedWind(gusts.t_ns, gusts.values, dt, str(path))
+    return out
 
 
 def _params_file(path: Path, params: dict) -> None:
@@ -157,7 +200,6 @@ def preview_for(mode: str, gain_set_name: str) -> tuple[int, float]:
     """(rows, step) of the trajectory's preview that ``mode`` needs with that gain set: the MPC's
     own horizon and prediction step (so it gets its rows exactly, no interpolation); for the other
     modes, which use row 0 only, the tuned MPCs' so that a run-time switch to them works."""
-    from quad_psmc.io.config import gain_set
     source = mode if mode in ('nmpc', 'psmc') else 'nmpc'
     g = gain_set(gain_set_name if mode in ('nmpc', 'psmc') else 'tuned', source)
     return int(g.get('horizon', 15)) + 1, float(g.get('prediction_step', 0.01))
@@ -193,7 +235,7 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
         if k in wind:
             plant[f'wind_coupling.{k}'] = wind.pop(k)
     traj = {'kind': s['trajectory']['kind'], 'dt': dt, 'duration': s['duration'], 'preview.points': preview_points,
-            'preview.step': preview_step}
+            'preview.step': preview_step, 'exit_on_finish': True}
     for k, v in s['trajectory'].items():
         if k in ('origin', 'yaw'):
             traj[k] = v
@@ -218,11 +260,33 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
     _params_file(pdir / 'trajectory.yaml', traj)
     _params_file(pdir / 'controller.yaml', ctrl)
     _params_file(pdir / 'recorder.yaml', rec)
-    if 'wind' in s:
+    if 'from_bag' in wind:
+        _params_file(pdir / 'wind.yaml', {'exit_on_finish': True, 'duration': s['duration'],
+                                          'from_bag': wind['from_bag'], 'dryden.dt': dt})
+    elif 'wind' in s:
         wind['seed'] = s['seed']
         wind['dt'] = dt
         _params_file(pdir / 'wind.yaml', {'exit_on_finish': True, 'duration': s['duration'],
                                           **{f'dryden.{k}': v for k, v in wind.items()}})
     resolved = dict(s, mode=mode, realtime=realtime)
+    if 'wind' in s:
+        resolved['wind'] = {k: v for k, v in s['wind'].items() if k != 'recorded'}
     (out / 'scenario.yaml').write_text(yaml.safe_dump(resolved, sort_keys=False))
     return ['plant'] + nodes
+
+
+def disturbance_windows(scenario: dict | None) -> dict:
+    """Phase name -> (t0, t1) s of the scenario's wind and uncertainty windows (pure)."""
+    out = {}
+    if not scenario:
+        return out
+    w = scenario.get('wind')
+    if isinstance(w, dict) and 't_on' in w and 't_off' in w:
+        out['wind'] = (float(w['t_on']), float(w['t_off']))
+    u = scenario.get('uncertainty')
+    if isinstance(u, dict):
+        if u.get('mass_window'):
+            out['mass_variation'] = tuple(float(x) for x in u['mass_window'])
+        if u.get('du_window'):
+            out['input_disturbance'] = tuple(float(x) for x in u['du_window'])
+    return out

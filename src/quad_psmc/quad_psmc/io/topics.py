@@ -1,7 +1,7 @@
-"""Topic names and types of the ROS interface contract (SPEC 8). No ROS import: the analyser
+"""Topic names and types of the ROS interface contract (docs/model.md §8). No ROS import: the analyser
 and the scenario tools use these names too."""
 
-# Names fixed by SPEC 8; the last group is this project's design.
+# Names fixed by docs/model.md §8; the last group is this project's design.
 CLOCK = '/clock'
 POSE = '/quad/pose'
 TWIST = '/quad/twist'
@@ -11,10 +11,14 @@ WIND = '/quad/wind'
 ATT_REF = '/quad/controller/attitude_ref'
 PREVIEW = '/quad/reference/preview'          # std_msgs/Float64MultiArray, rows of PREVIEW_FIELDS
 APPLIED = '/quad/applied_wrench'             # geometry_msgs/WrenchStamped, after rotor clipping
-CTRL_STATUS = '/quad/controller/status'      # diagnostic_msgs/DiagnosticArray, one per step
+CTRL_STATUS = '/quad/controller/status'      # diagnostic_msgs/DiagnosticArray, one per step (full or compact)
 RUN_STATUS = '/sil/run_status'               # diagnostic_msgs/DiagnosticArray, latched: run end/fault
 READY = '/sil/ready'                         # std_msgs/String (JSON), latched: node is matched
 RECORDER_PROGRESS = '/sil/recorder/progress'  # std_msgs/String (JSON): last complete step written
+
+#: message of a compact /quad/controller/status: it carries only the per-step keys (mode, compute
+#: time, iterations); every other key, and the message, are those of the last full status before it
+CTRL_STATUS_UNCHANGED = 'unchanged'
 
 PREVIEW_FIELDS = ('t', 'x', 'y', 'z', 'vx', 'vy', 'vz', 'ax', 'ay', 'az', 'yaw', 'yaw_rate')
 
@@ -31,3 +35,15 @@ BAG_TOPICS = {
     CTRL_STATUS: 'diagnostic_msgs/msg/DiagnosticArray',
     RUN_STATUS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
+
+#: The QoS every contract publisher offers (ros_interface.STEP_QOS / LATCHED_QOS), as plain data:
+#: what a bag records as ``offered_qos_profiles`` where DDS discovery cannot tell (history, depth).
+STEP_QOS_DEPTH = 500
+LATCHED_QOS_DEPTH = 20
+LATCHED_TOPICS = (RUN_STATUS, READY)
+
+
+def contract_qos(topic: str) -> dict:
+    """history, depth, reliability, durability of the contract's publisher of ``topic``."""
+    depth = LATCHED_QOS_DEPTH if topic in LATCHED_TOPICS else STEP_QOS_DEPTH
+    return {'history': 'keep_last', 'depth': depth, 'reliability': 'reliable', 'durability': 'transient_local'}

@@ -1,4 +1,4 @@
-"""Plant simulator node: the truth model (SPEC 2) stepping in lockstep or in real time.
+"""Plant simulator node: the truth model (docs/model.md §2) stepping in lockstep or in real time.
 
 Lockstep (default): at step k the plant publishes /clock, pose and twist stamped t_k, then
 waits until the command for t_k (and the wind sample for t_k, and the recorder being no more
@@ -23,7 +23,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from std_msgs.msg import String
 
 from quad_psmc.ros import interface as ri
-from quad_psmc.io.config import load_params_file, config_dir, quad_params
+from quad_psmc.ros import wire
 from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
 from quad_psmc.core.model import Plant, QuadParams
 
@@ -34,10 +34,63 @@ PROCESS_START = time.time()
 class PlantNode(Node):
     def __init__(self):
         super().__init__('plant')
+        self.params: QuadParams = ri.declare_model_parameters(self)
+        self._declare_parameters()
+        self.add_on_set_parameters_callback(self._on_set)
+
+        param = self.get_parameter
+        self.dt = float(param('dt').value)
+        self.dt_ns = int(round(self.dt * ri.NS_PER_S))
+        self.duration = float(param('duration').value)
+        self.n_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
+        x0 = np.asarray(param('initial_state').value, dtype=float)
+        if x0.size != 12 or not np.all(np.isfinite(x0)):
+            raise ValueError(f"'initial_state' needs 12 finite values, got {x0.size}")
+        self.plant = Plant(self.params, dt=self.dt, substeps=int(param('substeps').value))
+        self.plant.set_paper_state(x0)
+        self.realtime = bool(param('realtime').value)
+        self.recorder_window = int(param('recorder_window').value)
+        self.heartbeat = param('heartbeat_file').value or None
+        self._beat_at, self._beat_state = 0.0, 'running'
+        self.wait_for = list(param('wait_for').value)
+        bad = [r for r in self.wait_for if r not in ROLES]
+        if bad:
+            raise ValueError(f"'wait_for' has unknown role(s) {bad}; valid: {', '.join(ROLES)}")
+        self.coupling = WindCoupling(param('wind_coupling.force_gain').value, param('wind_coupling.torque_gain').value)
+        self.uncertainty = UncertaintySchedule(
+            mass_window=tuple(param('uncertainty.mass_window').value), amplitude=param('uncertainty.amplitude').value,
+            frequency=param('uncertainty.frequency').value, du_window=tuple(param('uncertainty.du_window').value),
+            du=tuple(param('uncertainty.du').value), seed=param('uncertainty.seed').value,
+            du_after_mixer=param('uncertainty.du_after_mixer').value,
+            gamma=None if math.isnan(param('uncertainty.gamma').value) else param('uncertainty.gamma').value)
+
+        q = ri.STEP_QOS
+        self.pub_clock = self.create_publisher(Clock, ri.CLOCK, q)
+        self.pub_pose = self.create_publisher(PoseStamped, ri.POSE, q)
+        self.pub_twist = self.create_publisher(TwistStamped, ri.TWIST, q)
+        self.pub_applied = self.create_publisher(WrenchStamped, ri.APPLIED, q)
+        self.pub_status = self.create_publisher(ri.DiagnosticArray, ri.RUN_STATUS, ri.LATCHED_QOS)
+        self.cmds: dict[int, np.ndarray] = {}
+        self.winds: dict[int, np.ndarray] = {}
+        self.ready: dict[str, dict] = {}
+        self.recorder_step = -1
+        self.recorder_finished = False
+        # per-step inputs are taken as bytes (ros/wire.py): no rclpy message object per step
+        self.input_subs = {
+            'controller': self.create_subscription(WrenchStamped, ri.CMD, self._on_cmd, q, raw=True),
+            'wind': self.create_subscription(TwistStamped, ri.WIND, self._on_wind, q, raw=True),
+            'recorder': self.create_subscription(String, ri.RECORDER_PROGRESS, self._on_progress, q, raw=True)}
+        self.create_subscription(String, ri.READY, self._on_ready, ri.LATCHED_QOS)
+        self.exit_code = 0
+        self.misses = 0
+        self.last_u = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
+        self.applied = None
+
+    # -- callbacks --------------------------------------------------------------------------------
+
+    def _declare_parameters(self):
+        """Every run parameter, with its description and range (Table 1 is declared apart)."""
         d = ri.describe
-        defaults = load_params_file(config_dir() / 'quadrotor.yaml')
-        for key, value in defaults.items():
-            self.declare_parameter(key, float(value), d(f'Table 1 parameter {key} (SI)', read_only=True))
         self.declare_parameter('duration', 10.0, d('simulated seconds to run (0 = until stopped)', 0.0, 86400.0))
         self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
         self.declare_parameter('substeps', 5, d('RK4 substeps per control period', 1, 1000, integer=True,
@@ -50,8 +103,10 @@ class PlantNode(Node):
                                d(f'roles that must be ready before step 0, of {list(ROLES)}', read_only=True))
         self.declare_parameter('start_timeout', 120.0, d('max seconds to wait for the graph', 1.0, 3600.0))
         self.declare_parameter('step_timeout', 5.0, d('lockstep: max seconds to wait for a step input', 0.1, 3600.0))
-        self.declare_parameter('heartbeat_file', '', d('file touched every 0.5 s (wall) while the plant runs; '
-                                                       'the run script\'s watchdog reads it', read_only=True))
+        self.declare_parameter('heartbeat_file', '', d('file written every 0.2 s (wall) while the plant runs: '
+                                                       '"unix_time step dt duration state" (step -1: not started); '
+                                                       'the run script\'s watchdog and progress line read it',
+                                                       read_only=True))
         self.declare_parameter('recorder_window', 50, d('steps the plant may run ahead of the recorder', 1, 400,
                                                         integer=True))
         self.declare_parameter('wind_coupling.force_gain', list(DEFAULT_FORCE_GAIN),
@@ -68,70 +123,20 @@ class PlantNode(Node):
         self.declare_parameter('uncertainty.seed', 0, d('seed for gamma', 0, 2**31 - 1, integer=True))
         self.declare_parameter('uncertainty.gamma', float('nan'),
                                d('mass offset gamma; NaN: drawn from U(-0.125, 0.125) with the seed'))
-        self.add_on_set_parameters_callback(self._on_set)
 
-        g = self.get_parameter
-        flat = {k: g(k).value for k in defaults}
-        self.params: QuadParams = quad_params(flat)
-        self.dt = float(g('dt').value)
-        self.dt_ns = int(round(self.dt * ri.NS_PER_S))
-        self.duration = float(g('duration').value)
-        self.n_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
-        x0 = np.asarray(g('initial_state').value, dtype=float)
-        if x0.size != 12 or not np.all(np.isfinite(x0)):
-            raise ValueError(f"'initial_state' needs 12 finite values, got {x0.size}")
-        self.plant = Plant(self.params, dt=self.dt, substeps=int(g('substeps').value))
-        self.plant.set_paper_state(x0)
-        self.realtime = bool(g('realtime').value)
-        self.recorder_window = int(g('recorder_window').value)
-        self.heartbeat = g('heartbeat_file').value or None
-        self._beat_at = 0.0
-        self.wait_for = list(g('wait_for').value)
-        bad = [r for r in self.wait_for if r not in ROLES]
-        if bad:
-            raise ValueError(f"'wait_for' has unknown role(s) {bad}; valid: {', '.join(ROLES)}")
-        self.coupling = WindCoupling(g('wind_coupling.force_gain').value, g('wind_coupling.torque_gain').value)
-        self.uncertainty = UncertaintySchedule(
-            mass_window=tuple(g('uncertainty.mass_window').value), amplitude=g('uncertainty.amplitude').value,
-            frequency=g('uncertainty.frequency').value, du_window=tuple(g('uncertainty.du_window').value),
-            du=tuple(g('uncertainty.du').value), seed=g('uncertainty.seed').value,
-            du_after_mixer=g('uncertainty.du_after_mixer').value,
-            gamma=None if math.isnan(g('uncertainty.gamma').value) else g('uncertainty.gamma').value)
-
-        q = ri.STEP_QOS
-        self.pub_clock = self.create_publisher(Clock, ri.CLOCK, q)
-        self.pub_pose = self.create_publisher(PoseStamped, ri.POSE, q)
-        self.pub_twist = self.create_publisher(TwistStamped, ri.TWIST, q)
-        self.pub_applied = self.create_publisher(WrenchStamped, ri.APPLIED, q)
-        self.pub_status = self.create_publisher(ri.DiagnosticArray, ri.RUN_STATUS, ri.LATCHED_QOS)
-        self.cmds: dict[int, np.ndarray] = {}
-        self.winds: dict[int, np.ndarray] = {}
-        self.ready: dict[str, dict] = {}
-        self.recorder_step = -1
-        self.recorder_finished = False
-        self.input_subs = {
-            'controller': self.create_subscription(WrenchStamped, ri.CMD, self._on_cmd, q),
-            'wind': self.create_subscription(ri.TwistStamped, ri.WIND, self._on_wind, q),
-            'recorder': self.create_subscription(String, ri.RECORDER_PROGRESS, self._on_progress, q)}
-        self.create_subscription(String, ri.READY, self._on_ready, ri.LATCHED_QOS)
-        self.exit_code = 0
-        self.misses = 0
-        self.last_u = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
-        self.applied = None
-
-    # -- callbacks --------------------------------------------------------------------------------
     def _on_set(self, params):
         for p in params:
             if p.name.startswith(('wind_coupling.', 'uncertainty.')):
                 return SetParametersResult(successful=False, reason=f"'{p.name}' is fixed once the plant runs")
         return SetParametersResult(successful=True)
 
-    def _on_cmd(self, m):
-        self.cmds[ri.stamp_ns(m.header.stamp)] = ri.wrench_to_u(m)
+    def _on_cmd(self, data):
+        ns, u = wire.wrench_u(data)
+        self.cmds[ns] = u
 
-    def _on_wind(self, m):
-        lin, ang = m.twist.linear, m.twist.angular
-        self.winds[ri.stamp_ns(m.header.stamp)] = (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+    def _on_wind(self, data):
+        ns, gust = wire.TWIST.decode(data)
+        self.winds[ns] = gust
 
     def _on_ready(self, m):
         try:
@@ -140,17 +145,24 @@ class PlantNode(Node):
         except (ValueError, KeyError, TypeError):
             self.get_logger().warning(f'ignoring malformed ready message: {m.data!r}')
 
-    def _on_progress(self, m):
-        info = json.loads(m.data)
+    def _on_progress(self, data):
+        info = json.loads(wire.string(data))
         self.recorder_step = max(self.recorder_step, int(info.get('step', -1)))
         self.recorder_finished = self.recorder_finished or bool(info.get('finished'))
 
-    def _beat(self):
+    def _beat(self, k=-1, force=False, state='running'):
+        """Write the heartbeat file (at most every 0.2 s wall, and on a change of state):
+        '<unix time> <step> <dt> <duration> <state>'. run_scenario.sh's progress line reads the
+        step, its watchdog the file's age, and 'ended' once the run is over (then the plant only
+        lingers and exits, which may take longer than a step on a loaded machine)."""
         now = time.monotonic()
-        if self.heartbeat and now - self._beat_at > 0.5:
-            self._beat_at = now
-            with open(self.heartbeat, 'w') as f:
-                f.write(f'{time.time():.3f}\n')
+        if self.heartbeat and (force or now - self._beat_at > 0.2 or state != self._beat_state):
+            self._beat_at, self._beat_state = now, state
+            try:
+                with open(self.heartbeat, 'w') as f:
+                    f.write(f'{time.time():.3f} {k} {self.dt:g} {self.duration:g} {state}\n')
+            except OSError:   # a full disk: the file's mtime is the beat; the recorder names the error
+                pass
 
     # -- the run ------------------------------------------------------------------------------------
     def _wait_for_graph(self, executor):
@@ -179,11 +191,11 @@ class PlantNode(Node):
         x = self.plant.s
         # the controller's inputs first: they are on the lockstep's critical path; the rest
         # (clock, the previous step's applied wrench) goes out while the controller computes
-        self.pub_pose.publish(ri.make_pose(ns, x[0:3], x[6:9]))
-        self.pub_twist.publish(ri.make_twist(ns, x[3:6], x[9:12]))
-        self.pub_clock.publish(ri.make_clock(ns))
+        self.pub_pose.publish(wire.pose(ns, x[0:3], x[6:9]))
+        self.pub_twist.publish(wire.twist(ns, x[3:6], x[9:12]))
+        self.pub_clock.publish(wire.clock(ns))
         if self.applied is not None:
-            self.pub_applied.publish(ri.make_wrench(*self.applied))
+            self.pub_applied.publish(wire.wrench(*self.applied))
             self.applied = None
 
     def _missing(self, ns, k):
@@ -227,7 +239,7 @@ class PlantNode(Node):
                 if ri.stop_requested():
                     raise ri.FatalNodeError(f'stopped by {ri.stop_requested()} at step {k}', code=130)
                 ns = k * self.dt_ns
-                self._beat()
+                self._beat(k)
                 self._publish_state(k)
                 if self.realtime:
                     deadline = t_start + (k + 1) * self.dt
@@ -256,7 +268,7 @@ class PlantNode(Node):
                             raise ri.FatalNodeError(f'lockstep stalled at step {k} (t={k * self.dt:.2f} s): '
                                                     f'no input from {who} within {step_timeout:g} s')
                         executor.spin_once(timeout_sec=0.1)
-                        self._beat()
+                        self._beat(k)
                     u = self.cmds.pop(ns)
                     t_mark = time.monotonic()
                     self.wait_s += t_mark - t_wait
@@ -267,7 +279,7 @@ class PlantNode(Node):
             self.exit_code = getattr(exc, 'code', 1)
         wall = time.monotonic() - t_start
         if self.applied is not None:  # the last step's applied wrench (no state t_N: nothing answers it)
-            self.pub_applied.publish(ri.make_wrench(*self.applied))
+            self.pub_applied.publish(wire.wrench(*self.applied))
             self.applied = None
         values = {'steps': k, 'sim_time_s': k * self.dt, 'wall_time_s': wall,
                   'speed_x_realtime': (k * self.dt / wall) if wall > 0 else math.inf,
@@ -280,18 +292,19 @@ class PlantNode(Node):
         log(f'{reason}: {k} steps, {k * self.dt:.2f} s simulated in {wall:.2f} s '
             f'({values["speed_x_realtime"]:.1f}x real time), {self.misses} deadline misses; '
             f'waited {self.wait_s:.2f} s for inputs, worked {self.work_s:.2f} s')
-        self._linger(executor)
+        self._beat(k, force=True, state='ended')   # the last step, at once
+        self._linger(executor, k)
         if level != ri.DIAG_OK:
             raise ri.FatalNodeError(reason, code=self.exit_code)
 
-    def _linger(self, executor):
+    def _linger(self, executor, k):
         """Keep the latched run status alive until the recorder has it (or briefly)."""
         t0 = time.monotonic()
         limit = 10.0 if 'recorder' in self.wait_for else 0.5
         while time.monotonic() - t0 < limit and not self.recorder_finished and not (
                 ri.stop_requested() and time.monotonic() - t0 > 2.0):
             executor.spin_once(timeout_sec=0.05)
-            self._beat()
+            self._beat(k, state='ended')
 
 
 def main(args=None):

@@ -2,9 +2,11 @@
 flag so a node can publish its last word and close its files."""
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
+import time
 import traceback
 
 import rclpy
@@ -40,15 +42,41 @@ def _terminate(signum, frame):
 
 
 _PARENT = os.getppid() if os.environ.get('QUAD_PSMC_EXIT_WITH_PARENT') else None
+_PARENT_CHECK_S = 0.1            # the parent is looked up at most this often (a syscall per call)
+_PARENT_CHECKED = {'at': -1.0}
 
 
 def stop_requested():
     """Why this node should stop: the signal (SIGINT/SIGTERM) that asked it to, or, under
     run_scenario.sh (QUAD_PSMC_EXIT_WITH_PARENT=1), 'parent exited' when the script that started
-    it is gone (e.g. SIGKILLed: its clean-up never ran); else None."""
-    if _STOP['signal'] is None and _PARENT is not None and os.getppid() != _PARENT:
-        _STOP['signal'] = 'parent exited'
+    it is gone (e.g. SIGKILLed: its clean-up never ran; noticed within 0.1 s); else None."""
+    if _STOP['signal'] is None and _PARENT is not None:
+        now = time.monotonic()
+        if now - _PARENT_CHECKED['at'] >= _PARENT_CHECK_S:
+            _PARENT_CHECKED['at'] = now
+            if os.getppid() != _PARENT:
+                _STOP['signal'] = 'parent exited'
     return _STOP['signal']
+
+
+def report_fault(line: str) -> None:
+    """Also write a node's last word to ``$QUAD_PSMC_FAULT_FILE`` (run_scenario.sh keeps it off
+    the run folder, so the reason survives a full disk under the logs); best effort."""
+    path = os.environ.get('QUAD_PSMC_FAULT_FILE')
+    if path:
+        try:
+            with open(path, 'w') as f:
+                f.write(line + '\n')
+        except OSError:
+            pass
+
+
+def _say(line: str) -> None:
+    report_fault(line)
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except OSError:   # stderr on a full disk
+        pass
 
 
 def run_node(factory, prog: str, args=None) -> int:
@@ -60,11 +88,29 @@ def run_node(factory, prog: str, args=None) -> int:
     KeyboardInterrupt in the node's own code (rclpy's handler would shut the context down first),
     so a node can still publish its last word and close its files.
     """
+    profile_dir = os.environ.get('QUAD_PSMC_PROFILE_DIR')
+    if profile_dir:   # a cProfile of the whole node, written at exit (scripts/benchmark.py --profile)
+        import cProfile
+        profiler = cProfile.Profile()
+        profiler.enable()
+        try:
+            return _run_node(factory, prog, args)
+        finally:
+            profiler.disable()
+            os.makedirs(profile_dir, exist_ok=True)
+            profiler.dump_stats(os.path.join(profile_dir, f'{prog}.prof'))
+    return _run_node(factory, prog, args)
+
+
+def _run_node(factory, prog: str, args=None) -> int:
+    # SIGUSR1 prints every thread's Python stack to stderr (run_scenario.sh's watchdog sends it to
+    # a node it finds unresponsive before stopping the run, so the node's log shows where it hung)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     # explicitly: a node started in the background of a script inherits SIGINT ignored
     signal.signal(signal.SIGINT, _terminate)
     signal.signal(signal.SIGTERM, _terminate)
-    node = None
+    node = executor = None
     code = 0
     try:
         node = factory()
@@ -77,24 +123,29 @@ def run_node(factory, prog: str, args=None) -> int:
                 executor.spin_once(timeout_sec=0.1)
         code = getattr(node, 'exit_code', 0)
     except (ConfigError, ValueError, ParameterException, InvalidParameterTypeException) as exc:
-        print(f'{prog}: error: {exc}', file=sys.stderr)
+        _say(f'{prog}: error: {exc}')
         code = 2
     except FatalNodeError as exc:
-        print(f'{prog}: error: {exc}', file=sys.stderr)
+        _say(f'{prog}: error: {exc}')
         code = exc.code
     except (KeyboardInterrupt, ExternalShutdownException):
         code = getattr(node, 'exit_code', 0) if node is not None else 0
     except Exception as exc:  # a bug: one line by default, the traceback with QUAD_PSMC_DEBUG=1
         if os.environ.get('QUAD_PSMC_DEBUG'):
             traceback.print_exc()
-        print(f'{prog}: internal error: {type(exc).__name__}: {exc} (QUAD_PSMC_DEBUG=1 shows the traceback)',
-              file=sys.stderr)
+        _say(f'{prog}: internal error: {type(exc).__name__}: {exc} (QUAD_PSMC_DEBUG=1 shows the traceback)')
         code = 70
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the clean-up short
+        t0 = time.monotonic()
+        if executor is not None:   # explicitly: left to the interpreter's exit, its teardown can stall
+            executor.shutdown(timeout_sec=2.0)
         if node is not None:
             if hasattr(node, 'close'):
                 node.close()
             node.destroy_node()
         rclpy.try_shutdown()
+        if node is not None and time.monotonic() - t0 > 1.0:   # diagnosing a slow exit (watchdog)
+            print(f'{prog}: note: clean-up (close, destroy, rclpy shutdown) took {time.monotonic() - t0:.1f} s',
+                  file=sys.stderr)
     return code
