@@ -10,7 +10,7 @@ import pytest
 
 from quad_psmc.io.config import gain_set
 from quad_psmc.controllers.nmpc import NMPC
-from quad_psmc.controllers.ocp import ShootingOCP, shift_map
+from quad_psmc.controllers.ocp import ShootingOCP, rti, shift_map
 from quad_psmc.controllers.psmc import PSMC
 from quad_psmc.core.model import QuadParams
 from quad_psmc.io.scenario import load_scenario
@@ -179,6 +179,24 @@ def test_failed_qp_falls_back_shifted_then_dsmc_and_recovers():
     assert kinds[-1]['fallbacks_total'] == 5 * c.N
     out = c.compute(x, traj.preview(0.01 * (2 + 5 * c.N), c.horizon + 1, c.preview_step))
     assert out.info['fallback'] is None and out.info['solver_status'] == 'Solve_Succeeded'
+
+
+def test_a_qp_the_fast_mode_fails_is_retried_in_hpipms_robust_mode():
+    c = ctrl('nmpc', 'rti')
+    s = c._ensure_ocp()
+    fast = s.qp
+    opts = rti.qp_options('hpipm', s.ocp)
+    opts['hpipm']['iter_max'] = 1                    # fails every QP
+    s.qp = ca.conic('failing', 'hpipm', {'h': s.qpdata.sparsity_out(0), 'a': s.qpdata.sparsity_out(2)}, opts)
+    before = s.qp_retries
+    try:
+        x, ref = problem(c)
+        out = c.compute(x, ref)
+    finally:
+        s.qp = fast
+    assert out.info['fallback'] is None and out.info['solver_status'] == 'Solve_Succeeded'
+    assert s.qp_retries - before == out.info['iterations'] >= 1
+    assert np.abs(out.u - ctrl('nmpc', 'fatrop').compute(x, ref).u).max() < 1e-6
 
 
 def test_fallback_dsmc_uses_the_gains_passed_in():

@@ -24,7 +24,8 @@ class NLPSolver:
             raise ValueError(f"unknown solver '{solver}'; allowed: {list(NLP_SOLVERS)}")
         if ocp.layout != 'nlp':
             raise ValueError("the NLP solvers need the 'nlp' layout")
-        self.ocp, self.name = ocp, solver
+        self.ocp, self.solver_name = ocp, solver
+        self.name, self.N, self.h, self.integrator = ocp.name, ocp.N, ocp.h, ocp.integrator
         self.tol, self.max_iter, self.mu_init = float(tol), int(max_iter), float(mu_init)
         self.duals = solver == 'ipopt'     # only warm IPOPT takes a dual warm start
         self.functions = {f.name(): f for f in companions}
@@ -36,16 +37,16 @@ class NLPSolver:
 
     @property
     def plugin(self) -> str:
-        return 'fatrop' if self.name == 'fatrop' else 'ipopt'
+        return 'fatrop' if self.solver_name == 'fatrop' else 'ipopt'
 
     def _options(self) -> dict:
         # lam_p (sensitivities w.r.t. the parameters) is not needed and costs an extra evaluation
         opts = {'print_time': False, 'error_on_fail': False, 'calc_lam_p': False}
-        if self.name == 'fatrop':
+        if self.solver_name == 'fatrop':
             opts.update({'structure_detection': 'auto', 'equality': self.ocp.equality,
                          'fatrop': {'print_level': 0, 'tol': self.tol, 'max_iter': self.max_iter,
                                     'mu_init': self.mu_init}})
-        elif self.name == 'ipopt':
+        elif self.solver_name == 'ipopt':
             opts['ipopt'] = {'print_level': 0, 'sb': 'yes', 'tol': self.tol, 'max_iter': self.max_iter,
                              'warm_start_init_point': 'yes', 'mu_init': self.mu_init,
                              'warm_start_bound_push': 1e-6, 'warm_start_mult_bound_push': 1e-6,
@@ -99,7 +100,7 @@ class NLPSolver:
     def status(self, stats: dict) -> tuple[bool, str]:
         """(success, status string) from CasADi's solver stats."""
         ok = bool(stats.get('success', False))
-        if self.name == 'fatrop':
+        if self.solver_name == 'fatrop':
             return ok, 'Solve_Succeeded' if ok else f"fatrop_return_flag_{stats.get('return_status', '?')}"
         return ok, str(stats.get('return_status', 'unknown'))
 

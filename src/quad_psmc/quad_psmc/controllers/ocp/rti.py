@@ -52,15 +52,19 @@ def hpipm_structure(ocp: ShootingOCP) -> dict:
     return {'N': N, 'nx': [NX] * (N + 1), 'nu': nu, 'ng': ng}
 
 
-def qp_options(qp: str, ocp: ShootingOCP) -> dict:
+def qp_options(qp: str, ocp: ShootingOCP, robust: bool = False) -> dict:
+    """Options of the QP solver ``qp``; ``robust``: HPIPM's residual-based robust mode, the retry of
+    a QP the fast mode did not solve."""
     opts = {'error_on_fail': False}
     if qp == 'hpipm':
         opts.update(hpipm_structure(ocp))
         # speed_abs: no residuals computed, exit once the barrier parameter is below res_m_max
         # (3-6 IPM iterations here). Its default (1e-8) leaves active bounds' barrier bias in u
         # (1.6e-5 N m seen); 1e-10 reaches the optimum to < 1e-8 at the same speed. Infinite bounds
-        # as +-1e6 (at 1e8 the residual-based modes never converge).
-        opts.update(inf=1e6, hpipm={'mode': 'speed_abs', 'res_m_max': 1e-10, 'iter_max': 50})
+        # as +-1e6 (at 1e8 the residual-based modes never converge). On a rare QP speed_abs never
+        # gets the barrier that low (case 1's start, PSMC: 1 QP in 800); 'robust' solves it (12 its).
+        mode = {'mode': 'robust'} if robust else {'mode': 'speed_abs', 'res_m_max': 1e-10}
+        opts.update(inf=1e6, hpipm=dict(mode, iter_max=50))
     elif qp == 'osqp':
         opts['osqp'] = {'verbose': False, 'eps_abs': 1e-9, 'eps_rel': 1e-9, 'max_iter': 20000, 'polish': True}
     else:   # qrqp: CasADi's own active-set solver
@@ -71,7 +75,7 @@ def qp_options(qp: str, ocp: ShootingOCP) -> dict:
 class RTISolver:
     """SQP iterations on ``ocp`` (layout 'qp'); ``companions`` are compiled into the same library."""
 
-    name = 'rti'
+    solver_name = 'rti'
 
     def __init__(self, ocp: ShootingOCP, options: RTIOptions, compile: bool = True, cache: Path | None = None,
                  companions=()):
@@ -80,12 +84,16 @@ class RTISolver:
         if ocp.layout != 'qp':
             raise ValueError("the real-time iteration needs the 'qp' layout")
         self.ocp, self.options = ocp, options
+        self.name, self.N, self.h, self.integrator = ocp.name, ocp.N, ocp.h, ocp.integrator
         self._last, self._shift = None, {}        # last solution (CasADi), shift matrices by shift
         self.compiled, self.cache_hit, self.library = False, False, None
         t0 = time.perf_counter()
         qpdata = qp_data_function(ocp)
         H, A = qpdata.sparsity_out(0), qpdata.sparsity_out(2)
         self.qp = ca.conic(f'{ocp.name}_{options.qp}', options.qp, {'h': H, 'a': A}, qp_options(options.qp, ocp))
+        self.qp_retry = None if options.qp != 'hpipm' else ca.conic(
+            f'{ocp.name}_{options.qp}_robust', options.qp, {'h': H, 'a': A}, qp_options(options.qp, ocp, robust=True))
+        self.qp_retries = 0           # QPs the fast mode failed and the robust retry solved
         self.qpdata, self.functions = qpdata, {f.name(): f for f in companions}
         if compile:
             self._compile(cache, [qpdata] + list(companions))
@@ -105,10 +113,16 @@ class RTISolver:
         """One SQP step at ``w``: (new w, step d, QP ok, QP iterations, cost at ``w``); DMs in and out
         (no numpy conversion inside the iteration loop). A failed QP's step is not taken."""
         H, g, A, lba, uba, lbx, ubx, J, w_lin = self.qpdata.call([w, P])
-        res = self.qp.call([H, g, A, lba, uba, lbx, ubx, _NONE, _NONE, _NONE, _NONE, _NONE])
+        args = [H, g, A, lba, uba, lbx, ubx, _NONE, _NONE, _NONE, _NONE, _NONE]
+        res = self.qp.call(args)
         stats = self.qp.stats()
-        ok = bool(stats.get('success', False))
-        return (w_lin + res[0] if ok else w_lin), res[0], ok, int(stats.get('iter_count', 0)), float(J)
+        ok, n = bool(stats.get('success', False)), int(stats.get('iter_count', 0))
+        if not ok and self.qp_retry is not None:
+            res = self.qp_retry.call(args)
+            stats = self.qp_retry.stats()
+            ok, n = bool(stats.get('success', False)), n + int(stats.get('iter_count', 0))
+            self.qp_retries += ok
+        return (w_lin + res[0] if ok else w_lin), res[0], ok, n, float(J)
 
     def solve(self, pvec, w0, lam_x0=None, lam_g0=None, cold: bool = False) -> dict:
         """``options.iterations`` SQP steps (``cold_iterations`` at most when ``cold``; more while
