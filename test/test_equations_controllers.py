@@ -211,6 +211,85 @@ def test_dsmc_command_is_the_closed_form_at_random_states(acc):
         assert out.attitude_ref == pytest.approx(att, abs=1e-12)
 
 
+def garble_rows_after_the_first(ref):
+    """Row-0 laws read nothing else: rows 1.. are set to nonsense."""
+    for a in (ref.pos, ref.vel, ref.acc):
+        a[1:] = 1e3
+    ref.yaw[1:], ref.yaw_rate[1:] = 2.0, -7.0
+    return ref
+
+
+@pytest.mark.parametrize('dt', [0.01, 0.02])
+def test_dsmc_reads_row_0_and_its_own_step(dt):
+    rng = np.random.default_rng(12)
+    for _ in range(10):
+        x = small_state(rng)
+        ref = preview_row(rng.normal(0, 0.05, 3), rng.normal(0, 0.05, 3), rng.normal(0, 0.3, 3), h=dt,
+                          yaw=wrap(x[10] + rng.uniform(-2.5, 2.5)), yaw_rate=rng.normal(0, 0.1))
+        out = DSMC(P, dt, DSMC_G).compute(x, garble_rows_after_the_first(ref))
+        u, att = cascade_reference(x, ref, dsmc_accel(DSMC_G, h=dt))
+        assert out.u == pytest.approx(u, rel=1e-9, abs=1e-12)
+        assert len(out.info['surfaces']) == 6 and out.info['saturated'] is False
+
+
+@pytest.mark.parametrize('mode', ['smc', 'ibc'])
+def test_cascades_read_row_0_and_their_own_step(mode):
+    cls, g, accel = (SMC, SMC_G, smc_accel(SMC_G)) if mode == 'smc' else (IBC, IBC_G, None)
+    rng = np.random.default_rng(13)
+    x0, x1 = small_state(rng, 0.2), small_state(rng, 0.2)
+    x0[10] = x1[10] = 0.1
+    ref = preview_row([0.02, -0.01, 0.03], [0.01, 0, 0], [0.1, 0, 0], yaw=0.2, h=0.02)
+    c = cls(P, 0.02, g)
+    assert c.dt == 0.02
+    att0 = c.compute(x0, garble_rows_after_the_first(ref)).attitude_ref
+    out = c.compute(x1, ref)
+    if mode == 'smc':
+        _, att1 = cascade_reference(x1, ref, accel)
+        rate = (0.02 / (0.02 + 0.02)) * (att1[:2] - att0[:2]) / 0.02     # the filter runs at dt = 0.02
+        u, _ = cascade_reference(x1, ref, accel, att_rate=rate)
+        assert out.u == pytest.approx(u, rel=1e-9, abs=1e-12)
+        assert len(out.info['surfaces']) == 6
+    else:
+        assert out.info['integral'][:3] == pytest.approx(0.02 * ((ref.pos[0] - x0[[0, 2, 4]])
+                                                                  + (ref.pos[0] - x1[[0, 2, 4]])))
+
+
+def test_default_control_period_and_tuned_gains():
+    from quad_psmc.io.config import gain_set
+    for cls in (DSMC, SMC, IBC, NMPC, PSMC):
+        assert cls(P).dt == 0.01                       # SPEC 4: h = 10 ms
+    assert DSMC(P).lam == pytest.approx(gain_set('tuned', 'dsmc')['lambda'])   # missing gains: the tuned set
+    assert SMC(P).k == pytest.approx(gain_set('tuned', 'smc')['k'])
+
+
+def test_gain_edges_are_accepted_or_refused():
+    zero = [0.0] * 6
+    DSMC(P, H, dict(DSMC_G, mu=zero, sigma=zero, rate_filter_tau=0.0, max_tilt_deg=90.0))
+    SMC(P, H, dict(SMC_G, k=zero, eta=zero, max_tilt_deg=45.0))
+    IBC(P, H, dict(IBC_G, **{'lambda': zero}, max_tilt_deg=75.0))
+    for bad, msg in (({'rate_filter_tau': -0.01}, 'rate_filter_tau'), ({'max_tilt_deg': 0.0}, 'max_tilt_deg'),
+                     ({'max_tilt_deg': 90.5}, 'max_tilt_deg'), ({'sigma': [100.0] + [1.0] * 5}, 'h sigma < 1'),
+                     ({'mu': [-1e-9] + [0.0] * 5}, "'mu' must be >= 0"),
+                     ({'lambda': [0.0] + [1.0] * 5}, "'lambda' must be > 0")):
+        with pytest.raises(ValueError, match=msg):
+            DSMC(P, H, dict(DSMC_G, **bad))
+    DSMC(P, H, dict(DSMC_G, sigma=[99.0] + [1.0] * 5))   # h sigma = 0.99 < 1 is fine
+
+
+def test_a_gain_set_missing_a_key_is_named(tmp_path, monkeypatch):
+    from quad_psmc.io.config import config_dir
+    src = config_dir()
+    (tmp_path / 'controllers').mkdir()
+    text = (src / 'controllers' / 'tuned.yaml').read_text()
+    lines = [ln for ln in text.splitlines() if not ln.strip().startswith('k:')]   # smc.k only
+    (tmp_path / 'controllers' / 'tuned.yaml').write_text('\n'.join(lines) + '\n')
+    monkeypatch.setenv('QUAD_PSMC_CONFIG_DIR', str(tmp_path))
+    g = dict(SMC_G)
+    del g['k']
+    with pytest.raises(ValueError, match=r"missing smc gain\(s\) \['k'\]"):
+        SMC(P, H, g)
+
+
 def test_dsmc_second_step_uses_the_filtered_angle_rates():
     rng = np.random.default_rng(3)
     c = DSMC(P, H, DSMC_G)
@@ -278,6 +357,9 @@ def test_ibc_integral_by_hand():
     assert a == pytest.approx(0.2 + 2.2 * -0.05 + 3.4 * 0.1 + 3.3 * e2)
     c._accel(1, 0.3, 0.0, 0.0)                             # outside the band: chi held
     assert c.chi[1] == pytest.approx(chi)
+    c._accel(1, 0.25, 0.0, 0.0)                            # on its edge: integrated
+    assert c.chi[1] == pytest.approx(chi + 0.0025)
+    chi += 0.0025
     c.chi[1] = 0.8999
     c._accel(1, 0.2, 0.0, 0.0)                             # clamp at chi_max
     assert c.chi[1] == pytest.approx(0.9)
@@ -600,3 +682,35 @@ def test_domain_guard_hands_a_tumbling_vehicle_to_the_rescue():
     out = step(x, ref)
     assert out.safe_hold and out.u == pytest.approx([P.m * P.g, 0, 0, 0]) and out.level == LEVEL_ERROR
     assert step.rescues == 5 and step.safe_holds == 1
+
+
+def test_psmc_gain_defaults_and_checks():
+    c = PSMC(P)
+    assert c.Ws == pytest.approx(np.ones(6)) and c.Wt == pytest.approx(10 * np.ones(6))
+    assert c.band_on is True and c.band_penalty == 1000.0 and c.band_tol == 1e-6 and c.eta == 0.05
+    assert c.band_active_total == 0
+    assert PSMC(P, 0.01, {'Ws': [2.0] * 6}).Wt == pytest.approx(20 * np.ones(6))     # Wt defaults to 10 Ws
+    g = PSMC(P, 0.01, {'terminal_band': False, 'eta': 0.2, 'band_tol': 1e-3, 'band_penalty': 5.0})
+    assert g.band_on is False and g.eta == 0.2 and g.band_tol == 1e-3 and g.band_penalty == 5.0
+    # eta is the pseudo-sign width of the psign reaching law
+    p = PSMC(P, 0.01, {'reaching_law': 'psign', 'eta': 0.2})
+    s0 = np.array([0.1, -0.3, 0.0, 0.5, 1.0, -2.0])
+    assert p.reference_surfaces(s0)[1] == pytest.approx(
+        (1 - 0.01 * p.sigma) * s0 - 0.01 * p.mu * s0 / (np.abs(s0) + 0.2))
+    for bad, msg in (({'lambda': [0.0] + [1.0] * 5}, r"gain 'lambda' must be finite and > 0"),
+                     ({'eta': 0.0}, r"gain 'eta' must be finite and > 0"),
+                     ({'band_tol': 0.0}, r"gain 'band_tol' must be finite and > 0"),
+                     ({'prediction_step': 0.05, 'sigma': [20.0] + [1.0] * 5}, 'h sigma < 1'),
+                     # linear law: |1 - h (sigma + mu)| < 1 (here exactly 1)
+                     ({'prediction_step': 0.05, 'sigma': [10.0] * 6, 'mu': [30.0] * 6}, r"0 < h \(sigma \+ mu\) < 2")):
+        with pytest.raises(ValueError, match=msg):
+            PSMC(P, 0.01, bad)
+    PSMC(P, 0.01, {'prediction_step': 0.05, 'sigma': [5.0] * 6, 'mu': [20.0] * 6})     # h (sigma + mu) = 1.25
+    # the pseudo-sign law has no such bound
+    PSMC(P, 0.01, {'prediction_step': 0.05, 'sigma': [10.0] * 6, 'mu': [30.0] * 6, 'reaching_law': 'psign'})
+
+
+def test_ocp_names_carry_the_prediction_step():
+    for cls, extra in ((NMPC, {'Q': NMPC_Q}), (PSMC, PSMC_G)):
+        c = cls(P, 0.0125, dict(MPC_BASE, **extra, prediction_step=0.0125, integrator='euler'))
+        assert c._ensure_ocp().name == f'{cls.name}_N15_h12p5ms_euler'
