@@ -38,6 +38,7 @@ setup(
             'dryden = quad_psmc.cli.dryden:main',
             'campaign = quad_psmc.cli.campaign:main',
             'campaign-summary = quad_psmc.cli.campaign_summary:main',
+            'tune = quad_psmc.cli.tune:main',
             'bag-recover = quad_psmc.cli.bag_recover:main',
             'play = quad_psmc.nodes.play_node:main',
         ],

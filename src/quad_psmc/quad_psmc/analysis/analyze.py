@@ -32,6 +32,9 @@ from quad_psmc.analysis.metrics import (INPUTS, axis_max_errors_m, bound_violati
                                         cse, flatten, settle_time_s, timing)
 from quad_psmc.analysis.metrics import SETTLE_TOL_M, armse_deg, max_position_error_m, prmse_cm, wind_stats
 from quad_psmc.core.model import QuadParams
+from quad_psmc.core.reference import flatness_attitude
+from quad_psmc.core.step import U_RAW_KEYS
+from quad_psmc.core.trajectories import make_trajectory
 
 #: disturbance windows of a scenario: phase name -> (section, key(s))
 PHASES = ('wind', 'mass_variation', 'input_disturbance')
@@ -186,6 +189,43 @@ def expand_ctrl_status(data: RunData) -> RunData:
     return replace(data, ctrl_status=out)
 
 
+def _honest_extras(data: RunData, window, params, out: dict) -> None:
+    """The optimiser's own first input before clipping (``u_raw_*`` status keys, MPCs only) against
+    eq. 28, and PSMC's terminal-band activity: the share of its solved steps with the band's slack on."""
+    raw = [status_series(data, k, window) for k in U_RAW_KEYS]
+    n = min(len(r) for r in raw)
+    if n:
+        u = np.column_stack([r[:n] for r in raw])
+        u = u[np.all(np.isfinite(u), axis=1)]
+        out['u_raw_steps'] = int(len(u))
+        out['bound_violations_raw'] = bound_violations(u, params)
+    band = status_strings(data, 'terminal_band_active', window)
+    if band:
+        out['terminal_band_share'] = sum(v == 'True' for v in band) / len(band)
+
+
+def _common_armse(data: RunData, window, scenario: dict, params, out: dict) -> None:
+    """ARMSE against one attitude reference for every controller: roll and pitch from the flatness
+    map of the reference trajectory's acceleration, yaw the reference yaw (``armse_common_deg``);
+    ``armse_deg`` stays the error against the controller's own published attitude reference."""
+    t, a = align(data, [T.POSE], window)
+    if not len(t):
+        return
+    traj = make_trajectory(**scenario['trajectory'])
+    ts = t / 1e9
+    ref = traj.preview(0.0, 1, 0.0)
+    acc = np.array([traj.preview(float(x), 1, 0.0).acc[0] for x in ts]) if len(ts) < 2 else None
+    if acc is None:
+        dt = float(scenario.get('dt', ts[1] - ts[0]))
+        full = traj.preview(0.0, int(round(ts[-1] / dt)) + 1, dt)
+        idx = np.clip(np.round(ts / dt).astype(int), 0, len(full) - 1)
+        acc, yaw = full.acc[idx], full.yaw[idx]
+    else:
+        yaw = np.full(len(ts), ref.yaw[0])
+    phi, theta, _ = flatness_attitude(acc, yaw, params.g)
+    out['armse_common_deg'] = armse_deg(np.column_stack([phi, theta, yaw]), a[T.POSE][:, 3:6])
+
+
 def metrics_from_data(data: RunData, meta: dict | None = None, window=None, params: QuadParams | None = None,
                       scenario: dict | None = None) -> dict:
     """SPEC 7 metrics of one bag's data (see :func:`analyze_bag`)."""
@@ -225,8 +265,11 @@ def metrics_from_data(data: RunData, meta: dict | None = None, window=None, para
         for key in ('safe_holds', 'rescues'):   # running counters of the controller's step
             counter = status_series(data, key, window)
             out[key] = int(np.nanmax(counter)) if len(counter) else 0
+        _honest_extras(data, window, params, out)
     else:
         skipped['compute_time_ms'] = f'no {T.CTRL_STATUS}'
+    if scenario and scenario.get('trajectory') and data.has(T.POSE):
+        _common_armse(data, window, scenario, params, out)
     windows = disturbance_windows(scenario)
     if data.has(T.WIND):
         _, a = align(data, [T.WIND], window)

@@ -5,12 +5,14 @@ next to it. Pure: metrics dicts in, verdict dicts out; ``report.build`` reads th
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from typing import NamedTuple
 from collections.abc import Callable
 
 import numpy as np
 
 from quad_psmc.analysis.metrics import INPUTS
+from quad_psmc.campaign.summary import bootstrap_ci
 from quad_psmc.core.model import QuadParams
 
 #: our controller -> the paper's Table 3 row it stands beside (the paper's SMC and IBC are ref.
@@ -488,3 +490,417 @@ def evaluate_claims(runs: list[dict], gain_set: str, span=None) -> list[dict]:
     for check in CLAIMS:
         check(ctx)
     return claims
+
+
+# =====================================================================================================
+# Verdicts over seeds (issue 13). Each claim is a statistic of one seed's runs (``SeedRuns``), with
+# its criterion beside it; ``decide`` takes the median over the evaluation seeds with a 95 %
+# percentile-bootstrap interval (campaign.summary.bootstrap_ci) and calls the claim *holds* when
+# the whole interval meets the criterion, *does not hold* when none of it does, *inconclusive*
+# when the interval straddles it. A diverged run's statistic is +-DIVERGED_VALUE (finite, so the
+# bootstrap keeps it). Caveats are decided by code, from the same runs.
+# =====================================================================================================
+
+DIVERGED_VALUE = 1e12
+#: scenarios whose run has no random element (no gusts, no random mass phase): one run stands for
+#: every seed (a campaign may run them with one seed only)
+SEED_INDEPENDENT = ('case1_figure8', 'table3_line')
+#: the paper's Table 3 CSE of the thrust, without and with disturbances
+PAPER_CSE_T = (45407.0, 60241.0)
+
+
+@dataclass(frozen=True)
+class Criterion:
+    op: str                  # '<', '>' or 'in'
+    value: object            # threshold, or (lo, hi) for 'in'
+    unit: str = ''
+
+    def text(self) -> str:
+        if self.op == 'in':
+            return f'in [{self.value[0]:g}, {self.value[1]:g}] {self.unit}'.rstrip()
+        return f'{self.op} {self.value:g} {self.unit}'.rstrip()
+
+    def decide(self, lo: float, hi: float) -> str:
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            return 'not tested'
+        if self.op == '<':
+            return 'holds' if hi < self.value else 'does not hold' if lo >= self.value else 'inconclusive'
+        if self.op == '>':
+            return 'holds' if lo > self.value else 'does not hold' if hi <= self.value else 'inconclusive'
+        a, b = self.value
+        if lo >= a and hi <= b:
+            return 'holds'
+        return 'does not hold' if hi < a or lo > b else 'inconclusive'
+
+
+class SeedRuns(NamedTuple):
+    """One seed's runs of one gain set: ``get(scenario, controller)`` -> metrics dict or None."""
+    seed: int
+    get: Callable
+
+
+@dataclass
+class SeedClaim:
+    number: int
+    id: str
+    claim: str
+    statistic: str           # what the per-seed number is
+    criterion: Criterion
+    fn: Callable             # fn(SeedRuns) -> (value or None, {facts for caveats})
+    wind: bool = False       # decided again at every wind force gain
+    note: str = ''
+
+
+SEED_CLAIMS: list[SeedClaim] = []
+
+
+def seed_claim(number, cid, text, statistic, criterion, wind=False, note=''):
+    def wrap(fn):
+        SEED_CLAIMS.append(SeedClaim(number, cid, text, statistic, criterion, fn, wind, note))
+        return fn
+    return wrap
+
+
+def _div(m) -> bool:
+    return m is not None and _diverged(m)
+
+
+def _excess_frac(ph, key='bound_violations_cmd', span=None) -> list[float]:
+    """Worst excess over eq. 28 per input, as a fraction of the input's range (0 inside)."""
+    span = span or u_span()
+    w = ((ph or {}).get(key) or {}).get('worst_excess') or [0.0] * 4
+    return [float(w[j]) / span[j] for j in range(4)]
+
+
+def _gust_err(m):
+    if m is None:
+        return None
+    if _diverged(m):
+        return DIVERGED_VALUE
+    return (_phase(m, 'wind') or {}).get('max_position_error_m')
+
+
+def _settle_or_inf(m):
+    if m is None:
+        return None
+    s = _settle(m)
+    return DIVERGED_VALUE if (s is None or _diverged(m)) else s
+
+
+@seed_claim(1, 'dsmc_torque_limits_case1', 'DSMC exceeds the pitch and yaw torque limits in case 1',
+            'min over tau_y, tau_z of DSMC\'s worst command excess over eq. 28 (fraction of the range)',
+            Criterion('>', BOUND_TOL))
+def s_dsmc_torque_case1(r: SeedRuns):
+    m = r.get('case1_figure8', 'dsmc')
+    if m is None:
+        return None, {}
+    ex = _excess_frac(m)
+    return min(ex[2], ex[3]), {'diverged': {'dsmc': _div(m)}}
+
+
+@seed_claim(2, 'all_track_case1', 'All controllers track the figure-8 (case 1)',
+            'largest settling time (error < 0.1 m for good) of DSMC, NMPC, PSMC (s)', Criterion('<', SETTLE_BY_S, 's'))
+def s_all_track_case1(r: SeedRuns):
+    ms = {k: r.get('case1_figure8', k) for k in PAPER_CONTROLLERS}
+    if any(m is None for m in ms.values()):
+        return None, {}
+    return max(_settle_or_inf(m) for m in ms.values()), {'diverged': {k: _div(m) for k, m in ms.items()}}
+
+
+@seed_claim(3, 'nmpc_wind_deviation_case2', 'NMPC deviates up to 0.4 m under wind (case 2)',
+            'NMPC\'s max position error during the gusts (m)', Criterion('in', NMPC_DEVIATION_M, 'm'), wind=True,
+            note='calibrated, not tested: the wind force gain (0.2 N s/m) was chosen so that NMPC deviates by '
+                 'decimetres; see the sensitivity table')
+def s_nmpc_wind(r: SeedRuns):
+    m = r.get('case2_square_wind', 'nmpc')
+    return _gust_err(m), {'diverged': {'nmpc': _div(m)}}
+
+
+@seed_claim(4, 'dsmc_psmc_track_wind_case2', 'DSMC and PSMC track under wind (case 2)',
+            'larger of DSMC\'s and PSMC\'s max position error during the gusts (m)',
+            Criterion('<', WIND_TRACK_TOL_M, 'm'), wind=True)
+def s_track_wind(r: SeedRuns):
+    ms = {k: r.get('case2_square_wind', k) for k in ('dsmc', 'psmc')}
+    if any(m is None for m in ms.values()):
+        return None, {}
+    return max(_gust_err(m) for m in ms.values()), {'diverged': {k: _div(m) for k, m in ms.items()}}
+
+
+@seed_claim(5, 'psmc_within_bounds', 'PSMC keeps its inputs within bounds (all cases)',
+            'PSMC\'s worst excess over eq. 28 of the optimiser\'s own first input before clipping, over the '
+            'scenarios (fraction of the range)', Criterion('<', BOUND_TOL))
+def s_psmc_bounds(r: SeedRuns):
+    ms = [r.get(s, 'psmc') for s in SCENARIOS]
+    ms = [m for m in ms if m is not None]
+    if not ms:
+        return None, {}
+    raw = [m for m in ms if 'bound_violations_raw' in m]
+    cmd = max(max(_excess_frac(m)) for m in ms)
+    if not raw:
+        return None, {'cmd_excess': cmd, 'no_raw': True}
+    return max(max(_excess_frac(m, 'bound_violations_raw')) for m in raw), {'cmd_excess': cmd}
+
+
+@seed_claim(6, 'dsmc_sat_deviates_wind_case2', 'DSMC with saturation deviates under wind (case 2)',
+            'saturated DSMC\'s max position error over the unsaturated DSMC\'s', Criterion('>', SAT_FACTOR), wind=True)
+def s_sat_deviates(r: SeedRuns):
+    ms, mu = r.get('case2_square_wind', 'dsmc-sat'), r.get('case2_square_wind', 'dsmc')
+    if ms is None or mu is None:
+        return None, {}
+    es = DIVERGED_VALUE if _div(ms) else ms.get('max_position_error_m')
+    eu = DIVERGED_VALUE if _div(mu) else mu.get('max_position_error_m')
+    engaged = (mu.get('bound_violations_cmd') or {}).get('any_steps', 0) > 0
+    if es is None or not eu:
+        return None, {}
+    return es / eu, {'diverged': {'dsmc': _div(mu), 'dsmc-sat': _div(ms)}, 'saturation_engaged': engaged}
+
+
+@seed_claim(7, 'dsmc_limits_mismatch_case3', 'DSMC exceeds the input limits under model mismatch (case 3)',
+            'DSMC\'s worst command excess over eq. 28 during the mass/inertia variation, any input (fraction of '
+            'the range)', Criterion('>', BOUND_TOL))
+def s_dsmc_limits_case3(r: SeedRuns):
+    m = r.get('case3_helix_mismatch', 'dsmc')
+    ph = _phase(m, 'mass_variation') if m else None
+    if ph is None:
+        return None, {}
+    return max(_excess_frac(ph)), {'diverged': {'dsmc': _div(m)}}
+
+
+@seed_claim(8, 'nmpc_lowest_cee', 'NMPC has the lowest control effort (CEE)',
+            'share of (scenario, input) pairs where NMPC\'s CEE is at or below DSMC\'s and PSMC\'s',
+            Criterion('>', 0.999))
+def s_nmpc_cee(r: SeedRuns):
+    pairs, won, div = 0, 0, {}
+    for s in SCENARIOS:
+        nm = r.get(s, 'nmpc')
+        others = [(k, r.get(s, k)) for k in ('dsmc', 'psmc')]
+        others = [(k, o) for k, o in others if o is not None and o.get('cee')]
+        if nm is None or not nm.get('cee') or not others:
+            continue
+        div.update({f'{s}:{k}': _div(o) for k, o in others})
+        for j in range(4):
+            pairs += 1
+            won += nm['cee'][j] <= min(o['cee'][j] for _, o in others)
+    return (won / pairs if pairs else None), {'diverged': div}
+
+
+@seed_claim(9, 'psmc_best_mismatch_case3', 'PSMC tracks best under model mismatch (case 3)',
+            'PSMC\'s PRMSE over the lowest of DSMC\'s and NMPC\'s', Criterion('<', 1.0))
+def s_psmc_best_case3(r: SeedRuns):
+    ps = r.get('case3_helix_mismatch', 'psmc')
+    others = {k: r.get('case3_helix_mismatch', k) for k in ('dsmc', 'nmpc')}
+    others = {k: o for k, o in others.items() if o is not None}
+    if ps is None or not others:
+        return None, {}
+    p = DIVERGED_VALUE if _div(ps) else ps.get('prmse_cm', math.inf)
+    best = min(DIVERGED_VALUE if _div(o) else o.get('prmse_cm', math.inf) for o in others.values())
+    return p / best, {'diverged': {'psmc': _div(ps), **{k: _div(o) for k, o in others.items()}}}
+
+
+@seed_claim(10, 'table3_nominal_small_errors', f'Without disturbances every controller tracks the line with PRMSE '
+            f'< {TABLE3_PRMSE_CM:g} cm and ARMSE < {TABLE3_ARMSE_DEG:g} deg',
+            f'largest of PRMSE / {TABLE3_PRMSE_CM:g} cm and ARMSE (common flatness reference) / '
+            f'{TABLE3_ARMSE_DEG:g} deg over DSMC, NMPC, PSMC', Criterion('<', 1.0))
+def s_table3_nominal(r: SeedRuns):
+    ms = {k: r.get('table3_line', k) for k in PAPER_CONTROLLERS}
+    ms = {k: m for k, m in ms.items() if m is not None}
+    if not ms:
+        return None, {}
+    worst = max(max(m.get('prmse_cm', math.inf) / TABLE3_PRMSE_CM,
+                    m.get('armse_common_deg', m.get('armse_deg', math.inf)) / TABLE3_ARMSE_DEG) for m in ms.values())
+    return min(worst, DIVERGED_VALUE), {'diverged': {k: _div(m) for k, m in ms.items()}}
+
+
+@seed_claim(11, 'table3_wind_smc_better', 'With disturbances the sliding mode controller tracks better than NMPC '
+            '(lower PRMSE and ARMSE)', 'larger of SMC/NMPC PRMSE and ARMSE (common reference) ratios on '
+            'table3_line_wind (our SMC stands for the paper\'s ref. [28] SMC; DSMC in the caveats)',
+            Criterion('<', 1.0), wind=True)
+def s_table3_wind(r: SeedRuns):
+    n = r.get('table3_line_wind', 'nmpc')
+    out, facts = None, {}
+    for k in ('smc', 'dsmc'):
+        d = r.get('table3_line_wind', k)
+        if d is None or n is None:
+            continue
+        a = lambda m: m.get('armse_common_deg', m.get('armse_deg', math.inf))  # noqa: E731
+        ratio = max(d.get('prmse_cm', math.inf) / n.get('prmse_cm', math.inf), a(d) / a(n))
+        facts[f'{k}_ratio'] = min(ratio, DIVERGED_VALUE)
+        if k == 'smc':
+            out = facts['smc_ratio']
+    nom, wind = r.get('table3_line', 'nmpc'), n
+    if nom and wind and nom.get('cse') and wind.get('cse'):
+        facts['rms_thrust_ratio'] = math.sqrt(wind['cse'][0] / nom['cse'][0])
+    return out, facts
+
+
+@seed_claim(12, 'nmpc_slowest', 'NMPC has a higher computational burden than the sliding mode controller',
+            'smallest NMPC/DSMC ratio of mean compute time per step over the Table 3 scenarios', Criterion('>', 1.0))
+def s_nmpc_slowest(r: SeedRuns):
+    ratios = []
+    for s in ('table3_line', 'table3_line_wind'):
+        d, n = r.get(s, 'dsmc'), r.get(s, 'nmpc')
+        if d and n and 'compute_time_ms' in d and 'compute_time_ms' in n:
+            ratios.append(n['compute_time_ms']['mean'] / d['compute_time_ms']['mean'])
+    return (min(ratios) if ratios else None), {}
+
+
+@seed_claim(13, 'faster_response_case1', 'DSMC and PSMC respond faster than NMPC (case 1)',
+            'larger settling time of DSMC and PSMC minus NMPC\'s (s)', Criterion('<', 0.0, 's'))
+def s_faster_case1(r: SeedRuns):
+    ms = {k: r.get('case1_figure8', k) for k in ('dsmc', 'psmc', 'nmpc')}
+    if any(m is None for m in ms.values()):
+        return None, {}
+    tn = _settle_or_inf(ms['nmpc'])
+    worst = max(_settle_or_inf(ms['dsmc']), _settle_or_inf(ms['psmc']))
+    if worst >= DIVERGED_VALUE and tn >= DIVERGED_VALUE:
+        return None, {'diverged': {k: _div(m) for k, m in ms.items()}}
+    return max(min(worst - tn, DIVERGED_VALUE), -DIVERGED_VALUE), {'diverged': {k: _div(m) for k, m in ms.items()}}
+
+
+@seed_claim(14, 'psmc_less_chattering_case2', 'PSMC chatters less than DSMC under wind (case 2)',
+            'largest PSMC/DSMC ratio of CEE during the gusts over the four inputs', Criterion('<', 1.0), wind=True)
+def s_chatter(r: SeedRuns):
+    p, d = r.get('case2_square_wind', 'psmc'), r.get('case2_square_wind', 'dsmc')
+    pp, dp = (_phase(p, 'wind') if p else None), (_phase(d, 'wind') if d else None)
+    if not (pp and dp and pp.get('cee') and dp.get('cee')):
+        return None, {}
+    ratio = max(pp['cee'][j] / dp['cee'][j] if dp['cee'][j] > 0 else math.inf for j in range(4))
+    return min(ratio, DIVERGED_VALUE), {'diverged': {'psmc': _div(p), 'dsmc': _div(d)}}
+
+
+@seed_claim(15, 'dsmc_limits_wind_case2', 'DSMC exceeds the roll/pitch torque limits under wind (case 2)',
+            'larger of DSMC\'s worst tau_x, tau_y command excess during the gusts (fraction of the range)',
+            Criterion('>', BOUND_TOL), wind=True)
+def s_dsmc_limits_wind(r: SeedRuns):
+    d = r.get('case2_square_wind', 'dsmc')
+    ph = _phase(d, 'wind') if d else None
+    if ph is None:
+        return None, {}
+    ex = _excess_frac(ph)
+    return max(ex[1], ex[2]), {'diverged': {'dsmc': _div(d)}}
+
+
+#: per claim, the runs whose divergence makes a "holds" trivial (the rival that lost by diverging)
+TRIVIAL_RIVALS = {1: ('dsmc',), 7: ('dsmc',), 15: ('dsmc',), 9: ('dsmc', 'nmpc'), 14: ('dsmc',), 13: ('nmpc',),
+                  8: None, 6: ('dsmc-sat',)}
+
+
+@dataclass
+class SeedVerdict:
+    number: int
+    id: str
+    claim: str
+    statistic: str
+    criterion: str
+    verdict: str
+    n: int = 0
+    median: float = math.nan
+    lo: float = math.nan
+    hi: float = math.nan
+    values: list = field(default_factory=list)
+    caveats: list = field(default_factory=list)
+    rescued_seeds: list = field(default_factory=list)
+
+
+def run_controller(m: dict) -> str:
+    return controller_of(m)
+
+
+def index_runs(runs) -> dict:
+    """(gain set, seed, scenario, controller) -> metrics dict, for usable runs."""
+    out = {}
+    for m in runs:
+        if _usable(m):
+            out[(m.get('gain_set'), int(m.get('seed', 0)), m.get('scenario'), controller_of(m))] = m
+    return out
+
+
+def seed_runs(index: dict, gain_set: str, seed: int, used: list | None = None) -> SeedRuns:
+    """The runs of one seed; a SEED_INDEPENDENT scenario falls back to its run at any seed. The
+    runs a claim reads are appended to ``used`` (for the rescue flags)."""
+    fallback = {}
+    for (g, _s, scen, c), m in sorted(index.items(), key=lambda kv: kv[0][1]):
+        if g == gain_set and scen in SEED_INDEPENDENT:
+            fallback.setdefault((scen, c), m)
+
+    def get(scenario, controller):
+        m = index.get((gain_set, seed, scenario, controller)) or fallback.get((scenario, controller))
+        if m is not None and used is not None:
+            used.append(m)
+        return m
+    return SeedRuns(seed, get)
+
+
+def _caveats(c: SeedClaim, verdict: str, facts: list, n: int) -> list[str]:
+    out = [c.note] if c.note else []
+    if c.number == 5:
+        cmd = max((f.get('cmd_excess', 0.0) for f in facts), default=0.0)
+        if any(f.get('no_raw') for f in facts):
+            out.append('the runs carry no optimiser input before clipping (u_raw): not tested on it')
+        out.append(f'by construction: the OCP holds eq. 28 as hard bounds on its inputs and every fallback is '
+                   f'saturated, so only solver tolerance could move the raw input out; the recorded (clipped) '
+                   f'command\'s worst excess is {_f(cmd)} of the range')
+    if c.number == 6 and facts and not any(f.get('saturation_engaged') for f in facts):
+        out.append('vacuous: the unsaturated DSMC\'s command never left eq. 28 in any seed, so saturation never '
+                   'engaged and the two runs are the same')
+    rivals = TRIVIAL_RIVALS.get(c.number, ())
+    if verdict == 'holds' and c.number in TRIVIAL_RIVALS:
+        lost = {}
+        for f in facts:
+            for k, d in (f.get('diverged') or {}).items():
+                if d and (rivals is None or k.split(':')[-1] in rivals):
+                    lost[k] = lost.get(k, 0) + 1
+        if lost:
+            out.append('trivial win: ' + ', '.join(f'{k} diverged in {v} of {n} seeds' for k, v in lost.items()))
+    if c.number == 11:
+        d = [f['dsmc_ratio'] for f in facts if 'dsmc_ratio' in f]
+        if d:
+            out.append(f'decided on our SMC (the paper\'s SMC is ref. [28]\'s); with DSMC instead the median '
+                       f'ratio is {_f(float(np.median(d)))}')
+        ours = [f['rms_thrust_ratio'] for f in facts if 'rms_thrust_ratio' in f]
+        paper = math.sqrt(PAPER_CSE_T[1] / PAPER_CSE_T[0])
+        if ours and float(np.median(ours)) < paper - 0.05:
+            out.append(f'the paper\'s disturbed case carried more than wind: its CSE_T {PAPER_CSE_T[1]:g} vs '
+                       f'{PAPER_CSE_T[0]:g} is a {paper:.3g}x RMS thrust; ours (wind only) is '
+                       f'{float(np.median(ours)):.3g}x (NMPC, median)')
+    return out
+
+
+def _value_text(v: float) -> str:
+    if abs(v) >= DIVERGED_VALUE:
+        return 'diverged' if v > 0 else '-diverged'
+    return _f(v)
+
+
+def decide(c: SeedClaim, index: dict, gain_set: str, seeds, n_boot: int = 10000, boot_seed: int = 0) -> SeedVerdict:
+    vals, facts, rescued = [], [], []
+    for s in seeds:
+        used = []
+        v, f = c.fn(seed_runs(index, gain_set, s, used))
+        if v is None:
+            continue
+        vals.append(float(v))
+        facts.append(f)
+        if any((m.get('rescues') or 0) > 0 for m in used):
+            rescued.append(s)
+    sv = SeedVerdict(c.number, c.id, c.claim, c.statistic, c.criterion.text(), 'not tested')
+    if not vals:
+        sv.caveats = [c.note] if c.note else []
+        return sv
+    x = np.clip(np.asarray(vals), -DIVERGED_VALUE, DIVERGED_VALUE)
+    lo, hi = bootstrap_ci(x, np.median, 0.95, n_boot, boot_seed)
+    sv.n, sv.median, sv.lo, sv.hi, sv.values = len(x), float(np.median(x)), lo, hi, x.tolist()
+    sv.verdict = c.criterion.decide(lo, hi)
+    sv.caveats = _caveats(c, sv.verdict, facts, len(x))
+    sv.rescued_seeds = rescued
+    if rescued:
+        sv.caveats.append(f'rescued: seeds {", ".join(map(str, rescued))} used a run in which the MPC was replaced '
+                          f'by the saturated DSMC rescue')
+    return sv
+
+
+def decide_all(runs, gain_set: str, seeds, wind_only: bool = False, **kw) -> list[SeedVerdict]:
+    """Every seed claim (``SEED_CLAIMS``, in order) over ``seeds`` of ``gain_set``."""
+    index = index_runs(runs)
+    return [decide(c, index, gain_set, seeds, **kw) for c in sorted(SEED_CLAIMS, key=lambda c: c.number)
+            if c.wind or not wind_only]

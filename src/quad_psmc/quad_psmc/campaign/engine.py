@@ -157,7 +157,9 @@ class Campaign:
         return t
 
     # -- running ----------------------------------------------------------------------------------
-    def run(self) -> Counts:
+    def run(self, client=None) -> Counts:
+        """Run what is still to do. ``client``: an already connected Dask client to reuse (the
+        tuner runs one campaign per batch of trials on one cluster); it is left open."""
         todo = self.prepare()
         if not todo:
             self._write_folder()
@@ -165,7 +167,8 @@ class Campaign:
             self.on_event('start', self.counts)
             self.on_event('end', self.counts)
             return self.counts
-        client, cluster = connect(self.opts)
+        own = client is None
+        client, cluster = connect(self.opts) if own else (client, None)
         try:
             self._write_folder()
             self.counts.workers = sum(client.nthreads().values())
@@ -176,7 +179,8 @@ class Campaign:
             self.counts.interrupted = True
         finally:
             self.table.rewrite(order=[s.key for s in self.plan.specs])
-            _close(client, cluster)
+            if own:
+                _close(client, cluster)
         self.on_event('end', self.counts)
         return self.counts
 

@@ -29,7 +29,7 @@ from quad_psmc.analysis.analyze import analyze_bag, metrics_from_data
 from quad_psmc.controllers import make_controller
 from quad_psmc.core.model import quaternion_from_euler
 from quad_psmc.core.simulation import run_scenario_in_process
-from quad_psmc.core.step import DomainLimits
+from quad_psmc.core.step import DomainLimits, status_values
 from quad_psmc.core.trajectories import make_trajectory
 from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 from quad_psmc.io import topics as T
@@ -113,8 +113,6 @@ def _pose_series(ns, pos, euler) -> Series:
     return Series(ns, np.column_stack([pos, quaternions_to_euler(q)]) if len(ns) else np.zeros((0, 6)))
 
 
-#: the controller node's status keys taken from a step's ``info`` (nodes/controller_node.STATUS_KEYS)
-_INFO_KEYS = ('solver_status', 'iterations', 'fallback', 'fallbacks_total', 'terminal_band_active', 'saturated')
 
 
 def _step_info(sim, infos) -> list[tuple[int, str, dict]]:
@@ -143,7 +141,7 @@ def _ctrl_status(ns, mode: str, sim, infos) -> list:
     for k, (t, (level, message, info)) in enumerate(zip(ns, _step_info(sim, infos))):
         values = {'mode': mode, 'compute_time_ms': float(sim.compute_s[k]) * 1e3, 'safe_holds': int(holds[k]),
                   'rescues': int(rescues[k])}
-        values.update({key: info[key] for key in _INFO_KEYS if key in info})
+        values.update(status_values(info))
         out.append((int(t), level, message or mode, {key: _diag_str(v) for key, v in values.items()}))
     return out
 
@@ -191,7 +189,7 @@ def run_meta(task: dict) -> dict:
 def run_inproc(task: dict) -> dict:
     s, mode = task['scenario'], task['mode']
     ctrl = InfoRecorder(make_controller(mode, task['params'], s['dt'], dict(task['gains'])))
-    # the controller node's rescue: saturated DSMC (tuned) when an MPC is handed a tumbling state
+    # the controller node's rescue: saturated DSMC (hand set) when an MPC is handed a tumbling state
     rescue = make_controller('dsmc', task['params'], s['dt'], dict(task['rescue_gains']))
     guard = DivergenceGuard(make_trajectory(**s['trajectory']), task.get('limit_m', DIVERGENCE_LIMIT_M))
     t0 = time.perf_counter()

@@ -16,7 +16,7 @@ from pathlib import Path
 import yaml
 
 from quad_psmc.controllers import ModeUnavailable, controller_class
-from quad_psmc.io.config import GAIN_SETS, ConfigError, gain_set, read_yaml
+from quad_psmc.io.config import GAIN_SETS, RESCUE_GAIN_SET, ConfigError, gain_set, read_yaml
 from quad_psmc.io.scenario import WIND_COUPLING_KEYS, load_scenario, scenario_path
 
 #: sections whose presence switches a disturbance on: an override below them is applied only to
@@ -149,8 +149,8 @@ class Plan:
 
     @staticmethod
     def rescue_gains() -> dict:
-        """The controller node's rescue controller: DSMC, tuned set, saturated."""
-        return dict(gain_set('tuned', 'dsmc'), saturate=True)
+        """The controller node's rescue controller: DSMC, hand set (RESCUE_GAIN_SET), saturated."""
+        return dict(gain_set(RESCUE_GAIN_SET, 'dsmc'), saturate=True)
 
     def gains_for(self, spec: RunSpec) -> dict:
         """The controller's gains as the controller node builds them: the gain set, then the

@@ -23,8 +23,26 @@ from quad_psmc.core.model import QuadParams, wrap_angle
 from quad_psmc.controllers.base import ControlOutput, Controller, FilteredDifference, thrust_and_attitude
 from quad_psmc.controllers.gains import attitude_gains, check_gain_keys, check_gain_vector
 from quad_psmc.core.reference import Preview
+from quad_psmc.controllers.search import Range
 
 GAIN_KEYS = ('lambda', 'mu', 'sigma', 'eta', 'saturate', 'rate_filter_tau', 'max_tilt_deg')
+
+#: tuning search space (controllers.search): per channel group x=y, z, roll=pitch, yaw; log scale.
+#: eta stays at Table 2's 0.05; sigma < 1/h (h = 0.01 s) by construction.
+SEARCH_SPACE = {
+    'lambda_xy': Range('lambda', (0, 1), 0.5, 100.0),
+    'lambda_z': Range('lambda', (2,), 0.5, 100.0),
+    'lambda_rp': Range('lambda', (3, 4), 0.5, 100.0),
+    'lambda_yaw': Range('lambda', (5,), 0.5, 100.0),
+    'mu_xy': Range('mu', (0, 1), 0.01, 20.0),
+    'mu_z': Range('mu', (2,), 0.01, 20.0),
+    'mu_rp': Range('mu', (3, 4), 0.01, 20.0),
+    'mu_yaw': Range('mu', (5,), 0.01, 20.0),
+    'sigma_xy': Range('sigma', (0, 1), 0.01, 80.0),
+    'sigma_z': Range('sigma', (2,), 0.01, 80.0),
+    'sigma_rp': Range('sigma', (3, 4), 0.01, 80.0),
+    'sigma_yaw': Range('sigma', (5,), 0.01, 80.0),
+}
 
 
 def psign(s, eta):

@@ -19,7 +19,26 @@ from __future__ import annotations
 import numpy as np
 
 from quad_psmc.controllers.gains import check_gain_vector
+from quad_psmc.controllers.search import Range
 from quad_psmc.controllers.smc import COMMON_KEYS, CascadeController
+
+
+#: tuning search space (controllers.search): per channel group x=y, z, roll=pitch, yaw; log scale;
+#: the anti-windup band and clamp stay at the hand set's (the paper gives no IBC gains).
+SEARCH_SPACE = {
+    'c1_xy': Range('c1', (0, 1), 0.1, 100.0),
+    'c1_z': Range('c1', (2,), 0.1, 100.0),
+    'c1_rp': Range('c1', (3, 4), 0.1, 100.0),
+    'c1_yaw': Range('c1', (5,), 0.1, 100.0),
+    'c2_xy': Range('c2', (0, 1), 0.1, 100.0),
+    'c2_z': Range('c2', (2,), 0.1, 100.0),
+    'c2_rp': Range('c2', (3, 4), 0.1, 100.0),
+    'c2_yaw': Range('c2', (5,), 0.1, 100.0),
+    'lambda_xy': Range('lambda', (0, 1), 0.1, 100.0),
+    'lambda_z': Range('lambda', (2,), 0.1, 100.0),
+    'lambda_rp': Range('lambda', (3, 4), 0.1, 100.0),
+    'lambda_yaw': Range('lambda', (5,), 0.1, 100.0),
+}
 
 
 class IBC(CascadeController):

@@ -13,10 +13,26 @@ import casadi as ca
 import numpy as np
 
 from quad_psmc.controllers.ocp import NU, NX, PredictiveController, ShootingOCP, gain_float, gain_vector
+from quad_psmc.controllers.search import Range
 
 PAPER_Q = [0.5, 0.05, 0.5, 0.05, 60.0, 20.0, 20.0, 3.0, 20.0, 3.0, 65.0, 53.5]
 N_STAGE = NX + NU          # r_k, u_ref_k
 N_GLOB = NX + NU + NX      # Q, R, H
+
+#: tuning search space (controllers.search): NMPC's state weights Q (x=y, their rates, z, its
+#: rate, roll=pitch, their rates, yaw, its rate) and the terminal scale H = H_scale Q; log scale.
+#: R, the horizon, step and solver stay at the hand set's (a new structure compiles a new solver).
+SEARCH_SPACE = {
+    'Q_xy': Range('Q', (0, 2), 0.1, 1000.0),
+    'Q_vxy': Range('Q', (1, 3), 0.01, 100.0),
+    'Q_z': Range('Q', (4,), 0.1, 1000.0),
+    'Q_vz': Range('Q', (5,), 0.01, 100.0),
+    'Q_rp': Range('Q', (6, 8), 0.01, 100.0),
+    'Q_prq': Range('Q', (7, 9), 0.001, 10.0),
+    'Q_yaw': Range('Q', (10,), 0.1, 1000.0),
+    'Q_r': Range('Q', (11,), 0.01, 100.0),
+    'H_scale': Range('H_scale', None, 1.0, 100.0),
+}
 
 
 class NMPC(PredictiveController):

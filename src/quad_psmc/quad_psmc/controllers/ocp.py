@@ -41,6 +41,7 @@ import numpy as np
 
 from quad_psmc.core.model import QuadParams, controller_model, wrap_angle
 from quad_psmc.controllers.base import ControlOutput, Controller, Preview
+from quad_psmc.core.reference import flatness_attitude
 
 SOLVERS = ('fatrop', 'ipopt', 'ipopt_paper')
 INTEGRATORS = ('rk4', 'euler')
@@ -349,23 +350,6 @@ def canonical_euler(x) -> np.ndarray:
     return x
 
 
-def flatness_attitude(acc, yaw, g: float):
-    """Roll/pitch (and thrust/mass) that realise the reference acceleration for the given yaw.
-
-    ``V = a + g e_z``; ``phi = asin((V1 s_psi - V2 c_psi)/|V|)``, ``theta = atan2(V1 c_psi + V2 s_psi, V3)``
-    (the same eq. 17-19 reading as DSMC). Vectorised over rows.
-    """
-    acc = np.atleast_2d(np.asarray(acc, dtype=float))
-    yaw = np.atleast_1d(np.asarray(yaw, dtype=float))
-    V = acc + np.array([0.0, 0.0, g])
-    V[:, 2] = np.maximum(V[:, 2], 1e-3)  # never ask for a downward thrust
-    nV = np.linalg.norm(V, axis=1)
-    c, s = np.cos(yaw), np.sin(yaw)
-    phi = np.arcsin(np.clip((V[:, 0] * s - V[:, 1] * c) / nV, -1.0, 1.0))
-    theta = np.arctan2(V[:, 0] * c + V[:, 1] * s, V[:, 2])
-    return phi, theta, nV
-
-
 def horizon_reference(ref: Preview, N: int, h: float, x0_psi: float, p: QuadParams, rate_mode: str,
                       att_mode: str = 'flatness'):
     """Reference over the horizon (N+1 rows, paper state layout), u_ref (N+1, 4), attitude row 0.
@@ -542,12 +526,13 @@ class PredictiveController(Controller):
 
     def _fallback_dsmc(self):
         if self._dsmc is None:
-            from quad_psmc.io.config import ConfigError, gain_set
+            from quad_psmc.io.config import RESCUE_GAIN_SET, ConfigError, gain_set
             from quad_psmc.controllers.dsmc import DSMC
             try:
-                gains = gain_set('tuned', 'dsmc')
+                gains = gain_set(RESCUE_GAIN_SET, 'dsmc')
             except (ConfigError, OSError) as exc:
-                warnings.warn(f'quad_psmc: tuned dsmc gains unavailable ({exc}); fallback uses DSMC defaults',
+                warnings.warn(f'quad_psmc: {RESCUE_GAIN_SET} dsmc gains unavailable ({exc}); '
+                              'fallback uses DSMC defaults',
                               RuntimeWarning, stacklevel=2)
                 gains = {}
             gains['saturate'] = True
@@ -652,7 +637,10 @@ class PredictiveController(Controller):
                 info['fallback'] = 'dsmc'
             self.fallbacks_total += 1
             info['failure_reason'] = reason
-        u = np.clip(np.asarray(u, dtype=float), self.p.u_min, self.p.u_max)
+        # the optimiser's own first input (or the fallback's) before the eq. 28 clip: claim 5 is
+        # decided on it, not on the clipped command (which is inside the box by construction)
+        info['u_raw'] = np.asarray(u, dtype=float).copy()
+        u = np.clip(info['u_raw'], self.p.u_min, self.p.u_max)
         info['fallbacks_total'] = self.fallbacks_total
         info.update(extra)
         if sol is not None and reason in (None, 'over_budget'):

@@ -22,6 +22,7 @@ import numpy as np
 
 from quad_psmc.controllers.ocp import (NU, NX, PredictiveController, ShootingOCP, gain_bool, gain_choice, gain_float,
                   gain_vector)
+from quad_psmc.controllers.search import Range
 
 NS = 6
 PAPER = {'lambda': [0.05, 0.05, 18.5, 10.0, 10.0, 11.0],
@@ -33,6 +34,28 @@ N_GLOB = NU + NS + NS + NS + NS + 1  # R, Ws, Wt, lambda, band, penalty
 _POS = np.array([0, 2, 4, 6, 8, 10])
 _VEL = _POS + 1
 _NO_BAND = 1e9
+
+#: tuning search space (controllers.search): per channel group x=y, z, roll=pitch, yaw; log scale.
+#: Surface weights Ws per group xyz, roll=pitch, yaw with Wt = 10 Ws (as in both the paper's and
+#: the hand set); R, the horizon, step and solver stay at the hand set's (a new structure would
+#: compile a new solver). sigma <= 15 and mu <= 20 keep h sigma < 1 and h (sigma + mu) < 2 at h = 0.05 s.
+SEARCH_SPACE = {
+    'lambda_xy': Range('lambda', (0, 1), 0.01, 100.0),
+    'lambda_z': Range('lambda', (2,), 0.01, 100.0),
+    'lambda_rp': Range('lambda', (3, 4), 0.01, 100.0),
+    'lambda_yaw': Range('lambda', (5,), 0.01, 100.0),
+    'mu_xy': Range('mu', (0, 1), 0.001, 20.0),
+    'mu_z': Range('mu', (2,), 0.001, 20.0),
+    'mu_rp': Range('mu', (3, 4), 0.001, 20.0),
+    'mu_yaw': Range('mu', (5,), 0.001, 20.0),
+    'sigma_xy': Range('sigma', (0, 1), 0.05, 15.0),
+    'sigma_z': Range('sigma', (2,), 0.05, 15.0),
+    'sigma_rp': Range('sigma', (3, 4), 0.05, 15.0),
+    'sigma_yaw': Range('sigma', (5,), 0.05, 15.0),
+    'Ws_xyz': Range('Ws', (0, 1, 2), 0.01, 1000.0, tied=(('Wt', 10.0),)),
+    'Ws_rp': Range('Ws', (3, 4), 0.01, 1000.0, tied=(('Wt', 10.0),)),
+    'Ws_yaw': Range('Ws', (5,), 0.01, 1000.0, tied=(('Wt', 10.0),)),
+}
 
 
 def surfaces(x, r, lam):

@@ -22,6 +22,7 @@ from quad_psmc.core.model import QuadParams, wrap_angle
 from quad_psmc.controllers.base import ControlOutput, Controller, FilteredDifference, thrust_and_attitude
 from quad_psmc.controllers.gains import attitude_gains, check_gain_keys, check_gain_vector
 from quad_psmc.core.reference import Preview
+from quad_psmc.controllers.search import Range
 
 COMMON_KEYS = ('rate_filter_tau', 'max_tilt_deg')
 
@@ -81,6 +82,24 @@ class CascadeController(Controller):
                              attitude_ref=np.array([phi_d, theta_d, psi_d]), info=self._info())
 
 
+#: tuning search space (controllers.search): per channel group x=y, z, roll=pitch, yaw; log scale;
+#: the boundary layer phi stays at the hand set's (the paper gives no SMC gains).
+SEARCH_SPACE = {
+    'lambda_xy': Range('lambda', (0, 1), 0.5, 100.0),
+    'lambda_z': Range('lambda', (2,), 0.5, 100.0),
+    'lambda_rp': Range('lambda', (3, 4), 0.5, 100.0),
+    'lambda_yaw': Range('lambda', (5,), 0.5, 100.0),
+    'k_xy': Range('k', (0, 1), 0.01, 20.0),
+    'k_z': Range('k', (2,), 0.01, 20.0),
+    'k_rp': Range('k', (3, 4), 0.01, 20.0),
+    'k_yaw': Range('k', (5,), 0.01, 20.0),
+    'eta_xy': Range('eta', (0, 1), 0.1, 100.0),
+    'eta_z': Range('eta', (2,), 0.1, 100.0),
+    'eta_rp': Range('eta', (3, 4), 0.1, 100.0),
+    'eta_yaw': Range('eta', (5,), 0.1, 100.0),
+}
+
+
 class SMC(CascadeController):
     name = 'smc'
     horizon = 0   # row 0 of the preview is all it needs
@@ -100,3 +119,4 @@ class SMC(CascadeController):
 
     def _info(self):
         return {'surfaces': self._s.copy()}
+

@@ -47,3 +47,20 @@ def resample(ref: Preview, n: int, step: float) -> Preview:
         return np.column_stack([np.interp(ts, ref.t, a[:, i]) for i in range(a.shape[1])])
     return Preview(ts, interp(ref.pos), interp(ref.vel), interp(ref.acc), np.interp(ts, ref.t, ref.yaw),
                    np.interp(ts, ref.t, ref.yaw_rate))
+
+
+def flatness_attitude(acc, yaw, g: float):
+    """Roll/pitch (and thrust/mass) that realise the reference acceleration for the given yaw.
+
+    ``V = a + g e_z``; ``phi = asin((V1 s_psi - V2 c_psi)/|V|)``, ``theta = atan2(V1 c_psi + V2 s_psi, V3)``
+    (the same eq. 17-19 reading as DSMC). Vectorised over rows.
+    """
+    acc = np.atleast_2d(np.asarray(acc, dtype=float))
+    yaw = np.atleast_1d(np.asarray(yaw, dtype=float))
+    V = acc + np.array([0.0, 0.0, g])
+    V[:, 2] = np.maximum(V[:, 2], 1e-3)  # never ask for a downward thrust
+    nV = np.linalg.norm(V, axis=1)
+    c, s = np.cos(yaw), np.sin(yaw)
+    phi = np.arcsin(np.clip((V[:, 0] * s - V[:, 1] * c) / nV, -1.0, 1.0))
+    theta = np.arctan2(V[:, 0] * c + V[:, 1] * s, V[:, 2])
+    return phi, theta, nV

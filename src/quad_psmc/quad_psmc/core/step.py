@@ -18,6 +18,29 @@ from quad_psmc.core.state import PHI, PHID, PSID, THETA, THETAD
 #: diagnostic levels (diagnostic_msgs/DiagnosticStatus)
 LEVEL_OK, LEVEL_WARN, LEVEL_ERROR = 0, 1, 2
 
+#: per-step controller facts forwarded to /quad/controller/status when the law reports them
+#: (``u_raw``: an optimiser's own first input before any clipping, one key per input)
+STATUS_KEYS = ('solver_status', 'iterations', 'fallback', 'fallbacks_total', 'terminal_band_active', 'saturated',
+               'u_raw')
+U_RAW_KEYS = ('u_raw_T', 'u_raw_tau_x', 'u_raw_tau_y', 'u_raw_tau_z')
+#: status keys whose value changes every step (the compact status carries them)
+PER_STEP_KEYS = ('mode', 'compute_time_ms', 'iterations') + U_RAW_KEYS
+
+
+def status_values(info: dict) -> dict:
+    """The STATUS_KEYS of a step's ``info`` as status values; ``u_raw`` becomes four float keys."""
+    out = {}
+    for key in STATUS_KEYS:
+        if key not in info:
+            continue
+        if key == 'u_raw':
+            v = info[key]
+            if v is not None:
+                out.update({k: float(a) for k, a in zip(U_RAW_KEYS, np.asarray(v, dtype=float).ravel())})
+        else:
+            out[key] = info[key]
+    return out
+
 
 @dataclass(frozen=True)
 class DomainLimits:

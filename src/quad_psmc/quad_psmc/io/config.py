@@ -13,7 +13,10 @@ import yaml
 
 from quad_psmc.core.model import QuadParams
 
-GAIN_SETS = ('tuned', 'paper')
+GAIN_SETS = ('tuned', 'paper', 'hand')
+#: the gain set whose saturated DSMC is the rescue and the MPCs' fallback law (the hand-tuned
+#: values, fixed: regenerating ``tuned`` must not change the rescue)
+RESCUE_GAIN_SET = 'hand'
 
 
 class ConfigError(ValueError):
@@ -85,7 +88,7 @@ def quad_params(flat: dict | None = None) -> QuadParams:
 
 
 def gain_set(name: str, mode: str) -> dict:
-    """The ``mode.*`` gains of gain set ``name`` ('tuned', 'paper' or a path to a YAML file)."""
+    """The ``mode.*`` gains of gain set ``name`` ('tuned', 'paper', 'hand' or a path to a YAML file)."""
     if name in GAIN_SETS:
         path = config_dir() / 'controllers' / f'{name}.yaml'
     elif name.endswith(('.yaml', '.yml')):

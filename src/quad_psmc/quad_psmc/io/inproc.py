@@ -1,6 +1,6 @@
 """A scenario's run in process, built by name exactly as the graph's nodes build it: the gain set
 read here (io), the law from the registry, the controller node's rescue (saturated DSMC of the
-tuned set) and domain limits, the plant's Table 1 parameters. Tests and campaigns use this so
+hand set) and domain limits, the plant's Table 1 parameters. Tests and campaigns use this so
 that "the graph equals the in-process loop" holds for every run, tumbling ones included."""
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ from quad_psmc.controllers import make_controller
 from quad_psmc.core.model import QuadParams
 from quad_psmc.core.simulation import SimResult, run_scenario_in_process
 from quad_psmc.core.step import DomainLimits
-from quad_psmc.io.config import gain_set, quad_params
+from quad_psmc.io.config import RESCUE_GAIN_SET, gain_set, quad_params
 
 
 def rescue_controller(params: QuadParams, dt: float):
-    """The controller node's rescue law: DSMC with the tuned gains, saturated to eq. 28."""
-    return make_controller('dsmc', params, dt, {**gain_set('tuned', 'dsmc'), 'saturate': True})
+    """The controller node's rescue law: DSMC with the hand-tuned gains (RESCUE_GAIN_SET), saturated to eq. 28."""
+    return make_controller('dsmc', params, dt, {**gain_set(RESCUE_GAIN_SET, 'dsmc'), 'saturate': True})
 
 
 def build_controller(mode: str, gain_set_name: str, params: QuadParams, dt: float, overrides: dict | None = None):

@@ -23,13 +23,12 @@ from std_msgs.msg import Float64MultiArray
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
-from quad_psmc.io.config import ConfigError, GAIN_SETS, config_dir, gain_set, load_params_file, quad_params
+from quad_psmc.io.config import (RESCUE_GAIN_SET, ConfigError, GAIN_SETS, config_dir, gain_set, load_params_file,
+                                 quad_params)
 from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class
-from quad_psmc.core.step import ControlStep, DomainLimits
+from quad_psmc.core.step import PER_STEP_KEYS, STATUS_KEYS, ControlStep, DomainLimits, status_values
 
-
-#: per-step controller facts forwarded to /quad/controller/status when the law reports them
-STATUS_KEYS = ('solver_status', 'iterations', 'fallback', 'fallbacks_total', 'terminal_band_active', 'saturated')
+__all__ = ['STATUS_KEYS', 'ControllerNode', 'main']
 
 
 class ControllerNode(Node):
@@ -49,7 +48,7 @@ class ControllerNode(Node):
                                  '(1: every step full)', 1, 100000, integer=True, read_only=True))
         self.declare_parameter('rescue.max_tilt', DomainLimits.max_tilt_rad,
                                d('an MPC law is handed only states with |phi|, |theta| below this (rad); beyond it '
-                                 'a saturated DSMC (tuned set) flies, counted as a rescue', 0.1, 3.2, read_only=True))
+                                 'a saturated DSMC (hand set) flies, counted as a rescue', 0.1, 3.2, read_only=True))
         self.declare_parameter('rescue.max_rate', DomainLimits.max_rate_rad_s,
                                d('... and body rates below this (rad/s)', 1.0, 1000.0, read_only=True))
         defaults = load_params_file(config_dir() / 'quadrotor.yaml')
@@ -76,7 +75,8 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(WrenchStamped, ri.CMD, q)
         self.pub_att = self.create_publisher(Vector3Stamped, ri.ATT_REF, q)
         self.pub_status = self.create_publisher(ri.DiagnosticArray, ri.CTRL_STATUS, q)
-        self.status = wire.StatusThrottle(int(self.get_parameter('status.full_every').value))
+        self.status = wire.StatusThrottle(int(self.get_parameter('status.full_every').value),
+                                          per_step=PER_STEP_KEYS)
         self.poses, self.twists, self.previews = {}, {}, {}
         self.subs = [self.create_subscription(PoseStamped, ri.POSE, self._on_pose, q, raw=True),
                      self.create_subscription(TwistStamped, ri.TWIST, self._on_twist, q, raw=True),
@@ -84,7 +84,7 @@ class ControllerNode(Node):
         self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS, raw=True)
         limits = DomainLimits(float(self.get_parameter('rescue.max_tilt').value),
                               float(self.get_parameter('rescue.max_rate').value))
-        rescue = controller_class('dsmc')(self.params, self.dt, dict(gain_set('tuned', 'dsmc'), saturate=True))
+        rescue = controller_class('dsmc')(self.params, self.dt, dict(gain_set(RESCUE_GAIN_SET, 'dsmc'), saturate=True))
         self.step = ControlStep(self.ctrl, self.params.hover_thrust, self.dt, rescue, limits)
         self.done = False
         self._ready_pub = None
@@ -178,9 +178,7 @@ class ControllerNode(Node):
         self.pub_att.publish(wire.vector3(ns, out.attitude_ref))
         values = {'mode': self.mode, 'compute_time_ms': out.compute_s * 1e3, 'safe_holds': self.step.safe_holds,
                   'rescues': self.step.rescues}
-        for key in STATUS_KEYS:
-            if key in out.info:
-                values[key] = out.info[key]
+        values.update(status_values(out.info))
         self.pub_status.publish(self.status.encode(ns, 'controller', out.level, out.message or self.mode, values))
 
 
