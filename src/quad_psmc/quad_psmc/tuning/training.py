@@ -23,23 +23,24 @@ class TrainingScenario:
     overrides: tuple = ()    # (("wind.t_on", 4.0), ...): the disturbance windows moved earlier
 
 
-#: Shortened training windows (2 cores shared by several agents: a trial must cost seconds of
-#: simulated flight, not minutes). Each keeps its scenario's signal: the transient from case 1's
-#: off-equilibrium start, a gust window, case 3's mass/inertia variation AND its input disturbance
-#: (moved earlier and shortened), the line's ramp. Gusty scenarios use two gust realisations.
+#: Shortened training windows: the machine has 2 cores shared by several agents and an MPC step
+#: costs tens of ms there, so a trial must cost seconds of simulated flight, not minutes. Each
+#: window keeps its scenario's signal: the transient from case 1's off-equilibrium start, a gust
+#: window, case 3's mass/inertia variation AND its input disturbance (both moved earlier and
+#: shortened), the line's ramp. Only case 2 uses two gust realisations.
 TRAINING = (
-    TrainingScenario('case1_figure8', 12.0, TRAINING_SEEDS[:1],
-                     'the off-equilibrium start (40 deg) and 9 s of figure-8 after the 3 s ramp; no random element'),
-    TrainingScenario('case2_square_wind', 14.0, TRAINING_SEEDS[:2],
-                     'gusts moved to 4-12 s (2 s after), two gust realisations',
-                     (('wind.t_on', 4.0), ('wind.t_off', 12.0))),
-    TrainingScenario('case3_helix_mismatch', 15.0, TRAINING_SEEDS[:1],
-                     'mass/inertia variation moved to 3-9 s and the input disturbance to 10-14 s; one random phase',
-                     (('uncertainty.mass_window', [3.0, 9.0]), ('uncertainty.du_window', [10.0, 14.0]))),
-    TrainingScenario('table3_line', 6.0, TRAINING_SEEDS[:1], 'the 2 s ramp and 4 s of line; no random element'),
-    TrainingScenario('table3_line_wind', 9.0, TRAINING_SEEDS[:2],
+    TrainingScenario('case1_figure8', 8.0, TRAINING_SEEDS[:1],
+                     'the off-equilibrium start (40 deg) and 5 s of figure-8 after the 3 s ramp; no random element'),
+    TrainingScenario('case2_square_wind', 9.0, TRAINING_SEEDS[:2],
                      'gusts moved to 2-8 s (1 s after), two gust realisations',
                      (('wind.t_on', 2.0), ('wind.t_off', 8.0))),
+    TrainingScenario('case3_helix_mismatch', 11.0, TRAINING_SEEDS[:1],
+                     'mass/inertia variation moved to 2-6 s and the input disturbance to 7-10 s; one random phase',
+                     (('uncertainty.mass_window', [2.0, 6.0]), ('uncertainty.du_window', [7.0, 10.0]))),
+    TrainingScenario('table3_line', 4.0, TRAINING_SEEDS[:1], 'the 2 s ramp and 2 s of line; no random element'),
+    TrainingScenario('table3_line_wind', 6.0, TRAINING_SEEDS[:1],
+                     'gusts moved to 1-5 s (1 s after), one realisation',
+                     (('wind.t_on', 1.0), ('wind.t_off', 5.0))),
 )
 
 
