@@ -1,0 +1,110 @@
+#!/usr/bin/env python3
+"""The evaluation campaigns of the study over seeds (issue 13), then the report.
+
+    scripts/run_study.py --out campaigns/study --seeds 0-19 [--mpc-seeds 0-4] [--short] [--workers N]
+                         [--gain-sets tuned,hand,paper] [--wind-gains 0.05,0.1,0.4] [--report docs/report/REPORT.md]
+
+Campaign folders under OUT (each one grid of the campaign engine, resumable with the same command):
+  main/          every scenario x mode x gain set x seed (seed-independent scenarios: the first seed only)
+  sat/           DSMC with saturation (controller.dsmc.saturate=true) in case 2
+  wind-G/        the wind scenarios at force gain G (wind claims' sensitivity), DSMC, saturated DSMC, SMC,
+                 NMPC, PSMC
+--short flies the training set's compressed windows (tuning/training.py) with the evaluation seeds.
+--mpc-seeds: fewer seeds for NMPC and PSMC when the machine cannot afford every seed (said in the report).
+"""
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+from quad_psmc.analysis.claims import SEED_INDEPENDENT
+from quad_psmc.campaign.engine import Campaign, Options, connect, _close
+from quad_psmc.campaign.spec import build_plan, parse_seeds
+from quad_psmc.tuning.training import TRAINING
+
+SCENARIOS = [t.name for t in TRAINING]
+WIND = ('case2_square_wind', 'table3_line_wind')
+CHEAP, MPC = ('dsmc', 'smc', 'ibc'), ('nmpc', 'psmc')
+
+
+def plan(scenarios, modes, gain_sets, seeds, short: bool, extra: dict):
+    merged = None
+    for t in TRAINING:
+        if t.name not in scenarios:
+            continue
+        ov = dict(extra)
+        if short:
+            ov.update({'duration': t.duration_s, **dict(t.overrides)})
+        s = seeds[:1] if t.name in SEED_INDEPENDENT else seeds
+        p = build_plan([t.name], modes, gain_sets, s, ov)
+        if merged is None:
+            merged = p
+        else:
+            merged.specs += p.specs
+            merged.scenarios.update(p.scenarios)
+            merged.gain_sets.update(p.gain_sets)
+    return merged
+
+
+def run(out: Path, plans, client, workers) -> None:
+    specs = [s for p in plans for s in p.specs]
+    base = plans[0]
+    for p in plans[1:]:
+        base.scenarios.update(p.scenarios)
+        base.gain_sets.update(p.gain_sets)
+    base.specs = specs
+    c = Campaign(base, out, Options(workers=workers, resume=True))
+    n = c.run(client=client)
+    print(f'run_study: {out}: {n.before + n.done}/{n.total} runs ({n.diverged} diverged, {n.faults} faults) '
+          f'in {n.elapsed:.0f} s', file=sys.stderr, flush=True)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='run_study')
+    ap.add_argument('--out', default='campaigns/study')
+    ap.add_argument('--seeds', default='0-19')
+    ap.add_argument('--mpc-seeds')
+    ap.add_argument('--gain-sets', default='tuned,hand,paper')
+    ap.add_argument('--wind-gains', default='0.05,0.1,0.4')
+    ap.add_argument('--short', action='store_true')
+    ap.add_argument('--workers', type=int)
+    ap.add_argument('--only', default='main,sat,wind', help='which folders to run')
+    ap.add_argument('--report', default='docs/report/REPORT.md')
+    ap.add_argument('--old', default='docs/report/REPORT-one-seed.md')
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    seeds = parse_seeds(a.seeds)
+    mseeds = parse_seeds(a.mpc_seeds) if a.mpc_seeds else seeds
+    gsets = a.gain_sets.split(',')
+    client, cluster = connect(Options(workers=a.workers))
+    folders = []
+    try:
+        only = a.only.split(',')
+        if 'main' in only:
+            run(out / 'main', [plan(SCENARIOS, list(CHEAP), gsets, seeds, a.short, {}),
+                               plan(SCENARIOS, list(MPC), gsets, mseeds, a.short, {})], client, a.workers)
+        if 'sat' in only:
+            run(out / 'sat', [plan(['case2_square_wind'], ['dsmc'], gsets, seeds, a.short,
+                                   {'controller.dsmc.saturate': True})], client, a.workers)
+        for g in (a.wind_gains.split(',') if 'wind' in only and a.wind_gains else []):
+            fg = {'wind.force_gain': float(g)}
+            run(out / f'wind-{g}', [plan(list(WIND), ['dsmc', 'smc'], gsets[:1], seeds, a.short, fg),
+                                    plan(list(WIND), list(MPC), gsets[:1], mseeds, a.short, fg)], client, a.workers)
+            run(out / f'wind-{g}-sat', [plan(['case2_square_wind'], ['dsmc'], gsets[:1], seeds, a.short,
+                                             {**fg, 'controller.dsmc.saturate': True})], client, a.workers)
+    finally:
+        _close(client, cluster)
+    folders = sorted(str(p) for p in out.iterdir() if (p / 'runs').is_dir())
+    note = (f'evaluation seeds {a.seeds} ({a.mpc_seeds or a.seeds} for NMPC and PSMC)'
+            + ('; compressed windows (the training set\'s, docs/tuning.md), not the full scenarios' if a.short else ''))
+    cmd = [sys.executable, '-m', 'quad_psmc.cli.study_report', '--campaign', *folders, '--out', a.report,
+           '--note', note]
+    if Path(a.old).is_file():
+        cmd += ['--old', a.old]
+    return subprocess.call(cmd)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
