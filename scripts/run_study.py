@@ -101,6 +101,8 @@ def main(argv=None) -> int:
             + ('; compressed windows (the training set\'s, docs/tuning.md), not the full scenarios' if a.short else ''))
     cmd = [sys.executable, '-m', 'quad_psmc.cli.study_report', '--campaign', *folders, '--out', a.report,
            '--note', note]
+    if Path('docs/report/tuning').is_dir():
+        cmd += ['--trials', 'docs/report/tuning']
     if Path(a.old).is_file():
         cmd += ['--old', a.old]
     return subprocess.call(cmd)

@@ -203,7 +203,26 @@ def tuning_lines(records: dict, fig_rel: str | None) -> list[str]:
     return lines
 
 
-def build(runs, records: dict, old_text: str | None, fig_rel: str | None, notes=()) -> tuple[str, dict]:
+def diverged_trials_lines(trials: dict, threshold: float) -> list[str]:
+    """Per mode and training scenario: how many trials diverged there (their scenario cost is at least
+    the divergence penalty), so a reader sees whether any point tried survives, e.g., case 3."""
+    if not trials:
+        return []
+    scen = list(dict.fromkeys(s for ts in trials.values() for t in ts for s in t['per_scenario']))
+    lines = ['Training runs that diverged, per mode: trials (of the budget) whose run diverged in each training '
+             'scenario (hand = trial 0, paper = trial 1).', '',
+             '| mode | ' + ' | '.join(scen) + ' |', '|---|' + '---|' * len(scen)]
+    for mode, ts in trials.items():
+        cells = []
+        for s in scen:
+            bad = [t['number'] for t in ts if t['per_scenario'].get(s, 0.0) >= threshold]
+            cells.append(f"{len(bad)} of {len(ts)}" + (f" ({', '.join(map(str, bad))})" if bad else ''))
+        lines.append(f'| {mode} | ' + ' | '.join(cells) + ' |')
+    return lines + ['']
+
+
+def build(runs, records: dict, old_text: str | None, fig_rel: str | None, notes=(), trials=None,
+          diverged_cost: float = math.inf) -> tuple[str, dict]:
     """(REPORT.md text, {gain set: [SeedVerdict]})."""
     seeds = seeds_of(runs)
     gsets = gain_sets_of(runs)
@@ -220,6 +239,7 @@ def build(runs, records: dict, old_text: str | None, fig_rel: str | None, notes=
          f"{', '.join(revs)}.", '']
     L += [f'- {n}' for n in notes] + ([''] if notes else [])
     L += ['## Tuning', ''] + tuning_lines(records, fig_rel) + ['']
+    L += diverged_trials_lines(trials or {}, diverged_cost)
     table = {}
     L += ['## Verdicts', '']
     for g in gsets:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from quad_psmc.analysis.study import build, load_runs
 from quad_psmc.cli.args import OneLineParser
+from quad_psmc.tuning.objective import P_DIVERGED
 from quad_psmc.tuning.output import convergence_figure, load_records, mode_figure
 
 PROG = 'study-report'
@@ -22,6 +23,7 @@ def parser() -> OneLineParser:
     ap = OneLineParser(prog=PROG, description=__doc__.split('\n')[0].replace('``', ''))
     ap.add_argument('--campaign', nargs='+', required=True, help='campaign folders (runs/*/metrics.json)')
     ap.add_argument('--tuning', default='config/controllers/tuning', help='tuning records (MODE.json)')
+    ap.add_argument('--trials', help='folder of MODE-trials.json (the tuner\'s trials.json) for the divergence table')
     ap.add_argument('--old', help='the one-seed REPORT.md to list changed verdicts against')
     ap.add_argument('--out', default='docs/report/REPORT.md')
     ap.add_argument('--note', action='append', default=[], help='a line for the report\'s header (repeatable)')
@@ -45,7 +47,11 @@ def main(argv=None) -> int:
             mode_figure(r, figs / f'tuning-{m}.png')
         fig_rel = 'figures/tuning-convergence.png'
     old = Path(args.old).read_text() if args.old else None
-    text, table = build(runs, records, old, fig_rel, args.note)
+    trials = {}
+    if args.trials and Path(args.trials).is_dir():
+        for f in sorted(Path(args.trials).glob('*-trials.json')):
+            trials[f.name[:-len('-trials.json')]] = json.loads(f.read_text())
+    text, table = build(runs, records, old, fig_rel, args.note, trials, P_DIVERGED)
     out.write_text(text)
     (out.parent / 'verdicts.json').write_text(json.dumps(
         {g: [v.__dict__ for v in vs] for g, vs in table.items()}, indent=1, default=str) + '\n')
