@@ -15,6 +15,7 @@ Campaign folders under OUT (each one grid of the campaign engine, resumable with
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -22,6 +23,7 @@ from pathlib import Path
 from quad_psmc.analysis.claims import SEED_INDEPENDENT
 from quad_psmc.campaign.engine import Campaign, Options, connect, _close
 from quad_psmc.campaign.spec import build_plan, parse_seeds
+from quad_psmc.io.config import gain_set
 from quad_psmc.tuning.training import TRAINING
 
 SCENARIOS = [t.name for t in TRAINING]
@@ -48,6 +50,35 @@ def plan(scenarios, modes, gain_sets, seeds, short: bool, extra: dict):
     return merged
 
 
+def unique_sets(mode: str, gsets) -> tuple[list, dict]:
+    """(the gain sets to run, {alias: the set it equals}): identical gains fly identical runs (the
+    in-process loop is deterministic), so a set equal to an earlier one is copied, not run again."""
+    run_sets, alias, seen = [], {}, {}
+    for g in gsets:
+        key = json.dumps(gain_set(g, mode), sort_keys=True)
+        if key in seen:
+            alias[g] = seen[key]
+        else:
+            seen[key] = g
+            run_sets.append(g)
+    return run_sets, alias
+
+
+def write_aliases(src: Path, dst: Path, mode: str, alias: dict) -> int:
+    n = 0
+    for a, s in alias.items():
+        for f in sorted(src.glob(f'runs/*-{mode}-{s}-*/metrics.json')):
+            m = json.loads(f.read_text())
+            if m.get('mode') != mode or m.get('gain_set') != s:
+                continue
+            m['gain_set'], m['aliased_from'] = a, s
+            d = dst / 'runs' / f.parent.name.replace(f'-{mode}-{s}-', f'-{mode}-{a}-')
+            d.mkdir(parents=True, exist_ok=True)
+            (d / 'metrics.json').write_text(json.dumps(m) + '\n')
+            n += 1
+    return n
+
+
 def run(out: Path, plans, client, workers) -> None:
     specs = [s for p in plans for s in p.specs]
     base = plans[0]
@@ -71,6 +102,7 @@ def main(argv=None) -> int:
     ap.add_argument('--short', action='store_true')
     ap.add_argument('--workers', type=int)
     ap.add_argument('--only', default='main,sat,wind', help='which folders to run')
+    ap.add_argument('--modes', default='dsmc,smc,ibc,nmpc,psmc', help='tests: fewer modes')
     ap.add_argument('--report', default='docs/report/REPORT.md')
     ap.add_argument('--old', default='docs/report/REPORT-one-seed.md')
     a = ap.parse_args(argv)
@@ -82,22 +114,31 @@ def main(argv=None) -> int:
     folders = []
     try:
         only = a.only.split(',')
+        modes = a.modes.split(',')
+        cheap, mpc = [m for m in CHEAP if m in modes], [m for m in MPC if m in modes]
+        sets = {m: unique_sets(m, gsets) for m in cheap + mpc}
         if 'main' in only:
-            run(out / 'main', [plan(SCENARIOS, list(CHEAP), gsets, seeds, a.short, {}),
-                               plan(SCENARIOS, list(MPC), gsets, mseeds, a.short, {})], client, a.workers)
-        if 'sat' in only:
-            run(out / 'sat', [plan(['case2_square_wind'], ['dsmc'], gsets, seeds, a.short,
+            run(out / 'main', [plan(SCENARIOS, [m], sets[m][0], mseeds if m in MPC else seeds, a.short, {})
+                               for m in mpc + cheap], client, a.workers)
+            for m, (_, alias) in sets.items():
+                write_aliases(out / 'main', out / 'aliases', m, alias)
+        if 'sat' in only and 'dsmc' in cheap:
+            run(out / 'sat', [plan(['case2_square_wind'], ['dsmc'], sets['dsmc'][0], seeds, a.short,
                                    {'controller.dsmc.saturate': True})], client, a.workers)
+            write_aliases(out / 'sat', out / 'aliases-sat', 'dsmc', sets['dsmc'][1])
         for g in (a.wind_gains.split(',') if 'wind' in only and a.wind_gains else []):
             fg = {'wind.force_gain': float(g)}
-            run(out / f'wind-{g}', [plan(list(WIND), ['dsmc', 'smc'], gsets[:1], seeds, a.short, fg),
-                                    plan(list(WIND), list(MPC), gsets[:1], mseeds, a.short, fg)], client, a.workers)
-            run(out / f'wind-{g}-sat', [plan(['case2_square_wind'], ['dsmc'], gsets[:1], seeds, a.short,
-                                             {**fg, 'controller.dsmc.saturate': True})], client, a.workers)
+            run(out / f'wind-{g}', [plan(list(WIND), [m], gsets[:1], mseeds if m in MPC else seeds, a.short, fg)
+                                    for m in mpc + [c for c in ('dsmc', 'smc') if c in cheap]], client, a.workers)
+            if 'dsmc' in cheap:
+                run(out / f'wind-{g}-sat', [plan(['case2_square_wind'], ['dsmc'], gsets[:1], seeds, a.short,
+                                               {**fg, 'controller.dsmc.saturate': True})], client, a.workers)
     finally:
         _close(client, cluster)
     folders = sorted(str(p) for p in out.iterdir() if (p / 'runs').is_dir())
-    note = (f'evaluation seeds {a.seeds} ({a.mpc_seeds or a.seeds} for NMPC and PSMC)'
+    same = '; '.join(f"{m}: {', '.join(f'{k} = {v}' for k, v in al.items())}" for m, (_, al) in sets.items() if al)
+    note = ((f'identical gain sets fly identical runs, copied not re-run ({same}); ' if same else '')
+            + f'evaluation seeds {a.seeds} ({a.mpc_seeds or a.seeds} for NMPC and PSMC)'
             + ('; compressed windows (the training set\'s, docs/tuning.md), not the full scenarios' if a.short else ''))
     cmd = [sys.executable, '-m', 'quad_psmc.cli.study_report', '--campaign', *folders, '--out', a.report,
            '--note', note]

@@ -9,7 +9,7 @@ from quad_psmc.analysis import study
 
 OLD = """## Claims
 
-### Gain set `hand`
+### Gain set `tuned`
 
 | # | claim (paper) | verdict | numbers | criterion | figures |
 |---|---|---|---|---|---|
@@ -27,7 +27,7 @@ def test_force_gain_parsed_from_overrides():
 
 
 def test_old_verdicts_parsed():
-    assert study.old_verdicts(OLD) == {'hand': {4: 'holds', 15: 'holds'}}
+    assert study.old_verdicts(OLD) == {'tuned': {4: 'holds', 15: 'holds'}}
 
 
 def _campaign(out, *param):
@@ -59,3 +59,6 @@ def test_report_from_campaigns(tmp_path):
     row = next(ln for ln in text.splitlines() if ln.startswith('| 15 |') and 'N s/m' not in ln)
     assert '(2)' in row
     assert (out.parent / 'verdicts.json').is_file()
+    # the one-seed `tuned` (today's `hand`) said claim 4 holds; here DSMC alone is no decision (no PSMC run)
+    changed = text.split('## Verdicts changed from the one-seed report')[1]
+    assert '`tuned` -> `hand`' in changed and 'claim 4' in changed and '**not tested**' in changed

@@ -112,6 +112,9 @@ def rescue_table(runs) -> tuple[list[str], list[str]]:
     for (s, c, g, fg), ms in sorted(_group(runs).items(), key=lambda kv: tuple(map(str, kv[0]))):
         resc = [m for m in ms if (m.get('rescues') or 0) > 0]
         flagged += [f"{s}/{c}/{g}/seed {m.get('seed')} ({m.get('rescues')} steps)" for m in resc]
+        if c not in ('nmpc', 'psmc') and not resc and not any(m.get('fallback_steps') or m.get('safe_holds')
+                                                              for m in ms):
+            continue      # a law without a rescue and nothing to report
         lines.append(f"| {s} | {c} | {g} | {fg:g} | {len(ms)} | {sum(m['campaign_status'] == 'diverged' for m in ms)} "
                      f"| {len(resc)} | {sum(int(m.get('rescues') or 0) for m in ms)} "
                      f"| {sum(int(m.get('fallback_steps') or 0) for m in ms)} "
@@ -172,7 +175,7 @@ def changes(old: dict, new: dict, mapping) -> list[str]:
     lines = []
     for og, ng in mapping:
         for num, ov in sorted((old.get(og) or {}).items()):
-            nv = (new.get(ng) or {}).get(num)
+            nv = {v.number: v for v in new.get(ng) or []}.get(num)
             if nv is not None and nv.verdict != ov:
                 lines.append(f'- claim {num} ({nv.claim}), one-seed `{og}` **{ov}** -> `{ng}` over {nv.n} seeds '
                              f'**{nv.verdict}**: median {_f(nv.median)} [{_f(nv.lo)}, {_f(nv.hi)}] vs criterion '
@@ -251,10 +254,11 @@ def build(runs, records: dict, old_text: str | None, fig_rel: str | None, notes=
     L += ['## Sensitivity to the wind coupling', '',
           'The wind claims decided again at each wind force gain (N s/m; the scenarios use '
           f'{DEFAULT_GAIN:g}, chosen so that NMPC deviates by decimetres: claim 3 is calibrated, not tested).', '']
-    for g in gsets:
+    for g in [g for g in gsets if any(m.get('gain_set') == g and m['force_gain'] != DEFAULT_GAIN for m in runs)]:
         L += [f'### Gain set `{g}`', ''] + sensitivity_table(runs, g, seeds) + ['']
     rt, flagged = rescue_table(runs)
-    L += ['## Rescues and solver fallbacks', '', 'Per (scenario, controller, gain set, force gain): a rescue is a '
+    L += ['## Rescues and solver fallbacks', '', 'Per (scenario, controller, gain set, force gain), MPC rows and any '
+          'other row with something to report: a rescue is a '
           'step the controller node gave to the saturated DSMC (hand set) because the MPC was handed a state '
           'outside its domain; a fallback step is one where the MPC used its shifted plan or its own DSMC.', ''] + rt
     L += ['', 'Runs with rescues (their numbers appear flagged in the verdicts\' caveats): '
