@@ -97,6 +97,7 @@ def main(argv=None) -> int:
     ap.add_argument('--out', default='campaigns/study')
     ap.add_argument('--seeds', default='0-19')
     ap.add_argument('--mpc-seeds')
+    ap.add_argument('--wind-mpc-seeds', help='NMPC and PSMC seeds at the other force gains (default: --mpc-seeds)')
     ap.add_argument('--gain-sets', default='tuned,hand,paper')
     ap.add_argument('--wind-gains', default='0.05,0.1,0.4')
     ap.add_argument('--short', action='store_true')
@@ -109,6 +110,7 @@ def main(argv=None) -> int:
     out = Path(a.out)
     seeds = parse_seeds(a.seeds)
     mseeds = parse_seeds(a.mpc_seeds) if a.mpc_seeds else seeds
+    wseeds = parse_seeds(a.wind_mpc_seeds) if a.wind_mpc_seeds else mseeds
     gsets = a.gain_sets.split(',')
     client, cluster = connect(Options(workers=a.workers))
     folders = []
@@ -128,7 +130,7 @@ def main(argv=None) -> int:
             write_aliases(out / 'sat', out / 'aliases-sat', 'dsmc', sets['dsmc'][1])
         for g in (a.wind_gains.split(',') if 'wind' in only and a.wind_gains else []):
             fg = {'wind.force_gain': float(g)}
-            run(out / f'wind-{g}', [plan(list(WIND), [m], gsets[:1], mseeds if m in MPC else seeds, a.short, fg)
+            run(out / f'wind-{g}', [plan(list(WIND), [m], gsets[:1], wseeds if m in MPC else seeds, a.short, fg)
                                     for m in mpc + [c for c in ('dsmc', 'smc') if c in cheap]], client, a.workers)
             if 'dsmc' in cheap:
                 run(out / f'wind-{g}-sat', [plan(['case2_square_wind'], ['dsmc'], gsets[:1], seeds, a.short,
@@ -138,7 +140,8 @@ def main(argv=None) -> int:
     folders = sorted(str(p) for p in out.iterdir() if (p / 'runs').is_dir())
     same = '; '.join(f"{m}: {', '.join(f'{k} = {v}' for k, v in al.items())}" for m, (_, al) in sets.items() if al)
     note = ((f'identical gain sets fly identical runs, copied not re-run ({same}); ' if same else '')
-            + f'evaluation seeds {a.seeds} ({a.mpc_seeds or a.seeds} for NMPC and PSMC)'
+            + f'evaluation seeds {a.seeds} ({a.mpc_seeds or a.seeds} for NMPC and PSMC; '
+            + f'{a.wind_mpc_seeds or a.mpc_seeds or a.seeds} for them at the other wind force gains)'
             + ('; compressed windows (the training set\'s, docs/tuning.md), not the full scenarios' if a.short else ''))
     cmd = [sys.executable, '-m', 'quad_psmc.cli.study_report', '--campaign', *folders, '--out', a.report,
            '--note', note]

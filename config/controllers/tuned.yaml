@@ -4,8 +4,12 @@
 # dsmc: 6 trials (batches of 3), TPE seed 0, best objective 57.4 (trial 0; hand 57.4, paper 1.628e+04),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code fa48fe481d71+dirty; 34.4 s.
-# nmpc: not tuned by `tune` yet: the hand set's values.
-# psmc: not tuned by `tune` yet: the hand set's values.
+# nmpc: 6 trials (batches of 3), TPE seed 0, best objective 41.03 (trial 0; hand 41.03, paper 2688),
+#   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
+#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 066d67dbfaf9+dirty; 242.9 s.
+# psmc: 6 trials (batches of 3), TPE seed 0, best objective 2155 (trial 0; hand 2155, paper 2675),
+#   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
+#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 066d67dbfaf9; 833.7 s.
 # smc: 6 trials (batches of 3), TPE seed 0, best objective 60.18 (trial 0; hand 60.18, paper 60.18),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code fa48fe481d71+dirty; 17.1 s.
