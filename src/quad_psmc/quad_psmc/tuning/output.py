@@ -99,8 +99,10 @@ def convergence_figure(records: dict, path: Path) -> Path:
         for v in vals:
             b = min(b, v)
             best.append(b)
-        ax.plot(range(len(best)), best, marker='.', label=f"{mode} (best {_g(r['best_objective'])})")
+        line, = ax.plot(range(len(best)), best, marker='.', label=f"{mode} (best {_g(r['best_objective'])})")
+        ax.plot(range(len(vals)), vals, 'x', color=line.get_color(), alpha=0.4, markersize=4)
     ax.set_yscale('log')
+    ax.set_title('lines: best so far; x: each trial', fontsize=8)
     ax.set_xlabel('trial (0: hand set, 1: paper set, then TPE)')
     ax.set_ylabel('best training objective so far')
     ax.grid(True, alpha=0.3)
