@@ -158,7 +158,9 @@ def test_seed_independent_scenarios_stand_for_every_seed():
     runs = [dict(m, seed=0) for m in _runs(2, 1.0)]
     c = next(c for c in C.SEED_CLAIMS if c.number == 2)
     assert C.decide(c, C.index_runs(runs), 'g', range(4), n_boot=100).n == 4
-    assert not any(k in ('wind', 'uncertainty') for k in ())
+    # a controller flown at fewer seeds (the MPCs) takes part only in its own seeds
+    more = runs + [dict(m, seed=s) for s in (1, 2, 3) for m in _runs(2, 1.0) if m['mode'] == 'dsmc']
+    assert C.decide(c, C.index_runs(more), 'g', range(4), n_boot=100).n == 1
 
 
 def test_table3_disturbance_note_decided_by_thrust_ratio():

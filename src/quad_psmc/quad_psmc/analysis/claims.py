@@ -692,9 +692,11 @@ def s_psmc_best_case3(r: SeedRuns):
     others = {k: o for k, o in others.items() if o is not None}
     if ps is None or not others:
         return None, {}
-    p = DIVERGED_VALUE if _div(ps) else ps.get('prmse_cm', math.inf)
+    facts = {'diverged': {'psmc': _div(ps), **{k: _div(o) for k, o in others.items()}}}
+    if _div(ps):
+        return DIVERGED_VALUE, facts
     best = min(DIVERGED_VALUE if _div(o) else o.get('prmse_cm', math.inf) for o in others.values())
-    return p / best, {'diverged': {'psmc': _div(ps), **{k: _div(o) for k, o in others.items()}}}
+    return ps.get('prmse_cm', math.inf) / best, facts
 
 
 @seed_claim(10, 'table3_nominal_small_errors', f'Without disturbances every controller tracks the line with PRMSE '
@@ -822,8 +824,13 @@ def seed_runs(index: dict, gain_set: str, seed: int, used: list | None = None) -
     for (g, _s, scen, c), m in sorted(index.items(), key=lambda kv: kv[0][1]):
         if g == gain_set and scen in SEED_INDEPENDENT:
             fallback.setdefault((scen, c), m)
+    # a controller not flown at this seed (fewer MPC seeds) takes no part in it: its seed-independent
+    # run must not make the seed count as one for a claim that also needs its seeded runs
+    flown = {c for (g, s, _scen, c) in index if g == gain_set and s == seed}
 
     def get(scenario, controller):
+        if flown and controller not in flown:
+            return None
         m = index.get((gain_set, seed, scenario, controller)) or fallback.get((scenario, controller))
         if m is not None and used is not None:
             used.append(m)
