@@ -661,8 +661,8 @@ def s_sat_deviates(r: SeedRuns):
 def s_dsmc_limits_case3(r: SeedRuns):
     m = r.get('case3_helix_mismatch', 'dsmc')
     ph = _phase(m, 'mass_variation') if m else None
-    if ph is None:
-        return None, {}
+    if ph is None or not ph.get('steps', 1):
+        return None, {'ended_before_window': m is not None}
     return max(_excess_frac(ph)), {'diverged': {'dsmc': _div(m)}}
 
 
@@ -763,7 +763,12 @@ def s_faster_case1(r: SeedRuns):
             'largest PSMC/DSMC ratio of CEE during the gusts over the four inputs', Criterion('<', 1.0), wind=True)
 def s_chatter(r: SeedRuns):
     p, d = r.get('case2_square_wind', 'psmc'), r.get('case2_square_wind', 'dsmc')
-    pp, dp = (_phase(p, 'wind') if p else None), (_phase(d, 'wind') if d else None)
+    if p is None or d is None:
+        return None, {}
+    facts = {'diverged': {'psmc': _div(p), 'dsmc': _div(d)}}
+    if _div(p) or _div(d):        # a diverged run's gust window is cut short: no chatter comparison
+        return (DIVERGED_VALUE if _div(p) else 0.0), facts
+    pp, dp = _phase(p, 'wind'), _phase(d, 'wind')
     if not (pp and dp and pp.get('cee') and dp.get('cee')):
         return None, {}
     ratio = max(pp['cee'][j] / dp['cee'][j] if dp['cee'][j] > 0 else math.inf for j in range(4))
@@ -776,8 +781,8 @@ def s_chatter(r: SeedRuns):
 def s_dsmc_limits_wind(r: SeedRuns):
     d = r.get('case2_square_wind', 'dsmc')
     ph = _phase(d, 'wind') if d else None
-    if ph is None:
-        return None, {}
+    if ph is None or not ph.get('steps', 1):
+        return None, {'ended_before_window': d is not None}
     ex = _excess_frac(ph)
     return max(ex[1], ex[2]), {'diverged': {'dsmc': _div(d)}}
 
@@ -892,7 +897,9 @@ def decide(c: SeedClaim, index: dict, gain_set: str, seeds, n_boot: int = 10000,
             rescued.append(s)
     sv = SeedVerdict(c.number, c.id, c.claim, c.statistic, c.criterion.text(), 'not tested')
     if not vals:
-        sv.caveats = [c.note] if c.note else []
+        sv.caveats = ([c.note] if c.note else []) + [
+            'no seed gave a number: the runs it needs are missing, ended (diverged) before the window it '
+            'looks at, or all diverged']
         return sv
     x = np.clip(np.asarray(vals), -DIVERGED_VALUE, DIVERGED_VALUE)
     lo, hi = bootstrap_ci(x, np.median, 0.95, n_boot, boot_seed)
