@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_scenario
 import yaml
 
 from bagtools import wait_for_sim_time
@@ -371,11 +372,6 @@ WIND_RUN = {'description': 'bag tests', 'duration': 4.0, 'seed': 5, 'trajectory'
 DOMAINS = iter(range(160, 170))    # this helper's range for nodes started by hand
 
 
-def run_scenario(scenario, mode, out, *extra, timeout=180):
-    return subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario), mode, '--out', str(out), *extra],
-                          capture_output=True, text=True, timeout=timeout)
-
-
 def ros_env():
     return dict(os.environ, ROS_DOMAIN_ID=str(next(DOMAINS)), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
 
@@ -589,3 +585,15 @@ def test_sqlite3_storage_is_still_written_and_read(tmp_path):
     assert analyze_bag(bag)['steps'] == 201
     topics, msgs, _ = read_messages(bag)
     assert len(msgs) == sum(t.count for t in topics.values()) and topics[T.POSE].qos[0]['depth'] == 500
+
+
+def test_a_topic_nobody_publishes_does_not_hold_the_bag_back(tmp_path):
+    bag = tmp_path / 'bag'
+    w = writer(bag)
+    w.set_expected([t for t in EXPECTED if t != T.WIND])    # (the recorder: topics with a publisher)
+    for topic, ns, raw in run_messages(2.0):
+        if topic != T.WIND:
+            w.write(topic, ns, raw)
+    assert w.durable_ns >= 1.7 * NS and w.late == 0
+    w.close()
+    assert log_times_never_decrease(check_mcap(bag / 'bag_0.mcap')['messages'])

@@ -1,12 +1,12 @@
 """The ROS 2 node graph end to end: run_scenario.sh in lockstep, the bag it leaves, determinism,
 agreement with the in-process loop, and clear failures."""
 import json
-import os
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_scenario
 from conftest import tuned
 import yaml
 
@@ -23,11 +23,6 @@ pytestmark = pytest.mark.ros
 
 HELIX = {'description': 'short helix for tests', 'duration': 6.0, 'seed': 3,
          'trajectory': {'kind': 'helix', 'radius': 1.0, 'period': 15.0, 'climb_rate': 0.05, 't_ramp': 3.0}}
-
-
-def run_scenario(scenario, mode, out, *extra, timeout=180):
-    return subprocess.run([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario), mode, '--out', str(out), *extra],
-                          capture_output=True, text=True, timeout=timeout, env=os.environ.copy())
 
 
 @pytest.fixture(scope='module')
@@ -135,7 +130,7 @@ def test_case2_wind_is_deterministic_per_seed(case2_runs):
     assert len(wa.t_ns) >= 5000
     assert np.array_equal(wa.values, wb.values) and np.array_equal(wa.t_ns, wb.t_ns)
     assert not np.array_equal(wa.values, wc.values)
-    # gusts only inside [10, 30] s (SPEC 6), so before 10 s the seeds agree: zero wind
+    # gusts only inside [10, 30] s (docs/model.md §6), so before 10 s the seeds agree: zero wind
     early = wa.t_ns < 10 * 1e9
     assert np.all(wa.values[early] == 0) and np.all(wc.values[early] == 0)
     inside = (wa.t_ns > 11e9) & (wa.t_ns < 29e9)

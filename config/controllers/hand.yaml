@@ -1,7 +1,8 @@
 # Hand-tuned gain set (`hand`, -p gain_set:=hand): the values tuned by hand before issue 13,
-# kept verbatim. The controller node's rescue and the MPCs' DSMC fallback use this set's DSMC
-# (io.config.RESCUE_GAIN_SET), so regenerating `tuned` never changes the rescue law.
-# Original notes (by hand; the one-seed report showed that tuned PSMC diverges in case 3's du window):
+# kept verbatim (as main's tuned.yaml had them, RTI solver included). The controller node's rescue
+# and the MPCs' DSMC fallback use this set's DSMC (io.config.RESCUE_GAIN_SET), so regenerating
+# `tuned` never changes the rescue law.
+# Original notes (by hand; the one-seed report showed that this PSMC diverges in case 3's du window):
 # DSMC: position loops slower than attitude loops (time-scale separation); a stiff attitude
 # sigma (40) so that case 3's input disturbance (0.5 N m on roll and pitch) leaves a bounded
 # attitude error (no integral action in DSMC); yaw lambda small so that its torque demand does
@@ -18,9 +19,10 @@
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     # NMPC tuned: the same cost with a 50 ms prediction step (0.75 s horizon, N = 15) and position
-    # weights that dominate the attitude ones; FATROP on compiled code (~1.5 ms a step).
+    # weights that dominate the attitude ones. Real-time iteration (one Gauss-Newton SQP step a
+    # control step, HPIPM); solver: fatrop or ipopt give the converged optimum (docs/mpc.md).
     nmpc:
-      solver: fatrop
+      solver: rti
       horizon: 15
       prediction_step: 0.05
       integrator: rk4
@@ -36,7 +38,7 @@
     # PSMC tuned: 50 ms prediction step, RK4, surfaces as fast as the tuned DSMC's, position
     # surfaces weighted 100x the roll/pitch ones (those carry only the feed-forward attitude).
     psmc:
-      solver: fatrop
+      solver: rti
       horizon: 15
       prediction_step: 0.05
       integrator: rk4

@@ -1,4 +1,4 @@
-"""The paper's performance indexes (eqs. 29-31) and this project's extras (SPEC 7). No ROS.
+"""The paper's performance indexes (eqs. 29-31) and this project's extras (docs/model.md §7). No ROS.
 
 All functions take plain arrays aligned on control steps.
 """
@@ -99,7 +99,7 @@ def timing(ms: np.ndarray) -> dict:
 
 def tracking_metrics(ref_pos, pos, ref_euler, euler, u_cmd, u_applied=None, compute_ms=None,
                      params: QuadParams | None = None) -> dict:
-    """Everything of SPEC 7 that the aligned arrays allow."""
+    """Everything of docs/model.md §7 that the aligned arrays allow."""
     params = params or QuadParams()
     out = {'steps': len(pos)}
     if ref_pos is not None:
@@ -142,3 +142,11 @@ def flatten(metrics: dict, prefix: str = '') -> dict:
         else:
             out[key] = v
     return out
+
+
+def intersect_windows(a, b):
+    """The overlap of time windows ``a`` and ``b`` ((t0, t1) s; ``b`` None: no limit), or None."""
+    if b is None:
+        return a
+    lo, hi = max(a[0], b[0]), min(a[1], b[1])
+    return (lo, hi) if hi > lo else None

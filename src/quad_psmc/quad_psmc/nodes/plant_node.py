@@ -1,4 +1,4 @@
-"""Plant simulator node: the truth model (SPEC 2) stepping in lockstep or in real time.
+"""Plant simulator node: the truth model (docs/model.md §2) stepping in lockstep or in real time.
 
 Lockstep (default): at step k the plant publishes /clock, pose and twist stamped t_k, then
 waits until the command for t_k (and the wind sample for t_k, and the recorder being no more
@@ -34,67 +34,35 @@ PROCESS_START = time.time()
 class PlantNode(Node):
     def __init__(self):
         super().__init__('plant')
-        d = ri.describe
         self.params: QuadParams = ri.declare_model_parameters(self)
-        self.declare_parameter('duration', 10.0, d('simulated seconds to run (0 = until stopped)', 0.0, 86400.0))
-        self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
-        self.declare_parameter('substeps', 5, d('RK4 substeps per control period', 1, 1000, integer=True,
-                                                  read_only=True))
-        self.declare_parameter('initial_state', [0.0] * 12,
-                               d('initial paper state [x,xd,y,yd,z,zd,phi,phid,theta,thetad,psi,psid]',
-                                 read_only=True))
-        self.declare_parameter('realtime', False, d('run on a wall-clock timer instead of lockstep', read_only=True))
-        self.declare_parameter('wait_for', ['controller', 'trajectory'],
-                               d(f'roles that must be ready before step 0, of {list(ROLES)}', read_only=True))
-        self.declare_parameter('start_timeout', 120.0, d('max seconds to wait for the graph', 1.0, 3600.0))
-        self.declare_parameter('step_timeout', 5.0, d('lockstep: max seconds to wait for a step input', 0.1, 3600.0))
-        self.declare_parameter('heartbeat_file', '', d('file written every 0.2 s (wall) while the plant runs: '
-                                                       '"unix_time step dt duration" (step -1: not started); '
-                                                       'the run script\'s watchdog and progress line read it',
-                                                       read_only=True))
-        self.declare_parameter('recorder_window', 50, d('steps the plant may run ahead of the recorder', 1, 400,
-                                                        integer=True))
-        self.declare_parameter('wind_coupling.force_gain', list(DEFAULT_FORCE_GAIN),
-                               d('gust force per m/s of gust velocity (N s/m), world x y z'))
-        self.declare_parameter('wind_coupling.torque_gain', list(DEFAULT_TORQUE_GAIN),
-                               d('gust torque per rad/s of gust rate (N m s), body x y z'))
-        self.declare_parameter('uncertainty.mass_window', [0.0, 0.0], d('[t0, t1] of the mass/inertia variation'))
-        self.declare_parameter('uncertainty.amplitude', 0.4, d('sinusoid amplitude of the variation', 0.0, 0.99))
-        self.declare_parameter('uncertainty.frequency', 0.5, d('sinusoid frequency (rad/s)', 0.0, 100.0))
-        self.declare_parameter('uncertainty.du_window', [0.0, 0.0], d('[t0, t1] of the input disturbance'))
-        self.declare_parameter('uncertainty.du', [0.0, 0.0, 0.0, 0.0], d('additive input disturbance [T, tx, ty, tz]'))
-        self.declare_parameter('uncertainty.du_after_mixer', False,
-                               d('add du to the rotors\' wrench instead of to the command (see docs)'))
-        self.declare_parameter('uncertainty.seed', 0, d('seed for gamma', 0, 2**31 - 1, integer=True))
-        self.declare_parameter('uncertainty.gamma', float('nan'),
-                               d('mass offset gamma; NaN: drawn from U(-0.125, 0.125) with the seed'))
+        self._declare_parameters()
         self.add_on_set_parameters_callback(self._on_set)
 
-        g = self.get_parameter
-        self.dt = float(g('dt').value)
+        param = self.get_parameter
+        self.dt = float(param('dt').value)
         self.dt_ns = int(round(self.dt * ri.NS_PER_S))
-        self.duration = float(g('duration').value)
+        self.duration = float(param('duration').value)
         self.n_steps = int(round(self.duration / self.dt)) if self.duration > 0 else None
-        x0 = np.asarray(g('initial_state').value, dtype=float)
+        x0 = np.asarray(param('initial_state').value, dtype=float)
         if x0.size != 12 or not np.all(np.isfinite(x0)):
             raise ValueError(f"'initial_state' needs 12 finite values, got {x0.size}")
-        self.plant = Plant(self.params, dt=self.dt, substeps=int(g('substeps').value))
+        self.plant = Plant(self.params, dt=self.dt, substeps=int(param('substeps').value))
         self.plant.set_paper_state(x0)
-        self.realtime = bool(g('realtime').value)
-        self.recorder_window = int(g('recorder_window').value)
-        self.heartbeat = g('heartbeat_file').value or None
-        self._beat_at = 0.0
-        self.wait_for = list(g('wait_for').value)
+        self.realtime = bool(param('realtime').value)
+        self.recorder_window = int(param('recorder_window').value)
+        self.heartbeat = param('heartbeat_file').value or None
+        self._beat_at, self._beat_state = 0.0, 'running'
+        self.wait_for = list(param('wait_for').value)
         bad = [r for r in self.wait_for if r not in ROLES]
         if bad:
             raise ValueError(f"'wait_for' has unknown role(s) {bad}; valid: {', '.join(ROLES)}")
-        self.coupling = WindCoupling(g('wind_coupling.force_gain').value, g('wind_coupling.torque_gain').value)
+        self.coupling = WindCoupling(param('wind_coupling.force_gain').value, param('wind_coupling.torque_gain').value)
         self.uncertainty = UncertaintySchedule(
-            mass_window=tuple(g('uncertainty.mass_window').value), amplitude=g('uncertainty.amplitude').value,
-            frequency=g('uncertainty.frequency').value, du_window=tuple(g('uncertainty.du_window').value),
-            du=tuple(g('uncertainty.du').value), seed=g('uncertainty.seed').value,
-            du_after_mixer=g('uncertainty.du_after_mixer').value,
-            gamma=None if math.isnan(g('uncertainty.gamma').value) else g('uncertainty.gamma').value)
+            mass_window=tuple(param('uncertainty.mass_window').value), amplitude=param('uncertainty.amplitude').value,
+            frequency=param('uncertainty.frequency').value, du_window=tuple(param('uncertainty.du_window').value),
+            du=tuple(param('uncertainty.du').value), seed=param('uncertainty.seed').value,
+            du_after_mixer=param('uncertainty.du_after_mixer').value,
+            gamma=None if math.isnan(param('uncertainty.gamma').value) else param('uncertainty.gamma').value)
 
         q = ri.STEP_QOS
         self.pub_clock = self.create_publisher(Clock, ri.CLOCK, q)
@@ -119,6 +87,43 @@ class PlantNode(Node):
         self.applied = None
 
     # -- callbacks --------------------------------------------------------------------------------
+
+    def _declare_parameters(self):
+        """Every run parameter, with its description and range (Table 1 is declared apart)."""
+        d = ri.describe
+        self.declare_parameter('duration', 10.0, d('simulated seconds to run (0 = until stopped)', 0.0, 86400.0))
+        self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
+        self.declare_parameter('substeps', 5, d('RK4 substeps per control period', 1, 1000, integer=True,
+                                                  read_only=True))
+        self.declare_parameter('initial_state', [0.0] * 12,
+                               d('initial paper state [x,xd,y,yd,z,zd,phi,phid,theta,thetad,psi,psid]',
+                                 read_only=True))
+        self.declare_parameter('realtime', False, d('run on a wall-clock timer instead of lockstep', read_only=True))
+        self.declare_parameter('wait_for', ['controller', 'trajectory'],
+                               d(f'roles that must be ready before step 0, of {list(ROLES)}', read_only=True))
+        self.declare_parameter('start_timeout', 120.0, d('max seconds to wait for the graph', 1.0, 3600.0))
+        self.declare_parameter('step_timeout', 5.0, d('lockstep: max seconds to wait for a step input', 0.1, 3600.0))
+        self.declare_parameter('heartbeat_file', '', d('file written every 0.2 s (wall) while the plant runs: '
+                                                       '"unix_time step dt duration state" (step -1: not started); '
+                                                       'the run script\'s watchdog and progress line read it',
+                                                       read_only=True))
+        self.declare_parameter('recorder_window', 50, d('steps the plant may run ahead of the recorder', 1, 400,
+                                                        integer=True))
+        self.declare_parameter('wind_coupling.force_gain', list(DEFAULT_FORCE_GAIN),
+                               d('gust force per m/s of gust velocity (N s/m), world x y z'))
+        self.declare_parameter('wind_coupling.torque_gain', list(DEFAULT_TORQUE_GAIN),
+                               d('gust torque per rad/s of gust rate (N m s), body x y z'))
+        self.declare_parameter('uncertainty.mass_window', [0.0, 0.0], d('[t0, t1] of the mass/inertia variation'))
+        self.declare_parameter('uncertainty.amplitude', 0.4, d('sinusoid amplitude of the variation', 0.0, 0.99))
+        self.declare_parameter('uncertainty.frequency', 0.5, d('sinusoid frequency (rad/s)', 0.0, 100.0))
+        self.declare_parameter('uncertainty.du_window', [0.0, 0.0], d('[t0, t1] of the input disturbance'))
+        self.declare_parameter('uncertainty.du', [0.0, 0.0, 0.0, 0.0], d('additive input disturbance [T, tx, ty, tz]'))
+        self.declare_parameter('uncertainty.du_after_mixer', False,
+                               d('add du to the rotors\' wrench instead of to the command (see docs)'))
+        self.declare_parameter('uncertainty.seed', 0, d('seed for gamma', 0, 2**31 - 1, integer=True))
+        self.declare_parameter('uncertainty.gamma', float('nan'),
+                               d('mass offset gamma; NaN: drawn from U(-0.125, 0.125) with the seed'))
+
     def _on_set(self, params):
         for p in params:
             if p.name.startswith(('wind_coupling.', 'uncertainty.')):
@@ -145,13 +150,17 @@ class PlantNode(Node):
         self.recorder_step = max(self.recorder_step, int(info.get('step', -1)))
         self.recorder_finished = self.recorder_finished or bool(info.get('finished'))
 
-    def _beat(self, k=-1, force=False):
+    def _beat(self, k=-1, force=False, state='running'):
+        """Write the heartbeat file (at most every 0.2 s wall, and on a change of state):
+        '<unix time> <step> <dt> <duration> <state>'. run_scenario.sh's progress line reads the
+        step, its watchdog the file's age, and 'ended' once the run is over (then the plant only
+        lingers and exits, which may take longer than a step on a loaded machine)."""
         now = time.monotonic()
-        if self.heartbeat and (force or now - self._beat_at > 0.2):
-            self._beat_at = now
+        if self.heartbeat and (force or now - self._beat_at > 0.2 or state != self._beat_state):
+            self._beat_at, self._beat_state = now, state
             try:
                 with open(self.heartbeat, 'w') as f:
-                    f.write(f'{time.time():.3f} {k} {self.dt:g} {self.duration:g}\n')
+                    f.write(f'{time.time():.3f} {k} {self.dt:g} {self.duration:g} {state}\n')
             except OSError:   # a full disk: the file's mtime is the beat; the recorder names the error
                 pass
 
@@ -283,7 +292,7 @@ class PlantNode(Node):
         log(f'{reason}: {k} steps, {k * self.dt:.2f} s simulated in {wall:.2f} s '
             f'({values["speed_x_realtime"]:.1f}x real time), {self.misses} deadline misses; '
             f'waited {self.wait_s:.2f} s for inputs, worked {self.work_s:.2f} s')
-        self._beat(k, force=True)   # the last step, at once
+        self._beat(k, force=True, state='ended')   # the last step, at once
         self._linger(executor, k)
         if level != ri.DIAG_OK:
             raise ri.FatalNodeError(reason, code=self.exit_code)
@@ -295,7 +304,7 @@ class PlantNode(Node):
         while time.monotonic() - t0 < limit and not self.recorder_finished and not (
                 ri.stop_requested() and time.monotonic() - t0 > 2.0):
             executor.spin_once(timeout_sec=0.05)
-            self._beat(k)
+            self._beat(k, state='ended')
 
 
 def main(args=None):

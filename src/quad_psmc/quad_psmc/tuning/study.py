@@ -101,7 +101,7 @@ def tune(cfg: TuneConfig, out: Path, log=print) -> TuneResult:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     logging.getLogger('optuna').setLevel(logging.WARNING)
     space = search_space(cfg.mode)
-    base = gain_set(BASE_SET, cfg.mode)
+    base = {k: v for k, v in gain_set(BASE_SET, cfg.mode).items() if k != 'fallback_dsmc'}
     study = optuna.create_study(direction='minimize', sampler=_sampler(cfg.seed))
     for s in SEEDED_SETS[:cfg.trials]:
         g = gain_set(s, cfg.mode)
