@@ -13,7 +13,7 @@ from quad_psmc.controllers import MODES
 from quad_psmc.controllers.search import Range, apply_values, outside, values_of
 from quad_psmc.io.config import GAIN_SETS, gain_set, load_params_file
 from quad_psmc.tuning import objective as O
-from quad_psmc.tuning.output import header_lines, render
+from quad_psmc.tuning.output import file_gains, header_lines, render
 from quad_psmc.tuning.study import check_space, search_space
 from quad_psmc.tuning.training import EVALUATION_SEEDS, TRAINING, TRAINING_SEEDS
 
@@ -88,10 +88,13 @@ def test_render_uses_hand_values_for_untuned_modes_and_states_provenance():
     rec = {'mode': 'dsmc', 'trials': 3, 'batch': 2, 'sampler': {'seed': 7}, 'training': [
         {'scenario': 'table3_line', 'duration_s': 1.0, 'seeds': [1000]}], 'versions': {'optuna': '5.1.0'},
         'code_revision': 'abc', 'best_objective': 1.5, 'best_trial': 2, 'objective_of': {'hand': 2.0},
-        'wall_s': 1.0, 'gains': dict(gain_set('hand', 'dsmc'), eta=0.07), 'history': []}
+        'wall_s': 1.0, 'gains': dict(gain_set('hand', 'dsmc'), eta=0.07, **{'lambda': [5.0, 5.0, 3, 15, 15, 3]}),
+        'history': []}
     text = render({'dsmc': rec})
     data = yaml.safe_load(text)['/**']['ros__parameters']
-    assert data['dsmc']['eta'] == 0.07 and data['psmc'] == gain_set('hand', 'psmc')
+    # searched values from the record; the rest (eta is not searched) from the hand set as it is now
+    assert data['dsmc']['lambda'][:2] == [5.0, 5.0] and data['dsmc']['eta'] == gain_set('hand', 'dsmc')['eta']
+    assert data['psmc'] == file_gains(gain_set('hand', 'psmc')) and 'fallback_dsmc' not in data['psmc']
     head = '\n'.join(header_lines({'dsmc': rec}))
     for s in ('3 trials', 'TPE seed 7', 'best objective 1.5', 'optuna 5.1.0', 'code abc', 'seeds 1000',
               'psmc: not tuned'):
