@@ -149,7 +149,7 @@ class Plan:
 
     @staticmethod
     def rescue_gains() -> dict:
-        """The controller node's rescue controller: DSMC, tuned set, saturated."""
+        """The controller node's rescue controller: DSMC, hand set (RESCUE_GAIN_SET), saturated."""
         return rescue_dsmc_gains()
 
     def gains_for(self, spec: RunSpec) -> dict:

@@ -14,7 +14,7 @@ import yaml
 from quad_psmc.controllers import FALLBACK_DSMC_MODES
 from quad_psmc.core.model import QuadParams
 
-GAIN_SETS = ('tuned', 'paper')
+GAIN_SETS = ('tuned', 'paper', 'hand')
 
 
 class ConfigError(ValueError):
@@ -86,8 +86,8 @@ def quad_params(flat: dict | None = None) -> QuadParams:
 
 
 def gain_set(name: str, mode: str) -> dict:
-    """The whole gain dict law ``mode`` is built with from gain set ``name`` ('tuned', 'paper' or a
-    path to a YAML file): its ``mode.*`` section, and for the MPC laws the DSMC gains of their last
+    """The whole gain dict law ``mode`` is built with from gain set ``name`` ('tuned', 'paper',
+    'hand' or a path to a YAML file): its ``mode.*`` section, and for the MPC laws the DSMC gains of their last
     fallback (``fallback_dsmc``, the rescue's set)."""
     if name in GAIN_SETS:
         path = config_dir() / 'controllers' / f'{name}.yaml'
@@ -103,10 +103,11 @@ def gain_set(name: str, mode: str) -> dict:
     return gains
 
 
-#: the gain set whose saturated DSMC is the controller node's rescue and the MPC laws' last fallback
-RESCUE_GAIN_SET = 'tuned'
+#: the gain set whose saturated DSMC is the controller node's rescue and the MPC laws' last fallback:
+#: the hand-tuned values, fixed (regenerating ``tuned`` with the tuner must not change the rescue)
+RESCUE_GAIN_SET = 'hand'
 
 
 def rescue_dsmc_gains() -> dict:
-    """The rescue controller's gains: the tuned DSMC, saturated to eq. 28."""
+    """The rescue controller's gains: the hand set's DSMC, saturated to eq. 28."""
     return {**gain_set(RESCUE_GAIN_SET, 'dsmc'), 'saturate': True}

@@ -1,6 +1,6 @@
 """A scenario's run in process, built by name exactly as the graph's nodes build it: the gain set
 read here (io), the law from the registry, the controller node's rescue (saturated DSMC of the
-tuned set) and domain limits, the plant's Table 1 parameters. Tests and campaigns use this so
+hand set) and domain limits, the plant's Table 1 parameters. Tests and campaigns use this so
 that "the graph equals the in-process loop" holds for every run, tumbling ones included."""
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from quad_psmc.io.config import gain_set, quad_params, rescue_dsmc_gains
 
 
 def rescue_controller(params: QuadParams, dt: float):
-    """The controller node's rescue law: DSMC with the tuned gains, saturated to eq. 28."""
+    """The controller node's rescue law: DSMC with the hand set's gains, saturated to eq. 28."""
     return make_controller('dsmc', params, dt, rescue_dsmc_gains())
 
 

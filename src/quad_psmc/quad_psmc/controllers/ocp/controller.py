@@ -174,6 +174,9 @@ class PredictiveController(Controller):
             self.fallbacks_total += 1
             u, info['fallback'] = self.fallback.command(prev_plan, self._k, x0, ref)
             info['failure_reason'] = reason
+        # the optimiser's own first input (or the fallback's) before the eq. 28 clip: claim 5 is decided
+        # on it, not on the clipped command (inside the box by construction)
+        info['u_raw'] = np.array(u, dtype=float)
         u = np.minimum(np.maximum(u, self._u_min), self._u_max)
         info['fallbacks_total'] = self.fallbacks_total
         if aux.size > 3:
