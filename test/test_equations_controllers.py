@@ -546,9 +546,9 @@ def test_solver_options_reach_the_ocp(cls, extra):
     c = cls(P, 0.01, dict(MPC_BASE, **extra, solver='ipopt', tol=3e-8, max_iter=77, mu_init=0.02))
     out = c.compute(X0_SMALL, line_preview(15, 0.05))
     assert out.info['solver'] == 'ipopt' and out.info['fallback'] is None
-    solver, ocp = c.ocp, c.ocp.ocp                    # the NLP solver and its shooting problem
-    assert (solver.name, solver.tol, solver.max_iter, solver.mu_init) == ('ipopt', 3e-8, 77, 0.02)
-    assert not solver.compiled and ocp.N == 15 and ocp.h == 0.05 and ocp.integrator == MPC_BASE['integrator']
+    ocp = c.ocp
+    assert (ocp.solver_name, ocp.tol, ocp.max_iter, ocp.mu_init) == ('ipopt', 3e-8, 77, 0.02)
+    assert not ocp.compiled and ocp.N == 15 and ocp.h == 0.05 and ocp.integrator == MPC_BASE['integrator']
     assert ocp.name == f'{cls.name}_N15_h50ms_{MPC_BASE["integrator"]}'
 
 
