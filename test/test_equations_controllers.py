@@ -256,12 +256,18 @@ def test_cascades_read_row_0_and_their_own_step(mode):
                                                                   + (ref.pos[0] - x1[[0, 2, 4]])))
 
 
-def test_default_control_period_and_tuned_gains():
-    from quad_psmc.io.config import gain_set
+def test_control_period_and_whole_gain_sets():
+    # a law takes its whole gain dict from the caller (io.config.gain_set reads the set): built
+    # from the tuned set it has its gains and the 10 ms period; missing gains are refused by name
     for cls in (DSMC, SMC, IBC, NMPC, PSMC):
-        assert cls(P).dt == 0.01                       # SPEC 4: h = 10 ms
-    assert DSMC(P).lam == pytest.approx(gain_set('tuned', 'dsmc')['lambda'])   # missing gains: the tuned set
-    assert SMC(P).k == pytest.approx(gain_set('tuned', 'smc')['k'])
+        assert cls(P, 0.01, gain_set('tuned', cls.name)).dt == 0.01      # docs/model.md §4: h = 10 ms
+    assert DSMC(P, 0.01, gain_set('tuned', 'dsmc')).lam == pytest.approx(gain_set('tuned', 'dsmc')['lambda'])
+    assert SMC(P, 0.01, gain_set('tuned', 'smc')).k == pytest.approx(gain_set('tuned', 'smc')['k'])
+    for cls in (DSMC, SMC, IBC):
+        with pytest.raises(ValueError, match=rf"missing {cls.name} gain\(s\) \["):
+            cls(P, 0.01, {})
+    with pytest.raises(ValueError, match="gain 'fallback_dsmc' missing"):
+        NMPC(P, 0.01, {})
 
 
 def test_gain_edges_are_accepted_or_refused():
@@ -701,15 +707,17 @@ def test_domain_guard_hands_a_tumbling_vehicle_to_the_rescue():
 
 
 def test_psmc_gain_defaults_and_checks():
-    c = PSMC(P)
+    # every gain but the fallback DSMC's has a documented default in the MPC laws
+    FB = {'fallback_dsmc': gain_set('tuned', 'dsmc')}
+    c = PSMC(P, 0.01, dict(FB))
     assert c.Ws == pytest.approx(np.ones(6)) and c.Wt == pytest.approx(10 * np.ones(6))
     assert c.band_on is True and c.band_penalty == 1000.0 and c.band_tol == 1e-6 and c.eta == 0.05
     assert c.band_active_total == 0
-    assert PSMC(P, 0.01, {'Ws': [2.0] * 6}).Wt == pytest.approx(20 * np.ones(6))     # Wt defaults to 10 Ws
-    g = PSMC(P, 0.01, {'terminal_band': False, 'eta': 0.2, 'band_tol': 1e-3, 'band_penalty': 5.0})
+    assert PSMC(P, 0.01, {**FB, 'Ws': [2.0] * 6}).Wt == pytest.approx(20 * np.ones(6))     # Wt defaults to 10 Ws
+    g = PSMC(P, 0.01, {**FB, 'terminal_band': False, 'eta': 0.2, 'band_tol': 1e-3, 'band_penalty': 5.0})
     assert g.band_on is False and g.eta == 0.2 and g.band_tol == 1e-3 and g.band_penalty == 5.0
     # eta is the pseudo-sign width of the psign reaching law
-    p = PSMC(P, 0.01, {'reaching_law': 'psign', 'eta': 0.2})
+    p = PSMC(P, 0.01, {**FB, 'reaching_law': 'psign', 'eta': 0.2})
     s0 = np.array([0.1, -0.3, 0.0, 0.5, 1.0, -2.0])
     assert p.reference_surfaces(s0)[1] == pytest.approx(
         (1 - 0.01 * p.sigma) * s0 - 0.01 * p.mu * s0 / (np.abs(s0) + 0.2))
@@ -720,10 +728,10 @@ def test_psmc_gain_defaults_and_checks():
                      # linear law: |1 - h (sigma + mu)| < 1 (here exactly 1)
                      ({'prediction_step': 0.05, 'sigma': [10.0] * 6, 'mu': [30.0] * 6}, r"0 < h \(sigma \+ mu\) < 2")):
         with pytest.raises(ValueError, match=msg):
-            PSMC(P, 0.01, bad)
-    PSMC(P, 0.01, {'prediction_step': 0.05, 'sigma': [5.0] * 6, 'mu': [20.0] * 6})     # h (sigma + mu) = 1.25
+            PSMC(P, 0.01, {**FB, **bad})
+    PSMC(P, 0.01, {**FB, 'prediction_step': 0.05, 'sigma': [5.0] * 6, 'mu': [20.0] * 6})     # h (sigma + mu) = 1.25
     # the pseudo-sign law has no such bound
-    PSMC(P, 0.01, {'prediction_step': 0.05, 'sigma': [10.0] * 6, 'mu': [30.0] * 6, 'reaching_law': 'psign'})
+    PSMC(P, 0.01, {**FB, 'prediction_step': 0.05, 'sigma': [10.0] * 6, 'mu': [30.0] * 6, 'reaching_law': 'psign'})
 
 
 def test_ocp_names_carry_the_prediction_step():
