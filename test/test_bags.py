@@ -426,7 +426,9 @@ def test_play_republishes_a_bag_whose_rerecording_is_the_same(source_run, tmp_pa
     assert rec.returncode == 0, rec.stdout.read()
     a_topics, a, _ = read_messages(source_run / 'bag')
     b_topics, b, _ = read_messages(tmp_path / 'again')
-    assert len(a) == 3601 and a == b                   # every message, its bytes and log time
+    # every message, its bytes and log time (messages of one log time may come in either order)
+    assert len(a) == 3601 and sorted(a) == sorted(b)
+    assert [m[0] for m in b] == sorted(m[0] for m in b)   # and the re-recording is time-ordered
     assert {k: (v.count, v.qos) for k, v in a_topics.items()} == {k: (v.count, v.qos) for k, v in b_topics.items()}
     check_mcap(tmp_path / 'again' / 'again_0.mcap')   # named as rosbag2 names it: <bag dir>_<n>.mcap
 

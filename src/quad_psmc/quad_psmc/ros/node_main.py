@@ -6,6 +6,7 @@ import faulthandler
 import os
 import signal
 import sys
+import threading
 import time
 import traceback
 
@@ -79,6 +80,16 @@ def _say(line: str) -> None:
         pass
 
 
+#: seconds rclpy's clean-up may take once a node has closed its files
+CLEANUP_LIMIT_S = 10.0
+
+
+def _exit_after_hung_cleanup(prog: str, code: int) -> None:
+    print(f'{prog}: note: rclpy clean-up hung for {CLEANUP_LIMIT_S:.0f} s after the node closed its files; '
+          f'exiting with status {code}', file=sys.stderr, flush=True)
+    os._exit(code)
+
+
 def run_node(factory, prog: str, args=None) -> int:
     """The five-line main of every node: init, build, spin, clean shutdown, exit code.
 
@@ -139,10 +150,20 @@ def _run_node(factory, prog: str, args=None) -> int:
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # a second Ctrl-C must not cut the clean-up short
         t0 = time.monotonic()
         if executor is not None:   # explicitly: left to the interpreter's exit, its teardown can stall
+            if node is not None:
+                try:
+                    executor.remove_node(node)
+                except Exception:  # noqa: BLE001 - already gone: nothing to release
+                    pass
             executor.shutdown(timeout_sec=2.0)
         if node is not None:
             if hasattr(node, 'close'):
-                node.close()
+                node.close()      # the node's files and last words first: nothing below may lose them
+            # rclpy's destroy_node was seen to spin for ever (destroy_when_not_in_use) after the
+            # recorder had closed its bag: past CLEANUP_LIMIT_S the process exits with its code
+            guard = threading.Timer(CLEANUP_LIMIT_S, _exit_after_hung_cleanup, args=(prog, code))
+            guard.daemon = True
+            guard.start()
             node.destroy_node()
         rclpy.try_shutdown()
         if node is not None and time.monotonic() - t0 > 1.0:   # diagnosing a slow exit (watchdog)
