@@ -22,7 +22,7 @@ from pathlib import Path
 
 from quad_psmc.analysis.claims import SEED_INDEPENDENT
 from quad_psmc.campaign.engine import Campaign, Options, connect, _close
-from quad_psmc.campaign.spec import build_plan, parse_seeds
+from quad_psmc.campaign.spec import build_plan, merge_plans, parse_seeds
 from quad_psmc.io.config import gain_set
 from quad_psmc.tuning.training import TRAINING
 
@@ -32,7 +32,7 @@ CHEAP, MPC = ('dsmc', 'smc', 'ibc'), ('nmpc', 'psmc')
 
 
 def plan(scenarios, modes, gain_sets, seeds, short: bool, extra: dict):
-    merged = None
+    plans = []
     for t in TRAINING:
         if t.name not in scenarios:
             continue
@@ -40,14 +40,8 @@ def plan(scenarios, modes, gain_sets, seeds, short: bool, extra: dict):
         if short:
             ov.update({'duration': t.duration_s, **dict(t.overrides)})
         s = seeds[:1] if t.name in SEED_INDEPENDENT else seeds
-        p = build_plan([t.name], modes, gain_sets, s, ov)
-        if merged is None:
-            merged = p
-        else:
-            merged.specs += p.specs
-            merged.scenarios.update(p.scenarios)
-            merged.gain_sets.update(p.gain_sets)
-    return merged
+        plans.append(build_plan([t.name], modes, gain_sets, s, ov))
+    return merge_plans(plans)
 
 
 def unique_sets(mode: str, gsets) -> tuple[list, dict]:

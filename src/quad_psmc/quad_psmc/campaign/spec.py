@@ -227,3 +227,17 @@ def write_scenario_files(plan: Plan, folder: Path) -> dict[str, Path]:
         f.write_text(yaml.safe_dump(e.raw, sort_keys=False))
         out[name] = f
     return out
+
+
+def merge_plans(plans) -> Plan | None:
+    """One plan flying every run of ``plans`` (each built for its own scenario and overrides)."""
+    merged = None
+    for p in plans:
+        if merged is None:
+            merged = p
+        else:
+            merged.specs += p.specs
+            merged.scenarios.update(p.scenarios)
+            merged.gain_sets.update(p.gain_sets)
+            merged.notes += p.notes
+    return merged

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from quad_psmc.campaign.spec import Plan, build_plan
+from quad_psmc.campaign.spec import Plan, build_plan, merge_plans
 
 TRAINING_SEEDS = (1000, 1001, 1002, 1003)
 EVALUATION_SEEDS = tuple(range(20))
@@ -52,17 +52,8 @@ def quick_training(duration_s: float = 0.5, seeds=(1000, 1001)) -> tuple:
 
 def training_plan(mode: str, gain_files: list[str], training=TRAINING) -> Plan:
     """One plan for every (training scenario, its seeds, gain file) of ``mode``, merged."""
-    merged = None
-    for ts in training:
-        p = build_plan([ts.name], [mode], gain_files, list(ts.seeds), {'duration': ts.duration_s, **dict(ts.overrides)})
-        if merged is None:
-            merged = p
-        else:
-            merged.specs += p.specs
-            merged.scenarios.update(p.scenarios)
-            merged.gain_sets.update(p.gain_sets)
-            merged.notes += p.notes
-    return merged
+    return merge_plans(build_plan([ts.name], [mode], gain_files, list(ts.seeds),
+                                  {'duration': ts.duration_s, **dict(ts.overrides)}) for ts in training)
 
 
 def durations(training=TRAINING) -> dict:
