@@ -247,7 +247,7 @@ def report(modules: list[Module], res: dict, show: bool, write: bool) -> int:
             n += 1
             dead = code in KILLED or code in TIMEOUT or code in CRASHED
             d = durations.get(key, 0.0) or 0.0
-            if d > slowest[0]:
+            if d > slowest[0] and code not in TIMEOUT:     # a timeout is cut by mutmut's CPU limit
                 slowest = (d, short)
             if code is None:
                 unchecked.append(short)
@@ -281,8 +281,9 @@ def report(modules: list[Module], res: dict, show: bool, write: bool) -> int:
     denom = tot['n'] - tot['equivalent']
     total = 100.0 * tot['killed'] / denom if denom else float('nan')
     print(f'{"total":<14}{tot["n"]:>8}{tot["killed"]:>8}{tot["survived"]:>9}{tot["equivalent"]:>7}{total:>7.1f}%')
+    n_timeout = sum(1 for codes, _ in res.values() for c in codes.values() if c in TIMEOUT)
     print(f'[mutation] score {total:.1f} % (killed / (mutants - equivalent)); slowest mutant run '
-          f'{slowest[0]:.1f} s ({slowest[1]})')
+          f'{slowest[0]:.1f} s ({slowest[1]}); {n_timeout} killed by a timeout')
     if unchecked:
         print(f'[mutation] {len(unchecked)} mutants not checked (interrupted run?): {", ".join(unchecked[:10])}')
     if stale:

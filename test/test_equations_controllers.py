@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from quad_psmc.controllers.base import ControlOutput, FilteredDifference, thrust_and_attitude
+from quad_psmc.controllers.base import ControlOutput, Controller, FilteredDifference, thrust_and_attitude
 from quad_psmc.core.reference import Preview
 from quad_psmc.controllers.dsmc import DSMC, psign
 from quad_psmc.controllers.ibc import IBC
@@ -145,13 +145,13 @@ def test_thrust_and_attitude_realise_V():
         assert T == pytest.approx(P.m * np.linalg.norm(V))
         assert rot(phi, theta, psi) @ EZ * T / P.m == pytest.approx(V, abs=1e-12)
     # tilt limit: the horizontal part is scaled to V3 tan(max_tilt), the vertical part kept
-    T, phi, theta = thrust_and_attitude([10.0, 0.0, 1.0], 0.0, 1.0, math.radians(60))
+    T, phi, theta = thrust_and_attitude([10, 0, 1], 0.0, 1.0, math.radians(60))     # integers are fine too
     assert T == pytest.approx(math.hypot(math.tan(math.radians(60)), 1.0))
     assert theta == pytest.approx(math.radians(60)) and phi == pytest.approx(0.0)
     T, phi, theta = thrust_and_attitude([0.0, 3.0, 1.0], 0.0, 1.0, math.radians(45))
     assert phi == pytest.approx(-math.radians(45)) and T == pytest.approx(math.sqrt(2))
     # never a downward thrust: V3 floored at 1e-3
-    T, phi, theta = thrust_and_attitude([0.0, 0.0, -5.0], 0.0, 2.0, math.radians(60))
+    T, phi, theta = thrust_and_attitude([0, 0, -5], 0.0, 2.0, math.radians(60))
     assert T == pytest.approx(2e-3) and phi == 0.0 and theta == 0.0
 
 
@@ -256,7 +256,7 @@ def test_cascades_read_row_0_and_their_own_step(mode):
 
 def test_default_control_period_and_tuned_gains():
     from quad_psmc.io.config import gain_set
-    for cls in (DSMC, SMC, IBC, NMPC, PSMC):
+    for cls in (Controller, DSMC, SMC, IBC, NMPC, PSMC):
         assert cls(P).dt == 0.01                       # SPEC 4: h = 10 ms
     assert DSMC(P).lam == pytest.approx(gain_set('tuned', 'dsmc')['lambda'])   # missing gains: the tuned set
     assert SMC(P).k == pytest.approx(gain_set('tuned', 'smc')['k'])

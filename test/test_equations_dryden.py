@@ -201,7 +201,8 @@ def test_w20_presets_and_numbers():
     assert D._resolve_w20('12.5') == 12.5 and D._resolve_w20(3) == 3.0
     assert D._resolve_w20(0) == 0.0 and D._resolve_w20(0.5) == 0.5          # calm and light air are valid
     for bad in ('gale', -1.0, True, None, float('nan')):
-        with pytest.raises(ValueError, match=r"^w20: .*'light', 'moderate', 'severe' or a number >= 0 \(m/s\)"):
+        with pytest.raises(ValueError, match=r"^w20: .*(allowed: |expected |\()'light', 'moderate', 'severe' or a "
+                                             r"number >= 0 \(m/s\)($|,|\))"):
             D._resolve_w20(bad)
     with pytest.raises(ValueError, match=r'^wind.w20: '):
         D._resolve_w20('gale', key='wind.w20')
