@@ -300,9 +300,8 @@ def markdown_table(rows: list[dict]) -> str:
     return '\n'.join(lines + notes)
 
 
-def csv_text(rows: list[dict]) -> str:
-    """Every metric as a column (``cse.T``, ``compute_time_ms.p99``, ``phases.wind.prmse_cm``...)."""
-    flat = [flatten(r) for r in rows]
+def flat_csv(flat: list[dict]) -> str:
+    """CSV of flat dicts: one column per key in order of first appearance, '' where a row has none."""
     keys = list(dict.fromkeys(k for f in flat for k in f))
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=keys, lineterminator='\n')
@@ -310,6 +309,11 @@ def csv_text(rows: list[dict]) -> str:
     for f in flat:
         w.writerow({k: ('' if v is None else v) for k, v in f.items()})
     return buf.getvalue()
+
+
+def csv_text(rows: list[dict]) -> str:
+    """Every metric as a column (``cse.T``, ``compute_time_ms.p99``, ``phases.wind.prmse_cm``...)."""
+    return flat_csv([flatten(r) for r in rows])
 
 
 def _json_default(o):

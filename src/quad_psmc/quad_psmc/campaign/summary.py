@@ -7,13 +7,12 @@ apart. The interval is a seeded percentile bootstrap of the median (:func:`boots
 """
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 
 import numpy as np
 
+from quad_psmc.analysis.analyze import flat_csv
 from quad_psmc.analysis.metrics import INPUTS
 
 GROUP = ('scenario', 'mode', 'gain_set')
@@ -96,14 +95,7 @@ def _flat(s: dict) -> dict:
 
 
 def summary_csv(summary: list[dict]) -> str:
-    flat = [_flat(s) for s in summary]
-    cols = list(dict.fromkeys(c for f in flat for c in f))
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, lineterminator='\n')
-    w.writeheader()
-    for f in flat:
-        w.writerow({c: f.get(c, '') for c in cols})
-    return buf.getvalue()
+    return flat_csv([_flat(s) for s in summary])
 
 
 def summary_json(summary: list[dict]) -> str:
