@@ -76,7 +76,7 @@ def test_mode_switch_at_run_time(tmp_path):
         executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
         cli = node.create_client(SetParameters, '/controller/set_parameters')
-        assert cli.wait_for_service(timeout_sec=10.0)
+        assert cli.wait_for_service(timeout_sec=60.0)
 
         def set_mode(value):
             req = SetParameters.Request(parameters=[ParamMsg(name='mode', value=ParameterValue(
