@@ -111,6 +111,17 @@ def test_watch_follows_the_heartbeat(tmp_path):
     assert re.match(r'h: 20\.0/20\.0 s \(100 %\), elapsed 00:04, done, 5\.0x real time$', lines[-1]), lines[-1]
 
 
+def test_watch_reports_the_rate_when_it_first_sees_the_last_step(tmp_path):
+    # a short run on a fast machine: the watcher's first read is already the end of the run;
+    # the rate is the plant's (3 s simulated between 100.0 and 100.6 s of its clock: 5x)
+    hb = tmp_path / 'plant.heartbeat'
+    hb.write_text('100.600 300 0.01 3 ended 100.000\n')
+    out = io.StringIO()
+    assert watch(hb, None, 's', stream=out, interval=1.0, tty=False, clock=Clock(), sleep=lambda dt: None) == 0
+    line = out.getvalue().splitlines()[-1]
+    assert re.match(r's: 3\.0/3\.0 s \(100 %\), elapsed 00:00, done, 5\.0x real time$', line), line
+
+
 def test_heartbeat_of_an_old_plant_is_ignored(tmp_path):
     f = tmp_path / 'hb'
     f.write_text('1797367001.619\n')

@@ -13,9 +13,10 @@ the amount: the real-time factor); ``restart()`` starts the clock again (a run w
 comes after a start-up phase); ``value_format`` formats done and total (``'.1f'``).
 
 ``python -m quad_psmc.cli.progress watch HEARTBEAT --pid PID`` shows the progress of one graph
-run (run_scenario.sh starts it): the plant writes ``unix_time step dt duration`` into its
-heartbeat file every 0.2 s (wall); this follows it until the run reaches its duration or PID
-exits.
+run (run_scenario.sh starts it): the plant writes ``unix_time step dt duration state
+first_step_unix_time`` into its heartbeat file every 0.2 s (wall); this follows it until the run
+reaches its duration or PID exits. The real-time factor comes from the plant's two times, so a
+short run whose first beat the watcher sees is already the last still reports it.
 """
 from __future__ import annotations
 
@@ -58,13 +59,17 @@ class Progress:
         self._closed = False
         self._printed_done = False   # plain mode: the line saying done/total is printed once
         self._width = 0
+        self.rate_override: float | None = None
 
     def restart(self) -> None:
         """Measure rate and ETA from now on (from the current ``done``)."""
         self.t0, self.done0 = self.clock(), self.done
 
     def rate(self) -> float:
-        """Amount per wall second since the start (NaN before any)."""
+        """Amount per wall second since the start (NaN before any); ``rate_override`` when the
+        source measures its own rate (a plant heartbeat)."""
+        if self.rate_override is not None:
+            return self.rate_override
         dt = self.clock() - self.t0
         return (self.done - self.done0) / dt if dt > 0 and self.done > self.done0 else math.nan
 
@@ -163,11 +168,23 @@ class Progress:
 def read_heartbeat(path: Path):
     """(step, dt, duration) from a plant heartbeat file, or None (absent, empty, or written by a
     plant that only stamps the time)."""
+    beat = read_heartbeat_times(path)
+    return None if beat is None else beat[:3]
+
+
+def read_heartbeat_times(path: Path):
+    """(step, dt, duration, written_unix, first_step_unix) from a heartbeat file, or None;
+    first_step_unix is None before the run starts (and from a plant that does not write it)."""
     try:
         parts = Path(path).read_text().split()
-        return int(parts[1]), float(parts[2]), float(parts[3])
+        step, dt, duration, written = int(parts[1]), float(parts[2]), float(parts[3]), float(parts[0])
     except (OSError, ValueError, IndexError):
         return None
+    try:
+        first = float(parts[5])
+    except (ValueError, IndexError):
+        first = None
+    return step, dt, duration, written, first
 
 
 def _alive(pid: int | None) -> bool:
@@ -188,9 +205,9 @@ def watch(heartbeat: Path, pid: int | None = None, label: str = '', total: float
     stepping = False
     try:
         while not stop() and _alive(pid):
-            hb = read_heartbeat(heartbeat)
+            hb = read_heartbeat_times(heartbeat)
             if hb is not None:
-                step, dt, duration = hb
+                step, dt, duration, written, first = hb
                 sim = max(step, 0) * dt
                 if prog is None:
                     prog = Progress(total or duration or math.inf, label, 's', stream=stream, interval=interval,
@@ -199,6 +216,9 @@ def watch(heartbeat: Path, pid: int | None = None, label: str = '', total: float
                     stepping = True
                     prog.done = sim
                     prog.restart()   # rate and ETA from the first step seen, not from the start-up
+                if first is not None and written > first:
+                    # the plant's own clock: right even when the first beat read is the last step
+                    prog.rate_override = sim / (written - first)
                 prog.update(sim, note='' if stepping else 'starting the graph')
                 if sim >= prog.total:
                     break

@@ -52,6 +52,7 @@ class PlantNode(Node):
         self.recorder_window = int(param('recorder_window').value)
         self.heartbeat = param('heartbeat_file').value or None
         self._beat_at, self._beat_state = 0.0, 'running'
+        self.first_step_wall = None   # unix time of step 0, once the graph is ready
         self.wait_for = list(param('wait_for').value)
         bad = [r for r in self.wait_for if r not in ROLES]
         if bad:
@@ -152,15 +153,18 @@ class PlantNode(Node):
 
     def _beat(self, k=-1, force=False, state='running'):
         """Write the heartbeat file (at most every 0.2 s wall, and on a change of state):
-        '<unix time> <step> <dt> <duration> <state>'. run_scenario.sh's progress line reads the
-        step, its watchdog the file's age, and 'ended' once the run is over (then the plant only
-        lingers and exits, which may take longer than a step on a loaded machine)."""
+        '<unix time> <step> <dt> <duration> <state> <unix time of step 0>' (the last is '-' before
+        the run starts). run_scenario.sh's progress line reads the step and the real-time factor
+        (from the two times, so it is right however late the watcher starts reading), its watchdog
+        the file's age, and 'ended' once the run is over (then the plant only lingers and exits,
+        which may take longer than a step on a loaded machine)."""
         now = time.monotonic()
         if self.heartbeat and (force or now - self._beat_at > 0.2 or state != self._beat_state):
             self._beat_at, self._beat_state = now, state
             try:
                 with open(self.heartbeat, 'w') as f:
-                    f.write(f'{time.time():.3f} {k} {self.dt:g} {self.duration:g} {state}\n')
+                    first = f'{self.first_step_wall:.3f}' if self.first_step_wall else '-'
+                    f.write(f'{time.time():.3f} {k} {self.dt:g} {self.duration:g} {state} {first}\n')
             except OSError:   # a full disk: the file's mtime is the beat; the recorder names the error
                 pass
 
