@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import resource
 import shutil
 import statistics
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -63,6 +65,30 @@ def _setup(name):
     return rclpy, node, ex, STEP_QOS
 
 
+#: what the ping side measured so far, and how main prints it (a hung clean-up prints it too)
+DONE: dict = {}
+REPORT = {'print': None}
+
+
+def _close(node, ex, rclpy, who: str, result: dict | None = None) -> None:
+    """Destroy the node and shut rclpy down, but never hang there: rclpy's clean-up with the
+    EventsExecutor was seen spinning for minutes after a measurement. After 10 s the process
+    prints what it has measured (the ping side) and exits."""
+    def hung():
+        print(f'roundtrip: note: rclpy clean-up of the {who} side hung for 10 s; exiting', file=sys.stderr, flush=True)
+        if result is not None and REPORT['print'] is not None:
+            REPORT['print']({**DONE, result['wire']: result})
+        sys.stdout.flush()
+        os._exit(0)
+    guard = threading.Timer(10.0, hung)
+    guard.daemon = True
+    guard.start()
+    ex.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    guard.cancel()
+
+
 def pong(wire: str, limit: float):
     """Answer every pose with a wrench of the same stamp until the ping side says stop."""
     from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -100,8 +126,7 @@ def pong(wire: str, limit: float):
         ex.spin_once(timeout_sec=0.1)
     cpu = _cpu() - state['cpu0'] if state['cpu0'] is not None else 0.0
     print(json.dumps({'cpu_s': cpu, 'n': state['n']}), flush=True)
-    node.destroy_node()
-    rclpy.try_shutdown()
+    _close(node, ex, rclpy, 'pong')
 
 
 def _cpu() -> float:
@@ -155,13 +180,14 @@ def ping(wire: str, n: int, warmup: int, limit: float) -> dict:
         m = PoseStamped()
         m.header.stamp.sec = -1
         pub.publish(m)
-    node.destroy_node()
-    rclpy.try_shutdown()
     times.sort()
     ms = [t * 1e3 for t in times]
-    return {'wire': wire, 'n': n, 'ping_cpu_ms': 1e3 * cpu / n, 'median_ms': statistics.median(ms),
-            'mean_ms': statistics.fmean(ms),
-            'p10_ms': ms[len(ms) // 10], 'p90_ms': ms[(9 * len(ms)) // 10], 'p99_ms': ms[(99 * len(ms)) // 100]}
+    out = {'wire': wire, 'n': n, 'ping_cpu_ms': 1e3 * cpu / n, 'median_ms': statistics.median(ms),
+           'mean_ms': statistics.fmean(ms),
+           'p10_ms': ms[len(ms) // 10], 'p90_ms': ms[(9 * len(ms)) // 10], 'p99_ms': ms[(99 * len(ms)) // 100],
+           'pong_cpu_ms': math.nan, 'cpu_ms': math.nan}
+    _close(node, ex, rclpy, 'ping', out)
+    return out
 
 
 def measure(wire: str, n: int, warmup: int, limit: float) -> dict:
@@ -179,6 +205,7 @@ def measure(wire: str, n: int, warmup: int, limit: float) -> dict:
     pong_side = json.loads(text.strip().splitlines()[-1]) if text.strip() else {'cpu_s': float('nan'), 'n': 1}
     out['pong_cpu_ms'] = 1e3 * pong_side['cpu_s'] / max(pong_side['n'], 1)
     out['cpu_ms'] = out['ping_cpu_ms'] + out['pong_cpu_ms']
+    DONE[wire] = out
     return out
 
 
@@ -197,12 +224,17 @@ def main():
         return
     domain, lock = claim_domain()
     os.environ['ROS_DOMAIN_ID'] = str(domain)
+    REPORT['print'] = lambda out: _print(out, domain, args.json)
     try:
         wires = ('typed', 'raw') if args.wire == 'both' else (args.wire,)
         out = {w: measure(w, args.n, args.warmup, args.timeout) for w in wires}
     finally:
         shutil.rmtree(lock, ignore_errors=True)
-    if args.json:
+    _print(out, domain, args.json)
+
+
+def _print(out: dict, domain: int, as_json: bool) -> None:
+    if as_json:
         print(json.dumps(out))
         return
     for w, r in out.items():
