@@ -2,29 +2,29 @@
 # (quad_psmc.tuning; docs/tuning.md). Do not edit by hand: the hand-tuned values are `hand`.
 # Gains outside the search space (MPC solver, horizon, step, filters) are the hand set's as it is now.
 # Objective (the same for every mode): mean over training scenarios of the mean over seeds of min(PRMSE, 1000 cm) + 10 x effort (sum over inputs of RMS command step in % of the eq. 28 range) + 1000 x share of steps with applied input outside eq. 28 + 10000 x (2 - share flown) if diverged or failed (docs/tuning.md).
-# dsmc: 6 trials (batches of 3), TPE seed 0, best objective 57.4 (trial 0; hand 57.4, paper 1.628e+04),
+# dsmc: 120 trials (batches of 4), TPE seed 0, best objective 43.66 (trial 119; hand 57.4, paper 1.579e+04),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
-#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code fa48fe481d71+dirty; 34.4 s.
-# nmpc: 6 trials (batches of 3), TPE seed 0, best objective 41.03 (trial 0; hand 41.03, paper 2688),
+#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 185.9 s.
+# nmpc: 120 trials (batches of 4), TPE seed 0, best objective 37.75 (trial 112; hand 41.09, paper 2688),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
-#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 066d67dbfaf9+dirty; 242.9 s.
-#   (the trials flew solver fatrop; the hand set now uses rti, kept here)
-# psmc: 6 trials (batches of 3), TPE seed 0, best objective 2155 (trial 0; hand 2155, paper 2675),
+#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 674.0 s.
+# psmc: 120 trials (batches of 4), TPE seed 0, best objective 40.98 (trial 52; hand 2151, paper 2680),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
-#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 066d67dbfaf9; 833.7 s.
-#   (the trials flew solver fatrop; the hand set now uses rti, kept here)
-# smc: 6 trials (batches of 3), TPE seed 0, best objective 60.18 (trial 0; hand 60.18, paper 60.18),
+#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 4fe5e324ed00+dirty; 737.2 s.
+# smc: 120 trials (batches of 4), TPE seed 0, best objective 39.67 (trial 118; hand 60.18, paper 60.18),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
-#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code fa48fe481d71+dirty; 17.1 s.
-# ibc: 6 trials (batches of 3), TPE seed 0, best objective 55.43 (trial 0; hand 55.43, paper 55.43),
+#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 196.2 s.
+# ibc: 120 trials (batches of 4), TPE seed 0, best objective 25.43 (trial 109; hand 55.43, paper 55.43),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
-#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code fa48fe481d71+dirty; 21.7 s.
+#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 212.6 s.
 /**:
   ros__parameters:
     dsmc:
-      lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
-      mu: [0.3, 0.3, 0.3, 0.5, 0.5, 0.1]
-      sigma: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
+      lambda: [4.280344525585533, 4.280344525585533, 2.7668730627436005, 11.140010099120579, 11.140010099120579,
+        7.260568993267572]
+      mu: [0.664627951501659, 0.664627951501659, 0.11513305681878928, 0.2370408893227069, 0.2370408893227069, 0.036080715056814164]
+      sigma: [0.40177631443074724, 0.40177631443074724, 2.4811991039863095, 30.010711397090528, 30.010711397090528,
+        2.7281235191991766]
       eta: 0.05
       saturate: false
       rate_filter_tau: 0.02
@@ -34,8 +34,9 @@
       horizon: 15
       prediction_step: 0.05
       integrator: rk4
-      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
-      H_scale: 10.0
+      Q: [1.0174646035685946, 0.8311816997958651, 1.0174646035685946, 0.8311816997958651, 63.87036477590135, 30.354277404055747,
+        0.509379568982644, 0.030857204569506514, 0.509379568982644, 0.030857204569506514, 22.98886824573043, 2.7291114986677982]
+      H_scale: 74.82509627503366
       R: [1.0, 0.01, 0.01, 0.001]
       attitude_ref: flatness
       attitude_rate_ref: diff
@@ -49,13 +50,15 @@
       prediction_step: 0.05
       integrator: rk4
       R: [1.0, 0.01, 0.01, 0.001]
-      lambda: [3.0, 3.0, 4.0, 10.0, 10.0, 3.0]
-      mu: [0.5, 0.5, 0.5, 0.5, 0.5, 0.2]
-      sigma: [3.0, 3.0, 3.0, 4.0, 4.0, 2.0]
+      lambda: [11.664530684510382, 11.664530684510382, 87.86530204790493, 52.4419053871378, 52.4419053871378, 17.62711951842123]
+      mu: [2.1074120054507333, 2.1074120054507333, 0.043017484070676536, 9.901416936926866, 9.901416936926866, 1.9524110227704234]
+      sigma: [0.3040025261291006, 0.3040025261291006, 5.776662831525835, 4.644629930766263, 4.644629930766263, 2.6051249369036262]
       eta: 0.05
       reaching_law: linear
-      Ws: [10.0, 10.0, 10.0, 0.1, 0.1, 1.0]
-      Wt: [100.0, 100.0, 100.0, 1.0, 1.0, 10.0]
+      Ws: [0.010562038603060516, 0.010562038603060516, 0.010562038603060516, 0.014092631805211218, 0.014092631805211218,
+        0.028313911033424677]
+      Wt: [0.10562038603060515, 0.10562038603060515, 0.10562038603060515, 0.1409263180521122, 0.1409263180521122,
+        0.28313911033424677]
       terminal_band: true
       band_penalty: 1000.0
       attitude_ref: flatness
@@ -65,16 +68,17 @@
       mu_init: 0.001
       budget_ms: 0.0
     smc:
-      lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
-      k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]
+      lambda: [4.207038405217585, 4.207038405217585, 4.2766738078107425, 2.667372553698554, 2.667372553698554, 2.981790696746756]
+      k: [0.3520085913116171, 0.3520085913116171, 0.3258508527616724, 3.7381506276180585, 3.7381506276180585, 0.08838969764063064]
       phi: [0.05, 0.05, 0.05, 0.1, 0.1, 0.05]
-      eta: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
+      eta: [1.9679684365254373, 1.9679684365254373, 2.533112084997711, 75.79355515964306, 75.79355515964306, 2.1917480719505926]
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
-      c1: [2.0, 2.0, 3.0, 15.0, 15.0, 1.0]
-      c2: [3.0, 3.0, 6.0, 40.0, 40.0, 3.0]
-      lambda: [2.0, 2.0, 4.0, 20.0, 20.0, 1.0]
+      c1: [1.6686767221847387, 1.6686767221847387, 4.608051309039616, 26.627422096829775, 26.627422096829775, 0.46243783046691755]
+      c2: [4.49594556439426, 4.49594556439426, 3.5766032635522405, 6.489633327471422, 6.489633327471422, 0.8599568294354755]
+      lambda: [7.119926972404663, 7.119926972404663, 8.048175987486218, 19.571568412806332, 19.571568412806332,
+        1.65057556754119]
       chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
       int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
       rate_filter_tau: 0.02
