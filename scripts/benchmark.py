@@ -204,6 +204,41 @@ def _print_run(mode, i, r, floor_speed):
           f'= {total * r["speed"]:.2f} cores busy')
 
 
+#: issue 11's aims: (label, where the value comes from, comparison, bound)
+AIMS = (
+    ('NMPC step in process, median', ('inproc', 'nmpc', 'p50_ms'), '<=', 0.6, 'ms'),
+    ('NMPC step in process, p99', ('inproc', 'nmpc', 'p99_ms'), '<=', 1.0, 'ms'),
+    ('PSMC step in process, median', ('inproc', 'psmc', 'p50_ms'), '<=', 0.8, 'ms'),
+    ('PSMC step in process, p99', ('inproc', 'psmc', 'p99_ms'), '<=', 1.5, 'ms'),
+    ('NMPC step in the lockstep graph, p99', ('graph', 'nmpc', 'p99_ms'), '<=', 2.0, 'ms'),
+    ('PSMC step in the lockstep graph, p99', ('graph', 'psmc', 'p99_ms'), '<=', 2.0, 'ms'),
+    ('DSMC lockstep 30 s helix incl. start-up', ('graph', 'dsmc', 'speed_with_startup'), '>=', 10.0, 'x'),
+    ('NMPC lockstep 30 s helix incl. start-up', ('graph', 'nmpc', 'speed_with_startup'), '>=', 5.0, 'x'),
+    ('PSMC lockstep 30 s helix incl. start-up', ('graph', 'psmc', 'speed_with_startup'), '>=', 5.0, 'x'),
+    ('PSMC real time 60 s, deadline misses', ('realtime', 'psmc', 'deadline_misses'), '<=', 0, ''),
+    ('PSMC loop in process', ('inproc', 'psmc', 'speed'), '>=', 10.0, 'x'),
+)
+
+
+def print_aims(found: dict, scenario: str, realtime_s: float) -> None:
+    """One line per aim of issue 11 this run measured: the value, the bound, met or not. The
+    lockstep aims are for the 30 s helix and the real-time one for 60 s: other runs skip them."""
+    print('aims (issue 11), from the numbers above (median over repeats):')
+    for label, (kind, mode, key), op, bound, unit in AIMS:
+        if kind == 'graph' and 'lockstep' in label and scenario != 'helix':
+            continue
+        if kind == 'realtime' and realtime_s < 60:
+            continue
+        vals = [r[key] for r in found.get((kind, mode), []) if isinstance(r.get(key), (int, float))]
+        if not vals:
+            continue
+        v = statistics.median(vals)
+        met = v <= bound if op == '<=' else v >= bound
+        shown = f'{v:.0f}' if key == 'deadline_misses' else f'{v:.3f}' if unit == 'ms' else f'{v:.1f}'
+        u = ' ms' if unit == 'ms' else unit
+        print(f'  {label}: {shown}{u} (aim {op} {bound:g}{u}) -> {"met" if met else "NOT met"}')
+
+
 def realtime_run(seconds: float, keep: Path) -> dict:
     scen = yaml.safe_load((ROOT / 'config' / 'scenarios' / 'helix.yaml').read_text())
     scen['duration'] = float(seconds)
@@ -229,6 +264,7 @@ def main():
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     print(f'# quad_psmc benchmark, {args.scenario}, {time.strftime("%Y-%m-%d %H:%M")}, {_load()}')
     floor_speed = None
+    found: dict = {}
     if not args.no_floor:
         fl = floor(args.floor_n)
         for w, r in fl.items():
@@ -245,6 +281,7 @@ def main():
                 prof = args.profile / f'{mode}-{i + 1}' if args.profile else None
                 runs.append(graph_run(args.scenario, mode, keep / f'{mode}-{i + 1}', profile=prof))
                 _print_run(mode, i, runs[-1], floor_speed)
+            found[('graph', mode)] = runs
             if args.repeat > 1:
                 med = statistics.median(r['speed'] for r in runs)
                 print(f'{mode:5s} median of {len(runs)}: {med:.1f}x stepping, '
@@ -252,12 +289,15 @@ def main():
                       f'start-up {statistics.median(r["startup"] for r in runs):.2f} s')
             if not args.no_in_process:
                 ip = in_process(args.scenario, mode)
+                found[('inproc', mode)] = [ip]
                 print(f'{mode:5s} in process (no ROS): {ip["speed"]:5.1f}x real time, controller step p50 '
                       f'{ip["p50_ms"]:.3f} / p99 {ip["p99_ms"]:.3f} ms, PRMSE {ip["prmse_cm"]:.3f} cm')
         if args.realtime > 0:
             r = realtime_run(args.realtime, keep)
+            found[('realtime', 'psmc')] = [r]
             print(f'real time psmc {args.realtime:g} s: {r["deadline_misses"]} deadline misses of {r["steps"]} steps, '
                   f'controller step p50 {_fmt_ms(r["p50_ms"])} / p99 {_fmt_ms(r["p99_ms"])} ms')
+    print_aims(found, args.scenario, args.realtime)
     print(f'# done, {_load()}')
 
 
