@@ -57,15 +57,19 @@ def divergence_reason(t: float, x, err_m: float, limit: float = DIVERGENCE_LIMIT
 
 
 class DivergenceGuard:
-    """``stop_when(t, x)`` hook of the in-process loop; remembers when and why it fired."""
+    """``stop_when(t, x, ref_pos)`` hook of the in-process loop; remembers when and why it fired."""
 
     def __init__(self, trajectory, limit: float = DIVERGENCE_LIMIT_M):
         self.traj, self.limit = trajectory, limit
         self.t: float | None = None
         self.reason: str | None = None
 
-    def __call__(self, t: float, x) -> str | None:
-        err = float(np.linalg.norm(self.traj.preview(t, 1, 0.0).pos[0] - np.asarray(x)[[0, 2, 4]]))
+    def __call__(self, t: float, x, ref_pos=None) -> str | None:
+        """``ref_pos``: the reference position at t when the caller has it already (the loop's
+        preview row 0), which saves evaluating the trajectory again every step."""
+        if ref_pos is None:
+            ref_pos = self.traj.preview(t, 1, 0.0).pos[0]
+        err = math.sqrt((ref_pos[0] - x[0]) ** 2 + (ref_pos[1] - x[2]) ** 2 + (ref_pos[2] - x[4]) ** 2)
         reason = divergence_reason(t, x, err, self.limit)
         if reason:
             self.t, self.reason = t, reason

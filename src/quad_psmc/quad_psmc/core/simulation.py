@@ -50,7 +50,7 @@ def run_closed_loop(controller, trajectory: Trajectory, duration: float,
     """Simulate ``duration`` seconds. ``disturbance(k, t)`` may return a dict of ``Plant.step``
     keyword arguments (force, torque, mass, inertia, input_disturbance). ``rescue`` (and
     ``limits``) as in ``ControlStep``: pass the controller node's rescue to reproduce the graph.
-    ``stop_when(t, x)`` may return a reason to stop before step k (recorded in ``stopped``)."""
+    ``stop_when(t, x, ref_pos)`` may return a reason to stop before step k (recorded in ``stopped``)."""
     params = params or QuadParams()
     plant = Plant(params, dt=dt, substeps=substeps)
     plant.set_paper_state(np.zeros(12) if x0 is None else x0)
@@ -63,9 +63,9 @@ def run_closed_loop(controller, trajectory: Trajectory, duration: float,
     for k in range(n):
         t = k * dt
         x = plant.measured_state   # what the controller node would decode from pose and twist
-        if stop_when is not None and (stopped := stop_when(t, x)):
-            break
         ref = trajectory.preview(t, rows, spacing)
+        if stop_when is not None and (stopped := stop_when(t, x, ref.pos[0])):
+            break
         res = step(x, ref)
         applied = plant.step(res.u, **(disturbance(k, t) if disturbance else {}))
         for key, value in (('t', t), ('x', x), ('ref_pos', ref.pos[0]), ('ref_yaw', ref.yaw[0]), ('u_cmd', res.u),
