@@ -314,6 +314,46 @@ def test_resume_after_kill_9_loses_nothing_and_recomputes_nothing(one_worker, sc
         assert without_machine(rows[k]) == without_machine(base[k]), k
 
 
+def test_uses_seed():
+    from quad_psmc.io.scenario import uses_seed
+    calm = {'trajectory': {'kind': 'helix'}}
+    assert uses_seed(WINDY) and uses_seed(MASS) and not uses_seed(calm)
+    assert not uses_seed(dict(MASS, uncertainty=dict(MASS['uncertainty'], gamma=0.1)))   # offset given
+    assert not uses_seed(dict(calm, wind={'from_bag': 'x', 'recorded': None}))          # replayed gusts
+
+
+def test_seed_twins_fly_once_and_equal_the_runs_they_stand_for(scen, tmp_path):
+    """A scenario without gusts or a drawn mass offset: its lowest seed flies, the others are
+    copies (same_as_seed, wall_s 0); --every-seed flies them all and gets the same rows."""
+    calm = tmp_path / 'calm.yaml'
+    calm.write_text(yaml.safe_dump({'description': 'calm', 'duration': 2.0, 'trajectory': {'kind': 'helix'}}))
+    args = ['--scenarios', f'{calm},{scen.split(",")[0]}', '--modes', 'dsmc', '--gain-sets', 'tuned']
+    r = campaign(*args, '--seeds', '0', '--out', tmp_path / 'twins', '--workers', 1)
+    assert r.returncode == 0, r.stderr
+    first = (tmp_path / 'twins' / 'runs' / 'calm-dsmc-tuned-0' / 'row.json').read_bytes()
+    # resumed with more seeds: calm's twins are copied from the recorded seed 0, windy's seeds fly
+    r = campaign(*args, '--seeds', '0-2', '--out', tmp_path / 'twins', '--workers', 1, '--resume')
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / 'twins' / 'runs' / 'calm-dsmc-tuned-0' / 'row.json').read_bytes() == first
+    twins = rows_of(tmp_path / 'twins')
+    r = campaign(*args, '--seeds', '0-2', '--out', tmp_path / 'all', '--workers', 1, '--every-seed')
+    assert r.returncode == 0, r.stderr
+    flown = rows_of(tmp_path / 'all')
+    assert twins.keys() == flown.keys() and len(twins) == 6
+    for seed in ('1', '2'):
+        t, f = twins[('calm', 'dsmc', 'tuned', seed)], flown[('calm', 'dsmc', 'tuned', seed)]
+        assert t['same_as_seed'] == '0' and float(t['wall_s']) == 0.0 and f.get('same_as_seed', '') == ''
+        assert float(f['wall_s']) > 0
+        drop = ('same_as_seed',)
+        assert {k: v for k, v in without_machine(t).items() if k not in drop} == \
+               {k: v for k, v in without_machine(f).items() if k not in drop}
+        m = json.loads((tmp_path / 'twins' / 'runs' / f'calm-dsmc-tuned-{seed}' / 'metrics.json').read_text())
+        assert m['seed'] == int(seed) and m['same_as_seed'] == 0
+        w = twins[('windy', 'dsmc', 'tuned', seed)]
+        assert w.get('same_as_seed', '') == '' and float(w['wall_s']) > 0   # gusts: every seed flies
+    assert twins[('windy', 'dsmc', 'tuned', '1')]['prmse_cm'] != twins[('windy', 'dsmc', 'tuned', '2')]['prmse_cm']
+
+
 def test_worker_death_is_retried_once_then_a_fault(scen, tmp_path):
     out = tmp_path / 'c'
     once, twice = tmp_path / 'once', tmp_path / 'twice'

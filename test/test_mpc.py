@@ -82,7 +82,7 @@ def test_paper_sets_are_table2_verbatim():
     assert PAPER['psmc']['sigma'] == [1, 1, 1.5, 0.55, 0.55, 1.85]
     for m in CLASSES:
         assert PAPER[m]['horizon'] == 15 and PAPER[m]['prediction_step'] == 0.01
-        assert PAPER[m]['solver'] == 'ipopt_paper'
+        assert PAPER[m]['solver'] == 'fatrop'   # converged: the paper's optimum (ipopt_paper: same commands)
     assert PAPER['nmpc']['integrator'] == 'rk4' and PAPER['psmc']['integrator'] == 'euler'
     c = NMPC(P, 0.01, PAPER['nmpc'])
     assert np.allclose(c.H, 10 * np.array(q))
@@ -404,8 +404,9 @@ def test_paper_nmpc_has_no_effective_xy_feedback():
 
 
 def test_paper_nmpc_ipopt_paper_matches_fatrop_on_the_failure():
-    """The x-y failure is the formulation's, not the solver's: ipopt_paper gives the same commands."""
-    a = NMPC(P, 0.01, dict(PAPER['nmpc'], compile=False))
+    """The x-y failure is the formulation's, not the solver's: the paper's IPOPT settings give the
+    commands of the paper set's FATROP."""
+    a = NMPC(P, 0.01, dict(PAPER['nmpc'], solver='ipopt_paper', compile=False))
     b = NMPC(P, 0.01, dict(PAPER['nmpc'], solver='fatrop', compile=False))
     ra, rb = run(a, 'figure8', 0.5, x0=CASE1_X0), run(b, 'figure8', 0.5, x0=CASE1_X0)
     assert np.abs(ra.u_cmd - rb.u_cmd).max() < 1e-4

@@ -10,11 +10,13 @@
       saturate: false
       rate_filter_tau: 0.02    # desired-angle rate filter (s); not in the paper
       max_tilt_deg: 90.0       # no tilt limit (the paper has none)
-    # NMPC, Table 2 verbatim (Q, H = 10 Q, R; N = 15, h = 10 ms, RK4, IPOPT tol 1e-6 / 2000 it).
+    # NMPC, Table 2 verbatim (Q, H = 10 Q, R; N = 15, h = 10 ms, RK4). Solved to convergence by
+    # FATROP: the same optimum as the paper's IPOPT (tol 1e-6, 2000 it; `solver: ipopt_paper`,
+    # test_mpc.py) at several times less cost per step, which the 20-seed campaigns need.
     # Tracks a trajectory it starts on only through the flatness feed-forward in the attitude
     # reference: the x-y feedback is too weak to remove an offset or reject a push (docs/mpc.md).
     nmpc:
-      solver: ipopt_paper
+      solver: fatrop
       horizon: 15
       prediction_step: 0.01
       integrator: rk4
@@ -27,7 +29,7 @@
     # PSMC, Table 2 verbatim (R, lambda, mu, sigma); forward Euler as eq. 25c, N = 15, h = 10 ms.
     # The paper gives no surface weights: Ws = I, Wt = 10 I (as NMPC's H = 10 Q) are our choice.
     psmc:
-      solver: ipopt_paper
+      solver: fatrop           # converged, the same optimum as ipopt_paper (see NMPC)
       horizon: 15
       prediction_step: 0.01
       integrator: euler

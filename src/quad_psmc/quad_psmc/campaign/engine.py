@@ -9,16 +9,24 @@ with ``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=1`` and
 
 Progress is reported through ``on_event(kind, counts, row)`` (kinds ``start``, ``row``,
 ``tick`` about once a second, ``end``); the display lives with the command-line mains.
+
+Seed twins (in-process engine): a scenario that does not use its seed (``io.scenario.uses_seed``:
+no Dryden gusts, no drawn mass offset) flies the same run at every seed, since the in-process
+loop is deterministic. Per (scenario, mode, gain set) only the plan's lowest seed flies; the
+other seeds are recorded as its copies (``same_as_seed``, ``wall_s`` 0) when it ends.
+``Options.every_seed`` (``--every-seed``) flies them all; the graph engine always does (each
+run leaves its own bag).
 """
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import math
 import os
 import re
 import time
-from collections import deque
+from collections import defaultdict, deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +34,7 @@ from quad_psmc.campaign.results import DONE, ResultsTable, atomic_write, code_re
 from quad_psmc.campaign.runner import DIVERGENCE_LIMIT_M, run_task
 from quad_psmc.campaign.spec import CampaignError, Plan, RunSpec, overrides_text, write_scenario_files
 from quad_psmc.io.config import quad_params
+from quad_psmc.io.scenario import uses_seed
 
 ENGINES = ('inproc', 'graph')
 CONNECT_TIMEOUT_S = 5
@@ -41,6 +50,7 @@ class Options:
     scheduler: str | None = None        # tcp://HOST:PORT of an existing Dask scheduler
     resume: bool = False
     limit_m: float = DIVERGENCE_LIMIT_M
+    every_seed: bool = False            # fly seed twins too (see the module docstring)
 
 
 @dataclass
@@ -190,8 +200,38 @@ class Campaign:
                 else (self.opts.workers or GRAPH_MAX_PARALLEL)
         return max(4, 4 * max(self.counts.workers, 1))
 
+    # -- seed twins ---------------------------------------------------------------------------------
+    def _split_twins(self, todo: list[RunSpec]) -> tuple[list[RunSpec], dict]:
+        """(the runs to fly, {representative key: [its twins still to record]})."""
+        if self.opts.every_seed or self.opts.engine != 'inproc':
+            return todo, {}
+        reps: dict[tuple, RunSpec] = {}
+        for s in self.plan.specs:
+            if not uses_seed(self.plan.scenario_for(s)):
+                k = (s.scenario, s.mode, s.gain_set)
+                if k not in reps or s.seed < reps[k].seed:
+                    reps[k] = s
+        fly, twins = [], defaultdict(list)
+        for s in todo:
+            rep = reps.get((s.scenario, s.mode, s.gain_set))
+            if rep is None or rep.key == s.key:
+                fly.append(s)
+            else:
+                twins[rep.key].append(s)
+        # a representative recorded by an earlier session: its twins are copied from its files now
+        for key in [k for k in twins if k not in {s.key for s in fly}]:
+            rep = next(s for s in self.plan.specs if s.key == key)
+            result = self.table.recorded_result(rep)
+            if result is None:
+                fly.extend(twins.pop(key))
+            else:
+                for t in twins.pop(key):
+                    self._record(t, _twin_result(result, rep, t))
+        return fly, twins
+
     def _loop(self, client, todo: list[RunSpec]) -> None:
         from distributed import wait
+        todo, twins = self._split_twins(todo)
         pending = deque(sorted(todo, key=lambda s: -_cost(s, self.plan)))
         running = {}
         limit = self._in_flight()
@@ -206,7 +246,13 @@ class Campaign:
             except TimeoutError:
                 done = ()
             for fut in done:
-                self._record(running.pop(fut), _result(fut))
+                spec, result = running.pop(fut), _result(fut)
+                self._record(spec, result)
+                for t in twins.pop(spec.key, []):
+                    if result['status'] in DONE:
+                        self._record(t, _twin_result(result, spec, t))
+                    else:   # the representative faulted: its twins fly on their own
+                        pending.append(t)
             self.on_event('tick', self.counts)
 
     def _record(self, spec: RunSpec, result: dict) -> None:
@@ -222,6 +268,19 @@ class Campaign:
         c.diverged += row['status'] == 'diverged'
         c.faults += row['status'] == 'fault'
         self.on_event('row', c, row)
+
+
+def _twin_result(result: dict, rep: RunSpec, twin: RunSpec) -> dict:
+    """The representative's result as the twin's: the same run, recorded under the twin's seed."""
+    out = copy.deepcopy(result)
+    out['wall_s'] = 0.0
+    m = out.get('metrics') or {}
+    for d in (m, m.get('run') if isinstance(m.get('run'), dict) else None):
+        if d is not None and 'seed' in d:
+            d['seed'] = int(twin.seed)
+    if m:
+        m['same_as_seed'] = int(rep.seed)
+    return out
 
 
 def _result(fut) -> dict:

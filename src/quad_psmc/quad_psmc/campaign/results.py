@@ -130,6 +130,21 @@ class ResultsTable:
         self.rewrite()
         return self.rows
 
+    def recorded_result(self, spec) -> dict | None:
+        """A finished or diverged run of an earlier session as a task result (status, reason,
+        metrics, ...), read back from its folder; None when it is not there in full."""
+        d = self.runs_dir / spec.run_id
+        try:
+            row = json.loads((d / 'row.json').read_text())
+            metrics = json.loads((d / 'metrics.json').read_text())
+        except (OSError, ValueError):
+            return None
+        if row.get('status') not in DONE:
+            return None
+        metrics.pop('campaign', None)
+        return {'status': row['status'], 'reason': row.get('reason') or '', 'diverged_at_s': row.get('diverged_at_s'),
+                'metrics': metrics, 'wall_s': row.get('wall_s')}
+
     def record(self, row: dict, metrics: dict | None) -> None:
         d = self.runs_dir / run_id(row)
         d.mkdir(parents=True, exist_ok=True)

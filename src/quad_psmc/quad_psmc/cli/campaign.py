@@ -41,6 +41,10 @@ def parser() -> OneLineParser:
     ap.add_argument('--param', action='append', default=[], metavar='KEY=VALUE',
                     help='scenario override, e.g. wind.force_gain=0.1 or duration=5 (repeatable)')
     ap.add_argument('--resume', action='store_true', help='continue the campaign in --out: recorded runs are kept')
+    ap.add_argument('--every-seed', action='store_true',
+                    help='fly every seed of a scenario that does not use its seed (no gusts, no drawn mass offset); '
+                         'by default the in-process engine flies its lowest seed once and records the others as '
+                         'copies (same_as_seed)')
     ap.add_argument('--progress-interval', type=float, default=10.0, help=argparse.SUPPRESS)
     return ap
 
@@ -91,7 +95,8 @@ def main(argv=None) -> int:
         for note in plan.notes:
             print(f'{PROG}: note: {note}', file=sys.stderr)
         out = Path(args.out)
-        opts = Options(engine=args.engine, workers=args.workers, scheduler=args.scheduler, resume=args.resume)
+        opts = Options(engine=args.engine, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                       every_seed=args.every_seed)
         signal.signal(signal.SIGTERM, _sigterm)
         counts = Campaign(plan, out, opts, Display(out, args.progress_interval)).run()
     except CampaignError as exc:

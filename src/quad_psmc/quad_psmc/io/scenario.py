@@ -146,6 +146,17 @@ def load_scenario(name_or_path: str) -> dict:
     return out
 
 
+def uses_seed(s: dict) -> bool:
+    """Whether a resolved scenario's run depends on its seed: the seed draws the Dryden gusts (a
+    wind replayed ``from_bag`` does not use it) and case 3's mass offset gamma (unless given).
+    Nothing else in a run is random, so a scenario without either flies the same run at any seed."""
+    w = s.get('wind')
+    if w and 'from_bag' not in w:
+        return True
+    u = s.get('uncertainty')
+    return bool(u) and u.get('gamma') is None
+
+
 def _check_wind(where, wind):
     if not isinstance(wind, dict):
         raise ConfigError(f'{where}: expected a mapping')
