@@ -6,7 +6,9 @@
     python scripts/benchmark_campaign.py --speedup-only --speedup-seeds 0-3
 
 The study: cases 1-3, table3_line, table3_line_wind x dsmc, smc, ibc, nmpc, psmc x tuned, paper
-x seeds (default 0-19), in-process engine, default LocalCluster (one worker per core). The MPC
+x seeds (default 0-19), in-process engine, default LocalCluster (one worker per core); case 1 and
+the calm line do not use their seed, so they fly once per controller and gain set and the other
+seeds are recorded as copies (the campaign's seed twins; the printed costs say how many). The MPC
 solvers are compiled (or loaded from the cache) before the clock starts. Then a DSMC-only
 campaign over the same scenarios runs with --workers 1 and --workers 2 and the ratio is printed.
 Every campaign goes through the real command (python -m quad_psmc.cli.campaign) into a fresh
@@ -30,9 +32,12 @@ MODES = 'dsmc,smc,ibc,nmpc,psmc'
 GAIN_SETS = 'tuned,paper'
 
 
-def campaign(out: Path, scenarios: str, modes: str, gain_sets: str, seeds: str, params, workers=None) -> float:
+def campaign(out: Path, scenarios: str, modes: str, gain_sets: str, seeds: str, params, workers=None,
+             every_seed: bool = False) -> float:
     cmd = [sys.executable, '-m', 'quad_psmc.cli.campaign', '--scenarios', scenarios, '--modes', modes,
            '--gain-sets', gain_sets, '--seeds', seeds, '--out', str(out), '--progress-interval', '30']
+    if every_seed:
+        cmd.append('--every-seed')
     cmd += [a for p in params for a in ('--param', p)]
     if workers:
         cmd += ['--workers', str(workers)]
@@ -62,6 +67,7 @@ def costs(out: Path) -> None:
         rows = list(csv.DictReader(f))
     by = {'mode': defaultdict(float), 'scenario': defaultdict(float), 'mode/gain_set': defaultdict(float)}
     status = defaultdict(int)
+    copies = sum(1 for r in rows if r.get('same_as_seed') not in (None, ''))
     for r in rows:
         w = float(r['wall_s'] or 0)
         by['mode'][r['mode']] += w
@@ -69,8 +75,9 @@ def costs(out: Path) -> None:
         by['mode/gain_set'][f"{r['mode']}/{r['gain_set']}"] += w
         status[r['status']] += 1
     total = sum(by['mode'].values())
-    print(f'  runs: {len(rows)} ({", ".join(f"{v} {k}" for k, v in sorted(status.items()))}); '
-          f'summed run time {total:.0f} s')
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(status.items()))
+    print(f'  runs: {len(rows)} ({counts}); flown {len(rows) - copies}, '
+          f'recorded as seed twins {copies} (scenarios that do not use their seed); summed run time {total:.0f} s')
     for what, d in by.items():
         ranked = sorted(d.items(), key=lambda kv: -kv[1])
         parts = ', '.join(f'{k} {v:.0f} s ({100 * v / max(total, 1e-9):.0f} %)' for k, v in ranked)
@@ -106,7 +113,9 @@ def main(argv=None) -> int:
     if not args.no_speedup:
         walls = {}
         for n in (1, 2):
-            walls[n] = campaign(base / f'dsmc-{n}w', SCENARIOS, 'dsmc', GAIN_SETS, args.speedup_seeds, args.param, n)
+            # every seed flies: the ratio is taken on the same, full set of tasks
+            walls[n] = campaign(base / f'dsmc-{n}w', SCENARIOS, 'dsmc', GAIN_SETS, args.speedup_seeds, args.param, n,
+                                every_seed=True)
         print(f'DSMC-only campaign (seeds {args.speedup_seeds}): 1 worker {walls[1]:.1f} s, '
               f'2 workers {walls[2]:.1f} s, speed-up {walls[1] / walls[2]:.2f}x (target >= 1.7x), '
               f'load average now {load()}')

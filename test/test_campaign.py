@@ -335,7 +335,13 @@ def test_seed_twins_fly_once_and_equal_the_runs_they_stand_for(scen, tmp_path):
     r = campaign(*args, '--seeds', '0-2', '--out', tmp_path / 'twins', '--workers', 1, '--resume')
     assert r.returncode == 0, r.stderr
     assert (tmp_path / 'twins' / 'runs' / 'calm-dsmc-tuned-0' / 'row.json').read_bytes() == first
-    twins = rows_of(tmp_path / 'twins')
+    resumed = rows_of(tmp_path / 'twins')
+    r = campaign(*args, '--seeds', '0-2', '--out', tmp_path / 'fresh', '--workers', 1)   # twins in one session
+    assert r.returncode == 0, r.stderr
+    twins = rows_of(tmp_path / 'fresh')
+    assert resumed.keys() == twins.keys()
+    for k in twins:
+        assert without_machine(resumed[k]) == without_machine(twins[k]), k
     r = campaign(*args, '--seeds', '0-2', '--out', tmp_path / 'all', '--workers', 1, '--every-seed')
     assert r.returncode == 0, r.stderr
     flown = rows_of(tmp_path / 'all')
@@ -348,10 +354,21 @@ def test_seed_twins_fly_once_and_equal_the_runs_they_stand_for(scen, tmp_path):
         assert {k: v for k, v in without_machine(t).items() if k not in drop} == \
                {k: v for k, v in without_machine(f).items() if k not in drop}
         m = json.loads((tmp_path / 'twins' / 'runs' / f'calm-dsmc-tuned-{seed}' / 'metrics.json').read_text())
-        assert m['seed'] == int(seed) and m['same_as_seed'] == 0
+        assert m['seed'] == int(seed) and m['same_as_seed'] == 0 and 'compute_time_ms' not in m   # nothing timed
         w = twins[('windy', 'dsmc', 'tuned', seed)]
         assert w.get('same_as_seed', '') == '' and float(w['wall_s']) > 0   # gusts: every seed flies
     assert twins[('windy', 'dsmc', 'tuned', '1')]['prmse_cm'] != twins[('windy', 'dsmc', 'tuned', '2')]['prmse_cm']
+    # the seed that would fly faults (its worker dies twice): its twins fly on their own
+    once = tmp_path / 'killed'
+    env = dict(os.environ, QUAD_PSMC_CAMPAIGN_KILL=f'calm-dsmc-tuned-0:2:{once}')
+    r = campaign(*args, '--seeds', '0-2', '--out', tmp_path / 'fault', '--workers', 1, env=env)
+    assert r.returncode == 1, r.stderr
+    rows = rows_of(tmp_path / 'fault')
+    assert rows[('calm', 'dsmc', 'tuned', '0')]['status'] == 'fault' and len(rows) == 6
+    for seed in ('1', '2'):
+        row = rows[('calm', 'dsmc', 'tuned', seed)]
+        assert row['status'] == 'finished' and row.get('same_as_seed', '') == '' and float(row['wall_s']) > 0
+        assert without_machine(row) == without_machine(flown[('calm', 'dsmc', 'tuned', seed)])
 
 
 def test_worker_death_is_retried_once_then_a_fault(scen, tmp_path):

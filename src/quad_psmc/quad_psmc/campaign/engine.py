@@ -207,7 +207,7 @@ class Campaign:
             return todo, {}
         reps: dict[tuple, RunSpec] = {}
         for s in self.plan.specs:
-            if not uses_seed(self.plan.scenario_for(s)):
+            if not uses_seed(self.plan.scenario_for(s)) and not _timing_dependent(self.plan.gains_for(s)):
                 k = (s.scenario, s.mode, s.gain_set)
                 if k not in reps or s.seed < reps[k].seed:
                     reps[k] = s
@@ -221,8 +221,8 @@ class Campaign:
         # a representative recorded by an earlier session: its twins are copied from its files now
         for key in [k for k in twins if k not in {s.key for s in fly}]:
             rep = next(s for s in self.plan.specs if s.key == key)
-            result = self.table.recorded_result(rep)
-            if result is None:
+            result = self.table.recorded_result(rep, self.revision)
+            if result is None:   # not there in full, or computed by other code: the twins fly
                 fly.extend(twins.pop(key))
             else:
                 for t in twins.pop(key):
@@ -270,11 +270,24 @@ class Campaign:
         self.on_event('row', c, row)
 
 
+def _timing_dependent(gains: dict) -> bool:
+    """Gains under which a run depends on the machine's timing (an MPC time budget, RTI
+    iterations while time allows): such runs are never twins."""
+    return float(gains.get('budget_ms', 0) or 0) > 0 or float(gains.get('rti_time_ms', 0) or 0) > 0
+
+
+#: what a twin does not inherit: the representative's timings measure its machine, not the twin
+TWIN_UNMEASURED = ('compute_time_ms', 'wall_time_s', 'speed_x_realtime')
+
+
 def _twin_result(result: dict, rep: RunSpec, twin: RunSpec) -> dict:
-    """The representative's result as the twin's: the same run, recorded under the twin's seed."""
+    """The representative's result as the twin's: the same run, recorded under the twin's seed,
+    without the representative's timings (nothing was timed for the twin)."""
     out = copy.deepcopy(result)
     out['wall_s'] = 0.0
     m = out.get('metrics') or {}
+    for k in TWIN_UNMEASURED:
+        m.pop(k, None)
     for d in (m, m.get('run') if isinstance(m.get('run'), dict) else None):
         if d is not None and 'seed' in d:
             d['seed'] = int(twin.seed)

@@ -130,16 +130,17 @@ class ResultsTable:
         self.rewrite()
         return self.rows
 
-    def recorded_result(self, spec) -> dict | None:
+    def recorded_result(self, spec, revision: str) -> dict | None:
         """A finished or diverged run of an earlier session as a task result (status, reason,
-        metrics, ...), read back from its folder; None when it is not there in full."""
+        metrics, ...), read back from its folder; None when it is not there in full or was
+        computed by another code revision than ``revision`` (its copy would be labelled wrong)."""
         d = self.runs_dir / spec.run_id
         try:
             row = json.loads((d / 'row.json').read_text())
             metrics = json.loads((d / 'metrics.json').read_text())
         except (OSError, ValueError):
             return None
-        if row.get('status') not in DONE:
+        if row.get('status') not in DONE or row.get('code_revision') != revision or revision == 'unknown':
             return None
         metrics.pop('campaign', None)
         return {'status': row['status'], 'reason': row.get('reason') or '', 'diverged_at_s': row.get('diverged_at_s'),
