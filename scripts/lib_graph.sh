@@ -12,10 +12,6 @@ GRAPH_WATCHDOG_S=${GRAPH_WATCHDOG_S:-2}    # a SIGSTOPped node is detected withi
 GRAPH_HEARTBEAT_S=${GRAPH_HEARTBEAT_S:-5}  # a hung plant is detected within this (+1 s)
 GRAPH_PROGRESS_PID=""
 GRAPH_EXIT_S=${GRAPH_EXIT_S:-20}           # a plant whose run has ended gets this long to exit
-# Nodes off the plant -> controller -> plant critical path run at a lower CPU priority, so on two
-# shared cores the scheduler hands the step's CPU to plant and controller first: the recorder
-# may lag by its window, trajectory and wind publish 0.5 s ahead (GRAPH_NICE="" turns it off).
-GRAPH_NICE=${GRAPH_NICE-recorder=10 trajectory=5 wind=5}
 
 # Pick a free ROS_DOMAIN_ID (1..100) unless one is set, so parallel runs never cross-talk.
 graph_claim_domain() {
@@ -56,7 +52,7 @@ _graph_wait_exit() {
 # live on a terminal, a line every 10 s otherwise. It follows the plant's heartbeat file.
 graph_progress() {
   [ "${QUAD_PSMC_PROGRESS:-1}" = 0 ] && return 0
-  nice -n 10 python -m quad_psmc.cli.progress watch "$1/logs/plant.heartbeat" --pid $$ --label "$2" < /dev/null &
+  python -m quad_psmc.cli.progress watch "$1/logs/plant.heartbeat" --pid $$ --label "$2" < /dev/null &
   GRAPH_PROGRESS_PID=$!
 }
 
@@ -138,14 +134,12 @@ graph_start() {
   # in memory (/dev/shm) if possible: a full disk under the run folder must not hide why it failed
   GRAPH_FAULT_DIR=$(mktemp -d /dev/shm/quad_psmc-run.XXXXXX 2>/dev/null || mktemp -d 2>/dev/null || true)
   for node in "$@"; do
-    local niceness=0 e
-    for e in $GRAPH_NICE; do [ "${e%%=*}" = "$node" ] && niceness=${e#*=}; done
     extra=()
     for p in "${GRAPH_PARAMS[@]}"; do [ "${p%%:*}" = "$node" ] && extra+=(-p "${p#*:}"); done
     # `python -m` rather than `ros2 run`: the same node main without two extra interpreter starts
     # (ros2's and the entry-point script's package-metadata scan), about 0.2 s of CPU per node
     QUAD_PSMC_FAULT_FILE="${GRAPH_FAULT_DIR:+$GRAPH_FAULT_DIR/$node.fault}" \
-      nice -n "$niceness" python -m "quad_psmc.nodes.${node}_node" --ros-args --params-file "$out/params/$node.yaml" -r __node:="$node" \
+      python -m "quad_psmc.nodes.${node}_node" --ros-args --params-file "$out/params/$node.yaml" -r __node:="$node" \
       "${extra[@]}" > "$out/logs/$node.log" 2>&1 < /dev/null &
     GRAPH_PIDS+=($!)
     GRAPH_NAMES+=("$node")
