@@ -3,14 +3,15 @@
 
     python scripts/benchmark_campaign.py                       # the full study: 20 seeds (long)
     python scripts/benchmark_campaign.py --seeds 0 --param duration=2   # a quick check of the same grid
-    python scripts/benchmark_campaign.py --speedup-only --speedup-seeds 0-3
+    python scripts/benchmark_campaign.py --speedup-only --speedup-seeds 0-7
 
 The study: cases 1-3, table3_line, table3_line_wind x dsmc, smc, ibc, nmpc, psmc x tuned, paper
 x seeds (default 0-19), in-process engine, default LocalCluster (one worker per core); case 1 and
 the calm line do not use their seed, so they fly once per controller and gain set and the other
 seeds are recorded as copies (the campaign's seed twins; the printed costs say how many). The MPC
 solvers are compiled (or loaded from the cache) before the clock starts. Then a DSMC-only
-campaign over the same scenarios runs with --workers 1 and --workers 2 and the ratio is printed.
+campaign over the same scenarios (tuned set, every seed flown) runs with --workers 1 and
+--workers 2 and the ratio is printed.
 Every campaign goes through the real command (python -m quad_psmc.cli.campaign) into a fresh
 folder. The load average is printed: numbers measured on a busy machine are not final.
 """
@@ -93,7 +94,7 @@ def main(argv=None) -> int:
     ap.add_argument('--seeds', default='0-19', help='seeds of the full study (default 0-19)')
     ap.add_argument('--param', action='append', default=[], help='scenario override passed to every campaign')
     ap.add_argument('--workers', type=int, help='workers of the full study (default: one per core)')
-    ap.add_argument('--speedup-seeds', default='0-3', help='seeds of the DSMC-only speed-up campaign')
+    ap.add_argument('--speedup-seeds', default='0-7', help='seeds of the DSMC-only speed-up campaign (default 0-7)')
     ap.add_argument('--speedup-only', action='store_true', help='skip the full study')
     ap.add_argument('--no-speedup', action='store_true', help='skip the 1 vs 2 worker measurement')
     ap.add_argument('--out', help='keep the campaign folders here (default: a temporary folder)')
@@ -114,10 +115,13 @@ def main(argv=None) -> int:
         walls = {}
         for n in (1, 2):
             # every seed flies: the ratio is taken on the same, full set of tasks
-            walls[n] = campaign(base / f'dsmc-{n}w', SCENARIOS, 'dsmc', GAIN_SETS, args.speedup_seeds, args.param, n,
+            # the tuned set: the paper's DSMC diverges within its first steps, so its runs would
+            # measure the cluster's start-up rather than the workers' throughput
+            walls[n] = campaign(base / f'dsmc-{n}w', SCENARIOS, 'dsmc', 'tuned', args.speedup_seeds, args.param, n,
                                 every_seed=True)
-        print(f'DSMC-only campaign (seeds {args.speedup_seeds}): 1 worker {walls[1]:.1f} s, '
-              f'2 workers {walls[2]:.1f} s, speed-up {walls[1] / walls[2]:.2f}x (target >= 1.7x), '
+        print(f'DSMC-only campaign (tuned set, every seed flown, seeds {args.speedup_seeds}): '
+              f'1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s, '
+              f'speed-up {walls[1] / walls[2]:.2f}x (target >= 1.7x), '
               f'load average now {load()}')
     return 0
 
