@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from quad_psmc.analysis.claims import SEED_INDEPENDENT
@@ -100,6 +102,7 @@ def main(argv=None) -> int:
     ap.add_argument('--modes', default='dsmc,smc,ibc,nmpc,psmc', help='tests: fewer modes')
     ap.add_argument('--report', default='docs/report/REPORT.md')
     ap.add_argument('--old', default='docs/report/REPORT-one-seed.md')
+    ap.add_argument('--note', action='append', default=[], help="another line for the report's header (repeatable)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     seeds = parse_seeds(a.seeds)
@@ -133,12 +136,15 @@ def main(argv=None) -> int:
         _close(client, cluster)
     folders = sorted(str(p) for p in out.iterdir() if (p / 'runs').is_dir())
     same = '; '.join(f"{m}: {', '.join(f'{k} = {v}' for k, v in al.items())}" for m, (_, al) in sets.items() if al)
+    solvers = '; '.join(f"{g}: " + ', '.join(f"{m} {gain_set(g, m).get('solver')}" for m in mpc) for g in gsets)
+    facts = [f"run on {time.strftime('%Y-%m-%d')} on a {os.cpu_count()}-core machine by scripts/run_study.py "
+             f"{' '.join(argv if argv is not None else sys.argv[1:])}", f'MPC solvers per gain set: {solvers}']
     note = ((f'identical gain sets fly identical runs, copied not re-run ({same}); ' if same else '')
             + f'evaluation seeds {a.seeds} ({a.mpc_seeds or a.seeds} for NMPC and PSMC; '
             + f'{a.wind_mpc_seeds or a.mpc_seeds or a.seeds} for them at the other wind force gains)'
             + ('; compressed windows (the training set\'s, docs/tuning.md), not the full scenarios' if a.short else ''))
     cmd = [sys.executable, '-m', 'quad_psmc.cli.study_report', '--campaign', *folders, '--out', a.report,
-           '--note', note]
+           '--note', note] + [x for f in facts + a.note for x in ('--note', f)]
     if Path('docs/report/tuning').is_dir():
         cmd += ['--trials', 'docs/report/tuning']
     if Path(a.old).is_file():

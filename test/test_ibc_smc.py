@@ -2,7 +2,7 @@
 scenarios, the integral action of IBC against constant disturbances, gain validation."""
 import numpy as np
 import pytest
-from conftest import tuned
+from conftest import reference_gains
 
 from quad_psmc.io.config import gain_set
 from quad_psmc.controllers import make_controller
@@ -19,15 +19,16 @@ CLASSES = {'smc': SMC, 'ibc': IBC}
 
 
 @pytest.mark.parametrize('mode', ['smc', 'ibc'])
-def test_registry_and_paper_set_equal_tuned(mode):
-    c = make_controller(mode, P, 0.01, tuned(mode))
+def test_registry_and_paper_set_equal_hand(mode):
+    c = make_controller(mode, P, 0.01, reference_gains(mode))
     assert isinstance(c, CLASSES[mode])
-    assert gain_set('paper', mode) == gain_set('tuned', mode)   # the paper gives no gains
+    # the paper gives no gains: its set holds the hand-tuned ones (tuned is the tuner's)
+    assert gain_set('paper', mode) == gain_set('hand', mode) != gain_set('tuned', mode)
 
 
 @pytest.mark.parametrize('mode', ['smc', 'ibc'])
 def test_hover_command_is_weight(mode):
-    c = CLASSES[mode](P, 0.01, tuned(mode))
+    c = CLASSES[mode](P, 0.01, reference_gains(mode))
     ref = make_trajectory('hover').preview(0.0, 2, 0.01)
     for _ in range(3):
         out = c.compute(np.zeros(12), ref)
@@ -39,7 +40,7 @@ def test_hover_command_is_weight(mode):
 @pytest.mark.parametrize('mode', ['smc', 'ibc'])
 @pytest.mark.parametrize('kind', ['hover', 'line', 'helix', 'figure8', 'square'])
 def test_tracks_every_trajectory(mode, kind):
-    r = run_closed_loop(CLASSES[mode](P, 0.01, tuned(mode)), make_trajectory(kind), 15.0)
+    r = run_closed_loop(CLASSES[mode](P, 0.01, reference_gains(mode)), make_trajectory(kind), 15.0)
     assert r.prmse_cm() < (0.001 if kind == 'hover' else 0.05)
     assert r.position_error().max() < 0.005
 
@@ -55,7 +56,7 @@ BOUNDS = {'case1_figure8': (25.0, 25.0), 'case2_square_wind': (11.0, 6.5), 'case
 @pytest.mark.parametrize('mode', ['smc', 'ibc'])
 @pytest.mark.parametrize('name', list(BOUNDS))
 def test_shipped_scenarios(mode, name):
-    r = run_scenario_in_process(load_scenario(name), CLASSES[mode](P, 0.01, tuned(mode)))
+    r = run_scenario_in_process(load_scenario(name), CLASSES[mode](P, 0.01, reference_gains(mode)))
     assert np.all(np.isfinite(r.x))
     assert r.prmse_cm() < BOUNDS[name][mode == 'ibc']
     assert r.position_error()[-50:].max() < 0.01       # back on the path at the end
@@ -67,7 +68,8 @@ def _hover(ctrl, dist):
 
 def test_ibc_integral_removes_constant_force_offset():
     dist = {'force': (0.2, 0.0, 0.0)}
-    r_ibc, r_dsmc = _hover(IBC(P, 0.01, tuned('ibc')), dist), _hover(DSMC(P, 0.01, tuned('dsmc')), dist)
+    r_ibc = _hover(IBC(P, 0.01, reference_gains('ibc')), dist)
+    r_dsmc = _hover(DSMC(P, 0.01, reference_gains('dsmc')), dist)
     assert r_ibc.position_error()[-1] < 1e-3            # measured 2e-11 m
     assert r_ibc.position_error()[-100:].max() < 1e-3
     assert r_dsmc.position_error()[-1] > 0.05           # measured 0.089 m: no integral action
@@ -75,7 +77,8 @@ def test_ibc_integral_removes_constant_force_offset():
 
 def test_ibc_integral_removes_constant_torque_offset():
     dist = {'torque': (0.02, 0.0, 0.0)}
-    r_ibc, r_dsmc = _hover(IBC(P, 0.01, tuned('ibc')), dist), _hover(DSMC(P, 0.01, tuned('dsmc')), dist)
+    r_ibc = _hover(IBC(P, 0.01, reference_gains('ibc')), dist)
+    r_dsmc = _hover(DSMC(P, 0.01, reference_gains('dsmc')), dist)
     assert r_ibc.position_error()[-1] < 1e-3            # measured 2e-11 m
     assert abs(r_ibc.att_ref[-1, 0] - r_ibc.x[-1, 6]) < 1e-5   # no roll tracking error left
     assert r_dsmc.position_error()[-1] > 3e-3           # measured 7 mm
@@ -83,7 +86,7 @@ def test_ibc_integral_removes_constant_torque_offset():
 
 
 def test_ibc_integral_is_clamped():
-    c = IBC(P, 0.01, tuned('ibc', chi_max=[0.01] * 6))
+    c = IBC(P, 0.01, reference_gains('ibc', chi_max=[0.01] * 6))
     r = run_closed_loop(c, make_trajectory('hover'), 5.0, disturbance=lambda k, t: {'force': (0.2, 0.0, 0.0)})
     assert np.all(np.isfinite(r.x))
     assert np.all(np.abs(c.chi) <= 0.01 + 1e-15)
@@ -106,4 +109,4 @@ def test_ibc_integral_is_clamped():
 ])
 def test_bad_gains_are_rejected_with_the_key(mode, gains, msg):
     with pytest.raises(ValueError, match=msg):
-        CLASSES[mode](P, 0.01, {**tuned(mode), **gains})
+        CLASSES[mode](P, 0.01, {**reference_gains(mode), **gains})

@@ -252,6 +252,8 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
             traj[k] = v
         elif k != 'kind':
             traj[f"{s['trajectory']['kind']}.{k}"] = v
+    if realtime:   # a steady flow ahead of the plant: no bursts queued before a pose (docs/graph.md)
+        traj['top_up_steps'] = 1
     ctrl = {'mode': mode, 'dt': dt, 'exit_on_finish': True}
     c = s.get('controller') or {}
     if gain_set or 'gain_set' in c:
@@ -278,6 +280,7 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
         wind['seed'] = s['seed']
         wind['dt'] = dt
         _params_file(pdir / 'wind.yaml', {'exit_on_finish': True, 'duration': s['duration'],
+                                          **({'top_up_steps': 1} if realtime else {}),
                                           **{f'dryden.{k}': v for k, v in wind.items()}})
     resolved = dict(s, mode=mode, realtime=realtime)
     if 'wind' in s:

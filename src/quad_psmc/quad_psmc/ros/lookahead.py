@@ -23,12 +23,18 @@ class LookAheadNode(Node):
                                                          '(0: unbounded)', 0.0, 86400.0, read_only=True))
         self.declare_parameter('lead_steps', 50, describe('steps published ahead of /clock', 1, 400, integer=True,
                                                           read_only=True))
+        self.declare_parameter('top_up_steps', 0, describe(
+            'publish again once the lead has shrunk by this many steps (0: half the lead; a real-time '
+            'run uses 1: a steady two messages a step instead of bursts that queue ahead of a pose)',
+            0, 400, integer=True, read_only=True))
         self.declare_parameter('exit_on_finish', False, describe('exit when the plant reports the run finished'))
         self.done = False
 
     def start(self, dt: float, role: str, extra=dict) -> None:
         self.dt_ns = int(round(dt * NS_PER_S))
         self.lead = int(self.get_parameter('lead_steps').value)
+        top_up = int(self.get_parameter('top_up_steps').value) or self.lead // 2
+        self.refill_at = max(self.lead - min(top_up, self.lead), 0)   # publish when fewer than lead - top_up ahead
         n = int(round(self.get_parameter('duration').value * NS_PER_S)) // self.dt_ns
         self.last_k = n - 1 if n > 0 else None
         self.next_k = 0
@@ -49,7 +55,7 @@ class LookAheadNode(Node):
 
     def _on_clock(self, data):
         k = wire.stamp_ns(data) // self.dt_ns
-        if self.next_k <= k + self.lead // 2:  # top up in batches: fewer wake-ups, same messages
+        if self.next_k <= k + self.refill_at:  # top up in batches: fewer wake-ups, same messages
             self.publish_until(k + self.lead)
 
     def _on_run_status(self, data):
