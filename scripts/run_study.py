@@ -137,8 +137,10 @@ def main(argv=None) -> int:
     folders = sorted(str(p) for p in out.iterdir() if (p / 'runs').is_dir())
     same = '; '.join(f"{m}: {', '.join(f'{k} = {v}' for k, v in al.items())}" for m, (_, al) in sets.items() if al)
     solvers = '; '.join(f"{g}: " + ', '.join(f"{m} {gain_set(g, m).get('solver')}" for m in mpc) for g in gsets)
+    args = list(argv if argv is not None else sys.argv[1:])
+    shown = [x for i, x in enumerate(args) if x != '--note' and (i == 0 or args[i - 1] != '--note')]
     facts = [f"run on {time.strftime('%Y-%m-%d')} on a {os.cpu_count()}-core machine by scripts/run_study.py "
-             f"{' '.join(argv if argv is not None else sys.argv[1:])}", f'MPC solvers per gain set: {solvers}']
+             f"{' '.join(shown)}", f'MPC solvers per gain set: {solvers}']
     note = ((f'identical gain sets fly identical runs, copied not re-run ({same}); ' if same else '')
             + f'evaluation seeds {a.seeds} ({a.mpc_seeds or a.seeds} for NMPC and PSMC; '
             + f'{a.wind_mpc_seeds or a.mpc_seeds or a.seeds} for them at the other wind force gains)'
