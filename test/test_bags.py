@@ -400,23 +400,29 @@ def test_the_recorders_bag_passes_the_independent_checks(source_run):
     assert qos[T.POSE][0]['depth'] == 500 and qos[T.RUN_STATUS][0]['depth'] == 20   # what our publishers offer
 
 
-def _recorder(env, out, topics=None):
+def _recorder(env, out, topics=None, require=None):
+    # ready (on /sil/ready) once each topic of ``require`` (default: ``topics``) but /sil/run_status
+    # has a matched publisher
+    required = [t for t in (require or topics or []) if t != T.RUN_STATUS] or ['all']
     cmd = ['ros2', 'run', 'quad_psmc', 'recorder', '--ros-args', '-p', f'output:={out}',
-           '-p', "require:=['/quad/pose']"]
+           '-p', 'require:=[' + ','.join(f"'{t}'" for t in required) + ']']
     if topics:
         cmd += ['-p', 'topics:=[' + ','.join(f"'{t}'" for t in topics) + ']']
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def _play(env, bag, *args):
-    return subprocess.run(['ros2', 'run', 'quad_psmc', 'play', str(bag), '--wait-for-subscribers', *args], env=env,
-                          capture_output=True, text=True, timeout=120)
+    # both ends matched: play's publishers see the recorder, and the recorder says its readers see play
+    # (publisher-side matching alone let the first steps go out before the recorder accepted them)
+    return subprocess.run(['ros2', 'run', 'quad_psmc', 'play', str(bag), '--wait-for-subscribers',
+                           '--wait-for-ready', 'recorder', *args], env=env, capture_output=True, text=True,
+                          timeout=120)
 
 
 @pytest.mark.ros
 def test_play_republishes_a_bag_whose_rerecording_is_the_same(source_run, tmp_path):
     env = ros_env()
-    rec = _recorder(env, tmp_path / 'again')
+    rec = _recorder(env, tmp_path / 'again', require=list(read_messages(source_run / 'bag')[0]))
     try:
         r = _play(env, source_run / 'bag', '--rate', '8')
         assert r.returncode == 0, r.stderr

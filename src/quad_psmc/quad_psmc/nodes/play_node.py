@@ -14,12 +14,14 @@ reliable subscriber has acknowledged what it sent (at most 10 s).
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
+from std_msgs.msg import String
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.io.bag_reader import BagError, read_messages
@@ -35,6 +37,10 @@ def parse_args(argv):
     ap.add_argument('--delay', type=float, default=0.0, metavar='D', help='wait D seconds before the first message')
     ap.add_argument('--wait-for-subscribers', action='store_true',
                     help='start once every replayed topic has a subscriber (at most 30 s)')
+    ap.add_argument('--wait-for-ready', metavar='ROLE', action='append', default=[],
+                    help="also wait (up to 30 s) until ROLE has announced on /sil/ready that its own subscriptions "
+                         "are matched (this project's recorder: 'recorder'); a publisher that sees a subscriber "
+                         "does not mean that subscriber already accepts its messages (repeatable)")
     ap.add_argument('--salvage', action='store_true', help='replay the intact part of a damaged bag')
     args = ap.parse_args(argv)
     if not args.rate > 0:
@@ -68,8 +74,27 @@ class PlayNode(Node):
         if ri.CLOCK not in self.pubs:
             q = contract_qos(ri.CLOCK)
             self.clock = self.create_publisher(ri.Clock, ri.CLOCK, ri.qos_from_recorded([q]))
+        self.announced: set[str] = set()
+        if args.wait_for_ready:
+            self.create_subscription(String, ri.READY, self._on_ready, ri.LATCHED_QOS)
         self.exit_code = 0
         self.done = False
+
+    def _on_ready(self, m):
+        try:
+            self.announced.add(str(json.loads(m.data)['role']))
+        except (ValueError, KeyError, TypeError):
+            self.get_logger().warning(f'ignoring malformed ready message: {m.data!r}')
+
+    def _wait_for_ready(self, executor):
+        t0 = time.monotonic()
+        while not set(self.args.wait_for_ready) <= self.announced and time.monotonic() - t0 < 30.0:
+            if ri.stop_requested():
+                return
+            executor.spin_once(timeout_sec=0.05)
+        late = sorted(set(self.args.wait_for_ready) - self.announced)
+        if late:
+            self.get_logger().warning(f'no ready announcement after 30 s from {", ".join(late)}; playing anyway')
 
     def _wait_for_subscribers(self, executor):
         t0 = time.monotonic()
@@ -84,6 +109,8 @@ class PlayNode(Node):
     def run(self, executor):
         if self.args.wait_for_subscribers:
             self._wait_for_subscribers(executor)
+        if self.args.wait_for_ready:
+            self._wait_for_ready(executor)
         if self.args.delay:
             time.sleep(self.args.delay)
         rate, start_log = self.args.rate, self.msgs[0][0]
