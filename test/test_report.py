@@ -180,6 +180,24 @@ def test_bounds_tolerance():
     assert verdicts(w)['psmc_within_bounds'] == 'does not hold'
 
 
+def test_claim_5_is_decided_on_the_raw_optimiser_input():
+    """The recorded command is clipped to eq. 28 (within bounds by construction): a run whose raw
+    first input leaves the box while the command does not fails the claim."""
+    inside = {'count': [0] * 4, 'share': [0] * 4, 'worst_excess': [0.0] * 4, 'any_steps': 0}
+    out = {'count': [0, 5, 0, 0], 'share': [0] * 4, 'worst_excess': [0.0, 0.01, 0.0, 0.0], 'any_steps': 5}
+    w = paper_world()
+    for s in ('case1_figure8', 'case2_square_wind', 'case3_helix_mismatch', 'table3_line', 'table3_line_wind'):
+        try:
+            w = _set(w, s, 'psmc', bound_violations_cmd=inside, bound_violations_raw=inside)
+        except KeyError:
+            pass
+    cl = {c['id']: c for c in evaluate_claims(w, 'tuned', span=SPAN)}['psmc_within_bounds']
+    assert cl['verdict'] == 'holds' and 'by construction' in cl['evidence'] and 'raw input' in cl['evidence']
+    w = _set(w, 'case3_helix_mismatch', 'psmc', bound_violations_raw=out)
+    cl = {c['id']: c for c in evaluate_claims(w, 'tuned', span=SPAN)}['psmc_within_bounds']
+    assert cl['verdict'] == 'does not hold' and 'tau_x' in cl['evidence']
+
+
 def test_table3_beside_the_paper():
     w = paper_world()
     text = table3_markdown(w, 'tuned')

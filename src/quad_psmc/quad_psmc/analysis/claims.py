@@ -227,27 +227,32 @@ def claim_dsmc_psmc_track_wind_case2(ctx: ClaimContext) -> None:
 
 @register
 def claim_psmc_within_bounds(ctx: ClaimContext) -> None:
-    """5. PSMC keeps its inputs within bounds (all cases)"""
+    """5. PSMC keeps its inputs within bounds (all cases). Decided on the optimiser's own first
+    input before clipping (``bound_violations_raw``, from the controller status) where the run has
+    it: the recorded command is clipped to eq. 28 after the solve, so it is within bounds by
+    construction and could not decide the claim."""
     g, span, runs, usable, done, F = ctx
     c = _claim('psmc_within_bounds', 'PSMC keeps its inputs within bounds (all cases)',
                'Sec. 3.2-3.3, Figs. 3(e)-(h), 5(e)-(h), 6(e)-(h)',
                [figure_name(s, g, 'inputs') for s in SCENARIOS[:3]],
-               f'in every scenario run, PSMC\'s commanded input never beyond eq. 28 by more than {BOUND_TOL:.1%} '
-               'of the range')
+               f'in every scenario run, the optimiser\'s first input before clipping never beyond eq. 28 by more '
+               f'than {BOUND_TOL:.1%} of the range')
     present = [(s, usable(s, 'psmc')) for s in SCENARIOS]
     present = [(s, m) for s, m in present if m is not None]
     miss = [f'{s}: {x}' for s in SCENARIOS for x in _missing(runs, s, ['psmc'], g)]
     if not present:
         done(c, 'not tested', '', miss)
-    else:
-        bad = []
-        for s, m in present:
-            ex = _exceeds(m, span=span)
-            bad += [f'{s} {INPUTS[j]} {ex[j][1]} steps (worst {_f(ex[j][0])})' for j in range(4) if ex[j]]
-        done(c, 'holds' if not bad else 'does not hold',
-             (('within bounds in ' + (f'all {len(present)} scenarios run' if len(present) > 1 else present[0][0]))
-              if not bad else 'exceeded: ' + '; '.join(bad)) + '.',
-             miss)
+        return
+    bad, raw = [], all(m.get('bound_violations_raw') for _, m in present)
+    for s, m in present:
+        ex = _exceeds(m, key='bound_violations_raw' if raw else 'bound_violations_cmd', span=span)
+        bad += [f'{s} {INPUTS[j]} {ex[j][1]} steps (worst {_f(ex[j][0])})' for j in range(4) if ex[j]]
+    where = f'all {len(present)} scenarios run' if len(present) > 1 else present[0][0]
+    text = (f'optimiser\'s raw input within bounds in {where}' if not bad else 'exceeded: ' + '; '.join(bad)) + '.'
+    text += (' The recorded command is clipped to eq. 28, so it is within bounds by construction; the raw input '
+             'can leave them only by solver tolerance (the OCP holds eq. 28 as hard bounds).' if raw else
+             ' By construction: these runs carry only the clipped command, which cannot leave eq. 28.')
+    done(c, 'holds' if not bad else 'does not hold', text, miss)
 
 
 @register
