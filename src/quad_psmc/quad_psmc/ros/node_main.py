@@ -3,7 +3,6 @@ flag so a node can publish its last word and close its files."""
 from __future__ import annotations
 
 import faulthandler
-import gc
 import os
 import signal
 import sys
@@ -91,18 +90,6 @@ def _exit_after_hung_cleanup(prog: str, code: int) -> None:
     os._exit(code)
 
 
-def settle_heap() -> None:
-    """Collect once and freeze what the start-up built (modules, solvers, parameters) into
-    the collector's permanent generation: a full collection during the run then walks only what
-    the run allocates, not tens of thousands of start-up objects, so it cannot stall a step
-    (measured in scripts/benchmark.py's real-time run: deadline misses, controller p99;
-    QUAD_PSMC_GC_FREEZE=0 leaves the collector as Python sets it, for that comparison)."""
-    if os.environ.get('QUAD_PSMC_GC_FREEZE', '1') == '0':
-        return
-    gc.collect()
-    gc.freeze()
-
-
 def run_node(factory, prog: str, args=None) -> int:
     """The five-line main of every node: init, build, spin, clean shutdown, exit code.
 
@@ -140,7 +127,6 @@ def _run_node(factory, prog: str, args=None) -> int:
         node = factory()
         executor = make_executor()
         executor.add_node(node)
-        settle_heap()
         if hasattr(node, 'run'):
             node.run(executor)
         else:
