@@ -3,7 +3,7 @@
 
     python scripts/benchmark_campaign.py                       # the full study: 20 seeds (long)
     python scripts/benchmark_campaign.py --seeds 0 --param duration=2   # a quick check of the same grid
-    python scripts/benchmark_campaign.py --speedup-only --speedup-seeds 0-7
+    python scripts/benchmark_campaign.py --speedup-only --speedup-seeds 0-15
 
 The study: cases 1-3, table3_line, table3_line_wind x dsmc, smc, ibc, nmpc, psmc x tuned, paper
 x seeds (default 0-19), in-process engine, default LocalCluster (one worker per core); case 1 and
@@ -94,7 +94,9 @@ def main(argv=None) -> int:
     ap.add_argument('--seeds', default='0-19', help='seeds of the full study (default 0-19)')
     ap.add_argument('--param', action='append', default=[], help='scenario override passed to every campaign')
     ap.add_argument('--workers', type=int, help='workers of the full study (default: one per core)')
-    ap.add_argument('--speedup-seeds', default='0-7', help='seeds of the DSMC-only speed-up campaign (default 0-7)')
+    ap.add_argument('--speedup-seeds', default='0-15',
+                    help='seeds of the DSMC-only speed-up campaign (default 0-15: 80 runs, so that the '
+                         "cluster's start-up does not dominate)")
     ap.add_argument('--speedup-only', action='store_true', help='skip the full study')
     ap.add_argument('--no-speedup', action='store_true', help='skip the 1 vs 2 worker measurement')
     ap.add_argument('--out', help='keep the campaign folders here (default: a temporary folder)')
