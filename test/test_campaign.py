@@ -322,6 +322,15 @@ def test_uses_seed():
     assert not uses_seed(dict(calm, wind={'from_bag': 'x', 'recorded': None}))          # replayed gusts
 
 
+def test_the_studys_seed_independent_scenarios_are_those_that_do_not_use_their_seed():
+    """analysis.claims.SEED_INDEPENDENT (the study's list) and io.scenario.uses_seed (the engine's
+    rule) must not drift apart."""
+    from quad_psmc.analysis.claims import SEED_INDEPENDENT
+    from quad_psmc.io.scenario import load_scenario, uses_seed
+    from quad_psmc.tuning.training import TRAINING
+    assert set(SEED_INDEPENDENT) == {t.name for t in TRAINING if not uses_seed(load_scenario(t.name))}
+
+
 def test_seed_twins_fly_once_and_equal_the_runs_they_stand_for(scen, tmp_path):
     """A scenario without gusts or a drawn mass offset: its lowest seed flies, the others are
     copies (same_as_seed, wall_s 0); --every-seed flies them all and gets the same rows."""

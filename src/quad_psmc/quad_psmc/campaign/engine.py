@@ -206,11 +206,13 @@ class Campaign:
         if self.opts.every_seed or self.opts.engine != 'inproc':
             return todo, {}
         reps: dict[tuple, RunSpec] = {}
+        eligible: dict[tuple, bool] = {}   # neither the scenario nor the gains depend on the seed
         for s in self.plan.specs:
-            if not uses_seed(self.plan.scenario_for(s)) and not _timing_dependent(self.plan.gains_for(s)):
-                k = (s.scenario, s.mode, s.gain_set)
-                if k not in reps or s.seed < reps[k].seed:
-                    reps[k] = s
+            k = (s.scenario, s.mode, s.gain_set)
+            if k not in eligible:
+                eligible[k] = not uses_seed(self.plan.scenario_for(s)) and not _timing_dependent(self.plan.gains_for(s))
+            if eligible[k] and (k not in reps or s.seed < reps[k].seed):
+                reps[k] = s
         fly, twins = [], defaultdict(list)
         for s in todo:
             rep = reps.get((s.scenario, s.mode, s.gain_set))
@@ -219,13 +221,13 @@ class Campaign:
             else:
                 twins[rep.key].append(s)
         # a representative recorded by an earlier session: its twins are copied from its files now
-        for key in [k for k in twins if k not in {s.key for s in fly}]:
-            rep = next(s for s in self.plan.specs if s.key == key)
+        flown = {s.key for s in fly}
+        for rep in [r for r in reps.values() if r.key in twins and r.key not in flown]:
             result = self.table.recorded_result(rep, self.revision)
             if result is None:   # not there in full, or computed by other code: the twins fly
-                fly.extend(twins.pop(key))
+                fly.extend(twins.pop(rep.key))
             else:
-                for t in twins.pop(key):
+                for t in twins.pop(rep.key):
                     self._record(t, _twin_result(result, rep, t))
         return fly, twins
 

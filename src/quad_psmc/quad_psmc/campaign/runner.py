@@ -154,10 +154,8 @@ def wind_samples(scenario: dict, n: int) -> np.ndarray:
     """The gust samples of the first ``n`` steps (the wind node's sequence: same model, seed, dt;
     or the samples of the bag a ``from_bag`` wind replays)."""
     w = {k: v for k, v in scenario['wind'].items() if k not in WIND_COUPLING_KEYS}
-    if 'from_bag' in w:
-        model = w['recorded'].restart()
-        return np.array([model.step() for _ in range(n)], dtype=float).reshape(n, 6)
-    model = DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
+    model = w['recorded'].restart() if 'from_bag' in w else \
+        DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
     return np.array([model.step() for _ in range(n)], dtype=float).reshape(n, 6)
 
 
