@@ -3,6 +3,7 @@ controller's mode can be switched at run time (parameter service) without a jump
 the new law asks for."""
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -10,9 +11,9 @@ import pytest
 from conftest import run_scenario
 import yaml
 
-from bagtools import wait_for_sim_time
 from quad_psmc.io import topics as T
 from quad_psmc.analysis.analyze import analyze_bag
+from quad_psmc.cli.progress import read_heartbeat_times
 from quad_psmc.io.bag_reader import align, read_run
 from quad_psmc.io.config import gain_set, quad_params
 from quad_psmc.controllers import make_controller
@@ -50,6 +51,29 @@ def test_mpc_modes_track_every_trajectory_in_the_graph(tmp_path, mode, kind, bou
     assert v['any_steps'] == 0          # the MPCs keep the command inside eq. 28
 
 
+def wait_for_file(path, timeout, proc):
+    """The text of ``path`` once it exists and is not empty (the run's ``proc`` still going)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if path.exists() and path.read_text().strip():
+            return path.read_text().strip()
+        assert proc.poll() is None, f'run ended (status {proc.returncode}) before writing {path.name}'
+        time.sleep(0.02)
+    raise AssertionError(f'{path} not written within {timeout} s')
+
+
+def wait_for_step(heartbeat, step, timeout, proc):
+    """Until the plant's heartbeat says it has stepped ``step`` times (the run still going)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        beat = read_heartbeat_times(heartbeat)
+        if beat is not None and beat[0] >= step:
+            return
+        assert proc.poll() is None, f'run ended (status {proc.returncode}) before step {step}'
+        time.sleep(0.02)
+    raise AssertionError(f'the plant did not reach step {step} within {timeout} s')
+
+
 def _state(pose_row, twist_row):
     x, y, z, phi, theta, psi = pose_row
     vx, vy, vz, p, q, r = twist_row
@@ -68,15 +92,20 @@ def test_mode_switch_at_run_time(tmp_path):
     p = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario(tmp_path, 'helix', 30.0)), 'dsmc',
                           '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        wait_for_sim_time(out, 2.0, 60, p)   # (was: the old recorder's fifth 0.5 s file)
-        domain = int((out / 'logs' / 'ros_domain_id').read_text())
+        # Join the run's domain as soon as the script has picked it, so DDS discovery of the
+        # controller's service runs beside the graph's own start-up: joined only after 2 s of
+        # simulation, discovery (a few seconds on a loaded machine) raced the rest of the 30 s
+        # lockstep run (about 5 s wall) and lost once in CI.
+        domain = int(wait_for_file(out / 'logs' / 'ros_domain_id', 60, p))
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=domain)
         node = rclpy.create_node('mode_switcher', context=ctx)
         executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
         cli = node.create_client(SetParameters, '/controller/set_parameters')
-        assert cli.wait_for_service(timeout_sec=60.0)
+        assert cli.wait_for_service(timeout_sec=60.0), \
+            f'no /controller/set_parameters within 60 s (run {"still going" if p.poll() is None else "over"})'
+        wait_for_step(out / 'logs' / 'plant.heartbeat', 200, 60, p)
 
         def set_mode(value):
             req = SetParameters.Request(parameters=[ParamMsg(name='mode', value=ParameterValue(
