@@ -17,7 +17,8 @@ Prints, in one run:
   /quad/controller/status);
 - per mode, the same scenario in process (no ROS): the speed and the controller's step time
   (median, p99);
-- with ``--realtime S``: a real-time PSMC run of S simulated seconds and its deadline misses.
+- with ``--realtime S``: a real-time PSMC run of S simulated seconds, its deadline misses, and
+  where each step's time went (quad_psmc.analysis.deadlines, from the nodes' timing logs).
 
 The machine's load average is printed first and last: on a shared machine compare only ratios
 measured within the same minute. ``--profile DIR`` leaves a cProfile of every node per run
@@ -132,10 +133,13 @@ def floor(n: int) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def graph_run(scenario: str, mode: str, out: Path, extra=(), profile: Path | None = None) -> dict:
+def graph_run(scenario: str, mode: str, out: Path, extra=(), profile: Path | None = None,
+              timing: Path | None = None) -> dict:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     if profile:
         env['QUAD_PSMC_PROFILE_DIR'] = str(profile)
+    if timing:
+        env['QUAD_PSMC_TIMING_DIR'] = str(timing)
     t0 = time.time()
     proc = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), scenario, mode, '--out', str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -244,7 +248,9 @@ def realtime_run(seconds: float, keep: Path) -> dict:
     scen['duration'] = float(seconds)
     f = keep / 'helix_realtime.yaml'
     f.write_text(yaml.safe_dump(scen))
-    return graph_run(str(f), 'psmc', keep / 'realtime-psmc', ('--realtime',))
+    r = graph_run(str(f), 'psmc', keep / 'realtime-psmc', ('--realtime',), timing=keep / 'realtime-psmc.timing')
+    r['timing'] = keep / 'realtime-psmc.timing'
+    return r
 
 
 def main():
@@ -297,6 +303,11 @@ def main():
             found[('realtime', 'psmc')] = [r]
             print(f'real time psmc {args.realtime:g} s: {r["deadline_misses"]} deadline misses of {r["steps"]} steps, '
                   f'controller step p50 {_fmt_ms(r["p50_ms"])} / p99 {_fmt_ms(r["p99_ms"])} ms')
+            from quad_psmc.analysis.deadlines import TimingError, deadline_report, format_report
+            try:   # where the misses' time went (plant and controller timing logs, one clock)
+                print('\n'.join('  ' + line for line in format_report(deadline_report(r['timing'])).splitlines()))
+            except TimingError as exc:
+                print(f'  (no timing breakdown: {exc})')
     print_aims(found, args.scenario, args.realtime)
     print(f'# done, {_load()}')
 

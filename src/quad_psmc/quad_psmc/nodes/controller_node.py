@@ -23,6 +23,7 @@ from std_msgs.msg import Float64MultiArray
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
+from quad_psmc.ros.timing_log import GcLog, TimingLog
 from quad_psmc.io.config import ConfigError, GAIN_SETS, gain_set, rescue_dsmc_gains
 from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class
 from quad_psmc.core.step import PER_STEP_KEYS, STATUS_KEYS, status_values, ControlStep, DomainLimits
@@ -87,6 +88,21 @@ class ControllerNode(Node):
         self.step = ControlStep(self.ctrl, self.params.hover_thrust, self.dt, rescue, limits)
         self.done = False
         self.ready = ri.ReadyWhenMatched(self, 'controller', self.subs, lambda: {'mode': self.mode})
+        # QUAD_PSMC_TIMING_DIR: per step, when each input arrived, the law ran and the command left
+        self.timing = TimingLog('controller', ('stamp_ns', 'pose_rx', 'twist_rx', 'preview_rx', 'start', 'computed',
+                                               'published', 'iterations'))
+        self.rx: dict[int, list] = {}
+        self.gc_log = GcLog('controller') if self.timing.on else None
+
+    def close(self):
+        """node_main calls this at exit: the timing log (if asked for) goes to disk."""
+        self.timing.close()
+        if self.gc_log is not None:
+            self.gc_log.close()
+
+    def _arrived(self, ns, i):
+        if self.timing.on:
+            self.rx.setdefault(ns, [float('nan')] * 3)[i] = time.monotonic()
 
     # -- controllers --------------------------------------------------------------------------------
     def _gains(self, mode, overrides=None):
@@ -138,17 +154,20 @@ class ControllerNode(Node):
     def _on_pose(self, data):
         ns, values = wire.POSE.decode(data)
         self.poses[ns] = values
+        self._arrived(ns, 0)
         self._try(ns)
 
     def _on_twist(self, data):
         ns, values = wire.TWIST.decode(data)
         self.twists[ns] = values
+        self._arrived(ns, 1)
         self._try(ns)
 
     def _on_preview(self, data):
         ref = wire.preview_from_bytes(data)
         ns = int(round(ref.t[0] * ri.NS_PER_S)) if len(ref) and np.isfinite(ref.t[0]) else -1
         self.previews[ns] = ref
+        self._arrived(ns, 2)
         self._try(ns)
 
     def _try(self, ns):
@@ -161,14 +180,21 @@ class ControllerNode(Node):
             self._step(ns, wire.paper_state(pose, twist), ref)
 
     def _step(self, ns, x, ref):
+        t_start = time.monotonic() if self.timing.on else 0.0
         self.step.controller = self.ctrl
         out = self.step(x, ref)
+        t_computed = time.monotonic() if self.timing.on else 0.0
         u = out.u
         if out.safe_hold and (self.step.safe_holds == 1 or self.step.safe_holds % 100 == 0):
             self.get_logger().error(f'{out.message}: holding hover command ({self.step.safe_holds} steps)')
         if 0 <= self.nan_command_at <= ns / ri.NS_PER_S:
             u = np.full(4, np.nan)
         self.pub_cmd.publish(wire.wrench(ns, u))     # first: the plant waits for it
+        if self.timing.on:
+            rx = self.rx.pop(ns, [float('nan')] * 3)
+            for old in [s for s in self.rx if s < ns]:
+                del self.rx[old]
+            self.timing.add(ns, *rx, t_start, t_computed, time.monotonic(), (out.info or {}).get('iterations', ''))
         self.pub_att.publish(wire.vector3(ns, out.attitude_ref))
         values = {'mode': self.mode, 'compute_time_ms': out.compute_s * 1e3, 'safe_holds': self.step.safe_holds,
                   'rescues': self.step.rescues}

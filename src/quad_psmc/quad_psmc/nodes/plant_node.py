@@ -24,6 +24,7 @@ from std_msgs.msg import String
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
+from quad_psmc.ros.timing_log import TimingLog, GcLog
 from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
 from quad_psmc.core.model import Plant, QuadParams
 
@@ -86,6 +87,10 @@ class PlantNode(Node):
         self.misses = 0
         self.last_u = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
         self.applied = None
+        # QUAD_PSMC_TIMING_DIR: per step, when the state went out and the command came in (wall)
+        self.timing = TimingLog('plant', ('step', 'published', 'deadline', 'missed'))
+        self.cmd_log = TimingLog('plant-cmd', ('stamp_ns', 'arrived'))   # every command, late ones too
+        self.gc_log = GcLog('plant') if self.timing.on else None
 
     # -- callbacks --------------------------------------------------------------------------------
 
@@ -134,6 +139,8 @@ class PlantNode(Node):
     def _on_cmd(self, data):
         ns, u = wire.wrench_u(data)
         self.cmds[ns] = u
+        if self.timing.on:
+            self.cmd_log.add(ns, time.monotonic())
 
     def _on_wind(self, data):
         ns, gust = wire.TWIST.decode(data)
@@ -244,7 +251,9 @@ class PlantNode(Node):
                     raise ri.FatalNodeError(f'stopped by {ri.stop_requested()} at step {k}', code=130)
                 ns = k * self.dt_ns
                 self._beat(k)
+                t_pub = time.monotonic()
                 self._publish_state(k)
+                missed = False
                 if self.realtime:
                     deadline = t_start + (k + 1) * self.dt
                     while ns not in self.cmds and time.monotonic() < deadline:
@@ -254,6 +263,7 @@ class PlantNode(Node):
                         del self.cmds[late]
                     if u is None:
                         self.misses += 1
+                        missed = True
                         u = self.last_u
                     rest = deadline - time.monotonic()
                     if rest > 0:
@@ -276,6 +286,8 @@ class PlantNode(Node):
                     u = self.cmds.pop(ns)
                     t_mark = time.monotonic()
                     self.wait_s += t_mark - t_wait
+                if self.timing.on:
+                    self.timing.add(k, t_pub, t_start + (k + 1) * self.dt if self.realtime else math.nan, int(missed))
                 self._advance(k, u)
                 k += 1
         except (ri.FatalNodeError, FloatingPointError) as exc:
@@ -300,6 +312,13 @@ class PlantNode(Node):
         self._linger(executor, k)
         if level != ri.DIAG_OK:
             raise ri.FatalNodeError(reason, code=self.exit_code)
+
+    def close(self):
+        """node_main calls this at exit: the timing log (if asked for) goes to disk."""
+        self.timing.close()
+        self.cmd_log.close()
+        if self.gc_log is not None:
+            self.gc_log.close()
 
     def _linger(self, executor, k):
         """Keep the latched run status alive until the recorder has it (or briefly)."""
