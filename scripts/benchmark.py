@@ -3,22 +3,28 @@
 
     python scripts/benchmark.py [--modes dsmc,nmpc,psmc] [--repeat 1] [--scenario helix]
                                 [--floor-n 2000] [--no-floor] [--no-in-process] [--realtime 60]
+                                [--rt-priorities 0,default] [--lockstep-priorities default]
                                 [--profile DIR] [--keep DIR]
 
 Prints, in one run:
 - the round-trip floor: one PoseStamped -> WrenchStamped round trip between two rclpy processes
   (scripts/roundtrip.py), typed (rclpy messages) and raw (bytes, as the nodes send them), and the
   lockstep speed a graph doing nothing else would reach at 100 Hz;
-- per mode and repeat, a lockstep graph run (scripts/run_scenario.sh): its speed over the stepping
-  alone, including start-up (launch to the last step), and for the whole script (analysis and
-  shut-down included), the fraction of the raw floor's speed it reaches, the start-up to the
-  first step, CPU seconds per simulated second of every node (while stepping; and over the
-  process' life) and the controller's step time in the graph (median, p99; from the bag's
+- per mode, repeat and ``--lockstep-priorities`` entry (the SCHED_FIFO priority of plant and
+  controller; default: run_scenario.sh's choice), a lockstep graph run (scripts/run_scenario.sh):
+  its speed over the stepping alone, including start-up (launch to the last step), and for the
+  whole script (analysis and shut-down included), the fraction of the raw floor's speed it
+  reaches, the start-up to the first step, CPU seconds per simulated second of every node (while
+  stepping; and over the process' life) and the controller's step time in the graph (median, p99; from the bag's
   /quad/controller/status);
 - per mode, the same scenario in process (no ROS): the speed and the controller's step time
   (median, p99);
-- with ``--realtime S``: a real-time PSMC run of S simulated seconds, its deadline misses, and
-  where each step's time went (quad_psmc.analysis.deadlines, from the nodes' timing logs).
+- with ``--realtime S``: a real-time PSMC run of S simulated seconds per scheduling priority of
+  ``--rt-priorities`` (0: the normal scheduler; default: run_scenario.sh's own choice, SCHED_FIFO
+  where allowed), its deadline misses, and where each step's time went
+  (quad_psmc.analysis.deadlines, from the nodes' timing logs), with the hypervisor's steal time
+  over the run; before them, 30 s of scripts/wakeup_latency.py on the idle machine (how late it
+  wakes a SCHED_FIFO thread: the floor no node can beat). The aim is judged on the last run.
 
 The machine's load average is printed first and last: on a shared machine compare only ratios
 measured within the same minute. ``--profile DIR`` leaves a cProfile of every node per run
@@ -198,7 +204,8 @@ def _fmt_ms(v) -> str:
 
 def _print_run(mode, i, r, floor_speed):
     frac = f', {100 * r["speed"] / floor_speed:.0f} % of the floor' if floor_speed else ''
-    print(f'{mode:5s} run {i + 1}: lockstep {r["speed"]:5.1f}x real time stepping{frac}; '
+    sched = f'SCHED_FIFO {r["sched_priority"]}' if r.get('sched_priority') else 'normal scheduler'
+    print(f'{mode:5s} run {i + 1} ({sched}): lockstep {r["speed"]:5.1f}x real time stepping{frac}; '
           f'{r["speed_with_startup"]:4.1f}x with start-up; {r["speed_script"]:4.1f}x whole script; '
           f'start-up to first step {r["startup"]:.2f} s; controller step in the graph p50 {_fmt_ms(r["p50_ms"])} / '
           f'p99 {_fmt_ms(r["p99_ms"])} ms; PRMSE {r["prmse_cm"]:.3f} cm')
@@ -243,13 +250,40 @@ def print_aims(found: dict, scenario: str, realtime_s: float) -> None:
         print(f'  {label}: {shown}{u} (aim {op} {bound:g}{u}) -> {"met" if met else "NOT met"}')
 
 
-def realtime_run(seconds: float, keep: Path) -> dict:
+def _steal_s() -> float:
+    with open('/proc/stat') as f:
+        fields = f.readline().split()
+    return int(fields[8]) / TICK if len(fields) > 8 else 0.0
+
+
+def wakeup_probe(seconds: float) -> None:
+    """How late the idle machine wakes a SCHED_FIFO thread (scripts/wakeup_latency.py)."""
+    from quad_psmc.ros.scheduling import DEFAULT_PRIORITY, fifo_refused
+    prio = DEFAULT_PRIORITY if fifo_refused(DEFAULT_PRIORITY) is None else 0
+    r = subprocess.run([sys.executable, str(ROOT / 'scripts' / 'wakeup_latency.py'), '--seconds', str(seconds),
+                        '--priority', str(prio)], capture_output=True, text=True)
+    if r.returncode != 0:
+        print(f'wake-up probe failed: {r.stderr.strip()}')
+        return
+    p = json.loads(r.stdout.strip().splitlines()[-1])
+    sched = f'SCHED_FIFO {prio}' if prio else 'the normal scheduler'
+    print(f'machine wake-up latency, idle ({sched}, 1 kHz, {len(p["processes"])} processes x {seconds:g} s): '
+          f'max {p["max_ms"]:.2f} ms, {p["over_5ms"]} wake-ups over 5 ms, {p["over_8ms"]} over 8 ms; '
+          f'steal {p["steal_ms"]:.0f} ms')
+
+
+def realtime_run(seconds: float, keep: Path, priority: str, index: int = 1) -> dict:
     scen = yaml.safe_load((ROOT / 'config' / 'scenarios' / 'helix.yaml').read_text())
     scen['duration'] = float(seconds)
     f = keep / 'helix_realtime.yaml'
     f.write_text(yaml.safe_dump(scen))
-    r = graph_run(str(f), 'psmc', keep / 'realtime-psmc', ('--realtime',), timing=keep / 'realtime-psmc.timing')
-    r['timing'] = keep / 'realtime-psmc.timing'
+    name = f'realtime-psmc-{index}-prio-{priority}'
+    extra = ('--realtime',) + (() if priority == 'default' else ('--rt-priority', priority))
+    steal0 = _steal_s()
+    r = graph_run(str(f), 'psmc', keep / name, extra, timing=keep / f'{name}.timing')
+    r['steal_ms'] = (_steal_s() - steal0) * 1e3
+    r['timing'] = keep / f'{name}.timing'
+    r['sched_priority'] = json.loads((keep / name / 'metrics.json').read_text()).get('sched_priority')
     return r
 
 
@@ -263,10 +297,20 @@ def main():
     ap.add_argument('--no-in-process', action='store_true')
     ap.add_argument('--realtime', type=float, default=0.0, metavar='S',
                     help='also a real-time PSMC helix of S simulated seconds (deadline misses)')
+    ap.add_argument('--lockstep-priorities', default='default', metavar='LIST',
+                    help="lockstep runs' --rt-priority, comma-separated, alternating within each repeat; the "
+                         "aims use the last (default: 'default', run_scenario.sh's choice)")
+    ap.add_argument('--rt-priorities', default='0,default', metavar='LIST',
+                    help="real-time runs' --rt-priority, comma-separated; 'default': run_scenario.sh's choice "
+                         "(default 0,default)")
     ap.add_argument('--profile', type=Path, help='leave a cProfile of every node in DIR/<mode>-<run>/')
     ap.add_argument('--keep', type=Path, help='keep the run folders in DIR')
     args = ap.parse_args()
     modes = [m for m in args.modes.split(',') if m]
+    for opt, val in (('--rt-priorities', args.rt_priorities), ('--lockstep-priorities', args.lockstep_priorities)):
+        bad = [p for p in val.split(',') if p != 'default' and not (p.isdigit() and int(p) <= 98)]
+        if bad:
+            sys.exit(f"benchmark: {opt} takes 'default' or integers 0..98, not {', '.join(bad)}")
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     print(f'# quad_psmc benchmark, {args.scenario}, {time.strftime("%Y-%m-%d %H:%M")}, {_load()}')
     floor_speed = None
@@ -281,28 +325,41 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         keep = args.keep or Path(tmp)
         keep.mkdir(parents=True, exist_ok=True)
+        lock_prios = args.lockstep_priorities.split(',')
         for mode in modes:
-            runs = []
-            for i in range(args.repeat):
-                prof = args.profile / f'{mode}-{i + 1}' if args.profile else None
-                runs.append(graph_run(args.scenario, mode, keep / f'{mode}-{i + 1}', profile=prof))
-                _print_run(mode, i, runs[-1], floor_speed)
+            by_prio = {p: [] for p in lock_prios}
+            for i in range(args.repeat):     # priorities alternate within a repeat (same minutes)
+                for prio in lock_prios:
+                    tag = f'{mode}-{i + 1}' + (f'-prio-{prio}' if len(lock_prios) > 1 else '')
+                    prof = args.profile / tag if args.profile else None
+                    extra = () if prio == 'default' else ('--rt-priority', prio)
+                    r = graph_run(args.scenario, mode, keep / tag, extra, profile=prof)
+                    r['sched_priority'] = json.loads((keep / tag / 'metrics.json').read_text()).get('sched_priority')
+                    by_prio[prio].append(r)
+                    _print_run(mode, i, r, floor_speed)
+            runs = by_prio[lock_prios[-1]]
             found[('graph', mode)] = runs
-            if args.repeat > 1:
-                med = statistics.median(r['speed'] for r in runs)
-                print(f'{mode:5s} median of {len(runs)}: {med:.1f}x stepping, '
-                      f'{statistics.median(r["speed_with_startup"] for r in runs):.1f}x with start-up, '
-                      f'start-up {statistics.median(r["startup"] for r in runs):.2f} s')
+            for prio, rs in by_prio.items():
+                if args.repeat > 1 or len(lock_prios) > 1:
+                    med = statistics.median(r['speed'] for r in rs)
+                    print(f'{mode:5s} median of {len(rs)} at --rt-priority {prio}: {med:.1f}x stepping, '
+                          f'{statistics.median(r["speed_with_startup"] for r in rs):.1f}x with start-up, '
+                          f'start-up {statistics.median(r["startup"] for r in rs):.2f} s, controller step p99 '
+                          f'{_fmt_ms(statistics.median(r["p99_ms"] for r in rs))} ms')
             if not args.no_in_process:
                 ip = in_process(args.scenario, mode)
                 found[('inproc', mode)] = [ip]
                 print(f'{mode:5s} in process (no ROS): {ip["speed"]:5.1f}x real time, controller step p50 '
                       f'{ip["p50_ms"]:.3f} / p99 {ip["p99_ms"]:.3f} ms, PRMSE {ip["prmse_cm"]:.3f} cm')
         if args.realtime > 0:
-            r = realtime_run(args.realtime, keep)
+            wakeup_probe(30.0)
+        for i, prio in enumerate(args.rt_priorities.split(',') if args.realtime > 0 else []):
+            r = realtime_run(args.realtime, keep, prio, i + 1)
             found[('realtime', 'psmc')] = [r]
-            print(f'real time psmc {args.realtime:g} s: {r["deadline_misses"]} deadline misses of {r["steps"]} steps, '
-                  f'controller step p50 {_fmt_ms(r["p50_ms"])} / p99 {_fmt_ms(r["p99_ms"])} ms')
+            sched = f'SCHED_FIFO {r["sched_priority"]}' if r['sched_priority'] else 'the normal scheduler'
+            print(f'real time psmc {args.realtime:g} s, --rt-priority {prio} ({sched}): {r["deadline_misses"]} '
+                  f'deadline misses of {r["steps"]} steps, controller step p50 {_fmt_ms(r["p50_ms"])} / '
+                  f'p99 {_fmt_ms(r["p99_ms"])} ms; steal {r["steal_ms"]:.0f} ms')
             from quad_psmc.analysis.deadlines import TimingError, deadline_report, format_report
             try:   # where the misses' time went (plant and controller timing logs, one clock)
                 print('\n'.join('  ' + line for line in format_report(deadline_report(r['timing'])).splitlines()))

@@ -3,17 +3,18 @@
 # modes from the controller registry, the scenarios from config/scenarios/, the gain sets from
 # config/controllers/, via `python -m quad_psmc.cli.registry` — never a typed list.
 
-# usage_lists: set USAGE_MODES, USAGE_SCENARIOS, USAGE_GAIN_SETS (comma separated)
+# usage_lists: set USAGE_MODES, USAGE_SCENARIOS, USAGE_GAIN_SETS (comma separated) and
+# USAGE_RT_PRIORITY (run_scenario.sh's default real-time priority)
 usage_lists() {
   local root lists
   root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
   USAGE_MODES="(run scripts/setup.sh first to list them)"
-  USAGE_SCENARIOS="$USAGE_MODES" USAGE_GAIN_SETS="$USAGE_MODES"
+  USAGE_SCENARIOS="$USAGE_MODES" USAGE_GAIN_SETS="$USAGE_MODES" USAGE_RT_PRIORITY="(see ros/scheduling.py)"
   [ -x "$root/.venv/bin/python" ] || return 0
   # shellcheck disable=SC1091
   lists="$(source "$root/scripts/env.sh" >/dev/null 2>&1
-           python -m quad_psmc.cli.registry modes scenarios gain-sets --sep ', ' 2>/dev/null)" || return 0
-  { read -r USAGE_MODES; read -r USAGE_SCENARIOS; read -r USAGE_GAIN_SETS; } <<< "$lists"
+           python -m quad_psmc.cli.registry modes scenarios gain-sets rt-priority --sep ', ' 2>/dev/null)" || return 0
+  { read -r USAGE_MODES; read -r USAGE_SCENARIOS; read -r USAGE_GAIN_SETS; read -r USAGE_RT_PRIORITY; } <<< "$lists"
 }
 
 # usage_wrap TEXT INDENT: TEXT wrapped to 96 columns, every line starting with INDENT

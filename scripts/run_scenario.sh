@@ -12,8 +12,8 @@ usage() {
   cat <<EOF
 Run one scenario in the ROS 2 node graph (no launch files) and analyse its bag.
 
-usage: scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime] [--gain-set SET]
-                               [--param NODE:NAME:=VALUE ...]
+usage: scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime] [--rt-priority N]
+                               [--gain-set SET] [--param NODE:NAME:=VALUE ...]
 
   SCENARIO          a name from config/scenarios/ or a path to a .yaml; shipped:
 $(usage_wrap "$USAGE_SCENARIOS" '                      ')
@@ -21,6 +21,10 @@ $(usage_wrap "$USAGE_SCENARIOS" '                      ')
   --seed N          the wind and uncertainty seed (default: the scenario's)
   --out DIR         where the run goes (default: bags/<scenario>-<mode>-<seed>)
   --realtime        the plant on a 100 Hz wall clock instead of lockstep
+  --rt-priority N   SCHED_FIFO priority of the plant and the controller, 0: the normal scheduler
+                    (default: $USAGE_RT_PRIORITY where the system allows it (root, CAP_SYS_NICE,
+                    ulimit -r), else 0, with a note in real time; lockstep results never depend
+                    on it, only their speed)
   --gain-set SET    $USAGE_GAIN_SETS, or a path to a gain-set YAML (default: tuned)
   --param NODE:NAME:=VALUE
                     one ROS parameter of one node, e.g. --param controller:dsmc.saturate:=true
@@ -35,13 +39,15 @@ real-time factor, ETA) is one live line on a terminal, else a line every 10 s
 EOF
 }
 
-SCENARIO="" MODE="" SEED="" OUT="" REALTIME="" GAINSET=""
+SCENARIO="" MODE="" SEED="" OUT="" REALTIME="" GAINSET="" RTPRIO=""
 GRAPH_PARAMS=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --seed) SEED="${2:?--seed needs a value}"; shift 2;;
     --out) OUT="${2:?--out needs a value}"; shift 2;;
     --realtime) REALTIME=1; shift;;
+    --rt-priority) RTPRIO="${2:?--rt-priority needs a value}"; shift 2
+      case "$RTPRIO" in *[!0-9]*) echo "run_scenario: --rt-priority must be an integer 0..98" >&2; exit 2;; esac;;
     --gain-set) GAINSET="${2:?--gain-set needs a value}"; shift 2;;
     --param)
       case "${2:-}" in
@@ -75,6 +81,7 @@ echo "$ROS_DOMAIN_ID" > "$OUT/logs/ros_domain_id"
 extra=()
 [ -n "$SEED" ] && extra+=(--seed "$SEED")
 [ -n "$REALTIME" ] && extra+=(--realtime)
+[ -n "$RTPRIO" ] && extra+=(--rt-priority "$RTPRIO")
 [ -n "$GAINSET" ] && extra+=(--gain-set "$GAINSET")
 nodes="$(python -m quad_psmc.cli.scenario prepare "$SCENARIO" --mode "$MODE" --out "$OUT" "${extra[@]}")" || exit 2
 

@@ -202,7 +202,7 @@ def metrics_from_data(data: RunData, meta: dict | None = None, window=None, para
     if data.run_status:
         v = data.run_status['values']
         out['run_status'] = data.run_status['message']
-        for key in ('deadline_misses',):
+        for key in ('deadline_misses', 'sched_priority'):
             if key in v:
                 out[key] = int(float(v[key]))
         for key in ('speed_x_realtime', 'wall_time_s', 'startup_s', 'first_step_unix_s'):

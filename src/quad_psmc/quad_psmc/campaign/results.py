@@ -30,7 +30,7 @@ DONE = ('finished', 'diverged')
 _NOT_METRICS = {'bag', 'scenario', 'mode', 'seed', 'gain_set', 'skipped', 'run_status', 'modes_seen'}
 #: columns that measure the machine rather than the run (excluded when rows are compared)
 MACHINE_COLUMNS_PREFIX = ('wall_s', 'compute_time_ms.', 'wall_time_s', 'speed_x_realtime', 'startup_s',
-                          'first_step_unix_s')
+                          'first_step_unix_s', 'sched_priority')
 
 
 def code_revision(root: Path) -> str:

@@ -1,4 +1,4 @@
-"""``python -m quad_psmc.cli.registry modes|loadable-modes|scenarios|study-scenarios|gain-sets ...``:
+"""``python -m quad_psmc.cli.registry modes|loadable-modes|scenarios|study-scenarios|gain-sets|rt-priority ...``:
 what this build offers, one line per list asked for (space separated; ``--sep``), read from the
 registries so that help texts
 never list a mode or scenario that is gone or miss a new one: the controller registry
@@ -40,8 +40,14 @@ def study_scenarios() -> list[str]:
     return list(STUDY_SCENARIOS)
 
 
+def rt_priority() -> list[str]:
+    """The SCHED_FIFO priority run_scenario.sh --realtime asks for by default (ros/scheduling.py)."""
+    from quad_psmc.ros.scheduling import DEFAULT_PRIORITY
+    return [str(DEFAULT_PRIORITY)]
+
+
 LISTS = {'modes': modes, 'loadable-modes': loadable_modes, 'scenarios': scenario_names, 'gain-sets': gain_sets,
-         'study-scenarios': study_scenarios}
+         'study-scenarios': study_scenarios, 'rt-priority': rt_priority}
 
 
 def main(argv=None) -> int:

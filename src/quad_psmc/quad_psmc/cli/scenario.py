@@ -9,6 +9,7 @@ from pathlib import Path
 from quad_psmc.cli.registry import gain_sets, modes
 from quad_psmc.io.config import ConfigError, config_dir
 from quad_psmc.io.scenario import load_scenario, prepare, scenario_names
+from quad_psmc.ros.scheduling import DEFAULT_PRIORITY, SchedulingError, choose_priority
 
 
 def _epilog() -> str:
@@ -31,6 +32,9 @@ def parse_args(argv):
     p.add_argument('--out', required=True)
     p.add_argument('--seed', type=int)
     p.add_argument('--realtime', action='store_true')
+    p.add_argument('--rt-priority', type=int, metavar='N',
+                   help=f'SCHED_FIFO priority of the plant and the controller (0: the normal scheduler; default: '
+                        f'{DEFAULT_PRIORITY} where the system allows it, else 0, with a note in real time)')
     p.add_argument('--preview-points', type=int, help="preview rows (default: the mode's horizon + 1)")
     p.add_argument('--preview-step', type=float, help="preview spacing in s (default: the mode's prediction step)")
     p.add_argument('--gain-set', help='a gain set name or a path to a gain-set YAML (default: tuned)')
@@ -56,11 +60,14 @@ def main(argv=None) -> int:
         if args.cmd == 'describe':
             print(args.prefix + describe(s))
             return 0
+        prio, note = choose_priority(args.rt_priority, args.realtime)
+        if note:
+            print(f'note: {note}', file=sys.stderr)
         nodes = prepare(s, args.mode, Path(args.out), args.seed, args.realtime, args.preview_points,
-                        args.preview_step, args.gain_set)
+                        args.preview_step, args.gain_set, sched_priority=prio)
         print('\n'.join(nodes))
         return 0
-    except ConfigError as exc:
+    except (ConfigError, SchedulingError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
 

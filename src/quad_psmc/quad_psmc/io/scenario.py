@@ -218,8 +218,9 @@ def preview_for(mode: str, gain_set_name: str) -> tuple[int, float]:
 
 def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realtime: bool = False,
             preview_points: int | None = None, preview_step: float | None = None,
-            gain_set: str | None = None) -> list[str]:
-    """Write the per-node parameter files for one run; returns the nodes to start."""
+            gain_set: str | None = None, sched_priority: int = 0) -> list[str]:
+    """Write the per-node parameter files for one run; returns the nodes to start.
+    ``sched_priority`` > 0 puts the plant and the controller on SCHED_FIFO (ros/scheduling.py)."""
     if mode not in MODES:
         raise ConfigError(f"unknown mode '{mode}'; valid modes: {', '.join(MODES)}")
     s = dict(scenario)
@@ -237,7 +238,8 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
         nodes.append('wind')
     wait_for = [n for n in nodes]
     plant = {'duration': s['duration'], 'dt': dt, 'substeps': s['substeps'], 'initial_state': s['initial_state'],
-             'realtime': realtime, 'wait_for': wait_for, 'heartbeat_file': str(out / 'logs' / 'plant.heartbeat')}
+             'realtime': realtime, 'wait_for': wait_for, 'heartbeat_file': str(out / 'logs' / 'plant.heartbeat'),
+             'sched_priority': int(sched_priority)}
     for k, v in (s.get('uncertainty') or {}).items():
         plant[f'uncertainty.{k}'] = v
     plant['uncertainty.seed'] = s['seed']
@@ -254,7 +256,7 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
             traj[f"{s['trajectory']['kind']}.{k}"] = v
     if realtime:   # a steady flow ahead of the plant: no bursts queued before a pose (docs/graph.md)
         traj['top_up_steps'] = 1
-    ctrl = {'mode': mode, 'dt': dt, 'exit_on_finish': True}
+    ctrl = {'mode': mode, 'dt': dt, 'exit_on_finish': True, 'sched_priority': int(sched_priority)}
     c = s.get('controller') or {}
     if gain_set or 'gain_set' in c:
         ctrl['gain_set'] = gain_set or c['gain_set']
@@ -282,7 +284,7 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
         _params_file(pdir / 'wind.yaml', {'exit_on_finish': True, 'duration': s['duration'],
                                           **({'top_up_steps': 1} if realtime else {}),
                                           **{f'dryden.{k}': v for k, v in wind.items()}})
-    resolved = dict(s, mode=mode, realtime=realtime)
+    resolved = dict(s, mode=mode, realtime=realtime, sched_priority=int(sched_priority))
     if 'wind' in s:
         resolved['wind'] = {k: v for k, v in s['wind'].items() if k != 'recorded'}
     (out / 'scenario.yaml').write_text(yaml.safe_dump(resolved, sort_keys=False))

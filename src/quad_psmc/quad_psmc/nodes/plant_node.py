@@ -24,6 +24,7 @@ from std_msgs.msg import String
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
+from quad_psmc.ros.scheduling import MAX_PRIORITY, use_fifo
 from quad_psmc.ros.timing_log import TimingLog, GcLog
 from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
 from quad_psmc.core.model import Plant, QuadParams
@@ -38,6 +39,12 @@ class PlantNode(Node):
         self.params: QuadParams = ri.declare_model_parameters(self)
         self._declare_parameters()
         self.add_on_set_parameters_callback(self._on_set)
+        self.declare_parameter('sched_priority', 0, ri.describe(
+            'SCHED_FIFO priority of every thread of this node (0: the normal scheduler); needs root, CAP_SYS_NICE '
+            'or an rtprio limit (run_scenario.sh sets it where allowed)', 0, MAX_PRIORITY, integer=True,
+            read_only=True))
+        self.sched_priority = int(self.get_parameter('sched_priority').value)
+        use_fifo(self.sched_priority)
 
         param = self.get_parameter
         self.dt = float(param('dt').value)
@@ -301,6 +308,7 @@ class PlantNode(Node):
                   'speed_x_realtime': (k * self.dt / wall) if wall > 0 else math.inf,
                   'startup_s': self.startup_s, 'first_step_unix_s': self.first_step_wall,
                   'process_start_unix_s': PROCESS_START, 'deadline_misses': self.misses,
+                  'sched_priority': self.sched_priority,
                   'mode': 'realtime' if self.realtime else 'lockstep',
                   'lockstep_wait_s': self.wait_s, 'lockstep_work_s': self.work_s}
         self.pub_status.publish(ri.make_diagnostics(k * self.dt_ns, 'plant', level, reason, values))

@@ -82,6 +82,26 @@ def _say(line: str) -> None:
 
 #: seconds rclpy's clean-up may take once a node has closed its files
 CLEANUP_LIMIT_S = 10.0
+#: seconds a node waits at exit for its readers to acknowledge what it published last
+ACK_LIMIT_S = 3.0
+
+
+def await_acks(node, limit_s: float = ACK_LIMIT_S) -> bool:
+    """Until every matched reader has acknowledged every message the node published (RELIABLE
+    topics), at most ``limit_s`` in all; True if all were. A DDS writer destroyed with samples
+    not yet delivered loses them: a controller that exits on the run status as soon as it has
+    sent the last command left that command out of the bag whenever the recorder was a moment
+    behind (seen once the plant and the controller ran on SCHED_FIFO)."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + limit_s
+    ok = True
+    for pub in list(node.publishers):
+        rest = deadline - time.monotonic()
+        try:
+            ok = pub.wait_for_all_acked(Duration(nanoseconds=int(max(0.0, rest) * 1e9))) and ok
+        except Exception:  # noqa: BLE001 - a publisher already gone has nothing left to deliver
+            continue
+    return ok
 
 
 def _exit_after_hung_cleanup(prog: str, code: int) -> None:
@@ -159,6 +179,7 @@ def _run_node(factory, prog: str, args=None) -> int:
         if node is not None:
             if hasattr(node, 'close'):
                 node.close()      # the node's files and last words first: nothing below may lose them
+            await_acks(node)      # and its last messages delivered before its writers go
             # rclpy's destroy_node was seen to spin for ever (destroy_when_not_in_use) after the
             # recorder had closed its bag: past CLEANUP_LIMIT_S the process exits with its code
             guard = threading.Timer(CLEANUP_LIMIT_S, _exit_after_hung_cleanup, args=(prog, code))
