@@ -31,8 +31,10 @@ def helix_runs(tmp_path_factory):
     scen = d / 'helix_short.yaml'
     scen.write_text(yaml.safe_dump(HELIX))
     runs = []
-    for i in range(2):
-        r = run_scenario(scen, 'dsmc', d / f'run{i}')
+    # run0 at run_scenario.sh's default scheduling (SCHED_FIFO where allowed), run1 at the normal
+    # scheduler: a lockstep run's results must not depend on it
+    for i, extra in enumerate([(), ('--rt-priority', '0')]):
+        r = run_scenario(scen, 'dsmc', d / f'run{i}', *extra)
         assert r.returncode == 0, r.stderr + r.stdout
         runs.append(d / f'run{i}')
     return runs
@@ -60,8 +62,11 @@ def test_bag_holds_every_contract_topic_with_sim_stamps(helix_runs):
         assert t[0] == 0 and np.all(np.diff(t) == 10_000_000), topic  # every step, sim time, no gaps
 
 
-def test_same_seed_gives_identical_bags_and_metrics(helix_runs):
+def test_same_seed_gives_identical_bags_and_metrics_at_any_priority(helix_runs):
+    from quad_psmc.ros.scheduling import DEFAULT_PRIORITY, fifo_refused
     a, b = (json.loads((r / 'metrics.json').read_text()) for r in helix_runs)
+    assert a['sched_priority'] == (DEFAULT_PRIORITY if fifo_refused(DEFAULT_PRIORITY) is None else 0)
+    assert b['sched_priority'] == 0
     for key in ('prmse_cm', 'armse_deg', 'cse', 'cee', 'max_position_error_m', 'steps'):
         assert a[key] == b[key], key  # bit for bit
     da, db = (read_run(r / 'bag') for r in helix_runs)
