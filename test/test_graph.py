@@ -140,6 +140,8 @@ def test_case2_wind_is_deterministic_per_seed(case2_runs):
     assert np.all(wa.values[early] == 0) and np.all(wc.values[early] == 0)
     inside = (wa.t_ns > 11e9) & (wa.t_ns < 29e9)
     assert np.std(wa.values[inside, 0]) > 0.5   # moderate turbulence: sigma_u ~ 3 m/s
+    for k in 'abc':   # every message logged at its own stamp: none came after its chunk was written
+        assert 'late messages' not in (case2_runs[k] / 'logs' / 'recorder.log').read_text(), k
     ma, mb, mc = (json.loads((case2_runs[k] / 'metrics.json').read_text()) for k in 'abc')
     for key in ('prmse_cm', 'armse_deg', 'cse', 'cee', 'max_position_error_m'):
         assert ma[key] == mb[key], key

@@ -193,7 +193,10 @@ class RecorderNode(Node):
             executor.spin_once(timeout_sec=0.1)
             if self.final_ns is not None:
                 self._progress()
-            if time.monotonic() - checked > 0.5:   # only published topics hold the bag's order back
+            # only published topics hold the bag's order back; not before the recorder is ready
+            # (its required inputs matched): a topic dropped from the set while its publisher was
+            # still being discovered had its first samples logged late (seen with /quad/wind)
+            if self.ready.publisher is not None and time.monotonic() - checked > 0.5:
                 checked = time.monotonic()
                 self.writer.set_expected([t for t in self.expected if self.subs[t].get_publisher_count() > 0])
         t0 = time.monotonic()
