@@ -13,7 +13,8 @@ Reproduce the paper's study (Meradi et al. 2022, Section 3) in the ROS 2 graph a
 usage: scripts/reproduce_paper.sh [--out DIR] [--runs DIR] [--quick] [--modes LIST]
                                   [--gain-sets LIST] [--report-only]
 
-Runs ${SCENARIOS[*]}
+Runs the study's scenarios
+$(usage_wrap "$USAGE_STUDY_SCENARIOS" '  ')
 with every available controller (case 2 also with DSMC with saturation; smc and ibc on the
 Table 3 lines only; a mode this build cannot load is skipped with a note) for each gain set, one
 run_scenario.sh run each, then analyses the bags: DIR/REPORT.md (Table 3 beside the paper's,

@@ -46,6 +46,9 @@ def test_script_help_lists_the_registries(name):
     assert set(MODES) <= words(text), text
     if name != 'reproduce_paper.sh':
         assert set(scenario_names()) <= words(text), text
+    else:   # the study's scenarios, from analysis/claims.py
+        from quad_psmc.analysis.claims import SCENARIOS as STUDY
+        assert set(STUDY) <= words(text), text
     assert 'set -eo pipefail' not in text and 'usage: scripts/' in text
     assert max(len(ln) for ln in text.splitlines()) <= 100
 

@@ -160,3 +160,15 @@ def test_analyze_formats(tmp_path, capsys):
     assert analyze_main([str(bag), '--wide']) == 0
     assert 'CSE tau_x' in capsys.readouterr().out
     assert not math.isnan(m['prmse_cm'])
+
+
+def test_analyze_into_a_closed_pipe_is_quiet(tmp_path):
+    """``analyze BAG | head -1``: the reader closes the pipe early; no traceback, exit 0."""
+    import subprocess
+    import sys
+    bag = make_run(tmp_path, scenario=SCEN)
+    p = subprocess.Popen([sys.executable, '-m', 'quad_psmc.cli.analyze', str(bag), '--wide', '--format', 'md'],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()                 # nobody reads: the first write meets a broken pipe
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 0 and err == '', err

@@ -3,6 +3,7 @@ CRC checked; a damaged bag is one line and exit 1, or with --salvage its intact 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -117,7 +118,10 @@ def main(argv=None) -> int:
                 print(figs, file=sys.stderr)
         if args.claims:
             blocks.append(claims_text(rows, args.width))
-        print('\n\n'.join(blocks))
+        try:
+            print('\n\n'.join(blocks), flush=True)
+        except BrokenPipeError:   # `analyze ... | head`: the reader has what it wanted
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())   # no second error at exit
     return 1 if failed else 0
 
 

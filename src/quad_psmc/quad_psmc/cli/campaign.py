@@ -19,18 +19,19 @@ from pathlib import Path
 
 from quad_psmc.campaign.engine import ENGINES, Campaign, Options
 from quad_psmc.campaign.spec import CampaignError, build_plan, parse_names, parse_param, parse_seeds
-from quad_psmc.cli.args import OneLineParser
+from quad_psmc.cli.args import OneLineParser, summary
 from quad_psmc.cli.progress import Progress
+from quad_psmc.cli.registry import gain_sets, modes
 
 PROG = 'campaign'
 
 
 def parser() -> OneLineParser:
-    ap = OneLineParser(prog=PROG, description=__doc__.split('\n')[0].replace('``', ''))
+    ap = OneLineParser(prog=PROG, description=summary(__doc__))
     ap.add_argument('--scenarios', required=True, help='comma-separated scenario names or .yaml paths')
-    ap.add_argument('--modes', required=True, help='comma-separated controller modes (dsmc, smc, ibc, nmpc, psmc)')
-    ap.add_argument('--gain-sets', default='tuned', help='comma-separated gain sets: tuned, paper or .yaml paths '
-                    '(default: tuned)')
+    ap.add_argument('--modes', required=True, help=f"comma-separated controller modes ({', '.join(modes())})")
+    ap.add_argument('--gain-sets', default='tuned', help=f"comma-separated gain sets: {', '.join(gain_sets())} or "
+                    ".yaml paths (default: tuned)")
     ap.add_argument('--seeds', default='0', help="seeds: ranges and lists, e.g. '0-19,25' (default: 0)")
     ap.add_argument('--out', required=True, help='campaign folder (runs.csv, runs/<run>/)')
     ap.add_argument('--engine', choices=ENGINES, default='inproc',

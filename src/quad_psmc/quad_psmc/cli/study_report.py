@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from quad_psmc.analysis.study import build, load_runs
-from quad_psmc.cli.args import OneLineParser
+from quad_psmc.cli.args import OneLineParser, summary
 from quad_psmc.tuning.objective import P_DIVERGED
 from quad_psmc.tuning.output import convergence_figure, load_records, mode_figure
 
@@ -20,7 +20,7 @@ PROG = 'study-report'
 
 
 def parser() -> OneLineParser:
-    ap = OneLineParser(prog=PROG, description=__doc__.split('\n')[0].replace('``', ''))
+    ap = OneLineParser(prog=PROG, description=summary(__doc__))
     ap.add_argument('--campaign', nargs='+', required=True, help='campaign folders (runs/*/metrics.json)')
     ap.add_argument('--tuning', default='config/controllers/tuning', help='tuning records (MODE.json)')
     ap.add_argument('--trials', help='folder of MODE-trials.json (the tuner\'s trials.json) for the divergence table')

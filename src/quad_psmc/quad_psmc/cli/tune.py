@@ -16,7 +16,7 @@ from pathlib import Path
 from quad_psmc.campaign.engine import ROOT
 from quad_psmc.campaign.results import atomic_write, code_revision
 from quad_psmc.campaign.spec import CampaignError
-from quad_psmc.cli.args import OneLineParser
+from quad_psmc.cli.args import OneLineParser, summary
 from quad_psmc.controllers import MODES
 from quad_psmc.tuning.output import convergence_figure, load_records, mode_figure, record, render
 from quad_psmc.tuning.study import DEFAULT_BATCH, TuneConfig, check_space, tune
@@ -27,7 +27,7 @@ SOURCE_CONFIG = ROOT / 'config' / 'controllers'
 
 
 def parser() -> OneLineParser:
-    ap = OneLineParser(prog=PROG, description=__doc__.split('\n')[0].replace('``', ''))
+    ap = OneLineParser(prog=PROG, description=summary(__doc__))
     ap.add_argument('mode', choices=list(MODES))
     ap.add_argument('--trials', type=int, default=16, help='trial budget (the same for every mode; default 16)')
     ap.add_argument('--seed', type=int, default=0, help='TPE sampler seed (default 0)')
