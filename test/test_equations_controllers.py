@@ -1,5 +1,5 @@
 """The control laws against hand computations (issue 16): the pseudo-sign and the boundary-layer
-saturation by hand values, DSMC/SMC/IBC commands from their closed forms (SPEC 4) with thrust and
+saturation by hand values, DSMC/SMC/IBC commands from their closed forms (model.md §4) with thrust and
 attitude checked through a rotation matrix built here, the rate filter by its recursion, and the
 NMPC (eq. 22) and PSMC (eq. 26) costs recomputed in numpy from the returned plan, every term
 included (terminal, slack). No expected value is computed with a helper of the code under test.
@@ -67,7 +67,7 @@ def wrap(a):
 
 
 def gyro(x):
-    """The gyroscopic terms of SPEC 3 (Euler-angle rates of the paper state)."""
+    """The gyroscopic terms of model.md §3 (Euler-angle rates of the paper state)."""
     return np.array([(P.Iy - P.Iz) / P.Ix * x[9] * x[11], (P.Iz - P.Ix) / P.Iy * x[7] * x[11],
                      (P.Ix - P.Iy) / P.Iz * x[7] * x[9]])
 
@@ -81,7 +81,7 @@ def preview_row(pos, vel, acc=(0, 0, 0), yaw=0.0, yaw_rate=0.0, n=2, h=H):
 
 
 def cascade_reference(x, ref, accel, att_rate=(0.0, 0.0)):
-    """The cascade of SPEC 4 by hand: position accelerations -> V -> T, phi_d, theta_d (measured
+    """The cascade of model.md §4 by hand: position accelerations -> V -> T, phi_d, theta_d (measured
     yaw) -> attitude accelerations -> torques J (a - f). ``accel(i, e, e_dot, r_dd)``."""
     a = np.array([accel(i, ref.pos[0, i] - x[POS[i]], ref.vel[0, i] - x[VEL[i]], ref.acc[0, i]) for i in range(3)])
     V = a + DRAG / P.m * x[[1, 3, 5]] + P.g * EZ
@@ -158,7 +158,7 @@ def test_thrust_and_attitude_realise_V():
 
 
 # --------------------------------------------------------------------------------------------
-# DSMC (SPEC 4): a = r_a (1 + h lambda / 2) + lambda e_v + sigma s + mu s / (|s| + eta)
+# DSMC (model.md §4): a = r_a (1 + h lambda / 2) + lambda e_v + sigma s + mu s / (|s| + eta)
 # --------------------------------------------------------------------------------------------
 def dsmc_accel(g, h=H):
     lam, mu, sig = (np.asarray(g[k], float) for k in ('lambda', 'mu', 'sigma'))
@@ -463,7 +463,7 @@ def test_nmpc_explicit_terminal_weight():
     stage, terminal = nmpc_cost(X, U, horizon_state_reference(ref, 15), np.array(NMPC_Q), Hw,
                                 np.array(MPC_BASE['R']), np.array([P.m * P.g, 0, 0, 0]))
     assert out.info['cost'] == pytest.approx(stage + terminal, rel=1e-9)
-    assert NMPC(P, 0.01, dict(MPC_BASE, Q=NMPC_Q)).H == pytest.approx(10 * np.array(NMPC_Q))   # SPEC: H = 10 Q
+    assert NMPC(P, 0.01, dict(MPC_BASE, Q=NMPC_Q)).H == pytest.approx(10 * np.array(NMPC_Q))   # model.md §4.2: H = 10 Q
 
 
 def psmc_surfaces(X, r, lam):
@@ -571,7 +571,7 @@ def test_compiled_solver_gives_the_same_plan(cls, extra):
 
 
 def test_predicted_plans_follow_the_spec3_model():
-    """The plan's gaps against an RK4 / Euler step of SPEC 3 written here (not ocp.numpy_step)."""
+    """The plan's gaps against an RK4 / Euler step of model.md §3 written here (not ocp.numpy_step)."""
     def f(x, u):
         d = np.zeros(12)
         d[POS] = x[VEL]
@@ -722,7 +722,7 @@ def test_psmc_gain_defaults_and_checks():
     s0 = np.array([0.1, -0.3, 0.0, 0.5, 1.0, -2.0])
     assert p.reference_surfaces(s0)[1] == pytest.approx(
         (1 - 0.01 * p.sigma) * s0 - 0.01 * p.mu * s0 / (np.abs(s0) + 0.2))
-    for bad, msg in (({'lambda': [0.0] + [1.0] * 5}, r"gain 'lambda' must be finite and > 0"),
+    for bad, msg in (({'lambda': [0.0] + [1.0] * 5}, r"gain 'lambda' must be > 0"),
                      ({'eta': 0.0}, r"gain 'eta' must be finite and > 0"),
                      ({'band_tol': 0.0}, r"gain 'band_tol' must be finite and > 0"),
                      ({'prediction_step': 0.05, 'sigma': [20.0] + [1.0] * 5}, 'h sigma < 1'),

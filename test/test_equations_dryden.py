@@ -1,6 +1,6 @@
 """The Dryden wind against the MIL-F-8785C transfer functions written out here (issue 16):
 the state-space realisation's frequency response C (jw - A)^-1 B at chosen frequencies equals
-sqrt(pi) H(jw) of SPEC 5 in magnitude and phase (including the signs of H_q and H_r), the
+sqrt(pi) H(jw) of model.md §5 in magnitude and phase (including the signs of H_q and H_r), the
 discrete model's autocovariance equals the continuous one at every lag, and the envelope, the
 gust-axes rotation and the mean wind follow their definitions by hand. Short records only: the
 long statistical checks are in test_dryden.py.
@@ -34,7 +34,7 @@ def mil_f_8785c(altitude_m, w20, airspeed, v_min, span):
 
 
 def spec5_transfer_functions(k, s):
-    """H_u, H_v, H_w, H_p, H_q, H_r of SPEC 5 at the complex frequency s."""
+    """H_u, H_v, H_w, H_p, H_q, H_r of model.md §5 at the complex frequency s."""
     V, b = k['V'], k['b']
     Hu = k['s_u'] * math.sqrt(2 * k['L_u'] / (math.pi * V)) / (1 + k['L_u'] / V * s)
     Hv = k['s_v'] * math.sqrt(k['L_v'] / (math.pi * V)) * (1 + math.sqrt(3) * k['L_v'] / V * s) / (
@@ -43,7 +43,7 @@ def spec5_transfer_functions(k, s):
         1 + k['L_w'] / V * s)**2
     Hp = k['s_w'] * math.sqrt(0.8 / V) * (math.pi / (4 * b))**(1 / 6) / (k['L_w']**(1 / 3) * (
         1 + 4 * b / (math.pi * V) * s))
-    Hq = -(s / V) / (1 + 4 * b / (math.pi * V) * s) * Hw      # pitch gust: minus (SPEC 5's upper sign)
+    Hq = -(s / V) / (1 + 4 * b / (math.pi * V) * s) * Hw      # pitch gust: minus (model.md §5's upper sign)
     Hr = +(s / V) / (1 + 3 * b / (math.pi * V) * s) * Hv      # yaw gust: plus
     return Hu, Hv, Hw, Hp, Hq, Hr
 

@@ -57,7 +57,7 @@ def body_rates_by_finite_difference(eta, eta_dot, eps=1e-6):
 
 
 def W_matrix(phi, theta):
-    """SPEC 2: Omega = W eta_dot (checked against the finite difference of R below)."""
+    """model.md §2: Omega = W eta_dot (checked against the finite difference of R below)."""
     return np.array([[1, 0, -math.sin(theta)],
                      [0, math.cos(phi), math.sin(phi) * math.cos(theta)],
                      [0, -math.sin(phi), math.cos(phi) * math.cos(theta)]])
@@ -190,7 +190,7 @@ def test_state_layout_conversions_use_W():
 
 
 # --------------------------------------------------------------------------------------------
-# the plant derivative (SPEC 2)
+# the plant derivative (model.md §2)
 # --------------------------------------------------------------------------------------------
 def test_plant_derivative_is_newton_euler_at_random_states():
     rng = np.random.default_rng(6)
@@ -215,7 +215,7 @@ def test_plant_derivative_with_disturbances_and_overrides():
 
 
 def test_drag_opposes_the_velocity_on_every_axis():
-    """Level, thrust = weight: the only force left is the drag -K v (SPEC 2)."""
+    """Level, thrust = weight: the only force left is the drag -K v (model.md §2)."""
     for axis, k in enumerate((P.kx, P.ky, P.kz)):
         s = np.zeros(12)
         s[3 + axis] = 2.0
@@ -299,7 +299,7 @@ def test_plant_clips_rotors_and_places_the_input_disturbance():
 def test_plant_time_bookkeeping():
     default = Plant(P)
     assert default.t == 0.0 and default.k == 0 and default.s == (0.0,) * 12
-    assert default.dt / default.substeps == pytest.approx(1e-3)      # SPEC 2: 1 ms RK4 substeps
+    assert default.dt / default.substeps == pytest.approx(1e-3)      # model.md §2: 1 ms RK4 substeps
     plant = Plant(P, dt=0.02, substeps=2)
     assert plant.t == 0.0
     for _ in range(7):
@@ -312,7 +312,7 @@ def test_plant_time_bookkeeping():
 
 
 # --------------------------------------------------------------------------------------------
-# the controllers' model (SPEC 3)
+# the controllers' model (model.md §3)
 # --------------------------------------------------------------------------------------------
 def test_controller_model_is_spec3():
     rng = np.random.default_rng(10)
@@ -393,7 +393,7 @@ def test_input_bounds_from_the_rotor_limits():
 
 
 # --------------------------------------------------------------------------------------------
-# disturbances (SPEC 5 coupling, SPEC 6 schedule)
+# disturbances (model.md §5 coupling, model.md §6 schedule)
 # --------------------------------------------------------------------------------------------
 def test_wind_coupling_hand_values():
     c = WindCoupling(force_gain=(0.1, 0.2, 0.3), torque_gain=(0.01, 0.02, 0.004))

@@ -94,7 +94,7 @@ def test_paper_sets_are_table2_verbatim():
     ({'bogus': 1}, r"unknown .* gain\(s\) \['bogus'\]; allowed: \["),
     ({'solver': 'snopt'}, r"gain 'solver' must be one of \['fatrop', 'ipopt', 'ipopt_paper'\]"),
     ({'R': [1.0, 2.0]}, r"gain 'R' needs 4 values, got 2"),
-    ({'R': [1.0, -1.0, 0.0, 0.0]}, r"gain 'R' must be finite and >= 0"),
+    ({'R': [1.0, -1.0, 0.0, 0.0]}, r"gain 'R' must be >= 0"),
     ({'horizon': 2.5}, r"gain 'horizon' must be an integer"),
     ({'prediction_step': 0.001}, r"gain 'prediction_step' must be >= the control period"),
     ({'integrator': 'rk45'}, r"gain 'integrator' must be one of \['rk4', 'euler'\]"),

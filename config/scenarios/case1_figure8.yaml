@@ -1,6 +1,6 @@
 # Paper case 1 (Fig. 3): nominal model, inclined figure-8, initial state off equilibrium.
 # The paper's x0 = [-15 deg, 0, 35 deg, 0, 40 deg, 0, 1, 0, -0.5, 0, 0.5, 0] mixes angles and
-# positions; read as phi = -15, theta = 35, psi = 40 deg at position (1, -0.5, 0.5) m (SPEC 6).
+# positions; read as phi = -15, theta = 35, psi = 40 deg at position (1, -0.5, 0.5) m (model.md §6).
 description: "case 1: inclined figure-8, nominal, off-equilibrium start"
 duration: 40.0
 seed: 0

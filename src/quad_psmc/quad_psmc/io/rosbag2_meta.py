@@ -21,8 +21,9 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from quad_psmc.io.topics import NS_PER_S as NS
+
 VERSION = 9
-NS = 1_000_000_000
 INFINITE_NS = 2**63 - 1    # RMW_DURATION_INFINITE: {sec: 9223372036, nsec: 854775807}
 
 # rmw enum values -> rmw_qos_*_policy_to_str (UNKNOWN -> 'unknown', as rosbag2 writes it)

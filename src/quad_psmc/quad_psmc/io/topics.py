@@ -1,6 +1,9 @@
 """Topic names and types of the ROS interface contract (docs/model.md §8). No ROS import: the analyser
 and the scenario tools use these names too."""
 
+#: nanoseconds per second (every stamp and log time is in ns)
+NS_PER_S = 1_000_000_000
+
 # Names fixed by docs/model.md §8; the last group is this project's design.
 CLOCK = '/clock'
 POSE = '/quad/pose'

@@ -23,7 +23,6 @@ from std_msgs.msg import Float64MultiArray
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
-from quad_psmc.ros.scheduling import MAX_PRIORITY, use_fifo
 from quad_psmc.ros.timing_log import GcLog, TimingLog
 from quad_psmc.io.config import ConfigError, GAIN_SETS, gain_set, rescue_dsmc_gains
 from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class
@@ -54,12 +53,7 @@ class ControllerNode(Node):
         self.declare_parameter('rescue.max_rate', DomainLimits.max_rate_rad_s,
                                d('... and body rates below this (rad/s)', 1.0, 1000.0, read_only=True))
         self.params = ri.declare_model_parameters(self)
-        self.declare_parameter('sched_priority', 0, ri.describe(
-            'SCHED_FIFO priority of every thread of this node (0: the normal scheduler); needs root, CAP_SYS_NICE '
-            'or an rtprio limit (run_scenario.sh sets it where allowed)', 0, MAX_PRIORITY, integer=True,
-            read_only=True))
-        self.sched_priority = int(self.get_parameter('sched_priority').value)
-        use_fifo(self.sched_priority)
+        self.sched_priority = ri.declare_sched_priority(self)
         self.dt = float(self.get_parameter('dt').value)
         gs = self.get_parameter('gain_set').value
         self.gain_keys, self.fixed_gains = {}, {}

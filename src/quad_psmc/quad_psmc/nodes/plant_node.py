@@ -24,7 +24,6 @@ from std_msgs.msg import String
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
-from quad_psmc.ros.scheduling import MAX_PRIORITY, use_fifo
 from quad_psmc.ros.timing_log import TimingLog, GcLog
 from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
 from quad_psmc.core.model import Plant, QuadParams
@@ -39,12 +38,7 @@ class PlantNode(Node):
         self.params: QuadParams = ri.declare_model_parameters(self)
         self._declare_parameters()
         self.add_on_set_parameters_callback(self._on_set)
-        self.declare_parameter('sched_priority', 0, ri.describe(
-            'SCHED_FIFO priority of every thread of this node (0: the normal scheduler); needs root, CAP_SYS_NICE '
-            'or an rtprio limit (run_scenario.sh sets it where allowed)', 0, MAX_PRIORITY, integer=True,
-            read_only=True))
-        self.sched_priority = int(self.get_parameter('sched_priority').value)
-        use_fifo(self.sched_priority)
+        self.sched_priority = ri.declare_sched_priority(self)
 
         param = self.get_parameter
         self.dt = float(param('dt').value)

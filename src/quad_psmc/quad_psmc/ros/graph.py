@@ -11,6 +11,7 @@ from quad_psmc.core.model import QuadParams
 from quad_psmc.io.config import config_dir, load_params_file, quad_params
 from quad_psmc.io.topics import READY
 from quad_psmc.ros.qos import LATCHED_QOS
+from quad_psmc.ros.scheduling import MAX_PRIORITY, use_fifo
 
 
 def describe(text: str, lo=None, hi=None, integer=False, read_only=False) -> ParameterDescriptor:
@@ -52,3 +53,14 @@ def declare_model_parameters(node) -> QuadParams:
     for key, value in defaults.items():
         node.declare_parameter(key, float(value), describe(f'Table 1 model parameter {key} (SI)', read_only=True))
     return quad_params({k: node.get_parameter(k).value for k in defaults})
+
+
+def declare_sched_priority(node) -> int:
+    """Declare the node's ``sched_priority`` parameter and apply it (ros/scheduling.py): every thread
+    of the process on SCHED_FIFO at that priority, 0 for the normal scheduler. Returns it."""
+    node.declare_parameter('sched_priority', 0, describe(
+        'SCHED_FIFO priority of every thread of this node (0: the normal scheduler); needs root, CAP_SYS_NICE '
+        'or an rtprio limit (run_scenario.sh sets it where allowed)', 0, MAX_PRIORITY, integer=True, read_only=True))
+    priority = int(node.get_parameter('sched_priority').value)
+    use_fifo(priority)
+    return priority

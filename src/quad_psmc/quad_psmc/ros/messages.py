@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import array
 import importlib
-import math
 import struct
 
 import numpy as np
@@ -15,9 +14,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from quad_psmc.core.model import measured_paper_state, quaternion_from_euler
 from quad_psmc.core.reference import Preview
-from quad_psmc.io.topics import PREVIEW_FIELDS
+from quad_psmc.io.topics import NS_PER_S, PREVIEW_FIELDS  # noqa: F401 - NS_PER_S is ri.NS_PER_S
+from quad_psmc.ros.wire import fmt as _fmt
 
-NS_PER_S = 1_000_000_000  #: nanoseconds per second
 
 
 # --- stamps ---------------------------------------------------------------------------------------
@@ -121,12 +120,6 @@ def make_diagnostics(ns: int, name: str, level: int, message: str, values: dict)
     st.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()]
     m.status = [st]
     return m
-
-
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else str(v)
-    return str(v)
 
 
 def diagnostics_values(m: DiagnosticArray) -> dict:

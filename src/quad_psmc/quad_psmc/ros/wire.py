@@ -22,9 +22,8 @@ import numpy as np
 
 from quad_psmc.core.model import body_to_euler_rates, euler_from_quaternion, quaternion_from_euler
 from quad_psmc.core.reference import Preview
-from quad_psmc.io.topics import CTRL_STATUS_UNCHANGED, PREVIEW_FIELDS
+from quad_psmc.io.topics import CTRL_STATUS_UNCHANGED, NS_PER_S, PREVIEW_FIELDS
 
-NS_PER_S = 1_000_000_000
 LE = b'\x00\x01\x00\x00'   # encapsulation: CDR, little endian
 
 

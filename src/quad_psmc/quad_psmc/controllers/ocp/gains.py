@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quad_psmc.controllers.gains import check_gain_vector
 from quad_psmc.controllers.ocp.dynamics import INTEGRATORS
 
 #: Converged NLP solvers (the reference) and the real-time iteration.
@@ -24,12 +25,8 @@ COMMON_GAIN_KEYS = ('solver', 'horizon', 'prediction_step', 'integrator', 'R', '
 
 
 def gain_vector(g: dict, key: str, n: int, default, positive: bool = False) -> np.ndarray:
-    arr = np.asarray(g.get(key, default), dtype=float).ravel()
-    if arr.size != n:
-        raise ValueError(f"gain '{key}' needs {n} values, got {arr.size}")
-    if not np.all(np.isfinite(arr)) or np.any(arr < 0) or (positive and np.any(arr <= 0)):
-        raise ValueError(f"gain '{key}' must be finite and {'> 0' if positive else '>= 0'}, got {arr.tolist()}")
-    return arr
+    """``g[key]`` (or ``default``) as a checked gain array (``controllers.gains.check_gain_vector``)."""
+    return check_gain_vector(key, g.get(key, default), n, positive)
 
 
 def gain_float(g: dict, key: str, default: float, lo: float = 0.0, lo_open: bool = False) -> float:
