@@ -69,7 +69,8 @@ class DivergenceGuard:
         preview row 0), which saves evaluating the trajectory again every step."""
         if ref_pos is None:
             ref_pos = self.traj.preview(t, 1, 0.0).pos[0]
-        err = math.sqrt((ref_pos[0] - x[0]) ** 2 + (ref_pos[1] - x[2]) ** 2 + (ref_pos[2] - x[4]) ** 2)
+        px, py, pz = x[0:5:2]          # the paper state's positions: x, y, z at 0, 2, 4
+        err = math.sqrt((ref_pos[0] - px) ** 2 + (ref_pos[1] - py) ** 2 + (ref_pos[2] - pz) ** 2)
         reason = divergence_reason(t, x, err, self.limit)
         if reason:
             self.t, self.reason = t, reason
