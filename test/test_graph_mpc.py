@@ -89,13 +89,16 @@ def test_mode_switch_at_run_time(tmp_path):
     from rcl_interfaces.msg import Parameter as ParamMsg
 
     out = tmp_path / 'run'
-    p = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario(tmp_path, 'helix', 30.0)), 'dsmc',
+    # A long run (300 s simulated, about 30 s of lockstep DSMC) stopped with Ctrl-C once the switch
+    # is done and PSMC has flown 3 s: with 30 s, DDS discovery of the controller's service (a few
+    # seconds on a loaded machine) raced the whole run, and lost in CI twice (the second time
+    # with the run at SCHED_FIFO speed, about 3 s of wall time).
+    p = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), str(scenario(tmp_path, 'helix', 300.0)), 'dsmc',
                           '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    heartbeat = out / 'logs' / 'plant.heartbeat'
     try:
-        # Join the run's domain as soon as the script has picked it, so DDS discovery of the
-        # controller's service runs beside the graph's own start-up: joined only after 2 s of
-        # simulation, discovery (a few seconds on a loaded machine) raced the rest of the 30 s
-        # lockstep run (about 5 s wall) and lost once in CI.
+        # the run's domain joined as soon as the script has picked it: discovery runs beside the
+        # graph's own start-up
         domain = int(wait_for_file(out / 'logs' / 'ros_domain_id', 60, p))
         ctx = rclpy.Context()
         rclpy.init(context=ctx, domain_id=domain)
@@ -105,7 +108,7 @@ def test_mode_switch_at_run_time(tmp_path):
         cli = node.create_client(SetParameters, '/controller/set_parameters')
         assert cli.wait_for_service(timeout_sec=60.0), \
             f'no /controller/set_parameters within 60 s (run {"still going" if p.poll() is None else "over"})'
-        wait_for_step(out / 'logs' / 'plant.heartbeat', 200, 60, p)
+        wait_for_step(heartbeat, 200, 60, p)
 
         def set_mode(value):
             req = SetParameters.Request(parameters=[ParamMsg(name='mode', value=ParameterValue(
@@ -118,11 +121,14 @@ def test_mode_switch_at_run_time(tmp_path):
         assert not bad.successful and 'valid modes' in bad.reason
         ok = set_mode('psmc')
         assert ok.successful, ok.reason
+        switched_by = read_heartbeat_times(heartbeat)[0]
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
+        wait_for_step(heartbeat, switched_by + 300, 120, p)     # 3 s of PSMC, then Ctrl-C
+        p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=120)
-        assert p.returncode == 0, err
+        assert p.returncode == 130, err                         # stopped by the user, cleanly
     finally:
         if p.poll() is None:
             p.send_signal(signal.SIGINT)   # the script's own clean-up stops its nodes
