@@ -15,8 +15,8 @@ Prints, in one run:
   its speed over the stepping alone, including start-up (launch to the last step), and for the
   whole script (analysis and shut-down included), the fraction of the raw floor's speed it
   reaches, the start-up to the first step, CPU seconds per simulated second of every node (while
-  stepping; and over the process' life) and the controller's step time in the graph (median, p99; from the bag's
-  /quad/controller/status);
+  stepping; and over the process' life) and the controller's step time in the graph (median,
+  p99; from the bag's /quad/controller/status);
 - per mode, the same scenario in process (no ROS): the speed and the controller's step time
   (median, p99);
 - with ``--realtime S``: a real-time PSMC run of S simulated seconds per scheduling priority of
@@ -48,6 +48,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'src' / 'quad_psmc'))
+from wakeup_latency import steal_s  # noqa: E402 - beside this script
 NODES = ('plant', 'controller', 'trajectory', 'wind', 'recorder')
 TICK = os.sysconf('SC_CLK_TCK')
 
@@ -169,7 +170,7 @@ def graph_run(scenario: str, mode: str, out: Path, extra=(), profile: Path | Non
     return {'speed': m['speed_x_realtime'], 'speed_with_startup': sim / (first + wall - t0),
             'speed_script': sim / (t_end - t0), 'startup': first - t0, 'sim': sim, 'cpu': cpu,
             'p50_ms': ct.get('p50'), 'p99_ms': ct.get('p99'), 'prmse_cm': m.get('prmse_cm'),
-            'deadline_misses': m.get('deadline_misses'), 'steps': m['steps']}
+            'deadline_misses': m.get('deadline_misses'), 'steps': m['steps'], 'sched_priority': m.get('sched_priority')}
 
 
 def in_process(scenario: str, mode: str) -> dict:
@@ -250,12 +251,6 @@ def print_aims(found: dict, scenario: str, realtime_s: float) -> None:
         print(f'  {label}: {shown}{u} (aim {op} {bound:g}{u}) -> {"met" if met else "NOT met"}')
 
 
-def _steal_s() -> float:
-    with open('/proc/stat') as f:
-        fields = f.readline().split()
-    return int(fields[8]) / TICK if len(fields) > 8 else 0.0
-
-
 def wakeup_probe(seconds: float) -> None:
     """How late the idle machine wakes a SCHED_FIFO thread (scripts/wakeup_latency.py)."""
     from quad_psmc.ros.scheduling import DEFAULT_PRIORITY, fifo_refused
@@ -279,11 +274,10 @@ def realtime_run(seconds: float, keep: Path, priority: str, index: int = 1) -> d
     f.write_text(yaml.safe_dump(scen))
     name = f'realtime-psmc-{index}-prio-{priority}'
     extra = ('--realtime',) + (() if priority == 'default' else ('--rt-priority', priority))
-    steal0 = _steal_s()
+    steal0 = steal_s()
     r = graph_run(str(f), 'psmc', keep / name, extra, timing=keep / f'{name}.timing')
-    r['steal_ms'] = (_steal_s() - steal0) * 1e3
+    r['steal_ms'] = (steal_s() - steal0) * 1e3
     r['timing'] = keep / f'{name}.timing'
-    r['sched_priority'] = json.loads((keep / name / 'metrics.json').read_text()).get('sched_priority')
     return r
 
 
@@ -334,7 +328,6 @@ def main():
                     prof = args.profile / tag if args.profile else None
                     extra = () if prio == 'default' else ('--rt-priority', prio)
                     r = graph_run(args.scenario, mode, keep / tag, extra, profile=prof)
-                    r['sched_priority'] = json.loads((keep / tag / 'metrics.json').read_text()).get('sched_priority')
                     by_prio[prio].append(r)
                     _print_run(mode, i, r, floor_speed)
             runs = by_prio[lock_prios[-1]]

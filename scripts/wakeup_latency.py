@@ -19,6 +19,10 @@ import os
 import sys
 import time
 from multiprocessing import Pool
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'quad_psmc'))
+from quad_psmc.ros.scheduling import fifo_refused  # noqa: E402 - no ROS import
 
 TICK = os.sysconf('SC_CLK_TCK')
 
@@ -62,12 +66,9 @@ def main() -> int:
     a = ap.parse_args()
     if a.seconds <= 0 or a.period_ms <= 0 or a.processes < 1 or not 0 <= a.priority <= 98:
         sys.exit('wakeup_latency: --seconds, --period-ms and --processes must be positive, --priority 0..98')
-    if a.priority > 0:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(a.priority))
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        except OSError as exc:
-            sys.exit(f'wakeup_latency: SCHED_FIFO {a.priority} not permitted ({exc.strerror}); try --priority 0')
+    why = fifo_refused(a.priority) if a.priority > 0 else None
+    if why:
+        sys.exit(f'wakeup_latency: {why}; try --priority 0')
     s0 = steal_s()
     with Pool(a.processes) as pool:
         res = pool.map(probe, [(a.seconds, a.priority, a.period_ms / 1e3)] * a.processes)

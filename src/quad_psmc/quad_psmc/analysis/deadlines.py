@@ -94,11 +94,12 @@ def deadline_report(folder: Path, dt: float = 0.01) -> DeadlineReport:
     n = len(steps)
     index = {int(k): i for i, k in enumerate(steps)}
 
-    def by_step(stamps: np.ndarray, values: np.ndarray, first=True) -> np.ndarray:
+    def by_step(stamps: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Per plant step, the value of the first row stamped with it (nan if none)."""
         out = np.full(n, np.nan)
         for s, v in zip(stamps, values):
             i = index.get(int(round(s / dt_ns)))
-            if i is not None and (not first or math.isnan(out[i])):
+            if i is not None and math.isnan(out[i]):
                 out[i] = v
         return out
 

@@ -13,6 +13,7 @@ from quad_psmc.analysis.claims import SCENARIOS as STUDY_SCENARIOS
 from quad_psmc.controllers import MODES, ModeUnavailable, controller_class
 from quad_psmc.io.config import ConfigError, config_dir
 from quad_psmc.io.scenario import scenario_names
+from quad_psmc.ros.scheduling import DEFAULT_PRIORITY
 
 
 def modes() -> list[str]:
@@ -41,8 +42,7 @@ def study_scenarios() -> list[str]:
 
 
 def rt_priority() -> list[str]:
-    """The SCHED_FIFO priority run_scenario.sh --realtime asks for by default (ros/scheduling.py)."""
-    from quad_psmc.ros.scheduling import DEFAULT_PRIORITY
+    """The SCHED_FIFO priority run_scenario.sh asks for by default where allowed (ros/scheduling.py)."""
     return [str(DEFAULT_PRIORITY)]
 
 

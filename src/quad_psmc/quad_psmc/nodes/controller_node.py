@@ -93,13 +93,12 @@ class ControllerNode(Node):
         self.timing = TimingLog('controller', ('stamp_ns', 'pose_rx', 'twist_rx', 'preview_rx', 'start', 'computed',
                                                'published', 'iterations'))
         self.rx: dict[int, list] = {}
-        self.gc_log = GcLog('controller') if self.timing.on else None
+        self.gc_log = GcLog('controller')   # off, like the timing log, without QUAD_PSMC_TIMING_DIR
 
     def close(self):
         """node_main calls this at exit: the timing log (if asked for) goes to disk."""
         self.timing.close()
-        if self.gc_log is not None:
-            self.gc_log.close()
+        self.gc_log.close()
 
     def _arrived(self, ns, i):
         if self.timing.on:

@@ -91,7 +91,7 @@ class PlantNode(Node):
         # QUAD_PSMC_TIMING_DIR: per step, when the state went out and the command came in (wall)
         self.timing = TimingLog('plant', ('step', 'published', 'deadline', 'missed'))
         self.cmd_log = TimingLog('plant-cmd', ('stamp_ns', 'arrived'))   # every command, late ones too
-        self.gc_log = GcLog('plant') if self.timing.on else None
+        self.gc_log = GcLog('plant')      # off, like the timing log, without QUAD_PSMC_TIMING_DIR
 
     # -- callbacks --------------------------------------------------------------------------------
 
@@ -148,11 +148,9 @@ class PlantNode(Node):
         self.winds[ns] = gust
 
     def _on_ready(self, m):
-        try:
-            info = json.loads(m.data)
+        info = ri.parse_ready(self, m)
+        if info is not None:
             self.ready[info['role']] = info
-        except (ValueError, KeyError, TypeError):
-            self.get_logger().warning(f'ignoring malformed ready message: {m.data!r}')
 
     def _on_progress(self, data):
         info = json.loads(wire.string(data))
@@ -254,7 +252,7 @@ class PlantNode(Node):
                 self._beat(k)
                 t_pub = time.monotonic()
                 self._publish_state(k)
-                missed = False
+                missed, deadline = False, math.nan
                 if self.realtime:
                     deadline = t_start + (k + 1) * self.dt
                     while ns not in self.cmds and time.monotonic() < deadline:
@@ -288,7 +286,7 @@ class PlantNode(Node):
                     t_mark = time.monotonic()
                     self.wait_s += t_mark - t_wait
                 if self.timing.on:
-                    self.timing.add(k, t_pub, t_start + (k + 1) * self.dt if self.realtime else math.nan, int(missed))
+                    self.timing.add(k, t_pub, deadline, int(missed))
                 self._advance(k, u)
                 k += 1
         except (ri.FatalNodeError, FloatingPointError) as exc:
@@ -319,8 +317,7 @@ class PlantNode(Node):
         """node_main calls this at exit: the timing log (if asked for) goes to disk."""
         self.timing.close()
         self.cmd_log.close()
-        if self.gc_log is not None:
-            self.gc_log.close()
+        self.gc_log.close()
 
     def _linger(self, executor, k):
         """Keep the latched run status alive until the recorder has it (or briefly)."""

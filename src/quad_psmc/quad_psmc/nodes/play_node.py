@@ -14,11 +14,9 @@ reliable subscriber has acknowledged what it sent (at most 10 s).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import String
@@ -81,10 +79,9 @@ class PlayNode(Node):
         self.done = False
 
     def _on_ready(self, m):
-        try:
-            self.announced.add(str(json.loads(m.data)['role']))
-        except (ValueError, KeyError, TypeError):
-            self.get_logger().warning(f'ignoring malformed ready message: {m.data!r}')
+        info = ri.parse_ready(self, m)
+        if info is not None:
+            self.announced.add(info['role'])
 
     def _wait_for_ready(self, executor):
         t0 = time.monotonic()
@@ -126,8 +123,7 @@ class PlayNode(Node):
                 self.clock.publish(ri.make_clock(log_ns))
                 last_clock = log_ns
             self.pubs[topic].publish(raw)
-        for pub in list(self.pubs.values()) + ([self.clock] if self.clock else []):
-            pub.wait_for_all_acked(Duration(seconds=10.0))
+        ri.await_acks(self, 10.0)   # every reliable subscriber has what was sent (at most 10 s in all)
         wall = time.monotonic() - start_wall
         self.get_logger().info(f'played {len(self.msgs)} messages of {len(self.pubs)} topics in {wall:.2f} s')
         self.done = True

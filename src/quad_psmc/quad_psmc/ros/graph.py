@@ -31,6 +31,18 @@ def announce_ready(node, role: str, **extra):
     return pub
 
 
+def parse_ready(node, m) -> dict | None:
+    """The fields of one /sil/ready announcement (``announce_ready``), or None with a warning on
+    ``node``'s log when it is malformed."""
+    try:
+        info = json.loads(m.data)
+        info['role'] = str(info['role'])
+        return info
+    except (ValueError, KeyError, TypeError):
+        node.get_logger().warning(f'ignoring malformed ready message: {m.data!r}')
+        return None
+
+
 class ReadyWhenMatched:
     """Announce ``role`` on /sil/ready once every subscription in ``subscriptions`` has a matched
     publisher (polled every 20 ms); ``extra()`` gives the announcement's other fields then."""

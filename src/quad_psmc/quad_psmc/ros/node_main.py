@@ -12,6 +12,7 @@ import traceback
 
 import rclpy
 import rclpy.signals
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 
@@ -92,7 +93,6 @@ def await_acks(node, limit_s: float = ACK_LIMIT_S) -> bool:
     not yet delivered loses them: a controller that exits on the run status as soon as it has
     sent the last command left that command out of the bag whenever the recorder was a moment
     behind (seen once the plant and the controller ran on SCHED_FIFO)."""
-    from rclpy.duration import Duration
     deadline = time.monotonic() + limit_s
     ok = True
     for pub in list(node.publishers):
