@@ -37,7 +37,7 @@ SEP = '\u01c1'   # mutmut's class/method separator in mangled names
 
 #: modules run without arguments
 DEFAULT = ['model', 'trajectories', 'disturbances', 'wind.dryden', 'wind.spectra', 'metrics', 'base', 'dsmc', 'smc',
-           'ibc', 'nmpc', 'psmc', 'bag_reader']
+           'ibc', 'nmpc', 'psmc', 'ocp.dynamics', 'ocp.flatness', 'core.step', 'bag_reader']
 
 #: functions left out per module, with the reason (docs/testing.md repeats it): what is not
 #: mathematics (parsing, validation messages, file output, the command line)
@@ -59,17 +59,19 @@ ONLY = {
 TESTS = ['test/test_equations_model.py', 'test/test_equations_controllers.py', 'test/test_equations_dryden.py',
          'test/test_equations_metrics.py', 'test/test_properties.py', 'test/test_model.py', 'test/test_metrics.py',
          'test/test_dsmc.py', 'test/test_ibc_smc.py', 'test/test_disturbances.py', 'test/test_dryden.py',
+         'test/test_trajectories.py',
          *(f'test/test_mpc.py::test_{t}' for t in (
              'paper_sets_are_table2_verbatim', 'bad_gains_give_one_line_errors', 'specific_gain_errors',
              'psmc_predicted_surfaces_and_reference_law'))]
 #: left out of the subset: whole closed-loop flights (seconds each, and they run for every mutant of
 #: the plant and the laws; the equation tests pin those functions directly), long statistical
-#: records, timing checks, subprocesses (they would import the unmutated package), the CLI
+#: records, timing checks, subprocesses (they would import the unmutated package), the CLI, and the
+#: compiled-solver check (a mutated cost would wait 10-15 s for a C build; the uncompiled tests pin it)
 DESELECT = ('not (tracks_every_trajectory or shipped_scenarios or recovers_case1 or disturbances_move_the_vehicle '
             'or same_seed_same_run or saturate_option_clips or integral_removes or constant_disturbance_offsets '
             'or paper_gains_diverge or test_std_matches_sigma or test_cross_covariances or test_autocorrelation '
             'or test_psd_linear or test_psd_angular or test_stationary_from_t0 or test_step_cost '
-            'or test_write_sample_and_cli or test_cli_module_bad_arg)')
+            'or test_write_sample_and_cli or test_cli_module_bad_arg or compiled_solver_gives_the_same_plan)')
 #: lines never mutated: the wording of error messages and warnings (validation tests pin it where
 #: it matters) and string-only continuation lines of such messages
 DO_NOT_MUTATE = [r'raise \w+(Error|Exception|Unavailable)\(', r'warnings\.warn\(', r'^\s*f?[\'"][^\'"]*[\'"]\)*,?\s*$']

@@ -9,7 +9,7 @@ from conftest import tuned
 
 from quad_psmc.io.config import ConfigError
 from quad_psmc.controllers.dsmc import DSMC
-from quad_psmc.core.disturbances import UncertaintySchedule, WindCoupling
+from quad_psmc.core.disturbances import RecordedWind, UncertaintySchedule, WindCoupling
 from quad_psmc.core.model import Plant, QuadParams
 from quad_psmc.io.scenario import load_scenario, prepare, scenario_path
 from quad_psmc.core.simulation import run_closed_loop, run_scenario_in_process
@@ -169,3 +169,30 @@ def test_run_closed_loop_with_a_constant_disturbance_offsets_dsmc():
     k_eff_bl = (c.sigma[0] + c.mu[0] / c.eta) * c.lam[0]
     offset = r.x[-1, 0]
     assert 0.2 / (P.m * k_eff_bl) * 0.9 < offset < 0.2 / (P.m * k_eff) * 1.1
+
+
+def test_recorded_wind_replays_the_samples_at_their_steps():
+    """``wind: {from_bag}``: step k gives the sample stamped k dt (ns), bit for bit; a step with no
+    sample is calm; restart() starts again from step 0; the samples are not shared with callers."""
+    dt = 0.01
+    t_ns = [0, 10_000_000, 30_000_000, 40_000_000]          # step 2 (20 ms) was lost
+    vals = [[1.0, -2.0, 0.5, 0.01, -0.02, 0.03], [1.5, -2.5, 0.25, 0.0, 0.1, -0.1],
+            [0.125, 3.0, -1.0, 0.2, 0.0, 0.05], [2.0, 0.0, 0.0, 0.0, 0.0, 1.0]]
+    rw = RecordedWind(t_ns, np.array(vals).ravel(), dt, source='run/bag')
+    assert rw.source == 'run/bag' and rw.dt_ns == 10_000_000 and rw.k == 0
+    got = [rw.step() for _ in range(6)]
+    assert rw.k == 6
+    for k, want in enumerate([vals[0], vals[1], [0.0] * 6, vals[2], vals[3], [0.0] * 6]):
+        assert got[k].shape == (6,) and got[k].tolist() == want, k
+    assert rw.at_ns(30_000_000).tolist() == vals[2] and rw.at_ns(30_000_001).tolist() == [0.0] * 6
+    rw.at_ns(0)[:] = 99.0                                     # a copy: the recording is unchanged
+    assert rw.at_ns(0).tolist() == vals[0]
+    again = rw.restart()
+    assert again is not rw and again.k == 0 and again.source == 'run/bag' and again.dt_ns == rw.dt_ns
+    assert [again.step().tolist() for _ in range(2)] == vals[:2]
+    assert rw.k == 6                                          # the original keeps its place
+    # the step in ns is rounded, not truncated: 1.001 s * 1e9 is 1000999999.9999999 in binary
+    odd = RecordedWind([0, 1_001_000_000], [[0.0] * 6, vals[1]], 1.001)
+    assert odd.dt_ns == 1_001_000_000 and odd.step().tolist() == [0.0] * 6 and odd.step().tolist() == vals[1]
+    with pytest.raises(ValueError):
+        RecordedWind([0, 10_000_000], [1.0] * 6, dt)          # two stamps, one sample

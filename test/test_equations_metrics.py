@@ -13,6 +13,7 @@ from quad_psmc.io import topics as T
 from quad_psmc.analysis.analyze import analyze_bag
 from quad_psmc.io.bag_reader import align, quaternions_to_euler, read_run, status_series, status_strings
 from quad_psmc.analysis.metrics import (armse_deg, axis_max_errors_m, bound_violations, cee, cse, flatten,
+                               intersect_windows,
                                max_position_error_m, prmse_cm, settle_time_s, timing, tracking_metrics,
                                wind_stats)
 from quad_psmc.core.model import QuadParams
@@ -24,6 +25,18 @@ NAN = float('nan')
 
 # --------------------------------------------------------------------------------------------
 # metrics on arrays
+# --------------------------------------------------------------------------------------------
+def test_window_intersection_by_hand():
+    """The gust window of a run cut to the window asked for on the command line (analyze --window)."""
+    assert intersect_windows((2.0, 8.0), None) == (2.0, 8.0)
+    assert intersect_windows((2.0, 8.0), (0.0, 30.0)) == (2.0, 8.0)
+    assert intersect_windows((2.0, 8.0), (5.0, 30.0)) == (5.0, 8.0)
+    assert intersect_windows((2.0, 8.0), (0.0, 6.5)) == (2.0, 6.5)
+    assert intersect_windows((2.0, 8.0), (3.0, 4.0)) == (3.0, 4.0)
+    assert intersect_windows((3.0, 4.0), (2.0, 8.0)) == (3.0, 4.0)
+    assert intersect_windows((2.0, 8.0), (8.0, 9.0)) is None     # touching windows share no time
+    assert intersect_windows((2.0, 8.0), (9.0, 10.0)) is None
+    assert intersect_windows((2.0, 8.0), (0.0, 1.0)) is None
 # --------------------------------------------------------------------------------------------
 def test_control_energies_by_hand():
     u = np.array([[1.0, 0.1, -0.2, 0.01], [3.0, -0.1, 0.0, 0.02], [2.0, 0.0, 0.3, -0.01]])

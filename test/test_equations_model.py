@@ -13,8 +13,9 @@ from scipy.integrate import solve_ivp
 
 from quad_psmc.core.disturbances import UncertaintySchedule, WindCoupling
 from quad_psmc.core.model import (Plant, QuadParams, RotorMixer, body_to_euler_rates, controller_model,
-                             euler_from_quaternion, euler_rates_to_body, paper_to_plant, plant_derivative,
-                             plant_to_paper, quaternion_from_euler, rk4_step, rotation_zyx, wrap_angle)
+                             euler_from_quaternion, euler_rates_to_body, measured_paper_state, paper_to_plant,
+                             plant_derivative, plant_to_paper, quaternion_from_euler, rk4_step, rotation_zyx,
+                             wrap_angle)
 from quad_psmc.core.trajectories import make_trajectory
 
 P = QuadParams()
@@ -188,6 +189,26 @@ def test_state_layout_conversions_use_W():
         assert x[[7, 9, 11]] == pytest.approx(np.linalg.solve(W_matrix(s[6], s[7]), s[9:12]), rel=1e-10, abs=1e-10)
         assert np.asarray(paper_to_plant(x)) == pytest.approx(s, rel=1e-10, abs=1e-10)
 
+
+
+def test_measured_paper_state_from_pose_and_twist_messages():
+    """What the controller builds from /quad/pose and /quad/twist (model.md §8.3): positions and
+    world velocities in the paper's interleaved order, the angles of the quaternion, W^-1 Omega."""
+    def quat_of(phi, theta, psi):         # half-angle product, written out (ZYX)
+        cf, sf = math.cos(phi / 2), math.sin(phi / 2)
+        ct, st = math.cos(theta / 2), math.sin(theta / 2)
+        cp, sp = math.cos(psi / 2), math.sin(psi / 2)
+        return (sf * ct * cp - cf * st * sp, cf * st * cp + sf * ct * sp,
+                cf * ct * sp - sf * st * cp, cf * ct * cp + sf * st * sp)
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        pos, vel, om = rng.uniform(-5, 5, 3), rng.uniform(-3, 3, 3), rng.uniform(-2, 2, 3)
+        eta = np.array([rng.uniform(-3, 3), rng.uniform(-1.4, 1.4), rng.uniform(-3, 3)])
+        x = measured_paper_state(pos, quat_of(*eta), vel, om)
+        assert x.shape == (12,)
+        assert x[[0, 2, 4]] == pytest.approx(pos, abs=1e-15) and x[[1, 3, 5]] == pytest.approx(vel, abs=1e-15)
+        assert x[[6, 8, 10]] == pytest.approx(eta, abs=1e-9)
+        assert x[[7, 9, 11]] == pytest.approx(np.linalg.solve(W_matrix(eta[0], eta[1]), om), rel=1e-9, abs=1e-9)
 
 # --------------------------------------------------------------------------------------------
 # the plant derivative (model.md §2)
