@@ -20,7 +20,8 @@ import yaml
 from quad_psmc.campaign.results import MACHINE_COLUMNS_PREFIX
 from quad_psmc.campaign.runner import DivergenceGuard, first_divergence
 from quad_psmc.campaign.spec import CampaignError, apply_overrides, build_plan, parse_param, parse_seeds
-from quad_psmc.campaign.summary import bootstrap_ci, summarize
+from quad_psmc.analysis.bootstrap import bootstrap_ci
+from quad_psmc.campaign.summary import summarize
 from quad_psmc.cli.progress import Progress
 from quad_psmc.core.trajectories import make_trajectory
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from quad_psmc.analysis import claims as C
-from quad_psmc.campaign.summary import bootstrap_ci
+from quad_psmc.analysis.bootstrap import bootstrap_ci
 
 SPAN = C.u_span()
 EPS = 0.02

@@ -8,7 +8,8 @@ import re
 
 import pytest
 
-from quad_psmc.analysis.tables import compact_table, fmt_sig, wide_table
+from quad_psmc.analysis.formatting import fmt_sig
+from quad_psmc.analysis.tables import compact_table, wide_table
 from quad_psmc.cli.analyze import main as analyze_main
 from test_analyze import SCEN, make_run
 
@@ -74,6 +75,13 @@ def test_fmt_sig():
     assert fmt_sig(9.9996) == '10.0' and fmt_sig(1234.5) == '1230' and fmt_sig(37000.0) == '3.70e+04'
     assert fmt_sig(0) == '0' and fmt_sig(0.0) == '0' and fmt_sig(None) == '-' and fmt_sig(12) == '12'
     assert fmt_sig(float('nan')) == 'nan' and fmt_sig(-0.0123456) == '-0.0123'
+    # prose (claims, study verdicts, campaign summaries): the same rounding without trailing zeros
+    assert fmt_sig(0.42, strip=True, unit='m') == '0.42 m' and fmt_sig(9.9996, strip=True) == '10'
+    assert fmt_sig(37000.0, strip=True) == '3.7e+04' and fmt_sig(0.000186632, strip=True) == '1.87e-04'
+    assert fmt_sig(1.0e-5, strip=True) == '1e-05' and fmt_sig(1234.5, strip=True) == '1230'
+    assert fmt_sig(13.190747, 4, strip=True) == '13.19' and fmt_sig(8.2, 4) == '8.200'
+    assert fmt_sig(None, none='n/a', unit='m') == 'n/a' and fmt_sig(float('inf'), nonfinite='-') == '-'
+    assert fmt_sig(3, unit='runs') == '3 runs' and fmt_sig(True) == 'true' and fmt_sig('x') == 'x'
 
 
 @pytest.mark.parametrize('rows', [

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.analysis.metrics import (
     INPUTS,
     SETTLE_TOL_M,
@@ -262,16 +263,6 @@ def load_run(bag, window=None, params: QuadParams | None = None, salvage: bool =
 
 
 # --- tables --------------------------------------------------------------------------------------
-def _fmt(v, digits=4):
-    if v is None:
-        return '-'
-    if isinstance(v, bool):
-        return str(v).lower()
-    if isinstance(v, float):
-        return f'{v:.{digits}g}' if math.isfinite(v) else str(v)
-    return str(v)
-
-
 def _cols():
     cols = [('run', lambda r: run_name(r['bag'])), ('scenario', lambda r: r.get('scenario')),
             ('mode', lambda r: run_label(r) if r.get('mode') else None), ('gains', lambda r: r.get('gain_set')),
@@ -295,7 +286,7 @@ def markdown_table(rows: list[dict]) -> str:
     cols = _cols()
     lines = ['| ' + ' | '.join(c for c, _ in cols) + ' |', '|' + '---|' * len(cols)]
     for r in rows:
-        lines.append('| ' + ' | '.join(_fmt(f(r)) for _, f in cols) + ' |')
+        lines.append('| ' + ' | '.join(fmt_sig(f(r), 4, strip=True) for _, f in cols) + ' |')
     notes = [f"- {run_name(r['bag'])}: skipped {k} ({why})" for r in rows for k, why in r.get('skipped', {}).items()]
     return '\n'.join(lines + notes)
 

@@ -12,7 +12,8 @@ from collections.abc import Callable
 import numpy as np
 
 from quad_psmc.analysis.metrics import INPUTS
-from quad_psmc.campaign.summary import bootstrap_ci
+from quad_psmc.analysis.bootstrap import bootstrap_ci
+from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.core.model import QuadParams
 
 #: our controller -> the paper's Table 3 row it stands beside (the paper's SMC and IBC are ref.
@@ -87,13 +88,7 @@ def _trivial(m) -> str:
 
 
 def _f(v, unit='', digits=3):
-    if v is None:
-        return 'n/a'
-    if isinstance(v, float) and not math.isfinite(v):
-        return str(v)
-    a = abs(v)
-    s = f'{v:.{digits}g}' if (a >= 1e-3 and a < 1e5) or v == 0 else f'{v:.2e}'
-    return f'{s} {unit}'.rstrip()
+    return fmt_sig(v, digits, strip=True, none='n/a', unit=unit)
 
 
 def _exceeds(m, key='bound_violations_cmd', span=None):
@@ -500,7 +495,7 @@ def evaluate_claims(runs: list[dict], gain_set: str, span=None) -> list[dict]:
 # =====================================================================================================
 # Verdicts over seeds (issue 13). Each claim is a statistic of one seed's runs (``SeedRuns``), with
 # its criterion beside it; ``decide`` takes the median over the evaluation seeds with a 95 %
-# percentile-bootstrap interval (campaign.summary.bootstrap_ci) and calls the claim *holds* when
+# percentile-bootstrap interval (analysis.bootstrap.bootstrap_ci) and calls the claim *holds* when
 # the whole interval meets the criterion, *does not hold* when none of it does, *inconclusive*
 # when the interval straddles it. A diverged run's statistic is +-DIVERGED_VALUE (finite, so the
 # bootstrap keeps it). Caveats are decided by code, from the same runs.

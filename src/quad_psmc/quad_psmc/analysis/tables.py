@@ -12,12 +12,12 @@ significant digits, units in the header.
 """
 from __future__ import annotations
 
-import math
 import textwrap
 from dataclasses import dataclass
 from collections.abc import Callable
 
 from quad_psmc.analysis.analyze import _cols, run_label
+from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.io.run_folder import run_name
 from quad_psmc.analysis.metrics import INPUTS
 
@@ -28,27 +28,6 @@ PHASE_TITLES = {'wind': 'wind gusts', 'mass_variation': 'mass/inertia variation'
 _UNITS = {'T': 'N^2', 'tau_x': '(N m)^2', 'tau_y': '(N m)^2', 'tau_z': '(N m)^2'}
 
 
-def fmt_sig(v, digits: int = 3) -> str:
-    """A number rounded to ``digits`` significant digits, fixed point from 1e-3 to 1e4, scientific
-    outside; ints as they are, '-' for None."""
-    if v is None:
-        return '-'
-    if isinstance(v, bool):
-        return str(v).lower()
-    if isinstance(v, int):
-        return str(v)
-    if not isinstance(v, float):
-        return str(v)
-    if not math.isfinite(v):
-        return str(v)
-    if v == 0:
-        return '0'
-    r = float(f'{v:.{digits - 1}e}')
-    a = abs(r)
-    if 1e-3 <= a < 1e4:
-        decimals = max(0, digits - 1 - math.floor(math.log10(a)))
-        return f'{r:.{decimals}f}'
-    return f'{r:.{digits - 1}e}'
 
 
 @dataclass

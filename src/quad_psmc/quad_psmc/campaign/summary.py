@@ -3,7 +3,7 @@ confidence interval of each key metric, and the divergence rate. Pure functions 
 
 Statistics are over the ``finished`` runs (a diverged run's metrics cover only the time until it
 diverged; the divergence rate counts those runs); ``fault`` runs have no result and are counted
-apart. The interval is a seeded percentile bootstrap of the median (:func:`bootstrap_ci`).
+apart. The interval is a seeded percentile bootstrap of the median (``analysis.bootstrap.bootstrap_ci``).
 """
 from __future__ import annotations
 
@@ -13,6 +13,8 @@ import math
 import numpy as np
 
 from quad_psmc.analysis.analyze import flat_csv
+from quad_psmc.analysis.bootstrap import bootstrap_ci
+from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.analysis.metrics import INPUTS
 
 GROUP = ('scenario', 'mode', 'gain_set')
@@ -25,28 +27,6 @@ KEY_METRICS = ('prmse_cm', 'max_position_error_m', 'armse_deg',
 TABLE_METRICS = ('prmse_cm', 'max_position_error_m', 'armse_deg', 'phases.wind.max_position_error_m')
 
 
-def bootstrap_ci(values, statistic=np.median, level: float = 0.95, n_boot: int = 10000,
-                 seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap interval of ``statistic`` (a numpy reduction taking ``axis``).
-
-    ``n_boot`` resamples of the same size, drawn with replacement by a PCG64 generator seeded
-    with ``seed`` (the same data and seed give the same interval); the interval is the
-    ``(1 - level) / 2`` and ``(1 + level) / 2`` percentiles of the resampled statistics.
-    Non-finite values are dropped; no value gives (nan, nan), one value (x, x).
-    """
-    x = np.asarray(values, dtype=float).ravel()
-    x = x[np.isfinite(x)]
-    if not 0 < level < 1:
-        raise ValueError(f'level must be in (0, 1), got {level}')
-    if len(x) == 0:
-        return math.nan, math.nan
-    if len(x) == 1:
-        return float(x[0]), float(x[0])
-    rng = np.random.Generator(np.random.PCG64(seed))
-    idx = rng.integers(0, len(x), size=(int(n_boot), len(x)))
-    stats = statistic(x[idx], axis=1)
-    lo, hi = np.percentile(stats, [50 * (1 - level), 50 * (1 + level)])
-    return float(lo), float(hi)
 
 
 def _num(v) -> float:
@@ -103,7 +83,7 @@ def summary_json(summary: list[dict]) -> str:
 
 
 def _g(v) -> str:
-    return f'{v:.3g}' if isinstance(v, float) and math.isfinite(v) else '-'
+    return fmt_sig(v, strip=True, nonfinite='-')
 
 
 def summary_markdown(summary: list[dict], metrics=TABLE_METRICS) -> str:

@@ -47,7 +47,7 @@ def main(argv=None) -> int:
     (out / 'summary.md').write_text(md)
     files = []
     if not args.no_figures:
-        from quad_psmc.campaign.figures import plot_all
+        from quad_psmc.campaign.figures import plot_all  # matplotlib only when plotting
         files = plot_all(rows, out / 'figures')
     sys.stdout.write(md)
     print(f"{PROG}: {len(rows)} runs in {len(summary)} groups -> {out / 'summary.md'}"

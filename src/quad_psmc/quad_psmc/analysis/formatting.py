@@ -1,0 +1,38 @@
+"""Numbers as people read them (pure): the one formatter of every table, report and verdict."""
+from __future__ import annotations
+
+import math
+
+
+def fmt_sig(v, digits: int = 3, *, strip: bool = False, none: str = '-', nonfinite: str | None = None,
+            unit: str = '') -> str:
+    """``v`` rounded to ``digits`` significant digits: fixed point from 1e-3 to 1e4, scientific
+    outside. Tables keep the trailing zeros, so each column shows its precision (``8.20``);
+    ``strip=True`` drops them, for prose (``8.2``). Ints as they are, bools as ``true``/``false``;
+    ``none`` for None, ``nonfinite`` (default: ``nan``/``inf``) for a non-finite float; ``unit``
+    after a space when there is a number."""
+    if v is None:
+        return none
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, int):
+        return f'{v} {unit}'.rstrip()
+    if not isinstance(v, float):
+        return str(v)
+    if not math.isfinite(v):
+        return str(v) if nonfinite is None else nonfinite
+    if v == 0:
+        return f'0 {unit}'.rstrip()
+    r = float(f'{v:.{digits - 1}e}')
+    a = abs(r)
+    if 1e-3 <= a < 1e4:
+        decimals = max(0, digits - 1 - math.floor(math.log10(a)))
+        s = f'{r:.{decimals}f}'
+        if strip and '.' in s:
+            s = s.rstrip('0').rstrip('.')
+    else:
+        s = f'{r:.{digits - 1}e}'
+        if strip:
+            mant, exp = s.split('e')
+            s = (mant.rstrip('0').rstrip('.') if '.' in mant else mant) + 'e' + exp
+    return f'{s} {unit}'.rstrip()
