@@ -1,0 +1,64 @@
+"""The package's layering (issue 10), checked on the source: each folder imports only the folders
+below it in README's layout, rclpy only in ros/ and nodes/, no import inside a function except a
+marked lazy one, no function longer than 80 lines."""
+import ast
+from pathlib import Path
+
+import pytest
+
+PKG = Path(__file__).resolve().parents[1] / 'src' / 'quad_psmc' / 'quad_psmc'
+#: the layout of README.md, lowest first: a folder may import the folders before it
+LAYERS = ['core', 'controllers', 'io', 'analysis', 'campaign', 'tuning', 'ros', 'nodes', 'cli']
+ROS_LAYERS = {'ros', 'nodes'}
+MAX_FUNCTION_LINES = 80
+
+
+def _modules():
+    return sorted(p for p in PKG.rglob('*.py') if p.name != '__init__.py' or p.parent != PKG)
+
+
+def _layer(path: Path) -> str:
+    return path.relative_to(PKG).parts[0] if len(path.relative_to(PKG).parts) > 1 else ''
+
+
+def _imports(tree):
+    """(module imported, node, at the top level) for every import in the tree."""
+    top = set(map(id, tree.body))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            yield node.module, node, id(node) in top
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                yield a.name, node, id(node) in top
+
+
+def test_the_layout_lists_every_folder():
+    folders = {p.name for p in PKG.iterdir() if p.is_dir() and p.name != '__pycache__'}
+    assert folders == set(LAYERS)
+
+
+@pytest.mark.parametrize('path', _modules(), ids=lambda p: str(p.relative_to(PKG)))
+def test_imports_go_down_the_layers(path):
+    layer = _layer(path)
+    lines = path.read_text().splitlines()
+    tree = ast.parse('\n'.join(lines))
+    for name, node, at_top in _imports(tree):
+        where = f'{path.relative_to(PKG)}:{node.lineno}'
+        if name.split('.')[0] == 'rclpy' or name.startswith(('rosidl', 'builtin_interfaces', 'std_msgs',
+                                                                  'geometry_msgs', 'diagnostic_msgs')):
+            assert layer in ROS_LAYERS, f'{where}: {name} imported outside ros/ and nodes/'
+        if not name.startswith('quad_psmc.'):
+            continue
+        target = name.split('.')[1]
+        if layer and target in LAYERS and target != layer:
+            assert LAYERS.index(target) < LAYERS.index(layer), f'{where}: {layer}/ imports {target}/ (above it)'
+        assert at_top or 'only when' in lines[node.lineno - 1], \
+            f'{where}: import inside a function without a "... only when ..." reason'
+
+
+@pytest.mark.parametrize('path', _modules(), ids=lambda p: str(p.relative_to(PKG)))
+def test_no_function_is_longer_than_80_lines(path):
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            n = node.end_lineno - node.lineno + 1
+            assert n <= MAX_FUNCTION_LINES, f'{path.relative_to(PKG)}:{node.lineno} {node.name} has {n} lines'
