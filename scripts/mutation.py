@@ -59,10 +59,11 @@ ONLY = {
 TESTS = ['test/test_equations_model.py', 'test/test_equations_controllers.py', 'test/test_equations_dryden.py',
          'test/test_equations_metrics.py', 'test/test_properties.py', 'test/test_model.py', 'test/test_metrics.py',
          'test/test_dsmc.py', 'test/test_ibc_smc.py', 'test/test_disturbances.py', 'test/test_dryden.py',
-         'test/test_trajectories.py',
+         'test/test_trajectories.py', 'test/test_control_step.py',
          *(f'test/test_mpc.py::test_{t}' for t in (
              'paper_sets_are_table2_verbatim', 'bad_gains_give_one_line_errors', 'specific_gain_errors',
-             'psmc_predicted_surfaces_and_reference_law'))]
+             'psmc_predicted_surfaces_and_reference_law', 'flatness_attitude_realises_the_acceleration',
+             'numpy_and_casadi_integrators_agree'))]
 #: left out of the subset: whole closed-loop flights (seconds each, and they run for every mutant of
 #: the plant and the laws; the equation tests pin those functions directly), long statistical
 #: records, timing checks, subprocesses (they would import the unmutated package), the CLI, and the
@@ -174,6 +175,7 @@ def run_mutmut(modules: list[Module], jobs: int) -> int:
 
 
 AUTO_BEGIN, AUTO_END = '<!-- equivalents:rules begin -->', '<!-- equivalents:rules end -->'
+RESULT_BEGIN, RESULT_END = '<!-- mutation:result begin -->', '<!-- mutation:result end -->'
 #: equivalence rules: (name, one-line reason, test on the mutant's (removed, added) source lines)
 _DTYPE = re.compile(r',\s*(dtype\s*=\s*)?(float|None)?\s*\)')
 
@@ -210,19 +212,37 @@ def mutant_diff(key: str) -> tuple[str, str]:
     return removed, added
 
 
-def write_rule_equivalents(rows: list[tuple[str, str, str, str]]) -> None:
-    """Rewrite the generated part of docs/testing.md: (mutant, removed, added, rule) rows."""
+def _replace_section(begin: str, end: str, lines: list[str]) -> None:
     text = DOC.read_text()
-    if AUTO_BEGIN not in text or AUTO_END not in text:
-        sys.exit(f'mutation: {DOC.relative_to(ROOT)} has no {AUTO_BEGIN} ... {AUTO_END} section')
+    if begin not in text or end not in text:
+        sys.exit(f'mutation: {DOC.relative_to(ROOT)} has no {begin} ... {end} section')
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    DOC.write_text(head + begin + '\n' + '\n'.join(lines) + '\n' + end + tail)
+
+
+def write_rule_equivalents(rows: list[tuple[str, str, str, str]]) -> None:
+    """Rewrite the generated list of docs/testing.md: (mutant, removed, added, rule) rows."""
     reasons = {name: reason for name, reason, _ in RULES}
     table = ['| mutant | change | reason |', '| --- | --- | --- |']
     for name, removed, added, rule in sorted(rows):
         change = f'`{removed}` -> `{added}`'.replace('|', '\\|')
         table.append(f'| `{name}` | {change} | {rule}: {reasons[rule]} |')
-    head, rest = text.split(AUTO_BEGIN, 1)
-    _, tail = rest.split(AUTO_END, 1)
-    DOC.write_text(head + AUTO_BEGIN + '\n' + '\n'.join(table) + '\n' + AUTO_END + tail)
+    _replace_section(AUTO_BEGIN, AUTO_END, table)
+
+
+def write_result(rows, tot: dict, total: float, summary: str) -> None:
+    """Rewrite the result table of docs/testing.md from this report (never typed by hand)."""
+    def pct(x):
+        return f'{x:.1f} %'
+    table = ['| module | mutants | killed | survived | equivalent | score | raw (killed / mutants) |',
+             '| --- | --- | --- | --- | --- | --- | --- |']
+    for name, n, k, sv, e, score in rows:
+        table.append(f'| {name} | {n} | {k} | {sv} | {e} | {pct(score)} | {pct(100.0 * k / n) if n else "-"} |')
+    raw = 100.0 * tot['killed'] / tot['n'] if tot['n'] else float('nan')
+    table.append(f"| **total** | **{tot['n']}** | **{tot['killed']}** | **{tot['survived']}** | "
+                 f"**{tot['equivalent']}** | **{pct(total)}** | **{pct(raw)}** |")
+    _replace_section(RESULT_BEGIN, RESULT_END, [summary, '', *table])
 
 
 def results(modules: list[Module]) -> dict:
@@ -236,7 +256,7 @@ def results(modules: list[Module]) -> dict:
     return out
 
 
-def report(modules: list[Module], res: dict, show: bool, write: bool) -> int:
+def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: str = '') -> int:
     eq = equivalents()
     rows, survivors, stale, unchecked, by_rule = [], [], [], [], []
     tot = {'n': 0, 'killed': 0, 'survived': 0, 'equivalent': 0}
@@ -271,21 +291,29 @@ def report(modules: list[Module], res: dict, show: bool, write: bool) -> int:
                 survivors.append((short, why + (f', matches rule {rule!r}: run with --write-equivalents'
                                                 if rule else ''), removed, added))
         denom = n - equiv
-        rows.append((m.short, n, killed, survived, equiv, 100.0 * killed / denom if denom else float('nan')))
+        rows.append((m.dotted.removeprefix('quad_psmc.'), n, killed, survived, equiv,
+                     100.0 * killed / denom if denom else float('nan')))
         for k, v in (('n', n), ('killed', killed), ('survived', survived), ('equivalent', equiv)):
             tot[k] += v
     if write:
         write_rule_equivalents(by_rule)
         print(f'[mutation] wrote {len(by_rule)} rule-equivalent mutants to {DOC.relative_to(ROOT)}')
-    print(f'\n{"module":<14}{"mutants":>8}{"killed":>8}{"survived":>9}{"equiv":>7}{"score":>8}')
+    print(f'\n{"module":<26}{"mutants":>8}{"killed":>8}{"survived":>9}{"equiv":>7}{"score":>8}')
     for name, n, k, sv, e, score in rows:
-        print(f'{name:<14}{n:>8}{k:>8}{sv:>9}{e:>7}{score:>7.1f}%')
+        print(f'{name:<26}{n:>8}{k:>8}{sv:>9}{e:>7}{score:>7.1f}%')
     denom = tot['n'] - tot['equivalent']
     total = 100.0 * tot['killed'] / denom if denom else float('nan')
-    print(f'{"total":<14}{tot["n"]:>8}{tot["killed"]:>8}{tot["survived"]:>9}{tot["equivalent"]:>7}{total:>7.1f}%')
+    print(f'{"total":<26}{tot["n"]:>8}{tot["killed"]:>8}{tot["survived"]:>9}{tot["equivalent"]:>7}{total:>7.1f}%')
     n_timeout = sum(1 for codes, _ in res.values() for c in codes.values() if c in TIMEOUT)
-    print(f'[mutation] score {total:.1f} % (killed / (mutants - equivalent)); slowest mutant run '
-          f'{slowest[0]:.1f} s ({slowest[1]}); {n_timeout} killed by a timeout')
+    summary = (f'score {total:.1f} % (killed / (mutants - equivalent)); slowest mutant run '
+               f'{slowest[0]:.1f} s ({slowest[1]}); {n_timeout} killed by a timeout')
+    print(f'[mutation] {summary}')
+    if write and not unchecked and len(modules) == len(DEFAULT) and {m.short for m in modules} == \
+            {Module(n).short for n in DEFAULT}:
+        write_result(rows, tot, total, f'{run_info}; {summary}.' if run_info else f'{summary}.')
+        print(f'[mutation] wrote the result table to {DOC.relative_to(ROOT)}')
+    elif write:
+        print('[mutation] result table not written: only a complete run of the default modules replaces it')
     if unchecked:
         print(f'[mutation] {len(unchecked)} mutants not checked (interrupted run?): {", ".join(unchecked[:10])}')
     if stale:
@@ -309,19 +337,25 @@ def main(argv=None) -> int:
     ap.add_argument('--show', action='store_true', help='print the diff of every surviving mutant')
     ap.add_argument('--report-only', action='store_true', help='no run: the report of the last run')
     ap.add_argument('--write-equivalents', action='store_true',
-                    help='list the surviving mutants that match an equivalence rule in docs/testing.md')
+                    help='write to docs/testing.md the surviving mutants that match an equivalence rule and, '
+                         'after a complete run of the default modules, the result table')
     args = ap.parse_args(argv)
     modules = [Module(n) for n in (args.modules or DEFAULT)]
     t0 = time.monotonic()
     if not args.report_only:
         prepare(modules, args.keep)
         rc = run_mutmut(modules, args.jobs)
+        (WORK / 'run-info.txt').write_text(
+            f"`scripts/mutation.sh {' '.join(argv if argv is not None else sys.argv[1:])}`".replace(' `', '`')
+            + f" on {time.strftime('%Y-%m-%d')}, {args.jobs} workers, {time.monotonic() - t0:.0f} s on a "
+            f"{os.cpu_count()}-core machine\n")
         if rc != 0:
             tail = (WORK / 'mutmut.log').read_text(errors='replace').splitlines()[-15:]
             print(f'[mutation] mutmut failed (exit {rc}); the end of its log:')
             print('  ' + '\n  '.join(tail))
             return 2
-    rc = report(modules, results(modules), args.show, args.write_equivalents)
+    info = (WORK / 'run-info.txt').read_text().strip() if (WORK / 'run-info.txt').is_file() else ''
+    rc = report(modules, results(modules), args.show, args.write_equivalents, info)
     print(f'[mutation] {time.monotonic() - t0:.0f} s')
     return rc
 
