@@ -186,9 +186,20 @@ def _dtype_only(removed: str, added: str) -> bool:
         _DTYPE.sub(')', removed) == _DTYPE.sub(')', added)
 
 
+_CASADI_NAME = re.compile(r"(ca\.(?:SX|MX)\.sym|ca\.Function)\('[^']*'")
+
+
+def _casadi_name_only(removed: str, added: str) -> bool:
+    """The mutant only changes the name string of a CasADi symbol or Function (a label)."""
+    return removed != added and bool(_CASADI_NAME.search(removed)) and \
+        _CASADI_NAME.sub(r"\1(''", removed) == _CASADI_NAME.sub(r"\1(''", added)
+
+
 RULES = [('dtype', 'the dtype=float conversion of numeric input: without it an int input is promoted by the '
           'float arithmetic that follows and a float input is unchanged, so every value is the same',
-          _dtype_only)]
+          _dtype_only),
+         ('casadi-name', 'the name of a CasADi symbol or Function is a label for printing and code '
+          'generation; the expressions and their values do not depend on it', _casadi_name_only)]
 
 
 def equivalents() -> dict[str, str]:
@@ -200,6 +211,30 @@ def equivalents() -> dict[str, str]:
             if m:
                 out[m.group(1)] = line.rstrip().rstrip('|').rsplit('|', 1)[-1].strip()
     return out
+
+
+def listed_changes() -> dict[tuple[str, str], str]:
+    """The hand-listed equivalents by (function, change column): mutmut renumbers the mutants of a
+    function whenever the function changes, so a listed mutant is found again by what it changes."""
+    out = {}
+    if DOC.is_file():
+        for line in DOC.read_text().splitlines():
+            m = re.match(r'\|\s*`([\w.\u01c1]+)__mutmut_\d+`\s*\|\s*(.*?)\s*\|[^|]*\|\s*$', line)
+            if m:
+                out[(m.group(1), m.group(2))] = line.split('`')[1]
+    return out
+
+
+def _change(removed: str, added: str) -> str:
+    return f'`{removed}` -> `{added}`'.replace('|', '\\|')
+
+
+def rename_listed(renames: dict[str, str]) -> None:
+    """Give renumbered hand-listed equivalents their current mutant names in docs/testing.md."""
+    text = DOC.read_text()
+    for old, new in renames.items():
+        text = text.replace(f'| `{old}` |', f'| `{new}` |')
+    DOC.write_text(text)
 
 
 def mutant_diff(key: str) -> tuple[str, str]:
@@ -226,7 +261,7 @@ def write_rule_equivalents(rows: list[tuple[str, str, str, str]]) -> None:
     reasons = {name: reason for name, reason, _ in RULES}
     table = ['| mutant | change | reason |', '| --- | --- | --- |']
     for name, removed, added, rule in sorted(rows):
-        change = f'`{removed}` -> `{added}`'.replace('|', '\\|')
+        change = _change(removed, added)
         table.append(f'| `{name}` | {change} | {rule}: {reasons[rule]} |')
     _replace_section(AUTO_BEGIN, AUTO_END, table)
 
@@ -257,7 +292,7 @@ def results(modules: list[Module]) -> dict:
 
 
 def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: str = '') -> int:
-    eq = equivalents()
+    eq, by_change, renames = equivalents(), listed_changes(), {}
     rows, survivors, stale, unchecked, by_rule = [], [], [], [], []
     tot = {'n': 0, 'killed': 0, 'survived': 0, 'equivalent': 0}
     slowest = (0.0, '')
@@ -280,6 +315,10 @@ def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: 
                     stale.append(short)
                 continue
             removed, added = mutant_diff(key)
+            listed = by_change.get((short.rsplit('__mutmut_', 1)[0], _change(removed, added)))
+            if short not in eq and listed is not None and listed != short:
+                renames[listed] = short
+                eq[short] = eq.pop(listed, '')
             rule = next((name for name, _, test in RULES if test(removed, added)), None)
             if rule is not None:
                 by_rule.append((short, removed, added, rule))
@@ -295,7 +334,11 @@ def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: 
                      100.0 * killed / denom if denom else float('nan')))
         for k, v in (('n', n), ('killed', killed), ('survived', survived), ('equivalent', equiv)):
             tot[k] += v
+    if renames:
+        print(f'[mutation] {len(renames)} listed equivalents renumbered by mutmut'
+              + (f' (renamed in {DOC.relative_to(ROOT)})' if write else ' (run with --write-equivalents)'))
     if write:
+        rename_listed(renames)
         write_rule_equivalents(by_rule)
         print(f'[mutation] wrote {len(by_rule)} rule-equivalent mutants to {DOC.relative_to(ROOT)}')
     print(f'\n{"module":<26}{"mutants":>8}{"killed":>8}{"survived":>9}{"equiv":>7}{"score":>8}')

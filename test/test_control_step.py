@@ -87,7 +87,7 @@ def test_the_law_flies_on_its_own_preview():
     assert out.u.tolist() == [5.0, 0.1, -0.2, 0.03] and out.attitude_ref.tolist() == [0.01, -0.02, 0.3]
     assert (out.level, out.message, out.info, out.rescued, out.safe_hold) == (LEVEL_OK, '', {'iterations': 2},
                                                                               False, False)
-    assert out.compute_s > 0 and step.safe_holds == 0 and step.rescues == 0
+    assert 0 < out.compute_s < 0.5 and step.safe_holds == 0 and step.rescues == 0   # a wall time, seconds
     plain = Law(horizon=2)                                    # no preview_step: the loop's own step
     ControlStep(plain, 4.9, DT)(state(), ref)
     assert np.allclose(plain.calls[0][1].t, [2.0, 2.01, 2.02])

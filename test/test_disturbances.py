@@ -194,5 +194,6 @@ def test_recorded_wind_replays_the_samples_at_their_steps():
     # the step in ns is rounded, not truncated: 1.001 s * 1e9 is 1000999999.9999999 in binary
     odd = RecordedWind([0, 1_001_000_000], [[0.0] * 6, vals[1]], 1.001)
     assert odd.dt_ns == 1_001_000_000 and odd.step().tolist() == [0.0] * 6 and odd.step().tolist() == vals[1]
+    assert odd.restart().dt_ns == 1_001_000_000 and odd.source == ''
     with pytest.raises(ValueError):
         RecordedWind([0, 10_000_000], [1.0] * 6, dt)          # two stamps, one sample
