@@ -134,9 +134,30 @@ class Module:
         return self.short + key[len(self.dotted):]
 
 
-def prepare(modules: list[Module], keep: bool) -> None:
+def retest_survivors(modules: list[Module]) -> int:
+    """Mark the surviving mutants of ``modules`` as unchecked, so the next mutmut run (on the kept
+    copy, with the current tests) checks only those. Returns how many."""
+    n = 0
+    for m in modules:
+        meta = WORK / 'mutants' / 'src' / 'quad_psmc' / (m.rel.as_posix() + '.meta')
+        if not meta.is_file():
+            sys.exit(f'mutation: no earlier run of {m.short} in {WORK.relative_to(ROOT)} to retest')
+        data = json.loads(meta.read_text())
+        prefixes = tuple(f'{m.dotted}.{mangled(f)}__mutmut_' for f in m.functions)
+        for key, code in data['exit_code_by_key'].items():
+            if key.startswith(prefixes) and code is not None and code not in KILLED | TIMEOUT | CRASHED:
+                data['exit_code_by_key'][key] = None
+                n += 1
+        meta.write_text(json.dumps(data))
+    return n
+
+
+def prepare(modules: list[Module], keep: bool, fresh_tests: bool = False) -> None:
     if WORK.exists() and not keep:
         shutil.rmtree(WORK)
+    if fresh_tests and (WORK / 'test').exists():
+        shutil.rmtree(WORK / 'test')          # the tests are never mutated: take today's
+        shutil.copytree(ROOT / 'test', WORK / 'test', ignore=shutil.ignore_patterns('__pycache__'))
     (WORK / 'src').mkdir(parents=True, exist_ok=True)
     if not keep or not (WORK / 'src' / 'quad_psmc').exists():
         shutil.copytree(PKG, WORK / 'src' / 'quad_psmc', ignore=shutil.ignore_patterns('__pycache__'),
@@ -377,6 +398,8 @@ def main(argv=None) -> int:
     ap.add_argument('--jobs', type=int, default=int(os.environ.get('MUTATION_JOBS', '2')),
                     help='parallel mutant workers (default 2, or $MUTATION_JOBS)')
     ap.add_argument('--keep', action='store_true', help='reuse .mutation/ (mutmut re-runs only what changed)')
+    ap.add_argument('--retest-survivors', action='store_true',
+                    help='keep the last run and check its surviving mutants again against the current tests')
     ap.add_argument('--show', action='store_true', help='print the diff of every surviving mutant')
     ap.add_argument('--report-only', action='store_true', help='no run: the report of the last run')
     ap.add_argument('--write-equivalents', action='store_true',
@@ -386,12 +409,16 @@ def main(argv=None) -> int:
     modules = [Module(n) for n in (args.modules or DEFAULT)]
     t0 = time.monotonic()
     if not args.report_only:
-        prepare(modules, args.keep)
+        if args.retest_survivors:
+            print(f'[mutation] {retest_survivors(modules)} surviving mutants to check again', flush=True)
+        prepare(modules, args.keep or args.retest_survivors, fresh_tests=args.retest_survivors)
         rc = run_mutmut(modules, args.jobs)
-        (WORK / 'run-info.txt').write_text(
-            f"`scripts/mutation.sh {' '.join(argv if argv is not None else sys.argv[1:])}`".replace(' `', '`')
-            + f" on {time.strftime('%Y-%m-%d')}, {args.jobs} workers, {time.monotonic() - t0:.0f} s on a "
-            f"{os.cpu_count()}-core machine\n")
+        line = (f"`scripts/mutation.sh {' '.join(argv if argv is not None else sys.argv[1:])}`".replace(' `', '`')
+                + f" on {time.strftime('%Y-%m-%d')}, {args.jobs} workers, {time.monotonic() - t0:.0f} s on a "
+                f"{os.cpu_count()}-core machine")
+        info_file = WORK / 'run-info.txt'
+        before = info_file.read_text().strip() if args.retest_survivors and info_file.is_file() else ''
+        info_file.write_text((f'{before}, then {line}' if before else line) + '\n')
         if rc != 0:
             tail = (WORK / 'mutmut.log').read_text(errors='replace').splitlines()[-15:]
             print(f'[mutation] mutmut failed (exit {rc}); the end of its log:')

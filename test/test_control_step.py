@@ -125,6 +125,7 @@ def test_the_rescue_flies_outside_the_domain():
     step = ControlStep(law, 4.9, DT, rescue=rescue, limits=DomainLimits(1.0, 10.0))
     out = step(state(phi=1.2), preview())
     assert len(law.calls) == 0 and len(rescue.calls) == 1
+    assert rescue.calls[0][0].tolist() == state(phi=1.2).tolist()                   # the state it is handed
     assert len(rescue.calls[0][1]) == 1 and rescue.calls[0][1].t[0] == 2.0        # this step's row only
     assert out.u.tolist() == [9.0, 1.0, 1.0, 0.0] and out.attitude_ref.tolist() == [0.2, 0.2, 0.0]
     assert (out.level, out.message, out.info, out.rescued, out.safe_hold) == (
