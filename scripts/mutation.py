@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import math
 import os
 import re
 import shutil
@@ -223,27 +224,22 @@ RULES = [('dtype', 'the dtype=float conversion of numeric input: without it an i
           'generation; the expressions and their values do not depend on it', _casadi_name_only)]
 
 
-def equivalents() -> dict[str, str]:
-    """``| `module.name__mutmut_N` | ... | reason |`` rows of docs/testing.md: name -> reason."""
-    out = {}
+def listed_changes() -> tuple[dict[tuple[str, str], str], set[str]]:
+    """The listed equivalents of docs/testing.md by (function, change column), and the names of the
+    hand-classified ones. mutmut renumbers the mutants of a function whenever the function
+    changes, so a listed mutant is recognised by what it changes, not by its number."""
+    out, hand = {}, set()
     if DOC.is_file():
-        for line in DOC.read_text().splitlines():
-            m = re.match(r'\|\s*`([\w.\u01c1]+__mutmut_\d+)`\s*\|', line)
+        text = DOC.read_text()
+        head = text.split(AUTO_BEGIN, 1)[0]
+        for line in text.splitlines():
+            m = re.match(r'\|\s*`([\w.\u01c1]+)__mutmut_\d+`\s*\|\s*(.*?)\s*\|(?:[^|]|\\\|)*\|\s*$', line)
             if m:
-                out[m.group(1)] = line.rstrip().rstrip('|').rsplit('|', 1)[-1].strip()
-    return out
-
-
-def listed_changes() -> dict[tuple[str, str], str]:
-    """The hand-listed equivalents by (function, change column): mutmut renumbers the mutants of a
-    function whenever the function changes, so a listed mutant is found again by what it changes."""
-    out = {}
-    if DOC.is_file():
-        for line in DOC.read_text().splitlines():
-            m = re.match(r'\|\s*`([\w.\u01c1]+)__mutmut_\d+`\s*\|\s*(.*?)\s*\|[^|]*\|\s*$', line)
-            if m:
-                out[(m.group(1), m.group(2))] = line.split('`')[1]
-    return out
+                name = line.split('`')[1]
+                out[(m.group(1), m.group(2))] = name
+                if line in head:
+                    hand.add(name)
+    return out, hand
 
 
 def _change(removed: str, added: str) -> str:
@@ -251,11 +247,11 @@ def _change(removed: str, added: str) -> str:
 
 
 def rename_listed(renames: dict[str, str]) -> None:
-    """Give renumbered hand-listed equivalents their current mutant names in docs/testing.md."""
-    text = DOC.read_text()
-    for old, new in renames.items():
-        text = text.replace(f'| `{old}` |', f'| `{new}` |')
-    DOC.write_text(text)
+    """Give renumbered listed equivalents their current mutant names in docs/testing.md (all at
+    once: an old number may be another mutant's new one)."""
+    if renames:
+        pat = re.compile('|'.join(re.escape(f'| `{old}` |') for old in renames))
+        DOC.write_text(pat.sub(lambda m: f'| `{renames[m.group(0)[3:-3]]}` |', DOC.read_text()))
 
 
 def mutant_diff(key: str) -> tuple[str, str]:
@@ -287,10 +283,15 @@ def write_rule_equivalents(rows: list[tuple[str, str, str, str]]) -> None:
     _replace_section(AUTO_BEGIN, AUTO_END, table)
 
 
+def _floor1(x: float) -> float:
+    """Down to one decimal: 4325 of 4326 shows as 99.9 %, never as 100.0 %."""
+    return math.floor(x * 10) / 10 if math.isfinite(x) else x
+
+
 def write_result(rows, tot: dict, total: float, summary: str) -> None:
     """Rewrite the result table of docs/testing.md from this report (never typed by hand)."""
     def pct(x):
-        return f'{x:.1f} %'
+        return f'{_floor1(x):.1f} %'
     table = ['| module | mutants | killed | survived | equivalent | score | raw (killed / mutants) |',
              '| --- | --- | --- | --- | --- | --- | --- |']
     for name, n, k, sv, e, score in rows:
@@ -313,8 +314,8 @@ def results(modules: list[Module]) -> dict:
 
 
 def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: str = '') -> int:
-    eq, by_change, renames = equivalents(), listed_changes(), {}
-    rows, survivors, stale, unchecked, by_rule = [], [], [], [], []
+    (by_change, hand), renames, matched = listed_changes(), {}, set()
+    rows, survivors, unchecked, by_rule = [], [], [], []
     tot = {'n': 0, 'killed': 0, 'survived': 0, 'equivalent': 0}
     slowest = (0.0, '')
     for m in modules:
@@ -332,18 +333,17 @@ def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: 
                 continue
             if dead:
                 killed += 1
-                if short in eq:
-                    stale.append(short)
                 continue
             removed, added = mutant_diff(key)
             listed = by_change.get((short.rsplit('__mutmut_', 1)[0], _change(removed, added)))
-            if short not in eq and listed is not None and listed != short:
-                renames[listed] = short
-                eq[short] = eq.pop(listed, '')
+            if listed is not None:
+                matched.add(listed)
+                if listed != short:
+                    renames[listed] = short
             rule = next((name for name, _, test in RULES if test(removed, added)), None)
             if rule is not None:
                 by_rule.append((short, removed, added, rule))
-            if short in eq or (write and rule is not None):
+            if listed is not None or (write and rule is not None):
                 equiv += 1
             else:
                 survived += 1
@@ -355,6 +355,9 @@ def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: 
                      100.0 * killed / denom if denom else float('nan')))
         for k, v in (('n', n), ('killed', killed), ('survived', survived), ('equivalent', equiv)):
             tot[k] += v
+    # hand-listed equivalents of these modules that no surviving mutant matches: killed now, or gone
+    shorts = {m.short for m in modules if res[m.short][0]}
+    stale = sorted(n for n in hand - matched if n.split('.', 1)[0] in shorts)
     if renames:
         print(f'[mutation] {len(renames)} listed equivalents renumbered by mutmut'
               + (f' (renamed in {DOC.relative_to(ROOT)})' if write else ' (run with --write-equivalents)'))
@@ -364,12 +367,12 @@ def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: 
         print(f'[mutation] wrote {len(by_rule)} rule-equivalent mutants to {DOC.relative_to(ROOT)}')
     print(f'\n{"module":<26}{"mutants":>8}{"killed":>8}{"survived":>9}{"equiv":>7}{"score":>8}')
     for name, n, k, sv, e, score in rows:
-        print(f'{name:<26}{n:>8}{k:>8}{sv:>9}{e:>7}{score:>7.1f}%')
+        print(f'{name:<26}{n:>8}{k:>8}{sv:>9}{e:>7}{_floor1(score):>7.1f}%')
     denom = tot['n'] - tot['equivalent']
     total = 100.0 * tot['killed'] / denom if denom else float('nan')
-    print(f'{"total":<26}{tot["n"]:>8}{tot["killed"]:>8}{tot["survived"]:>9}{tot["equivalent"]:>7}{total:>7.1f}%')
+    print(f'{"total":<26}{tot["n"]:>8}{tot["killed"]:>8}{tot["survived"]:>9}{tot["equivalent"]:>7}{_floor1(total):>7.1f}%')
     n_timeout = sum(1 for codes, _ in res.values() for c in codes.values() if c in TIMEOUT)
-    summary = (f'score {total:.1f} % (killed / (mutants - equivalent)); slowest mutant run '
+    summary = (f'score {_floor1(total):.1f} % (killed / (mutants - equivalent)); slowest mutant run '
                f'{slowest[0]:.1f} s ({slowest[1]}); {n_timeout} killed by a timeout')
     print(f'[mutation] {summary}')
     if write and not unchecked and len(modules) == len(DEFAULT) and {m.short for m in modules} == \
