@@ -28,6 +28,7 @@ import shutil
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -156,6 +157,12 @@ def retest_survivors(modules: list[Module]) -> int:
 def prepare(modules: list[Module], keep: bool, fresh_tests: bool = False) -> None:
     if WORK.exists() and not keep:
         shutil.rmtree(WORK)
+    if keep:
+        changed = [m.short for m in modules if (WORK / 'src' / 'quad_psmc' / m.rel).is_file()
+                   and (WORK / 'src' / 'quad_psmc' / m.rel).read_bytes() != m.path.read_bytes()]
+        if changed:
+            sys.exit(f'mutation: the source of {", ".join(changed)} changed since the kept run; its mutants '
+                     'would be the old code\'s: run without --keep / --retest-survivors')
     if fresh_tests and (WORK / 'test').exists():
         shutil.rmtree(WORK / 'test')          # the tests are never mutated: take today's
         shutil.copytree(ROOT / 'test', WORK / 'test', ignore=shutil.ignore_patterns('__pycache__'))
@@ -202,7 +209,7 @@ RESULT_BEGIN, RESULT_END = '<!-- mutation:result begin -->', '<!-- mutation:resu
 _DTYPE = re.compile(r',\s*(dtype\s*=\s*)?(float|None)?\s*\)')
 
 
-def _dtype_only(removed: str, added: str) -> bool:
+def _dtype_only(removed: str, added: str, short: str = '') -> bool:
     """The mutant only drops ``float`` (``dtype=float``) from np.asarray/np.array, or makes it None."""
     return ('np.asarray(' in removed or 'np.array(' in removed) and removed != added and \
         _DTYPE.sub(')', removed) == _DTYPE.sub(')', added)
@@ -211,10 +218,18 @@ def _dtype_only(removed: str, added: str) -> bool:
 _CASADI_NAME = re.compile(r"(ca\.(?:SX|MX)\.sym|ca\.Function)\('[^']*'")
 
 
-def _casadi_name_only(removed: str, added: str) -> bool:
-    """The mutant only changes the name string of a CasADi symbol or Function (a label)."""
-    return removed != added and bool(_CASADI_NAME.search(removed)) and \
-        _CASADI_NAME.sub(r"\1(''", removed) == _CASADI_NAME.sub(r"\1(''", added)
+def _casadi_name_only(removed: str, added: str, short: str = '') -> bool:
+    """The mutant only changes the name string of a CasADi symbol, or of a Function in a module
+    whose Functions are only evaluated (the solver modules look compiled Functions up by name)."""
+    if removed == added or not _CASADI_NAME.search(removed):
+        return False
+    if 'ca.Function(' in removed and short.split('.', 1)[0] not in CASADI_EVALUATED_ONLY:
+        return False
+    return _CASADI_NAME.sub(r"\1(''", removed) == _CASADI_NAME.sub(r"\1(''", added)
+
+
+#: modules whose CasADi Functions are evaluated, never stored, compiled or looked up by name
+CASADI_EVALUATED_ONLY = {'dynamics', 'flatness'}
 
 
 RULES = [('dtype', 'the dtype=float conversion of numeric input: without it an int input is promoted by the '
@@ -224,34 +239,56 @@ RULES = [('dtype', 'the dtype=float conversion of numeric input: without it an i
           'generation; the expressions and their values do not depend on it', _casadi_name_only)]
 
 
-def listed_changes() -> tuple[dict[tuple[str, str], str], set[str]]:
-    """The listed equivalents of docs/testing.md by (function, change column), and the names of the
-    hand-classified ones. mutmut renumbers the mutants of a function whenever the function
-    changes, so a listed mutant is recognised by what it changes, not by its number."""
-    out, hand = {}, set()
+@dataclass
+class Listed:
+    """One row of an equivalents table in docs/testing.md."""
+    line: int              # 0-based line in the file
+    name: str              # the mutant's name when it was listed
+    key: tuple[str, str]   # (function, change column)
+    hand: bool             # hand-classified (above the generated rules section)
+    matched: str = ''      # the surviving mutant it stands for in this report
+
+
+def listed_rows() -> list[Listed]:
+    """The listed equivalents. mutmut renumbers the mutants of a function whenever the function
+    changes, so a row is matched by its function and change, not by its number; a row stands for
+    one mutant (the same line may be mutated the same way twice in a function: two rows)."""
+    rows = []
     if DOC.is_file():
-        text = DOC.read_text()
-        head = text.split(AUTO_BEGIN, 1)[0]
-        for line in text.splitlines():
+        lines = DOC.read_text().splitlines()
+        in_rules = False
+        for i, line in enumerate(lines):
+            in_rules = (in_rules or AUTO_BEGIN in line) and AUTO_END not in line
             m = re.match(r'\|\s*`([\w.\u01c1]+)__mutmut_\d+`\s*\|\s*(.*?)\s*\|(?:[^|]|\\\|)*\|\s*$', line)
             if m:
-                name = line.split('`')[1]
-                out[(m.group(1), m.group(2))] = name
-                if line in head:
-                    hand.add(name)
-    return out, hand
+                rows.append(Listed(i, line.split('`')[1], (m.group(1), m.group(2)), not in_rules))
+    return rows
+
+
+def match_listed(rows: list[Listed], short: str, key: tuple[str, str]) -> Listed | None:
+    """The unmatched row for this surviving mutant: its own name first, else the first with its key."""
+    free = [r for r in rows if not r.matched and r.key == key]
+    row = next((r for r in free if r.name == short), free[0] if free else None)
+    if row is not None:
+        row.matched = short
+    return row
 
 
 def _change(removed: str, added: str) -> str:
     return f'`{removed}` -> `{added}`'.replace('|', '\\|')
 
 
-def rename_listed(renames: dict[str, str]) -> None:
-    """Give renumbered listed equivalents their current mutant names in docs/testing.md (all at
-    once: an old number may be another mutant's new one)."""
-    if renames:
-        pat = re.compile('|'.join(re.escape(f'| `{old}` |') for old in renames))
-        DOC.write_text(pat.sub(lambda m: f'| `{renames[m.group(0)[3:-3]]}` |', DOC.read_text()))
+def rename_listed(rows: list[Listed]) -> int:
+    """Give the matched rows whose mutant was renumbered its current name (line by line, so an old
+    number that is another mutant's new one is never renamed twice). Returns how many."""
+    lines = DOC.read_text().splitlines(keepends=True)
+    n = 0
+    for r in rows:
+        if r.matched and r.matched != r.name:
+            lines[r.line] = lines[r.line].replace(f'| `{r.name}` |', f'| `{r.matched}` |', 1)
+            n += 1
+    DOC.write_text(''.join(lines))
+    return n
 
 
 def mutant_diff(key: str) -> tuple[str, str]:
@@ -314,7 +351,7 @@ def results(modules: list[Module]) -> dict:
 
 
 def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: str = '') -> int:
-    (by_change, hand), renames, matched = listed_changes(), {}, set()
+    listed = listed_rows()
     rows, survivors, unchecked, by_rule = [], [], [], []
     tot = {'n': 0, 'killed': 0, 'survived': 0, 'equivalent': 0}
     slowest = (0.0, '')
@@ -335,15 +372,11 @@ def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: 
                 killed += 1
                 continue
             removed, added = mutant_diff(key)
-            listed = by_change.get((short.rsplit('__mutmut_', 1)[0], _change(removed, added)))
-            if listed is not None:
-                matched.add(listed)
-                if listed != short:
-                    renames[listed] = short
-            rule = next((name for name, _, test in RULES if test(removed, added)), None)
+            row = match_listed(listed, short, (short.rsplit('__mutmut_', 1)[0], _change(removed, added)))
+            rule = next((name for name, _, test in RULES if test(removed, added, short)), None)
             if rule is not None:
                 by_rule.append((short, removed, added, rule))
-            if listed is not None or (write and rule is not None):
+            if row is not None or (write and rule is not None):
                 equiv += 1
             else:
                 survived += 1
@@ -357,12 +390,13 @@ def report(modules: list[Module], res: dict, show: bool, write: bool, run_info: 
             tot[k] += v
     # hand-listed equivalents of these modules that no surviving mutant matches: killed now, or gone
     shorts = {m.short for m in modules if res[m.short][0]}
-    stale = sorted(n for n in hand - matched if n.split('.', 1)[0] in shorts)
-    if renames:
-        print(f'[mutation] {len(renames)} listed equivalents renumbered by mutmut'
+    stale = sorted(r.name for r in listed if r.hand and not r.matched and r.name.split('.', 1)[0] in shorts)
+    renamed = sum(1 for r in listed if r.matched and r.matched != r.name)
+    if renamed:
+        print(f'[mutation] {renamed} listed equivalents renumbered by mutmut'
               + (f' (renamed in {DOC.relative_to(ROOT)})' if write else ' (run with --write-equivalents)'))
     if write:
-        rename_listed(renames)
+        rename_listed(listed)
         write_rule_equivalents(by_rule)
         print(f'[mutation] wrote {len(by_rule)} rule-equivalent mutants to {DOC.relative_to(ROOT)}')
     print(f'\n{"module":<26}{"mutants":>8}{"killed":>8}{"survived":>9}{"equiv":>7}{"score":>8}')

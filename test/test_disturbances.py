@@ -9,7 +9,7 @@ from conftest import tuned
 
 from quad_psmc.io.config import ConfigError
 from quad_psmc.controllers.dsmc import DSMC
-from quad_psmc.core.disturbances import RecordedWind, UncertaintySchedule, WindCoupling
+from quad_psmc.core.disturbances import RecordedWind, UncertaintySchedule, WindCoupling, _vec
 from quad_psmc.core.model import Plant, QuadParams
 from quad_psmc.io.scenario import load_scenario, prepare, scenario_path
 from quad_psmc.core.simulation import run_closed_loop, run_scenario_in_process
@@ -192,8 +192,21 @@ def test_recorded_wind_replays_the_samples_at_their_steps():
     assert [again.step().tolist() for _ in range(2)] == vals[:2]
     assert rw.k == 6                                          # the original keeps its place
     # the step in ns is rounded, not truncated: 1.001 s * 1e9 is 1000999999.9999999 in binary
-    odd = RecordedWind([0, 1_001_000_000], [[0.0] * 6, vals[1]], 1.001)
-    assert odd.dt_ns == 1_001_000_000 and odd.step().tolist() == [0.0] * 6 and odd.step().tolist() == vals[1]
+    odd = RecordedWind([0, 1_001_000_000], [vals[3], vals[1]], 1.001)
+    assert odd.dt_ns == 1_001_000_000 and odd.step().tolist() == vals[3] and odd.step().tolist() == vals[1]
     assert odd.restart().dt_ns == 1_001_000_000 and odd.source == ''
     with pytest.raises(ValueError):
         RecordedWind([0, 10_000_000], [1.0] * 6, dt)          # two stamps, one sample
+
+
+def test_vector_check_of_the_scenario_keys():
+    """``_vec`` turns YAML lists into float arrays and refuses anything else with one line."""
+    out = _vec('wind.force_gain', [1, 2, 3])
+    assert out.dtype == float and out.tolist() == [1.0, 2.0, 3.0]
+    assert _vec('uncertainty.du', [-1, 0, 0.5, 2], n=4, nonneg=False).tolist() == [-1.0, 0.0, 0.5, 2.0]
+    for bad, kw in (([None, 0.1, 0.1], {}), ([0.1, 0.1], {}), ([0.1, -0.1, 0.1], {}), ([0.1, math.inf, 0.1], {}),
+                    (['a', 0.1, 0.1], {}), (0.5, {}), ({'x': 1}, {})):
+        with pytest.raises(ValueError, match='needs 3 finite'):
+            _vec('wind.force_gain', bad, **kw)
+    with pytest.raises(ValueError, match=r"got \['a', 0.1, 0.1\]$"):
+        _vec('wind.force_gain', ['a', 0.1, 0.1])

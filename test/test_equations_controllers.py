@@ -615,6 +615,32 @@ def test_canonical_euler_is_the_same_rotation_in_the_box():
     assert c[[6, 8, 10]] == pytest.approx([-math.pi, math.radians(80), -math.pi]) and c[9] == -0.3
     x[8], x[6] = 0.2, 2 * math.pi + 0.1                  # after a full roll: level again, in the box
     assert canonical_euler(x)[[6, 8]] == pytest.approx([0.1, 0.2])
+    # theta = pi/2 exactly is inside |theta| <= pi/2: no branch change (the same attitude either
+    # way, but the OCP's yaw error would jump by pi)
+    x = np.zeros(12)
+    x[6], x[8], x[9], x[10] = 0.3, math.pi / 2, 0.5, 0.2
+    assert canonical_euler(x)[[6, 8, 9, 10]] == pytest.approx([0.3, math.pi / 2, 0.5, 0.2], abs=1e-12)
+    # a state of ints (a hand-written initial state) is converted, not truncated
+    xi = np.zeros(12, dtype=int)
+    xi[6], xi[8] = 4, 2
+    assert canonical_euler(xi)[[6, 8, 10]] == pytest.approx([4 + math.pi - 2 * math.pi, math.pi - 2, -math.pi])
+
+
+def test_psmc_band_is_active_only_above_its_tolerance():
+    """terminal_band_active: the largest terminal slack strictly above band_tol (eq. 27's soft band)."""
+    c = PSMC(P, 0.01, dict(MPC_BASE, **PSMC_G))
+    out = c.compute(X0_SMALL, line_preview(c.N, c.h))         # builds the OCP
+    assert set(out.info) == {'band_active_total', 'cost', 'fallback', 'fallbacks_total', 'iterations', 'slack_max',
+                             'solve_time_s', 'solver', 'solver_status', 'surfaces', 'terminal_band_active', 'u_raw'}
+    total = c.band_active_total
+    X, U = np.zeros((c.N + 1, 12)), np.zeros((c.N, 4))
+    for e_max, active in ((c.band_tol, False), (2 * c.band_tol, True), (0.0, False)):
+        E = np.full(6, e_max / 4)
+        E[3] = e_max
+        info = {}
+        c._post(info, {'x': c.ocp.ocp.pack(X, U, E)})
+        assert info['slack_max'] == e_max and info['terminal_band_active'] is active, e_max
+    assert c.band_active_total == total + 1 and info['band_active_total'] == total + 1
 
 
 

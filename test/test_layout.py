@@ -1,6 +1,8 @@
 """The package's layering (issue 10), checked on the source: each folder imports only the folders
-below it in README's layout, rclpy only in ros/ and nodes/, no import inside a function except a
-marked lazy one, no function longer than 80 lines."""
+below it in README's layout (absolute, ``from quad_psmc import x`` and relative imports alike),
+ROS packages only in ros/ and nodes/, no import of the package inside a function unless its line
+says why (lazy third-party imports such as matplotlib or dask are allowed: they keep start-up
+short), no function longer than 80 lines."""
 import ast
 from pathlib import Path
 
@@ -10,6 +12,8 @@ PKG = Path(__file__).resolve().parents[1] / 'src' / 'quad_psmc' / 'quad_psmc'
 #: the layout of README.md, lowest first: a folder may import the folders before it
 LAYERS = ['core', 'controllers', 'io', 'analysis', 'campaign', 'tuning', 'ros', 'nodes', 'cli']
 ROS_LAYERS = {'ros', 'nodes'}
+ROS_PACKAGES = {'rclpy', 'builtin_interfaces', 'std_msgs', 'geometry_msgs', 'diagnostic_msgs', 'sensor_msgs',
+                'nav_msgs', 'rcl_interfaces', 'rosgraph_msgs', 'rosbag2_py', 'ament_index_python', 'rmw'}
 MAX_FUNCTION_LINES = 80
 
 
@@ -21,12 +25,20 @@ def _layer(path: Path) -> str:
     return path.relative_to(PKG).parts[0] if len(path.relative_to(PKG).parts) > 1 else ''
 
 
-def _imports(tree):
-    """(module imported, node, at the top level) for every import in the tree."""
+def _imports(tree, path: Path):
+    """(absolute module imported, node, at the top level) for every import in the tree; relative
+    imports are resolved against ``path``, ``from quad_psmc import x`` gives ``quad_psmc.x``."""
     top = set(map(id, tree.body))
+    here = ['quad_psmc', *path.relative_to(PKG).with_suffix('').parts]
     for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.module:
-            yield node.module, node, id(node) in top
+        if isinstance(node, ast.ImportFrom):
+            base = node.module or ''
+            if node.level:
+                parent = here[:len(here) - node.level]
+                base = '.'.join(parent + ([base] if base else []))
+            names = [f'{base}.{a.name}' for a in node.names] if base == 'quad_psmc' else [base]
+            for name in names:
+                yield name, node, id(node) in top
         elif isinstance(node, ast.Import):
             for a in node.names:
                 yield a.name, node, id(node) in top
@@ -42,10 +54,9 @@ def test_imports_go_down_the_layers(path):
     layer = _layer(path)
     lines = path.read_text().splitlines()
     tree = ast.parse('\n'.join(lines))
-    for name, node, at_top in _imports(tree):
+    for name, node, at_top in _imports(tree, path):
         where = f'{path.relative_to(PKG)}:{node.lineno}'
-        if name.split('.')[0] == 'rclpy' or name.startswith(('rosidl', 'builtin_interfaces', 'std_msgs',
-                                                                  'geometry_msgs', 'diagnostic_msgs')):
+        if name.split('.')[0] in ROS_PACKAGES or name.startswith('rosidl'):
             assert layer in ROS_LAYERS, f'{where}: {name} imported outside ros/ and nodes/'
         if not name.startswith('quad_psmc.'):
             continue

@@ -6,10 +6,13 @@ import json
 import math
 import re
 
+import numpy as np
 import pytest
 
+from quad_psmc.analysis import claims, study
 from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.analysis.tables import compact_table, wide_table
+from quad_psmc.campaign import summary
 from quad_psmc.cli.analyze import main as analyze_main
 from test_analyze import SCEN, make_run
 
@@ -82,6 +85,20 @@ def test_fmt_sig():
     assert fmt_sig(13.190747, 4, strip=True) == '13.19' and fmt_sig(8.2, 4) == '8.200'
     assert fmt_sig(None, none='n/a', unit='m') == 'n/a' and fmt_sig(float('inf'), nonfinite='-') == '-'
     assert fmt_sig(3, unit='runs') == '3 runs' and fmt_sig(True) == 'true' and fmt_sig('x') == 'x'
+    # five digits (the paper's Table 3 column): fixed up to 1e5, no digit hidden in an exponent
+    assert fmt_sig(45407.0, 5, strip=True) == '45407' and fmt_sig(123456.0, 5) == '1.2346e+05'
+    assert fmt_sig(2.2729e-4, 5, strip=True) == '2.2729e-04'
+    # numpy scalars are numbers like the Python ones
+    assert fmt_sig(np.int64(3), unit='m') == '3 m' and fmt_sig(np.float32(0.123456)) == '0.123'
+    assert fmt_sig(np.bool_(False)) == 'false' and fmt_sig(np.float64('nan'), nonfinite='-') == '-'
+
+
+def test_the_call_sites_wrappers():
+    assert claims._f(None, 'm') == 'n/a' and claims._f(0.4204, 'm') == '0.42 m' and claims._f(3, 'runs') == '3 runs'
+    assert study._f(1e12) == 'diverged' and study._f(-3e12) == '-diverged'
+    assert study._f(np.int64(10 ** 13)) == 'diverged'
+    assert study._f(float('nan')) == '-' and study._f(None) == '-' and study._f(9.99e11) == '9.99e+11'
+    assert summary._g(float('inf')) == '-' and summary._g(None) == '-' and summary._g(13.190747) == '13.2'
 
 
 @pytest.mark.parametrize('rows', [

@@ -873,8 +873,8 @@ def _caveats(c: SeedClaim, verdict: str, facts: list, n: int) -> list[str]:
         paper = math.sqrt(PAPER_CSE_T[1] / PAPER_CSE_T[0])
         if ours and float(np.median(ours)) < paper - 0.05:
             out.append(f'the paper\'s disturbed case carried more than wind: its CSE_T {PAPER_CSE_T[1]:g} vs '
-                       f'{PAPER_CSE_T[0]:g} is a {paper:.3g}x RMS thrust; ours (wind only) is '
-                       f'{float(np.median(ours)):.3g}x (NMPC, median)')
+                       f'{PAPER_CSE_T[0]:g} is a {_f(paper)}x RMS thrust; ours (wind only) is '
+                       f'{_f(float(np.median(ours)))}x (NMPC, median)')
     return out
 
 

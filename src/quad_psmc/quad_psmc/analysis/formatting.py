@@ -2,30 +2,36 @@
 from __future__ import annotations
 
 import math
+import numbers
+
+import numpy as np
 
 
 def fmt_sig(v, digits: int = 3, *, strip: bool = False, none: str = '-', nonfinite: str | None = None,
             unit: str = '') -> str:
-    """``v`` rounded to ``digits`` significant digits: fixed point from 1e-3 to 1e4, scientific
-    outside. Tables keep the trailing zeros, so each column shows its precision (``8.20``);
-    ``strip=True`` drops them, for prose (``8.2``). Ints as they are, bools as ``true``/``false``;
-    ``none`` for None, ``nonfinite`` (default: ``nan``/``inf``) for a non-finite float; ``unit``
-    after a space when there is a number."""
+    """``v`` rounded to ``digits`` significant digits: fixed point from 1e-3 up to 1e4 (up to
+    10**digits for more than four digits, so no digit hides in an exponent), scientific outside.
+    The aligned tables of ``analysis/tables.py`` keep the trailing zeros, so each column shows its
+    precision (``8.20``); everything else passes ``strip=True`` (``8.2``). Ints (numpy's too) as
+    they are, bools as ``true``/``false``, numpy floats as floats; ``none`` for None,
+    ``nonfinite`` (default: ``nan``/``inf``) for a non-finite float; ``unit`` after a space when
+    there is a number."""
     if v is None:
         return none
-    if isinstance(v, bool):
-        return str(v).lower()
-    if isinstance(v, int):
-        return f'{v} {unit}'.rstrip()
-    if not isinstance(v, float):
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v)).lower()
+    if isinstance(v, numbers.Integral):
+        return f'{int(v)} {unit}'.rstrip()
+    if not isinstance(v, numbers.Real):
         return str(v)
+    v = float(v)
     if not math.isfinite(v):
         return str(v) if nonfinite is None else nonfinite
     if v == 0:
         return f'0 {unit}'.rstrip()
     r = float(f'{v:.{digits - 1}e}')
     a = abs(r)
-    if 1e-3 <= a < 1e4:
+    if 1e-3 <= a < 10.0 ** max(4, digits):
         decimals = max(0, digits - 1 - math.floor(math.log10(a)))
         s = f'{r:.{decimals}f}'
         if strip and '.' in s:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import re
 from pathlib import Path
 
@@ -27,7 +28,7 @@ DEFAULT_GAIN = float(np.atleast_1d(DEFAULT_FORCE_GAIN)[0])
 
 def _f(v, digits=3) -> str:
     """fmt_sig, with the divergence sentinel of the metrics (>= 1e12) named as such."""
-    if isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) >= 1e12 and math.isfinite(v):
+    if isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) and math.isfinite(v) and abs(v) >= 1e12:
         return 'diverged' if v > 0 else '-diverged'
     return fmt_sig(v, digits, strip=True, nonfinite='-')
 

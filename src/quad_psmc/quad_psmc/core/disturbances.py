@@ -21,9 +21,12 @@ DEFAULT_TORQUE_GAIN = (0.02, 0.02, 0.002)  # N m per rad/s
 
 
 def _vec(name, value, n=3, nonneg=True):
-    arr = np.asarray(value, dtype=float).ravel()
+    try:
+        arr = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):
+        arr = np.array([math.nan])          # not numbers: the same one-line error below
     if arr.size != n or not np.all(np.isfinite(arr)) or (nonneg and np.any(arr < 0)):
-        raise ValueError(f"'{name}' needs {n} finite{' non-negative' if nonneg else ''} values, got {list(value)}")
+        raise ValueError(f"'{name}' needs {n} finite{' non-negative' if nonneg else ''} values, got {value!r}")
     return arr
 
 

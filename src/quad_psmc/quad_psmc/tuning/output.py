@@ -13,6 +13,7 @@ from pathlib import Path
 
 import yaml
 
+from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.controllers import MODES
 from quad_psmc.io.config import gain_set
 from quad_psmc.tuning import objective as O
@@ -49,7 +50,7 @@ def record(cfg: TuneConfig, res: TuneResult, revision: str) -> dict:
 
 
 def _g(v) -> str:
-    return f'{v:.4g}' if isinstance(v, float) and math.isfinite(v) else str(v)
+    return fmt_sig(v, 4, strip=True, none='None')
 
 
 def header_lines(records: dict) -> list[str]:
