@@ -208,5 +208,7 @@ def test_vector_check_of_the_scenario_keys():
                     (['a', 0.1, 0.1], {}), (0.5, {}), ({'x': 1}, {})):
         with pytest.raises(ValueError, match='needs 3 finite'):
             _vec('wind.force_gain', bad, **kw)
+    with pytest.raises(ValueError, match="'mass' needs 1 finite non-negative values"):
+        _vec('mass', ['heavy'], n=1)                        # one value: not numbers is still one line
     with pytest.raises(ValueError, match=r"got \['a', 0.1, 0.1\]$"):
         _vec('wind.force_gain', ['a', 0.1, 0.1])
