@@ -205,7 +205,8 @@ def run_mutmut(modules: list[Module], jobs: int) -> int:
 
 AUTO_BEGIN, AUTO_END = '<!-- equivalents:rules begin -->', '<!-- equivalents:rules end -->'
 RESULT_BEGIN, RESULT_END = '<!-- mutation:result begin -->', '<!-- mutation:result end -->'
-#: equivalence rules: (name, one-line reason, test on the mutant's (removed, added) source lines)
+#: equivalence rules: (name, one-line reason, test on the mutant's (removed, added) source lines
+#: and its name)
 _DTYPE = re.compile(r',\s*(dtype\s*=\s*)?(float|None)?\s*\)')
 
 
@@ -216,6 +217,8 @@ def _dtype_only(removed: str, added: str, short: str = '') -> bool:
 
 
 _CASADI_NAME = re.compile(r"(ca\.(?:SX|MX)\.sym|ca\.Function)\('[^']*'")
+#: modules whose CasADi Functions are evaluated, never stored, compiled or looked up by name
+CASADI_EVALUATED_ONLY = {'dynamics', 'flatness'}
 
 
 def _casadi_name_only(removed: str, added: str, short: str = '') -> bool:
@@ -226,10 +229,6 @@ def _casadi_name_only(removed: str, added: str, short: str = '') -> bool:
     if 'ca.Function(' in removed and short.split('.', 1)[0] not in CASADI_EVALUATED_ONLY:
         return False
     return _CASADI_NAME.sub(r"\1(''", removed) == _CASADI_NAME.sub(r"\1(''", added)
-
-
-#: modules whose CasADi Functions are evaluated, never stored, compiled or looked up by name
-CASADI_EVALUATED_ONLY = {'dynamics', 'flatness'}
 
 
 RULES = [('dtype', 'the dtype=float conversion of numeric input: without it an int input is promoted by the '
@@ -278,17 +277,14 @@ def _change(removed: str, added: str) -> str:
     return f'`{removed}` -> `{added}`'.replace('|', '\\|')
 
 
-def rename_listed(rows: list[Listed]) -> int:
+def rename_listed(rows: list[Listed]) -> None:
     """Give the matched rows whose mutant was renumbered its current name (line by line, so an old
-    number that is another mutant's new one is never renamed twice). Returns how many."""
+    number that is another mutant's new one is never renamed twice)."""
     lines = DOC.read_text().splitlines(keepends=True)
-    n = 0
     for r in rows:
         if r.matched and r.matched != r.name:
             lines[r.line] = lines[r.line].replace(f'| `{r.name}` |', f'| `{r.matched}` |', 1)
-            n += 1
     DOC.write_text(''.join(lines))
-    return n
 
 
 def mutant_diff(key: str) -> tuple[str, str]:

@@ -28,8 +28,6 @@ PHASE_TITLES = {'wind': 'wind gusts', 'mass_variation': 'mass/inertia variation'
 _UNITS = {'T': 'N^2', 'tau_x': '(N m)^2', 'tau_y': '(N m)^2', 'tau_z': '(N m)^2'}
 
 
-
-
 @dataclass
 class Column:
     header: tuple[str, ...]          # header lines (name, then unit)

@@ -27,8 +27,6 @@ KEY_METRICS = ('prmse_cm', 'max_position_error_m', 'armse_deg',
 TABLE_METRICS = ('prmse_cm', 'max_position_error_m', 'armse_deg', 'phases.wind.max_position_error_m')
 
 
-
-
 def _num(v) -> float:
     try:
         return float(v)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from quad_psmc.io.topics import NS_PER_S as NS
+from quad_psmc.io.topics import NS_PER_S
 
 VERSION = 9
 INFINITE_NS = 2**63 - 1    # RMW_DURATION_INFINITE: {sec: 9223372036, nsec: 854775807}
@@ -39,11 +39,11 @@ _Dumper = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 def duration(ns: int) -> dict:
     ns = int(ns)
-    return {'sec': ns // NS, 'nsec': ns % NS}
+    return {'sec': ns // NS_PER_S, 'nsec': ns % NS_PER_S}
 
 
 def duration_ns(d) -> int:
-    return int(d.get('sec', 0)) * NS + int(d.get('nsec', 0)) if isinstance(d, dict) else 0
+    return int(d.get('sec', 0)) * NS_PER_S + int(d.get('nsec', 0)) if isinstance(d, dict) else 0
 
 
 def qos_profile(history='keep_last', depth=10, reliability='reliable', durability='volatile',

@@ -18,7 +18,6 @@ from quad_psmc.io.topics import NS_PER_S, PREVIEW_FIELDS  # noqa: F401 - NS_PER_
 from quad_psmc.ros.wire import fmt as _fmt
 
 
-
 # --- stamps ---------------------------------------------------------------------------------------
 def stamp_ns(stamp) -> int:
     return stamp.sec * NS_PER_S + stamp.nanosec
