@@ -270,16 +270,19 @@ def controller_model(x, u, p: QuadParams) -> np.ndarray:
 class Plant:
     """Truth simulator: ZOH input over one control period, RK4 substeps, rotor clipping.
 
-    ``step(u_cmd, ...)`` returns the applied (post-saturation) wrench.
+    ``step(u_cmd, ...)`` returns the applied (post-saturation) wrench. ``actuators``: an actuator
+    model (``core.actuators.ActuatorModel``: delay, rotor lag) between the command and the rigid
+    body; None: the paper's ideal rotors (the mixer alone).
     """
 
-    def __init__(self, params: QuadParams, dt: float = 0.01, substeps: int = 10, state=None):
+    def __init__(self, params: QuadParams, dt: float = 0.01, substeps: int = 10, state=None, actuators=None):
         if substeps < 1:
             raise ValueError(f'substeps must be >= 1, got {substeps}')
         self.p = params
         self.dt = dt
         self.substeps = substeps
         self.mixer = RotorMixer(params)
+        self.actuators = actuators
         self.s = tuple(float(v) for v in (state if state is not None else np.zeros(12)))
         self.t = 0.0
         self.k = 0
@@ -309,9 +312,11 @@ class Plant:
         the rotors cannot bound).
         """
         u_cmd = np.asarray(u_cmd, dtype=float)
-        if input_disturbance is not None and not disturbance_after_mixer:
-            u_cmd = u_cmd + np.asarray(input_disturbance, dtype=float)
-        applied = self.mixer.apply(u_cmd)
+        before = input_disturbance is not None and not disturbance_after_mixer
+        if self.actuators is not None:   # the disturbance joins the delayed command at the mixer
+            applied = self.actuators.step(u_cmd, input_disturbance if before else None)
+        else:
+            applied = self.mixer.apply(u_cmd + np.asarray(input_disturbance, dtype=float) if before else u_cmd)
         if input_disturbance is not None and disturbance_after_mixer:
             applied = applied + np.asarray(input_disturbance, dtype=float)
         T, tau = float(applied[0]), (float(applied[1]), float(applied[2]), float(applied[3]))

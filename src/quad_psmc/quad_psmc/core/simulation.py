@@ -8,7 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from quad_psmc.core.disturbances import UncertaintySchedule, WindCoupling
+from quad_psmc.core.estimator import odom_paper_state
 from quad_psmc.core.model import Plant, QuadParams
+from quad_psmc.core.realism import IDEAL, RealismProfile
 from quad_psmc.core.state import POS
 from quad_psmc.core.step import ControlStep, DomainLimits
 from quad_psmc.core.trajectories import Trajectory, make_trajectory
@@ -28,6 +30,12 @@ class SimResult:
     rescued: np.ndarray    # (n,) bool: the rescue controller flew this step
     safe_hold: np.ndarray  # (n,) bool: a hover command was held (non-finite input or output)
     stopped: str | None = None   # why the run ended early (``stop_when``), else None
+    # with a realism profile's sensors (else None): the true /quad/twist (world velocity, body
+    # rates), the sensor messages' doubles (pose 7, twist 6) and the estimator's /quad/odom (85)
+    twist: np.ndarray | None = None
+    sensor_pose: np.ndarray | None = None
+    sensor_twist: np.ndarray | None = None
+    odom: np.ndarray | None = None
 
     def position_error(self) -> np.ndarray:
         return np.linalg.norm(self.ref_pos - self.x[:, POS], axis=1)
@@ -43,18 +51,56 @@ class SimResult:
 _FIELDS = ('t', 'x', 'ref_pos', 'ref_yaw', 'u_cmd', 'u_applied', 'att_ref', 'compute_s', 'rescued', 'safe_hold')
 
 
+class RealismLoop:
+    """The sensors and the estimator of a realism profile inside the loop, step by step, in the
+    order the node graph takes: the plant's sensor messages of step k, the estimate of step k, the
+    controller's command, which the estimator then learns. Keeps what the bag would hold."""
+
+    def __init__(self, realism: RealismProfile, params: QuadParams, dt: float, substeps: int, seed: int):
+        self.realism = realism
+        self.sensors = realism.make_sensors(dt, seed)
+        self.estimator = realism.make_estimator(params, dt, substeps)
+        self.rows = {k: [] for k in ('twist', 'sensor_pose', 'sensor_twist', 'odom')}
+
+    def state(self, plant: Plant, x: np.ndarray) -> np.ndarray:
+        """The state the controller gets at this step (``x``: the true one, as decoded from pose and twist)."""
+        if self.sensors is None:
+            return x
+        s = plant.s
+        m = self.sensors.measure(s)
+        self.rows['twist'].append(s[3:6] + s[9:12])
+        self.rows['sensor_pose'].append(m.pose)
+        self.rows['sensor_twist'].append(m.twist)
+        if self.estimator is None:
+            return x
+        odom = self.estimator.step(m).odom()
+        self.rows['odom'].append(odom)
+        return odom_paper_state(odom) if self.realism.state_source == 'estimate' else x
+
+    def command(self, u) -> None:
+        if self.estimator is not None:
+            self.estimator.command(u)
+
+    def arrays(self) -> dict:
+        return {k: np.asarray(v, dtype=float) if v else None for k, v in self.rows.items()}
+
+
 def run_closed_loop(controller, trajectory: Trajectory, duration: float,
                     params: QuadParams | None = None, x0=None, dt: float = 0.01,
                     substeps: int = 10, disturbance=None, rescue=None, limits: DomainLimits | None = None,
-                    stop_when=None) -> SimResult:
+                    stop_when=None, realism: RealismProfile | None = None, seed: int = 0) -> SimResult:
     """Simulate ``duration`` seconds. ``disturbance(k, t)`` may return a dict of ``Plant.step``
     keyword arguments (force, torque, mass, inertia, input_disturbance). ``rescue`` (and
     ``limits``) as in ``ControlStep``: pass the controller node's rescue to reproduce the graph.
-    ``stop_when(t, x, ref_pos)`` may return a reason to stop before step k (recorded in ``stopped``)."""
+    ``stop_when(t, x, ref_pos)`` may return a reason to stop before step k (recorded in ``stopped``).
+    ``realism``: actuators, sensors (seeded with ``seed``) and estimator (default: the paper's ideal
+    loop); an estimator that diverges raises ``core.estimator.EstimatorDiverged``."""
     params = params or QuadParams()
-    plant = Plant(params, dt=dt, substeps=substeps)
+    realism = realism or IDEAL
+    plant = Plant(params, dt=dt, substeps=substeps, actuators=realism.make_actuators(params, dt))
     plant.set_paper_state(np.zeros(12) if x0 is None else x0)
     step = ControlStep(controller, params.hover_thrust, dt, rescue, limits)
+    loop = RealismLoop(realism, params, dt, substeps, seed)
     n = int(round(duration / dt))
     rows = controller.horizon + 1
     spacing = getattr(controller, 'preview_step', dt)
@@ -66,14 +112,15 @@ def run_closed_loop(controller, trajectory: Trajectory, duration: float,
         ref = trajectory.preview(t, rows, spacing)
         if stop_when is not None and (stopped := stop_when(t, x, ref.pos[0])):
             break
-        res = step(x, ref)
+        res = step(loop.state(plant, x), ref)
+        loop.command(res.u)
         applied = plant.step(res.u, **(disturbance(k, t) if disturbance else {}))
         for key, value in (('t', t), ('x', x), ('ref_pos', ref.pos[0]), ('ref_yaw', ref.yaw[0]), ('u_cmd', res.u),
                            ('u_applied', applied), ('att_ref', res.attitude_ref), ('compute_s', res.compute_s),
                            ('rescued', res.rescued), ('safe_hold', res.safe_hold)):
             out[key].append(value)
     arrays = {k: np.asarray(v, dtype=bool if k in ('rescued', 'safe_hold') else float) for k, v in out.items()}
-    return SimResult(**arrays, stopped=stopped)
+    return SimResult(**arrays, stopped=stopped, **loop.arrays())
 
 
 def scenario_disturbance(scenario: dict, params: QuadParams):
@@ -112,10 +159,13 @@ def _wind_source(w: dict, scenario: dict):
 def run_scenario_in_process(scenario: dict, controller, params: QuadParams | None = None,
                             duration: float | None = None, rescue=None, limits: DomainLimits | None = None,
                             stop_when=None) -> SimResult:
-    """A scenario file's run without ROS (same trajectory, initial state, wind and uncertainty)."""
+    """A scenario file's run without ROS (same trajectory, initial state, wind, uncertainty and
+    realism profile, its sensors seeded with the scenario's seed)."""
     params = params or QuadParams()
     traj = make_trajectory(**scenario['trajectory'])
+    realism = RealismProfile.from_dict(scenario['realism']) if scenario.get('realism') else None
     return run_closed_loop(controller, traj, duration or scenario['duration'], params,
                            x0=np.asarray(scenario['initial_state']), dt=scenario['dt'],
                            substeps=scenario['substeps'], disturbance=scenario_disturbance(scenario, params),
-                           rescue=rescue, limits=limits, stop_when=stop_when)
+                           rescue=rescue, limits=limits, stop_when=stop_when, realism=realism,
+                           seed=scenario['seed'])

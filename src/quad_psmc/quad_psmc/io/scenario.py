@@ -17,6 +17,7 @@ from quad_psmc.core.disturbances import RecordedWind
 from quad_psmc.core.state import ANGLE_RATES, ANGLES, POS, VEL
 from quad_psmc.io.bag_reader import BagError, read_run
 from quad_psmc.io.config import ConfigError, config_dir, read_yaml
+from quad_psmc.io.realism import resolve_realism
 from quad_psmc.controllers import MODES
 from quad_psmc.io.topics import BAG_TOPICS, WIND
 from quad_psmc.core.trajectories import TRAJECTORIES, trajectory_params
@@ -24,7 +25,7 @@ from quad_psmc.core.wind.dryden import DrydenParams
 from quad_psmc.io.config import gain_set
 
 TOP_KEYS = {'description', 'duration', 'seed', 'dt', 'trajectory', 'initial_state', 'wind', 'uncertainty',
-            'controller', 'substeps'}
+            'controller', 'substeps', 'realism'}
 STATE_KEYS = {'position', 'velocity', 'euler_deg', 'euler_rate_deg'}
 UNCERTAINTY_KEYS = {'mass_window', 'amplitude', 'frequency', 'gamma', 'du_window', 'du', 'du_after_mixer'}
 WIND_COUPLING_KEYS = {'force_gain', 'torque_gain'}
@@ -143,15 +144,21 @@ def load_scenario(name_or_path: str) -> dict:
     ctrl = s.get('controller') or {}
     _keys(f'{where}: controller', ctrl, {'gain_set'} | set(MODES))
     out['controller'] = ctrl
+    if s.get('realism') is not None:   # a profile name (config/realism/) or its values (docs/realism.md)
+        out['realism'] = resolve_realism(s['realism'], f'{where}: realism')
     return out
 
 
 def uses_seed(s: dict) -> bool:
     """Whether a resolved scenario's run depends on its seed: the seed draws the Dryden gusts (a
     wind replayed ``from_bag`` does not use it) and case 3's mass offset gamma (unless given).
-    Nothing else in a run is random, so a scenario without either flies the same run at any seed."""
+    A realism profile's sensor noise is drawn with the seed too.
+    Nothing else in a run is random, so a scenario without any of these flies the same run at any seed."""
     w = s.get('wind')
     if w and 'from_bag' not in w:
+        return True
+    sensors = (s.get('realism') or {}).get('sensors') or {}
+    if any(v for c in sensors.values() if isinstance(c, dict) for v in c.values()):
         return True
     u = s.get('uncertainty')
     return bool(u) and u.get('gamma') is None

@@ -1,0 +1,66 @@
+"""Realism profiles (config/realism/*.yaml, docs/realism.md): finding, reading and checking them. No ROS.
+
+A profile is named (``ideal``, ``realistic``: the files in config/realism/), a path to a YAML file,
+or a mapping of values (a scenario's ``realism:``); a mapping may start from a named profile with
+``base: NAME`` and change some of its values. The result is the plain-data form of
+``core.realism.RealismProfile`` that a resolved scenario carries.
+"""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+from quad_psmc.core.realism import RealismProfile
+from quad_psmc.io.config import ConfigError, config_dir, read_yaml
+
+
+def profile_names() -> list[str]:
+    """The shipped profiles (the files in config/realism/), sorted."""
+    return sorted(f.stem for f in (config_dir() / 'realism').glob('*.yaml'))
+
+
+def _profile_file(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix in ('.yaml', '.yml') or p.exists():
+        return p
+    cand = config_dir() / 'realism' / f'{name_or_path}.yaml'
+    if not cand.is_file():
+        raise ConfigError(f"unknown realism profile '{name_or_path}'; available: {', '.join(profile_names())} "
+                          '(or a .yaml path)')
+    return cand
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def resolve_realism(spec, where: str = 'realism') -> dict:
+    """The resolved profile (``RealismProfile.as_dict``) of a name, a path or a mapping of values."""
+    if isinstance(spec, str):
+        path = _profile_file(spec)
+        values, name = read_yaml(path), path.stem
+    elif isinstance(spec, dict):
+        values = dict(spec)
+        base = values.pop('base', None)
+        name = values.pop('name', None)
+        if base is not None:
+            if not isinstance(base, str):
+                raise ConfigError(f'{where}.base: expected a profile name, got {base!r}')
+            path = _profile_file(base)
+            values = _merge(read_yaml(path), values)
+            name = name or f'{path.stem}+'
+        name = name or 'custom'
+    else:
+        raise ConfigError(f'{where}: expected a profile name or a mapping of values, got {spec!r}')
+    try:
+        return RealismProfile.from_dict(values, name=str(name)).as_dict()
+    except ValueError as exc:
+        raise ConfigError(f'{where}: {exc}') from None
+
+
+def load_profile(spec) -> RealismProfile:
+    """The profile object of a name, a path, a mapping or an already resolved profile."""
+    return RealismProfile.from_dict(resolve_realism(spec) if not isinstance(spec, RealismProfile) else spec.as_dict())
