@@ -23,15 +23,16 @@ DSMC_GAINS = gain_set('hand', 'dsmc')
 _CTRL = {}
 
 
-def ctrl(mode, solver):
-    """One warmed-up controller of the reference (hand) set per (mode, solver), reset before each use; the caller passes
-    the fallback DSMC's gains as the node does."""
-    if (mode, solver) not in _CTRL:
-        c = CLASSES[mode](P, 0.01, dict(gain_set('hand', mode), solver=solver, budget_ms=0.0,
+def ctrl(mode, solver, qp='hpipm'):
+    """One warmed-up controller of the reference (hand) set per (mode, solver, RTI's QP solver), reset before each use;
+    the caller passes the fallback DSMC's gains as the node does. ``qp='hpipm_casadi'``: the iterations on CasADi's
+    QP interface (``RTISolver.iterate``, ``.qp``), the path tests of it patch."""
+    if (mode, solver, qp) not in _CTRL:
+        c = CLASSES[mode](P, 0.01, dict(gain_set('hand', mode), solver=solver, budget_ms=0.0, rti_qp=qp,
                                         fallback_dsmc=DSMC_GAINS))
         c.warmup()
-        _CTRL[mode, solver] = c
-    c = _CTRL[mode, solver]
+        _CTRL[mode, solver, qp] = c
+    c = _CTRL[mode, solver, qp]
     c.reset()
     return c
 
@@ -116,7 +117,7 @@ def test_other_qp_solvers_take_the_same_step(qp):
 
 
 def test_rti_gain_errors():
-    with pytest.raises(ValueError, match=r"gain 'rti_qp' must be one of \['hpipm', 'osqp', 'qrqp'\]"):
+    with pytest.raises(ValueError, match=r"gain 'rti_qp' must be one of \['hpipm', 'hpipm_casadi', 'osqp', 'qrqp'\]"):
         NMPC(P, 0.01, {'rti_qp': 'gurobi'})
     with pytest.raises(ValueError, match=r"gain 'rti_iterations' must be >= 1"):
         PSMC(P, 0.01, {'rti_iterations': 0})
@@ -158,7 +159,8 @@ def test_rti_closed_loop_within_5_percent_of_the_converged_solver(mode, case, du
 # fallback chain and gains passed in
 # --------------------------------------------------------------------------------------------
 def test_failed_qp_falls_back_shifted_then_dsmc_and_recovers():
-    c = ctrl('psmc', 'rti')
+    """On CasADi's QP interface (the native path's own: test_mpc_native)."""
+    c = ctrl('psmc', 'rti', 'hpipm_casadi')
     traj = make_trajectory('helix')
     x = np.zeros(12)
     for k in range(2):
@@ -182,7 +184,8 @@ def test_failed_qp_falls_back_shifted_then_dsmc_and_recovers():
 
 
 def test_a_qp_the_fast_mode_fails_is_retried_in_hpipms_robust_mode():
-    c = ctrl('nmpc', 'rti')
+    """On CasADi's QP interface (the native path's own: test_mpc_native)."""
+    c = ctrl('nmpc', 'rti', 'hpipm_casadi')
     s = c._ensure_ocp()
     fast = s.qp
     opts = rti.qp_options('hpipm', s.ocp)

@@ -165,7 +165,7 @@ class PSMC(PredictiveController):
         return {'surfaces': extras}
 
     def _post(self, info: dict, sol: dict) -> None:
-        e = self.ocp.unpack(sol['x'])[2]
+        e = np.asarray(sol['x'])[self.ocp.ocp.ei]          # the slacks
         slack = float(np.max(e)) if e.size else 0.0
         active = bool(self.band_on and slack > self.band_tol)
         self.band_active_total += int(active)

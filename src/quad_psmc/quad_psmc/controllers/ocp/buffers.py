@@ -15,16 +15,19 @@ import numpy as np
 class BoundFunction:
     """``f`` with its inputs and outputs bound to numpy arrays (``args``, ``res``, nonzeros in
     column-major order). Write the inputs in place, call, read the outputs (overwritten by the next
-    call). ``inputs[i]`` may be an existing array to share (e.g. another function's output)."""
+    call). ``inputs[i]`` may be an existing array to share (e.g. another function's output), and
+    ``outputs[i]`` an array to write into (e.g. the one a solver reads)."""
 
-    def __init__(self, f: ca.Function, inputs=None):
+    def __init__(self, f: ca.Function, inputs=None, outputs=None):
         inputs = list(inputs or []) + [None] * (f.n_in() - len(inputs or []))
+        outputs = list(outputs or []) + [None] * (f.n_out() - len(outputs or []))
         self.f = f
         self.args = [np.zeros(max(f.nnz_in(i), 1)) if a is None else a for i, a in enumerate(inputs)]
-        self.res = [np.zeros(max(f.nnz_out(i), 1)) for i in range(f.n_out())]
-        for i, a in enumerate(self.args):
-            if a.dtype != np.float64 or not a.flags.c_contiguous or a.size < f.nnz_in(i):
-                raise ValueError(f'{f.name()}: input {i} must be a contiguous float64 array of {f.nnz_in(i)}')
+        self.res = [np.zeros(max(f.nnz_out(i), 1)) if r is None else r for i, r in enumerate(outputs)]
+        for what, arrays, nnz in (('input', self.args, f.nnz_in), ('output', self.res, f.nnz_out)):
+            for i, a in enumerate(arrays):
+                if a.dtype != np.float64 or not a.flags.c_contiguous or a.size < nnz(i):
+                    raise ValueError(f'{f.name()}: {what} {i} must be a contiguous float64 array of {nnz(i)}')
         self._buf, self._eval = f.buffer()
         for i, a in enumerate(self.args):
             self._buf.set_arg(i, memoryview(a))

@@ -8,6 +8,7 @@ Without a working compiler the caller runs CasADi's virtual machine instead (sam
 """
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import os
@@ -36,15 +37,20 @@ def find_compiler() -> str | None:
     return os.environ.get('CC') or shutil.which('gcc') or shutil.which('cc')
 
 
-def compiled_library(name: str, tag: str, functions, meta: dict, cache: Path, cc: str) -> tuple[Path, bool]:
-    """(library path, found in the cache) for ``functions``; compiles on a miss (atomic rename)."""
+def compiled_library(name: str, tag: str, functions, meta: dict, cache: Path, cc: str, extra_source: str = '',
+                     link=()) -> tuple[Path, bool]:
+    """(library path, found in the cache) for ``functions``; compiles on a miss (atomic rename).
+    ``extra_source`` is appended to the generated C (hand-written code calling it), ``link`` are
+    flags after the source (include and library paths, libraries); both are part of the hash."""
     cg = ca.CodeGenerator('qpsmc_nlp.c', {'with_header': False})
     for f in functions:
         cg.add(f)
     with tempfile.TemporaryDirectory(prefix='qpsmc_gen_') as tmp:
         src = Path(cg.generate(tmp + os.sep))
+        if extra_source:
+            src.write_text(src.read_text() + extra_source)
         code = src.read_bytes()
-        key = hashlib.sha256(b'\0'.join([code, tag.encode(), ' '.join(CFLAGS).encode(),
+        key = hashlib.sha256(b'\0'.join([code, tag.encode(), ' '.join(CFLAGS).encode(), ' '.join(link).encode(),
                                         ca.__version__.encode()])).hexdigest()[:20]
         lib = cache / f'{name}_{tag}_{key}.so'
         if lib.is_file():
@@ -53,7 +59,7 @@ def compiled_library(name: str, tag: str, functions, meta: dict, cache: Path, cc
         fd, tmp_lib = tempfile.mkstemp(prefix=lib.stem + '.', suffix='.so.tmp', dir=cache)
         os.close(fd)
         try:
-            res = subprocess.run([*shlex.split(cc), *CFLAGS, str(src), '-o', tmp_lib], capture_output=True,
+            res = subprocess.run([*shlex.split(cc), *CFLAGS, str(src), '-o', tmp_lib, *link], capture_output=True,
                                  text=True)
             if res.returncode != 0:
                 raise RuntimeError(f'{cc} failed: {res.stderr.strip()[:300]}')
@@ -74,8 +80,10 @@ class CompiledLibrary:
         self.loaded, self.path, self.cache_hit = loaded, path, cache_hit
 
 
-def compile_and_load(name: str, tag: str, functions, meta: dict, load, cache: Path | None = None):
-    """``load(path)`` of the compiled ``functions`` (a damaged cached library is rebuilt once).
+def compile_and_load(name: str, tag: str, functions, meta: dict, load, cache: Path | None = None,
+                     extra_source: str = '', link=()):
+    """``load(path)`` of the compiled ``functions`` (a damaged cached library is rebuilt once);
+    ``extra_source``, ``link``: as ``compiled_library``.
 
     Returns a ``CompiledLibrary`` or, after a ``RuntimeWarning``, None: no compiler, or compiling or
     loading failed; the caller then runs its functions uncompiled.
@@ -87,16 +95,25 @@ def compile_and_load(name: str, tag: str, functions, meta: dict, load, cache: Pa
                       RuntimeWarning, stacklevel=4)
         return None
     try:
-        lib, hit = compiled_library(name, tag, functions, meta, cache, cc)
+        lib, hit = compiled_library(name, tag, functions, meta, cache, cc, extra_source, link)
         try:
             return CompiledLibrary(load(lib), lib, hit)
         except Exception:
             if not hit:
                 raise
             lib.unlink(missing_ok=True)   # a damaged cached library: build it again, once
-            lib, hit = compiled_library(name, tag, functions, meta, cache, cc)
+            lib, hit = compiled_library(name, tag, functions, meta, cache, cc, extra_source, link)
             return CompiledLibrary(load(lib), lib, hit)
     except Exception as exc:  # compiler or loader trouble: keep running, uncompiled
         warnings.warn(f'quad_psmc: compiling the MPC solver failed ({str(exc).splitlines()[0]}); '
                       'running uncompiled (slower)', RuntimeWarning, stacklevel=4)
         return None
+
+
+def fresh_copy(obj):
+    """A shallow copy of a solver without the methods replaced on the instance (a test's stand-in,
+    or a method put back by assignment, would still be bound to the original)."""
+    out = copy.copy(obj)
+    for name in [n for n, v in vars(out).items() if callable(v) and callable(getattr(type(out), n, None))]:
+        del out.__dict__[name]
+    return out

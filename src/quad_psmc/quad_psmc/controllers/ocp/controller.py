@@ -4,6 +4,8 @@ and the per-step bookkeeping (docs/mpc.md)."""
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
+from dataclasses import astuple
 
 import casadi as ca
 import numpy as np
@@ -13,6 +15,7 @@ from quad_psmc.core.reference import Preview
 from quad_psmc.core.state import PSI
 from quad_psmc.controllers.base import ControlOutput, Controller
 from quad_psmc.controllers.ocp.buffers import BoundFunction
+from quad_psmc.controllers.ocp.cache import cache_dir, find_compiler
 from quad_psmc.controllers.ocp.dynamics import NU, NX
 from quad_psmc.controllers.ocp.fallback import FallbackChain
 from quad_psmc.controllers.ocp.gains import check_keys, parse_common
@@ -22,6 +25,26 @@ from quad_psmc.controllers.ocp.flatness import PreviewSX, canonical_euler, horiz
 from quad_psmc.controllers.ocp.rti import RTISolver
 
 
+#: the solvers built in this process, by ``PredictiveController._solver_key``: a controller of a
+#: problem built before (another gain set of the same structure, the same run again) gets a clone
+#: that shares the compiled code and has its own state (warm start, QP workspace)
+_SOLVERS: OrderedDict = OrderedDict()
+SOLVER_CACHE_SIZE = 16
+
+
+def clear_solver_cache() -> None:
+    """Forget the solvers built in this process: the next controller builds (or loads) its own."""
+    _SOLVERS.clear()
+
+
+def _finite(sol: dict) -> bool:
+    """Whether the solution and its multipliers (where the solver gives them) are finite."""
+    for key in ('x', 'lam_x', 'lam_g'):
+        if key in sol and not math.isfinite(float(np.sum(sol[key]))):
+            return False
+    return True
+
+
 class PredictiveController(Controller):
     """Receding-horizon controller on a ``ShootingOCP``; subclasses define the costs.
 
@@ -29,7 +52,9 @@ class PredictiveController(Controller):
     ``_settings()`` (their numeric reference options and weights) and
     ``_stages_sx(x0, r, u_ref, settings) -> (stage parameters (N+1, n_stage), glob, extra outputs)``;
     stage parameters start with ``[r_k (12), u_ref_k (4)]``. Optional: ``_extras_info(extras)`` (the
-    extra outputs as one array) and ``_post(info, sol)``.
+    extra outputs as one array) and ``_post(info, sol)``. What ``_costs`` and ``_stages_sx`` build must
+    not depend on the gains' values (they come in as parameters): the compiled solver of one gain set
+    serves every other of the same structure in the process (``_solver_key``).
     """
 
     name = 'predictive'
@@ -99,19 +124,36 @@ class PredictiveController(Controller):
     def problem_name(self) -> str:
         return f'{self.name}_N{self.N}_h{self.h * 1e3:g}ms_{self.integrator}'.replace('.', 'p')
 
+    def _solver_key(self) -> tuple:
+        """Everything the solver's compiled code depends on: the law, the problem's structure, Table 1,
+        the solver and its built-in options. Not the gains' values: they are parameters."""
+        options = (self.rti.qp,) if self.solver_name == 'rti' else (self.tol, self.max_iter, self.mu_init)
+        return (type(self).__module__, type(self).__qualname__, self.problem_name, astuple(self.p), self.solver_name,
+                options, self.compile, str(cache_dir()), find_compiler())
+
+    def _build_solver(self):
+        rti = self.solver_name == 'rti'
+        ocp = ShootingOCP(self.problem_name, self.p, self.N, self.h, self.integrator, self._costs(),
+                          layout='qp' if rti else 'nlp')
+        ref_fn = self._reference_function(ocp)
+        if rti:
+            return RTISolver(ocp, self.rti, self.compile, companions=[ref_fn])
+        return NLPSolver(ocp, self.solver_name, self.tol, self.max_iter, self.mu_init, self.compile,
+                         companions=[ref_fn])
+
     def _ensure_ocp(self):
         if self.ocp is None:
-            rti = self.solver_name == 'rti'
-            ocp = ShootingOCP(self.problem_name, self.p, self.N, self.h, self.integrator, self._costs(),
-                              layout='qp' if rti else 'nlp')
-            ref_fn = self._reference_function(ocp)
-            if rti:
-                solver = RTISolver(ocp, self.rti, self.compile, companions=[ref_fn])
+            key = self._solver_key()
+            shared = _SOLVERS.get(key)
+            if shared is None:
+                solver = _SOLVERS[key] = self._build_solver()
+                while len(_SOLVERS) > SOLVER_CACHE_SIZE:
+                    _SOLVERS.popitem(last=False)
             else:
-                solver = NLPSolver(ocp, self.solver_name, self.tol, self.max_iter, self.mu_init, self.compile,
-                                   companions=[ref_fn])
-            self._bind_reference(solver.functions[ref_fn.name()])
-            self._u_ref_idx = NX + np.arange(self.N)[:, None] * ocp.costs.n_stage + NX + np.arange(NU)
+                _SOLVERS.move_to_end(key)
+                solver = shared.clone(self.rti if self.solver_name == 'rti' else None)
+            self._bind_reference(solver.functions[f'{solver.ocp.name}_reference'], solver.param_buffer)
+            self._u_ref_idx = NX + np.arange(self.N)[:, None] * solver.ocp.costs.n_stage + NX + np.arange(NU)
             self.ocp = solver
         return self.ocp
 
@@ -128,19 +170,34 @@ class PredictiveController(Controller):
             raise RuntimeError(f'{self.name}: {P.shape[0]} parameters built for an OCP of {ocp.np_}')
         return ca.Function(f'{ocp.name}_reference', [v, s], [P, ca.vertcat(att0, *extras)])
 
-    def _bind_reference(self, fn: ca.Function) -> None:
-        self._ref = BoundFunction(fn)
+    def _bind_reference(self, fn: ca.Function, params: np.ndarray | None = None) -> None:
+        """Bind the reference function's buffers; ``params``: the array its parameter vector goes to."""
+        self._ref = BoundFunction(fn, outputs=[params])
         np.copyto(self._ref.args[1], self._settings_vec)
         buf = self._ref.args[0]
         self._in_x0, self._in_rows = buf[:NX], PreviewSX.views(buf[NX:], self.N + 1)
         self._P, self._aux = self._ref.res
 
     # -- one step ------------------------------------------------------------------------------------
-    def _inputs(self, x, ref: Preview):
-        """Checked canonical state and the preview's first N+1 rows as the reference function's inputs."""
+    def _inputs(self, x, ref: Preview) -> np.ndarray:
+        """The checked canonical state, written with the preview's first N+1 rows into the reference
+        function's input buffer. Errors as ``_check_preview`` (one reduction on the common path)."""
         x = np.asarray(x, dtype=float).ravel()
         if x.size != NX or not math.isfinite(x.sum()):
             raise ValueError(f'{self.name}: state must be 12 finite values')
+        n = self.N + 1
+        if len(ref) < n or abs(float(ref.t[1] - ref.t[0]) - self.h) > 1e-6:
+            self._check_preview(ref)
+        x0 = canonical_euler(x)   # angles in the boxes' branch; the yaw reference follows (short way)
+        self._in_x0[:] = x0
+        for view, a in zip(self._in_rows, (ref.pos, ref.vel, ref.acc, ref.yaw, ref.yaw_rate)):
+            view[...] = a[:n]
+        if not math.isfinite(self._ref.args[0].sum() + ref.t.sum()) or (len(ref) > n and not ref.is_finite()):
+            raise ValueError(f'{self.name}: preview contains non-finite values')
+        return x0
+
+    def _check_preview(self, ref: Preview) -> None:
+        """The preview's checks in their order: finite, N+1 rows, spacing ``preview_step``."""
         if not ref.is_finite():
             raise ValueError(f'{self.name}: preview contains non-finite values')
         n = self.N + 1
@@ -149,17 +206,10 @@ class PredictiveController(Controller):
         step = float(ref.t[1] - ref.t[0])
         if abs(step - self.h) > 1e-6:
             raise ValueError(f'preview sampled every {step:g} s; this controller needs preview_step = {self.h:g} s')
-        rows = (ref.pos, ref.vel, ref.acc, ref.yaw, ref.yaw_rate)
-        if len(ref) > n:
-            rows = tuple(a[:n] for a in rows)
-        return canonical_euler(x), rows
 
     def compute(self, x: np.ndarray, ref: Preview) -> ControlOutput:
         ocp = self._ensure_ocp()
-        x0, rows = self._inputs(x, ref)   # angles in the boxes' branch; the yaw reference follows (short way)
-        self._in_x0[:] = x0
-        for view, a in zip(self._in_rows, rows):
-            view[...] = a
+        x0 = self._inputs(x, ref)
         P, aux = self._ref()
         info = {'solver': self.solver_name, 'fallback': None, 'iterations': 0, 'solve_time_s': 0.0}
         prev_plan = self._plan       # what a fallback shifts along (the plan known at the deadline)
@@ -197,7 +247,7 @@ class PredictiveController(Controller):
             sol = ocp.solve(P, w0, lam_x0=lam_x0, lam_g0=lam_g0, cold=self._warm is None)
         except Exception as exc:  # a solver exception must not take the command away
             return None, 'exception', f'exception: {str(exc).splitlines()[0][:120]}'
-        if not all(math.isfinite(float(np.sum(sol[k]))) for k in ('x', 'lam_x', 'lam_g') if k in sol):
+        if not _finite(sol):
             self._warm = None
             return sol, 'non_finite', 'non_finite'
         self._warm = (sol['x'], sol.get('lam_x'), sol.get('lam_g'), self._k)

@@ -14,8 +14,10 @@ from quad_psmc.controllers.ocp.dynamics import INTEGRATORS
 NLP_SOLVERS = ('fatrop', 'ipopt', 'ipopt_paper')
 SOLVERS = NLP_SOLVERS + ('rti',)
 #: QP solvers the real-time iteration can use (all from the pinned CasADi): HPIPM (Riccati-based
-#: interior point on the stage structure) is the fastest here; the others are for comparison.
-RTI_QP_SOLVERS = ('hpipm', 'osqp', 'qrqp')
+#: interior point on the stage structure) through its own C interface, the whole solve one compiled
+#: call, is the fastest here; 'hpipm_casadi' is the same solver through CasADi's QP interface (the
+#: path before, kept for comparison); the others are for comparison too.
+RTI_QP_SOLVERS = ('hpipm', 'hpipm_casadi', 'osqp', 'qrqp')
 ATT_REFS = ('flatness', 'level')
 ATT_RATE_REFS = ('diff', 'zero')
 DEFAULT_SOLVER = 'rti'

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from quad_psmc.controllers.ocp.cache import compile_and_load
+from quad_psmc.controllers.ocp.cache import compile_and_load, fresh_copy
 from quad_psmc.controllers.ocp.gains import NLP_SOLVERS
 from quad_psmc.controllers.ocp.nlp import ShootingOCP
 
@@ -79,6 +79,16 @@ class NLPSolver:
         ocp = self.ocp
         self._bounds = [ca.DM(v) for v in (ocp.lbx, ocp.ubx, ocp.lbg, ocp.ubg)]
         self._zx, self._zg = ca.DM.zeros(ocp.nv), ca.DM.zeros(ocp.ng)
+
+    def clone(self, options=None) -> NLPSolver:
+        """The same solver for another controller (it keeps no state between calls); ``options``:
+        unused (the NLP solver's options are part of its compiled code)."""
+        return fresh_copy(self)
+
+    @property
+    def param_buffer(self):
+        """None: the parameter vector is passed to each call."""
+        return None
 
     def solve(self, pvec, w0, lam_x0=None, lam_g0=None, cold: bool = False) -> dict:
         """One NLP solve: 'x', 'f', 'ok', 'status', 'iterations', 'time_s' (and 'lam_x', 'lam_g' for

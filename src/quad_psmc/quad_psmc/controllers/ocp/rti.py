@@ -13,13 +13,15 @@ without a warm start it iterates to convergence (``cold_iterations``, step below
 """
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from quad_psmc.controllers.ocp.cache import compile_and_load
+from quad_psmc.controllers.ocp import hpipm
+from quad_psmc.controllers.ocp.cache import compile_and_load, fresh_copy
 from quad_psmc.controllers.ocp.dynamics import NU, NX
 from quad_psmc.controllers.ocp.gains import RTI_QP_SOLVERS, RTIOptions
 from quad_psmc.controllers.ocp.nlp import ShootingOCP, shift_map
@@ -73,7 +75,11 @@ def qp_options(qp: str, ocp: ShootingOCP, robust: bool = False) -> dict:
 
 
 class RTISolver:
-    """SQP iterations on ``ocp`` (layout 'qp'); ``companions`` are compiled into the same library."""
+    """SQP iterations on ``ocp`` (layout 'qp'); ``companions`` are compiled into the same library.
+
+    ``rti_qp: hpipm`` (compiled): the whole solve is one C call (``hpipm.NativeRTI``); otherwise
+    (``hpipm_casadi``, ``osqp``, ``qrqp``, or nothing compiled) the iterations run here on CasADi's
+    QP interface (``iterate``)."""
 
     solver_name = 'rti'
 
@@ -85,24 +91,50 @@ class RTISolver:
             raise ValueError("the real-time iteration needs the 'qp' layout")
         self.ocp, self.options = ocp, options
         self.name, self.N, self.h, self.integrator = ocp.name, ocp.N, ocp.h, ocp.integrator
-        self._last, self._shift = None, {}        # last solution (CasADi), shift matrices by shift
-        self.compiled, self.cache_hit, self.library = False, False, None
+        self.plugin = 'hpipm' if options.qp.startswith('hpipm') else options.qp
+        self._last, self._shift = None, {}        # last solution, shift (matrices or gather maps) by shift
+        self.compiled, self.cache_hit, self.library, self.native = False, False, None, None
+        self.qp_retries = 0           # QPs the fast mode failed and the robust retry solved
+        self.functions = {f.name(): f for f in companions}
         t0 = time.perf_counter()
+        if options.qp == 'hpipm' and compile and hpipm.available():
+            self._build_native(cache, list(companions))
+        if self.native is None:
+            self._build_casadi(compile, cache, list(companions))
+        self.build_time_s = time.perf_counter() - t0
+
+    def _meta(self) -> dict:
+        return {'N': self.ocp.N, 'h': self.ocp.h, 'integrator': self.ocp.integrator, 'params': self.ocp.p.__dict__}
+
+    def _build_native(self, cache, companions) -> None:
+        ocp = self.ocp
+        fn = f'{ocp.name}_stage'
+        stage, layout = hpipm.stage_data_function(ocp, fn)
+        names = [f.name() for f in companions]
+
+        def load(lib):
+            return (hpipm.NativeRTI(str(lib), fn, layout, ocp.nv, ocp.np_),
+                    {n: ca.external(n, str(lib)) for n in names})
+        built = compile_and_load(ocp.name, 'rti_hpipm', [stage] + companions, self._meta(), load, cache,
+                                 extra_source=hpipm.driver_source(fn), link=hpipm.link_flags())
+        if built is not None:
+            self.native, self.functions = built.loaded
+            self.compiled, self.cache_hit, self.library = True, built.cache_hit, built.path
+
+    def _build_casadi(self, compile: bool, cache, companions) -> None:
+        ocp, qp = self.ocp, self.plugin
         qpdata = qp_data_function(ocp)
         H, A = qpdata.sparsity_out(0), qpdata.sparsity_out(2)
-        self.qp = ca.conic(f'{ocp.name}_{options.qp}', options.qp, {'h': H, 'a': A}, qp_options(options.qp, ocp))
-        self.qp_retry = None if options.qp != 'hpipm' else ca.conic(
-            f'{ocp.name}_{options.qp}_robust', options.qp, {'h': H, 'a': A}, qp_options(options.qp, ocp, robust=True))
-        self.qp_retries = 0           # QPs the fast mode failed and the robust retry solved
-        self.qpdata, self.functions = qpdata, {f.name(): f for f in companions}
+        self.qp = ca.conic(f'{ocp.name}_{qp}', qp, {'h': H, 'a': A}, qp_options(qp, ocp))
+        self.qp_retry = None if qp != 'hpipm' else ca.conic(
+            f'{ocp.name}_{qp}_robust', qp, {'h': H, 'a': A}, qp_options(qp, ocp, robust=True))
+        self.qpdata = qpdata
         if compile:
-            self._compile(cache, [qpdata] + list(companions))
-        self.build_time_s = time.perf_counter() - t0
+            self._compile(cache, [qpdata] + companions)
 
     def _compile(self, cache, functions) -> None:
         names = [f.name() for f in functions]
-        meta = {'N': self.ocp.N, 'h': self.ocp.h, 'integrator': self.ocp.integrator, 'params': self.ocp.p.__dict__}
-        built = compile_and_load(self.ocp.name, 'rti', functions, meta,
+        built = compile_and_load(self.ocp.name, 'rti', functions, self._meta(),
                                  lambda lib: {n: ca.external(n, str(lib)) for n in names}, cache)
         if built is not None:
             self.qpdata = built.loaded.pop(names[0])
@@ -129,6 +161,8 @@ class RTISolver:
         ``time_s`` allows), stopping early once a step is below ``tol``. Same keys as the NLP solve,
         plus 'qp_iterations' (summed) and 'step' (|d|_inf of the last step, None when one fixed
         iteration made it not needed). The QP needs no duals: ``lam_x0``, ``lam_g0`` are ignored."""
+        if self.native is not None:
+            return self._solve_native(pvec, w0, cold)
         opt = self.options
         budget = opt.cold_iterations if cold else opt.iterations
         t0 = time.perf_counter()
@@ -143,27 +177,68 @@ class RTISolver:
             step = max(map(abs, d.nonzeros()))
             if step <= opt.tol:
                 break
-        status = 'Solve_Succeeded' if ok else f'{opt.qp}_failed'
+        status = 'Solve_Succeeded' if ok else f'{self.plugin}_failed'
         self._last = w
         return {'x': np.fromiter(w.nonzeros(), float, self.ocp.nv), 'f': f, 'ok': ok, 'status': status,
                 'iterations': it, 'qp_iterations': qp_it, 'step': step, 'time_s': time.perf_counter() - t0}
 
-    def shifted_guess(self, shift: float) -> ca.DM:
-        """The last solution moved ``shift`` stages on (``nlp.shift_map``) as a CasADi matrix: the
-        warm start without a numpy round trip. Its ``x_0`` is replaced by the measurement in the QP."""
+    def _solve_native(self, pvec, w0, cold: bool) -> dict:
+        n, opt = self.native, self.options
+        if pvec is not n.P:      # the controller's reference function writes n.P itself
+            np.copyto(n.P, pvec)
+        if w0 is not n.w:        # shifted_guess writes n.w itself
+            np.copyto(n.w, w0)
+        info = n.solve(opt.cold_iterations if cold else opt.iterations, cold, opt.cold_iterations, opt.tol,
+                       opt.time_s)
+        ok = bool(info['ok'])
+        self.qp_retries += int(info['retries'])
+        self._last = w = n.w.copy()
+        step = None if math.isnan(info['step']) else info['step']
+        return {'x': w, 'f': info['cost'], 'ok': ok, 'status': 'Solve_Succeeded' if ok else f'{self.plugin}_failed',
+                'iterations': int(info['iterations']), 'qp_iterations': int(info['qp_iterations']),
+                'qp_unconstrained': int(info['unconstrained']), 'step': step, 'time_s': info['time_s']}
+
+    def shifted_guess(self, shift: float):
+        """The last solution moved ``shift`` stages on (``nlp.shift_map``), on the solver's own kind of
+        array (numpy for the native path, a CasADi matrix otherwise: no conversion). Its ``x_0`` is
+        replaced by the measurement in the QP."""
         key = round(shift, 9)
         M = self._shift.get(key)
         if M is None:
             ia, ib, aw = shift_map(self.ocp, shift)
-            rows = np.arange(self.ocp.nv)
-            two = (aw != 0) & (ib != ia)
-            r = np.concatenate([rows, rows[two]])
-            c = np.concatenate([ia, ib[two]])
-            v = np.concatenate([1 - aw, aw[two]])
-            M = ca.DM.triplet(r.tolist(), c.tolist(), v.tolist(), self.ocp.nv, self.ocp.nv)
-            w = ca.SX.sym('w', self.ocp.nv)
-            M = self._shift[key] = ca.Function('shift', [w], [ca.mtimes(M, w)])   # faster than DM mtimes
+            M = self._shift[key] = (hpipm.NativeRTI.shift_map_arrays(ia, ib, aw) if self.native is not None
+                                    else self._shift_function(ia, ib, aw))
+        if self.native is not None:
+            return self.native.shifted(M)
         return M.call([self._last])[0]
+
+    def clone(self, options: RTIOptions) -> RTISolver:
+        """A solver of the same problem on the same compiled code, with its own state (last solution,
+        QP workspace, counters) and ``options`` (their QP solver must be this one's)."""
+        if options.qp != self.options.qp:
+            raise ValueError(f"a clone keeps the QP solver '{self.options.qp}', not '{options.qp}'")
+        t0 = time.perf_counter()
+        c = fresh_copy(self)
+        c.options, c._last, c._shift, c.qp_retries = options, None, {}, 0
+        if self.native is not None:
+            c.native = self.native.clone()
+        c.build_time_s = time.perf_counter() - t0
+        return c
+
+    @property
+    def param_buffer(self) -> np.ndarray | None:
+        """The array the solver reads the parameter vector from (the native path), or None."""
+        return None if self.native is None else self.native.P
+
+    def _shift_function(self, ia, ib, aw) -> ca.Function:
+        rows = np.arange(self.ocp.nv)
+        two = (aw != 0) & (ib != ia)
+        r = np.concatenate([rows, rows[two]])
+        c = np.concatenate([ia, ib[two]])
+        v = np.concatenate([1 - aw, aw[two]])
+        M = ca.DM.triplet(r.tolist(), c.tolist(), v.tolist(), self.ocp.nv, self.ocp.nv)
+        w = ca.SX.sym('w', self.ocp.nv)
+        return ca.Function('shift', [w], [ca.mtimes(M, w)])   # faster than DM mtimes
 
     def _time_for_another(self, t0: float, it: int, cold: bool) -> bool:
         opt = self.options
