@@ -39,7 +39,7 @@ setup(
             'campaign = quad_psmc.cli.campaign:main',
             'campaign-summary = quad_psmc.cli.campaign_summary:main',
             'tune = quad_psmc.cli.tune:main',
-            'study-report = quad_psmc.cli.study_report:main',
+            'study = quad_psmc.cli.study:main',
             'bag-recover = quad_psmc.cli.bag_recover:main',
             'play = quad_psmc.nodes.play_node:main',
         ],

@@ -33,6 +33,7 @@ from quad_psmc.analysis.metrics import (
     axis_max_errors_m,
     bound_violations,
     cee,
+    chatter_share,
     cse,
     flatten,
     intersect_windows,
@@ -85,10 +86,13 @@ def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, fu
         skipped['armse_deg'] = f'no {T.ATT_REF}'
     for topic, suffix in ((T.CMD, ''), (T.APPLIED, '_applied')):
         if data.has(topic):
-            _, a = align(data, [topic], window)
+            tu, a = align(data, [topic], window)
             u = a[topic]
             out['cse' + suffix] = cse(u)
             out['cee' + suffix] = cee(u)
+            if not suffix:
+                dt = float(np.median(np.diff(tu))) / 1e9 if len(tu) > 1 else 0.01
+                out['chatter_share'] = chatter_share(u, dt)
             out['bound_violations' + ('_cmd' if not suffix else suffix)] = bound_violations(u, params)
         elif skipped is not None:
             for k in ('cse', 'cee', 'bound_violations'):

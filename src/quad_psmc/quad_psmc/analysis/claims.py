@@ -1,44 +1,37 @@
-"""The paper's qualitative claims as a registry of small checks (``CLAIMS``, in the paper's
-order): each takes a ``ClaimContext`` (the gain set, the input span, the runs' metrics dicts and
-two helpers) and records one verdict with the numbers that decide it; its criterion is stated
-next to it. Pure: metrics dicts in, verdict dicts out; ``report.build`` reads the bags."""
+"""The paper's claims, each written once: the sentence it quotes, the controllers it compares,
+a statistic over one evaluation instance's runs, and a criterion (``CATALOGUE``, in the paper's
+order). Pure: metrics dicts in (as ``analyze`` and the campaign engine write them), readings out;
+:mod:`quad_psmc.analysis.verdicts` turns readings into verdicts.
+
+A reading's statistic is written so that the claim is a one-sided or an interval criterion on
+it. Comparisons are ratios (the claimed controller over its best rival, the worst case over the
+scenarios and inputs the claim names), so they carry an equivalence margin. A diverged run
+counts as the worst value (``DIVERGED_VALUE``) for the controller the claim is about; a rival
+that diverged or a run flown by the rescue law makes the reading rest on it (vacuous).
+"""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import NamedTuple
 from collections.abc import Callable
+from dataclasses import dataclass
 
-import numpy as np
-
-from quad_psmc.analysis.metrics import INPUTS
-from quad_psmc.analysis.bootstrap import bootstrap_ci
-from quad_psmc.analysis.formatting import fmt_sig
+from quad_psmc.analysis.metrics import DIVERGENCE_LIMIT_M, INPUTS
+from quad_psmc.analysis.verdicts import DIVERGED_VALUE, Criterion, Decision, Reading, decide
 from quad_psmc.core.model import QuadParams
 
-#: our controller -> the paper's Table 3 row it stands beside (the paper's SMC and IBC are ref.
-#: [28]'s: our `smc` (continuous SMC, boundary layer) and `ibc` (integral backstepping) are their
-#: counterparts; DSMC is compared with SMC too). PSMC is not in Table 3.
-PAPER_COUNTERPART = {'smc': 'SMC', 'ibc': 'IBC', 'nmpc': 'NMPC', 'dsmc': 'SMC'}
-
+#: the paper's scenarios, in its order
 SCENARIOS = ('case1_figure8', 'case2_square_wind', 'case3_helix_mismatch', 'table3_line', 'table3_line_wind')
+#: every controller the study flies ('dsmc-sat': DSMC with its input saturation on)
 CONTROLLERS = ('dsmc', 'dsmc-sat', 'smc', 'ibc', 'nmpc', 'psmc')
-PAPER_CONTROLLERS = ('dsmc', 'nmpc', 'psmc')
-FIGURE_KINDS = ('tracking', 'inputs', 'path3d', 'error', 'wind')
-
-# --- criteria (what "holds" means; stated in the report) -------------------------------------------
-SETTLE_BY_S = 10.0          # case 1 "tracks": error < settle_tol_m (0.1 m) from 10 s (half a figure) on
-WIND_TRACK_TOL_M = 0.2      # "tracks under wind": max error during the gusts below half the paper's 0.4 m
-NMPC_DEVIATION_M = (0.2, 0.8)  # "deviates up to 0.4 m": the max error during the gusts within a factor 2
-SAT_FACTOR = 1.5            # "DSMC with saturation deviates": 1.5 x unsaturated DSMC's max error, and > tol
-BOUND_TOL = 1e-3            # an input exceeds its bound by more than 0.1 % of its range (solver tolerances)
-TABLE3_PRMSE_CM, TABLE3_ARMSE_DEG = 0.06, 0.09
-DIVERGED_M = 10.0           # a max position error beyond this is a diverged run
-
-
-def u_span():
-    p = QuadParams()
-    return (np.asarray(p.u_max, float) - np.asarray(p.u_min, float)).tolist()
+#: scenarios with no random element: one run stands for every seed
+SEED_INDEPENDENT = ('case1_figure8', 'table3_line')
+TABLE3 = ('table3_line', 'table3_line_wind')
+CASE1, CASE2, CASE3 = SCENARIOS[:3]
+BOUND_TOL = 1e-3          # an input beyond eq. 28 by more than 0.1 % of its range
+MARGIN = 0.05             # equivalence margin of the comparisons (ratios within +/-5 %)
+TORQUES = (1, 2, 3)       # CSE of the thrust is m g squared per step for every law: shown beside
+#: our controller -> the paper's Table 3 row it stands beside
+PAPER_COUNTERPART = {'smc': 'SMC', 'ibc': 'IBC', 'nmpc': 'NMPC', 'dsmc': 'SMC'}
 
 
 def controller_of(m: dict) -> str:
@@ -46,875 +39,394 @@ def controller_of(m: dict) -> str:
     return f'{mode}-sat' if mode == 'dsmc' and m.get('saturate') else str(mode)
 
 
-def figure_name(scenario: str, gain_set: str, kind: str) -> str:
-    return f'figures/{scenario}-{gain_set}-{kind}.png'
+def u_span() -> list[float]:
+    p = QuadParams()
+    return [float(b - a) for a, b in zip(p.u_min, p.u_max)]
 
 
-# --- the claims (pure) ------------------------------------------------------------------------------
-def _pick(runs, scenario, controller, gain_set):
-    for m in runs:
-        if m.get('scenario') == scenario and controller_of(m) == controller and m.get('gain_set') == gain_set:
-            return m
-    return None
+SPAN = u_span()
 
 
-def _usable(m) -> bool:
-    return m is not None and 'error' not in m and 'steps' in m
-
-
-def _finished(m) -> bool:
-    return m.get('run_status', 'finished') == 'finished'
-
-
-def _diverged(m) -> bool:
+# --- what one run says -------------------------------------------------------------------------------
+def diverged(m: dict) -> bool:
     e = m.get('max_position_error_m')
-    return (not _finished(m)) or e is None or not math.isfinite(e) or e > DIVERGED_M
+    status = (m.get('campaign') or {}).get('status') or m.get('campaign_status')
+    return (m.get('run_status', 'finished') != 'finished' or status == 'diverged' or e is None
+            or not math.isfinite(e) or e > DIVERGENCE_LIMIT_M)
 
 
-def _phase(m, name) -> dict | None:
-    return (m.get('phases') or {}).get(name)
+def rescued(m: dict) -> bool:
+    return (m.get('rescues') or 0) > 0
 
 
-def _status_note(m) -> str:
-    if not _finished(m):
-        return f" (run ended: {m.get('run_status')})"
-    return ' (diverged)' if _diverged(m) else ''
-
-
-def _trivial(m) -> str:
-    """A caveat for claims about exceeded limits decided on a diverged run."""
-    return (' Trivially so: the run diverged, and a diverging loop exceeds every limit; the paper describes a '
-            'DSMC that tracks.') if _diverged(m) else ''
-
-
-def _f(v, unit='', digits=3):
-    return fmt_sig(v, digits, strip=True, none='n/a', unit=unit)
-
-
-def _exceeds(m, key='bound_violations_cmd', span=None):
-    """Per input: (worst excess, steps) when it exceeds its bound by more than BOUND_TOL of its range."""
-    bv = m.get(key) or {}
-    span = span or u_span()
-    worst = bv.get('worst_excess') or [0.0] * 4
-    count = bv.get('count') or [0] * 4
-    return [(float(worst[j]), int(count[j])) if worst[j] > BOUND_TOL * span[j] else None for j in range(4)]
-
-
-def _missing(runs, scenario, controllers, gain_set):
-    out = []
-    for c in controllers:
-        m = _pick(runs, scenario, c, gain_set)
-        if m is None:
-            out.append(f'{c} not run')
-        elif not _usable(m):
-            out.append(f"{c} run failed ({m.get('error', 'no metrics')})")
-    return out
-
-
-def _claim(cid, text, paper, figures, criterion):
-    return {'id': cid, 'claim': text, 'paper': paper, 'figures': figures, 'criterion': criterion,
-            'verdict': 'not tested', 'evidence': ''}
-
-
-def _settle(m):
-    return m.get('settle_time_s')
-
-
-
-class ClaimContext(NamedTuple):
-    g: str                      # the gain set the runs were flown with
-    span: list                  # eq. 28 range of each input (for the bound tolerance)
-    runs: list                  # metrics dicts
-    usable: Callable            # usable(scenario, controller) -> metrics dict or None
-    done: Callable              # done(claim, verdict, evidence, missing=()) records the verdict
-    F: Callable                 # F(scenario, *figure kinds) -> figure paths
-
-
-#: the claim checks, in the paper's order
-CLAIMS: list[Callable[[ClaimContext], None]] = []
-
-
-def register(check):
-    CLAIMS.append(check)
-    return check
-
-
-@register
-def claim_dsmc_torque_limits_case1(ctx: ClaimContext) -> None:
-    """1. DSMC exceeds the pitch and yaw torque limits in case 1"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('dsmc_torque_limits_case1', 'DSMC exceeds the pitch and yaw torque limits in case 1',
-               'Sec. 3.1, Fig. 3(g)-(h)', F('case1_figure8', 'inputs'),
-               f'commanded tau_y and tau_z both beyond their eq. 28 bounds by more than {BOUND_TOL:.1%} of the range')
-    m = usable('case1_figure8', 'dsmc')
-    if m is None:
-        done(c, 'not tested', '', _missing(runs, 'case1_figure8', ['dsmc'], g))
-    else:
-        ex = _exceeds(m, span=span)
-        parts = [f'{INPUTS[j]}: ' + ('within bounds' if ex[j] is None else
-                                     f'{ex[j][1]} steps over, worst excess {_f(ex[j][0])}') for j in (2, 3)]
-        done(c, 'holds' if ex[2] and ex[3] else 'does not hold',
-             f"DSMC commanded {'; '.join(parts)}{_status_note(m)}.{_trivial(m)}")
-
-
-@register
-def claim_all_track_case1(ctx: ClaimContext) -> None:
-    """2. all controllers track the figure-8 (case 1)"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('all_track_case1', 'All controllers track the figure-8 (case 1)', 'Sec. 3.1, Fig. 3(a)-(d), (i)',
-               F('case1_figure8', 'tracking', 'path3d', 'error'),
-               f'each controller\'s position error stays below the settling tolerance (0.1 m) from '
-               f't = {SETTLE_BY_S:g} s to the end')
-    present = [(k, usable('case1_figure8', k)) for k in PAPER_CONTROLLERS]
-    present = [(k, m) for k, m in present if m is not None]
-    miss = _missing(runs, 'case1_figure8', PAPER_CONTROLLERS, g)
-    if not present:
-        done(c, 'not tested', '', miss)
-    else:
-        ok = {k: (_settle(m) is not None and _settle(m) <= SETTLE_BY_S and not _diverged(m)) for k, m in present}
-        ev = '; '.join(f"{k}: settled at {_f(_settle(m), 's')}, PRMSE {_f(m.get('prmse_cm'), 'cm')}{_status_note(m)}"
-                       for k, m in present)
-        done(c, 'holds' if all(ok.values()) else 'does not hold', ev + '.', miss)
-
-
-@register
-def claim_nmpc_wind_deviation_case2(ctx: ClaimContext) -> None:
-    """3. NMPC deviates up to 0.4 m under wind (case 2)"""
-    g, span, runs, usable, done, F = ctx
-    lo, hi = NMPC_DEVIATION_M
-    c = _claim('nmpc_wind_deviation_case2', 'NMPC deviates up to 0.4 m under wind (case 2)',
-               'Sec. 3.2, Fig. 5(a)-(b)', F('case2_square_wind', 'tracking', 'error', 'wind'),
-               f'NMPC\'s max position error during the gusts between {lo:g} and {hi:g} m (0.4 m within a factor 2)')
-    m = usable('case2_square_wind', 'nmpc')
-    if m is None:
-        done(c, 'not tested', '', _missing(runs, 'case2_square_wind', ['nmpc'], g))
-    else:
-        ph = _phase(m, 'wind') or {}
-        e = ph.get('max_position_error_m')
-        ax = ph.get('position_error_max_axis_m') or [None] * 3
-        verdict = 'holds' if e is not None and lo <= e <= hi else 'does not hold'
-        done(c, verdict, f"NMPC max error during the gusts {_f(e, 'm')} (x {_f(ax[0], 'm')}, y {_f(ax[1], 'm')})"
-                         f"{_status_note(m)}.")
-
-
-@register
-def claim_dsmc_psmc_track_wind_case2(ctx: ClaimContext) -> None:
-    """4. DSMC and PSMC track under wind (case 2)"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('dsmc_psmc_track_wind_case2', 'DSMC and PSMC track under wind (case 2)', 'Sec. 3.2, Fig. 5(a)-(d), (i)',
-               F('case2_square_wind', 'tracking', 'path3d', 'error'),
-               f'max position error during the gusts below {WIND_TRACK_TOL_M:g} m (half the 0.4 m the paper calls '
-               'a failure) for each, and no divergence')
-    present = [(k, usable('case2_square_wind', k)) for k in ('dsmc', 'psmc')]
-    present = [(k, m) for k, m in present if m is not None]
-    miss = _missing(runs, 'case2_square_wind', ('dsmc', 'psmc'), g)
-    if not present:
-        done(c, 'not tested', '', miss)
-    else:
-        errs = {k: (_phase(m, 'wind') or {}).get('max_position_error_m') for k, m in present}
-        ok = all(errs[k] is not None and errs[k] < WIND_TRACK_TOL_M and not _diverged(m) for k, m in present)
-        nm = usable('case2_square_wind', 'nmpc')
-        ev = '; '.join(f"{k}: max error during the gusts {_f(errs[k], 'm')}{_status_note(m)}" for k, m in present)
-        if nm is not None:
-            ev += f"; for comparison nmpc: {_f((_phase(nm, 'wind') or {}).get('max_position_error_m'), 'm')}"
-        done(c, 'holds' if ok else 'does not hold', ev + '.', miss)
-
-
-@register
-def claim_psmc_within_bounds(ctx: ClaimContext) -> None:
-    """5. PSMC keeps its inputs within bounds (all cases). Decided on the optimiser's own first
-    input before clipping (``bound_violations_raw``, from the controller status) where the run has
-    it: the recorded command is clipped to eq. 28 after the solve, so it is within bounds by
-    construction and could not decide the claim."""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('psmc_within_bounds', 'PSMC keeps its inputs within bounds (all cases)',
-               'Sec. 3.2-3.3, Figs. 3(e)-(h), 5(e)-(h), 6(e)-(h)',
-               [figure_name(s, g, 'inputs') for s in SCENARIOS[:3]],
-               f'in every scenario run, the optimiser\'s first input before clipping never beyond eq. 28 by more '
-               f'than {BOUND_TOL:.1%} of the range')
-    present = [(s, usable(s, 'psmc')) for s in SCENARIOS]
-    present = [(s, m) for s, m in present if m is not None]
-    miss = [f'{s}: {x}' for s in SCENARIOS for x in _missing(runs, s, ['psmc'], g)]
-    if not present:
-        done(c, 'not tested', '', miss)
-        return
-    bad, raw = [], all(m.get('bound_violations_raw') for _, m in present)
-    for s, m in present:
-        ex = _exceeds(m, key='bound_violations_raw' if raw else 'bound_violations_cmd', span=span)
-        bad += [f'{s} {INPUTS[j]} {ex[j][1]} steps (worst {_f(ex[j][0])})' for j in range(4) if ex[j]]
-    where = f'all {len(present)} scenarios run' if len(present) > 1 else present[0][0]
-    text = (f'optimiser\'s raw input within bounds in {where}' if not bad else 'exceeded: ' + '; '.join(bad)) + '.'
-    text += (' The recorded command is clipped to eq. 28, so it is within bounds by construction; the raw input '
-             'can leave them only by solver tolerance (the OCP holds eq. 28 as hard bounds).' if raw else
-             ' By construction: these runs carry only the clipped command, which cannot leave eq. 28.')
-    done(c, 'holds' if not bad else 'does not hold', text, miss)
-
-
-@register
-def claim_dsmc_sat_deviates_wind_case2(ctx: ClaimContext) -> None:
-    """6. DSMC with saturation deviates under wind (case 2)"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('dsmc_sat_deviates_wind_case2', 'DSMC with saturation deviates under wind (case 2)',
-               'Sec. 3.2, Fig. 5(a)-(d) (dash-dotted)', F('case2_square_wind', 'tracking', 'error'),
-               f'saturated DSMC\'s max position error at least {SAT_FACTOR:g} x the unsaturated DSMC\'s and above '
-               f'{WIND_TRACK_TOL_M:g} m (or it diverges)')
-    ms, mu = usable('case2_square_wind', 'dsmc-sat'), usable('case2_square_wind', 'dsmc')
-    if ms is None or mu is None:
-        done(c, 'not tested', '', _missing(runs, 'case2_square_wind', ['dsmc-sat', 'dsmc'], g))
-    else:
-        es, eu = ms.get('max_position_error_m'), mu.get('max_position_error_m')
-        deviates = _diverged(ms) or (es is not None and eu is not None and es >= SAT_FACTOR * eu
-                                     and es > WIND_TRACK_TOL_M)
-        ev = (f"max position error: saturated {_f(es, 'm')}{_status_note(ms)}, unsaturated {_f(eu, 'm')}"
-              f"{_status_note(mu)} (ratio {_f(es / eu if es is not None and eu else None)}).")
-        if _diverged(mu):
-            ev += ' The unsaturated DSMC diverges too, so saturation is not what makes it deviate.'
-        done(c, 'holds' if deviates and not _diverged(mu) else 'does not hold', ev)
-
-
-@register
-def claim_dsmc_limits_mismatch_case3(ctx: ClaimContext) -> None:
-    """7. DSMC exceeds input limits under mismatch (case 3)"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('dsmc_limits_mismatch_case3', 'DSMC exceeds the input limits under model mismatch (case 3)',
-               'Sec. 3.3, Fig. 6(e)-(h)', F('case3_helix_mismatch', 'inputs'),
-               'DSMC\'s commanded input beyond eq. 28 (more than 0.1 % of the range) on some input during the '
-               'mass/inertia variation')
-    m = usable('case3_helix_mismatch', 'dsmc')
-    if m is None:
-        done(c, 'not tested', '', _missing(runs, 'case3_helix_mismatch', ['dsmc'], g))
-    else:
-        ph = _phase(m, 'mass_variation')
-        if ph is None or 'bound_violations_cmd' not in ph:
-            done(c, 'not tested', 'the run has no mass-variation window (scenario.yaml missing?).')
-        else:
-            ex = _exceeds(ph, span=span)
-            du = _phase(m, 'input_disturbance')
-            exd = _exceeds(du, span=span) if du and 'bound_violations_cmd' in du else [None] * 4
-            desc = lambda ex: ', '.join(f'{INPUTS[j]} {ex[j][1]} steps' for j in range(4) if ex[j]) or 'none'  # noqa: E731
-            done(c, 'holds' if any(ex) else 'does not hold',
-                 f'exceeding inputs during the mass/inertia variation: {desc(ex)}; during the input disturbance '
-                 f'du: {desc(exd)}{_status_note(m)}.{_trivial(m)}')
-
-
-@register
-def claim_nmpc_lowest_cee(ctx: ClaimContext) -> None:
-    """8. NMPC has the lowest control effort (CEE)"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('nmpc_lowest_cee', 'NMPC has the lowest control effort (CEE)', 'Sec. 3 (Table 3), Sec. 3.2',
-               [figure_name(s, g, 'inputs') for s in ('table3_line', 'table3_line_wind', 'case2_square_wind')],
-               'in every scenario where NMPC and DSMC or PSMC ran, NMPC\'s CEE is the lowest on each of the four '
-               'inputs')
-    pairs, lost = 0, []
-    for s in SCENARIOS:
-        nm = usable(s, 'nmpc')
-        others = [(k, usable(s, k)) for k in ('dsmc', 'psmc')]
-        others = [(k, o) for k, o in others if o is not None and o.get('cee')]
-        if nm is None or not nm.get('cee') or not others:
-            continue
-        for j in range(4):
-            pairs += 1
-            best = min(others, key=lambda ko: ko[1]['cee'][j])
-            if not nm['cee'][j] <= best[1]['cee'][j]:
-                lost.append(f"{s} {INPUTS[j]}: {best[0]} {_f(best[1]['cee'][j])} < nmpc {_f(nm['cee'][j])}")
-    if not pairs:
-        done(c, 'not tested', 'needs NMPC and DSMC or PSMC in the same scenario.',
-             [f'{s}: {x}' for s in SCENARIOS for x in _missing(runs, s, ['nmpc'], g)])
-    else:
-        done(c, 'holds' if not lost else 'does not hold',
-             f'NMPC lowest in {pairs - len(lost)} of {pairs} (scenario, input) pairs'
-             + (f"; exceptions: {'; '.join(lost[:8])}{' ...' if len(lost) > 8 else ''}" if lost else '') + '.')
-
-
-@register
-def claim_psmc_best_mismatch_case3(ctx: ClaimContext) -> None:
-    """9. PSMC tracks best under mismatch (case 3)"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('psmc_best_mismatch_case3', 'PSMC tracks best under model mismatch (case 3)', 'Sec. 3.3, Fig. 6(a)-(d)',
-               F('case3_helix_mismatch', 'tracking', 'error'),
-               'PSMC\'s PRMSE over the run is the lowest of the controllers run (DSMC, NMPC)')
-    ps = usable('case3_helix_mismatch', 'psmc')
-    others = [(k, usable('case3_helix_mismatch', k)) for k in ('dsmc', 'nmpc')]
-    others = [(k, o) for k, o in others if o is not None]
-    miss = _missing(runs, 'case3_helix_mismatch', ('psmc', 'dsmc', 'nmpc'), g)
-    if ps is None or not others:
-        done(c, 'not tested', '', miss)
-    else:
-        p = ps.get('prmse_cm', math.inf)
-        holds = all(p < o.get('prmse_cm', math.inf) for _, o in others) and not _diverged(ps)
-        done(c, 'holds' if holds else 'does not hold',
-             '; '.join(f"{k}: PRMSE {_f(o.get('prmse_cm'), 'cm')}{_status_note(o)}"
-                       for k, o in [('psmc', ps)] + others) + '.', miss)
-
-
-@register
-def claim_table3_nominal_small_errors(ctx: ClaimContext) -> None:
-    """10. Table 3 nominal: small errors for every controller"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('table3_nominal_small_errors',
-               f'Without disturbances every controller tracks the line with PRMSE < {TABLE3_PRMSE_CM:g} cm and '
-               f'ARMSE < {TABLE3_ARMSE_DEG:g} deg', 'Sec. 3, Table 3', F('table3_line', 'tracking', 'error'),
-               'PRMSE and ARMSE of each controller run on table3_line below those values')
-    present = [(k, usable('table3_line', k)) for k in PAPER_CONTROLLERS]
-    present = [(k, m) for k, m in present if m is not None]
-    miss = _missing(runs, 'table3_line', PAPER_CONTROLLERS, g)
-    if not present:
-        done(c, 'not tested', '', miss)
-    else:
-        ok = all(m.get('prmse_cm', math.inf) < TABLE3_PRMSE_CM and m.get('armse_deg', math.inf) < TABLE3_ARMSE_DEG
-                 for _, m in present)
-        done(c, 'holds' if ok else 'does not hold',
-             '; '.join(f"{k}: PRMSE {_f(m.get('prmse_cm'), 'cm')}, ARMSE {_f(m.get('armse_deg'), 'deg')}"
-                       f"{_status_note(m)}" for k, m in present) + '.', miss)
-
-
-@register
-def claim_table3_wind_smc_better(ctx: ClaimContext) -> None:
-    """11. Table 3 with disturbances: SMC (here DSMC) tracks better than NMPC"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('table3_wind_smc_better', 'With disturbances the sliding mode controller tracks better than NMPC '
-               '(lower PRMSE and ARMSE)', 'Sec. 3, Table 3', F('table3_line_wind', 'tracking', 'error'),
-               'DSMC\'s PRMSE and ARMSE below NMPC\'s on table3_line_wind (the paper\'s SMC is ref. [28]\'s)')
-    d, n = usable('table3_line_wind', 'dsmc'), usable('table3_line_wind', 'nmpc')
-    if d is None or n is None:
-        done(c, 'not tested', '', _missing(runs, 'table3_line_wind', ['dsmc', 'nmpc'], g))
-    else:
-        ok = d.get('prmse_cm', math.inf) < n.get('prmse_cm', math.inf) and \
-            d.get('armse_deg', math.inf) < n.get('armse_deg', math.inf)
-        done(c, 'holds' if ok else 'does not hold',
-             f"dsmc: PRMSE {_f(d.get('prmse_cm'), 'cm')}, ARMSE {_f(d.get('armse_deg'), 'deg')}; nmpc: PRMSE "
-             f"{_f(n.get('prmse_cm'), 'cm')}, ARMSE {_f(n.get('armse_deg'), 'deg')}.")
-
-
-@register
-def claim_nmpc_slowest(ctx: ClaimContext) -> None:
-    """12. NMPC has the highest computational burden"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('nmpc_slowest', 'NMPC has a higher computational burden than the sliding mode controller',
-               'Sec. 3, Table 3', [], 'NMPC\'s mean compute time per step above DSMC\'s in each Table 3 scenario')
-    rows, ok = [], True
-    for s in ('table3_line', 'table3_line_wind'):
-        d, n = usable(s, 'dsmc'), usable(s, 'nmpc')
-        if d is None or n is None or 'compute_time_ms' not in d or 'compute_time_ms' not in n:
-            continue
-        td, tn = d['compute_time_ms']['mean'], n['compute_time_ms']['mean']
-        ok &= tn > td
-        rows.append(f"{s}: nmpc {_f(tn, 'ms')}, dsmc {_f(td, 'ms')}")
-    if not rows:
-        done(c, 'not tested', '', [f'{s}: {x}' for s in ('table3_line', 'table3_line_wind')
-                                   for x in _missing(runs, s, ('dsmc', 'nmpc'), g)])
-    else:
-        done(c, 'holds' if ok else 'does not hold', '; '.join(rows) + '.')
-
-
-@register
-def claim_faster_response_case1(ctx: ClaimContext) -> None:
-    """13. DSMC and PSMC respond faster than NMPC (case 1)"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('faster_response_case1', 'DSMC and PSMC respond faster than NMPC (case 1)', 'Sec. 3.1, Fig. 3(a)-(d)',
-               F('case1_figure8', 'error'), 'settling time (error below 0.1 m for good) of DSMC and PSMC below NMPC\'s')
-    n = usable('case1_figure8', 'nmpc')
-    present = [(k, usable('case1_figure8', k)) for k in ('dsmc', 'psmc')]
-    present = [(k, m) for k, m in present if m is not None]
-    miss = _missing(runs, 'case1_figure8', ('dsmc', 'psmc', 'nmpc'), g)
-    if n is None or not present:
-        done(c, 'not tested', '', miss)
-    else:
-        tn = _settle(n) if _settle(n) is not None else math.inf
-        ok = all(_settle(m) is not None and _settle(m) < tn for _, m in present)
-        done(c, 'holds' if ok else 'does not hold',
-             '; '.join(f"{k}: settled at {_f(_settle(m), 's')}" for k, m in present + [('nmpc', n)]) + '.', miss)
-
-
-@register
-def claim_psmc_less_chattering_case2(ctx: ClaimContext) -> None:
-    """14. PSMC has less chattering than DSMC under wind (case 2)"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('psmc_less_chattering_case2', 'PSMC chatters less than DSMC under wind (case 2)',
-               'Sec. 3.2, Fig. 5(e)-(h)', F('case2_square_wind', 'inputs'),
-               'PSMC\'s CEE during the gusts below DSMC\'s on each of the four inputs')
-    p, d = usable('case2_square_wind', 'psmc'), usable('case2_square_wind', 'dsmc')
-    pp, dp = (_phase(p, 'wind') if p else None), (_phase(d, 'wind') if d else None)
-    if not (pp and dp and pp.get('cee') and dp.get('cee')):
-        done(c, 'not tested', '', _missing(runs, 'case2_square_wind', ['psmc', 'dsmc'], g))
-    else:
-        lower = [pp['cee'][j] < dp['cee'][j] for j in range(4)]
-        done(c, 'holds' if all(lower) else 'does not hold',
-             '; '.join(f"{INPUTS[j]}: psmc {_f(pp['cee'][j])} vs dsmc {_f(dp['cee'][j])}" for j in range(4)) + '.')
-
-
-@register
-def claim_dsmc_limits_wind_case2(ctx: ClaimContext) -> None:
-    """15. DSMC exceeds the control limits under wind (case 2)"""
-    g, span, runs, usable, done, F = ctx
-    c = _claim('dsmc_limits_wind_case2', 'DSMC exceeds the roll/pitch torque limits under wind (case 2)',
-               'Sec. 3.2, Fig. 5(f)-(g)', F('case2_square_wind', 'inputs'),
-               'DSMC\'s commanded tau_x or tau_y beyond eq. 28 (more than 0.1 % of the range) during the gusts')
-    d = usable('case2_square_wind', 'dsmc')
-    ph = _phase(d, 'wind') if d else None
-    if ph is None or 'bound_violations_cmd' not in ph:
-        done(c, 'not tested', '', _missing(runs, 'case2_square_wind', ['dsmc'], g))
-    else:
-        ex = _exceeds(ph, span=span)
-        done(c, 'holds' if ex[1] or ex[2] else 'does not hold',
-             f"during the gusts: tau_x {'within bounds' if not ex[1] else f'{ex[1][1]} steps over'}, "
-             f"tau_y {'within bounds' if not ex[2] else f'{ex[2][1]} steps over'}; "
-             f"worst |tau_x|, |tau_y| excess {_f((ph['bound_violations_cmd']['worst_excess'] or [0] * 4)[1])}, "
-             f"{_f((ph['bound_violations_cmd']['worst_excess'] or [0] * 4)[2])}{_status_note(d)}.{_trivial(d)}")
-
-
-def evaluate_claims(runs: list[dict], gain_set: str, span=None) -> list[dict]:
-    """Every claim of the paper (the ``CLAIMS`` registry, in order) checked on ``runs`` (metrics
-    dicts) of one gain set.
-
-    Verdicts: 'holds', 'does not hold', or 'not tested' (a run it needs is missing or failed).
-    A claim about several controllers is decided on those that ran; ``evidence`` names the
-    others."""
-    span = span or u_span()
-    claims = []
-
-    def done(c, verdict, evidence, missing=()):
-        c['verdict'] = verdict
-        c['evidence'] = (evidence + (f" Not included: {'; '.join(missing)}." if missing else '')).strip()
-        c['numbers'], c['not_included'] = evidence.strip(), list(missing)   # the two parts, for claim_sentences
-        claims.append(c)
-
-    def usable(scen, ctrl):
-        m = _pick(runs, scen, ctrl, gain_set)
-        return m if _usable(m) else None
-
-    def figures(scen, *kinds):
-        return [figure_name(scen, gain_set, k) for k in kinds]
-
-    ctx = ClaimContext(gain_set, span, runs, usable, done, figures)
-    for check in CLAIMS:
-        check(ctx)
-    return claims
-
-
-# =====================================================================================================
-# Verdicts over seeds (issue 13). Each claim is a statistic of one seed's runs (``SeedRuns``), with
-# its criterion beside it; ``decide`` takes the median over the evaluation seeds with a 95 %
-# percentile-bootstrap interval (analysis.bootstrap.bootstrap_ci) and calls the claim *holds* when
-# the whole interval meets the criterion, *does not hold* when none of it does, *inconclusive*
-# when the interval straddles it. A diverged run's statistic is +-DIVERGED_VALUE (finite, so the
-# bootstrap keeps it). Caveats are decided by code, from the same runs.
-# =====================================================================================================
-
-DIVERGED_VALUE = 1e12
-#: scenarios whose run has no random element (no gusts, no random mass phase): one run stands for
-#: every seed (a campaign may run them with one seed only)
-SEED_INDEPENDENT = ('case1_figure8', 'table3_line')
-#: the paper's Table 3 CSE of the thrust, without and with disturbances
-PAPER_CSE_T = (45407.0, 60241.0)
-
-
-@dataclass(frozen=True)
-class Criterion:
-    op: str                  # '<', '>' or 'in'
-    value: object            # threshold, or (lo, hi) for 'in'
-    unit: str = ''
-
-    def text(self) -> str:
-        if self.op == 'in':
-            return f'in [{self.value[0]:g}, {self.value[1]:g}] {self.unit}'.rstrip()
-        return f'{self.op} {self.value:g} {self.unit}'.rstrip()
-
-    def decide(self, lo: float, hi: float) -> str:
-        if not (math.isfinite(lo) and math.isfinite(hi)):
-            return 'not tested'
-        if self.op == '<':
-            return 'holds' if hi < self.value else 'does not hold' if lo >= self.value else 'inconclusive'
-        if self.op == '>':
-            return 'holds' if lo > self.value else 'does not hold' if hi <= self.value else 'inconclusive'
-        a, b = self.value
-        if lo >= a and hi <= b:
-            return 'holds'
-        return 'does not hold' if hi < a or lo > b else 'inconclusive'
-
-
-class SeedRuns(NamedTuple):
-    """One seed's runs of one gain set: ``get(scenario, controller)`` -> metrics dict or None."""
-    seed: int
-    get: Callable
-
-
-@dataclass
-class SeedClaim:
-    number: int
-    id: str
-    claim: str
-    statistic: str           # what the per-seed number is
-    criterion: Criterion
-    fn: Callable             # fn(SeedRuns) -> (value or None, {facts for caveats})
-    wind: bool = False       # decided again at every wind force gain
-    note: str = ''
-
-
-SEED_CLAIMS: list[SeedClaim] = []
-
-
-def seed_claim(number, cid, text, statistic, criterion, wind=False, note=''):
-    def wrap(fn):
-        SEED_CLAIMS.append(SeedClaim(number, cid, text, statistic, criterion, fn, wind, note))
-        return fn
-    return wrap
-
-
-def _div(m) -> bool:
-    return m is not None and _diverged(m)
-
-
-def _excess_frac(ph, key='bound_violations_cmd', span=None) -> list[float]:
-    """Worst excess over eq. 28 per input, as a fraction of the input's range (0 inside)."""
-    span = span or u_span()
-    w = ((ph or {}).get(key) or {}).get('worst_excess') or [0.0] * 4
-    return [float(w[j]) / span[j] for j in range(4)]
-
-
-def _gust_err(m):
-    if m is None:
-        return None
-    if _diverged(m):
-        return DIVERGED_VALUE
-    return (_phase(m, 'wind') or {}).get('max_position_error_m')
-
-
-def _settle_or_inf(m):
-    if m is None:
-        return None
-    s = _settle(m)
-    return DIVERGED_VALUE if (s is None or _diverged(m)) else s
-
-
-@seed_claim(1, 'dsmc_torque_limits_case1', 'DSMC exceeds the pitch and yaw torque limits in case 1',
-            'min over tau_y, tau_z of DSMC\'s worst command excess over eq. 28 (fraction of the range)',
-            Criterion('>', BOUND_TOL))
-def s_dsmc_torque_case1(r: SeedRuns):
-    m = r.get('case1_figure8', 'dsmc')
-    if m is None:
-        return None, {}
-    ex = _excess_frac(m)
-    return min(ex[2], ex[3]), {'diverged': {'dsmc': _div(m)}}
-
-
-@seed_claim(2, 'all_track_case1', 'All controllers track the figure-8 (case 1)',
-            'largest settling time (error < 0.1 m for good) of DSMC, NMPC, PSMC (s)', Criterion('<', SETTLE_BY_S, 's'))
-def s_all_track_case1(r: SeedRuns):
-    ms = {k: r.get('case1_figure8', k) for k in PAPER_CONTROLLERS}
-    if any(m is None for m in ms.values()):
-        return None, {}
-    return max(_settle_or_inf(m) for m in ms.values()), {'diverged': {k: _div(m) for k, m in ms.items()}}
-
-
-@seed_claim(3, 'nmpc_wind_deviation_case2', 'NMPC deviates up to 0.4 m under wind (case 2)',
-            'NMPC\'s max position error during the gusts (m)', Criterion('in', NMPC_DEVIATION_M, 'm'), wind=True,
-            note='calibrated, not tested: the wind force gain (0.2 N s/m) was chosen so that NMPC deviates by '
-                 'decimetres; see the sensitivity table')
-def s_nmpc_wind(r: SeedRuns):
-    m = r.get('case2_square_wind', 'nmpc')
-    return _gust_err(m), {'diverged': {'nmpc': _div(m)}}
-
-
-@seed_claim(4, 'dsmc_psmc_track_wind_case2', 'DSMC and PSMC track under wind (case 2)',
-            'larger of DSMC\'s and PSMC\'s max position error during the gusts (m)',
-            Criterion('<', WIND_TRACK_TOL_M, 'm'), wind=True)
-def s_track_wind(r: SeedRuns):
-    ms = {k: r.get('case2_square_wind', k) for k in ('dsmc', 'psmc')}
-    if any(m is None for m in ms.values()):
-        return None, {}
-    return max(_gust_err(m) for m in ms.values()), {'diverged': {k: _div(m) for k, m in ms.items()}}
-
-
-@seed_claim(5, 'psmc_within_bounds', 'PSMC keeps its inputs within bounds (all cases)',
-            'PSMC\'s worst excess over eq. 28 of the optimiser\'s own first input before clipping, over the '
-            'scenarios (fraction of the range)', Criterion('<', BOUND_TOL))
-def s_psmc_bounds(r: SeedRuns):
-    ms = [r.get(s, 'psmc') for s in SCENARIOS]
-    ms = [m for m in ms if m is not None]
-    if not ms:
-        return None, {}
-    raw = [m for m in ms if 'bound_violations_raw' in m]
-    cmd = max(max(_excess_frac(m)) for m in ms)
-    if not raw:
-        return None, {'cmd_excess': cmd, 'no_raw': True}
-    return max(max(_excess_frac(m, 'bound_violations_raw')) for m in raw), {'cmd_excess': cmd}
-
-
-@seed_claim(6, 'dsmc_sat_deviates_wind_case2', 'DSMC with saturation deviates under wind (case 2)',
-            'saturated DSMC\'s max position error over the unsaturated DSMC\'s', Criterion('>', SAT_FACTOR), wind=True)
-def s_sat_deviates(r: SeedRuns):
-    ms, mu = r.get('case2_square_wind', 'dsmc-sat'), r.get('case2_square_wind', 'dsmc')
-    if ms is None or mu is None:
-        return None, {}
-    es = DIVERGED_VALUE if _div(ms) else ms.get('max_position_error_m')
-    eu = DIVERGED_VALUE if _div(mu) else mu.get('max_position_error_m')
-    engaged = (mu.get('bound_violations_cmd') or {}).get('any_steps', 0) > 0
-    if es is None or not eu:
-        return None, {}
-    return es / eu, {'diverged': {'dsmc': _div(mu), 'dsmc-sat': _div(ms)}, 'saturation_engaged': engaged}
-
-
-@seed_claim(7, 'dsmc_limits_mismatch_case3', 'DSMC exceeds the input limits under model mismatch (case 3)',
-            'DSMC\'s worst command excess over eq. 28 during the mass/inertia variation, any input (fraction of '
-            'the range)', Criterion('>', BOUND_TOL))
-def s_dsmc_limits_case3(r: SeedRuns):
-    m = r.get('case3_helix_mismatch', 'dsmc')
-    ph = _phase(m, 'mass_variation') if m else None
-    if ph is None or not ph.get('steps', 1):
-        return None, {'ended_before_window': m is not None}
-    return max(_excess_frac(ph)), {'diverged': {'dsmc': _div(m)}}
-
-
-@seed_claim(8, 'nmpc_lowest_cee', 'NMPC has the lowest control effort (CEE)',
-            'share of (scenario, input) pairs where NMPC\'s CEE is at or below DSMC\'s and PSMC\'s',
-            Criterion('>', 0.999))
-def s_nmpc_cee(r: SeedRuns):
-    pairs, won, div = 0, 0, {}
-    for s in SCENARIOS:
-        nm = r.get(s, 'nmpc')
-        others = [(k, r.get(s, k)) for k in ('dsmc', 'psmc')]
-        others = [(k, o) for k, o in others if o is not None and o.get('cee')]
-        if nm is None or not nm.get('cee') or not others:
-            continue
-        div.update({f'{s}:{k}': _div(o) for k, o in others})
-        for j in range(4):
-            pairs += 1
-            won += nm['cee'][j] <= min(o['cee'][j] for _, o in others)
-    return (won / pairs if pairs else None), {'diverged': div}
-
-
-@seed_claim(9, 'psmc_best_mismatch_case3', 'PSMC tracks best under model mismatch (case 3)',
-            'PSMC\'s PRMSE over the lowest of DSMC\'s and NMPC\'s', Criterion('<', 1.0))
-def s_psmc_best_case3(r: SeedRuns):
-    ps = r.get('case3_helix_mismatch', 'psmc')
-    others = {k: r.get('case3_helix_mismatch', k) for k in ('dsmc', 'nmpc')}
-    others = {k: o for k, o in others.items() if o is not None}
-    if ps is None or not others:
-        return None, {}
-    facts = {'diverged': {'psmc': _div(ps), **{k: _div(o) for k, o in others.items()}}}
-    if _div(ps):
-        return DIVERGED_VALUE, facts
-    best = min(DIVERGED_VALUE if _div(o) else o.get('prmse_cm', math.inf) for o in others.values())
-    return ps.get('prmse_cm', math.inf) / best, facts
-
-
-@seed_claim(10, 'table3_nominal_small_errors', f'Without disturbances every controller tracks the line with PRMSE '
-            f'< {TABLE3_PRMSE_CM:g} cm and ARMSE < {TABLE3_ARMSE_DEG:g} deg',
-            f'largest of PRMSE / {TABLE3_PRMSE_CM:g} cm and ARMSE (common flatness reference) / '
-            f'{TABLE3_ARMSE_DEG:g} deg over DSMC, NMPC, PSMC', Criterion('<', 1.0))
-def s_table3_nominal(r: SeedRuns):
-    ms = {k: r.get('table3_line', k) for k in PAPER_CONTROLLERS}
-    ms = {k: m for k, m in ms.items() if m is not None}
-    if not ms:
-        return None, {}
-    worst = max(max(m.get('prmse_cm', math.inf) / TABLE3_PRMSE_CM,
-                    m.get('armse_common_deg', m.get('armse_deg', math.inf)) / TABLE3_ARMSE_DEG) for m in ms.values())
-    return min(worst, DIVERGED_VALUE), {'diverged': {k: _div(m) for k, m in ms.items()}}
-
-
-@seed_claim(11, 'table3_wind_smc_better', 'With disturbances the sliding mode controller tracks better than NMPC '
-            '(lower PRMSE and ARMSE)', 'larger of SMC/NMPC PRMSE and ARMSE (common reference) ratios on '
-            'table3_line_wind (our SMC stands for the paper\'s ref. [28] SMC; DSMC in the caveats)',
-            Criterion('<', 1.0), wind=True)
-def s_table3_wind(r: SeedRuns):
-    n = r.get('table3_line_wind', 'nmpc')
-    out, facts = None, {}
-    for k in ('smc', 'dsmc'):
-        d = r.get('table3_line_wind', k)
-        if d is None or n is None:
-            continue
-        a = lambda m: m.get('armse_common_deg', m.get('armse_deg', math.inf))  # noqa: E731
-        ratio = max(d.get('prmse_cm', math.inf) / n.get('prmse_cm', math.inf), a(d) / a(n))
-        facts[f'{k}_ratio'] = min(ratio, DIVERGED_VALUE)
-        if k == 'smc':
-            out = facts['smc_ratio']
-    nom, wind = r.get('table3_line', 'nmpc'), n
-    if nom and wind and nom.get('cse') and wind.get('cse'):
-        facts['rms_thrust_ratio'] = math.sqrt(wind['cse'][0] / nom['cse'][0])
-    return out, facts
-
-
-@seed_claim(12, 'nmpc_slowest', 'NMPC has a higher computational burden than the sliding mode controller',
-            'smallest NMPC/DSMC ratio of mean compute time per step over the Table 3 scenarios', Criterion('>', 1.0))
-def s_nmpc_slowest(r: SeedRuns):
-    ratios = []
-    for s in ('table3_line', 'table3_line_wind'):
-        d, n = r.get(s, 'dsmc'), r.get(s, 'nmpc')
-        if d and n and 'compute_time_ms' in d and 'compute_time_ms' in n:
-            ratios.append(n['compute_time_ms']['mean'] / d['compute_time_ms']['mean'])
-    return (min(ratios) if ratios else None), {}
-
-
-@seed_claim(13, 'faster_response_case1', 'DSMC and PSMC respond faster than NMPC (case 1)',
-            'larger settling time of DSMC and PSMC minus NMPC\'s (s)', Criterion('<', 0.0, 's'))
-def s_faster_case1(r: SeedRuns):
-    ms = {k: r.get('case1_figure8', k) for k in ('dsmc', 'psmc', 'nmpc')}
-    if any(m is None for m in ms.values()):
-        return None, {}
-    tn = _settle_or_inf(ms['nmpc'])
-    worst = max(_settle_or_inf(ms['dsmc']), _settle_or_inf(ms['psmc']))
-    if worst >= DIVERGED_VALUE and tn >= DIVERGED_VALUE:
-        return None, {'diverged': {k: _div(m) for k, m in ms.items()}}
-    return max(min(worst - tn, DIVERGED_VALUE), -DIVERGED_VALUE), {'diverged': {k: _div(m) for k, m in ms.items()}}
-
-
-@seed_claim(14, 'psmc_less_chattering_case2', 'PSMC chatters less than DSMC under wind (case 2)',
-            'largest PSMC/DSMC ratio of CEE during the gusts over the four inputs', Criterion('<', 1.0), wind=True)
-def s_chatter(r: SeedRuns):
-    p, d = r.get('case2_square_wind', 'psmc'), r.get('case2_square_wind', 'dsmc')
-    if p is None or d is None:
-        return None, {}
-    facts = {'diverged': {'psmc': _div(p), 'dsmc': _div(d)}}
-    if _div(p) or _div(d):        # a diverged run's gust window is cut short: no chatter comparison
-        return (DIVERGED_VALUE if _div(p) else 0.0), facts
-    pp, dp = _phase(p, 'wind'), _phase(d, 'wind')
-    if not (pp and dp and pp.get('cee') and dp.get('cee')):
-        return None, {}
-    ratio = max(pp['cee'][j] / dp['cee'][j] if dp['cee'][j] > 0 else math.inf for j in range(4))
-    return min(ratio, DIVERGED_VALUE), {'diverged': {'psmc': _div(p), 'dsmc': _div(d)}}
-
-
-@seed_claim(15, 'dsmc_limits_wind_case2', 'DSMC exceeds the roll/pitch torque limits under wind (case 2)',
-            'larger of DSMC\'s worst tau_x, tau_y command excess during the gusts (fraction of the range)',
-            Criterion('>', BOUND_TOL), wind=True)
-def s_dsmc_limits_wind(r: SeedRuns):
-    d = r.get('case2_square_wind', 'dsmc')
-    ph = _phase(d, 'wind') if d else None
-    if ph is None or not ph.get('steps', 1):
-        return None, {'ended_before_window': d is not None}
-    ex = _excess_frac(ph)
-    return max(ex[1], ex[2]), {'diverged': {'dsmc': _div(d)}}
-
-
-#: per claim, the runs whose divergence makes a "holds" trivial (the rival that lost by diverging)
-TRIVIAL_RIVALS = {1: ('dsmc',), 7: ('dsmc',), 15: ('dsmc',), 9: ('dsmc', 'nmpc'), 14: ('dsmc',), 13: ('nmpc',),
-                  8: None, 6: ('dsmc-sat',)}
-
-
-@dataclass
-class SeedVerdict:
-    number: int
-    id: str
-    claim: str
-    statistic: str
-    criterion: str
-    verdict: str
-    n: int = 0
-    median: float = math.nan
-    lo: float = math.nan
-    hi: float = math.nan
-    values: list = field(default_factory=list)
-    caveats: list = field(default_factory=list)
-    rescued_seeds: list = field(default_factory=list)
-
-
-def run_controller(m: dict) -> str:
-    return controller_of(m)
-
-
-def index_runs(runs) -> dict:
-    """(gain set, seed, scenario, controller) -> metrics dict, for usable runs."""
-    out = {}
-    for m in runs:
-        if _usable(m):
-            out[(m.get('gain_set'), int(m.get('seed', 0)), m.get('scenario'), controller_of(m))] = m
-    return out
-
-
-def seed_runs(index: dict, gain_set: str, seed: int, used: list | None = None) -> SeedRuns:
-    """The runs of one seed; a SEED_INDEPENDENT scenario falls back to its run at any seed. The
-    runs a claim reads are appended to ``used`` (for the rescue flags)."""
-    fallback = {}
-    for (g, _s, scen, c), m in sorted(index.items(), key=lambda kv: kv[0][1]):
-        if g == gain_set and scen in SEED_INDEPENDENT:
-            fallback.setdefault((scen, c), m)
-    # a controller not flown at this seed (fewer MPC seeds) takes no part in it: its seed-independent
-    # run must not make the seed count as one for a claim that also needs its seeded runs
-    flown = {c for (g, s, _scen, c) in index if g == gain_set and s == seed}
-
-    def get(scenario, controller):
-        if flown and controller not in flown:
-            return None
-        m = index.get((gain_set, seed, scenario, controller)) or fallback.get((scenario, controller))
-        if m is not None and used is not None:
-            used.append(m)
+def phase(m: dict | None, name: str | None) -> dict | None:
+    """The metrics of a disturbance window (``None``: the whole run)."""
+    if m is None or name is None:
         return m
-    return SeedRuns(seed, get)
+    ph = (m.get('phases') or {}).get(name)
+    return ph if ph and ph.get('steps', 1) else None
 
 
-def _caveats(c: SeedClaim, verdict: str, facts: list, n: int) -> list[str]:
-    out = [c.note] if c.note else []
-    if c.number == 5:
-        cmd = max((f.get('cmd_excess', 0.0) for f in facts), default=0.0)
-        if any(f.get('no_raw') for f in facts):
-            out.append('the runs carry no optimiser input before clipping (u_raw): not tested on it')
-        out.append(f'by construction: the OCP holds eq. 28 as hard bounds on its inputs and every fallback is '
-                   f'saturated, so only solver tolerance could move the raw input out; the recorded (clipped) '
-                   f'command\'s worst excess is {_f(cmd)} of the range')
-    if c.number == 6 and facts and not any(f.get('saturation_engaged') for f in facts):
-        out.append('vacuous: the unsaturated DSMC\'s command never left eq. 28 in any seed, so saturation never '
-                   'engaged and the two runs are the same')
-    rivals = TRIVIAL_RIVALS.get(c.number, ())
-    if verdict == 'holds' and c.number in TRIVIAL_RIVALS:
-        lost = {}
-        for f in facts:
-            for k, d in (f.get('diverged') or {}).items():
-                if d and (rivals is None or k.split(':')[-1] in rivals):
-                    lost[k] = lost.get(k, 0) + 1
-        if lost:
-            out.append('trivial win: ' + ', '.join(f'{k} diverged in {v} of {n} seeds' for k, v in lost.items()))
-    if c.number == 11:
-        d = [f['dsmc_ratio'] for f in facts if 'dsmc_ratio' in f]
-        if d:
-            out.append(f'decided on our SMC (the paper\'s SMC is ref. [28]\'s); with DSMC instead the median '
-                       f'ratio is {_f(float(np.median(d)))}')
-        ours = [f['rms_thrust_ratio'] for f in facts if 'rms_thrust_ratio' in f]
-        paper = math.sqrt(PAPER_CSE_T[1] / PAPER_CSE_T[0])
-        if ours and float(np.median(ours)) < paper - 0.05:
-            out.append(f'the paper\'s disturbed case carried more than wind: its CSE_T {PAPER_CSE_T[1]:g} vs '
-                       f'{PAPER_CSE_T[0]:g} is a {_f(paper)}x RMS thrust; ours (wind only) is '
-                       f'{_f(float(np.median(ours)))}x (NMPC, median)')
+def excess(m: dict, inputs=range(4), key: str = 'bound_violations_cmd') -> float:
+    """Largest worst excess over eq. 28 of ``inputs``, as a fraction of each input's range."""
+    w = (m.get(key) or {}).get('worst_excess') or [0.0] * 4
+    return max(float(w[j]) / SPAN[j] for j in inputs)
+
+
+def run_id(m: dict) -> tuple:
+    """The identity of the run behind a metrics dict (a seed twin is its representative's run)."""
+    seed = None if m.get('scenario') in SEED_INDEPENDENT else m.get('same_as_seed', m.get('seed'))
+    return (m.get('scenario'), controller_of(m), m.get('gain_set'), seed, m.get('force_gain'))
+
+
+class Runs:
+    """The runs of one evaluation instance: ``get(scenario, controller)`` -> metrics or None."""
+
+    def __init__(self, get: Callable[[str, str], dict | None]):
+        self._get = get
+        self.used: list[dict] = []
+
+    def get(self, scenario: str, controller: str) -> dict | None:
+        m = self._get(scenario, controller)
+        if m is not None and 'steps' in m and 'error' not in m:
+            self.used.append(m)
+            return m
+        return None
+
+    def reading(self, value, vacuous=None, not_tested=None, **beside) -> Reading:
+        why = vacuous or next((f'{controller_of(m)} in {m["scenario"]} was rescued' for m in self.used
+                               if rescued(m)), None)
+        return Reading(value, tuple(run_id(m) for m in self.used), beside, why, not_tested)
+
+
+# --- reading patterns --------------------------------------------------------------------------------
+def compare(r: Runs, claimed: str, rivals, scenarios, metric, window=None, lower=True,
+            worst_if_diverged=True) -> Reading:
+    """``claimed``'s metric over its best rival's, the worst case over scenarios and elements.
+
+    ``metric(m)`` gives a list (one value per input) or a number; ``lower``: the claimed
+    controller should have the lower value (statistic = max ratio, < 1), else the higher
+    (statistic = min ratio, > 1). A claimed controller that diverged gives the worst value; a
+    rival that diverged makes the reading rest on it (so does the claimed one, when
+    ``worst_if_diverged`` is False: its metric is still compared). Missing runs or metrics: no value."""
+    worst, lost, beside = None, [], {}
+    pick = max if lower else min
+    for s in scenarios:
+        mc = r.get(s, claimed)
+        mr = {k: v for k in rivals if (v := r.get(s, k)) is not None}
+        if mc is None or not mr:
+            return Reading()
+        lost += [f'{k} diverged in {s}' for k, v in mr.items() if diverged(v)]
+        if diverged(mc) and worst_if_diverged:
+            worst = DIVERGED_VALUE if lower else 0.0
+            continue
+        if diverged(mc):
+            lost.append(f'{claimed} diverged in {s}')
+        pc, ok = phase(mc, window), {k: phase(v, window) for k, v in mr.items() if not diverged(v)}
+        if pc is None or None in ok.values():
+            return Reading()
+        vc, vr = _as_list(metric(pc)), {k: _as_list(metric(v)) for k, v in ok.items()}
+        for j, a in enumerate(vc):
+            best = [v[j] for v in vr.values()]
+            ratio = _ratio(a, (min if lower else max)(best)) if best else (0.0 if lower else DIVERGED_VALUE)
+            if math.isnan(ratio):
+                return Reading()
+            worst = ratio if worst is None else pick(worst, ratio)
+        beside.update({f'{claimed}/{k} {s}': pick(_ratio(a, b) for a, b in zip(vc, v)) for k, v in vr.items()})
+    return r.reading(worst, vacuous=lost[0] if lost else None, **beside)
+
+
+def _as_list(v) -> list[float]:
+    return [float(x) for x in v] if isinstance(v, (list, tuple)) else [float(v)]
+
+
+def _ratio(a: float, b: float) -> float:
+    """a / b, capped at DIVERGED_VALUE; an infinite rival gives 0, a missing number NaN."""
+    if math.isnan(a) or math.isnan(b) or b < 0:
+        return math.nan
+    if b == 0:
+        return 1.0 if a == 0 else DIVERGED_VALUE
+    if math.isinf(b):
+        return 0.0 if math.isfinite(a) else math.nan
+    return min(a / b, DIVERGED_VALUE)
+
+
+def limit_excess(r: Runs, scenario: str, inputs, window=None, agg=max) -> Reading:
+    """The controller DSMC's command excess over eq. 28 on ``inputs`` (``agg`` over them)."""
+    m = r.get(scenario, 'dsmc')
+    if m is None:
+        return Reading()
+    ph = phase(m, window)
+    if ph is None:
+        return r.reading(0.0, not_tested=f'DSMC ended before the {window} window')
+    w = agg(excess(ph, [j]) for j in inputs)
+    return r.reading(w, vacuous='DSMC diverged (a diverging loop exceeds every limit)' if diverged(m) else None)
+
+
+def cee(inputs=range(4)):
+    return lambda m: [(m.get('cee') or [math.nan] * 4)[j] for j in inputs]
+
+
+def cse(inputs=range(4)):
+    return lambda m: [(m.get('cse') or [math.nan] * 4)[j] for j in inputs]
+
+
+def tracking(m):
+    """PRMSE and the ARMSE against the common (flatness) attitude reference."""
+    return [m.get('prmse_cm', math.inf), m.get('armse_common_deg', m.get('armse_deg', math.inf))]
+
+
+def gust_error(m):
+    return m.get('max_position_error_m', math.inf)
+
+
+def compute_ms(m):
+    return (m.get('compute_time_ms') or {}).get('mean', math.nan)
+
+
+def settle(m: dict) -> float:
+    s = m.get('settle_time_s')
+    return DIVERGED_VALUE if diverged(m) or s is None else float(s)
+
+
+# --- the catalogue -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper: what it says, where, about whom, and how it is decided."""
+
+    number: int
+    id: str
+    text: str                 # the claim in a few words
+    paper: str                # the paper's sentence, quoted
+    section: str              # where the paper makes it
+    controllers: tuple        # the controllers it compares (or is about)
+    statistic: str            # what the number is
+    criterion: Criterion
+    read: Callable[[Runs], Reading]
+    beside: tuple = ()        # controllers shown beside, not compared
+    wind: bool = False        # decided again at every wind force gain
+    note: str = ''            # a caveat that is always true
+    figures: tuple = ()       # (scenario, figure kind) pairs that show it
+
+    def decide(self, readings, **kw) -> Decision:
+        d = decide(readings, self.criterion, **kw)
+        if self.note:
+            d.caveats.insert(0, self.note)
+        return d
+
+
+def _settle_case1(r: Runs) -> Reading:
+    ms = {k: r.get(CASE1, k) for k in ('dsmc', 'nmpc', 'psmc')}
+    if None in ms.values():
+        return Reading()
+    return r.reading(max(settle(m) for m in ms.values()), **{f'{k} settle s': settle(m) for k, m in ms.items()})
+
+
+def _faster_case1(r: Runs) -> Reading:
+    ms = {k: r.get(CASE1, k) for k in ('dsmc', 'psmc', 'nmpc')}
+    if None in ms.values():
+        return Reading()
+    worst, tn = max(settle(ms['dsmc']), settle(ms['psmc'])), settle(ms['nmpc'])
+    return r.reading(worst - tn if worst < DIVERGED_VALUE else DIVERGED_VALUE,
+                     vacuous='NMPC diverged' if diverged(ms['nmpc']) else None,
+                     **{f'{k} settle s': settle(m) for k, m in ms.items()})
+
+
+def _nmpc_gust(r: Runs) -> Reading:
+    m = r.get(CASE2, 'nmpc')
+    if m is None:
+        return Reading()
+    ph = phase(m, 'wind')
+    return r.reading(DIVERGED_VALUE if diverged(m) or ph is None else gust_error(ph))
+
+
+def _psmc_bounds(r: Runs, mode='psmc', scenarios=SCENARIOS) -> Reading:
+    ms = [m for m in (r.get(s, mode) for s in scenarios) if m is not None]
+    if not ms:
+        return Reading()
+    raw = [m for m in ms if m.get('bound_violations_raw')]
+    cmd = max(excess(m) for m in ms)
+    if not raw:
+        return r.reading(cmd, not_tested=f'the runs carry no {mode.upper()} input before clipping (u_raw)')
+    bad = next((f'{mode.upper()} diverged in {m["scenario"]}' for m in ms if diverged(m)), None)
+    return r.reading(max(excess(m, key='bound_violations_raw') for m in raw), vacuous=bad, **{'clipped command': cmd})
+
+
+def _sat_deviates(r: Runs) -> Reading:
+    ms, mu = r.get(CASE2, 'dsmc-sat'), r.get(CASE2, 'dsmc')
+    if ms is None or mu is None:
+        return Reading()
+    engaged = (mu.get('bound_violations_cmd') or {}).get('any_steps', 0) > 0
+    es = DIVERGED_VALUE if diverged(ms) else gust_error(ms)
+    why = ('the unsaturated DSMC diverged: the claim contrasts a saturated DSMC with one that tracks'
+           if diverged(mu) else None if engaged else
+           "the unsaturated DSMC's command never left eq. 28, so saturation never engaged (the two runs are the same)")
+    return r.reading(_ratio(es, gust_error(mu)), not_tested=why,
+                     **{'saturated max error m': es, 'unsaturated max error m': gust_error(mu)})
+
+
+def _table3_small(r: Runs) -> Reading:
+    ms = {k: r.get('table3_line', k) for k in ('ibc', 'smc', 'nmpc')}
+    if None in ms.values():
+        return Reading()
+    worst = max(DIVERGED_VALUE if diverged(m) else max(m.get('prmse_cm', math.inf) / 0.06,
+                                                      tracking(m)[1] / 0.09) for m in ms.values())
+    beside = {f'{k} PRMSE cm': m.get('prmse_cm') for k, m in ms.items()}
+    return r.reading(min(worst, DIVERGED_VALUE), **beside)
+
+
+def _ratio_claim(claimed, rivals, scenarios, metric, window=None, lower=True, worst_if_diverged=True):
+    return lambda r: compare(r, claimed, rivals, scenarios, metric, window, lower, worst_if_diverged)
+
+
+def _track_wind(r: Runs) -> Reading:
+    """Claim 4: both DSMC and PSMC against NMPC (the larger of their two ratios)."""
+    a = compare(r, 'dsmc', ('nmpc',), (CASE2,), gust_error, 'wind')
+    b = compare(r, 'psmc', ('nmpc',), (CASE2,), gust_error, 'wind')
+    if a.value is None or b.value is None:
+        return Reading()
+    m = {k: phase(r.get(CASE2, k), 'wind') for k in ('dsmc', 'psmc', 'nmpc')}
+    absolute = {f'{k} max error m': gust_error(v) if v else DIVERGED_VALUE for k, v in m.items()}
+    return r.reading(max(a.value, b.value), vacuous=a.vacuous or b.vacuous,
+                     **{'smaller of the two ratios': min(a.value, b.value), **absolute})
+
+
+def _chatter(r: Runs, scenario: str, window: str) -> Reading:
+    """Claim 14: PSMC over DSMC CEE on roll and pitch; thrust, yaw and the power share above the
+    chattering frequency beside."""
+    out = compare(r, 'psmc', ('dsmc',), (scenario,), cee((1, 2)), window)
+    side = compare(r, 'psmc', ('dsmc',), (scenario,), cee((0, 3)), window)
+    if out.value is None:
+        return out
+    out.beside = {'thrust and yaw ratio': side.value}
+    for k in ('psmc', 'dsmc'):
+        ph = phase(r.get(scenario, k), window) or {}
+        share = ph.get('chatter_share')
+        if share:
+            out.beside[f'{k} power share above the chattering frequency, tau_x'] = share[1]
     return out
 
 
-def _value_text(v: float) -> str:
-    if abs(v) >= DIVERGED_VALUE:
-        return 'diverged' if v > 0 else '-diverged'
-    return _f(v)
+_LT1, _GT1 = Criterion('<', 1.0, margin=MARGIN), Criterion('>', 1.0, margin=MARGIN)
+_EXCEEDS, _WITHIN = Criterion('>', BOUND_TOL), Criterion('<', BOUND_TOL)
+_BY_CONSTRUCTION = ('by construction: the OCP holds eq. 28 as hard bounds on its inputs and every fallback is '
+                    'saturated, so only solver tolerance could move its input before clipping out of them')
+
+CATALOGUE: tuple[Claim, ...] = (
+    Claim(1, 'dsmc_torque_limits_case1', 'DSMC exceeds the pitch and yaw torque limits in case 1',
+          'the DSMC has a large control effort exceeding the control limits for the pitch and yaw torques in '
+          'comparison with PSMC and NMPC', 'Sec. 3.1, Fig. 3(g)-(h)', ('dsmc',),
+          "smaller of DSMC's worst tau_y and tau_z command excess over eq. 28 (fraction of the range)", _EXCEEDS,
+          lambda r: limit_excess(r, CASE1, (2, 3), agg=min), beside=('psmc', 'nmpc'), figures=((CASE1, 'inputs'),)),
+    Claim(2, 'all_track_case1', 'All controllers track the figure-8 (case 1)',
+          'all controllers achieve successful tracking', 'Sec. 3.1, Fig. 3(a)-(d), (i)', ('dsmc', 'nmpc', 'psmc'),
+          'largest settling time (error below 0.1 m to the end) of DSMC, NMPC, PSMC (s)', Criterion('<', 10.0, 's'),
+          _settle_case1, figures=((CASE1, 'tracking'), (CASE1, 'path3d'))),
+    Claim(3, 'nmpc_wind_deviation_case2', 'NMPC deviates up to 0.4 m under wind (case 2)',
+          'The NMPC fails to track the reference trajectory in the presence of wind, in particular in X and Y '
+          'positions Figures 5(a) and 5(b) which has a large error that reaches 0.4 m', 'Sec. 3.2, Fig. 5(a)-(b)',
+          ('nmpc',), "NMPC's max position error during the gusts (m)", Criterion('in', (0.2, 0.8), 'm'), _nmpc_gust,
+          wind=True, note='calibrated, not tested: the wind force gain (0.2 N s/m) was chosen so that NMPC deviates '
+                          'by decimetres; see the sensitivity to the wind coupling',
+          figures=((CASE2, 'tracking'), (CASE2, 'wind'))),
+    Claim(4, 'dsmc_psmc_track_wind_case2', 'DSMC and PSMC track under wind, NMPC does not (case 2)',
+          'With the outperforming of DSMC, this latter and PSMC exhibit strong tracking ability against wind gusts',
+          'Sec. 3.2, Fig. 5(a)-(d), (i)', ('dsmc', 'psmc', 'nmpc'),
+          "larger of DSMC's and PSMC's max position error during the gusts over NMPC's", _LT1,
+          _track_wind,
+          wind=True, figures=((CASE2, 'tracking'), (CASE2, 'path3d'))),
+    Claim(5, 'psmc_within_bounds', 'PSMC keeps its inputs within bounds (all cases)',
+          'the PSMC control effort remains within a limits control', 'Sec. 3.2-3.3 and the abstract', ('psmc',),
+          "PSMC's worst excess over eq. 28 of the optimiser's own first input before clipping, over the scenarios "
+          '(fraction of the range)', _WITHIN, _psmc_bounds, note=_BY_CONSTRUCTION),
+    Claim(6, 'dsmc_sat_deviates_wind_case2', 'DSMC with saturation deviates under wind (case 2)',
+          'Figures 5(a) to 5(d) shows how the quadrotor deviates when it is controlled via the DSMC with saturation '
+          'on inputs', 'Sec. 3.2, Fig. 5(a)-(d) (dash-dotted)', ('dsmc-sat', 'dsmc'),
+          "saturated DSMC's max position error over the unsaturated DSMC's", Criterion('>', 1.5), _sat_deviates,
+          wind=True, figures=((CASE2, 'tracking'),)),
+    Claim(7, 'dsmc_limits_mismatch_case3', 'DSMC exceeds the input limits under model mismatch (case 3)',
+          "it's observed that DSMC inputs exceeds the limitations on control inputs", 'Sec. 3.3, Fig. 6(e)-(h)',
+          ('dsmc',), "DSMC's worst command excess over eq. 28 during the mass/inertia variation, any input (fraction "
+          'of the range)', _EXCEEDS, lambda r: limit_excess(r, CASE3, range(4), 'mass_variation'),
+          figures=((CASE3, 'inputs'),)),
+    Claim(8, 'nmpc_lowest_cee_table3', 'NMPC has the lowest control effort, CEE (Table 3)',
+          'NMPC provides the lowest fluctuations and smoothness at control inputs which are revealed by the CEE '
+          'values', 'Sec. 3, Table 3', ('nmpc', 'smc', 'ibc'),
+          "largest over both Table 3 lines and the four inputs of NMPC's CEE over the lower of SMC's and IBC's",
+          _LT1, _ratio_claim('nmpc', ('smc', 'ibc'), TABLE3, cee()), beside=('dsmc', 'psmc')),
+    Claim(9, 'psmc_best_mismatch_case3', 'PSMC tracks best under model mismatch (case 3)',
+          'As it can be seen the PSMC preserves its good tracking performance with small tracking errors',
+          'Sec. 3.3, Fig. 6(a)-(d)', ('psmc', 'dsmc', 'nmpc'), "PSMC's PRMSE over the lower of DSMC's and NMPC's",
+          _LT1, _ratio_claim('psmc', ('dsmc', 'nmpc'), (CASE3,), lambda m: m.get('prmse_cm', math.inf)),
+          figures=((CASE3, 'error'),)),
+    Claim(10, 'table3_nominal_small_errors', 'Without disturbances IBC, SMC and NMPC track the line with PRMSE '
+          '< 0.06 cm and ARMSE < 0.09 deg', 'For the three controllers without disturbances, it can be noticed that '
+          'the PRMSE and ARMSE values are less than 0.06 cm and 0.09 deg respectively', 'Sec. 3, Table 3',
+          ('ibc', 'smc', 'nmpc'), 'largest of PRMSE / 0.06 cm and ARMSE (common flatness reference) / 0.09 deg '
+          'over IBC, SMC, NMPC', Criterion('<', 1.0), _table3_small, beside=('dsmc', 'psmc')),
+    Claim(11, 'table3_wind_smc_better', 'With disturbances SMC tracks better than IBC and NMPC (Table 3)',
+          'in the presence of disturbances, the SMC outperforms the IBC and NMPC showing good tracking ability in '
+          'terms of ARMSE and PRMSE', 'Sec. 3, Table 3', ('smc', 'ibc', 'nmpc'),
+          "largest of SMC's PRMSE and ARMSE (common reference) over the lower of IBC's and NMPC's, on "
+          'table3_line_wind', _LT1, _ratio_claim('smc', ('ibc', 'nmpc'), ('table3_line_wind',), tracking),
+          beside=('dsmc',), wind=True),
+    Claim(12, 'nmpc_slowest', 'NMPC has a higher computational burden than SMC and IBC (Table 3)',
+          'Nevertheless, the NMPC shows a high computational burden compared to other controllers',
+          'Sec. 3, Table 3', ('nmpc', 'smc', 'ibc'), "smallest over the Table 3 lines of NMPC's mean compute time per "
+          "step over the higher of SMC's and IBC's", _GT1, _ratio_claim('nmpc', ('smc', 'ibc'), TABLE3, compute_ms,
+                                                                         lower=False, worst_if_diverged=False),
+          beside=('dsmc',), note='machine-dependent: compute time in process on the machine that flew the runs'),
+    Claim(13, 'faster_response_case1', 'DSMC and PSMC respond faster than NMPC (case 1)',
+          'In contrast, the DSMC and PSMC exhibit a response time faster than NMPC', 'Sec. 3.1, Fig. 3(a)-(d)',
+          ('dsmc', 'psmc', 'nmpc'), "larger settling time of DSMC and PSMC minus NMPC's (s)",
+          Criterion('<', 0.0, 's'), _faster_case1, figures=((CASE1, 'error'),)),
+    Claim(14, 'psmc_less_chattering_case2', 'PSMC chatters less than DSMC under wind (case 2, roll and pitch)',
+          'the PSMC control effort remains within a limits control, and has minimum chattering compared to DSMC',
+          'Sec. 3.2, Fig. 5(f)-(g)', ('psmc', 'dsmc'), "larger over tau_x and tau_y of PSMC's CEE during the gusts "
+          "over DSMC's (thrust and yaw beside)", _LT1, lambda r: _chatter(r, CASE2, 'wind'), wind=True,
+          figures=((CASE2, 'inputs'),)),
+    Claim(15, 'dsmc_limits_wind_case2', 'DSMC exceeds the roll/pitch torque limits under wind (case 2)',
+          "Although, the DSMC's good tracking, it has a large control effort; more chattering phenomena and exceeds "
+          'the control limits Figures 5(f) and 5(g)', 'Sec. 3.2, Fig. 5(f)-(g)', ('dsmc',),
+          "larger of DSMC's worst tau_x, tau_y command excess during the gusts (fraction of the range)", _EXCEEDS,
+          lambda r: limit_excess(r, CASE2, (1, 2), 'wind'), wind=True, figures=((CASE2, 'inputs'),)),
+    Claim(16, 'psmc_outperforms_all', 'PSMC tracks better than every other controller under wind and mismatch',
+          'under both wind turbulence and time-variant uncertainties, the PSMC outperforms the other controllers',
+          'Abstract; Sec. 4', ('psmc', 'dsmc', 'nmpc', 'smc', 'ibc'),
+          "largest over cases 2 and 3 of PSMC's PRMSE over the lowest of DSMC's, NMPC's, SMC's and IBC's", _LT1,
+          _ratio_claim('psmc', ('dsmc', 'nmpc', 'smc', 'ibc'), (CASE2, CASE3), lambda m: m.get('prmse_cm', math.inf)),
+          wind=True),
+    Claim(17, 'nmpc_min_effort_wind_case2', 'NMPC has the lowest control effort under wind (case 2)',
+          'As for the control effort, the NMPC has a minimum effort even in the presence of wind',
+          'Sec. 3.2, Fig. 5(e)-(h)', ('nmpc', 'dsmc', 'psmc'), "largest over the four inputs of NMPC's CEE during the "
+          "gusts over the lower of DSMC's and PSMC's", _LT1,
+          _ratio_claim('nmpc', ('dsmc', 'psmc'), (CASE2,), cee(), 'wind'), wind=True),
+    Claim(18, 'nmpc_lowest_cse_table3', 'NMPC has the lowest control signal energy, CSE (Table 3)',
+          'the smallest CSE values with respect to u1, u2, u3, and u4 is determined based on the NMPC approach for '
+          'both cases (with or without disturbances) compared to SMC and IBC', 'Sec. 3, Table 3',
+          ('nmpc', 'smc', 'ibc'), "largest over both Table 3 lines and the three torques of NMPC's CSE over the "
+          "lower of SMC's and IBC's (the thrust's CSE is m g squared per step for every law)", _LT1,
+          _ratio_claim('nmpc', ('smc', 'ibc'), TABLE3, cse(TORQUES))),
+    Claim(19, 'smc_highest_effort_table3', 'SMC has the highest control effort, CEE and CSE (Table 3)',
+          'As a result of the chattering phenomena, the SMC approach has a high effort (CEE and CSE values) compared '
+          'to the other controllers', 'Sec. 3, Table 3', ('smc', 'ibc', 'nmpc'),
+          "smallest over both Table 3 lines of SMC's CEE (four inputs) and CSE (three torques) over the higher of "
+          "IBC's and NMPC's", _GT1, _ratio_claim('smc', ('ibc', 'nmpc'), TABLE3,
+                                                 lambda m: cee()(m) + cse(TORQUES)(m), lower=False)),
+    Claim(20, 'dsmc_more_chattering_case3', 'DSMC chatters more than PSMC under model mismatch (case 3)',
+          'DSMC inputs exceeds the limitations on control inputs and has more chattering compared to PSMC in the '
+          'presence of mismatched mass and inertia', 'Sec. 3.3, Fig. 6(e)-(h)', ('psmc', 'dsmc'),
+          "largest over the four inputs of PSMC's CEE during the mass/inertia variation over DSMC's", _LT1,
+          _ratio_claim('psmc', ('dsmc',), (CASE3,), cee(), 'mass_variation'), figures=((CASE3, 'inputs'),)),
+    Claim(21, 'nmpc_within_bounds_case3', 'NMPC keeps its inputs within bounds under model mismatch (case 3)',
+          'while NMPC and PSMC preserve the control inputs within bounded constraints', 'Sec. 3.3, Fig. 6(e)-(h)',
+          ('nmpc',), "NMPC's worst excess over eq. 28 of the optimiser's own first input before clipping in case 3 "
+          '(fraction of the range)', _WITHIN, lambda r: _psmc_bounds(r, 'nmpc', (CASE3,)), note=_BY_CONSTRUCTION),
+)
 
 
-def decide(c: SeedClaim, index: dict, gain_set: str, seeds, n_boot: int = 10000, boot_seed: int = 0) -> SeedVerdict:
-    vals, facts, rescued = [], [], []
-    for s in seeds:
-        used = []
-        v, f = c.fn(seed_runs(index, gain_set, s, used))
-        if v is None:
-            continue
-        vals.append(float(v))
-        facts.append(f)
-        if any((m.get('rescues') or 0) > 0 for m in used):
-            rescued.append(s)
-    sv = SeedVerdict(c.number, c.id, c.claim, c.statistic, c.criterion.text(), 'not tested')
-    if not vals:
-        sv.caveats = ([c.note] if c.note else []) + [
-            'no seed gave a number: the runs it needs are missing, ended (diverged) before the window it '
-            'looks at, or all diverged']
-        return sv
-    x = np.clip(np.asarray(vals), -DIVERGED_VALUE, DIVERGED_VALUE)
-    lo, hi = bootstrap_ci(x, np.median, 0.95, n_boot, boot_seed)
-    sv.n, sv.median, sv.lo, sv.hi, sv.values = len(x), float(np.median(x)), lo, hi, x.tolist()
-    sv.verdict = c.criterion.decide(lo, hi)
-    sv.caveats = _caveats(c, sv.verdict, facts, len(x))
-    sv.rescued_seeds = rescued
-    if rescued:
-        sv.caveats.append(f'rescued: seeds {", ".join(map(str, rescued))} used a run in which the MPC was replaced '
-                          f'by the saturated DSMC rescue')
-    return sv
+CLAIMS_BY_ID = {c.id: c for c in CATALOGUE}
+assert len(CLAIMS_BY_ID) == len(CATALOGUE) and [c.number for c in CATALOGUE] == list(range(1, len(CATALOGUE) + 1))
 
-
-def decide_all(runs, gain_set: str, seeds, wind_only: bool = False, **kw) -> list[SeedVerdict]:
-    """Every seed claim (``SEED_CLAIMS``, in order) over ``seeds`` of ``gain_set``."""
-    index = index_runs(runs)
-    return [decide(c, index, gain_set, seeds, **kw) for c in sorted(SEED_CLAIMS, key=lambda c: c.number)
-            if c.wind or not wind_only]
+__all__ = ['CATALOGUE', 'CLAIMS_BY_ID', 'CONTROLLERS', 'Claim', 'Runs', 'SCENARIOS', 'SEED_INDEPENDENT',
+           'PAPER_COUNTERPART', 'controller_of', 'diverged', 'rescued', 'INPUTS']

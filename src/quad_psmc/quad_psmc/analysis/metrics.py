@@ -15,6 +15,11 @@ AXES = ('x', 'y', 'z')
 WIND_COMPONENTS = ('u', 'v', 'w', 'p', 'q', 'r')
 #: position error (m) below which a run counts as settled on its reference (settle_time_s)
 SETTLE_TOL_M = 0.1
+#: a run whose position error exceeds this (m), or whose state is not finite, has diverged
+DIVERGENCE_LIMIT_M = 10.0
+#: frequency (Hz) above which an input's power counts as chattering (chatter_share): well above
+#: the references and the gusts' attitude response (a few Hz), below the 50 Hz Nyquist frequency
+CHATTER_HZ = 10.0
 
 
 def cse(u: np.ndarray) -> list[float]:
@@ -27,6 +32,25 @@ def cee(u: np.ndarray) -> list[float]:
     """Control effort energy per input: ``sum_k (u_j[k] - u_j[k-1])^2`` (eq. 29), k from the 2nd step."""
     u = np.asarray(u, dtype=float)
     return (np.diff(u, axis=0) ** 2).sum(axis=0).tolist() if len(u) > 1 else [0.0] * u.shape[1]
+
+
+def chatter_share(u: np.ndarray, dt: float, f_hz: float = CHATTER_HZ) -> list[float]:
+    """Per input, the share of its power at frequencies above ``f_hz``: the input minus its
+    least-squares line, Hann-windowed, its periodogram summed above ``f_hz`` over the sum of
+    every bin but the mean's. 0 for a constant or smooth input, about ``1 - 2 f_hz dt`` for white
+    noise; NaN with fewer than 8 steps."""
+    u = np.asarray(u, dtype=float)
+    n = len(u)
+    if n < 8:
+        return [math.nan] * (u.shape[1] if u.ndim == 2 else 4)
+    k = np.arange(n, dtype=float)
+    A = np.column_stack([np.ones(n), k])
+    resid = u - A @ np.linalg.lstsq(A, u, rcond=None)[0]
+    p = np.abs(np.fft.rfft(resid * np.hanning(n)[:, None], axis=0)) ** 2
+    f = np.fft.rfftfreq(n, dt)
+    total, high = p[1:].sum(axis=0), p[f > f_hz].sum(axis=0)
+    flat = resid.var(axis=0) <= 1e-20 * np.maximum(1.0, np.abs(u).max(axis=0)) ** 2   # constant or a line
+    return np.where(flat, 0.0, high / np.where(total > 0, total, 1.0)).tolist()
 
 
 def prmse_cm(ref_pos: np.ndarray, pos: np.ndarray) -> float:
@@ -121,7 +145,7 @@ def tracking_metrics(ref_pos, pos, ref_euler, euler, u_cmd, u_applied=None, comp
 
 
 #: list-valued metrics and the names of their elements (for flat tables)
-_ELEMENT_NAMES = {'cse': INPUTS, 'cee': INPUTS, 'cse_applied': INPUTS, 'cee_applied': INPUTS, 'count': INPUTS,
+ELEMENT_NAMES = {'cse': INPUTS, 'cee': INPUTS, 'cse_applied': INPUTS, 'cee_applied': INPUTS, 'count': INPUTS,
                   'share': INPUTS, 'worst_excess': INPUTS, 'position_error_max_axis_m': AXES,
                   'rms': WIND_COMPONENTS, 'max_abs': WIND_COMPONENTS, 'window_s': ('t0', 't1')}
 
@@ -136,7 +160,7 @@ def flatten(metrics: dict, prefix: str = '') -> dict:
         elif isinstance(v, dict):
             out.update(flatten(v, key + '.'))
         elif isinstance(v, (list, tuple)):
-            names = _ELEMENT_NAMES.get(k)
+            names = ELEMENT_NAMES.get(k)
             for i, x in enumerate(v):
                 out[f'{key}.{names[i] if names and i < len(names) else i}'] = x
         else:
@@ -150,3 +174,39 @@ def intersect_windows(a, b):
         return a
     lo, hi = max(a[0], b[0]), min(a[1], b[1])
     return (lo, hi) if hi > lo else None
+
+
+def _cell_value(v):
+    """A CSV cell as the number, bool or text it was written from ('' is None)."""
+    if not isinstance(v, str):
+        return v
+    if v == '':
+        return None
+    if v in ('True', 'true', 'False', 'false'):
+        return v in ('True', 'true')
+    try:
+        f = float(v)
+    except ValueError:
+        return v
+    return int(f) if v.lstrip('-').isdigit() else f
+
+
+def unflatten(flat: dict) -> dict:
+    """The inverse of :func:`flatten` for one CSV row: ``name.sub.element`` keys back into
+    nested dicts and element lists (``cse.T`` ... ``cse.tau_z`` -> ``cse: [...]``); cells are
+    parsed back into numbers, bools and None."""
+    out: dict = {}
+    for key, raw in flat.items():
+        parts, value = key.split('.'), _cell_value(raw)
+        node = out
+        for p in parts[:-2]:
+            node = node.setdefault(p, {})
+        if len(parts) >= 2 and parts[-1] in ELEMENT_NAMES.get(parts[-2], ()):
+            names = ELEMENT_NAMES[parts[-2]]
+            lst = node.setdefault(parts[-2], [None] * len(names))
+            lst[names.index(parts[-1])] = value
+        elif len(parts) >= 2:
+            node.setdefault(parts[-2], {})[parts[-1]] = value
+        else:
+            node[parts[-1]] = value
+    return out

@@ -31,8 +31,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quad_psmc.campaign.results import DONE, ResultsTable, atomic_write, code_revision, make_row
-from quad_psmc.campaign.runner import DIVERGENCE_LIMIT_M, run_task
+from quad_psmc.campaign.runner import ROOT, run_task
 from quad_psmc.campaign.spec import CampaignError, Plan, RunSpec, overrides_text, write_scenario_files
+from quad_psmc.campaign.task import DIVERGENCE_LIMIT_M, Task
 from quad_psmc.io.config import quad_params
 from quad_psmc.io.scenario import uses_seed
 
@@ -40,7 +41,6 @@ ENGINES = ('inproc', 'graph')
 CONNECT_TIMEOUT_S = 5
 #: the graph engine never runs more ROS graphs at once on the local machine than this
 GRAPH_MAX_PARALLEL = 2
-ROOT = Path(__file__).resolve().parents[4]
 
 
 @dataclass
@@ -156,15 +156,12 @@ class Campaign:
         if self.opts.engine == 'graph':
             self.scenario_files = write_scenario_files(self.plan, self.out / 'scenarios')
 
-    def task(self, spec: RunSpec) -> dict:
-        t = {'run_id': spec.run_id, 'engine': self.opts.engine, 'mode': spec.mode, 'gain_set': spec.gain_set,
-             'gain_set_source': self.plan.gain_sets[spec.gain_set], 'scenario': self.plan.scenario_for(spec),
-             'gains': self.plan.gains_for(spec), 'rescue_gains': self.plan.rescue_gains(), 'params': self.params,
-             'limit_m': self.opts.limit_m}
-        if self.opts.engine == 'graph':
-            t.update(root=str(ROOT), run_dir=str(self.table.runs_dir / spec.run_id),
-                     scenario_file=str(self.scenario_files[spec.scenario]))
-        return t
+    def task(self, spec: RunSpec) -> Task:
+        graph = self.opts.engine == 'graph'
+        return Task(spec.run_id, self.opts.engine, spec.mode, spec.gain_set, self.plan.gain_sets[spec.gain_set],
+                    self.plan.scenario_for(spec), self.plan.gains_for(spec), self.plan.rescue_gains(), self.params,
+                    self.opts.limit_m, str(self.table.runs_dir / spec.run_id) if graph else None,
+                    str(self.scenario_files[spec.scenario]) if graph else None)
 
     # -- running ----------------------------------------------------------------------------------
     def run(self, client=None) -> Counts:
@@ -190,7 +187,7 @@ class Campaign:
         finally:
             self.table.rewrite(order=[s.key for s in self.plan.specs])
             if own:
-                _close(client, cluster)
+                close(client, cluster)
         self.on_event('end', self.counts)
         return self.counts
 
@@ -311,7 +308,8 @@ def _result(fut) -> dict:
     return {'status': 'fault', 'reason': reason, 'diverged_at_s': None, 'metrics': {}, 'wall_s': math.nan}
 
 
-def _close(client, cluster) -> None:
+def close(client, cluster) -> None:
+    """Close a client and its cluster (either may be None or already dead)."""
     for obj in (client, cluster):
         if obj is None:
             continue
@@ -321,4 +319,4 @@ def _close(client, cluster) -> None:
             pass
 
 
-__all__ = ['Campaign', 'Counts', 'ENGINES', 'Options', 'connect', 'scheduler_address']
+__all__ = ['Campaign', 'Counts', 'ENGINES', 'Options', 'close', 'connect', 'scheduler_address']

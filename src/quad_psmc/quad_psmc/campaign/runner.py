@@ -35,11 +35,13 @@ from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 from quad_psmc.io import topics as T
 from quad_psmc.io.bag_reader import RunData, Series, align, quaternions_to_euler, read_run
 from quad_psmc.io.scenario import WIND_COUPLING_KEYS
+from quad_psmc.campaign.task import DIVERGENCE_LIMIT_M, Task
 
-DIVERGENCE_LIMIT_M = 10.0
 #: test hook: "RUN_ID:N:FILE[,...]" kills the worker process running RUN_ID on its first N
 #: attempts (each attempt appends a line to FILE), to exercise the retry and the ``fault`` row
 KILL_HOOK_ENV = 'QUAD_PSMC_CAMPAIGN_KILL'
+#: the workspace whose scripts/run_scenario.sh the graph engine runs
+ROOT = Path(__file__).resolve().parents[4]
 
 
 def one_line(exc: BaseException) -> str:
@@ -183,27 +185,33 @@ def sim_run_data(sim, scenario: dict, mode: str, infos, wall_s: float, stop_reas
     return data
 
 
-def run_meta(task: dict) -> dict:
+def run_meta(task: Task) -> dict:
     """What the analyser takes from a graph run's folder (analyze.run_metadata)."""
-    s = task['scenario']
-    meta = {'scenario': s['name'], 'mode': task['mode'], 'seed': s['seed'], 'gain_set': task['gain_set']}
+    s = task.scenario
+    meta = {'scenario': s['name'], 'mode': task.mode, 'seed': s['seed'], 'gain_set': task.gain_set}
     sat = ((s.get('controller') or {}).get('dsmc') or {}).get('saturate')
     if sat is not None:
         meta['saturate'] = bool(sat)
     return meta
 
 
-def run_inproc(task: dict) -> dict:
-    s, mode = task['scenario'], task['mode']
-    ctrl = InfoRecorder(make_controller(mode, task['params'], s['dt'], dict(task['gains'])))
+def inproc_data(task: Task) -> tuple[RunData, object, DivergenceGuard]:
+    """Fly ``task`` in process: (its data laid out as the bag of the same run, the loop's
+    result, the divergence guard)."""
+    s, mode = task.scenario, task.mode
+    ctrl = InfoRecorder(make_controller(mode, task.params, s['dt'], dict(task.gains)))
     # the controller node's rescue: saturated DSMC (hand set) when an MPC is handed a tumbling state
-    rescue = make_controller('dsmc', task['params'], s['dt'], dict(task['rescue_gains']))
-    guard = DivergenceGuard(make_trajectory(**s['trajectory']), task.get('limit_m', DIVERGENCE_LIMIT_M))
+    rescue = make_controller('dsmc', task.params, s['dt'], dict(task.rescue_gains))
+    guard = DivergenceGuard(make_trajectory(**s['trajectory']), task.limit_m)
     t0 = time.perf_counter()
-    sim = run_scenario_in_process(s, ctrl, task['params'], rescue=rescue, limits=DomainLimits(), stop_when=guard)
+    sim = run_scenario_in_process(s, ctrl, task.params, rescue=rescue, limits=DomainLimits(), stop_when=guard)
     wall = time.perf_counter() - t0
-    data = sim_run_data(sim, s, mode, ctrl.infos, wall, sim.stopped)
-    metrics = metrics_from_data(data, run_meta(task), params=task['params'], scenario=s)
+    return sim_run_data(sim, s, mode, ctrl.infos, wall, sim.stopped), sim, guard
+
+
+def run_inproc(task: Task) -> dict:
+    data, sim, guard = inproc_data(task)
+    metrics = metrics_from_data(data, run_meta(task), params=task.params, scenario=task.scenario)
     if sim.stopped:
         return {'status': 'diverged', 'reason': sim.stopped, 'diverged_at_s': guard.t, 'metrics': metrics}
     return {'status': 'finished', 'reason': '', 'diverged_at_s': None, 'metrics': metrics}
@@ -238,14 +246,14 @@ def _run_script(cmd, env, timeout: float) -> tuple[int, str]:
         return -1, f'run_scenario: no result within {timeout:.0f} s (stopped)\n{out}'
 
 
-def run_graph(task: dict) -> dict:
-    s = task['scenario']
-    run_dir = Path(task['run_dir'])
+def run_graph(task: Task) -> dict:
+    s = task.scenario
+    run_dir = Path(task.run_dir)
     if run_dir.exists():
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True)
-    cmd = [str(Path(task['root']) / 'scripts' / 'run_scenario.sh'), str(task['scenario_file']), task['mode'],
-           '--seed', str(s['seed']), '--out', str(run_dir), '--gain-set', task['gain_set_source']]
+    cmd = [str(ROOT / 'scripts' / 'run_scenario.sh'), str(task.scenario_file), task.mode,
+           '--seed', str(s['seed']), '--out', str(run_dir), '--gain-set', task.gain_set_source]
     env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}   # the script claims one
     rc, out = _run_script(cmd, env, timeout=120 + 30 * s['duration'])
     (run_dir / 'logs').mkdir(exist_ok=True)
@@ -256,15 +264,15 @@ def run_graph(task: dict) -> dict:
         metrics = json.loads(mfile.read_text())
     elif (run_dir / 'bag').is_dir():
         try:
-            metrics = analyze_bag(run_dir / 'bag', params=task['params'])
+            metrics = analyze_bag(run_dir / 'bag', params=task.params)
         except Exception:  # noqa: BLE001 - the run's own failure is the reason to report
             metrics = None
     res = {'status': 'finished', 'reason': '', 'diverged_at_s': None, 'metrics': metrics or {}}
     err = (metrics or {}).get('max_position_error_m')
-    if metrics and (err is None or not err <= task.get('limit_m', DIVERGENCE_LIMIT_M)):
+    if metrics and (err is None or not err <= task.limit_m):
         data = read_run(run_dir / 'bag', topics=[T.POSE, T.REF_POSE])
         t, a = align(data, [T.POSE, T.REF_POSE])
-        hit = first_divergence(t / 1e9, a[T.REF_POSE][:, :3], a[T.POSE][:, :3], task.get('limit_m', DIVERGENCE_LIMIT_M))
+        hit = first_divergence(t / 1e9, a[T.REF_POSE][:, :3], a[T.POSE][:, :3], task.limit_m)
         if hit:
             return dict(res, status='diverged', diverged_at_s=hit[0], reason=hit[1])
     if rc != 0 or not metrics:
@@ -288,14 +296,14 @@ def _kill_hook(run_id: str) -> None:
             os.kill(os.getpid(), signal.SIGKILL)
 
 
-def run_task(task: dict) -> dict:
+def run_task(task: Task) -> dict:
     """Run one campaign task; returns status, reason, diverged_at_s, metrics and wall_s."""
-    _kill_hook(task['run_id'])
+    _kill_hook(task.run_id)
     t0 = time.perf_counter()
     try:
-        res = run_graph(task) if task['engine'] == 'graph' else run_inproc(task)
+        res = run_graph(task) if task.engine == 'graph' else run_inproc(task)
     except Exception as exc:  # noqa: BLE001 - a run's failure is a row, never a crashed campaign
         res = {'status': 'fault', 'reason': one_line(exc), 'diverged_at_s': None, 'metrics': {}}
     res['wall_s'] = time.perf_counter() - t0
-    res['run_id'] = task['run_id']
+    res['run_id'] = task.run_id
     return res

@@ -8,8 +8,7 @@ import sys
 from pathlib import Path
 
 from quad_psmc.analysis.analyze import csv_text, json_text, load_run, markdown_table, parse_window
-from quad_psmc.analysis.claims import evaluate_claims
-from quad_psmc.analysis.report import claim_sentences
+from quad_psmc.analysis.evaluation import evaluate, sentences
 from quad_psmc.analysis.tables import compact_table, wide_table
 from quad_psmc.io.bag_reader import BagError
 
@@ -67,9 +66,9 @@ def claims_text(rows, width: int) -> str:
     gains = list(dict.fromkeys(r.get('gain_set') for r in rows if r.get('gain_set')))
     lines = []
     for g in gains:
-        sentences = claim_sentences(evaluate_claims(rows, g), [r for r in rows if r.get('gain_set') == g], width)
-        head = f"The paper's claims that these runs decide (gains {g}; verdicts computed by analysis.report):"
-        lines += [head] + (sentences or ['- none: they need the runs of scripts/reproduce_paper.sh.']) + ['']
+        said = sentences(evaluate(rows, g, n_boot=2000), width)
+        head = f"The paper's claims that these runs decide (gains {g}; analysis.claims, decided on these bags):"
+        lines += [head] + (said or ['- none: they need the runs of `ros2 run quad_psmc study`.']) + ['']
     return '\n'.join(lines).rstrip('\n') if lines else 'The paper\'s claims: no run has a gain set, none decided.'
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from quad_psmc.campaign.engine import Campaign, Options, connect, _close
+from quad_psmc.campaign.engine import Campaign, Options, close, connect
 from quad_psmc.controllers.search import apply_values, outside, values_of
 from quad_psmc.io.config import gain_set
 from quad_psmc.tuning.objective import objective
@@ -131,7 +131,7 @@ def tune(cfg: TuneConfig, out: Path, log=print) -> TuneResult:
             log(f'tune {cfg.mode}: {done}/{cfg.trials} trials, best {result.best_value:.4g} '
                 f'(trial {result.best_trial}) after {time.monotonic() - t0:.0f} s')
     finally:
-        _close(client, cluster)
+        close(client, cluster)
     result.wall_s = time.monotonic() - t0
     (out / 'trials.json').write_text(json.dumps(result.trials, indent=1) + '\n')
     return result

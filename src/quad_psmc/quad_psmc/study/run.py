@@ -1,0 +1,178 @@
+"""A study from its campaigns to its report: fly what is missing (resumable: finished runs are
+never flown again), decide every claim, draw one seed's figures, write REPORT.md, verdicts.json,
+the campaigns' run tables (``runs-<folder>.csv``) and ``study.json``.
+
+A report can be regenerated from its own folder alone (``report_only``): the run tables it keeps
+hold every metric the claims read.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from quad_psmc.analysis.analyze import Run, load_run, metrics_from_data
+from quad_psmc.analysis.claims import CONTROLLERS, SCENARIOS, controller_of
+from quad_psmc.analysis.evaluation import evaluate, records
+from quad_psmc.analysis.plots import plot_overviews, plot_runs
+from quad_psmc.campaign.engine import Campaign, Options, close, connect
+from quad_psmc.campaign.results import atomic_write, code_revision
+from quad_psmc.campaign.runner import ROOT, inproc_data, run_meta
+from quad_psmc.controllers import MODES
+from quad_psmc.study import plan as P
+from quad_psmc.study import report as R
+from quad_psmc.study.runs import load_folder, load_table
+
+OVERVIEW_SCENARIOS = ('case2_square_wind',)
+
+
+@dataclass
+class StudyConfig:
+    """What a study flies and where it writes (see ``ros2 run quad_psmc study --help``)."""
+
+    out: Path
+    runs: Path
+    engine: str = 'inproc'
+    seeds: list = field(default_factory=lambda: list(range(20)))
+    gain_sets: list = field(default_factory=lambda: ['tuned', 'hand', 'paper'])
+    wind_gains: list = field(default_factory=lambda: [0.05, 0.1, 0.4])
+    modes: list = field(default_factory=lambda: list(MODES))
+    workers: int | None = None
+    scheduler: str | None = None
+    security: object = None
+    report_only: bool = False
+    figures: bool = True
+    title: str = 'The study: every claim of the paper, decided on the runs'
+    notes: list = field(default_factory=list)
+    command: str = ''
+
+
+def fly(cfg: StudyConfig, folders, on_event=None, log=print) -> None:
+    """Run every folder's campaign (resuming what is there) on one Dask client."""
+    opts = Options(engine=cfg.engine, workers=cfg.workers, scheduler=cfg.scheduler, resume=True)
+    client, cluster = connect(opts)
+    try:
+        for f in folders:
+            c = Campaign(f.plan, cfg.runs / f.name, opts, on_event).run(client=client)
+            log(f'study: {f.name}: {c.before + c.done}/{c.total} runs ({c.diverged} diverged, {c.faults} faults) '
+                f'in {c.elapsed:.0f} s')
+    finally:
+        close(client, cluster)
+
+
+def collect(cfg: StudyConfig, folders) -> tuple[list[dict], list[str]]:
+    """(every run of the study with the aliases' copies, the sources read)."""
+    runs, sources = [], []
+    for f in folders:
+        camp, table = cfg.runs / f.name, cfg.out / f'runs-{f.name}.csv'
+        if (camp / 'runs').is_dir():
+            got, src = load_folder(camp), str(camp)
+        elif table.is_file():
+            got, src = load_table(table), str(table)
+        else:
+            continue
+        runs += P.with_aliases(got, f.aliases)
+        sources.append(src)
+    return runs, sources
+
+
+def _figure_runs(cfg: StudyConfig, folders, gain_set: str, scenario: str) -> list[Run]:
+    """One seed's run of every controller in ``scenario``: from its bag (graph engine), or flown
+    again in process (the loop is deterministic: the same run as the campaign's)."""
+    out = []
+    for f in folders:
+        if f.name not in ('main', 'sat'):
+            continue
+        specs = [s for s in f.plan.specs if s.scenario == scenario and s.seed == min(x.seed for x in f.plan.specs)
+                 and (s.gain_set == gain_set or f.aliases.get(s.mode, {}).get(gain_set) == s.gain_set)]
+        for s in specs:
+            bag = cfg.runs / f.name / 'runs' / s.run_id / 'bag'
+            if cfg.engine == 'graph' and bag.is_dir():
+                out.append(load_run(bag))
+                continue
+            with tempfile.TemporaryDirectory() as tmp:
+                task = Campaign(f.plan, Path(tmp), Options()).task(s)
+            data, _, _ = inproc_data(task)
+            meta = dict(run_meta(task), gain_set=gain_set)
+            out.append(Run(Path(s.run_id), metrics_from_data(data, meta, params=task.params,
+                                                             scenario=task.scenario), data, task.scenario))
+    order = {c: i for i, c in enumerate(CONTROLLERS)}
+    return sorted(out, key=lambda r: order.get(controller_of(r.metrics), 99))
+
+
+def draw(cfg: StudyConfig, folders, log=print) -> dict:
+    """The figures of every scenario and gain set: {(scenario, gain set): [paths relative to out]}."""
+    figs, out = {}, cfg.out / 'figures'
+    for g in cfg.gain_sets:
+        for scen in SCENARIOS:
+            runs = _figure_runs(cfg, folders, g, scen)
+            if not runs:
+                continue
+            files = plot_runs(runs, out, prefix=f'{scen}-{g}-')
+            if scen in OVERVIEW_SCENARIOS:
+                names = [controller_of(r.metrics) for r in runs]
+                files += plot_overviews(runs, out, prefix=f'{scen}-{g}-', names=names)
+            figs[(scen, g)] = [p.relative_to(cfg.out).as_posix() for p in files]
+            log(f'study: figures {scen} ({g}): {len(files)} files')
+    return figs
+
+
+def _meta(cfg: StudyConfig, runs, sources) -> dict:
+    revs = sorted({str((m.get('campaign') or {}).get('code_revision') or '?') for m in runs})
+    seeds = sorted({int(m.get('seed') or 0) for m in runs})
+    summary = (f'Generated by `ros2 run quad_psmc study` ({cfg.command or "see study.json"}) from {len(runs)} '
+               f'runs ({cfg.engine} engine): gain sets {", ".join(cfg.gain_sets)}; seeds '
+               f'{_ranges(seeds)}; code {", ".join(revs)}. Sources: {", ".join(sources)}.')
+    return {'title': cfg.title, 'summary': summary, 'notes': cfg.notes}
+
+
+def _ranges(seeds) -> str:
+    if not seeds:
+        return '-'
+    if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
+        return f'{seeds[0]}-{seeds[-1]}'
+    return ', '.join(map(str, seeds))
+
+
+def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuning=()) -> dict:
+    """Decide, and write the report folder. Returns ``{gain set: [ClaimVerdict]}``."""
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    table = {g: evaluate(runs, g, cfg.seeds) for g in cfg.gain_sets}
+    vfile = cfg.out / 'verdicts.json'
+    previous = json.loads(vfile.read_text()) if vfile.is_file() else None
+    if isinstance(previous, dict) and isinstance(previous.get('verdicts'), dict):
+        previous = previous['verdicts']
+    text = R.document(_meta(cfg, runs, sources), runs, table, previous, figure_files, list(tuning), extra)
+    atomic_write(cfg.out / 'REPORT.md', text)
+    atomic_write(vfile, json.dumps({'generated': time.strftime('%Y-%m-%d'), 'seeds': cfg.seeds,
+                                    'verdicts': records(table)}, indent=1) + '\n')
+    for f in folders:
+        src = cfg.runs / f.name / 'runs.csv'
+        if src.is_file() and src.resolve() != (cfg.out / f'runs-{f.name}.csv').resolve():
+            shutil.copyfile(src, cfg.out / f'runs-{f.name}.csv')
+    conf = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k != 'security'}
+    atomic_write(cfg.out / 'study.json', json.dumps({'config': conf, 'folders': [f.name for f in folders],
+                                                     'aliases': {f.name: f.aliases for f in folders},
+                                                     'runs': len(runs), 'code_revision': code_revision(ROOT)},
+                                                    indent=1) + '\n')
+    return table
+
+
+def run(cfg: StudyConfig, on_event=None, log=None, extra=(), tuning=()) -> dict:
+    """The whole study (see the module docstring)."""
+    log = log or (lambda text: print(text, file=sys.stderr, flush=True))
+    folders = P.folders(cfg.modes, cfg.gain_sets, cfg.seeds, cfg.wind_gains)
+    if not cfg.report_only:
+        fly(cfg, folders, on_event, log)
+    runs, sources = collect(cfg, folders)
+    if not runs:
+        raise FileNotFoundError(f'no runs: neither campaign folders under {cfg.runs} nor run tables in {cfg.out}')
+    figs = draw(cfg, folders, log) if cfg.figures else {}
+    table = write(cfg, folders, runs, sources, figs, extra, tuning)
+    log(f'study: {len(runs)} runs -> {cfg.out / "REPORT.md"} ({os.cpu_count()} cores)')
+    return table

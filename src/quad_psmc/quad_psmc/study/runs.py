@@ -1,0 +1,67 @@
+"""The runs of a study, as metrics dicts: from campaign folders (``runs/*/metrics.json``) or from
+the ``runs-*.csv`` tables a report keeps beside it (so a committed report can be regenerated
+from the committed tables alone)."""
+from __future__ import annotations
+
+import csv
+import json
+import re
+from pathlib import Path
+
+from quad_psmc.analysis.evaluation import DEFAULT_GAIN
+from quad_psmc.analysis.metrics import unflatten
+
+#: campaign columns that are not metrics of the run
+ROW_COLUMNS = ('overrides', 'status', 'reason', 'diverged_at_s', 'wall_s', 'engine', 'code_revision')
+
+
+def force_gain_of(overrides: str) -> float:
+    """The wind force gain an overrides text sets (the scenarios' own when it sets none)."""
+    m = re.search(r'wind\.force_gain=\[?([0-9.eE+-]+)', overrides or '')
+    return float(m.group(1)) if m else DEFAULT_GAIN
+
+
+def _tag(m: dict, overrides: str, status: str, folder: str) -> dict:
+    m['overrides'] = overrides or ''
+    m['force_gain'] = force_gain_of(m['overrides'])
+    m['campaign_status'] = status or 'finished'
+    m['folder'] = folder
+    if 'saturate=true' in m['overrides'].lower() and m.get('mode') == 'dsmc':
+        m['saturate'] = True
+    return m
+
+
+def load_folder(folder: Path) -> list[dict]:
+    """Every run's metrics of one campaign folder."""
+    runs = []
+    for f in sorted(Path(folder).glob('runs/*/metrics.json')):
+        m = json.loads(f.read_text())
+        camp = m.get('campaign') or {}
+        runs.append(_tag(m, camp.get('overrides', ''), camp.get('status', 'finished'), Path(folder).name))
+    return runs
+
+
+def load_table(path: Path) -> list[dict]:
+    """Every run of a ``runs.csv`` table (the campaign's rows: metrics flattened into columns)."""
+    out = []
+    with Path(path).open(newline='') as fh:
+        for row in csv.DictReader(fh):
+            m = unflatten({k: v for k, v in row.items() if k not in ROW_COLUMNS})
+            m['campaign'] = {k: row.get(k, '') for k in ROW_COLUMNS}
+            name = Path(path).stem
+            out.append(_tag(m, row.get('overrides', ''), row.get('status', ''),
+                            name[len('runs-'):] if name.startswith('runs-') else name))
+    return out
+
+
+def load(sources) -> list[dict]:
+    """The runs of campaign folders and ``runs-*.csv`` tables, in the order given."""
+    runs = []
+    for s in map(Path, sources):
+        if s.is_file():
+            runs += load_table(s)
+        elif (s / 'runs').is_dir():
+            runs += load_folder(s)
+        else:
+            raise FileNotFoundError(f'{s}: neither a campaign folder (runs/) nor a runs table (.csv)')
+    return runs
