@@ -13,7 +13,7 @@ usage() {
   cat <<EOF
 Fly scenarios with DSMC, NMPC and PSMC (tuned gains) in the lockstep ROS 2 graph, then print a
 compact comparison table, the paths of the figures, and one sentence per claim of the paper that
-these runs decide (verdicts computed by quad_psmc.analysis.report, not typed).
+these runs decide (verdicts computed by quad_psmc.analysis.claims, not typed).
 
 usage: scripts/demo.sh [--out DIR] [SCENARIO ...]
 

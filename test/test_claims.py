@@ -1,30 +1,249 @@
-"""The claims registry one check at a time: each claim decides only from the runs it needs."""
+"""The claims catalogue: every claim on synthetic runs just either side of its criterion and,
+for the comparisons, inside the equivalence margin; what the claims compare; deterministic
+claims resting on one run; not tested and vacuous cases."""
+import math
+
 import pytest
 
-from quad_psmc.analysis.claims import CLAIMS, evaluate_claims
+from quad_psmc.analysis import claims as C
+from quad_psmc.analysis.evaluation import evaluate, instance, index_runs, sentences
+from quad_psmc.analysis.verdicts import EQUIVALENT, FAILS, HOLDS, INCONCLUSIVE, NOT_TESTED, VACUOUS
+
+SPAN = C.SPAN
+SEEDS = range(5)
+C1, C2, C3, T3, T3W = C.SCENARIOS
 
 
-def _one(check, runs, gain_set='tuned'):
-    out = []
-    from quad_psmc.analysis.claims import ClaimContext, u_span
-
-    def done(c, verdict, evidence, missing=()):
-        out.append(dict(c, verdict=verdict, evidence=evidence, not_included=list(missing)))
-    check(ClaimContext(gain_set, u_span(), runs, lambda s, k: None, done, lambda s, *k: []))
-    return out
-
-
-def test_registry_holds_the_papers_fifteen_claims_once_each_in_order():
-    claims = evaluate_claims([], 'tuned')
-    ids = [c['id'] for c in claims]
-    assert len(CLAIMS) == 15 and len(ids) == 15 and len(set(ids)) == 15
-    assert ids == [check.__name__.removeprefix('claim_') for check in CLAIMS]
+def _m(scen, ctrl, seed=0, **kw):
+    m = {'scenario': scen, 'mode': 'dsmc' if ctrl == 'dsmc-sat' else ctrl, 'gain_set': 'g', 'seed': seed,
+         'steps': 100, 'run_status': 'finished', 'max_position_error_m': 0.1, 'prmse_cm': 1.0,
+         'armse_common_deg': 0.01, 'settle_time_s': 1.0, 'cee': [1.0] * 4, 'cse': [1.0] * 4, 'rescues': 0,
+         'bound_violations_cmd': {'worst_excess': [0.0] * 4, 'any_steps': 0}, 'compute_time_ms': {'mean': 1.0}}
+    if ctrl == 'dsmc-sat':
+        m['saturate'] = True
+    m.update(kw)
+    return m
 
 
-@pytest.mark.parametrize('check', CLAIMS, ids=[c.__name__ for c in CLAIMS])
-def test_each_claim_without_its_runs_is_not_tested_and_names_them(check):
-    (claim,) = _one(check, [])
-    assert claim['verdict'] == 'not tested'
-    assert claim['not_included'], 'a claim that was not tested must say which runs it lacked'
-    assert all(('not run' in m) or ('failed' in m) for m in claim['not_included'])
-    assert claim['criterion']   # every claim states its criterion next to it
+def _exc(frac, idx):
+    w = [0.0] * 4
+    for j in idx:
+        w[j] = frac * SPAN[j]
+    return {'worst_excess': w, 'any_steps': 1 if frac > 0 else 0}
+
+
+def _one_seed(n, v, s):  # noqa: C901 - one synthetic world per claim
+    """Runs of seed ``s`` whose claim-``n`` statistic is ``v``."""
+    if n == 1:
+        return [_m(C1, 'dsmc', s, bound_violations_cmd=_exc(v, (2, 3)))]
+    if n == 2:
+        return [_m(C1, k, s, settle_time_s=v if k == 'nmpc' else 1.0) for k in ('dsmc', 'nmpc', 'psmc')]
+    if n == 3:
+        return [_m(C2, 'nmpc', s, phases={'wind': {'max_position_error_m': v}})]
+    if n == 4:
+        errs = {'dsmc': v, 'psmc': 0.5, 'nmpc': 1.0}
+        return [_m(C2, k, s, phases={'wind': {'max_position_error_m': e}}) for k, e in errs.items()]
+    if n in (5, 21):
+        mode, scen = ('psmc', C.SCENARIOS) if n == 5 else ('nmpc', (C3,))
+        return [_m(x, mode, s, bound_violations_raw=_exc(v, (1,))) for x in scen]
+    if n == 6:
+        return [_m(C2, 'dsmc', s, max_position_error_m=0.2, bound_violations_cmd=_exc(0.01, (1,))),
+                _m(C2, 'dsmc-sat', s, max_position_error_m=0.2 * v)]
+    if n == 7:
+        return [_m(C3, 'dsmc', s, phases={'mass_variation': {'bound_violations_cmd': _exc(v, (0,))}})]
+    if n in (8, 18):
+        key = 'cee' if n == 8 else 'cse'
+        vals = {'nmpc': [100.0 if n == 18 else v] + [v] * 3, 'smc': [100.0] * (n == 18) + [1.0] * (4 - (n == 18)),
+                'ibc': [100.0] * (n == 18) + [2.0] * (4 - (n == 18))}
+        return [_m(t, k, s, **{key: x}) for t in C.TABLE3 for k, x in vals.items()]
+    if n in (9, 16):
+        rivals = {'dsmc': 10.0, 'nmpc': 20.0} if n == 9 else {'dsmc': 10.0, 'nmpc': 20.0, 'smc': 30.0, 'ibc': 40.0}
+        scen = (C3,) if n == 9 else (C2, C3)
+        return [_m(x, k, s, prmse_cm=p) for x in scen for k, p in {'psmc': 10.0 * v, **rivals}.items()]
+    if n == 10:
+        return [_m(T3, k, s, prmse_cm=0.06 * v, armse_common_deg=0.0) for k in ('ibc', 'smc', 'nmpc')]
+    if n == 11:
+        vals = {'smc': (10.0 * v, 0.1), 'ibc': (10.0, 1.0), 'nmpc': (20.0, 2.0)}
+        return [_m(T3W, k, s, prmse_cm=p, armse_common_deg=a) for k, (p, a) in vals.items()]
+    if n == 12:
+        t = {'nmpc': v, 'smc': 1.0, 'ibc': 0.5}
+        return [_m(x, k, s, compute_time_ms={'mean': ms}) for x in C.TABLE3 for k, ms in t.items()]
+    if n == 13:
+        return [_m(C1, 'dsmc', s, settle_time_s=2.0 + v), _m(C1, 'psmc', s, settle_time_s=1.0),
+                _m(C1, 'nmpc', s, settle_time_s=2.0)]
+    if n == 14:
+        return [_m(C2, 'psmc', s, phases={'wind': {'cee': [9.0, v, 0.1, 9.0]}}),
+                _m(C2, 'dsmc', s, phases={'wind': {'cee': [1.0] * 4}})]
+    if n == 15:
+        return [_m(C2, 'dsmc', s, phases={'wind': {'bound_violations_cmd': _exc(v, (1,))}})]
+    if n == 17:
+        vals = {'nmpc': [v] * 4, 'dsmc': [1.0] * 4, 'psmc': [2.0] * 4}
+        return [_m(C2, k, s, phases={'wind': {'cee': x}}) for k, x in vals.items()]
+    if n == 19:
+        vals = {'smc': v, 'ibc': 1.0, 'nmpc': 0.5}
+        return [_m(t, k, s, cee=[x] * 4, cse=[50.0, x, x, x]) for t in C.TABLE3 for k, x in vals.items()]
+    if n == 20:
+        return [_m(C3, k, s, phases={'mass_variation': {'cee': [x] * 4}}) for k, x in (('psmc', v), ('dsmc', 1.0))]
+    raise AssertionError(n)
+
+
+def world(n, v, seeds=SEEDS):
+    """The runs of ``seeds``; a scenario without a random element is flown at the first seed only."""
+    runs = []
+    for s in seeds:
+        runs += [m for m in _one_seed(n, v, s) if m['scenario'] not in C.SEED_INDEPENDENT or s == min(seeds)]
+    return runs
+
+
+def verdict(n, v, seeds=SEEDS):
+    c = C.CATALOGUE[n - 1]
+    return evaluate(world(n, v, seeds), 'g', seeds, claims=[c], n_boot=500)[0]
+
+
+def _sides(c):
+    """(a value that meets the criterion, one that does not)."""
+    cr = c.criterion
+    if cr.op == 'in':
+        lo, hi = cr.threshold
+        return (lo + hi) / 2, hi * 1.2
+    t = cr.threshold
+    if t == 0:
+        return (-0.5, 0.5) if cr.op == '<' else (0.5, -0.5)
+    small, big = (t * 0.5, t * 2) if cr.margin is None else (t * (1 - 2 * cr.margin), t * (1 + 2 * cr.margin))
+    return (small, big) if cr.op == '<' else (big, small)
+
+
+def test_the_catalogue_holds_each_claim_once_in_the_papers_order():
+    ids = [c.id for c in C.CATALOGUE]
+    assert len(set(ids)) == len(ids) == 21
+    assert [c.number for c in C.CATALOGUE] == list(range(1, 22))
+    for c in C.CATALOGUE:
+        assert c.paper and c.section and c.controllers and c.statistic, c.id
+
+
+def test_claims_compare_the_controllers_the_paper_names():
+    by = C.CLAIMS_BY_ID
+    assert by['table3_nominal_small_errors'].controllers == ('ibc', 'smc', 'nmpc')
+    assert set(by['table3_nominal_small_errors'].beside) == {'dsmc', 'psmc'}
+    assert by['table3_wind_smc_better'].controllers == ('smc', 'ibc', 'nmpc')
+    assert set(by['psmc_outperforms_all'].controllers) == set(C.CONTROLLERS) - {'dsmc-sat'}
+    assert 'tau_x and tau_y' in by['psmc_less_chattering_case2'].statistic
+    assert "over NMPC's" in by['dsmc_psmc_track_wind_case2'].statistic
+    assert by['psmc_best_mismatch_case3'].criterion.margin == C.MARGIN
+
+
+@pytest.mark.parametrize('c', C.CATALOGUE, ids=lambda c: f'{c.number}-{c.id}')
+def test_each_claim_either_side_of_its_criterion(c):
+    good, bad = _sides(c)
+    v = verdict(c.number, good)
+    assert v.verdict == HOLDS, (good, v.decision)
+    assert math.isclose(v.decision.median, good, rel_tol=1e-9, abs_tol=1e-12)
+    assert verdict(c.number, bad).verdict == FAILS
+    if c.criterion.margin is not None:
+        assert verdict(c.number, c.criterion.threshold * (1 + c.criterion.margin / 2)).verdict == EQUIVALENT
+        assert verdict(c.number, c.criterion.threshold * (1 - c.criterion.margin / 2)).verdict == EQUIVALENT
+
+
+@pytest.mark.parametrize('c', C.CATALOGUE, ids=lambda c: f'{c.number}-{c.id}')
+def test_deterministic_claims_rest_on_one_run(c):
+    """Claims read only scenarios without a random element: 5 seeds are one run, no interval."""
+    d = verdict(c.number, _sides(c)[0]).decision
+    if c.number in (1, 2, 10, 13):
+        assert d.n_runs == 1 and d.ci_low is None and d.ci_high is None
+    else:
+        assert d.n_runs == len(SEEDS) and d.ci_low is not None
+
+
+@pytest.mark.parametrize('c', C.CATALOGUE, ids=lambda c: f'{c.number}-{c.id}')
+def test_each_claim_without_its_runs_is_not_tested(c):
+    v = evaluate([_m(C1, 'ibc')], 'g', SEEDS, claims=[c], n_boot=200)[0]
+    assert v.verdict == NOT_TESTED and v.decision.caveats
+
+
+def test_inconclusive_when_the_seeds_straddle():
+    runs = [m for s, v in zip(range(6), (0.8, 0.9, 1.0, 1.1, 1.2, 0.95)) for m in world(9, v, [s])]
+    assert evaluate(runs, 'g', range(6), claims=[C.CATALOGUE[8]], n_boot=2000)[0].verdict == INCONCLUSIVE
+
+
+def test_saturation_that_never_engaged_is_not_tested():
+    runs = [_m(C2, 'dsmc', s, max_position_error_m=0.2) for s in SEEDS] + \
+        [_m(C2, 'dsmc-sat', s, max_position_error_m=0.2) for s in SEEDS]
+    v = evaluate(runs, 'g', SEEDS, claims=[C.CLAIMS_BY_ID['dsmc_sat_deviates_wind_case2']], n_boot=200)[0]
+    assert v.verdict == NOT_TESTED and 'never engaged' in v.decision.caveats[0]
+
+
+def test_a_diverged_dsmc_exceeds_its_limits_vacuously():
+    runs = [_m(C1, 'dsmc', 0, max_position_error_m=50.0, bound_violations_cmd=_exc(0.5, (2, 3)))]
+    v = evaluate(runs, 'g', SEEDS, claims=[C.CATALOGUE[0]], n_boot=200)[0]
+    assert v.verdict == VACUOUS and 'DSMC diverged' in v.decision.caveats[-1]
+
+
+def test_a_rescued_psmc_keeps_its_bounds_vacuously_and_rivals_that_diverge_make_wins_vacuous():
+    runs = world(5, 0.0)
+    for m in runs:
+        if m['scenario'] == C3:
+            m['rescues'] = 12
+    assert evaluate(runs, 'g', SEEDS, claims=[C.CATALOGUE[4]], n_boot=200)[0].verdict == VACUOUS
+    runs = world(9, 0.5)
+    for m in runs:
+        if m['mode'] in ('dsmc', 'nmpc'):
+            m['max_position_error_m'] = 99.0
+    v = evaluate(runs, 'g', SEEDS, claims=[C.CATALOGUE[8]], n_boot=200)[0]
+    assert v.verdict == VACUOUS and v.decision.median == 0.0
+
+
+def test_the_claimed_controller_that_diverges_does_not_hold():
+    runs = world(9, 0.5)
+    for m in runs:
+        if m['mode'] == 'psmc':
+            m['run_status'] = 'fault: non-finite state'
+    d = evaluate(runs, 'g', SEEDS, claims=[C.CATALOGUE[8]], n_boot=200)[0].decision
+    assert d.verdict == FAILS and d.median >= 1e12
+
+
+def test_a_minority_of_resting_runs_is_a_caveat_not_a_verdict():
+    runs = world(9, 0.5)
+    for m in runs:
+        if m['mode'] == 'nmpc' and m['seed'] in (0, 1):
+            m['max_position_error_m'] = 99.0
+    d = evaluate(runs, 'g', SEEDS, claims=[C.CATALOGUE[8]], n_boot=200)[0].decision
+    assert d.verdict == HOLDS and d.caveats == ['2 of 5 independent runs rest on diverged or rescued runs '
+                                                '(nmpc diverged in case3_helix_mismatch)']
+
+
+def test_wind_claims_are_decided_at_every_force_gain():
+    runs = world(4, 0.8)
+    runs += [dict(m, force_gain=0.1, phases={'wind': {'max_position_error_m': 1.5 if m['mode'] == 'dsmc' else 1.0}})
+             for m in world(4, 0.8)]
+    v = evaluate(runs, 'g', SEEDS, claims=[C.CATALOGUE[3]], n_boot=200)[0]
+    assert v.verdict == HOLDS
+    assert {g: d.verdict for g, d in v.by_wind_gain.items()} == {0.1: FAILS, 0.2: HOLDS}
+    assert 'depends on the wind coupling' in v.decision.caveats[-1]
+    rec = v.record()
+    assert rec['by_wind_gain']['0.1']['verdict'] == FAILS and rec['median'] == pytest.approx(0.8)
+
+
+def test_verdict_records_have_the_fields_of_verdicts_json():
+    rec = verdict(10, 0.5).record()
+    assert {'id', 'text', 'paper', 'controllers', 'statistic', 'n_runs', 'median', 'ci_low', 'ci_high', 'criterion',
+            'verdict', 'caveats'} <= set(rec)
+    assert rec['n_runs'] == 1 and rec['ci_low'] is None and rec['controllers'] == ['ibc', 'smc', 'nmpc']
+    assert rec['paper']['section'] == 'Sec. 3, Table 3' and 'less than 0.06 cm' in rec['paper']['sentence']
+
+
+def test_instances_fall_back_to_the_seed_independent_run_and_skip_unflown_controllers():
+    runs = [_m(C1, 'dsmc', 0, settle_time_s=3.0), _m(C2, 'dsmc', 3)]
+    idx = index_runs(runs)
+    assert instance(idx, 'g', 3).get(C1, 'dsmc')['settle_time_s'] == 3.0
+    assert instance(idx, 'g', 3).get(C2, 'nmpc') is None
+
+
+def test_sentences_name_the_verdict_and_number_and_leave_out_the_untested():
+    vs = evaluate(world(3, 0.5) + world(15, 0.0), 'g', SEEDS, n_boot=200)
+    lines = sentences(vs, width=100)
+    text = '\n'.join(lines).replace('\n  ', ' ')
+    assert '- 3. NMPC deviates up to 0.4 m under wind (case 2) (Sec. 3.2, Fig. 5(a)-(b)): HOLDS' in text
+    assert '- 15. DSMC exceeds the roll/pitch torque limits under wind (case 2) (Sec. 3.2, Fig. 5(f)-(g)): DOES NOT' \
+        ' HOLD' in text and '0 [0, 0] (n = 5)' in text
+    assert 'table3' not in text.lower()          # nothing on Table 3 was flown
+    assert all(len(line) <= 100 for line in lines)

@@ -18,7 +18,7 @@ from quad_psmc.controllers import MODES
 from quad_psmc.io.scenario import scenario_names
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = ('run_scenario.sh', 'demo.sh', 'reproduce_paper.sh')
+SCRIPTS = ('run_scenario.sh', 'demo.sh')
 #: makes every Python process of a subprocess see one more mode and one more scenario
 SITECUSTOMIZE = """\
 import quad_psmc.controllers as c
@@ -44,11 +44,7 @@ def script_help(name, env=None):
 def test_script_help_lists_the_registries(name):
     text = script_help(name)
     assert set(MODES) <= words(text), text
-    if name != 'reproduce_paper.sh':
-        assert set(scenario_names()) <= words(text), text
-    else:   # the study's scenarios, from analysis/claims.py
-        from quad_psmc.analysis.claims import SCENARIOS as STUDY
-        assert set(STUDY) <= words(text), text
+    assert set(scenario_names()) <= words(text), text
     assert 'set -eo pipefail' not in text and 'usage: scripts/' in text
     assert max(len(ln) for ln in text.splitlines()) <= 100
 
@@ -59,8 +55,7 @@ def test_a_new_mode_and_scenario_show_up_in_script_help(name, tmp_path):
     env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
     text = script_help(name, env)
     assert 'fakemode' in words(text)
-    if name != 'reproduce_paper.sh':
-        assert 'zz_fake_scenario' in words(text)
+    assert 'zz_fake_scenario' in words(text)
 
 
 def test_python_help_follows_the_registry(monkeypatch, capsys):

@@ -16,9 +16,9 @@ the scratch folder with its default run name, demo.sh gets ``--out`` and (withou
 short copy of its default; ``duration:=X`` becomes 2 s; ``ROS_DOMAIN_ID=N`` one of the tests'
 domains (150-159).
 
-Skipped, with the reason: ``./scripts/test.sh`` (it runs this suite) and
-``./scripts/reproduce_paper.sh`` other than ``--help``/``--report-only`` (36 graph runs,
-about 17 minutes). Blocks that start a node graph are marked ``ros``.
+Skipped, with the reason: ``./scripts/test.sh`` (it runs this suite) and ``ros2 run quad_psmc
+study`` other than ``--help`` (the whole study: about 1650 runs). Blocks that start a node graph
+are marked ``ros``.
 """
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / 'README.md'
 PREFIXES = ('./scripts/', 'ros2 run quad_psmc', 'python -m quad_psmc')
 SKIP = {'./scripts/test.sh': 'runs this test suite itself',
-        './scripts/reproduce_paper.sh': 'the whole study: 36 graph runs, about 17 minutes'}
+        'ros2 run quad_psmc study': 'the whole study: about 1650 runs'}
 GRAPH_NODES = ('plant', 'controller', 'trajectory', 'wind', 'recorder')
 QUICK_S = 2.0
 
@@ -87,7 +87,7 @@ def is_help(cmd: str) -> bool:
 
 def skipped(cmd: str) -> str | None:
     for prefix, why in SKIP.items():
-        if cmd.split()[0] == prefix and not is_help(cmd):
+        if (cmd == prefix or cmd.startswith(prefix + ' ')) and not is_help(cmd):
             return why
     return None
 
@@ -239,4 +239,5 @@ def test_the_rewrites(tmp_path):
     assert rewrite('./scripts/run_scenario.sh --help', tmp_path, 1) == './scripts/run_scenario.sh --help'
     assert rewrite('./scripts/demo.sh', tmp_path, 1).startswith(f'./scripts/demo.sh --out {t}/bags {t}/scenarios/')
     assert starts_graph('ros2 run quad_psmc plant --ros-args') and not starts_graph('ros2 run quad_psmc analyze x')
-    assert skipped('./scripts/test.sh') and not skipped('./scripts/reproduce_paper.sh --help')
+    assert skipped('./scripts/test.sh') and not skipped('ros2 run quad_psmc study --help')
+    assert skipped('ros2 run quad_psmc study --out docs/report') and not skipped('ros2 run quad_psmc studyx')

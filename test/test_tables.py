@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 
-from quad_psmc.analysis import claims, study
+from quad_psmc.analysis.evaluation import value_text
 from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.analysis.tables import compact_table, wide_table
 from quad_psmc.campaign import summary
@@ -94,10 +94,10 @@ def test_fmt_sig():
 
 
 def test_the_call_sites_wrappers():
-    assert claims._f(None, 'm') == 'n/a' and claims._f(0.4204, 'm') == '0.42 m' and claims._f(3, 'runs') == '3 runs'
-    assert study._f(1e12) == 'diverged' and study._f(-3e12) == '-diverged'
-    assert study._f(np.int64(10 ** 13)) == 'diverged'
-    assert study._f(float('nan')) == '-' and study._f(None) == '-' and study._f(9.99e11) == '9.99e+11'
+    assert value_text(None, 'm') == '-' and value_text(0.4204, 'm') == '0.42 m' and value_text(3, 'runs') == '3 runs'
+    assert value_text(1e12) == 'diverged' and value_text(-3e12) == '-diverged'
+    assert value_text(np.int64(10 ** 13)) == 'diverged'
+    assert value_text(float('nan')) == '-' and value_text(9.99e11) == '9.99e+11'
     assert summary._g(float('inf')) == '-' and summary._g(None) == '-' and summary._g(13.190747) == '13.2'
 
 

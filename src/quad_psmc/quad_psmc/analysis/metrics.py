@@ -145,9 +145,10 @@ def tracking_metrics(ref_pos, pos, ref_euler, euler, u_cmd, u_applied=None, comp
 
 
 #: list-valued metrics and the names of their elements (for flat tables)
-ELEMENT_NAMES = {'cse': INPUTS, 'cee': INPUTS, 'cse_applied': INPUTS, 'cee_applied': INPUTS, 'count': INPUTS,
-                  'share': INPUTS, 'worst_excess': INPUTS, 'position_error_max_axis_m': AXES,
-                  'rms': WIND_COMPONENTS, 'max_abs': WIND_COMPONENTS, 'window_s': ('t0', 't1')}
+ELEMENT_NAMES = {'cse': INPUTS, 'cee': INPUTS, 'chatter_share': INPUTS, 'cse_applied': INPUTS, 'cee_applied': INPUTS,
+                 'count': INPUTS,
+                 'share': INPUTS, 'worst_excess': INPUTS, 'position_error_max_axis_m': AXES,
+                 'rms': WIND_COMPONENTS, 'max_abs': WIND_COMPONENTS, 'window_s': ('t0', 't1')}
 
 
 def flatten(metrics: dict, prefix: str = '') -> dict:

@@ -19,6 +19,7 @@ import signal
 import sys
 from pathlib import Path
 
+from quad_psmc.analysis.claims import SCENARIOS
 from quad_psmc.campaign.engine import ENGINES
 from quad_psmc.campaign.spec import CampaignError, parse_names, parse_seeds
 from quad_psmc.cli.args import OneLineParser, summary
@@ -32,7 +33,8 @@ PROG = 'study'
 
 
 def parser() -> OneLineParser:
-    ap = OneLineParser(prog=PROG, description=summary(__doc__))
+    ap = OneLineParser(prog=PROG, description=summary(__doc__),
+                       epilog=f"The study's scenarios: {', '.join(SCENARIOS)}.")
     ap.add_argument('--out', required=True, help='the report folder (REPORT.md, verdicts.json, figures/)')
     ap.add_argument('--runs', help='where the campaign folders go (default: campaigns/study, or '
                     'campaigns/study-graph for the graph engine)')
@@ -79,7 +81,7 @@ def main(argv=None) -> int:
     try:
         cfg = config_from_args(args, argv)
         signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
-        run(cfg, on_event=Display(cfg.runs, args.progress_interval), tuning=tuning_lines(Path(args.tuning)))
+        run(cfg, events=lambda d: Display(d, args.progress_interval), tuning=tuning_lines(Path(args.tuning)))
     except (CampaignError, ConfigError, FileNotFoundError) as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2

@@ -52,13 +52,15 @@ class StudyConfig:
     command: str = ''
 
 
-def fly(cfg: StudyConfig, folders, on_event=None, log=print) -> None:
-    """Run every folder's campaign (resuming what is there) on one Dask client."""
+def fly(cfg: StudyConfig, folders, events=None, log=print) -> None:
+    """Run every folder's campaign (resuming what is there) on one Dask client. ``events(folder)``
+    gives the campaign's ``on_event`` callback for that folder (None: quiet)."""
     opts = Options(engine=cfg.engine, workers=cfg.workers, scheduler=cfg.scheduler, resume=True)
     client, cluster = connect(opts)
     try:
         for f in folders:
-            c = Campaign(f.plan, cfg.runs / f.name, opts, on_event).run(client=client)
+            d = cfg.runs / f.name
+            c = Campaign(f.plan, d, opts, events(d) if events else None).run(client=client)
             log(f'study: {f.name}: {c.before + c.done}/{c.total} runs ({c.diverged} diverged, {c.faults} faults) '
                 f'in {c.elapsed:.0f} s')
     finally:
@@ -163,12 +165,12 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
     return table
 
 
-def run(cfg: StudyConfig, on_event=None, log=None, extra=(), tuning=()) -> dict:
-    """The whole study (see the module docstring)."""
+def run(cfg: StudyConfig, events=None, log=None, extra=(), tuning=()) -> dict:
+    """The whole study (see the module docstring); ``events`` as in :func:`fly`."""
     log = log or (lambda text: print(text, file=sys.stderr, flush=True))
     folders = P.folders(cfg.modes, cfg.gain_sets, cfg.seeds, cfg.wind_gains)
     if not cfg.report_only:
-        fly(cfg, folders, on_event, log)
+        fly(cfg, folders, events, log)
     runs, sources = collect(cfg, folders)
     if not runs:
         raise FileNotFoundError(f'no runs: neither campaign folders under {cfg.runs} nor run tables in {cfg.out}')
