@@ -125,6 +125,8 @@ def test_bound_violations_by_hand():
     assert v['count'] == [2, 1, 1, 1]
     assert v['share'] == pytest.approx([0.5, 0.25, 0.25, 0.25])
     assert v['worst_excess'] == pytest.approx([1.0, 0.2, 0.1, 0.01])
+    # the excess averaged over all four steps (inside steps count 0): T (0.5 + 1.0) / 4
+    assert v['mean_excess'] == pytest.approx([1.5 / 4, 0.2 / 4, 0.1 / 4, 0.01 / 4])
     assert v['any_steps'] == 3
     assert all(type(c) is int for c in v['count']) and type(v['any_steps']) is int
     one = bound_violations(np.array([[hi[0] + 1.0, 0.0, 0.0, 0.0]]), P)
@@ -135,7 +137,8 @@ def test_bound_violations_by_hand():
     assert bound_violations(np.array([[6.0, 0, 0, 0]]), q, tol=0.5)['count'][0] == 0
     assert bound_violations(np.array([[6.5, 0, 0, 0]]), q, tol=0.5)['count'][0] == 1
     ok = bound_violations(np.array([[1.0, 0, 0, 0]]), P)
-    assert ok == {'count': [0, 0, 0, 0], 'share': [0.0] * 4, 'worst_excess': [0.0] * 4, 'any_steps': 0}
+    assert ok == {'count': [0, 0, 0, 0], 'share': [0.0] * 4, 'worst_excess': [0.0] * 4, 'mean_excess': [0.0] * 4,
+                  'any_steps': 0}
     # the tolerance is relative to max(1, |bound|): 1e-9 N over 9.36 N is within it, 1e-7 N is not
     assert bound_violations(np.array([[hi[0] + 5e-9, 0, 0, 0]]), P)['count'][0] == 0
     assert bound_violations(np.array([[hi[0] + 1e-7, 0, 0, 0]]), P)['count'][0] == 1

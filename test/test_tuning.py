@@ -1,30 +1,44 @@
-"""Tuning (issue 13): search spaces hold the paper's Table 2 and the hand set, the objective's
-parts, and reproducibility (same seed and budget -> same trials and same tuned.yaml)."""
+"""Tuning: search spaces hold the paper's Table 2 and the hand set, the objective's parts (the
+bound term on the command before clipping), the training set's coverage, the budget rule, how
+`tuned` is chosen, and the stored studies (same seed and budget -> same trials and set; a killed
+`tune` resumes with no trial lost or run twice)."""
 import json
 import math
+import os
+import signal
+import sqlite3
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 import yaml
 
+import numpy as np
+
+from quad_psmc.analysis.metrics import INPUTS, bound_violations, flatten, tracking_metrics
 from quad_psmc.controllers import MODES
-from quad_psmc.controllers.search import Range, apply_values, outside, values_of
-from quad_psmc.io.config import GAIN_SETS, gain_set, load_params_file
+from quad_psmc.controllers.search import Choice, Range, apply_values, outside, values_of
+from quad_psmc.core.model import QuadParams
+from quad_psmc.io.config import GAIN_SETS, TUNING_SEEDS, gain_set, load_params_file
 from quad_psmc.tuning import objective as O
-from quad_psmc.tuning.output import file_gains, header_lines, render
-from quad_psmc.tuning.study import check_space, search_space
-from quad_psmc.tuning.training import EVALUATION_SEEDS, TRAINING, TRAINING_SEEDS
+from quad_psmc.tuning.output import choose_tuned, convergence, file_gains, on_bound, render
+from quad_psmc.tuning.study import PROTOCOL, check_space, has_structure, search_space
+from quad_psmc.tuning.training import (EVALUATION_SEEDS, HAND_EVALUATION_SEEDS, TRAINING, TRAINING_SEEDS,
+                                       VALIDATION_SEEDS, coverage, coverage_markdown, phases)
 
 ROOT = Path(__file__).resolve().parents[1]
+P = QuadParams()
 
 
 @pytest.mark.parametrize('mode', list(MODES))
 def test_space_holds_paper_and_hand_values(mode):
     assert check_space(mode) == []
     space = search_space(mode)
-    assert space and all(isinstance(r, Range) for r in space.values())
+    assert space and all(isinstance(r, (Range, Choice)) for r in space.values())
+    # the MPCs search their structure; the paper's is a point of it (flown as itself)
+    assert has_structure(space) == (mode in ('nmpc', 'psmc'))
     # the point of the paper's values, applied to the hand base, is the paper's value on every searched gain
     paper = gain_set('paper', mode)
     g = apply_values(gain_set('hand', mode), space, values_of(paper, space))
@@ -49,6 +63,9 @@ def test_table2_dsmc_lambda_outside_a_narrow_space_is_reported(monkeypatch):
 def test_training_and_evaluation_seeds_disjoint():
     used = {s for t in TRAINING for s in t.seeds}
     assert used <= set(TRAINING_SEEDS) and not used & set(EVALUATION_SEEDS)
+    assert not used & set(VALIDATION_SEEDS) and not used & set(HAND_EVALUATION_SEEDS)
+    assert not set(VALIDATION_SEEDS) & (set(EVALUATION_SEEDS) | set(HAND_EVALUATION_SEEDS))
+    assert not set(HAND_EVALUATION_SEEDS) & {1, 2} and len(HAND_EVALUATION_SEEDS) == 20
     assert [t.name for t in TRAINING] == ['case1_figure8', 'case2_square_wind', 'case3_helix_mismatch',
                                           'table3_line', 'table3_line_wind']
 
@@ -62,7 +79,8 @@ def test_hand_is_a_registered_gain_set_equal_to_the_pre_tuning_values():
 
 def _row(**kw):
     r = {'scenario': 's', 'status': 'finished', 'prmse_cm': 5.0, 'steps': 100,
-         **{f'cee.{u}': 0.0 for u in ('T', 'tau_x', 'tau_y', 'tau_z')}, 'bound_violations_applied.any_steps': 0}
+         **{f'cee.{u}': 0.0 for u in INPUTS},
+         **{f'bound_violations_cmd.{k}.{u}': 0.0 for k in ('share', 'mean_excess') for u in INPUTS}}
     r.update(kw)
     return r
 
@@ -70,60 +88,180 @@ def _row(**kw):
 def test_objective_parts():
     assert O.run_cost(_row(), 1.0)['total'] == pytest.approx(5.0)
     assert O.run_cost(_row(prmse_cm=5e5), 1.0)['prmse'] == O.PRMSE_CAP_CM
-    box = O.run_cost(_row(**{'bound_violations_applied.any_steps': 50}), 1.0)
-    assert box['box'] == pytest.approx(O.P_BOX / 2)
     late = O.run_cost(_row(status='diverged', diverged_at_s=0.9), 1.0)['total']
     early = O.run_cost(_row(status='diverged', diverged_at_s=0.1), 1.0)['total']
     fault = O.run_cost(_row(status='fault'), 1.0)['total']
     assert O.P_DIVERGED < late < early < fault
     eff = O.run_cost(_row(**{'cee.T': 1.0}), 1.0)['effort']
     assert eff > 0
+    assert O.run_cost(_row(**{'cee.T': 1.0}), 1.0, w_effort=30.0)['effort'] == pytest.approx(3 * eff)
+    assert O.run_cost(_row(**{'cee.T': 1.0}), 1.0, w_effort=0.0)['effort'] == 0.0
     # each scenario weighs the same, whatever its number of seeds
     j, per = O.objective([_row(scenario='a', prmse_cm=1.0), _row(scenario='a', prmse_cm=3.0),
                           _row(scenario='b', prmse_cm=10.0)], {'a': 1.0, 'b': 1.0})
     assert per == {'a': 2.0, 'b': 10.0} and j == pytest.approx(6.0)
+    # a row that says nothing of the command against eq. 28 counts as outside everywhere
+    bare = {k: v for k, v in _row().items() if not k.startswith('bound_')}
+    assert O.bound_term(bare) == pytest.approx(O.P_BOUND * 8)
 
 
-def test_render_uses_hand_values_for_untuned_modes_and_states_provenance():
-    rec = {'mode': 'dsmc', 'trials': 3, 'batch': 2, 'sampler': {'seed': 7}, 'training': [
-        {'scenario': 'table3_line', 'duration_s': 1.0, 'seeds': [1000]}], 'versions': {'optuna': '5.1.0'},
-        'code_revision': 'abc', 'best_objective': 1.5, 'best_trial': 2, 'objective_of': {'hand': 2.0},
-        'wall_s': 1.0, 'gains': dict(gain_set('hand', 'dsmc'), eta=0.07, **{'lambda': [5.0, 5.0, 3, 15, 15, 3]}),
-        'history': []}
-    text = render({'dsmc': rec})
+def _run_row(u_cmd, u_raw=None):
+    """A campaign row of a synthetic run, through the analyser's metrics and flattening."""
+    n = len(u_cmd)
+    z = np.zeros((n, 3))
+    m = tracking_metrics(z, z, z, z, u_cmd, u_applied=np.clip(u_cmd, P.u_min, P.u_max))
+    if u_raw is not None:
+        m['bound_violations_raw'] = bound_violations(u_raw, P)
+    return {'scenario': 's', 'status': 'finished', **flatten(m)}
+
+
+def test_bound_term_sees_the_command_before_clipping():
+    n = 200
+    inside = np.tile(np.asarray(P.u_min) + 0.5 * (np.asarray(P.u_max) - np.asarray(P.u_min)), (n, 1))
+    row = _run_row(inside)
+    assert O.bound_term(row) == 0.0 and O.run_cost(row, 2.0)['bound'] == 0.0
+    # T above its bound by 2 N on the last half of the steps, tau_x below by 0.1 N m on a quarter
+    out = inside.copy()
+    out[n // 2:, 0] = P.u_max[0] + 2.0
+    out[:n // 4, 1] = P.u_min[1] - 0.1
+    row = _run_row(out)
+    span = np.asarray(P.u_max) - np.asarray(P.u_min)
+    parts = O.bound_parts(row)
+    assert parts['section'] == 'bound_violations_cmd'
+    assert parts['T'] == pytest.approx((0.5, 1.0 / span[0]))
+    assert parts['tau_x'] == pytest.approx((0.25, 0.025 / span[1]))
+    assert parts['tau_y'] == (0.0, 0.0) and parts['tau_z'] == (0.0, 0.0)
+    assert O.bound_term(row) == pytest.approx(O.P_BOUND * (0.5 + 1.0 / span[0] + 0.25 + 0.025 / span[1]))
+    # the applied input is clipped into eq. 28: the old term on it is 0 on the same run
+    assert row['bound_violations_applied.any_steps'] == 0
+    # an MPC: its published command is clipped, its own first input (u_raw) is what the term reads
+    mpc = _run_row(np.clip(out, P.u_min, P.u_max), u_raw=out)
+    assert O.bound_parts(mpc)['section'] == 'bound_violations_raw'
+    assert O.bound_term(mpc) == pytest.approx(O.bound_term(row))
+    assert O.bound_term(_run_row(np.clip(out, P.u_min, P.u_max))) == 0.0
+
+
+def test_case3_training_covers_both_signs_of_the_mass_variation_and_a_10s_disturbance():
+    rows = {r['scenario']: r for r in coverage()}
+    c3 = rows['case3_helix_mismatch']
+    assert c3['training']['lighter'] > 3.0 and c3['training']['heavier'] > 3.0
+    assert c3['training']['input disturbance'] >= 10.0
+    # the window starts, as the evaluation does, with the step to the lighter vehicle
+    assert c3['full']['mass step'] == pytest.approx(40 * math.sin(5.0))
+    assert c3['training']['mass step'] < -30
+    # the window before this one ([2, 6] s) only ever made the vehicle heavier
+    old = phases({'uncertainty': {'mass_window': [2.0, 6.0], 'du_window': [7.0, 10.0]}}, 11.0)
+    assert old['lighter'] == 0.0 and old['heavier'] > 3.0 and old['input disturbance'] == 3.0
+    text = coverage_markdown()
+    assert '| | lighter | 6.95 s | 4.45 s |' in text and 'not covered' not in text.split('case3')[1].split('table3')[0]
+
+
+def test_convergence_rule_and_bounds():
+    flat = [100.0] * 3 + [50.0] + [49.5] * 12            # 16 trials: best 49.5 from trial 4 on
+    c = convergence(flat)
+    assert c['best_at_3q'] == 49.5 and c['improvement'] == 0.0 and c['converged']
+    late = [100.0] * 12 + [90.0, 80.0, 80.0, 80.0]         # 20 % better in the last quarter
+    c = convergence(late)
+    assert c['improvement'] == pytest.approx(0.2) and not c['converged']
+    assert not convergence([1.0, 2.0])['converged']
+    space = {'a': Range('a', None, 0.01, 100.0), 'b': Range('b', None, 0.0, 1.0, log=False)}
+    assert on_bound({'a': 0.0105, 'b': 0.5}, space) == ['a 0.0105 at low bound 0.01']
+    assert on_bound({'a': 1.0, 'b': 0.99}, space) == ['b 0.99 at high bound 1']
+    assert on_bound({'a': 1.0, 'b': 0.5}, space) == []
+
+
+def _rec(mode, seed, best, **kw):
+    return {'protocol': PROTOCOL, 'name': f'{mode}-s{seed}', 'mode': mode, 'seed': seed, 'leave_out': None,
+            'w_effort': O.W_EFFORT, 'trials': 3, 'batch': 2, 'sampler': {'seed': seed}, 'training': [
+                {'scenario': 'table3_line', 'duration_s': 1.0, 'seeds': [1000]}], 'versions': {'optuna': '5.1.0'},
+            'code_revision': 'abc', 'best_objective': best, 'best_trial': 2, 'objective_of': {'hand': 2.0},
+            'wall_s': 1.0, 'convergence': {'converged': False, 'improvement': 0.05}, 'history': [],
+            'gains': dict(gain_set('hand', mode), eta=0.07, **{'lambda': [5.0 + seed, 5.0 + seed, 3, 15, 15, 3]}),
+            **kw}
+
+
+def test_tuned_is_the_best_seed_on_validation_else_on_training():
+    recs = {f'dsmc-s{s}': _rec('dsmc', s, b) for s, b in ((0, 3.0), (1, 1.0), (2, 2.0))}
+    recs['dsmc-w0-s0'] = _rec('dsmc', 0, 0.1, name='dsmc-w0-s0', w_effort=0.0)    # not a main study
+    r, why = choose_tuned(recs, {})['dsmc']
+    assert r['seed'] == 1 and 'TRAINING' in why
+    val = {'dsmc': {'by_seed': {'0': {'value': 9.0}, '1': {'value': 8.0}, '2': {'value': 4.0}}}}
+    r, why = choose_tuned(recs, val)['dsmc']
+    assert r['seed'] == 2 and 'validation objective 4' in why
+    text = render(choose_tuned(recs, val), 'tuned')
     data = yaml.safe_load(text)['/**']['ros__parameters']
     # searched values from the record; the rest (eta is not searched) from the hand set as it is now
-    assert data['dsmc']['lambda'][:2] == [5.0, 5.0] and data['dsmc']['eta'] == gain_set('hand', 'dsmc')['eta']
+    assert data['dsmc']['lambda'][:2] == [7.0, 7.0] and data['dsmc']['eta'] == gain_set('hand', 'dsmc')['eta']
     assert data['psmc'] == file_gains(gain_set('hand', 'psmc')) and 'fallback_dsmc' not in data['psmc']
-    head = '\n'.join(header_lines({'dsmc': rec}))
-    for s in ('3 trials', 'TPE seed 7', 'best objective 1.5', 'optuna 5.1.0', 'code abc', 'seeds 1000',
-              'psmc: not tuned'):
+    head = text[:text.index('/**:')]
+    for s in ('3 trials', 'TPE seed 2', 'best objective 2', 'optuna 5.1.0', 'code abc', 'seeds 1000',
+              'psmc: not tuned', 'NOT converged: the best improved by 5.0 %', 'chosen: seed 2'):
         assert s in head
 
 
-def _tune(tmp: Path, name: str, seed: int, workers: int) -> dict:
-    cfg = tmp / f'config-{name}'
-    cfg.mkdir()
-    out = tmp / name
-    r = subprocess.run([sys.executable, '-m', 'quad_psmc.cli.tune', 'dsmc', '--trials', '4', '--batch', '2',
-                        '--seed', str(seed), '--quick', '0.3', '--workers', str(workers), '--out', str(out),
-                        '--write', '--config', str(cfg)], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    text = (cfg / 'tuned.yaml').read_text()
-    body = text[text.index('/**:'):]
-    return {'trials': json.loads((out / 'trials.json').read_text()), 'body': body,
-            'record': json.loads((cfg / 'tuning' / 'dsmc.json').read_text())}
+def test_tuned_seed_sets_are_registered_gain_sets():
+    assert [f'tuned-s{s}' for s in TUNING_SEEDS] == [g for g in GAIN_SETS if g.startswith('tuned-s')]
+    assert len(TUNING_SEEDS) >= 5
+    for s in TUNING_SEEDS:
+        assert (ROOT / 'config' / 'controllers' / f'tuned-s{s}.yaml').is_file()
+        assert set(gain_set(f'tuned-s{s}', 'dsmc')) == set(gain_set('hand', 'dsmc'))
+
+
+def _tune(cfg: Path, seed: int, workers: int, trials: int = 6, start_new_session: bool = False):
+    cmd = [sys.executable, '-m', 'quad_psmc.cli.tune', 'dsmc', '--trials', str(trials), '--batch', '2', '--seed',
+           str(seed), '--quick', '1.0', '--workers', str(workers), '--out', str(cfg / 'out'), '--config', str(cfg)]
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=start_new_session)
+
+
+def _states(db: Path) -> dict:
+    if not db.is_file():
+        return {}
+    try:
+        with sqlite3.connect(db, timeout=5) as c:
+            return dict(c.execute('select state, count(*) from trials group by state').fetchall())
+    except sqlite3.OperationalError:
+        return {}
+
+
+def _finish(p, cfg: Path, seed: int) -> dict:
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    return json.loads((cfg / 'tuning' / f'dsmc-s{seed}.json').read_text())
 
 
 @pytest.mark.timeout(600)
-def test_same_seed_and_budget_give_the_same_set(tmp_path):
-    a = _tune(tmp_path, 'a', 3, 1)
-    b = _tune(tmp_path, 'b', 3, 2)
-    c = _tune(tmp_path, 'c', 4, 1)
-    assert [t['params'] for t in a['trials']] == [t['params'] for t in b['trials']]
-    assert [t['value'] for t in a['trials']] == [t['value'] for t in b['trials']]
-    assert a['body'] == b['body']
-    assert [t['source'] for t in a['trials']][:2] == ['hand', 'paper']
-    assert [t['params'] for t in a['trials']][2:] != [t['params'] for t in c['trials']][2:]
-    assert math.isfinite(a['record']['best_objective'])
-    assert a['record']['best_objective'] == min(t['value'] for t in a['trials'])
+def test_same_seed_and_budget_give_the_same_set_and_a_killed_tune_resumes(tmp_path):
+    cfg = {k: tmp_path / f'cfg-{k}' for k in 'abc'}
+    a = _finish(_tune(cfg['a'], 3, 1), cfg['a'], 3)
+    # b: the same study on two workers, killed with -9 (with its Dask workers) while a batch is in flight
+    p = _tune(cfg['b'], 3, 2, start_new_session=True)
+    db = cfg['b'] / 'tuning' / 'dsmc-s3.sqlite3'
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not (_states(db).get('COMPLETE', 0) >= 2 and _states(db).get('RUNNING')
+                                               and (cfg['b'] / 'out' / 'batches' / 'batch_0002').is_dir()):
+        time.sleep(0.05)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    left = _states(db)
+    assert left.get('RUNNING', 0) >= 1 and 2 <= left.get('COMPLETE', 0) < 6, left
+    b = _finish(_tune(cfg['b'], 3, 2), cfg['b'], 3)
+    c = _finish(_tune(cfg['c'], 4, 1), cfg['c'], 4)
+    assert a['trials'] == b['trials'] == 6 and [h[0] for h in b['history']] == list(range(6))
+    assert a['history'] == b['history'] and a['gains'] == b['gains']
+    assert [h[2] for h in a['history']][:2] == ['hand', 'paper']
+    assert [h[1] for h in a['history']][2:] != [h[1] for h in c['history']][2:]
+    assert math.isfinite(a['best_objective']) and a['best_objective'] == min(h[1] for h in a['history'])
+    assert len(b['sessions']) == 2 and b['sessions'][0]['interrupted'] is None
+    assert b['sessions'][1]['interrupted'] is False and b['code_revision'] and b['versions']['optuna']
+    assert b['objective'] == O.objective_text() and b['training'][0]['scenario'] == 'table3_line'
+    # the gain set of seed 3 is generated from the storage, the other seeds' are the hand set
+    text = (cfg['a'] / 'tuned-s3.yaml').read_text()
+    body = text[text.index('/**:'):]
+    assert (cfg['b'] / 'tuned-s3.yaml').read_text().endswith(body) and '# dsmc: dsmc-s3: 6 trials' in text
+    tuned = yaml.safe_load(body)['/**']['ros__parameters']['dsmc']
+    assert tuned['lambda'][:2] == [a['gains']['lambda'][0]] * 2
+    # another budget extends the same study; another batch size is refused with one line
+    r = subprocess.run([sys.executable, '-m', 'quad_psmc.cli.tune', 'dsmc', '--trials', '6', '--batch', '3',
+                        '--seed', '3', '--quick', '1.0', '--config', str(cfg['a'])], capture_output=True, text=True)
+    assert r.returncode == 2 and 'other settings (batch)' in r.stderr and len(r.stderr.splitlines()) == 1

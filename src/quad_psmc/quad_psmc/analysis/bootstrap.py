@@ -1,4 +1,5 @@
-"""The percentile bootstrap interval of the campaign summaries and the seed claims (pure)."""
+"""The percentile bootstrap intervals (pure): over seeds (the campaign summaries and the seed claims)
+and over tuning instance x evaluation seed (verdicts over tuning instances, analysis.instances)."""
 from __future__ import annotations
 
 import math
@@ -26,5 +27,53 @@ def bootstrap_ci(values, statistic=np.median, level: float = 0.95, n_boot: int =
     rng = np.random.Generator(np.random.PCG64(seed))
     idx = rng.integers(0, len(x), size=(int(n_boot), len(x)))
     stats = statistic(x[idx], axis=1)
+    lo, hi = np.percentile(stats, [50 * (1 - level), 50 * (1 + level)])
+    return float(lo), float(hi)
+
+
+def _finite(values) -> np.ndarray:
+    x = np.asarray(values, dtype=float).ravel()
+    return x[np.isfinite(x)]
+
+
+def hierarchical_resamples(instances, statistic=np.median, n_boot: int = 10000, seed: int = 0) -> np.ndarray:
+    """Two-level bootstrap over (tuning instance x evaluation seed): ``(n_boot, n_instances)`` statistics.
+
+    ``instances``: one sequence per tuning instance (e.g. gain sets tuned-s0 ... tuned-s4) of the
+    per-evaluation-seed values. Each resample draws the instances with replacement, then within
+    each drawn instance its seeds with replacement, and takes ``statistic`` of each drawn
+    instance's resampled values (row ``b``, column ``i``: the ``i``-th drawn instance of resample
+    ``b``). Non-finite values are dropped; an instance left with no value is dropped too.
+    A PCG64 generator seeded with ``seed``: the same data and seed give the same resamples."""
+    groups = [g for g in (_finite(v) for v in instances) if len(g)]
+    if not groups:
+        return np.full((int(n_boot), 0), math.nan)
+    rng = np.random.Generator(np.random.PCG64(seed))
+    k = len(groups)
+    out = np.empty((int(n_boot), k))
+    picks = rng.integers(0, k, size=(int(n_boot), k))
+    for b in range(int(n_boot)):
+        for i, g in enumerate(picks[b]):
+            x = groups[g]
+            out[b, i] = statistic(x[rng.integers(0, len(x), size=len(x))])
+    return out
+
+
+def hierarchical_ci(instances, statistic=np.median, level: float = 0.95, n_boot: int = 10000,
+                    seed: int = 0) -> tuple[float, float]:
+    """Percentile interval of the pooled statistic under the two-level bootstrap: in each resample
+    the drawn instances' resampled values are pooled (an instance weighs as many seeds as it has) and
+    ``statistic`` is taken over the pooled values. (nan, nan) without data."""
+    if not 0 < level < 1:
+        raise ValueError(f'level must be in (0, 1), got {level}')
+    groups = [g for g in (_finite(v) for v in instances) if len(g)]
+    if not groups:
+        return math.nan, math.nan
+    rng = np.random.Generator(np.random.PCG64(seed))
+    k = len(groups)
+    stats = np.empty(int(n_boot))
+    for b in range(int(n_boot)):
+        drawn = [groups[g] for g in rng.integers(0, k, size=k)]
+        stats[b] = statistic(np.concatenate([x[rng.integers(0, len(x), size=len(x))] for x in drawn]))
     lo, hi = np.percentile(stats, [50 * (1 - level), 50 * (1 + level)])
     return float(lo), float(hi)

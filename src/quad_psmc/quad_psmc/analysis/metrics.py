@@ -77,7 +77,8 @@ def wind_stats(w: np.ndarray) -> dict:
 
 
 def bound_violations(u: np.ndarray, params: QuadParams, tol: float = 1e-9) -> dict:
-    """Count, share and worst excess over the eq. 28 box, per input."""
+    """Count, share, worst and mean excess over the eq. 28 box, per input (``mean_excess``: the
+    excess averaged over every step, inside steps counting 0, in the input's units)."""
     u = np.asarray(u, dtype=float)
     lo, hi = params.u_min, params.u_max
     excess = np.maximum(u - hi, lo - u)
@@ -86,6 +87,7 @@ def bound_violations(u: np.ndarray, params: QuadParams, tol: float = 1e-9) -> di
     return {'count': over.sum(axis=0).astype(int).tolist(),
             'share': (over.sum(axis=0) / n).tolist(),
             'worst_excess': np.where(over.any(axis=0), np.where(over, excess, 0).max(axis=0), 0.0).tolist(),
+            'mean_excess': (np.where(over, excess, 0).sum(axis=0) / n).tolist(),
             'any_steps': int(over.any(axis=1).sum())}
 
 
@@ -122,7 +124,7 @@ def tracking_metrics(ref_pos, pos, ref_euler, euler, u_cmd, u_applied=None, comp
 
 #: list-valued metrics and the names of their elements (for flat tables)
 _ELEMENT_NAMES = {'cse': INPUTS, 'cee': INPUTS, 'cse_applied': INPUTS, 'cee_applied': INPUTS, 'count': INPUTS,
-                  'share': INPUTS, 'worst_excess': INPUTS, 'position_error_max_axis_m': AXES,
+                  'share': INPUTS, 'worst_excess': INPUTS, 'mean_excess': INPUTS, 'position_error_max_axis_m': AXES,
                   'rms': WIND_COMPONENTS, 'max_abs': WIND_COMPONENTS, 'window_s': ('t0', 't1')}
 
 

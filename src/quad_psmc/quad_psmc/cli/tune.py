@@ -1,15 +1,21 @@
 """``ros2 run quad_psmc tune MODE`` (or ``python -m quad_psmc.cli.tune``): tune MODE's gains with
-Optuna (seeded TPE) on the training set, through the campaign engine's Dask workers.
+Optuna (seeded TPE) on the training set, through the campaign engine's Dask workers, in a study
+stored in SQLite that a later call with the same arguments resumes (after Ctrl-C or kill -9).
 
-    tune psmc --trials 16 [--seed 0] [--batch 4] [--workers N] [--out tuning/psmc] [--write]
+    tune psmc --trials 16 [--seed 0] [--batch 4] [--workers N] [--config DIR] [--out DIR]
+    tune dsmc --trials 200 --seed 3          # resumes dsmc-s3 until it holds 200 trials
+    tune --refresh                           # records, gain sets and figures from the storage only
 
-Writes OUT/trials.json, OUT/record.json, OUT/convergence.png and OUT/batches/ (one campaign per
-batch). --write also stores the record in config/controllers/tuning/MODE.json and regenerates
-config/controllers/tuned.yaml from every record (docs/tuning.md). Exit 2 for bad arguments.
+The study lives in CONFIG/tuning/NAME.sqlite3 (NAME = MODE[-loo-SCENARIO][-wW]-sSEED; CONFIG is
+config/controllers); after each call its record CONFIG/tuning/NAME.json and the gain sets
+CONFIG/tuned.yaml and CONFIG/tuned-s0.yaml ... are generated from every stored study
+(docs/tuning.md); OUT (default tuning/NAME) holds the batch campaigns. Exit 2 for bad arguments,
+130 when interrupted (the record is written; the next call resumes).
 """
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -18,9 +24,12 @@ from quad_psmc.campaign.results import atomic_write, code_revision
 from quad_psmc.campaign.spec import CampaignError
 from quad_psmc.cli.args import OneLineParser, summary
 from quad_psmc.controllers import MODES
-from quad_psmc.tuning.output import convergence_figure, load_records, mode_figure, record, render
+from quad_psmc.io.config import TUNING_SEEDS
+from quad_psmc.tuning import objective as O
+from quad_psmc.tuning.output import (convergence_figure, gain_set_texts, is_main, mode_figure,
+                                     records_from_storage, versions)
 from quad_psmc.tuning.study import DEFAULT_BATCH, TuneConfig, check_space, tune
-from quad_psmc.tuning.training import quick_training
+from quad_psmc.tuning.training import SCENARIOS, leave_out, quick_training
 
 PROG = 'tune'
 SOURCE_CONFIG = ROOT / 'config' / 'controllers'
@@ -28,56 +37,97 @@ SOURCE_CONFIG = ROOT / 'config' / 'controllers'
 
 def parser() -> OneLineParser:
     ap = OneLineParser(prog=PROG, description=summary(__doc__))
-    ap.add_argument('mode', choices=list(MODES))
-    ap.add_argument('--trials', type=int, default=16, help='trial budget (the same for every mode; default 16)')
-    ap.add_argument('--seed', type=int, default=0, help='TPE sampler seed (default 0)')
+    ap.add_argument('mode', nargs='?', choices=list(MODES))
+    ap.add_argument('--trials', type=int, default=16, help='the study\'s trial budget (default 16); '
+                    'a stored study is resumed until it holds this many')
+    ap.add_argument('--seed', type=int, default=0, help=f'TPE sampler seed (default 0; the study uses '
+                    f'{TUNING_SEEDS[0]}-{TUNING_SEEDS[-1]})')
     ap.add_argument('--batch', type=int, default=DEFAULT_BATCH, help='trials asked per batch (default 4)')
     ap.add_argument('--workers', type=int, help='local Dask worker processes (default: one per core)')
     ap.add_argument('--scheduler', metavar='ADDRESS', help='an existing Dask scheduler, tcp://HOST:PORT')
-    ap.add_argument('--out', help='output folder (default: tuning/MODE)')
-    ap.add_argument('--write', action='store_true',
-                    help='store the record and regenerate config/controllers/tuned.yaml')
-    ap.add_argument('--config', default=str(SOURCE_CONFIG), help='the config/controllers folder --write updates')
+    ap.add_argument('--leave-out', choices=list(SCENARIOS), help='train without this scenario (leave-one-out)')
+    ap.add_argument('--effort-weight', type=float, default=O.W_EFFORT,
+                    help=f'cm per %% of effort (default {O.W_EFFORT:g}; the sensitivity study uses '
+                         f'{", ".join(f"{w:g}" for w in O.EFFORT_WEIGHTS)})')
+    ap.add_argument('--out', help='batch campaigns (default: tuning/NAME)')
+    ap.add_argument('--config', default=str(SOURCE_CONFIG),
+                    help='the config/controllers folder: storage and records in its tuning/, gain sets in it')
+    ap.add_argument('--figures', help='write convergence figures (one per mode) into this folder')
+    ap.add_argument('--refresh', action='store_true', help='fly nothing: regenerate records and gain sets')
     ap.add_argument('--quick', type=float, metavar='SECONDS', help='tests: two scenarios of SECONDS each')
     return ap
 
 
-def main(argv=None) -> int:
-    args = parser().parse_args(argv)
+def regenerate(cdir: Path, figures: Path | None = None) -> dict:
+    """Every record from the storage in CDIR/tuning, then the gain sets and (optionally) the figures."""
+    records = records_from_storage(cdir / 'tuning')
+    for name, r in records.items():
+        atomic_write(cdir / 'tuning' / f'{name}.json', json.dumps(r, indent=1) + '\n')
+    for fname, text in gain_set_texts(cdir / 'tuning').items():
+        atomic_write(cdir / fname, text)
+    if figures is not None:
+        figures.mkdir(parents=True, exist_ok=True)
+        main = {n: r for n, r in records.items() if is_main(r) and r['trials']}
+        for mode in MODES:
+            mine = [r for r in main.values() if r['mode'] == mode]
+            if mine:
+                mode_figure(mine, figures / f'tuning-{mode}.png')
+        if main:
+            convergence_figure(main, figures / 'tuning-convergence.png')
+    return records
+
+
+def _session() -> dict:
+    load = os.getloadavg() if hasattr(os, 'getloadavg') else (float('nan'),) * 3
+    return {'code_revision': code_revision(ROOT), 'versions': versions(), 'cpus': os.cpu_count(),
+            'load_avg_at_start': [round(v, 2) for v in load]}
+
+
+def _config(args) -> TuneConfig | str:
     if args.trials < 1 or args.batch < 1:
-        print(f'{PROG}: error: --trials and --batch must be at least 1', file=sys.stderr)
-        return 2
+        return '--trials and --batch must be at least 1'
+    if not args.effort_weight >= 0:
+        return '--effort-weight must be >= 0'
     bad = check_space(args.mode)
     if bad:
-        print(f'{PROG}: error: search space of {args.mode}: ' + '; '.join(bad), file=sys.stderr)
-        return 2
-    cfg = TuneConfig(args.mode, args.trials, args.seed, args.batch, workers=args.workers, scheduler=args.scheduler)
+        return f'search space of {args.mode}: ' + '; '.join(bad)
+    cfg = TuneConfig(args.mode, args.trials, args.seed, args.batch, workers=args.workers, scheduler=args.scheduler,
+                     w_effort=args.effort_weight)
     if args.quick:
         cfg.training = quick_training(args.quick)
-    out = Path(args.out or f'tuning/{args.mode}')
-    if (out / 'batches').exists():
-        print(f'{PROG}: error: {out} already holds a tuning run; use another --out', file=sys.stderr)
+    if args.leave_out:
+        cfg.training, cfg.leave_out = leave_out(args.leave_out, cfg.training), args.leave_out
+    return cfg
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    cdir = Path(args.config)
+    figures = Path(args.figures) if args.figures else None
+    if args.refresh:
+        records = regenerate(cdir, figures)
+        print(f'{PROG}: {len(records)} stored studies -> records and gain sets in {cdir}', file=sys.stderr)
+        return 0
+    if args.mode is None:
+        print(f'{PROG}: error: a MODE is needed (or --refresh)', file=sys.stderr)
         return 2
     try:
-        res = tune(cfg, out, log=lambda s: print(s, file=sys.stderr))
-    except CampaignError as exc:
+        cfg = _config(args)
+        if isinstance(cfg, str):
+            raise CampaignError(cfg)
+        out = Path(args.out or f'tuning/{cfg.name}')
+        res = tune(cfg, cdir / 'tuning' / f'{cfg.name}.sqlite3', out, log=lambda s: print(s, file=sys.stderr),
+                   session=_session())
+    except (CampaignError, ValueError) as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
-    rec = record(cfg, res, code_revision(ROOT))
-    atomic_write(out / 'record.json', json.dumps(rec, indent=1) + '\n')
-    mode_figure(rec, out / 'convergence.png')
-    if args.write:
-        cdir = Path(args.config)
-        (cdir / 'tuning').mkdir(exist_ok=True)
-        atomic_write(cdir / 'tuning' / f'{args.mode}.json', json.dumps(rec, indent=1) + '\n')
-        records = load_records(cdir / 'tuning')
-        atomic_write(cdir / 'tuned.yaml', render(records))
-        convergence_figure(records, out / 'convergence-all.png')
-    print(f'{PROG}: {args.mode}: best objective {res.best_value:.4g} (trial {res.best_trial} of {args.trials}) '
-          f'in {res.wall_s:.0f} s -> {out}'
-          + (f'; {Path(args.config) / "tuned.yaml"} regenerated' if args.write else ''),
-          file=sys.stderr)
-    return 0
+    records = regenerate(cdir, figures)
+    atomic_write(out / 'record.json', json.dumps(records[cfg.name], indent=1) + '\n')
+    state = 'interrupted (the next call resumes)' if res.interrupted else 'done'
+    print(f'{PROG}: {cfg.name}: {state}: {records[cfg.name]["trials"]} of {cfg.trials} trials, best objective '
+          f'{res.best_value:.4g} (trial {res.best_trial}), {res.wall_s:.0f} s this call; '
+          f'{cdir / "tuning" / (cfg.name + ".json")} and the gain sets regenerated', file=sys.stderr)
+    return 130 if res.interrupted else 0
 
 
 if __name__ == '__main__':

@@ -13,7 +13,7 @@ import casadi as ca
 import numpy as np
 
 from quad_psmc.controllers.ocp import NU, NX, OCPCosts, PredictiveController, gain_float, gain_vector
-from quad_psmc.controllers.search import Range
+from quad_psmc.controllers.search import MPC_STRUCTURE, Range
 
 PAPER_Q = [0.5, 0.05, 0.5, 0.05, 60.0, 20.0, 20.0, 3.0, 20.0, 3.0, 65.0, 53.5]
 N_STAGE = NX + NU          # r_k, u_ref_k
@@ -21,7 +21,8 @@ N_GLOB = NX + NU + NX      # Q, R, H
 
 #: tuning search space (controllers.search): NMPC's state weights Q (x=y, their rates, z, its
 #: rate, roll=pitch, their rates, yaw, its rate) and the terminal scale H = H_scale Q; log scale.
-#: R, the horizon, step and solver stay at the hand set's (a new structure compiles a new solver).
+#: The structure (solver, prediction step, horizon, integrator: controllers.search.MPC_STRUCTURE) is
+#: searched too, at a per-step compute cap; R stays at the hand set's.
 SEARCH_SPACE = {
     'Q_xy': Range('Q', (0, 2), 0.1, 1000.0),
     'Q_vxy': Range('Q', (1, 3), 0.01, 100.0),
@@ -32,6 +33,7 @@ SEARCH_SPACE = {
     'Q_yaw': Range('Q', (10,), 0.1, 1000.0),
     'Q_r': Range('Q', (11,), 0.01, 100.0),
     'H_scale': Range('H_scale', None, 1.0, 100.0),
+    **MPC_STRUCTURE,
 }
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from quad_psmc.controllers.ocp import (NU, NX, OCPCosts, PredictiveController, gain_bool, gain_choice, gain_float,
                                        gain_vector)
-from quad_psmc.controllers.search import Range
+from quad_psmc.controllers.search import MPC_STRUCTURE, Range
 from quad_psmc.core.state import ANGLE_RATES, ANGLES, POS, VEL
 
 N_SURFACES = 6
@@ -39,11 +39,12 @@ _NO_BAND = 1e9
 
 #: tuning search space (controllers.search): per channel group x=y, z, roll=pitch, yaw; log scale.
 #: Surface weights Ws per group xyz, roll=pitch, yaw with Wt = 10 Ws (as in both the paper's and
-#: the hand set); R, the horizon, step and solver stay at the hand set's (a new structure would
-#: compile a new solver). sigma <= 15 and mu <= 20 keep h sigma < 1 and h (sigma + mu) < 2 at h = 0.05 s.
+#: the hand set). The structure (solver, prediction step, horizon, integrator: controllers.search.MPC_STRUCTURE) is
+#: searched too, at a per-step compute cap; R stays at the hand set's.
+#: sigma <= 15 and mu <= 20 keep h sigma < 1 and h (sigma + mu) < 2 at h = 0.05 s.
 SEARCH_SPACE = {
     'lambda_xy': Range('lambda', (0, 1), 0.01, 100.0),
-    'lambda_z': Range('lambda', (2,), 0.01, 100.0),
+    'lambda_z': Range('lambda', (2,), 0.01, 1000.0),      # widened: a best sat at 88 of 100
     'lambda_rp': Range('lambda', (3, 4), 0.01, 100.0),
     'lambda_yaw': Range('lambda', (5,), 0.01, 100.0),
     'mu_xy': Range('mu', (0, 1), 0.001, 20.0),
@@ -54,9 +55,10 @@ SEARCH_SPACE = {
     'sigma_z': Range('sigma', (2,), 0.05, 15.0),
     'sigma_rp': Range('sigma', (3, 4), 0.05, 15.0),
     'sigma_yaw': Range('sigma', (5,), 0.05, 15.0),
-    'Ws_xyz': Range('Ws', (0, 1, 2), 0.01, 1000.0, tied=(('Wt', 10.0),)),
-    'Ws_rp': Range('Ws', (3, 4), 0.01, 1000.0, tied=(('Wt', 10.0),)),
+    'Ws_xyz': Range('Ws', (0, 1, 2), 1e-4, 1000.0, tied=(('Wt', 10.0),)),   # widened: bests sat at 0.01
+    'Ws_rp': Range('Ws', (3, 4), 1e-4, 1000.0, tied=(('Wt', 10.0),)),
     'Ws_yaw': Range('Ws', (5,), 0.01, 1000.0, tied=(('Wt', 10.0),)),
+    **MPC_STRUCTURE,
 }
 
 

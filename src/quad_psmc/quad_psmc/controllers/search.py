@@ -33,10 +33,28 @@ class Range:
         return self.low <= v <= self.high
 
 
+@dataclass(frozen=True)
+class Choice:
+    """A structural gain searched over a list of values (the MPCs' solver, step, horizon,
+    integrator): a categorical parameter, set as it is."""
+    key: str
+    options: tuple
+
+    def __post_init__(self):
+        if len(self.options) < 2 or len(set(self.options)) != len(self.options):
+            raise ValueError(f'choice of {self.key}: need two or more distinct options, got {self.options}')
+
+    def contains(self, v) -> bool:
+        return v in self.options
+
+
 def apply_values(base: dict, space: dict, values: dict) -> dict:
-    """``base`` gains with every parameter of ``space`` set from ``values`` (name -> float)."""
+    """``base`` gains with every parameter of ``space`` set from ``values`` (name -> value)."""
     g = copy.deepcopy(dict(base))
     for name, r in space.items():
+        if isinstance(r, Choice):
+            g[r.key] = values[name]
+            continue
         v = float(values[name])
         for key, factor in ((r.key, 1.0),) + tuple(r.tied):
             if r.index is None:
@@ -54,7 +72,7 @@ def values_of(gains: dict, space: dict) -> dict:
     out = {}
     for name, r in space.items():
         v = gains[r.key]
-        out[name] = float(v if r.index is None else v[r.index[0]])
+        out[name] = v if isinstance(r, Choice) else float(v if r.index is None else v[r.index[0]])
     return out
 
 
@@ -64,6 +82,9 @@ def outside(gains: dict, space: dict) -> list[str]:
     bad = []
     for name, r in space.items():
         v = gains[r.key]
+        if isinstance(r, Choice):
+            bad += [] if r.contains(v) else [f'{name}: {v!r} not one of {list(r.options)}']
+            continue
         vals = [float(v)] if r.index is None else [float(v[i]) for i in r.index]
         if len(set(vals)) > 1:
             bad.append(f'{name}: entries {vals} differ')
@@ -73,3 +94,15 @@ def outside(gains: dict, space: dict) -> list[str]:
             if any(not math.isclose(a, factor * vals[0], rel_tol=1e-9) for a in tv):
                 bad.append(f'{name}: {key} {tv} is not {factor:g} x {vals[0]:g}')
     return bad
+
+
+#: The MPCs' structure, searched beside their weights at a per-step compute cap (tuning.compute):
+#: 2 x 3 x 3 x 2 = 36 structures, so at most 36 solver compiles per law (about 10 s each at -O1),
+#: each cached on disk by controllers.ocp.cache. Both the hand set (rti, 50 ms, N 15, rk4) and the
+#: paper's (fatrop, 10 ms, N 15, rk4 for NMPC and euler for PSMC) are points of it.
+MPC_STRUCTURE = {
+    'solver': Choice('solver', ('rti', 'fatrop')),
+    'prediction_step': Choice('prediction_step', (0.01, 0.02, 0.05)),
+    'horizon': Choice('horizon', (10, 15, 20)),
+    'integrator': Choice('integrator', ('rk4', 'euler')),
+}

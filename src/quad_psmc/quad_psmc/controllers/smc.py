@@ -95,7 +95,7 @@ SEARCH_SPACE = {
     'k_yaw': Range('k', (5,), 0.01, 20.0),
     'eta_xy': Range('eta', (0, 1), 0.1, 100.0),
     'eta_z': Range('eta', (2,), 0.1, 100.0),
-    'eta_rp': Range('eta', (3, 4), 0.1, 100.0),
+    'eta_rp': Range('eta', (3, 4), 0.1, 1000.0),     # widened: a best sat at 100 (docs/tuning.md)
     'eta_yaw': Range('eta', (5,), 0.1, 100.0),
 }
 

@@ -14,7 +14,9 @@ import yaml
 from quad_psmc.controllers import FALLBACK_DSMC_MODES
 from quad_psmc.core.model import QuadParams
 
-GAIN_SETS = ('tuned', 'paper', 'hand')
+#: the sampler seeds of the tuning studies: each seed's best sets are the gain set ``tuned-sS``
+TUNING_SEEDS = (0, 1, 2, 3, 4)
+GAIN_SETS = ('tuned', 'paper', 'hand') + tuple(f'tuned-s{s}' for s in TUNING_SEEDS)
 
 
 class ConfigError(ValueError):
@@ -87,8 +89,8 @@ def quad_params(flat: dict | None = None) -> QuadParams:
 
 def gain_set(name: str, mode: str) -> dict:
     """The whole gain dict law ``mode`` is built with from gain set ``name`` ('tuned', 'paper',
-    'hand' or a path to a YAML file): its ``mode.*`` section, and for the MPC laws the DSMC gains of their last
-    fallback (``fallback_dsmc``, the rescue's set)."""
+    'hand', 'tuned-s0' ... 'tuned-s4' or a path to a YAML file): its ``mode.*`` section, and for the
+    MPC laws the DSMC gains of their last fallback (``fallback_dsmc``, the rescue's set)."""
     if name in GAIN_SETS:
         path = config_dir() / 'controllers' / f'{name}.yaml'
     elif name.endswith(('.yaml', '.yml')):

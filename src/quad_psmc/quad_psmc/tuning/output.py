@@ -1,8 +1,11 @@
-"""The tuner's output: ``config/controllers/tuned.yaml`` with a provenance header, the per-mode
-record (``config/controllers/tuning/<mode>.json``) it is regenerated from, and convergence figures.
+"""The tuner's output, all generated from the studies' storage: the per-study record
+(``config/controllers/tuning/NAME.json``), the gain sets ``tuned-s0`` ... ``tuned-s4`` (each seed's
+best sets) and ``tuned`` (per mode the seed whose best set does best on validation), with their
+provenance headers, and the convergence figures.
 
-``tuned.yaml`` is always rendered whole from the records: a mode with a record gets its best
-gains, a mode without one the hand set's values (said so in the header).
+A gain-set file is always rendered whole: a mode with a record gets its best gains, a mode with
+only an older single-study record (``tuning/legacy/MODE.json``, the protocol before the storage)
+gets that one's, a mode with neither the hand set's values (said so in the header).
 """
 from __future__ import annotations
 
@@ -15,16 +18,17 @@ import yaml
 
 from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.controllers import MODES
-from quad_psmc.io.config import gain_set
+from quad_psmc.controllers.search import Choice, apply_values, values_of
+from quad_psmc.io.config import TUNING_SEEDS, gain_set
 from quad_psmc.tuning import objective as O
-from quad_psmc.controllers.search import apply_values, values_of
-from quad_psmc.tuning.study import BASE_SET, STARTUP_TRIALS, TuneConfig, TuneResult, search_space
+from quad_psmc.tuning.study import BASE_SET, PROTOCOL, search_space, storage
 
-OBJECTIVE_TEXT = (f'mean over training scenarios of the mean over seeds of min(PRMSE, {O.PRMSE_CAP_CM:g} cm) '
-                  f'+ {O.W_EFFORT:g} x effort (sum over inputs of RMS command step in % of the eq. 28 range) '
-                  f'+ {O.P_BOX:g} x share of steps with applied input outside eq. 28 '
-                  f'+ {O.P_DIVERGED:g} x (2 - share flown) if diverged or failed (docs/tuning.md)')
-LIBRARIES = ('optuna', 'numpy', 'casadi', 'dask', 'distributed')
+OBJECTIVE_TEXT = O.objective_text()
+LIBRARIES = ('optuna', 'sqlalchemy', 'numpy', 'casadi', 'dask', 'distributed')
+#: the convergence rule: the best improved by less than this share over the last quarter of the trials
+CONVERGED_IMPROVEMENT = 0.02
+#: a searched value within this share of its range (log scale where searched so) sits on the bound
+ON_BOUND = 0.02
 
 
 def versions() -> dict:
@@ -37,44 +41,179 @@ def versions() -> dict:
     return out
 
 
-def record(cfg: TuneConfig, res: TuneResult, revision: str) -> dict:
-    by_source = {t['source']: t['value'] for t in res.trials if t['source'] != 'tpe'}
-    return {'mode': cfg.mode, 'objective': OBJECTIVE_TEXT, 'trials': cfg.trials, 'batch': cfg.batch,
-            'sampler': {'name': 'optuna TPESampler', 'seed': cfg.seed, 'n_startup_trials': STARTUP_TRIALS,
-                        'multivariate': True, 'constant_liar': True, 'enqueued': ['hand', 'paper']},
-            'training': [{'scenario': t.name, 'duration_s': t.duration_s, 'seeds': list(t.seeds),
-                          'overrides': dict(t.overrides)} for t in cfg.training],
-            'versions': versions(), 'code_revision': revision, 'best_objective': res.best_value,
-            'best_trial': res.best_trial, 'objective_of': by_source, 'wall_s': round(res.wall_s, 1),
-            'gains': res.best_gains, 'history': [[t['number'], t['value'], t['source']] for t in res.trials]}
+def best_so_far(values) -> list[float]:
+    out, b = [], math.inf
+    for v in values:
+        b = min(b, v)
+        out.append(b)
+    return out
+
+
+def convergence(values, share: float = CONVERGED_IMPROVEMENT) -> dict:
+    """The budget rule on one study's trial values (in trial order): the best after the first three
+    quarters of the trials against the final best; converged when it improved by less than ``share``."""
+    n = len(values)
+    if n < 4:
+        return {'trials': n, 'best_at_3q': None, 'best': min(values) if n else None, 'improvement': None,
+                'converged': False}
+    best = best_so_far(values)
+    at = best[(3 * n) // 4 - 1]
+    imp = (at - best[-1]) / at if at > 0 else 0.0
+    return {'trials': n, 'best_at_3q': at, 'best': best[-1], 'improvement': imp, 'converged': imp < share}
+
+
+def on_bound(params: dict, space: dict, tol: float = ON_BOUND) -> list[str]:
+    """The searched values of ``params`` that sit on their range's bound (within ``tol`` of the range)."""
+    out = []
+    for k, r in space.items():
+        if isinstance(r, Choice) or k not in params:
+            continue
+        f = (lambda v: math.log(v)) if r.log else (lambda v: v)
+        x = (f(params[k]) - f(r.low)) / (f(r.high) - f(r.low))
+        if x <= tol or x >= 1 - tol:
+            out.append(f"{k} {fmt_sig(params[k], 3, strip=True)} at {'low' if x <= tol else 'high'} bound "
+                       f"{fmt_sig(r.low if x <= tol else r.high, 3, strip=True)}")
+    return out
+
+
+def record_from_study(study) -> dict:
+    """The record of one stored study: provenance, sessions, best set, every trial, convergence."""
+    from optuna.trial import TrialState
+    prov = dict(study.user_attrs['provenance'])
+    sessions = list(study.user_attrs.get('sessions', []))
+    trials = sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number)
+    values = [t.value for t in trials]
+    best = min(trials, key=lambda t: (t.value, t.number)) if trials else None
+    batches = {t.user_attrs.get('batch_wall_s') for t in trials}
+    space = search_space(prov['mode'])
+    return {**prov, 'name': study.study_name, 'trials': len(trials),
+            'sessions': sessions, 'versions': (sessions[-1].get('versions') if sessions else None) or versions(),
+            'code_revision': sessions[-1].get('code_revision', '?') if sessions else '?',
+            'wall_s': round(sum(s.get('wall_s', 0.0) for s in sessions), 1),
+            'trials_wall_s': round(sum(b for b in batches if b), 1),
+            'best_objective': best.value if best else None, 'best_trial': best.number if best else None,
+            'best_parts': best.user_attrs.get('parts') if best else None,
+            'objective_of': {t.user_attrs['source']: t.value for t in trials if t.user_attrs.get('source')},
+            'gains': best.user_attrs['gains'] if best else None,
+            'on_bound': on_bound(best.params, space) if best else [],
+            'convergence': convergence(values),
+            'structure_p99_ms': study.user_attrs.get('structure_p99_ms', {}),
+            'bound_term_nonzero_trials': sum((t.user_attrs.get('parts') or {}).get('bound', 0) > 0 for t in trials),
+            'history': [[t.number, t.value, t.user_attrs.get('source', 'tpe'), t.user_attrs.get('structure')]
+                        for t in trials]}
+
+
+def records_from_storage(folder: Path) -> dict:
+    """Every study stored in ``folder/*.sqlite3``: name -> record."""
+    import optuna
+    out = {}
+    for f in sorted(Path(folder).glob('*.sqlite3')):
+        st = storage(f)
+        for s in optuna.get_all_study_summaries(st):
+            out[s.study_name] = record_from_study(optuna.load_study(study_name=s.study_name, storage=st))
+    return out
+
+
+def is_main(r: dict) -> bool:
+    """A study of the main protocol (no scenario left out, the default effort weight)."""
+    return r.get('protocol') == PROTOCOL and not r.get('leave_out') and r.get('w_effort') == O.W_EFFORT
+
+
+def load_all_records(folder: Path) -> dict:
+    """name -> record of every ``NAME.json`` in ``folder`` (the storage's generated records)."""
+    return {r['name']: r for r in (json.loads(f.read_text()) for f in sorted(Path(folder).glob('*.json')))
+            if r.get('protocol') == PROTOCOL}
+
+
+def load_validation(folder: Path) -> dict:
+    """mode -> the validation record (``folder/validation/MODE.json``), if any."""
+    d = Path(folder) / 'validation'
+    return {f.stem: json.loads(f.read_text()) for f in sorted(d.glob('*.json'))} if d.is_dir() else {}
+
+
+def choose_tuned(records: dict, validation: dict) -> dict:
+    """mode -> (record, why) for the gain set ``tuned``: among the mode's main studies, the seed whose
+    best set has the lowest objective on the validation set (full-length scenarios, validation seeds)
+    when every seed was validated, else the lowest training objective (said so)."""
+    out = {}
+    for mode in MODES:
+        mine = {r['seed']: r for r in records.values() if r['mode'] == mode and is_main(r) and r['trials']}
+        if not mine:
+            continue
+        val = (validation.get(mode) or {}).get('by_seed', {})
+        if all(str(s) in val and val[str(s)].get('value') is not None for s in mine):
+            s = min(mine, key=lambda k: (val[str(k)]['value'], k))
+            out[mode] = (mine[s], f"seed {s}: lowest validation objective {_g(val[str(s)]['value'])} of seeds "
+                                  f"{', '.join(map(str, sorted(mine)))}")
+        else:
+            s = min(mine, key=lambda k: (mine[k]['best_objective'], k))
+            out[mode] = (mine[s], f'seed {s}: lowest TRAINING objective of seeds {", ".join(map(str, sorted(mine)))} '
+                                  '(not every seed validated yet)')
+    return out
+
+
+def tuned_choice(folder: Path) -> dict:
+    """mode -> (record, why) behind the gain set ``tuned``: the validated choice of ``choose_tuned``;
+    a mode whose seeds are not all validated yet keeps its older single-study record where it has
+    one (so ``tuned`` changes only when the validation step has run), else the training choice."""
+    folder = Path(folder)
+    chosen = choose_tuned(load_all_records(folder), load_validation(folder))
+    out = {}
+    for m, r in load_legacy(folder).items():
+        out[m] = (r, 'the older single-study record, kept until every seed\'s study is validated')
+    for m, (r, why) in chosen.items():
+        if m not in out or 'TRAINING' not in why:
+            out[m] = (r, why)
+    return out
+
+
+def load_records(folder: Path) -> dict:
+    """mode -> the record behind the gain set ``tuned`` (``tuned_choice``)."""
+    return {m: r for m, (r, _) in tuned_choice(folder).items()}
+
+
+def load_legacy(folder: Path) -> dict:
+    d = Path(folder) / 'legacy'
+    return {r['mode']: r for r in (json.loads(f.read_text()) for f in sorted(d.glob('*.json')))} if d.is_dir() else {}
 
 
 def _g(v) -> str:
     return fmt_sig(v, 4, strip=True, none='None')
 
 
-def header_lines(records: dict) -> list[str]:
-    lines = ['# Tuned gain set (`tuned`, the default): GENERATED by `ros2 run quad_psmc tune MODE --write`',
-             '# (quad_psmc.tuning; docs/tuning.md). Do not edit by hand: the hand-tuned values are `hand`.',
-             '# Gains outside the search space (MPC solver, horizon, step, filters) are the hand set\'s as it is now.',
+def _training_text(r: dict) -> str:
+    return ', '.join(f"{t['scenario']} [0, {t['duration_s']:g}] s"
+                     + ''.join(f' {k}={v}' for k, v in (t.get('overrides') or {}).items())
+                     + f" seeds {','.join(map(str, t['seeds']))}" for t in r['training'])
+
+
+def header_lines(name: str, chosen: dict) -> list[str]:
+    """The provenance header of gain set ``name``; ``chosen``: mode -> (record, why or None)."""
+    lines = [f'# Gain set `{name}`: GENERATED by `ros2 run quad_psmc tune` from the studies in',
+             '# config/controllers/tuning/ (docs/tuning.md). Do not edit by hand: the hand-tuned values are `hand`.',
+             '# Gains outside the search space (filters, tilt limits, R) are the hand set\'s as it is now.',
              f'# Objective (the same for every mode): {OBJECTIVE_TEXT}.']
     for mode in MODES:
-        r = records.get(mode)
+        r, why = chosen.get(mode, (None, None))
         if r is None:
             lines.append(f'# {mode}: not tuned by `tune` yet: the hand set\'s values.')
             continue
-        tr = ', '.join(f"{t['scenario']} [0, {t['duration_s']:g}] s"
-                       + ''.join(f' {k}={v}' for k, v in (t.get('overrides') or {}).items())
-                       + f" seeds {','.join(map(str, t['seeds']))}" for t in r['training'])
         vs = ', '.join(f'{k} {v}' for k, v in r['versions'].items())
         src = ', '.join(f'{k} {_g(v)}' for k, v in r['objective_of'].items())
-        lines += [f"# {mode}: {r['trials']} trials (batches of {r['batch']}), TPE seed {r['sampler']['seed']}, "
-                  f"best objective {_g(r['best_objective'])} (trial {r['best_trial']}; {src}),",
-                  f'#   training: {tr};', f"#   {vs}; code {r['code_revision']}; {r['wall_s']} s."]
-        flown = r['gains'].get('solver')
-        now = gain_set(BASE_SET, mode).get('solver')
-        if flown != now:
-            lines.append(f'#   (the trials flew solver {flown}; the hand set now uses {now}, kept here)')
+        conv = r.get('convergence') or {}
+        lines += [f"# {mode}: {r.get('name', mode)}: {r['trials']} trials (batches of {r['batch']}), "
+                  f"TPE seed {r['sampler']['seed']}, best objective {_g(r['best_objective'])} "
+                  f"(trial {r['best_trial']}; {src}),",
+                  f'#   training: {_training_text(r)};', f"#   {vs}; code {r['code_revision']}; {r['wall_s']} s."]
+        if r.get('protocol') != PROTOCOL:
+            lines.append('#   (an older single-study record: in-memory study, objective on the applied input)')
+        elif not conv.get('converged'):
+            imp = conv.get('improvement')
+            lines.append('#   NOT converged: the best improved by '
+                         + (f'{100 * imp:.1f} %' if imp is not None else 'an unknown share')
+                         + ' over the last quarter of the trials')
+        if why:
+            lines.append(f'#   chosen: {why}')
     return lines
 
 
@@ -83,66 +222,66 @@ def file_gains(g: dict) -> dict:
     return {k: v for k, v in g.items() if k != 'fallback_dsmc'}
 
 
-def render(records: dict) -> str:
-    """Every mode: the record's searched values on the hand set as it is now (the gains outside the
-    search space, e.g. the MPC solver, are the hand set's), or the hand set without a record."""
+def render(chosen: dict, name: str = 'tuned') -> str:
+    """Every mode: the chosen record's searched values on the hand set as it is now, or the hand set."""
     params = {}
     for mode in MODES:
-        r = records.get(mode)
+        r = (chosen.get(mode) or (None, None))[0]
         base = file_gains(gain_set(BASE_SET, mode))
         space = search_space(mode)
         params[mode] = apply_values(base, space, values_of(r['gains'], space)) if r else base
     body = yaml.safe_dump({'/**': {'ros__parameters': params}}, sort_keys=False, default_flow_style=None, width=110)
-    return '\n'.join(header_lines(records)) + '\n' + body
+    return '\n'.join(header_lines(name, chosen)) + '\n' + body
 
 
-def load_records(folder: Path) -> dict:
+def gain_set_texts(folder: Path) -> dict:
+    """file name -> text of ``tuned.yaml`` and ``tuned-s0.yaml`` ... from the records in ``folder``."""
+    folder = Path(folder)
+    records = load_all_records(folder)
     out = {}
-    for f in sorted(Path(folder).glob('*.json')):
-        r = json.loads(f.read_text())
-        out[r['mode']] = r
+    for s in TUNING_SEEDS:
+        chosen = {r['mode']: (r, None) for r in records.values() if is_main(r) and r['seed'] == s and r['trials']}
+        out[f'tuned-s{s}.yaml'] = render(chosen, f'tuned-s{s}')
+    out['tuned.yaml'] = render(tuned_choice(folder), 'tuned')
     return out
 
 
+def _plot_study(ax, r: dict, label: str, marks: bool = True):
+    vals = [h[1] for h in r['history']]
+    line, = ax.plot(range(len(vals)), best_so_far(vals), '-', label=label)
+    if marks:
+        ax.plot(range(len(vals)), vals, 'x', color=line.get_color(), alpha=0.35, markersize=3)
+
+
 def convergence_figure(records: dict, path: Path) -> Path:
-    """Best objective so far vs trial, one line per mode (log axis), the enqueued trials marked."""
+    """Best objective so far vs trial, one line per record (log axis)."""
     from matplotlib.figure import Figure
     fig = Figure(figsize=(6.4, 3.8), dpi=110, layout='constrained')
     ax = fig.subplots()
-    for mode, r in records.items():
-        vals = [h[1] for h in r['history']]
-        best, b = [], math.inf
-        for v in vals:
-            b = min(b, v)
-            best.append(b)
-        line, = ax.plot(range(len(best)), best, marker='.', label=f"{mode} (best {_g(r['best_objective'])})")
-        ax.plot(range(len(vals)), vals, 'x', color=line.get_color(), alpha=0.4, markersize=4)
+    for key, r in records.items():
+        _plot_study(ax, r, f"{key} (best {_g(r['best_objective'])})")
     ax.set_yscale('log')
     ax.set_title('lines: best so far; x: each trial', fontsize=8)
     ax.set_xlabel('trial (0: hand set, 1: paper set, then TPE)')
     ax.set_ylabel('best training objective so far')
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
     fig.savefig(path, metadata={'Software': None})
     return path
 
 
-def mode_figure(r: dict, path: Path) -> Path:
-    """One mode: every trial's objective and the best so far."""
+def mode_figure(records, path: Path) -> Path:
+    """One mode: the best so far of each of its seeds' studies (a record or a list of them)."""
     from matplotlib.figure import Figure
+    records = [records] if isinstance(records, dict) else list(records)
     fig = Figure(figsize=(4.8, 3.2), dpi=110, layout='constrained')
     ax = fig.subplots()
-    vals = [h[1] for h in r['history']]
-    best, b = [], math.inf
-    for v in vals:
-        b = min(b, v)
-        best.append(b)
-    ax.plot(range(len(vals)), vals, '.', color='0.6', label='trial')
-    ax.plot(range(len(best)), best, '-', label='best so far')
+    for r in records:
+        _plot_study(ax, r, f"seed {r['sampler']['seed']}", marks=len(records) == 1)
     ax.set_yscale('log')
-    ax.set_title(f"{r['mode']}: {r['trials']} trials, TPE seed {r['sampler']['seed']}", fontsize=9)
+    ax.set_title(f"{records[0]['mode']}: {', '.join(str(r['trials']) for r in records)} trials", fontsize=9)
     ax.set_xlabel('trial')
-    ax.set_ylabel('training objective')
+    ax.set_ylabel('best training objective so far')
     ax.legend(fontsize=7)
     fig.savefig(path, metadata={'Software': None})
     return path

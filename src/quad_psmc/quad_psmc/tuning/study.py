@@ -1,11 +1,20 @@
-"""Optuna ask/tell in batches; each batch of trials is one campaign (campaign.engine) on one Dask
-cluster. Deterministic: a seeded TPE sampler, batches of a fixed size told in trial order, and
-runs that are pure functions of (scenario, gains, seed), so the same seed and budget give the
-same trials and the same best set whatever the number of workers.
+"""Optuna ask/tell in batches on an RDB storage (one SQLite file per study); each batch of trials
+is one campaign (campaign.engine) on one Dask cluster.
 
-Every mode gets the same budget: ``trials`` trials, of which the first two are the hand-tuned
-and the paper's (Table 2) values (so the search starts from both and the tuned set is never worse
-on the training objective than either), then TPE proposals.
+Resumable: every trial lives in the storage from the moment it is asked. A run stopped by Ctrl-C
+or kill -9 leaves its batch's trials RUNNING; the next ``tune`` with the same study flies exactly
+those trials again (their stored parameters, their numbers; the batch's campaign folder is resumed,
+so runs already recorded are not flown again) and tells them, then goes on. No trial is lost and
+none is told twice: a trial is told once, when its batch's campaign is complete.
+
+Deterministic: the sampler of each batch is a TPE sampler seeded from (the study's sampler seed,
+the batch's first trial number), built afresh on the stored trials, and runs are pure functions of
+(scenario, gains, seed); so the same seed and budget give the same trials and best set, whatever
+the number of workers and however often the study was stopped and resumed between batches.
+
+Every mode gets the same budget: ``trials`` trials, of which the first two are the hand-tuned and
+the paper's (Table 2) values, flown as themselves (for the MPCs with their own structure), then
+TPE proposals.
 """
 from __future__ import annotations
 
@@ -19,20 +28,30 @@ from pathlib import Path
 
 import yaml
 
-from quad_psmc.campaign.engine import Campaign, Options, connect, _close
-from quad_psmc.controllers.search import apply_values, outside, values_of
+from quad_psmc.campaign.engine import Campaign, Options, _close, connect
+from quad_psmc.campaign.spec import CampaignError
+from quad_psmc.controllers.search import Choice, apply_values, outside, values_of
 from quad_psmc.io.config import gain_set
-from quad_psmc.tuning.objective import objective
+from quad_psmc.tuning import objective as O
 from quad_psmc.tuning.training import TRAINING, durations, training_plan
 
 STARTUP_TRIALS = 8          # TPE's random start-up trials (after the two enqueued ones)
 DEFAULT_BATCH = 4
 BASE_SET = 'hand'           # gains outside the search space come from here
 SEEDED_SETS = ('hand', 'paper')
+#: the MPCs' per-step compute cap (in-process p99, ms): a structure over it is inadmissible
+COMPUTE_CAP_MS = 5.0
+#: the value of a trial whose structure breaks the compute cap (worse than any diverged run)
+P_OVER_CAP = 3.0 * O.P_DIVERGED
+PROTOCOL = 2                # 1: issue 13's single in-memory study; 2: RDB storage, seeds, raw bound term
 
 
 def search_space(mode: str) -> dict:
     return importlib.import_module(f'quad_psmc.controllers.{mode}').SEARCH_SPACE
+
+
+def has_structure(space: dict) -> bool:
+    return any(isinstance(r, Choice) for r in space.values())
 
 
 @dataclass
@@ -44,6 +63,29 @@ class TuneConfig:
     training: tuple = TRAINING
     workers: int | None = None
     scheduler: str | None = None
+    w_effort: float = O.W_EFFORT
+    leave_out: str | None = None       # the scenario left out of training (leave-one-out validation)
+    compute_cap_ms: float = COMPUTE_CAP_MS
+
+    @property
+    def name(self) -> str:
+        """The study's name and its storage file's stem: ``MODE[-loo-SCENARIO][-wW]-sSEED``."""
+        loo = f'-loo-{self.leave_out}' if self.leave_out else ''
+        w = f'-w{self.w_effort:g}' if self.w_effort != O.W_EFFORT else ''
+        return f'{self.mode}{loo}{w}-s{self.seed}'
+
+    def provenance(self) -> dict:
+        """What must not change between the sessions of one study (checked on resume)."""
+        return {'protocol': PROTOCOL, 'mode': self.mode, 'objective': O.objective_text(self.w_effort),
+                'w_effort': self.w_effort, 'batch': self.batch, 'seed': self.seed, 'leave_out': self.leave_out,
+                'compute_cap_ms': self.compute_cap_ms if has_structure(search_space(self.mode)) else None,
+                'training': [{'scenario': t.name, 'duration_s': t.duration_s, 'seeds': list(t.seeds),
+                              'overrides': dict(t.overrides), 'why': t.why} for t in self.training],
+                'sampler': {'name': 'optuna TPESampler', 'seed': self.seed, 'n_startup_trials': STARTUP_TRIALS,
+                            'multivariate': True, 'constant_liar': True, 'reseeded': 'per batch',
+                            'enqueued': list(SEEDED_SETS)},
+                'space': {k: ([str(o) for o in r.options] if isinstance(r, Choice) else [r.low, r.high])
+                          for k, r in search_space(self.mode).items()}}
 
 
 @dataclass
@@ -53,30 +95,96 @@ class TuneResult:
     best_trial: int
     best_gains: dict
     trials: list = field(default_factory=list)      # dicts: number, value, params, per-scenario, source
-    wall_s: float = 0.0
+    wall_s: float = 0.0                             # this session's wall time
+    interrupted: bool = False
+
+
+def storage_url(path: Path) -> str:
+    return f'sqlite:///{Path(path).resolve()}'
+
+
+def storage(path: Path):
+    import optuna
+    # a generous lock timeout: a figure or record being read while a batch is told must not fail it
+    return optuna.storages.RDBStorage(storage_url(path), engine_kwargs={'connect_args': {'timeout': 60}})
+
+
+def _sampler(seed: int, first_number: int):
+    import optuna
+    return optuna.samplers.TPESampler(seed=(seed * 1_000_003 + first_number) % 2**32,
+                                      n_startup_trials=STARTUP_TRIALS, multivariate=True, constant_liar=True)
+
+
+def distributions(space: dict) -> dict:
+    import optuna
+    d = optuna.distributions
+    return {k: d.CategoricalDistribution(list(r.options)) if isinstance(r, Choice)
+            else d.FloatDistribution(r.low, r.high, log=r.log) for k, r in space.items()}
+
+
+def _clip_into(space: dict, values: dict) -> dict:
+    return {k: v if isinstance(space[k], Choice) else min(max(v, space[k].low), space[k].high)
+            for k, v in values.items()}
+
+
+def open_study(cfg: TuneConfig, path: Path, create: bool = True):
+    """The study in the SQLite file ``path``: created with its provenance and the two enqueued sets,
+    or loaded after checking its provenance is ``cfg``'s (CampaignError otherwise: one study never
+    mixes objectives, training sets or batch sizes)."""
+    import optuna
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    logging.getLogger('optuna').setLevel(logging.WARNING)
+    path = Path(path)
+    exists = path.is_file() and cfg.name in [s.study_name for s in optuna.get_all_study_summaries(storage(path))]
+    if not exists and not create:
+        raise CampaignError(f'{path}: no study {cfg.name}')
+    if exists:
+        study = optuna.load_study(study_name=cfg.name, storage=storage(path))
+        have, want = study.user_attrs.get('provenance'), cfg.provenance()
+        if have != want:
+            diff = sorted(k for k in set(have or {}) | set(want) if (have or {}).get(k) != want.get(k))
+            raise CampaignError(f"{path} holds study {cfg.name} with other settings ({', '.join(diff)}); "
+                                f'use another --storage')
+        return study
+    path.parent.mkdir(parents=True, exist_ok=True)
+    study = optuna.create_study(study_name=cfg.name, storage=storage(path), direction='minimize')
+    study.set_user_attr('provenance', cfg.provenance())
+    study.set_user_attr('sessions', [])
+    space = search_space(cfg.mode)
+    for s in SEEDED_SETS[:cfg.trials]:
+        study.enqueue_trial(_clip_into(space, values_of(gain_set(s, cfg.mode), space)), user_attrs={'source': s})
+    return study
 
 
 def _write_gains(path: Path, mode: str, gains: dict) -> None:
     path.write_text(yaml.safe_dump({'/**': {'ros__parameters': {mode: gains}}}, sort_keys=False))
 
 
-def _clip_into(space: dict, values: dict) -> dict:
-    return {k: min(max(v, space[k].low), space[k].high) for k, v in values.items()}
+def trial_gains(mode: str, params: dict, source: str) -> dict:
+    """The gains a trial flies: an enqueued set as itself (the paper's MPC with its own structure),
+    a TPE proposal on the hand set's gains outside the space."""
+    if source in SEEDED_SETS:
+        return {k: v for k, v in gain_set(source, mode).items() if k != 'fallback_dsmc'}
+    base = {k: v for k, v in gain_set(BASE_SET, mode).items() if k != 'fallback_dsmc'}
+    return apply_values(base, search_space(mode), params)
 
 
-def _sampler(seed: int):
-    import optuna
-    return optuna.samplers.TPESampler(seed=seed, n_startup_trials=STARTUP_TRIALS, multivariate=True,
-                                      constant_liar=True)
+def structure_key(gains: dict) -> str | None:
+    """An MPC structure as text (solver, step, horizon, integrator); None for the other laws."""
+    if 'prediction_step' not in gains:
+        return None
+    return f"{gains['solver']}-h{1e3 * float(gains['prediction_step']):g}ms-N{gains['horizon']}-{gains['integrator']}"
 
 
-def _distributions(space):
-    import optuna
-    return {k: optuna.distributions.FloatDistribution(r.low, r.high, log=r.log) for k, r in space.items()}
+def _p99(rows) -> float:
+    vals = [float(r.get('compute_time_ms.p99', math.nan)) for r in rows if r.get('status') == 'finished']
+    vals = [v for v in vals if math.isfinite(v)]
+    return float(sorted(vals)[len(vals) // 2]) if vals else math.nan
 
 
-def run_batch(cfg: TuneConfig, out: Path, k: int, trials, client) -> list[tuple[float, dict]]:
-    """Run one batch of (trial number, gains) through the campaign engine; (J, per-scenario) each."""
+def run_batch(cfg: TuneConfig, out: Path, trials, client=None) -> list[dict]:
+    """Fly one batch of (trial number, gains) through the campaign engine (its folder resumed if a
+    stopped session left it); per trial its objective, per-scenario costs, mean parts and p99 compute."""
     bdir = out / 'trials'
     bdir.mkdir(parents=True, exist_ok=True)
     files = []
@@ -85,54 +193,121 @@ def run_batch(cfg: TuneConfig, out: Path, k: int, trials, client) -> list[tuple[
         _write_gains(f, cfg.mode, gains)
         files.append(str(f))
     plan = training_plan(cfg.mode, files, cfg.training)
-    camp = Campaign(plan, out / 'batches' / f'batch_{k:03d}', Options(workers=cfg.workers, scheduler=cfg.scheduler))
-    camp.run(client=client)
+    folder = out / 'batches' / f'batch_{trials[0][0]:04d}'
+    camp = Campaign(plan, folder, Options(workers=cfg.workers, scheduler=cfg.scheduler, resume=True))
+    counts = camp.run(client=client)
+    if counts.interrupted:
+        raise KeyboardInterrupt
     rows = list(camp.table.rows.values())
     res = []
     for f in files:
-        name = Path(f).stem
-        mine = [r for r in rows if r['gain_set'] == name]
-        res.append(objective(mine, durations(cfg.training)))
+        mine = [r for r in rows if r['gain_set'] == Path(f).stem]
+        j, per = O.objective(mine, durations(cfg.training), w_effort=cfg.w_effort)
+        costs = [O.run_cost(r, durations(cfg.training)[r['scenario']], w_effort=cfg.w_effort) for r in mine]
+        parts = {k: float(sum(c[k] for c in costs) / max(len(costs), 1)) for k in ('prmse', 'effort', 'bound',
+                                                                                  'diverged')}
+        res.append({'value': j, 'per_scenario': per, 'parts': parts, 'p99_ms': _p99(mine),
+                    'run_wall_s': float(sum(float(r.get('wall_time_s') or 0.0) for r in mine))})
     return res
 
 
-def tune(cfg: TuneConfig, out: Path, log=print) -> TuneResult:
+def _handle(study, frozen, space: dict):
+    """A Trial handle on a stored trial (a RUNNING one left by a stopped session), its parameters
+    completed by ``study``'s sampler where the session was stopped while it was being asked."""
     import optuna
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    logging.getLogger('optuna').setLevel(logging.WARNING)
+    t = optuna.trial.Trial(study, frozen._trial_id)
+    for name, r in space.items():
+        if name not in frozen.params:
+            if isinstance(r, Choice):
+                t.suggest_categorical(name, list(r.options))
+            else:
+                t.suggest_float(name, r.low, r.high, log=r.log)
+    return t
+
+
+def _next_batch(cfg: TuneConfig, path: Path, study, dists) -> list:
+    """The trials to fly next: the RUNNING ones a stopped session left, else newly asked ones."""
+    import optuna
+    from optuna.trial import TrialState
+    left = sorted(study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)), key=lambda t: t.number)
+    if left:
+        asking = optuna.load_study(study_name=cfg.name, storage=storage(path),
+                                   sampler=_sampler(cfg.seed, left[0].number))
+        return [_handle(asking, t, search_space(cfg.mode)) for t in left]
+    done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+    first = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.RUNNING,
+                                                          TrialState.FAIL, TrialState.PRUNED)))
+    asking = optuna.load_study(study_name=cfg.name, storage=storage(path), sampler=_sampler(cfg.seed, first))
+    return [asking.ask(dists) for _ in range(min(cfg.batch, cfg.trials - done))]
+
+
+def _tell(study, cfg: TuneConfig, t, gains: dict, r: dict, batch_wall: float, structures: dict) -> float:
+    value = r['value']
+    key = structure_key(gains)
+    if key is not None:
+        p99 = structures.setdefault(key, r['p99_ms'])      # the first trial of a structure measures it
+        if not (p99 <= cfg.compute_cap_ms):
+            value = P_OVER_CAP
+    for k, v in (('gains', gains), ('per_scenario', r['per_scenario']), ('parts', r['parts']),
+                 ('p99_ms', r['p99_ms']), ('batch_wall_s', round(batch_wall, 2)), ('run_wall_s', r['run_wall_s']),
+                 ('structure', key)):
+        t.set_user_attr(k, v if not isinstance(v, float) or math.isfinite(v) else None)
+    study.tell(t, value)
+    return value
+
+
+def tune(cfg: TuneConfig, path: Path, out: Path, log=print, session: dict | None = None) -> TuneResult:
+    """Run the study in ``path`` until it holds ``cfg.trials`` complete trials (resuming it)."""
+    from optuna.trial import TrialState
+    study = open_study(cfg, path)
     space = search_space(cfg.mode)
-    base = {k: v for k, v in gain_set(BASE_SET, cfg.mode).items() if k != 'fallback_dsmc'}
-    study = optuna.create_study(direction='minimize', sampler=_sampler(cfg.seed))
-    for s in SEEDED_SETS[:cfg.trials]:
-        g = gain_set(s, cfg.mode)
-        study.enqueue_trial(_clip_into(space, values_of(g, space)), user_attrs={'source': s})
-    dists = _distributions(space)
+    dists = distributions(space)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    client, cluster = connect(Options(workers=cfg.workers, scheduler=cfg.scheduler))
     result = TuneResult(cfg.mode, math.inf, -1, {})
     t0 = time.monotonic()
+    sessions = list(study.user_attrs.get('sessions', []))
+    # stored at once and after every batch: a session killed with -9 keeps its wall time to its last batch
+    sessions.append(dict(session or {}, trials_target=cfg.trials, started=time.strftime('%Y-%m-%dT%H:%M:%S'),
+                         wall_s=0.0, interrupted=None))
+    study.set_user_attr('sessions', sessions)
+    client, cluster = None, None
     try:
-        done, k = 0, 0
-        while done < cfg.trials:
-            n = min(cfg.batch, cfg.trials - done)
-            asked = [study.ask(dists) for _ in range(n)]
-            gains = [apply_values(base, space, t.params) for t in asked]
-            values = run_batch(cfg, out, k, [(t.number, g) for t, g in zip(asked, gains)], client)
-            for t, g, (j, per) in zip(asked, gains, values):
-                study.tell(t, j)
-                src = t.user_attrs.get('source', 'tpe')
-                result.trials.append({'number': t.number, 'value': j, 'source': src, 'params': dict(t.params),
-                                      'per_scenario': per})
-                if j < result.best_value:
-                    result.best_value, result.best_trial, result.best_gains = j, t.number, g
-            done += n
-            k += 1
-            log(f'tune {cfg.mode}: {done}/{cfg.trials} trials, best {result.best_value:.4g} '
-                f'(trial {result.best_trial}) after {time.monotonic() - t0:.0f} s')
+        while len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < cfg.trials:
+            if client is None:
+                client, cluster = connect(Options(workers=cfg.workers, scheduler=cfg.scheduler))
+            batch = _next_batch(cfg, path, study, dists)
+            tb = time.monotonic()
+            gains = [trial_gains(cfg.mode, t.params, t.user_attrs.get('source', 'tpe')) for t in batch]
+            results = run_batch(cfg, out, [(t.number, g) for t, g in zip(batch, gains)], client)
+            structures = dict(study.user_attrs.get('structure_p99_ms', {}))
+            wall = time.monotonic() - tb
+            for t, g, r in zip(batch, gains, results):
+                _tell(study, cfg, t, g, r, wall, structures)
+            if structures:
+                study.set_user_attr('structure_p99_ms', structures)
+            sessions[-1]['wall_s'] = round(time.monotonic() - t0, 1)
+            study.set_user_attr('sessions', sessions)
+            done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+            best = study.best_trial
+            log(f'tune {cfg.name}: {done}/{cfg.trials} trials, best {best.value:.4g} (trial {best.number}) '
+                f'after {time.monotonic() - t0:.0f} s')
+    except KeyboardInterrupt:
+        result.interrupted = True
     finally:
-        _close(client, cluster)
-    result.wall_s = time.monotonic() - t0
+        if client is not None:
+            _close(client, cluster)
+        result.wall_s = time.monotonic() - t0
+        sessions[-1]['wall_s'] = round(result.wall_s, 1)
+        sessions[-1]['interrupted'] = result.interrupted
+        study.set_user_attr('sessions', sessions)
+    complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    if complete:
+        best = min(complete, key=lambda t: (t.value, t.number))
+        result.best_value, result.best_trial, result.best_gains = best.value, best.number, best.user_attrs['gains']
+    result.trials = [{'number': t.number, 'value': t.value, 'source': t.user_attrs.get('source', 'tpe'),
+                      'params': dict(t.params), 'per_scenario': t.user_attrs.get('per_scenario')}
+                     for t in sorted(complete, key=lambda t: t.number)]
     (out / 'trials.json').write_text(json.dumps(result.trials, indent=1) + '\n')
     return result
 

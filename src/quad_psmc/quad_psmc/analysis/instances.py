@@ -1,0 +1,92 @@
+"""Verdicts over tuning instances (pure): a claim decided on several tuned gain sets at once.
+
+Tuning is a random factor: each sampler seed of the tuner gives its own tuned instance (gain sets
+``tuned-s0`` ... ``tuned-s4``), and a verdict of one instance may not survive another. For one
+claim, ``instances`` holds one sequence per instance of the claim's per-evaluation-seed values
+(e.g. PSMC's PRMSE over DSMC's, seed by seed) and ``meets(x)`` says whether a value of the
+statistic satisfies the claim's criterion. Then:
+
+- *pooled*: the two-level bootstrap interval (instance x evaluation seed) of the statistic over
+  all instances; holds when the whole interval meets the criterion, does not hold when none of it
+  does (checked at both ends and the median), inconclusive otherwise;
+- *per instance*: the same rule on the instance's own seed bootstrap interval;
+- the claim **holds** only if it holds pooled AND for at least ``min_instances`` of the instances
+  (4 of 5), **does not hold** if it does not hold pooled and for at least as many, and **depends on
+  the tuning** otherwise;
+- P(the claim holds for a tuned instance): the share of instances whose statistic meets the
+  criterion, with its interval from the two-level bootstrap (instances and their seeds resampled);
+- the spread: the lowest and highest instance statistic.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quad_psmc.analysis.bootstrap import bootstrap_ci, hierarchical_ci, hierarchical_resamples
+
+HOLDS, NOT_HOLDS, INCONCLUSIVE, DEPENDS = 'holds', 'does not hold', 'inconclusive', 'depends on the tuning'
+MIN_INSTANCES = 4           # of 5: the instances a claim must hold for (or fail for) besides pooled
+
+
+@dataclass
+class InstanceVerdict:
+    verdict: str                           # HOLDS, NOT_HOLDS or DEPENDS
+    pooled: str                            # HOLDS, NOT_HOLDS or INCONCLUSIVE
+    pooled_value: float
+    pooled_ci: tuple
+    per_instance: list = field(default_factory=list)    # each instance's HOLDS / NOT_HOLDS / INCONCLUSIVE
+    values: list = field(default_factory=list)          # each instance's statistic
+    p_holds: float = math.nan                           # share of instances whose statistic meets
+    p_ci: tuple = (math.nan, math.nan)
+    spread: tuple = (math.nan, math.nan)                # lowest and highest instance statistic
+    n_instances: int = 0
+    min_instances: int = MIN_INSTANCES
+
+
+def interval_verdict(lo: float, mid: float, hi: float, meets) -> str:
+    """HOLDS when the interval's ends and middle all meet the criterion, NOT_HOLDS when none does."""
+    if not all(math.isfinite(v) for v in (lo, mid, hi)):
+        return INCONCLUSIVE
+    ok = [bool(meets(v)) for v in (lo, mid, hi)]
+    return HOLDS if all(ok) else NOT_HOLDS if not any(ok) else INCONCLUSIVE
+
+
+def instance_verdict(instances, meets, statistic=np.median, min_instances: int = MIN_INSTANCES,
+                     level: float = 0.95, n_boot: int = 4000, seed: int = 0) -> InstanceVerdict:
+    """The verdict of one claim over tuning instances (module docstring)."""
+    groups = [np.asarray(v, float)[np.isfinite(np.asarray(v, float))] for v in instances]
+    groups = [g for g in groups if len(g)]
+    if not groups:
+        return InstanceVerdict(DEPENDS, INCONCLUSIVE, math.nan, (math.nan, math.nan))
+    pooled_value = float(statistic(np.concatenate(groups)))
+    lo, hi = hierarchical_ci(groups, statistic, level, n_boot, seed)
+    pooled = interval_verdict(lo, pooled_value, hi, meets)
+    per, values = [], []
+    for g in groups:
+        v = float(statistic(g))
+        a, b = bootstrap_ci(g, statistic, level, n_boot, seed)
+        per.append(interval_verdict(a, v, b, meets))
+        values.append(v)
+    res = hierarchical_resamples(groups, statistic, n_boot, seed)
+    shares = np.mean(np.vectorize(lambda x: bool(meets(x)))(res), axis=1)
+    p_lo, p_hi = np.percentile(shares, [50 * (1 - level), 50 * (1 + level)])
+    need = min(min_instances, len(groups))
+    if pooled == HOLDS and per.count(HOLDS) >= need:
+        verdict = HOLDS
+    elif pooled == NOT_HOLDS and per.count(NOT_HOLDS) >= need:
+        verdict = NOT_HOLDS
+    else:
+        verdict = DEPENDS
+    return InstanceVerdict(verdict, pooled, pooled_value, (lo, hi), per, values,
+                           float(np.mean([bool(meets(v)) for v in values])), (float(p_lo), float(p_hi)),
+                           (min(values), max(values)), len(groups), need)
+
+
+def verdict_line(name: str, v: InstanceVerdict, fmt=lambda x: f'{x:.3g}') -> str:
+    """One sentence per claim: verdict, pooled interval, per-instance count, P(holds), spread."""
+    return (f'{name}: **{v.verdict}** (pooled {v.pooled}: {fmt(v.pooled_value)} [{fmt(v.pooled_ci[0])}, '
+            f'{fmt(v.pooled_ci[1])}]; holds for {v.per_instance.count(HOLDS)} of {v.n_instances} instances, '
+            f'needs {v.min_instances}; P(holds for a tuned instance) {v.p_holds:.2f} '
+            f'[{v.p_ci[0]:.2f}, {v.p_ci[1]:.2f}]; instances span {fmt(v.spread[0])} to {fmt(v.spread[1])})')
