@@ -2,6 +2,7 @@
 bound term on the command before clipping), the training set's coverage, the budget rule, how
 `tuned` is chosen, and the stored studies (same seed and budget -> same trials and set; a killed
 `tune` resumes with no trial lost or run twice)."""
+import itertools
 import json
 import math
 import os
@@ -19,12 +20,13 @@ import numpy as np
 
 from quad_psmc.analysis.metrics import INPUTS, bound_violations, flatten, tracking_metrics
 from quad_psmc.controllers import MODES
-from quad_psmc.controllers.search import Choice, Range, apply_values, outside, values_of
+from quad_psmc.controllers.search import MPC_STRUCTURE, Choice, Range, apply_values, outside, values_of
 from quad_psmc.core.model import QuadParams
 from quad_psmc.io.config import GAIN_SETS, TUNING_SEEDS, gain_set, load_params_file
 from quad_psmc.tuning import objective as O
 from quad_psmc.tuning.output import choose_tuned, convergence, file_gains, on_bound, render
-from quad_psmc.tuning.study import PROTOCOL, check_space, has_structure, search_space
+from quad_psmc.tuning.study import (P_OVER_CAP, PROTOCOL, capped, check_space, has_structure, search_space,
+                                    structure_key, trial_gains)
 from quad_psmc.tuning.training import (EVALUATION_SEEDS, HAND_EVALUATION_SEEDS, TRAINING, TRAINING_SEEDS,
                                        VALIDATION_SEEDS, coverage, coverage_markdown, phases)
 
@@ -265,3 +267,29 @@ def test_same_seed_and_budget_give_the_same_set_and_a_killed_tune_resumes(tmp_pa
     r = subprocess.run([sys.executable, '-m', 'quad_psmc.cli.tune', 'dsmc', '--trials', '6', '--batch', '3',
                         '--seed', '3', '--quick', '1.0', '--config', str(cfg['a'])], capture_output=True, text=True)
     assert r.returncode == 2 and 'other settings (batch)' in r.stderr and len(r.stderr.splitlines()) == 1
+    # the validation step flies every seed's best set (here the one seed) and makes it `tuned`
+    r = subprocess.run([sys.executable, '-m', 'quad_psmc.cli.tune', 'dsmc', '--validate', '--quick', '1.0',
+                        '--workers', '1', '--config', str(cfg['a']), '--out', str(cfg['a'] / 'val')],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    val = json.loads((cfg['a'] / 'tuning' / 'validation' / 'dsmc.json').read_text())
+    assert list(val['by_seed']) == ['3'] and math.isfinite(val['by_seed']['3']['value'])
+    tuned = (cfg['a'] / 'tuned.yaml').read_text()
+    assert tuned.endswith(body) and 'chosen: seed 3: lowest validation objective' in tuned
+
+
+def test_compute_cap_makes_a_slow_structure_inadmissible():
+    hand, paper = gain_set('hand', 'nmpc'), gain_set('paper', 'nmpc')
+    assert structure_key(hand) == 'rti-h50ms-N15-rk4' and structure_key(paper) == 'fatrop-h10ms-N15-rk4'
+    assert structure_key(gain_set('hand', 'dsmc')) is None
+    seen = {}
+    assert capped(40.0, 'rti-h50ms-N15-rk4', 1.2, seen, 5.0) == 40.0
+    assert capped(30.0, 'fatrop-h10ms-N15-rk4', 7.5, seen, 5.0) == P_OVER_CAP > 2 * O.P_DIVERGED
+    # a structure is measured once: a later, faster-looking trial of it is still over the cap
+    assert capped(20.0, 'fatrop-h10ms-N15-rk4', 3.0, seen, 5.0) == P_OVER_CAP
+    assert seen == {'rti-h50ms-N15-rk4': 1.2, 'fatrop-h10ms-N15-rk4': 7.5}
+    assert capped(20.0, 'rti-h20ms-N10-euler', math.nan, seen, 5.0) == P_OVER_CAP     # nothing measured
+    assert capped(20.0, None, math.nan, seen, 5.0) == 20.0                              # not an MPC
+    # the enqueued sets fly as themselves: the paper's MPC with its own structure
+    assert trial_gains('psmc', {}, 'paper') == file_gains(gain_set('paper', 'psmc'))
+    assert len(list(itertools.product(*(r.options for r in MPC_STRUCTURE.values())))) == 36

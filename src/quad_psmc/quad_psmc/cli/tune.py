@@ -5,6 +5,8 @@ stored in SQLite that a later call with the same arguments resumes (after Ctrl-C
     tune psmc --trials 16 [--seed 0] [--batch 4] [--workers N] [--config DIR] [--out DIR]
     tune dsmc --trials 200 --seed 3          # resumes dsmc-s3 until it holds 200 trials
     tune --refresh                           # records, gain sets and figures from the storage only
+    tune dsmc --validate                     # every seed's best set on the validation set; chooses `tuned`
+    tune dsmc --leave-out case1_figure8 --trials 200; tune dsmc --validate-loo
 
 The study lives in CONFIG/tuning/NAME.sqlite3 (NAME = MODE[-loo-SCENARIO][-wW]-sSEED; CONFIG is
 config/controllers); after each call its record CONFIG/tuning/NAME.json and the gain sets
@@ -19,7 +21,7 @@ import os
 import sys
 from pathlib import Path
 
-from quad_psmc.campaign.engine import ROOT
+from quad_psmc.campaign.engine import ROOT, Options
 from quad_psmc.campaign.results import atomic_write, code_revision
 from quad_psmc.campaign.spec import CampaignError
 from quad_psmc.cli.args import OneLineParser, summary
@@ -29,7 +31,8 @@ from quad_psmc.tuning import objective as O
 from quad_psmc.tuning.output import (convergence_figure, gain_set_texts, is_main, mode_figure,
                                      records_from_storage, versions)
 from quad_psmc.tuning.study import DEFAULT_BATCH, TuneConfig, check_space, tune
-from quad_psmc.tuning.training import SCENARIOS, leave_out, quick_training
+from quad_psmc.tuning.training import SCENARIOS, VALIDATION_SEEDS, leave_out, quick_training
+from quad_psmc.tuning.validate import leave_one_out, validate
 
 PROG = 'tune'
 SOURCE_CONFIG = ROOT / 'config' / 'controllers'
@@ -54,6 +57,10 @@ def parser() -> OneLineParser:
                     help='the config/controllers folder: storage and records in its tuning/, gain sets in it')
     ap.add_argument('--figures', help='write convergence figures (one per mode) into this folder')
     ap.add_argument('--refresh', action='store_true', help='fly nothing: regenerate records and gain sets')
+    ap.add_argument('--validate', action='store_true',
+                    help='fly every seed\'s best set of MODE on the validation set (full length) and choose `tuned`')
+    ap.add_argument('--validate-loo', action='store_true',
+                    help='fly each leave-one-out study\'s best set of MODE on the scenario it left out')
     ap.add_argument('--quick', type=float, metavar='SECONDS', help='tests: two scenarios of SECONDS each')
     return ap
 
@@ -100,6 +107,33 @@ def _config(args) -> TuneConfig | str:
     return cfg
 
 
+def _validate(args, cdir: Path, figures: Path | None) -> int:
+    """``--validate`` / ``--validate-loo``: a resumable campaign, its record in CDIR/tuning/validation/."""
+    opts = Options(workers=args.workers, scheduler=args.scheduler)
+    name = f'{args.mode}-loo' if args.validate_loo else args.mode
+    out = Path(args.out or f'tuning/validation-{name}')
+    try:
+        regenerate(cdir)
+        if args.validate_loo:
+            rec = leave_one_out(args.mode, cdir / 'tuning', out, opts, window_s=args.quick)
+        else:
+            quick = quick_training(args.quick, VALIDATION_SEEDS) if args.quick else None
+            rec = validate(args.mode, cdir / 'tuning', out, opts, vset=quick)
+    except CampaignError as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'{PROG}: {name}: interrupted (the next call resumes {out})', file=sys.stderr)
+        return 130
+    rec.update(_session())
+    (cdir / 'tuning' / 'validation').mkdir(parents=True, exist_ok=True)
+    atomic_write(cdir / 'tuning' / 'validation' / f'{name}.json', json.dumps(rec, indent=1) + '\n')
+    regenerate(cdir, figures)
+    print(f'{PROG}: {name}: validated in {rec["wall_s"]:.0f} s -> {cdir / "tuning" / "validation" / (name + ".json")}',
+          file=sys.stderr)
+    return 0
+
+
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     cdir = Path(args.config)
@@ -111,6 +145,8 @@ def main(argv=None) -> int:
     if args.mode is None:
         print(f'{PROG}: error: a MODE is needed (or --refresh)', file=sys.stderr)
         return 2
+    if args.validate or args.validate_loo:
+        return _validate(args, cdir, figures)
     try:
         cfg = _config(args)
         if isinstance(cfg, str):

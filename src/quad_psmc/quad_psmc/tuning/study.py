@@ -241,13 +241,19 @@ def _next_batch(cfg: TuneConfig, path: Path, study, dists) -> list:
     return [asking.ask(dists) for _ in range(min(cfg.batch, cfg.trials - done))]
 
 
+def capped(value: float, key: str | None, p99_ms: float, structures: dict, cap_ms: float) -> float:
+    """A trial's value under the compute cap: ``P_OVER_CAP`` when its structure's p99 per-step compute
+    time exceeds ``cap_ms`` (or is unknown). The first trial of a structure measures it: its p99 is
+    stored in ``structures`` (structure -> ms) and every later trial of that structure uses it."""
+    if key is None:
+        return value
+    p99 = structures.setdefault(key, p99_ms)
+    return value if p99 <= cap_ms else P_OVER_CAP
+
+
 def _tell(study, cfg: TuneConfig, t, gains: dict, r: dict, batch_wall: float, structures: dict) -> float:
-    value = r['value']
     key = structure_key(gains)
-    if key is not None:
-        p99 = structures.setdefault(key, r['p99_ms'])      # the first trial of a structure measures it
-        if not (p99 <= cfg.compute_cap_ms):
-            value = P_OVER_CAP
+    value = capped(r['value'], key, r['p99_ms'], structures, cfg.compute_cap_ms)
     for k, v in (('gains', gains), ('per_scenario', r['per_scenario']), ('parts', r['parts']),
                  ('p99_ms', r['p99_ms']), ('batch_wall_s', round(batch_wall, 2)), ('run_wall_s', r['run_wall_s']),
                  ('structure', key)):
