@@ -160,11 +160,16 @@ def test_case3_training_covers_both_signs_of_the_mass_variation_and_a_10s_distur
 
 def test_convergence_rule_and_bounds():
     flat = [100.0] * 3 + [50.0] + [49.5] * 12            # 16 trials: best 49.5 from trial 4 on
-    c = convergence(flat)
-    assert c['best_at_3q'] == 49.5 and c['improvement'] == 0.0 and c['converged']
+    c = convergence(flat, min_trials=16)
+    assert c['best_at_3q'] == 49.5 and c['improvement'] == 0.0 and c['converged'] and c['judged']
+    # too short to judge by default: unchanged for a quarter of 16 trials says nothing yet
+    assert not convergence(flat)['converged'] and not convergence(flat)['judged']
     late = [100.0] * 12 + [90.0, 80.0, 80.0, 80.0]         # 20 % better in the last quarter
-    c = convergence(late)
+    c = convergence(late, min_trials=16)
     assert c['improvement'] == pytest.approx(0.2) and not c['converged']
+    # 1.5 % over the last quarter of 100 trials is converged, 2.5 % is not
+    assert convergence([100.0] * 75 + [98.5] * 25)['converged']
+    assert not convergence([100.0] * 75 + [97.5] * 25)['converged']
     assert not convergence([1.0, 2.0])['converged']
     space = {'a': Range('a', None, 0.01, 100.0), 'b': Range('b', None, 0.0, 1.0, log=False)}
     assert on_bound({'a': 0.0105, 'b': 0.5}, space) == ['a 0.0105 at low bound 0.01']

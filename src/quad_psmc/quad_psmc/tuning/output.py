@@ -27,6 +27,8 @@ OBJECTIVE_TEXT = O.objective_text()
 LIBRARIES = ('optuna', 'sqlalchemy', 'numpy', 'casadi', 'dask', 'distributed')
 #: the convergence rule: the best improved by less than this share over the last quarter of the trials
 CONVERGED_IMPROVEMENT = 0.02
+#: studies shorter than this are not judged converged or not
+MIN_TRIALS_JUDGED = 100
 #: a searched value within this share of its range (log scale where searched so) sits on the bound
 ON_BOUND = 0.02
 
@@ -49,17 +51,21 @@ def best_so_far(values) -> list[float]:
     return out
 
 
-def convergence(values, share: float = CONVERGED_IMPROVEMENT) -> dict:
+def convergence(values, share: float = CONVERGED_IMPROVEMENT, min_trials: int = MIN_TRIALS_JUDGED) -> dict:
     """The budget rule on one study's trial values (in trial order): the best after the first three
-    quarters of the trials against the final best; converged when it improved by less than ``share``."""
+    quarters of the trials against the final best; converged when it improved by less than ``share``.
+    A study shorter than ``min_trials`` is not judged (converged False, ``judged`` False): early on
+    TPE's random start-up can leave the best unchanged for a quarter of the trials by chance."""
     n = len(values)
     if n < 4:
         return {'trials': n, 'best_at_3q': None, 'best': min(values) if n else None, 'improvement': None,
-                'converged': False}
+                'converged': False, 'judged': False}
     best = best_so_far(values)
     at = best[(3 * n) // 4 - 1]
     imp = (at - best[-1]) / at if at > 0 else 0.0
-    return {'trials': n, 'best_at_3q': at, 'best': best[-1], 'improvement': imp, 'converged': imp < share}
+    judged = n >= min_trials
+    return {'trials': n, 'best_at_3q': at, 'best': best[-1], 'improvement': imp, 'converged': judged and imp < share,
+            'judged': judged}
 
 
 def on_bound(params: dict, space: dict, tol: float = ON_BOUND) -> list[str]:
@@ -211,7 +217,8 @@ def header_lines(name: str, chosen: dict) -> list[str]:
             imp = conv.get('improvement')
             lines.append('#   NOT converged: the best improved by '
                          + (f'{100 * imp:.1f} %' if imp is not None else 'an unknown share')
-                         + ' over the last quarter of the trials')
+                         + ' over the last quarter of the trials'
+                         + ('' if conv.get('judged') else f' (and under {MIN_TRIALS_JUDGED} trials: not judged)'))
         if why:
             lines.append(f'#   chosen: {why}')
     return lines
