@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from quad_psmc.analysis.bootstrap import bootstrap_ci, hierarchical_ci, hierarchical_resamples
-from quad_psmc.analysis.instances import (DEPENDS, HOLDS, INCONCLUSIVE, NOT_HOLDS, instance_verdict,
+from quad_psmc.analysis.instances import (DEPENDS, HOLDS, INCONCLUSIVE, NOT_HOLDS, instance_values, instance_verdict,
                                           interval_verdict, verdict_line)
 
 RNG = np.random.default_rng(7)
@@ -28,6 +28,8 @@ def test_between_instance_spread_widens_the_interval():
     assert 0.6 < (hi2 - lo2) / (nhi2 - nlo2) < 1.6       # no instance effect: about the naive width
     assert hierarchical_ci(spread, np.mean, n_boot=500, seed=3) == hierarchical_ci(spread, np.mean, n_boot=500, seed=3)
     assert hierarchical_ci([[5.0]], np.mean) == (5.0, 5.0)
+    # instances of different sizes: each contributes only its own seeds to the pool (no padding value)
+    assert hierarchical_ci([[1.0, 1.0], [3.0, 3.0, 3.0]], np.mean, level=0.95, n_boot=2000) == (1.0, 3.0)
     assert np.isnan(hierarchical_ci([[np.nan], []])[0])
     with pytest.raises(ValueError):
         hierarchical_ci(spread, level=1.0)
@@ -82,3 +84,19 @@ def test_four_of_five_instances_is_enough_three_is_not():
     v = instance_verdict([_tight(0.5), wide], lambda x: x < 1.0, n_boot=1000)
     assert v.min_instances == 2 and v.verdict == DEPENDS
     assert instance_verdict([[], [np.nan]], lambda x: x < 1.0).verdict == DEPENDS
+
+
+def test_instance_values_group_rows_by_gain_set_and_seed():
+    rows = [{'gain_set': g, 'seed': s, 'mode': m, 'prmse_cm': p}
+            for g, base in (('tuned-s0', 1.0), ('tuned-s1', 10.0)) for s in (2, 0, 1)
+            for m, p in (('psmc', base * (s + 1)), ('dsmc', 2 * base * (s + 1)))]
+    rows.append({'gain_set': 'hand', 'seed': 0, 'mode': 'psmc', 'prmse_cm': 99.0})
+
+    def ratio(rs):
+        by = {r['mode']: r['prmse_cm'] for r in rs}
+        return by['psmc'] / by['dsmc'] if 'dsmc' in by else None
+
+    assert instance_values(rows, ['tuned-s0', 'tuned-s1'], ratio) == [[0.5, 0.5, 0.5], [0.5, 0.5, 0.5]]
+    firsts = instance_values(rows, ['tuned-s1'], lambda rs: rs[0]['prmse_cm'])
+    assert firsts == [[10.0, 20.0, 30.0]]                # seeds 0, 1, 2 in order
+    assert instance_values(rows, ['hand'], ratio) == [[]]  # no DSMC row: the seed is dropped

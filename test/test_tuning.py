@@ -18,6 +18,7 @@ import yaml
 
 import numpy as np
 
+from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.analysis.metrics import INPUTS, bound_violations, flatten, tracking_metrics
 from quad_psmc.controllers import MODES
 from quad_psmc.controllers.search import MPC_STRUCTURE, Choice, Range, apply_values, outside, values_of
@@ -281,6 +282,9 @@ def test_same_seed_and_budget_give_the_same_set_and_a_killed_tune_resumes(tmp_pa
     assert list(val['by_seed']) == ['3'] and math.isfinite(val['by_seed']['3']['value'])
     tuned = (cfg['a'] / 'tuned.yaml').read_text()
     assert tuned.endswith(body) and 'chosen: seed 3: lowest validation objective' in tuned
+    tables = (cfg['a'] / 'tuning' / 'TABLES.md').read_text()
+    assert f"| dsmc-s3 | 6 | {fmt_sig(a['best_objective'], 4, strip=True)} ({a['best_trial']}) |" in tables
+    assert '| dsmc | 3 | 6 |' in tables and tables.split('| dsmc | 3 | 6 |')[1].split('\n')[0].endswith('| yes |')
 
 
 def test_compute_cap_makes_a_slow_structure_inadmissible():

@@ -41,21 +41,23 @@ def hierarchical_resamples(instances, statistic=np.median, n_boot: int = 10000, 
 
     ``instances``: one sequence per tuning instance (e.g. gain sets tuned-s0 ... tuned-s4) of the
     per-evaluation-seed values. Each resample draws the instances with replacement, then within
-    each drawn instance its seeds with replacement, and takes ``statistic`` of each drawn
-    instance's resampled values (row ``b``, column ``i``: the ``i``-th drawn instance of resample
-    ``b``). Non-finite values are dropped; an instance left with no value is dropped too.
-    A PCG64 generator seeded with ``seed``: the same data and seed give the same resamples."""
+    each drawn instance its seeds with replacement, and takes ``statistic`` (a numpy reduction
+    taking ``axis``) of each drawn instance's resampled values (row ``b``, column ``i``: the
+    ``i``-th drawn instance of resample ``b``). Non-finite values are dropped; an instance left
+    with no value is dropped too. A PCG64 generator seeded with ``seed``: the same data and seed
+    give the same resamples."""
     groups = [g for g in (_finite(v) for v in instances) if len(g)]
     if not groups:
         return np.full((int(n_boot), 0), math.nan)
     rng = np.random.Generator(np.random.PCG64(seed))
     k = len(groups)
-    out = np.empty((int(n_boot), k))
     picks = rng.integers(0, k, size=(int(n_boot), k))
-    for b in range(int(n_boot)):
-        for i, g in enumerate(picks[b]):
-            x = groups[g]
-            out[b, i] = statistic(x[rng.integers(0, len(x), size=len(x))])
+    out = np.empty((int(n_boot), k))
+    for g, x in enumerate(groups):
+        where = picks == g
+        m = int(where.sum())
+        if m:
+            out[where] = statistic(x[rng.integers(0, len(x), size=(m, len(x)))], axis=1)
     return out
 
 
@@ -63,17 +65,34 @@ def hierarchical_ci(instances, statistic=np.median, level: float = 0.95, n_boot:
                     seed: int = 0) -> tuple[float, float]:
     """Percentile interval of the pooled statistic under the two-level bootstrap: in each resample
     the drawn instances' resampled values are pooled (an instance weighs as many seeds as it has) and
-    ``statistic`` is taken over the pooled values. (nan, nan) without data."""
+    ``statistic`` (a numpy reduction taking ``axis``) is taken over the pooled values. (nan, nan)
+    without data."""
     if not 0 < level < 1:
         raise ValueError(f'level must be in (0, 1), got {level}')
     groups = [g for g in (_finite(v) for v in instances) if len(g)]
     if not groups:
         return math.nan, math.nan
     rng = np.random.Generator(np.random.PCG64(seed))
-    k = len(groups)
-    stats = np.empty(int(n_boot))
-    for b in range(int(n_boot)):
-        drawn = [groups[g] for g in rng.integers(0, k, size=k)]
-        stats[b] = statistic(np.concatenate([x[rng.integers(0, len(x), size=len(x))] for x in drawn]))
+    k, n = len(groups), max(len(g) for g in groups)
+    # instances as rows padded with NaN; a seed is drawn among the instance's own values only
+    table = np.full((k, n), np.nan)
+    sizes = np.array([len(g) for g in groups])
+    for i, g in enumerate(groups):
+        table[i, :len(g)] = g
+    picks = rng.integers(0, k, size=(int(n_boot), k))
+    idx = np.floor(rng.random((int(n_boot), k, n)) * sizes[picks][..., None]).astype(int)
+    vals = table[picks[..., None], idx]
+    # an instance drawn with fewer seeds than the largest contributes only its own count
+    keep = np.arange(n)[None, None, :] < sizes[picks][..., None]
+    pooled = np.where(keep, vals, np.nan).reshape(int(n_boot), k * n)
+    stats = _nan_reduction(statistic)(pooled, axis=1)
     lo, hi = np.percentile(stats, [50 * (1 - level), 50 * (1 + level)])
     return float(lo), float(hi)
+
+
+def _nan_reduction(statistic):
+    """The NaN-ignoring numpy reduction of ``statistic`` (padding is NaN), e.g. np.nanmedian for np.median."""
+    known = {np.median: np.nanmedian, np.mean: np.nanmean, np.max: np.nanmax, np.min: np.nanmin}
+    if statistic in known:
+        return known[statistic]
+    return lambda a, axis: np.apply_along_axis(lambda r: statistic(r[np.isfinite(r)]), axis, a)

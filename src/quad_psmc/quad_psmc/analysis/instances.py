@@ -90,3 +90,19 @@ def verdict_line(name: str, v: InstanceVerdict, fmt=lambda x: f'{x:.3g}') -> str
             f'{fmt(v.pooled_ci[1])}]; holds for {v.per_instance.count(HOLDS)} of {v.n_instances} instances, '
             f'needs {v.min_instances}; P(holds for a tuned instance) {v.p_holds:.2f} '
             f'[{v.p_ci[0]:.2f}, {v.p_ci[1]:.2f}]; instances span {fmt(v.spread[0])} to {fmt(v.spread[1])})')
+
+
+def instance_values(rows, instances, value_of) -> list[list[float]]:
+    """Per tuning instance (gain set name, e.g. ``tuned-s0`` ... ``tuned-s4``) the claim's values over
+    evaluation seeds: ``value_of(seed_rows)`` of each seed's rows of that gain set (rows: dicts with
+    ``gain_set`` and ``seed``, e.g. campaign rows), seeds in ascending order; a value of None drops
+    that seed."""
+    out = []
+    for name in instances:
+        mine: dict = {}
+        for r in rows:
+            if r.get('gain_set') == name:
+                mine.setdefault(int(r['seed']), []).append(r)
+        vals = [value_of(mine[s]) for s in sorted(mine)]
+        out.append([float(v) for v in vals if v is not None])
+    return out

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -28,8 +29,9 @@ from quad_psmc.cli.args import OneLineParser, summary
 from quad_psmc.controllers import MODES
 from quad_psmc.io.config import TUNING_SEEDS
 from quad_psmc.tuning import objective as O
-from quad_psmc.tuning.output import (convergence_figure, gain_set_texts, is_main, mode_figure,
-                                     records_from_storage, versions)
+from quad_psmc.tuning.output import (convergence_figure, gain_set_texts, is_main, load_validation, mode_figure,
+                                     records_from_storage, render, tuned_choice, versions)
+from quad_psmc.tuning.tables import tables_markdown
 from quad_psmc.tuning.study import DEFAULT_BATCH, TuneConfig, check_space, tune
 from quad_psmc.tuning.training import SCENARIOS, VALIDATION_SEEDS, leave_out, quick_training
 from quad_psmc.tuning.validate import leave_one_out, validate
@@ -72,6 +74,14 @@ def regenerate(cdir: Path, figures: Path | None = None) -> dict:
         atomic_write(cdir / 'tuning' / f'{name}.json', json.dumps(r, indent=1) + '\n')
     for fname, text in gain_set_texts(cdir / 'tuning').items():
         atomic_write(cdir / fname, text)
+    # the other studies' best sets (leave-one-out, effort weights): files a campaign takes as gain sets
+    for name, r in records.items():
+        if not is_main(r) and r['trials']:
+            (cdir / 'tuning' / 'sets').mkdir(exist_ok=True)
+            atomic_write(cdir / 'tuning' / 'sets' / f'{name}.yaml', render({r['mode']: (r, None)}, name))
+    tdir = cdir / 'tuning'
+    atomic_write(tdir / 'TABLES.md', tables_markdown({n: r for n, r in records.items() if r['trials']},
+                                                     load_validation(tdir), tuned_choice(tdir)))
     if figures is not None:
         figures.mkdir(parents=True, exist_ok=True)
         main = {n: r for n, r in records.items() if is_main(r) and r['trials']}
@@ -84,9 +94,22 @@ def regenerate(cdir: Path, figures: Path | None = None) -> dict:
     return records
 
 
+def _code_revision() -> str:
+    """The code's revision, ``+dirty`` only for uncommitted changes outside the tuner's own output
+    (the stored studies and the gain sets they generate change while a study runs)."""
+    rev = code_revision(ROOT)
+    try:
+        dirty = subprocess.run(['git', '-C', str(ROOT), 'status', '--porcelain', '--untracked-files=no', '--', '.',
+                                ':!config/controllers/tuning', ':!config/controllers/tuned*.yaml'],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return rev
+    return rev.removesuffix('+dirty') + ('+dirty' if dirty else '')
+
+
 def _session() -> dict:
     load = os.getloadavg() if hasattr(os, 'getloadavg') else (float('nan'),) * 3
-    return {'code_revision': code_revision(ROOT), 'versions': versions(), 'cpus': os.cpu_count(),
+    return {'code_revision': _code_revision(), 'versions': versions(), 'cpus': os.cpu_count(),
             'load_avg_at_start': [round(v, 2) for v in load]}
 
 
