@@ -2,34 +2,39 @@
 # config/controllers/tuning/ (docs/tuning.md). Do not edit by hand: the hand-tuned values are `hand`.
 # Gains outside the search space (filters, tilt limits, R) are the hand set's as it is now.
 # Objective (the same for every mode): mean over training scenarios of the mean over seeds of min(PRMSE, 1000 cm) + 10 x effort (sum over inputs of RMS command step in % of the eq. 28 range) + 1000 x sum over inputs of (share of steps + mean excess / range) of the law's own command before clipping outside eq. 28 (u_raw for the MPCs) + 10000 x (2 - share flown) if diverged or failed (docs/tuning.md).
-# dsmc: dsmc-s0: 40 trials (batches of 4), TPE seed 0, best objective 60.42 (trial 39; hand 91.22, paper 2.868e+04),
-#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 3f64a143f319+dirty; 358.1 s.
-#   NOT converged: the best improved by 27.9 % over the last quarter of the trials
-#   chosen: seed 0: lowest TRAINING objective of seeds 0, 1 (not every seed validated yet)
+# dsmc: dsmc: 120 trials (batches of 4), TPE seed 0, best objective 43.66 (trial 119; hand 57.4, paper 1.579e+04),
+#   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
+#   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 185.9 s.
+#   (an older single-study record: in-memory study, objective on the applied input)
+#   chosen: the older single-study record, kept until every seed's study is validated
 # nmpc: nmpc: 120 trials (batches of 4), TPE seed 0, best objective 37.75 (trial 112; hand 41.09, paper 2688),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 674.0 s.
 #   (an older single-study record: in-memory study, objective on the applied input)
+#   chosen: the older single-study record, kept until every seed's study is validated
 # psmc: psmc: 120 trials (batches of 4), TPE seed 0, best objective 40.98 (trial 52; hand 2151, paper 2680),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 4fe5e324ed00+dirty; 737.2 s.
 #   (an older single-study record: in-memory study, objective on the applied input)
+#   chosen: the older single-study record, kept until every seed's study is validated
 # smc: smc: 120 trials (batches of 4), TPE seed 0, best objective 39.67 (trial 118; hand 60.18, paper 60.18),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 196.2 s.
 #   (an older single-study record: in-memory study, objective on the applied input)
+#   chosen: the older single-study record, kept until every seed's study is validated
 # ibc: ibc: 120 trials (batches of 4), TPE seed 0, best objective 25.43 (trial 109; hand 55.43, paper 55.43),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 212.6 s.
 #   (an older single-study record: in-memory study, objective on the applied input)
+#   chosen: the older single-study record, kept until every seed's study is validated
 /**:
   ros__parameters:
     dsmc:
-      lambda: [2.237341830110775, 2.237341830110775, 5.787547121379291, 8.461750188746894, 8.461750188746894, 2.497861708210086]
-      mu: [0.08934419946297245, 0.08934419946297245, 0.4485170942572841, 1.0747423217797358, 1.0747423217797358,
-        0.060546468060959244]
-      sigma: [4.595001835742415, 4.595001835742415, 1.4164442649838926, 40.44820098826986, 40.44820098826986, 8.027099356105168]
+      lambda: [4.280344525585533, 4.280344525585533, 2.7668730627436005, 11.140010099120579, 11.140010099120579,
+        7.260568993267572]
+      mu: [0.664627951501659, 0.664627951501659, 0.11513305681878928, 0.2370408893227069, 0.2370408893227069, 0.036080715056814164]
+      sigma: [0.40177631443074724, 0.40177631443074724, 2.4811991039863095, 30.010711397090528, 30.010711397090528,
+        2.7281235191991766]
       eta: 0.05
       saturate: false
       rate_filter_tau: 0.02
