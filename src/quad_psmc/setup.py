@@ -38,6 +38,8 @@ setup(
             'dryden = quad_psmc.cli.dryden:main',
             'campaign = quad_psmc.cli.campaign:main',
             'campaign-summary = quad_psmc.cli.campaign_summary:main',
+            'envelope = quad_psmc.cli.envelope:main',
+            'envelope-summary = quad_psmc.cli.envelope_summary:main',
             'tune = quad_psmc.cli.tune:main',
             'study-report = quad_psmc.cli.study_report:main',
             'bag-recover = quad_psmc.cli.bag_recover:main',

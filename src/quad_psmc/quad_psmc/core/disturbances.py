@@ -48,9 +48,11 @@ class WindCoupling:
 
 @dataclass
 class UncertaintySchedule:
-    """Case 3 (docs/model.md §6): ``m~ = m (1 + a sin(f t) + gamma)``, ``I~ = (1 + a sin(f t)) I`` inside
-    ``mass_window``; ``u~ = u + du`` inside ``du_window``. ``gamma`` is drawn once from
-    ``U(-0.125, 0.125)`` with ``seed`` (or given).
+    """Case 3 (docs/model.md §6): ``m~ = m (1 + a sin(f t) + gamma)``,
+    ``I~ = (1 + a sin(f t) + inertia_error) I`` inside ``mass_window``; ``u~ = u + du_scale du``
+    inside ``du_window``. ``gamma`` is drawn once from ``U(-0.125, 0.125)`` with ``seed`` (or
+    given). ``inertia_error`` (default 0) and ``du_scale`` (default 1) are the robustness
+    envelope's scalars; at their defaults every value is the one computed without them, bit for bit.
 
     ``du`` enters before the rotor mixer by default (the rotors realise ``u + du`` within their
     limits). After the mixer, case 3's ``du = [2, 0.5, 0.5, 0.05]`` would be an external wrench of
@@ -66,6 +68,8 @@ class UncertaintySchedule:
     du: tuple = (0.0, 0.0, 0.0, 0.0)
     seed: int = 0
     du_after_mixer: bool = False
+    inertia_error: float = 0.0
+    du_scale: float = 1.0
 
     def __post_init__(self):
         for name in ('mass_window', 'du_window'):
@@ -74,6 +78,11 @@ class UncertaintySchedule:
                 raise ValueError(f"uncertainty '{name}' must be [start, end] with end >= start, got {list(w)}")
             setattr(self, name, w)
         self.du = tuple(_vec('uncertainty.du', self.du, n=4, nonneg=False))
+        self.inertia_error, self.du_scale = float(self.inertia_error), float(self.du_scale)
+        if not (math.isfinite(self.du_scale) and math.isfinite(self.inertia_error) and self.inertia_error > -1):
+            raise ValueError("uncertainty 'inertia_error' must be finite and > -1, 'du_scale' finite, got "
+                             f'{self.inertia_error}, {self.du_scale}')
+        self.du_applied = tuple(self.du_scale * d for d in self.du)   # x * 1.0 == x: no change at the default
         if self.gamma is None:
             rng = np.random.Generator(np.random.PCG64(int(self.seed)))
             self.gamma = -0.125 + 0.25 * float(rng.random())
@@ -90,9 +99,9 @@ class UncertaintySchedule:
         if self.mass_window[0] <= t < self.mass_window[1]:
             fac = 1 + self.amplitude * math.sin(self.frequency * t)
             out['mass'] = mass * (fac + self.gamma)
-            out['inertia'] = tuple(fac * i for i in inertia)
+            out['inertia'] = tuple((fac + self.inertia_error) * i for i in inertia)   # fac + 0.0 == fac
         if self.du_window[0] <= t < self.du_window[1]:
-            out['input_disturbance'] = self.du
+            out['input_disturbance'] = self.du_applied
             out['disturbance_after_mixer'] = self.du_after_mixer
         return out
 

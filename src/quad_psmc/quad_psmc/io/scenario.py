@@ -26,7 +26,8 @@ from quad_psmc.io.config import gain_set
 TOP_KEYS = {'description', 'duration', 'seed', 'dt', 'trajectory', 'initial_state', 'wind', 'uncertainty',
             'controller', 'substeps'}
 STATE_KEYS = {'position', 'velocity', 'euler_deg', 'euler_rate_deg'}
-UNCERTAINTY_KEYS = {'mass_window', 'amplitude', 'frequency', 'gamma', 'du_window', 'du', 'du_after_mixer'}
+UNCERTAINTY_KEYS = {'mass_window', 'amplitude', 'frequency', 'gamma', 'du_window', 'du', 'du_after_mixer',
+                    'inertia_error', 'du_scale'}
 WIND_COUPLING_KEYS = {'force_gain', 'torque_gain'}
 #: ``wind: {from_bag: PATH}``: the gusts recorded in an earlier bag (t_on/t_off only label the
 #: analyser's wind phase; by default the source run's)
@@ -134,6 +135,10 @@ def load_scenario(name_or_path: str) -> dict:
             u['du_after_mixer'] = unc['du_after_mixer']
         if 'gamma' in unc:
             u['gamma'] = _num(f'{where}: uncertainty.gamma', unc['gamma'], -0.5, 0.5)
+        if 'inertia_error' in unc:    # I~ = (1 + a sin(f t) + inertia_error) I in the mass window
+            u['inertia_error'] = _num(f'{where}: uncertainty.inertia_error', unc['inertia_error'], -0.9, 10)
+        if 'du_scale' in unc:         # u~ = u + du_scale du in the du window
+            u['du_scale'] = _num(f'{where}: uncertainty.du_scale', unc['du_scale'], -100, 100)
         out['uncertainty'] = u
     wind = s.get('wind')
     if isinstance(wind, dict) and 'from_bag' in wind:

@@ -65,6 +65,7 @@ class PlantNode(Node):
             frequency=param('uncertainty.frequency').value, du_window=tuple(param('uncertainty.du_window').value),
             du=tuple(param('uncertainty.du').value), seed=param('uncertainty.seed').value,
             du_after_mixer=param('uncertainty.du_after_mixer').value,
+            inertia_error=param('uncertainty.inertia_error').value, du_scale=param('uncertainty.du_scale').value,
             gamma=None if math.isnan(param('uncertainty.gamma').value) else param('uncertainty.gamma').value)
 
         q = ri.STEP_QOS
@@ -128,6 +129,9 @@ class PlantNode(Node):
         self.declare_parameter('uncertainty.du_after_mixer', False,
                                d('add du to the rotors\' wrench instead of to the command (see docs)'))
         self.declare_parameter('uncertainty.seed', 0, d('seed for gamma', 0, 2**31 - 1, integer=True))
+        self.declare_parameter('uncertainty.inertia_error', 0.0,
+                               d('inertia offset e: I~ = (1 + a sin(f t) + e) I in the mass window', -0.9, 10.0))
+        self.declare_parameter('uncertainty.du_scale', 1.0, d('factor on du in the du window', -100.0, 100.0))
         self.declare_parameter('uncertainty.gamma', float('nan'),
                                d('mass offset gamma; NaN: drawn from U(-0.125, 0.125) with the seed'))
 

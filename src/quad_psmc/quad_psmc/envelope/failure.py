@@ -1,0 +1,71 @@
+"""What failing means, defined once (docs/envelope.md; written into ``DIR/envelope.json``). Pure.
+
+A run **fails** if it diverged (the campaign engine's stop: position error above
+``divergence_limit_m`` or a non-finite state) or if it finished with a PRMSE above
+``prmse_cap_cm``. A run **survives** otherwise. Separately, and not a failure, a run's command
+**leaves eq. 28** if any step's command is outside the paper's input bounds
+(``bound_violations_cmd.any_steps > 0``). A ``fault`` (the run itself broke: a Python error, a dead
+worker) is neither: it is left out of every survival count and reported.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from quad_psmc.campaign.runner import DIVERGENCE_LIMIT_M
+
+#: the default PRMSE cap (cm): five times the square's nominal PRMSE of about 6 cm
+DEFAULT_PRMSE_CAP_CM = 30.0
+OUTCOMES = ('survived', 'diverged', 'prmse_cap', 'fault')
+CMD_COLUMN = 'bound_violations_cmd.any_steps'
+
+
+def _number(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+@dataclass(frozen=True)
+class FailureRule:
+    prmse_cap_cm: float = DEFAULT_PRMSE_CAP_CM
+    divergence_limit_m: float = DIVERGENCE_LIMIT_M
+
+    def __post_init__(self):
+        if not (math.isfinite(self.prmse_cap_cm) and self.prmse_cap_cm > 0):
+            raise ValueError(f'the PRMSE cap must be a positive number of cm, got {self.prmse_cap_cm}')
+
+    def outcome(self, row: dict) -> str:
+        """``survived``, ``diverged``, ``prmse_cap`` or ``fault`` of one campaign row."""
+        status = row.get('status')
+        if status == 'diverged':
+            return 'diverged'
+        if status != 'finished':
+            return 'fault'
+        prmse = _number(row.get('prmse_cm'))
+        return 'survived' if prmse <= self.prmse_cap_cm else 'prmse_cap'    # NaN fails too
+
+    def failed(self, row: dict) -> bool | None:
+        """True (failed), False (survived), None (a fault: not counted)."""
+        o = self.outcome(row)
+        return None if o == 'fault' else o != 'survived'
+
+    @staticmethod
+    def cmd_outside(row: dict) -> bool | None:
+        """Whether the run's command left eq. 28's bounds at any step (None: not recorded)."""
+        v = _number(row.get(CMD_COLUMN))
+        return None if math.isnan(v) else v > 0
+
+    def as_dict(self) -> dict:
+        return dict(asdict(self), definition=[
+            f'fails: status diverged (position error > {self.divergence_limit_m:g} m or a non-finite state; '
+            'the run stops there)',
+            f'fails: finished with PRMSE > {self.prmse_cap_cm:g} cm',
+            'survives: finished with PRMSE <= the cap',
+            f'separate outcome, not a failure: the command leaves eq. 28 ({CMD_COLUMN} > 0)',
+            'fault (a broken run): counted in neither'])
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FailureRule:
+        return cls(float(d['prmse_cap_cm']), float(d['divergence_limit_m']))
