@@ -161,7 +161,7 @@ def test_new_uncertainty_scalars_leave_the_schedule_bit_for_bit_unchanged():
 
 def test_axes_set_documented_scalars_and_refuse_what_does_not_fit(tmp_path):
     name, raw = base_scenario('case2_square_wind', {})
-    axes = {a.name: a for a in resolve_axes([(n, None, None) for n in AXES], raw)}
+    axes = {a.name: a for a in resolve_axes([(n, None, None) for n in AXES if n != 'sensor_noise'], raw)}
     assert axes['wind_force'].nominal == 0.2 and axes['gust'].nominal == pytest.approx(15.4333)
     assert axes['mass_error'].nominal == 0.0 and axes['input_dist'].nominal == 0.0   # case 2 has neither
     s = apply_values(raw, {'wind_force': 0.7, 'wind_torque': 3.0, 'gust': 30.0, 'mass_error': -0.2,
@@ -187,6 +187,27 @@ def test_axes_set_documented_scalars_and_refuse_what_does_not_fit(tmp_path):
         resolve_axes([parse_axis('mass_error=-0.9:0.5')], raw)
     with pytest.raises(AxisError, match='unknown axis'):
         parse_axis('wind=0:1')
+
+
+def test_realism_axes_move_one_value_of_the_profile(tmp_path):
+    _, raw = base_scenario('case2_square_wind', {})
+    ideal = {a.name: a for a in resolve_axes([('cmd_delay', None, None), ('motor_tau', None, None)], raw)}
+    assert ideal['cmd_delay'].nominal == 0 and ideal['motor_tau'].nominal == 0
+    real = dict(raw, realism='realistic')
+    axes = {a.name: a for a in resolve_axes([(n, None, None) for n in ('cmd_delay', 'motor_tau', 'sensor_noise')],
+                                            real)}
+    assert axes['cmd_delay'].nominal == 1 and axes['motor_tau'].nominal == 0.025   # config/realism/realistic.yaml
+    f = tmp_path / 'p.yaml'
+    f.write_text(yaml.safe_dump(apply_values(real, {'cmd_delay': 2.6, 'motor_tau': 0.05, 'sensor_noise': 4.0})))
+    prof = load_scenario(str(f))['realism']
+    base = load_scenario('case2_square_wind')
+    assert prof['actuators'] == {'motor_tau_s': 0.05, 'motor_slew_rps2': None, 'cmd_delay_steps': 3}
+    assert prof['sensors']['position']['std'] == pytest.approx(4 * 0.0035355)
+    assert prof['sensors']['rate']['bias_walk'] == pytest.approx(4 * 3.8785e-5)
+    assert prof['state_source'] == 'estimate' and 'realism' not in base
+    # a whole-number axis bisects on whole numbers; a value met twice is one probe
+    assert Search('cmd_delay', 0.0, 8.0, 2).grid() == [2.0, 4.0, 6.0, 8.0]
+    assert Search('cmd_delay', 0.0, 3.0, 2).grid() == [1.0, 2.0, 2.0, 3.0]
 
 
 # --- the report on synthetic runs ----------------------------------------------------------------
@@ -333,7 +354,8 @@ def test_envelope_resumes_after_kill_9_without_flying_a_recorded_run_again(flown
     (['--modes', 'xyz'], ['xyz']),
     (['--gain-set', 'nosuchset'], ['nosuchset']),
     (['--seeds', '3-1'], ['seed']),
-    (['--realism', 'realistic'], ['realism']),
+    (['--realism', 'nope'], ['unknown realism profile']),
+    (['--axis', 'sensor_noise'], ['no sensors', '--realism realistic']),
 ])
 def test_bad_arguments_one_line_exit_2(tmp_path, capsys, args, words):
     from quad_psmc.cli.envelope import main

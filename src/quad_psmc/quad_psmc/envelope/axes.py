@@ -10,6 +10,11 @@ the mass/inertia window covers the whole flight (``[0, duration]``) with no sinu
 (``amplitude: 0``), and the input disturbance acts over the whole flight in the direction of the
 paper's case 3 (``du = [2, 0.5, 0.5, 0.05]``, scaled by ``du_scale``). Axes on ``wind`` need the
 scenario's Dryden gusts (a calm scenario has no gust to scale).
+
+Axes on ``realism`` (docs/realism.md) write the scenario's whole resolved profile (the paper's
+``ideal`` when it names none) with the one value changed, named ``<profile>+envelope``. The
+sensor-noise axis needs a profile with sensors (e.g. ``--realism realistic``): it scales every
+channel's noise, turn-on bias and bias walk together.
 """
 from __future__ import annotations
 
@@ -21,6 +26,8 @@ from collections.abc import Callable
 
 from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN
 from quad_psmc.core.wind.dryden import W20_PRESETS
+from quad_psmc.io.config import ConfigError
+from quad_psmc.io.realism import resolve_realism
 
 #: case 3's input disturbance (N, N m, N m, N m): the direction the input-disturbance axis scales
 CASE3_DU = (2.0, 0.5, 0.5, 0.05)
@@ -122,6 +129,44 @@ def _setter(window: str, key: str) -> Callable:
     return set_value
 
 
+# --- realism --------------------------------------------------------------------------------------
+SENSOR_CHANNELS = ('position', 'attitude', 'velocity', 'rate')
+
+
+def _profile(raw, axis: str) -> dict:
+    try:
+        return resolve_realism(raw.get('realism') or 'ideal')
+    except ConfigError as exc:
+        raise AxisError(f'axis {axis}: {exc}') from None
+
+
+def _actuator(key: str, axis: str):
+    def nominal(raw):
+        return float(_profile(raw, axis)['actuators'][key])
+
+    def set_value(raw, v):
+        prof = _profile(raw, axis)
+        prof['actuators'][key] = int(round(v)) if key == 'cmd_delay_steps' else v
+        prof['name'] = f"{prof['name'].split('+')[0]}+envelope"
+        raw['realism'] = prof
+    return nominal, set_value
+
+
+def _sensor_nominal(raw):
+    if not _profile(raw, 'sensor_noise').get('sensors'):
+        raise AxisError("axis sensor_noise: the scenario's realism profile has no sensors (e.g. --realism realistic)")
+    return 1.0
+
+
+def _sensor_set(raw, v):
+    _sensor_nominal(raw)
+    prof = _profile(raw, 'sensor_noise')
+    for c in SENSOR_CHANNELS:
+        prof['sensors'][c] = {k: round_sig(v * x) for k, x in prof['sensors'][c].items()}
+    prof['name'] = f"{prof['name'].split('+')[0]}+envelope"
+    raw['realism'] = prof
+
+
 @dataclass(frozen=True)
 class Axis:
     name: str
@@ -133,6 +178,10 @@ class Axis:
     nominal: Callable[[dict], float]
     setter: Callable[[dict, float], None]
     integer: bool = False
+
+    def snap(self, v: float) -> float:
+        """A probe's value of this axis: six digits, or a whole number for a count."""
+        return float(round(v)) if self.integer else round_sig(v)
 
     def check_range(self, lo: float, hi: float, nominal: float) -> None:
         if not lo < hi:
@@ -163,8 +212,14 @@ AXES: dict[str, Axis] = {a.name: a for a in (
     Axis('input_dist', 'uncertainty.du_scale', 'x case 3', "factor s: u~ = u + s du, du the scenario's "
          '(or case 3\'s [2, 0.5, 0.5, 0.05])', (0.0, 4.0), (-100.0, 100.0),
          lambda raw: _unc_value(raw, 'du_window', 'du_scale', 1.0, 0.0), _setter('du_window', 'du_scale')),
+    Axis('cmd_delay', 'realism.actuators.cmd_delay_steps', 'steps', 'whole control periods between a command and '
+         'the mixer', (0.0, 8.0), (0.0, 100.0), *_actuator('cmd_delay_steps', 'cmd_delay'), integer=True),
+    Axis('motor_tau', 'realism.actuators.motor_tau_s', 's', "first-order time constant of each rotor's speed",
+         (0.0, 0.2), (0.0, 10.0), *_actuator('motor_tau_s', 'motor_tau')),
+    Axis('sensor_noise', 'realism.sensors', 'x profile', "factor on every sensor channel's noise, bias and bias "
+         'walk (needs a profile with sensors)', (1.0, 30.0), (0.0, 1e4), _sensor_nominal, _sensor_set),
 )}
-#: the default envelope's axes (the realism axes join when their profiles exist)
+#: the default envelope's axes (the realism axes cmd_delay, motor_tau, sensor_noise are chosen by --axis)
 DEFAULT_AXES = ('wind_force', 'wind_torque', 'gust', 'mass_error', 'inertia_error', 'input_dist')
 
 
@@ -212,12 +267,12 @@ def resolve_axes(specs, raw: dict) -> list[AxisRange]:
             raise AxisError(f'--axis {name}: given twice')
         seen.add(name)
         axis = AXES[name]
-        nominal = round_sig(axis.nominal(copy.deepcopy(raw)))
+        nominal = axis.snap(axis.nominal(copy.deepcopy(raw)))
         if lo is None:
             lo, hi = axis.default_range
             lo, hi = min(lo, nominal), max(hi, nominal)
         axis.check_range(lo, hi, nominal)
-        out.append(AxisRange(name, round_sig(lo), round_sig(hi), nominal))
+        out.append(AxisRange(name, axis.snap(lo), axis.snap(hi), nominal))
     return out
 
 
@@ -225,5 +280,5 @@ def apply_values(raw: dict, values: dict) -> dict:
     """A copy of the scenario ``raw`` with each axis of ``values`` (name -> value) set."""
     out = copy.deepcopy(raw)
     for name, v in values.items():
-        AXES[name].setter(out, round_sig(v))
+        AXES[name].setter(out, AXES[name].snap(v))
     return out

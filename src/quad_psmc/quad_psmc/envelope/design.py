@@ -24,7 +24,7 @@ import numpy as np
 import yaml
 
 from quad_psmc.campaign.spec import CampaignError, apply_overrides, build_plan
-from quad_psmc.envelope.axes import AXES, AxisError, AxisRange, apply_values, fmt_value, round_sig
+from quad_psmc.envelope.axes import AXES, AxisError, AxisRange, apply_values, fmt_value
 from quad_psmc.envelope.failure import FailureRule
 from quad_psmc.envelope.search import Search
 from quad_psmc.envelope.sobol import saltelli
@@ -78,8 +78,9 @@ class EnvelopeConfig:
 
     def probe(self, values: dict, tag: str = '', seeds=None) -> Probe:
         order = [a.name for a in self.axes]
-        off = tuple((a, round_sig(v)) for a, v in sorted(values.items(), key=lambda kv: order.index(kv[0]))
-                    if tag or round_sig(v) != self.axis(a).nominal)
+        snapped = {a: AXES[a].snap(v) for a, v in values.items()}
+        off = tuple((a, v) for a, v in sorted(snapped.items(), key=lambda kv: order.index(kv[0]))
+                    if tag or v != self.axis(a).nominal)
         return Probe(off, tag, seeds)
 
     def searches(self) -> list[Search]:
@@ -100,7 +101,7 @@ class EnvelopeConfig:
 
     def slice_values(self, name: str) -> list[float]:
         a = self.axis(name)
-        return [round_sig(v) for v in np.linspace(a.lo, a.hi, self.slice_points)]
+        return list(dict.fromkeys(a.axis.snap(v) for v in np.linspace(a.lo, a.hi, self.slice_points)))
 
     def sobol_points(self) -> list[tuple[str, int, Probe]]:
         """(matrix 'A' | 'B' | 'AB<i>', row, probe) of the Saltelli sample."""

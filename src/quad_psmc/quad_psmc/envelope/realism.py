@@ -1,23 +1,23 @@
-"""``--realism NAME``: a realism profile (actuator lag, command delay, sensor noise) on every probe.
-
-The profiles live in ``config/realism/NAME.yaml``; this checkout has none yet, so the option
-refuses with a one-line error naming what is missing.
+"""``--realism NAME``: a realism profile (docs/realism.md: rotor lag, command delay, sensors and an
+EKF) on the base scenario, so on every probe. The scenario key ``realism:`` takes the name; the
+realism axes (``cmd_delay``, ``motor_tau``, ``sensor_noise``) then move that profile's values.
 """
 from __future__ import annotations
 
+import copy
+
 from quad_psmc.envelope.axes import AxisError
-from quad_psmc.io.config import config_dir
-
-
-def realism_names() -> list[str]:
-    d = config_dir() / 'realism'
-    return sorted(f.stem for f in d.glob('*.yaml')) if d.is_dir() else []
+from quad_psmc.io.config import ConfigError
+from quad_psmc.io.realism import resolve_realism
 
 
 def apply_realism(raw: dict, name: str) -> dict:
-    """The scenario ``raw`` flown under the realism profile ``name``."""
-    names = realism_names()
-    if not names:
-        raise AxisError(f"--realism {name}: this checkout has no realism profiles ({config_dir() / 'realism'} "
-                        'does not exist)')
-    raise AxisError(f"--realism {name}: unknown profile; available: {', '.join(names)}")
+    """A copy of the scenario ``raw`` flown under the realism profile ``name`` (a name in
+    config/realism/ or a .yaml path); one-line ``AxisError`` for an unknown profile."""
+    try:
+        resolve_realism(name, '--realism')
+    except ConfigError as exc:
+        raise AxisError(str(exc)) from None
+    out = copy.deepcopy(raw)
+    out['realism'] = name
+    return out

@@ -4,7 +4,8 @@ The probes lie on a grid of ``2**depth`` equal steps from the nominal value to t
 The end is probed first: if the controller survives there (observed survival >= 1/2), the search
 stops (the boundary is beyond the range). Otherwise ``depth`` bisection steps find the grid cell
 where survival crosses 1/2, so a search flies at most ``depth + 1`` probes and brackets the
-boundary to ``|end - nominal| / 2**depth``. The search is a pure function of the survival recorded
+boundary to ``|end - nominal| / 2**depth``. On a whole-number axis (the command delay) the grid is
+rounded to whole numbers; a value met twice is flown once. The search is a pure function of the survival recorded
 so far, so a resumed envelope walks the same probes again and finds them recorded.
 """
 from __future__ import annotations
@@ -13,7 +14,7 @@ import math
 from dataclasses import dataclass
 from collections.abc import Callable
 
-from quad_psmc.envelope.axes import round_sig
+from quad_psmc.envelope.axes import AXES, round_sig
 
 #: what ``survival(value)`` returns for a probe not flown yet
 NOT_FLOWN = None
@@ -33,7 +34,8 @@ class Search:
     def grid(self) -> list[float]:
         """The grid values 1 .. 2**depth (the nominal value, grid 0, is not part of it)."""
         n = 2 ** self.depth
-        return [round_sig(self.start + (self.end - self.start) * k / n) for k in range(1, n + 1)]
+        snap = AXES[self.axis].snap if self.axis in AXES else round_sig
+        return [snap(self.start + (self.end - self.start) * k / n) for k in range(1, n + 1)]
 
     def walk(self, survival: Callable[[float], float | None]) -> tuple[list[float], float | None]:
         """(the probes visited so far, the next one to fly or None when the search is over).
