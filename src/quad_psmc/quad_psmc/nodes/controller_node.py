@@ -40,7 +40,8 @@ class ControllerNode(Node):
         self.declare_parameter('gain_set', 'tuned', d(f"gains: {' | '.join(GAIN_SETS)} or a .yaml path",
                                                       read_only=True))
         self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
-        self.declare_parameter('exit_on_finish', False, d('exit when the plant reports the run finished'))
+        self.declare_parameter('exit_on_finish', False, d('exit when the run has ended and the recorder has closed '
+                                                          'its bag (no recorder: on the run status)'))
         self.declare_parameter('fault_injection.nan_command_at', -1.0,
                                d('test hook: publish a NaN command at this sim time (s), bypassing every guard; '
                                  '-1: off', -1.0, 86400.0))
@@ -82,12 +83,11 @@ class ControllerNode(Node):
         self.subs = [self.create_subscription(PoseStamped, ri.POSE, self._on_pose, q, raw=True),
                      self.create_subscription(TwistStamped, ri.TWIST, self._on_twist, q, raw=True),
                      self.create_subscription(Float64MultiArray, ri.PREVIEW, self._on_preview, q, raw=True)]
-        self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS, raw=True)
+        self.run_end = ri.RunEnd(self)
         limits = DomainLimits(float(self.get_parameter('rescue.max_tilt').value),
                               float(self.get_parameter('rescue.max_rate').value))
         rescue = controller_class('dsmc')(self.params, self.dt, rescue_dsmc_gains())
         self.step = ControlStep(self.ctrl, self.params.hover_thrust, self.dt, rescue, limits)
-        self.done = False
         self.ready = ri.ReadyWhenMatched(self, 'controller', self.subs, lambda: {'mode': self.mode})
         # QUAD_PSMC_TIMING_DIR: per step, when each input arrived, the law ran and the command left
         self.timing = TimingLog('controller', ('stamp_ns', 'pose_rx', 'twist_rx', 'preview_rx', 'start', 'computed',
@@ -147,9 +147,15 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     # -- data -----------------------------------------------------------------------------------------
-    def _on_run_status(self, m):
-        if self.get_parameter('exit_on_finish').value:
-            self.done = True
+    @property
+    def done(self) -> bool:
+        """The node main's loop ends here (``exit_on_finish``)."""
+        return self.run_end.over and self.get_parameter('exit_on_finish').value
+
+    @property
+    def delivered(self) -> bool:
+        """Everything published is recorded: the node main skips the acknowledgement wait."""
+        return self.run_end.recorded
 
     def _on_pose(self, data):
         ns, values = wire.POSE.decode(data)

@@ -310,6 +310,8 @@ class PlantNode(Node):
             f'waited {self.wait_s:.2f} s for inputs, worked {self.work_s:.2f} s')
         self._beat(k, force=True, state='ended')   # the last step, at once
         self._linger(executor, k)
+        # the recorder's bag holds every message of the run: no acknowledgement wait at exit
+        self.delivered = self.recorder_finished
         if level != ri.DIAG_OK:
             raise ri.FatalNodeError(reason, code=self.exit_code)
 

@@ -29,7 +29,10 @@ from quad_psmc.io.rosbag2_meta import qos_profile
 from quad_psmc.io.topics import contract_qos
 
 #: Topics that carry one message per step; the progress watermark is the minimum over them.
-STEP_TOPICS = (ri.POSE, ri.TWIST, ri.REF_POSE, ri.CMD, ri.ATT_REF, ri.APPLIED, ri.CTRL_STATUS)
+STEP_TOPICS = (ri.CLOCK, ri.POSE, ri.TWIST, ri.REF_POSE, ri.CMD, ri.ATT_REF, ri.APPLIED, ri.CTRL_STATUS)
+#: Topics published ahead of the plant, only in some runs: the bag is closed once they too reached
+#: the last step (if they were seen at all), since no node waits for acknowledgements after it.
+LEAD_TOPICS = (ri.WIND,)
 
 #: seconds the recorder waits for the last step's messages after the plant's run status
 FINISHED_GRACE_S, FAULT_GRACE_S = 10.0, 1.0
@@ -102,6 +105,7 @@ class RecorderNode(Node):
                                 flush_s=float(param('flush_s').value), max_bag_size=int(param('max_bag_size').value))
         self.closed = False
         self.last = {}
+        self.lead = {}   # the last stamp of each LEAD_TOPICS topic seen
         self.step_topics = [t for t in STEP_TOPICS if t in topics]
         self.subs = {}
         for topic in topics:
@@ -133,8 +137,9 @@ class RecorderNode(Node):
 
     def _writer_cb(self, topic):
         is_step = topic in self.step_topics
+        is_lead = topic in LEAD_TOPICS
         write = self.writer.write
-        last = self.last
+        last, lead = self.last, self.lead
         seen = []
 
         def cb(data):
@@ -147,6 +152,8 @@ class RecorderNode(Node):
                 self.failure = self.writer.error
             if is_step:
                 last[topic] = ns
+            elif is_lead:
+                lead[topic] = ns
             elif topic == ri.RUN_STATUS:
                 self.final_ns = ns
                 self.final_at = time.monotonic()
@@ -170,10 +177,14 @@ class RecorderNode(Node):
 
     def _progress(self):
         received = min(self.last.values()) // self.dt_ns if len(self.last) == len(self.step_topics) else -1
-        # done when every step topic reached the last step, or (FAULT_GRACE_S after a fault, or
-        # FINISHED_GRACE_S on a heavily loaded machine) when it will not come
-        finished = self.final_ns is not None and (received >= self.final_ns // self.dt_ns - 1 or not self.step_topics
-                                                  or time.monotonic() - self.final_at > self.final_grace)
+        # done when every step topic (and a lead topic seen) reached the last step, or
+        # (FAULT_GRACE_S after a fault, or FINISHED_GRACE_S on a heavily loaded machine) when it will not come
+        finished = False
+        if self.final_ns is not None:
+            last_step = self.final_ns // self.dt_ns - 1
+            complete = (received >= last_step or not self.step_topics) and all(
+                ns // self.dt_ns >= last_step for ns in self.lead.values())
+            finished = complete or time.monotonic() - self.final_at > self.final_grace
         if finished and not self.done:
             self.close()          # the bag is closed before the plant hears it is finished
             self.done = True

@@ -9,8 +9,10 @@ from std_msgs.msg import String
 
 from quad_psmc.core.model import QuadParams
 from quad_psmc.io.config import config_dir, load_params_file, quad_params
-from quad_psmc.io.topics import READY
-from quad_psmc.ros.qos import LATCHED_QOS
+from quad_psmc.io.topics import READY, RECORDER_PROGRESS, RUN_STATUS
+from quad_psmc.ros import wire
+from quad_psmc.ros.messages import DiagnosticArray
+from quad_psmc.ros.qos import LATCHED_QOS, STEP_QOS
 from quad_psmc.ros.scheduling import MAX_PRIORITY, use_fifo
 
 
@@ -56,6 +58,35 @@ class ReadyWhenMatched:
         if all(s.get_publisher_count() > 0 for s in self.subscriptions):
             self.publisher = announce_ready(self.node, self.role, **self.extra())
             self.timer.cancel()
+
+
+class RunEnd:
+    """When a node may leave, without waiting for acknowledgements: once the plant's run status
+    is in and the recorder, if the graph has one, has reported its bag closed (its last progress
+    message, ``finished``): the recorder then holds every message of the run's last step, so
+    nothing this node sent can still be lost. With no recorder matched the run status alone ends
+    the run (the node main then waits for its readers' acknowledgements as before)."""
+
+    def __init__(self, node):
+        self.status = False
+        self.recorded = False   # the recorder said its bag is closed: everything sent is in it
+        node.create_subscription(DiagnosticArray, RUN_STATUS, self._on_status, LATCHED_QOS, raw=True)
+        self.progress = node.create_subscription(String, RECORDER_PROGRESS, self._on_progress, STEP_QOS, raw=True)
+
+    def _on_status(self, data):
+        self.status = True
+
+    def _on_progress(self, data):
+        if not self.recorded:
+            try:
+                self.recorded = bool(json.loads(wire.string(data)).get('finished'))
+            except (ValueError, AttributeError, wire.WireError):
+                pass
+
+    @property
+    def over(self) -> bool:
+        """The run has ended and what this node published is recorded (or there is no recorder)."""
+        return self.recorded or (self.status and self.progress.get_publisher_count() == 0)
 
 
 def declare_model_parameters(node) -> QuadParams:

@@ -6,11 +6,11 @@ from __future__ import annotations
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from quad_psmc.io.topics import CLOCK, RUN_STATUS
+from quad_psmc.io.topics import CLOCK
 from quad_psmc.ros import wire
-from quad_psmc.ros.graph import ReadyWhenMatched, describe
-from quad_psmc.ros.messages import NS_PER_S, DiagnosticArray
-from quad_psmc.ros.qos import LATCHED_QOS, STEP_QOS
+from quad_psmc.ros.graph import ReadyWhenMatched, RunEnd, describe
+from quad_psmc.ros.messages import NS_PER_S
+from quad_psmc.ros.qos import STEP_QOS
 
 
 class LookAheadNode(Node):
@@ -27,8 +27,8 @@ class LookAheadNode(Node):
             'publish again once the lead has shrunk by this many steps (0: half the lead; a real-time '
             'run uses 1: a steady two messages a step instead of bursts that queue ahead of a pose)',
             0, 400, integer=True, read_only=True))
-        self.declare_parameter('exit_on_finish', False, describe('exit when the plant reports the run finished'))
-        self.done = False
+        self.declare_parameter('exit_on_finish', False, describe(
+            'exit when the run has ended and the recorder has closed its bag (no recorder: on the run status)'))
 
     def start(self, dt: float, role: str, extra=dict) -> None:
         self.dt_ns = int(round(dt * NS_PER_S))
@@ -39,7 +39,7 @@ class LookAheadNode(Node):
         self.last_k = n - 1 if n > 0 else None
         self.next_k = 0
         self.sub_clock = self.create_subscription(Clock, CLOCK, self._on_clock, STEP_QOS, raw=True)
-        self.create_subscription(DiagnosticArray, RUN_STATUS, self._on_run_status, LATCHED_QOS, raw=True)
+        self.run_end = RunEnd(self)
         self.publish_until(self.lead)
         self.ready = ReadyWhenMatched(self, role, [self.sub_clock], extra)
 
@@ -58,6 +58,12 @@ class LookAheadNode(Node):
         if self.next_k <= k + self.refill_at:  # top up in batches: fewer wake-ups, same messages
             self.publish_until(k + self.lead)
 
-    def _on_run_status(self, data):
-        if self.get_parameter('exit_on_finish').value:
-            self.done = True
+    @property
+    def done(self) -> bool:
+        """The node main's loop ends here (``exit_on_finish``)."""
+        return self.run_end.over and self.get_parameter('exit_on_finish').value
+
+    @property
+    def delivered(self) -> bool:
+        """Everything published is recorded: the node main skips the acknowledgement wait."""
+        return self.run_end.recorded

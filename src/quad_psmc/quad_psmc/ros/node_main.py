@@ -179,7 +179,8 @@ def _run_node(factory, prog: str, args=None) -> int:
         if node is not None:
             if hasattr(node, 'close'):
                 node.close()      # the node's files and last words first: nothing below may lose them
-            await_acks(node)      # and its last messages delivered before its writers go
+            if not getattr(node, 'delivered', False):
+                await_acks(node)  # and its last messages delivered before its writers go
             # rclpy's destroy_node was seen to spin for ever (destroy_when_not_in_use) after the
             # recorder had closed its bag: past CLEANUP_LIMIT_S the process exits with its code
             guard = threading.Timer(CLEANUP_LIMIT_S, _exit_after_hung_cleanup, args=(prog, code))
