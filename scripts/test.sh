@@ -10,7 +10,7 @@ source "$ROOT/scripts/env.sh"   # (DDS on loopback only)
 # This run's own DDS domain (the graph tests' runs claim their own through run_scenario.sh).
 export QUAD_PSMC_CACHE_DIR="${QUAD_PSMC_CACHE_DIR:-$ROOT/.cache/quad_psmc}"
 echo "[test] ruff"
-ruff check src test scripts
+ruff check src test scripts tools
 if [ $# -gt 0 ]; then
   echo "[test] pytest $*"
   exec python -m pytest "$@"

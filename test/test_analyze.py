@@ -380,7 +380,7 @@ def test_csv_and_json_of_several_bags(tmp_path):
 # --- speed ----------------------------------------------------------------------------------------------
 @pytest.fixture(scope='module')
 def bag60(tmp_path_factory):
-    sys.path.insert(0, str(ROOT / 'scripts'))
+    sys.path.insert(0, str(ROOT / 'tools'))
     try:
         from benchmark_analyze import write_run_bag
     finally:
@@ -391,7 +391,7 @@ def bag60(tmp_path_factory):
 
 
 def test_a_60s_bag_is_analysed_whole(bag60):
-    # (its speed is shown by scripts/benchmark_analyze.py, not timed here: a loaded CI machine
+    # (its speed is shown by tools/benchmark_analyze.py, not timed here: a loaded CI machine
     # would make a wall-clock bound fail for no fault of the code)
     m = analyze_bag(bag60)
     assert m['steps'] == 6001 and len(read_run(bag60).series) == 7

@@ -28,7 +28,7 @@ from quad_psmc.io import mcap_scan
 from quad_psmc.io.rosbag2_meta import qos_profile
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / 'scripts'))
+sys.path.insert(0, str(ROOT / 'tools'))
 from benchmark_analyze import run_messages, write_run_bag  # noqa: E402
 
 NS = 1_000_000_000
@@ -485,8 +485,7 @@ def test_wind_from_bag_flies_a_new_run_through_the_same_gusts(source_run, tmp_pa
 
 
 def _pid(out, node):
-    r = subprocess.run(['pgrep', '-f', f'{out}/params/{node}.yaml'], capture_output=True, text=True)
-    return max(int(p) for p in r.stdout.split())
+    return int((out / 'logs' / f'{node}.pid').read_text())
 
 
 @pytest.mark.ros

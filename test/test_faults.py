@@ -42,10 +42,10 @@ def wait_for_segments(out, n, timeout=60):
 
 
 def node_pid(out, node):
-    r = subprocess.run(['pgrep', '-f', f'{out}/params/{node}.yaml'], capture_output=True, text=True)
-    pids = [int(p) for p in r.stdout.split()]
-    assert pids, f'{node} not running'
-    return pids[0]
+    """The pid the runner wrote for ``node`` (OUT/logs/NODE.pid), checked to be that running node."""
+    pid = int((out / 'logs' / f'{node}.pid').read_text())
+    assert Path(f'/proc/{pid}/comm').read_text().strip() == node, f'{node} not running'
+    return pid
 
 
 def leftovers(out):

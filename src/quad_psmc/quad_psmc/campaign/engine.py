@@ -40,6 +40,7 @@ ENGINES = ('inproc', 'graph')
 CONNECT_TIMEOUT_S = 5
 #: the graph engine never runs more ROS graphs at once on the local machine than this
 GRAPH_MAX_PARALLEL = 2
+#: the source checkout this module runs from, for the code revision only ('unknown' outside git)
 ROOT = Path(__file__).resolve().parents[4]
 
 
@@ -136,8 +137,6 @@ class Campaign:
             for k, v in self._meta().items():
                 if k in ('overrides', 'engine') and k in meta and meta[k] != v:
                     raise CampaignError(f"{self.out} was run with {k} '{meta[k]}', not '{v}'; use another --out")
-        if self.opts.engine == 'graph' and not (ROOT / 'scripts' / 'run_scenario.sh').is_file():
-            raise CampaignError(f'--engine graph needs scripts/run_scenario.sh (not found under {ROOT})')
         rows = self.table.load() if self.opts.resume else {}
         todo = [s for s in self.plan.specs if rows.get(s.key, {}).get('status') not in DONE]
         self.counts.before = len(self.plan.specs) - len(todo)
@@ -162,7 +161,7 @@ class Campaign:
              'gains': self.plan.gains_for(spec), 'rescue_gains': self.plan.rescue_gains(), 'params': self.params,
              'limit_m': self.opts.limit_m}
         if self.opts.engine == 'graph':
-            t.update(root=str(ROOT), run_dir=str(self.table.runs_dir / spec.run_id),
+            t.update(run_dir=str(self.table.runs_dir / spec.run_id),
                      scenario_file=str(self.scenario_files[spec.scenario]))
         return t
 

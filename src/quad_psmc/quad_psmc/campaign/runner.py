@@ -4,8 +4,8 @@
 laid out as the bag of the same run would hold them (the same quaternion round trip of the
 poses, the same status strings) and handed to the analyser's own ``metrics_from_data``, so an
 in-process row and a graph row are computed by the same functions from the same arrays.
-``graph``: ``scripts/run_scenario.sh`` (the script claims its own ROS_DOMAIN_ID), then the
-``metrics.json`` it leaves.
+``graph``: ``python -m quad_psmc.cli.run_scenario`` (installed with the package; it claims its
+own ROS_DOMAIN_ID), then the ``metrics.json`` it leaves.
 
 A run that diverges (position error above ``DIVERGENCE_LIMIT_M`` or a non-finite state) is
 ``diverged`` with the time; in-process it stops there. Any error is ``fault`` with a one-line
@@ -20,6 +20,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -244,7 +245,7 @@ def run_graph(task: dict) -> dict:
     if run_dir.exists():
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True)
-    cmd = [str(Path(task['root']) / 'scripts' / 'run_scenario.sh'), str(task['scenario_file']), task['mode'],
+    cmd = [sys.executable, '-m', 'quad_psmc.cli.run_scenario', str(task['scenario_file']), task['mode'],
            '--seed', str(s['seed']), '--out', str(run_dir), '--gain-set', task['gain_set_source']]
     env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}   # the script claims one
     rc, out = _run_script(cmd, env, timeout=120 + 30 * s['duration'])
@@ -268,7 +269,7 @@ def run_graph(task: dict) -> dict:
         if hit:
             return dict(res, status='diverged', diverged_at_s=hit[0], reason=hit[1])
     if rc != 0 or not metrics:
-        return dict(res, status='fault', reason=_first_complaint(out) or f'run_scenario.sh exited {rc}')
+        return dict(res, status='fault', reason=_first_complaint(out) or f'run_scenario exited {rc}')
     return res
 
 

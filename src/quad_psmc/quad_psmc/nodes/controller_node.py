@@ -67,12 +67,9 @@ class ControllerNode(Node):
                 self.declare_parameter(f'{mode}.{key}', gains[key], d(f'{mode} gain {key} (gain set {gs})'))
         mode = self.get_parameter('mode').value
         check_mode(mode)
-        self.controllers = {}
-        self.ctrl = self._build(mode)
-        self.mode = mode
         self.nan_command_at = float(self.get_parameter('fault_injection.nan_command_at').value)
-        self.add_on_set_parameters_callback(self._on_set)
 
+        # the endpoints first: DDS discovery runs (in its own threads) while the law is built below
         q = ri.STEP_QOS
         self.pub_cmd = self.create_publisher(WrenchStamped, ri.CMD, q)
         self.pub_att = self.create_publisher(Vector3Stamped, ri.ATT_REF, q)
@@ -84,6 +81,10 @@ class ControllerNode(Node):
                      self.create_subscription(TwistStamped, ri.TWIST, self._on_twist, q, raw=True),
                      self.create_subscription(Float64MultiArray, ri.PREVIEW, self._on_preview, q, raw=True)]
         self.run_end = ri.RunEnd(self)
+        self.controllers = {}
+        self.ctrl = self._build(mode)    # an MPC law loads or compiles its solver here
+        self.mode = mode
+        self.add_on_set_parameters_callback(self._on_set)
         limits = DomainLimits(float(self.get_parameter('rescue.max_tilt').value),
                               float(self.get_parameter('rescue.max_rate').value))
         rescue = controller_class('dsmc')(self.params, self.dt, rescue_dsmc_gains())

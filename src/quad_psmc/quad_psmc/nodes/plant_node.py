@@ -29,7 +29,6 @@ from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN,
 from quad_psmc.core.model import Plant, QuadParams
 
 ROLES = ('controller', 'trajectory', 'recorder', 'wind')
-PROCESS_START = time.time()
 
 
 class PlantNode(Node):
@@ -299,7 +298,7 @@ class PlantNode(Node):
         values = {'steps': k, 'sim_time_s': k * self.dt, 'wall_time_s': wall,
                   'speed_x_realtime': (k * self.dt / wall) if wall > 0 else math.inf,
                   'startup_s': self.startup_s, 'first_step_unix_s': self.first_step_wall,
-                  'process_start_unix_s': PROCESS_START, 'deadline_misses': self.misses,
+                  'process_start_unix_s': ri.process_start_unix_s(), 'deadline_misses': self.misses,
                   'sched_priority': self.sched_priority,
                   'mode': 'realtime' if self.realtime else 'lockstep',
                   'lockstep_wait_s': self.wait_s, 'lockstep_work_s': self.work_s}

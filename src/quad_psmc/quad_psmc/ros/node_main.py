@@ -43,22 +43,38 @@ def _terminate(signum, frame):
     _STOP['signal'] = signal.Signals(signum).name
 
 
-_PARENT = os.getppid() if os.environ.get('QUAD_PSMC_EXIT_WITH_PARENT') else None
 _PARENT_CHECK_S = 0.1            # the parent is looked up at most this often (a syscall per call)
-_PARENT_CHECKED = {'at': -1.0}
+_PARENT = {'pid': None, 'checked_at': -1.0}   # set when the node starts (a forked node too)
+
+
+def _watch_parent() -> None:
+    _PARENT['pid'] = os.getppid() if os.environ.get('QUAD_PSMC_EXIT_WITH_PARENT') else None
 
 
 def stop_requested():
     """Why this node should stop: the signal (SIGINT/SIGTERM) that asked it to, or, under
     run_scenario.sh (QUAD_PSMC_EXIT_WITH_PARENT=1), 'parent exited' when the script that started
     it is gone (e.g. SIGKILLed: its clean-up never ran; noticed within 0.1 s); else None."""
-    if _STOP['signal'] is None and _PARENT is not None:
+    if _STOP['signal'] is None and _PARENT['pid'] is not None:
         now = time.monotonic()
-        if now - _PARENT_CHECKED['at'] >= _PARENT_CHECK_S:
-            _PARENT_CHECKED['at'] = now
-            if os.getppid() != _PARENT:
+        if now - _PARENT['checked_at'] >= _PARENT_CHECK_S:
+            _PARENT['checked_at'] = now
+            if os.getppid() != _PARENT['pid']:
                 _STOP['signal'] = 'parent exited'
     return _STOP['signal']
+
+
+def process_start_unix_s() -> float:
+    """When this process started (unix s; a forked node: when it was forked), from /proc; where
+    there is none, now."""
+    try:
+        with open('/proc/self/stat') as f:
+            ticks = int(f.read().rsplit(')', 1)[1].split()[19])
+        with open('/proc/uptime') as f:
+            uptime = float(f.read().split()[0])
+        return time.time() - uptime + ticks / os.sysconf('SC_CLK_TCK')
+    except (OSError, ValueError, IndexError):
+        return time.time()
 
 
 def report_fault(line: str) -> None:
@@ -120,7 +136,7 @@ def run_node(factory, prog: str, args=None) -> int:
     so a node can still publish its last word and close its files.
     """
     profile_dir = os.environ.get('QUAD_PSMC_PROFILE_DIR')
-    if profile_dir:   # a cProfile of the whole node, written at exit (scripts/benchmark.py --profile)
+    if profile_dir:   # a cProfile of the whole node, written at exit (tools/benchmark.py --profile)
         import cProfile
         profiler = cProfile.Profile()
         profiler.enable()
@@ -137,6 +153,7 @@ def _run_node(factory, prog: str, args=None) -> int:
     # SIGUSR1 prints every thread's Python stack to stderr (run_scenario.sh's watchdog sends it to
     # a node it finds unresponsive before stopping the run, so the node's log shows where it hung)
     faulthandler.register(signal.SIGUSR1, all_threads=True)
+    _watch_parent()
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     # explicitly: a node started in the background of a script inherits SIGINT ignored
     signal.signal(signal.SIGINT, _terminate)

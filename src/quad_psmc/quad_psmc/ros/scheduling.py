@@ -5,7 +5,7 @@ nodes for milliseconds at a time: a real-time run at the normal scheduler misses
 timing logs, ros/timing_log.py and analysis/deadlines.py, show where), and a lockstep run waits
 for a controller that was preempted mid-step. On SCHED_FIFO (every thread of the two processes)
 they keep it; what is left in real time is the machine's own wake-up latency
-(scripts/wakeup_latency.py). Measured by ``scripts/benchmark.py`` (docs/performance.md). The
+(tools/wakeup_latency.py). Measured by ``tools/benchmark.py`` (docs/performance.md). The
 priority is a node parameter (``sched_priority``, 0: the normal scheduler) that
 ``run_scenario.sh`` sets where the system allows it (root, CAP_SYS_NICE or an ``ulimit -r`` at
 least as high); ``--rt-priority 0`` turns it off. Lockstep results do not depend on it (the

@@ -3,7 +3,7 @@
 With ``QUAD_PSMC_TIMING_DIR`` set, the plant and the controller note per step the
 ``time.monotonic()`` of each event on their side of the loop (CLOCK_MONOTONIC is one clock for
 every process on a Linux machine, so the two files line up) and write ``DIR/<node>.timing.csv``
-when they close. Off (the default) it costs one attribute test per step. ``scripts/benchmark.py
+when they close. Off (the default) it costs one attribute test per step. ``tools/benchmark.py
 --realtime`` sets it and ``quad_psmc.analysis.deadlines`` reads the two files.
 """
 from __future__ import annotations

@@ -3,12 +3,12 @@
 loop's real-time factor; the real-time iteration's accuracy against the converged solver; where a
 step's time goes outside the solver; the PRMSE table of docs/mpc.md.
 
-    python scripts/benchmark_mpc.py [--modes nmpc,psmc] [--solvers rti,fatrop,ipopt] [--scenario helix]
+    python tools/benchmark_mpc.py [--modes nmpc,psmc] [--solvers rti,fatrop,ipopt] [--scenario helix]
                                     [--duration 30] [--repeat 3]
-    python scripts/benchmark_mpc.py --accuracy [--modes nmpc,psmc] [--duration 20]
-    python scripts/benchmark_mpc.py --profile [--modes nmpc,psmc] [--solvers rti]
-    python scripts/benchmark_mpc.py --candidates [--modes nmpc,psmc] [--duration 10]
-    python scripts/benchmark_mpc.py --table [--gain-set paper] [--duration 20]
+    python tools/benchmark_mpc.py --accuracy [--modes nmpc,psmc] [--duration 20]
+    python tools/benchmark_mpc.py --profile [--modes nmpc,psmc] [--solvers rti]
+    python tools/benchmark_mpc.py --candidates [--modes nmpc,psmc] [--duration 10]
+    python tools/benchmark_mpc.py --table [--gain-set paper] [--duration 20]
 
 Timing: each (mode, solver) runs the scenario (default helix, 30 s) in process with
 ``core.simulation.run_scenario_in_process`` (with the controller node's rescue); the solvers of a
@@ -61,7 +61,7 @@ def print(*parts):  # noqa: A001 - progress while long runs go on, and a copy fo
 def write_out(path: str, argv) -> None:
     """What was printed, as markdown: the command, when, the machine's load, the output."""
     load = ' '.join(f'{v:.1f}' for v in os.getloadavg())
-    Path(path).write_text(f"# `{' '.join(['python scripts/benchmark_mpc.py', *argv])}`\n\n"
+    Path(path).write_text(f"# `{' '.join(['python tools/benchmark_mpc.py', *argv])}`\n\n"
                           f"{time.strftime('%Y-%m-%d %H:%M')}, load average at the end {load} "
                           f"({os.cpu_count()} cores)\n\n```\n" + '\n'.join(_LINES) + '\n```\n')
 TRAJECTORIES = ('hover', 'line', 'helix', 'figure8', 'square')

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """CPU time per simulated step of each node of one graph run (read from /proc while it runs).
 
-    source scripts/env.sh && python scripts/measure_node_cpu.py [SCENARIO] [MODE] [--runs N]
+    source scripts/env.sh && python tools/measure_node_cpu.py [SCENARIO] [MODE] [--runs N]
 
 Runs ``scripts/run_scenario.sh SCENARIO MODE`` (default: helix dsmc) into a temporary folder,
 samples utime+stime of every node every 50 ms until it exits, and prints per node the CPU
@@ -35,12 +35,13 @@ def _cpu_s(pid: int) -> float | None:
 
 
 def _pids(out: Path) -> dict:
+    """node -> pid, from the pid files the runner writes (OUT/logs/NODE.pid)."""
     found = {}
     for node in NODES:
-        r = subprocess.run(['pgrep', '-f', f'{out}/params/{node}.yaml'], capture_output=True, text=True)
-        pids = [int(p) for p in r.stdout.split()]
-        if pids:
-            found[node] = max(pids)   # the python process (ros2 run execs it)
+        try:
+            found[node] = int((out / 'logs' / f'{node}.pid').read_text())
+        except (OSError, ValueError):
+            pass
     return found
 
 

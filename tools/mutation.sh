@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Mutation testing of the maths modules (mutmut, issue 16): killed / survived per module and a score.
-#   scripts/mutation.sh [--jobs N] [--keep] [--show] [MODULE...]    e.g. scripts/mutation.sh model dsmc
-# Details: scripts/mutation.py and docs/testing.md. Works from a clean clone (sets itself up).
+#   tools/mutation.sh [--jobs N] [--keep] [--show] [MODULE...]    e.g. tools/mutation.sh model dsmc
+# Details: tools/mutation.py and docs/testing.md. Works from a clean clone (sets itself up).
 set -eo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -9,4 +9,4 @@ cd "$ROOT"
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh" --no-workspace
 export QUAD_PSMC_CACHE_DIR="${QUAD_PSMC_CACHE_DIR:-$ROOT/.cache/quad_psmc}"
-exec python "$ROOT/scripts/mutation.py" "$@"
+exec python "$ROOT/tools/mutation.py" "$@"

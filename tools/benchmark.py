@@ -1,19 +1,21 @@
 #!/usr/bin/env python3
 """Benchmark of the SIL graph: how close the lockstep graph gets to the DDS round-trip floor.
 
-    python scripts/benchmark.py [--modes dsmc,nmpc,psmc] [--repeat 1] [--scenario helix]
+    python tools/benchmark.py [--modes dsmc,nmpc,psmc] [--repeat 1] [--scenario helix]
                                 [--floor-n 2000] [--no-floor] [--no-in-process] [--realtime 60]
                                 [--rt-priorities 0,default] [--lockstep-priorities default]
                                 [--profile DIR] [--keep DIR]
 
 Prints, in one run:
 - the round-trip floor: one PoseStamped -> WrenchStamped round trip between two rclpy processes
-  (scripts/roundtrip.py), typed (rclpy messages) and raw (bytes, as the nodes send them), and the
+  (tools/roundtrip.py), typed (rclpy messages) and raw (bytes, as the nodes send them), and the
   lockstep speed a graph doing nothing else would reach at 100 Hz;
 - per mode, repeat and ``--lockstep-priorities`` entry (the SCHED_FIFO priority of plant and
   controller; default: run_scenario.sh's choice), a lockstep graph run (scripts/run_scenario.sh):
   its speed over the stepping alone, including start-up (launch to the last step), and for the
-  whole script (analysis and shut-down included), the fraction of the raw floor's speed it
+  whole script (analysis and shut-down included), the script's phases (start-up to the first
+  step, stepping, shutdown to every node stopped, the bag's analysis, the interpreter's exit;
+  from the run's ``logs/phases.json``) and the last step to the exit, the fraction of the raw floor's speed it
   reaches, the start-up to the first step, CPU seconds per simulated second of every node (while
   stepping; and over the process' life) and the controller's step time in the graph (median,
   p99; from the bag's /quad/controller/status);
@@ -23,7 +25,7 @@ Prints, in one run:
   ``--rt-priorities`` (0: the normal scheduler; default: run_scenario.sh's own choice, SCHED_FIFO
   where allowed), its deadline misses, and where each step's time went
   (quad_psmc.analysis.deadlines, from the nodes' timing logs), with the hypervisor's steal time
-  over the run; before them, 30 s of scripts/wakeup_latency.py on the idle machine (how late it
+  over the run; before them, 30 s of tools/wakeup_latency.py on the idle machine (how late it
   wakes a SCHED_FIFO thread: the floor no node can beat). The aim is judged on the last run.
 
 The machine's load average is printed first and last: on a shared machine compare only ratios
@@ -68,11 +70,22 @@ def _proc_table() -> dict:
         except OSError:
             continue
         fields = stat.rsplit(')', 1)[1].split()
-        out[int(p)] = (int(fields[1]), _node_name(cmd), (int(fields[11]) + int(fields[12])) / TICK)
+        out[int(p)] = (int(fields[1]), _node_name(p, cmd), (int(fields[11]) + int(fields[12])) / TICK)
     return out
 
 
-def _node_name(cmd) -> str | None:
+def _node_name(pid: str, cmd) -> str | None:
+    """The node a process runs: its name (``comm``, set by the runner for the nodes it forks), else
+    its command line (``python -m quad_psmc.nodes.X_node``); ``runner``: the run_scenario process."""
+    try:
+        with open(f'/proc/{pid}/comm') as f:
+            comm = f.read().strip()
+    except OSError:
+        comm = ''
+    if comm in NODES:
+        return comm
+    if 'quad_psmc.cli.run_scenario' in cmd:
+        return 'runner'
     for arg in cmd:
         base = os.path.basename(arg)
         if base in NODES or base == 'analyze':
@@ -133,7 +146,7 @@ def _at(samples, t):
 
 # --- the measurements ------------------------------------------------------------------------------
 def floor(n: int) -> dict:
-    r = subprocess.run([sys.executable, str(ROOT / 'scripts' / 'roundtrip.py'), '--n', str(n), '--json'],
+    r = subprocess.run([sys.executable, str(ROOT / 'tools' / 'roundtrip.py'), '--n', str(n), '--json'],
                        capture_output=True, text=True, timeout=600)
     if r.returncode != 0:
         sys.exit(f'benchmark: roundtrip failed: {r.stderr.strip()}')
@@ -162,13 +175,19 @@ def graph_run(scenario: str, mode: str, out: Path, extra=(), profile: Path | Non
     first, wall = m['first_step_unix_s'], m['wall_time_s']
     sim = m['steps'] * 0.01
     cpu = {}
-    for name in NODES + ('analyze',):
+    for name in NODES + ('runner', 'analyze'):
         inside, life = sampler.cpu(name, first, first + wall)
         if life > 0:
             cpu[name] = (inside / sim, life / sim)
     ct = m.get('compute_time_ms') or {}
+    ph = json.loads((out / 'logs' / 'phases.json').read_text())
+    last = first + wall
+    phases = {'start-up': first - t0, 'stepping': wall, 'shutdown': ph['stopped'] - last,
+              'analysis': ph['analysed'] - ph['stopped'], 'exit': t_end - ph['analysed']}
     return {'speed': m['speed_x_realtime'], 'speed_with_startup': sim / (first + wall - t0),
             'speed_script': sim / (t_end - t0), 'startup': first - t0, 'sim': sim, 'cpu': cpu,
+            'script_s': t_end - t0, 'last_step_to_exit_s': t_end - last, 'phases': phases,
+            'forked_s': ph['forking'] - t0,
             'p50_ms': ct.get('p50'), 'p99_ms': ct.get('p99'), 'prmse_cm': m.get('prmse_cm'),
             'deadline_misses': m.get('deadline_misses'), 'steps': m['steps'], 'sched_priority': m.get('sched_priority')}
 
@@ -210,14 +229,26 @@ def _print_run(mode, i, r, floor_speed):
           f'{r["speed_with_startup"]:4.1f}x with start-up; {r["speed_script"]:4.1f}x whole script; '
           f'start-up to first step {r["startup"]:.2f} s; controller step in the graph p50 {_fmt_ms(r["p50_ms"])} / '
           f'p99 {_fmt_ms(r["p99_ms"])} ms; PRMSE {r["prmse_cm"]:.3f} cm')
+    ph = ', '.join(f'{k} {v:.2f} s' for k, v in r['phases'].items())
+    print(f'      whole script {r["script_s"]:.2f} s: {ph} (nodes forked at {r["forked_s"]:.2f} s); '
+          f'last step to exit {r["last_step_to_exit_s"]:.2f} s')
     cpu = ', '.join(f'{n} {a:.3f} ({b:.3f})' for n, (a, b) in r['cpu'].items())
     total = sum(a for a, _ in r['cpu'].values())
     print(f'      CPU s per simulated s while stepping (whole life): {cpu}; graph total {total:.3f} '
           f'= {total * r["speed"]:.2f} cores busy')
 
 
-#: issue 11's aims: (label, where the value comes from, comparison, bound)
+#: the aims: (label, where the value comes from, comparison, bound, unit)
 AIMS = (
+    ('DSMC whole script, 30 s helix', ('graph', 'dsmc', 'speed_script'), '>=', 8.0, 'x'),
+    ('NMPC whole script, 30 s helix', ('graph', 'nmpc', 'speed_script'), '>=', 5.0, 'x'),
+    ('PSMC whole script, 30 s helix', ('graph', 'psmc', 'speed_script'), '>=', 5.0, 'x'),
+    ('DSMC last step to exit', ('graph', 'dsmc', 'last_step_to_exit_s'), '<=', 0.3, ' s'),
+    ('NMPC last step to exit', ('graph', 'nmpc', 'last_step_to_exit_s'), '<=', 0.3, ' s'),
+    ('PSMC last step to exit', ('graph', 'psmc', 'last_step_to_exit_s'), '<=', 0.3, ' s'),
+    ('DSMC lockstep stepping, 30 s helix', ('graph', 'dsmc', 'speed'), '>=', 15.0, 'x'),
+    ('NMPC lockstep stepping, 30 s helix', ('graph', 'nmpc', 'speed'), '>=', 10.0, 'x'),
+    ('PSMC lockstep stepping, 30 s helix', ('graph', 'psmc', 'speed'), '>=', 10.0, 'x'),
     ('NMPC step in process, median', ('inproc', 'nmpc', 'p50_ms'), '<=', 0.6, 'ms'),
     ('NMPC step in process, p99', ('inproc', 'nmpc', 'p99_ms'), '<=', 1.0, 'ms'),
     ('PSMC step in process, median', ('inproc', 'psmc', 'p50_ms'), '<=', 0.8, 'ms'),
@@ -233,11 +264,11 @@ AIMS = (
 
 
 def print_aims(found: dict, scenario: str, realtime_s: float) -> None:
-    """One line per aim of issue 11 this run measured: the value, the bound, met or not. The
-    lockstep aims are for the 30 s helix and the real-time one for 60 s: other runs skip them."""
-    print('aims (issue 11), from the numbers above (median over repeats):')
+    """One line per aim this run measured: the value, the bound, met or not. The lockstep and
+    whole-script aims are for the 30 s helix and the real-time one for 60 s: other runs skip them."""
+    print('aims, from the numbers above (median over repeats):')
     for label, (kind, mode, key), op, bound, unit in AIMS:
-        if kind == 'graph' and 'lockstep' in label and scenario != 'helix':
+        if kind == 'graph' and ('lockstep' in label or 'helix' in label) and scenario != 'helix':
             continue
         if kind == 'realtime' and realtime_s < 60:
             continue
@@ -246,16 +277,17 @@ def print_aims(found: dict, scenario: str, realtime_s: float) -> None:
             continue
         v = statistics.median(vals)
         met = v <= bound if op == '<=' else v >= bound
-        shown = f'{v:.0f}' if key == 'deadline_misses' else f'{v:.3f}' if unit == 'ms' else f'{v:.1f}'
+        shown = f'{v:.0f}' if key == 'deadline_misses' else f'{v:.3f}' if unit == 'ms' else \
+            f'{v:.2f}' if unit == ' s' else f'{v:.1f}'
         u = ' ms' if unit == 'ms' else unit
         print(f'  {label}: {shown}{u} (aim {op} {bound:g}{u}) -> {"met" if met else "NOT met"}')
 
 
 def wakeup_probe(seconds: float) -> None:
-    """How late the idle machine wakes a SCHED_FIFO thread (scripts/wakeup_latency.py)."""
+    """How late the idle machine wakes a SCHED_FIFO thread (tools/wakeup_latency.py)."""
     from quad_psmc.ros.scheduling import DEFAULT_PRIORITY, fifo_refused
     prio = DEFAULT_PRIORITY if fifo_refused(DEFAULT_PRIORITY) is None else 0
-    r = subprocess.run([sys.executable, str(ROOT / 'scripts' / 'wakeup_latency.py'), '--seconds', str(seconds),
+    r = subprocess.run([sys.executable, str(ROOT / 'tools' / 'wakeup_latency.py'), '--seconds', str(seconds),
                         '--priority', str(prio)], capture_output=True, text=True)
     if r.returncode != 0:
         print(f'wake-up probe failed: {r.stderr.strip()}')

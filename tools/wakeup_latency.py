@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """How late this machine wakes a sleeping thread: the floor under any real-time run here.
 
-    python scripts/wakeup_latency.py [--seconds 30] [--priority 40] [--processes 2] [--period-ms 1]
+    python tools/wakeup_latency.py [--seconds 30] [--priority 40] [--processes 2] [--period-ms 1]
 
 Like cyclictest: each of ``--processes`` processes (one per core by default) sleeps to an absolute
 1 kHz schedule and notes how late it woke; with ``--priority N`` > 0 on SCHED_FIFO, so that no
 other process of the machine can delay it (only the kernel, and on a virtual machine the
 hypervisor: its "steal" time, read from /proc/stat over the run, is printed beside). Prints one
-line per process and, last, one JSON line for scripts (scripts/benchmark.py --realtime).
+line per process and, last, one JSON line for scripts (tools/benchmark.py --realtime).
 A wake-up later than the controller's slack (a 10 ms period less a 2 ms step) is a deadline
 miss no code in the graph can prevent.
 """

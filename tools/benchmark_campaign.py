@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """Wall time of the full study as one campaign, what each part costs, and the 1 -> 2 worker speed-up.
 
-    python scripts/benchmark_campaign.py                       # the full study: 20 seeds (long)
-    python scripts/benchmark_campaign.py --seeds 0 --param duration=2   # a quick check of the same grid
-    python scripts/benchmark_campaign.py --speedup-only --speedup-seeds 0-15
+    python tools/benchmark_campaign.py                       # the full study: 20 seeds (long)
+    python tools/benchmark_campaign.py --seeds 0 --param duration=2   # a quick check of the same grid
+    python tools/benchmark_campaign.py --speedup-only --speedup-seeds 0-15
 
 The study: cases 1-3, table3_line, table3_line_wind x dsmc, smc, ibc, nmpc, psmc x tuned, paper
 x seeds (default 0-19), in-process engine, default LocalCluster (one worker per core); case 1 and

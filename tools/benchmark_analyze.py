@@ -5,7 +5,7 @@
 without CRCs, as older bags) and times the analysis in-process (read + metrics) and as the
 command (``python -m quad_psmc.cli.analyze``, interpreter start-up included).
 
-    source scripts/env.sh && python scripts/benchmark_analyze.py [--duration 60] [--keep DIR]
+    source scripts/env.sh && python tools/benchmark_analyze.py [--duration 60] [--keep DIR]
 """
 from __future__ import annotations
 

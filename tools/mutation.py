@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Mutation testing of the maths modules with mutmut (issue 16); run it through scripts/mutation.sh.
+"""Mutation testing of the maths modules with mutmut (issue 16); run it through tools/mutation.sh.
 
-    scripts/mutation.sh [--jobs N] [--keep] [--show] [MODULE...]
+    tools/mutation.sh [--jobs N] [--keep] [--show] [MODULE...]
 
 MODULE is a module of the package by name, with or without its sub-package: ``model``,
 ``core.model``, ``quad_psmc.core.model``, ``dryden``, ``wind/dryden`` ... (found under
@@ -446,7 +446,7 @@ def main(argv=None) -> int:
             print(f'[mutation] {retest_survivors(modules)} surviving mutants to check again', flush=True)
         prepare(modules, args.keep or args.retest_survivors, fresh_tests=args.retest_survivors)
         rc = run_mutmut(modules, args.jobs)
-        line = (f"`scripts/mutation.sh {' '.join(argv if argv is not None else sys.argv[1:])}`".replace(' `', '`')
+        line = (f"`tools/mutation.sh {' '.join(argv if argv is not None else sys.argv[1:])}`".replace(' `', '`')
                 + f" on {time.strftime('%Y-%m-%d')}, {args.jobs} workers, {time.monotonic() - t0:.0f} s on a "
                 f"{os.cpu_count()}-core machine")
         info_file = WORK / 'run-info.txt'

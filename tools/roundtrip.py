@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The lockstep's floor: one PoseStamped -> WrenchStamped round trip between two rclpy processes.
 
-    python scripts/roundtrip.py [--n 2000] [--warmup 200] [--wire typed|raw|both] [--json]
+    python tools/roundtrip.py [--n 2000] [--warmup 200] [--wire typed|raw|both] [--json]
 
 A 'ping' process publishes a PoseStamped stamped k and waits for the WrenchStamped stamped k that
 a 'pong' process (started by this script) answers it with: the smallest possible lockstep step
