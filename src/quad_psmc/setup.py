@@ -43,6 +43,7 @@ setup(
             'tune = quad_psmc.cli.tune:main',
             'study = quad_psmc.cli.study:main',
             'bag-recover = quad_psmc.cli.bag_recover:main',
+            'run-scenario = quad_psmc.cli.run_scenario:main',
             'play = quad_psmc.nodes.play_node:main',
         ],
     },

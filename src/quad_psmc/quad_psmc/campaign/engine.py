@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quad_psmc.campaign.results import DONE, ResultsTable, atomic_write, code_revision, make_row
-from quad_psmc.campaign.runner import ROOT, run_task
+from quad_psmc.campaign.runner import run_task
 from quad_psmc.campaign.spec import CampaignError, Plan, RunSpec, overrides_text, write_scenario_files
 from quad_psmc.campaign.task import DIVERGENCE_LIMIT_M, Task
 from quad_psmc.io.config import quad_params
@@ -41,6 +41,8 @@ ENGINES = ('inproc', 'graph')
 CONNECT_TIMEOUT_S = 5
 #: the graph engine never runs more ROS graphs at once on the local machine than this
 GRAPH_MAX_PARALLEL = 2
+#: the source checkout this module runs from, for the code revision only ('unknown' outside git)
+ROOT = Path(__file__).resolve().parents[4]
 
 
 @dataclass
@@ -136,8 +138,6 @@ class Campaign:
             for k, v in self._meta().items():
                 if k in ('overrides', 'engine') and k in meta and meta[k] != v:
                     raise CampaignError(f"{self.out} was run with {k} '{meta[k]}', not '{v}'; use another --out")
-        if self.opts.engine == 'graph' and not (ROOT / 'scripts' / 'run_scenario.sh').is_file():
-            raise CampaignError(f'--engine graph needs scripts/run_scenario.sh (not found under {ROOT})')
         rows = self.table.load() if self.opts.resume else {}
         todo = [s for s in self.plan.specs if rows.get(s.key, {}).get('status') not in DONE]
         self.counts.before = len(self.plan.specs) - len(todo)

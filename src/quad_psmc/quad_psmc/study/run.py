@@ -20,9 +20,9 @@ from quad_psmc.analysis.analyze import Run, load_run, metrics_from_data
 from quad_psmc.analysis.claims import CONTROLLERS, SCENARIOS, controller_of
 from quad_psmc.analysis.evaluation import evaluate, records
 from quad_psmc.analysis.plots import plot_overviews, plot_runs
-from quad_psmc.campaign.engine import Campaign, Options, close, connect
 from quad_psmc.campaign.results import atomic_write, code_revision
-from quad_psmc.campaign.runner import ROOT, inproc_data, run_meta
+from quad_psmc.campaign.engine import ROOT, Campaign, Options, close, connect
+from quad_psmc.campaign.runner import inproc_data, run_meta
 from quad_psmc.controllers import MODES
 from quad_psmc.study import plan as P
 from quad_psmc.study import report as R
