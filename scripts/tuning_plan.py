@@ -41,6 +41,7 @@ GUESS_S = {'dsmc': 3.0, 'smc': 3.0, 'ibc': 3.0, 'nmpc': 15.0, 'psmc': 15.0}
 COMPILE_S = 10.0              # one MPC structure at -O1 (controllers/ocp/cache.py)
 STRUCTURES = 36               # controllers.search.MPC_STRUCTURE: 2 x 3 x 3 x 2
 STEP_S = 3600.0
+WORKERS = 2
 
 
 def _records() -> dict:
@@ -60,7 +61,10 @@ def trial_cost(mode: str, records: dict) -> tuple[float, str]:
         loads = [s.get('load_avg_at_start', [None])[0] for r in mine for s in r.get('sessions', [])]
         loads = [x for x in loads if x is not None]
         load = f', load {min(loads):.1f}-{max(loads):.1f} at start' if loads else ''
-        return sum(r['trials_wall_s'] for r in mine) / n, f'measured over {n} stored trials{load}'
+        # the batches' wall time, or the runs' own (one worker each, two workers) where a batch was
+        # resumed from runs flown in an earlier session
+        wall = max(sum(r['trials_wall_s'] for r in mine), sum(r.get('runs_wall_s', 0.0) for r in mine) / WORKERS)
+        return wall / n, f'measured over {n} stored trials{load}'
     legacy = TUNING / 'legacy' / f'{mode}.json'
     if legacy.is_file():
         r = json.loads(legacy.read_text())

@@ -25,9 +25,10 @@ from quad_psmc.controllers.search import MPC_STRUCTURE, Choice, Range, apply_val
 from quad_psmc.core.model import QuadParams
 from quad_psmc.io.config import GAIN_SETS, TUNING_SEEDS, gain_set, load_params_file
 from quad_psmc.tuning import objective as O
+from quad_psmc.tuning.compute import step_cpu_ms
 from quad_psmc.tuning.output import choose_tuned, convergence, file_gains, on_bound, render
-from quad_psmc.tuning.study import (P_OVER_CAP, PROTOCOL, capped, check_space, has_structure, search_space,
-                                    structure_key, trial_gains)
+from quad_psmc.tuning.study import (COMPUTE_CAP_MS, P_OVER_CAP, PROTOCOL, capped, check_space, has_structure,
+                                    search_space, structure_key, trial_gains)
 from quad_psmc.tuning.training import (EVALUATION_SEEDS, HAND_EVALUATION_SEEDS, TRAINING, TRAINING_SEEDS,
                                        VALIDATION_SEEDS, coverage, coverage_markdown, phases)
 
@@ -302,3 +303,10 @@ def test_compute_cap_makes_a_slow_structure_inadmissible():
     # the enqueued sets fly as themselves: the paper's MPC with its own structure
     assert trial_gains('psmc', {}, 'paper') == file_gains(gain_set('paper', 'psmc'))
     assert len(list(itertools.product(*(r.options for r in MPC_STRUCTURE.values())))) == 36
+
+
+def test_step_cpu_time_ranks_laws_whatever_the_load():
+    # CPU time per call (not wall time): the MPC's RTI step costs several times DSMC's closed form
+    dsmc = step_cpu_ms('dsmc', file_gains(gain_set('hand', 'dsmc')), seconds=1.0)
+    nmpc = step_cpu_ms('nmpc', file_gains(gain_set('hand', 'nmpc')), seconds=1.0)
+    assert 0 < dsmc < COMPUTE_CAP_MS and nmpc > 3 * dsmc

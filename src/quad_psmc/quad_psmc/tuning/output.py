@@ -97,6 +97,9 @@ def record_from_study(study) -> dict:
             'code_revision': sessions[-1].get('code_revision', '?') if sessions else '?',
             'wall_s': round(sum(s.get('wall_s', 0.0) for s in sessions), 1),
             'trials_wall_s': round(sum(b for b in batches if b), 1),
+            # the runs' own wall times summed (one worker each): a batch resumed from its campaign
+            # folder costs its session little, its runs were flown earlier
+            'runs_wall_s': round(sum(t.user_attrs.get('run_wall_s') or 0.0 for t in trials), 1),
             'best_objective': best.value if best else None, 'best_trial': best.number if best else None,
             'best_parts': best.user_attrs.get('parts') if best else None,
             'objective_of': {t.user_attrs['source']: t.value for t in trials if t.user_attrs.get('source')},

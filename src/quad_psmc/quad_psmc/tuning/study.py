@@ -33,14 +33,20 @@ from quad_psmc.campaign.spec import CampaignError
 from quad_psmc.controllers.search import Choice, apply_values, outside, values_of
 from quad_psmc.io.config import gain_set
 from quad_psmc.tuning import objective as O
+from quad_psmc.tuning.compute import SCENARIO as CPU_SCENARIO
+from quad_psmc.tuning.compute import SECONDS as CPU_SECONDS
+from quad_psmc.tuning.compute import WARMUP_STEPS as CPU_WARMUP
+from quad_psmc.tuning.compute import step_cpu_ms
 from quad_psmc.tuning.training import TRAINING, durations, training_plan
 
 STARTUP_TRIALS = 8          # TPE's random start-up trials (after the two enqueued ones)
 DEFAULT_BATCH = 4
 BASE_SET = 'hand'           # gains outside the search space come from here
 SEEDED_SETS = ('hand', 'paper')
-#: the MPCs' per-step compute cap (in-process p99, ms): a structure over it is inadmissible
+#: the MPCs' per-step compute cap (in-process p99 of CPU time, ms): a structure over it is inadmissible
 COMPUTE_CAP_MS = 5.0
+COMPUTE_MEASURE = (f'p99 of the law\'s CPU time per step (time.thread_time) on {CPU_SCENARIO} [0, {CPU_SECONDS:g}] s '
+                   f'after {CPU_WARMUP} steps, in the tuner\'s process, once per structure and study')
 #: the value of a trial whose structure breaks the compute cap (worse than any diverged run)
 P_OVER_CAP = 3.0 * O.P_DIVERGED
 PROTOCOL = 2                # 1: issue 13's single in-memory study; 2: RDB storage, seeds, raw bound term
@@ -79,6 +85,7 @@ class TuneConfig:
         return {'protocol': PROTOCOL, 'mode': self.mode, 'objective': O.objective_text(self.w_effort),
                 'w_effort': self.w_effort, 'batch': self.batch, 'seed': self.seed, 'leave_out': self.leave_out,
                 'compute_cap_ms': self.compute_cap_ms if has_structure(search_space(self.mode)) else None,
+                **({'compute_measure': COMPUTE_MEASURE} if has_structure(search_space(self.mode)) else {}),
                 'training': [{'scenario': t.name, 'duration_s': t.duration_s, 'seeds': list(t.seeds),
                               'overrides': dict(t.overrides), 'why': t.why} for t in self.training],
                 'sampler': {'name': 'optuna TPESampler', 'seed': self.seed, 'n_startup_trials': STARTUP_TRIALS,
@@ -243,8 +250,8 @@ def _next_batch(cfg: TuneConfig, path: Path, study, dists) -> list:
 
 def capped(value: float, key: str | None, p99_ms: float, structures: dict, cap_ms: float) -> float:
     """A trial's value under the compute cap: ``P_OVER_CAP`` when its structure's p99 per-step compute
-    time exceeds ``cap_ms`` (or is unknown). The first trial of a structure measures it: its p99 is
-    stored in ``structures`` (structure -> ms) and every later trial of that structure uses it."""
+    time exceeds ``cap_ms`` (or is unknown). A structure is measured once: what ``structures``
+    (structure -> ms) holds is used; else ``p99_ms`` is stored there and used."""
     if key is None:
         return value
     p99 = structures.setdefault(key, p99_ms)
@@ -287,6 +294,10 @@ def tune(cfg: TuneConfig, path: Path, out: Path, log=print, session: dict | None
             gains = [trial_gains(cfg.mode, t.params, t.user_attrs.get('source', 'tpe')) for t in batch]
             results = run_batch(cfg, out, [(t.number, g) for t, g in zip(batch, gains)], client)
             structures = dict(study.user_attrs.get('structure_p99_ms', {}))
+            for g in gains:      # each MPC structure's CPU time per step, measured once per study
+                key = structure_key(g)
+                if key is not None and key not in structures:
+                    structures[key] = step_cpu_ms(cfg.mode, g)
             wall = time.monotonic() - tb
             for t, g, r in zip(batch, gains, results):
                 _tell(study, cfg, t, g, r, wall, structures)
