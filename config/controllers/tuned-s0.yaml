@@ -5,8 +5,11 @@
 # dsmc: dsmc-s0: 40 trials (batches of 4), TPE seed 0, best objective 60.42 (trial 39; hand 91.22, paper 2.868e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 3f64a143f319+dirty; 358.1 s.
-#   NOT converged: the best improved by 27.9 % over the last quarter of the trials
-# nmpc: not tuned by `tune` yet: the hand set's values.
+#   NOT converged: the best improved by 27.9 % over the last quarter of the trials (and under 100 trials: not judged)
+# nmpc: nmpc-s0: 2 trials (batches of 4), TPE seed 0, best objective 40.79 (trial 0; hand 40.79, paper 1.168e+04),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ff9045e4fc58+dirty; 23.1 s.
+#   NOT converged: the best improved by an unknown share over the last quarter of the trials (and under 100 trials: not judged)
 # psmc: not tuned by `tune` yet: the hand set's values.
 # smc: not tuned by `tune` yet: the hand set's values.
 # ibc: not tuned by `tune` yet: the hand set's values.
