@@ -1,4 +1,4 @@
-"""The tuning plan (scripts/tuning_plan.py): every step is one `tune` command its parser accepts,
+"""The tuning plan (tools/tuning_plan.py): every step is one `tune` command its parser accepts,
 the budget levels bring every (mode, seed) up in turn, the estimate is trials x trial cost, and a
 step is done exactly when the stored record holds its budget."""
 import importlib.util
@@ -11,7 +11,7 @@ from quad_psmc.cli.tune import parser
 from quad_psmc.io.config import TUNING_SEEDS
 
 ROOT = Path(__file__).resolve().parents[1]
-spec = importlib.util.spec_from_file_location('tuning_plan', ROOT / 'scripts' / 'tuning_plan.py')
+spec = importlib.util.spec_from_file_location('tuning_plan', ROOT / 'tools' / 'tuning_plan.py')
 plan = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(plan)
 

@@ -2,10 +2,10 @@
 """The tuning plan: every step of the tuning study as one resumable command, its estimated cost,
 and whether the stored studies already hold it (docs/tuning.md, "The plan").
 
-    python scripts/tuning_plan.py                 # the estimate and the step list with their state
-    python scripts/tuning_plan.py --next 3        # the next three steps still to do, as commands
-    python scripts/tuning_plan.py --run 2         # run the next two steps (each resumes after a stop)
-    python scripts/tuning_plan.py --coverage      # which phases of each scenario the training covers
+    python tools/tuning_plan.py                 # the estimate and the step list with their state
+    python tools/tuning_plan.py --next 3        # the next three steps still to do, as commands
+    python tools/tuning_plan.py --run 2         # run the next two steps (each resumes after a stop)
+    python tools/tuning_plan.py --coverage      # which phases of each scenario the training covers
 
 Each step is one command of at most about an hour on 2 cores at the estimated trial cost; a stopped
 step is resumed by running it again. Trial costs come from the stored records (wall time of their
@@ -97,7 +97,7 @@ def steps(records: dict) -> list[dict]:
     for group in (CHEAP, MPC):
         if group == MPC:
             for m in MPC:
-                out.append({'cmd': f'python scripts/tuning_plan.py --compile {m}', 'est_s': STRUCTURES * COMPILE_S,
+                out.append({'cmd': f'python tools/tuning_plan.py --compile {m}', 'est_s': STRUCTURES * COMPILE_S,
                             'done': False, 'what': f'compile the {STRUCTURES} {m} structures (cached)'})
         for lv_i, lv in enumerate(LEVELS):
             for m in group:
