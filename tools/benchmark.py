@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import statistics
@@ -49,6 +50,7 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+RUN_ROOTS = {'': ROOT}   # label -> checkout whose scripts/run_scenario.sh a graph run uses (--before)
 sys.path.insert(0, str(ROOT / 'src' / 'quad_psmc'))
 from wakeup_latency import steal_s  # noqa: E402 - beside this script
 NODES = ('plant', 'controller', 'trajectory', 'wind', 'recorder')
@@ -154,14 +156,14 @@ def floor(n: int) -> dict:
 
 
 def graph_run(scenario: str, mode: str, out: Path, extra=(), profile: Path | None = None,
-              timing: Path | None = None) -> dict:
+              timing: Path | None = None, root: Path = ROOT) -> dict:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     if profile:
         env['QUAD_PSMC_PROFILE_DIR'] = str(profile)
     if timing:
         env['QUAD_PSMC_TIMING_DIR'] = str(timing)
     t0 = time.time()
-    proc = subprocess.Popen([str(ROOT / 'scripts' / 'run_scenario.sh'), scenario, mode, '--out', str(out), *extra],
+    proc = subprocess.Popen([str(root / 'scripts' / 'run_scenario.sh'), scenario, mode, '--out', str(out), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     sampler = CpuSampler(proc.pid)
     sampler.start()
@@ -180,14 +182,19 @@ def graph_run(scenario: str, mode: str, out: Path, extra=(), profile: Path | Non
         if life > 0:
             cpu[name] = (inside / sim, life / sim)
     ct = m.get('compute_time_ms') or {}
-    ph = json.loads((out / 'logs' / 'phases.json').read_text())
     last = first + wall
-    phases = {'start-up': first - t0, 'stepping': wall, 'shutdown': ph['stopped'] - last,
-              'analysis': ph['analysed'] - ph['stopped'], 'exit': t_end - ph['analysed']}
+    try:   # a checkout from before the runner wrote its phases: start-up and stepping only
+        ph = json.loads((out / 'logs' / 'phases.json').read_text())
+    except OSError:
+        ph = {}
+    nan = math.nan
+    phases = {'start-up': first - t0, 'stepping': wall, 'shutdown': ph.get('stopped', nan) - last,
+              'analysis': ph.get('analysed', nan) - ph.get('stopped', nan),
+              'stop and exit': t_end - ph.get('analysed', nan)}
     return {'speed': m['speed_x_realtime'], 'speed_with_startup': sim / (first + wall - t0),
             'speed_script': sim / (t_end - t0), 'startup': first - t0, 'sim': sim, 'cpu': cpu,
             'script_s': t_end - t0, 'last_step_to_exit_s': t_end - last, 'phases': phases,
-            'forked_s': ph['forking'] - t0,
+            'forked_s': ph.get('forking', nan) - t0,
             'p50_ms': ct.get('p50'), 'p99_ms': ct.get('p99'), 'prmse_cm': m.get('prmse_cm'),
             'deadline_misses': m.get('deadline_misses'), 'steps': m['steps'], 'sched_priority': m.get('sched_priority')}
 
@@ -283,6 +290,23 @@ def print_aims(found: dict, scenario: str, realtime_s: float) -> None:
         print(f'  {label}: {shown}{u} (aim {op} {bound:g}{u}) -> {"met" if met else "NOT met"}')
 
 
+def print_ratios(mode: str, before: list, after: list) -> None:
+    """Medians of the --before runs and of this checkout's, and their ratios (after / before)."""
+    def med(runs, f):
+        vals = [f(r) for r in runs]
+        vals = [v for v in vals if isinstance(v, (int, float)) and math.isfinite(v)]
+        return statistics.median(vals) if vals else math.nan
+    rows = (('whole script s', lambda r: r['script_s']), ('start-up s', lambda r: r['startup']),
+            ('stepping x', lambda r: r['speed']), ('last step to exit s', lambda r: r['last_step_to_exit_s']),
+            ('graph CPU s per sim s', lambda r: sum(a for a, _ in r['cpu'].values())),
+            ('run CPU s per sim s (whole life)', lambda r: sum(b for _, b in r['cpu'].values())))
+    parts = []
+    for name, f in rows:
+        b, a = med(before, f), med(after, f)
+        parts.append(f'{name} {b:.2f} -> {a:.2f} ({a / b:.2f}x)' if b else f'{name} {b:.2f} -> {a:.2f}')
+    print(f'{mode:5s} before -> after, medians of {len(before)} / {len(after)}: ' + '; '.join(parts))
+
+
 def wakeup_probe(seconds: float) -> None:
     """How late the idle machine wakes a SCHED_FIFO thread (tools/wakeup_latency.py)."""
     from quad_psmc.ros.scheduling import DEFAULT_PRIORITY, fifo_refused
@@ -331,7 +355,15 @@ def main():
                          "(default 0,default)")
     ap.add_argument('--profile', type=Path, help='leave a cProfile of every node in DIR/<mode>-<run>/')
     ap.add_argument('--keep', type=Path, help='keep the run folders in DIR')
+    ap.add_argument('--before', type=Path, metavar='CHECKOUT',
+                    help='also run every graph run with the run_scenario.sh of this other built checkout '
+                         '(e.g. an earlier commit), alternating with this one, and print the ratios')
     args = ap.parse_args()
+    if args.before is not None:
+        if not (args.before / 'scripts' / 'run_scenario.sh').is_file():
+            sys.exit(f'benchmark: --before {args.before}: no scripts/run_scenario.sh there')
+        RUN_ROOTS.clear()
+        RUN_ROOTS.update({'before': args.before.resolve(), '': ROOT})
     modes = [m for m in args.modes.split(',') if m]
     for opt, val in (('--rt-priorities', args.rt_priorities), ('--lockstep-priorities', args.lockstep_priorities)):
         bad = [p for p in val.split(',') if p != 'default' and not (p.isdigit() and int(p) <= 98)]
@@ -354,14 +386,19 @@ def main():
         lock_prios = args.lockstep_priorities.split(',')
         for mode in modes:
             by_prio = {p: [] for p in lock_prios}
-            for i in range(args.repeat):     # priorities alternate within a repeat (same minutes)
+            before = []
+            for i in range(args.repeat):     # priorities (and checkouts) alternate within a repeat
                 for prio in lock_prios:
-                    tag = f'{mode}-{i + 1}' + (f'-prio-{prio}' if len(lock_prios) > 1 else '')
-                    prof = args.profile / tag if args.profile else None
-                    extra = () if prio == 'default' else ('--rt-priority', prio)
-                    r = graph_run(args.scenario, mode, keep / tag, extra, profile=prof)
-                    by_prio[prio].append(r)
-                    _print_run(mode, i, r, floor_speed)
+                    for label, root in RUN_ROOTS.items():
+                        tag = f'{mode}-{i + 1}' + (f'-prio-{prio}' if len(lock_prios) > 1 else '') + \
+                            (f'-{label}' if label else '')
+                        prof = args.profile / tag if args.profile else None
+                        extra = () if prio == 'default' else ('--rt-priority', prio)
+                        r = graph_run(args.scenario, mode, keep / tag, extra, profile=prof, root=root)
+                        (before if label else by_prio[prio]).append(r)
+                        _print_run(mode + (f' ({label})' if label else ''), i, r, floor_speed)
+            if before:
+                print_ratios(mode, before, by_prio[lock_prios[-1]])
             runs = by_prio[lock_prios[-1]]
             found[('graph', mode)] = runs
             for prio, rs in by_prio.items():

@@ -43,7 +43,7 @@ setup(
             'tune = quad_psmc.cli.tune:main',
             'study-report = quad_psmc.cli.study_report:main',
             'bag-recover = quad_psmc.cli.bag_recover:main',
-            'run-scenario = quad_psmc.cli.run_scenario:main',
+            'run-scenario = quad_psmc.cli.run_scenario:cli',
             'play = quad_psmc.nodes.play_node:main',
         ],
     },

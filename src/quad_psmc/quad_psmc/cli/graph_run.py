@@ -159,6 +159,7 @@ class Graph:
         self.lock: Path | None = None
         self.domain: int | None = None
         self.fault_dir: str | None = None
+        self._log_size = -1                  # of the recorder's log, when last read
 
     # -- start -----------------------------------------------------------------------------------
     def start(self, nodes) -> None:
@@ -261,10 +262,28 @@ class Graph:
         # once the run has ended the plant only lingers and exits: slow on a loaded machine, not hung
         return age, EXIT_S if ended else HEARTBEAT_S
 
-    def wait(self) -> int:
-        """Until the plant and the recorder have finished (0); 1 once a node fails first."""
+    def bag_closed(self) -> bool:
+        """Whether the recorder has said that it closed its bag (its log's ``bag closed:`` line,
+        written only when the bag was closed without an error)."""
+        log = self.out / 'logs' / 'recorder.log'
+        try:
+            size = log.stat().st_size
+            if size == self._log_size:
+                return False
+            self._log_size = size
+            return 'bag closed: ' in log.read_text(errors='replace')
+        except OSError:
+            return False
+
+    def wait(self, on_bag_closed=None) -> int:
+        """Until the plant and the recorder have finished (0); 1 once a node fails first.
+        ``on_bag_closed()`` is called once as soon as the recorder has closed its bag."""
         since: dict[str, float] = {}
+        self._log_size = -1
         while True:
+            if on_bag_closed is not None and self.bag_closed():
+                on_bag_closed()
+                on_bag_closed = None
             for node in self._reap():
                 code = self.codes[node]
                 if node not in ('plant', 'recorder') and code != 0 and 'plant' not in self.codes:

@@ -13,9 +13,11 @@ import os
 import signal
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 
+from quad_psmc.analysis.analyze import json_text
 from quad_psmc.cli import analyze
 from quad_psmc.cli.graph_run import Graph, GraphError, Interrupted, ProgressLine, preload
 from quad_psmc.cli.registry import gain_sets, modes
@@ -140,9 +142,13 @@ def _prepare(opts: dict) -> tuple[Path, str, list[str]]:
     return out, f"{name}/{opts['mode']}", nodes
 
 
-def fly(out: Path, label: str, nodes: list[str], params: list[str], progress: bool = True) -> int:
-    """Start the graph, follow it to its end and stop it: 0 when the run ended well, 1 when a
-    node failed, 130 when interrupted (SIGINT, SIGTERM)."""
+def fly(out: Path, label: str, nodes: list[str], params: list[str], progress: bool = True,
+        times: dict | None = None) -> int:
+    """Start the graph, follow it to its end, analyse the bag of a run that ended well (while the
+    nodes not yet gone leave) and stop every node: 0 when all went well, 1 when a node failed or
+    the bag cannot be analysed, 130 when interrupted (SIGINT, SIGTERM). ``times`` gets when the
+    run's phases ended."""
+    times = {} if times is None else times
     line = None
 
     def say(text):
@@ -158,7 +164,14 @@ def fly(out: Path, label: str, nodes: list[str], params: list[str], progress: bo
         graph.start(nodes)
         if progress:
             line = ProgressLine(out / 'logs' / 'plant.heartbeat', label)
-        status = graph.wait()
+        analysis = BagAnalysis(out)
+        status = graph.wait(on_bag_closed=analysis.start)   # analysed while the nodes leave
+        times['stopped'] = time.time()    # the plant and the recorder are gone
+        if status == 0:
+            if line is not None:
+                line.close()
+            status = analysis.finish()
+            times['analysed'] = time.time()
     except Interrupted:
         say('run_scenario: interrupted; stopping the graph')
         status = 130
@@ -175,9 +188,36 @@ def _raise_interrupted(signum, frame):
     raise Interrupted(signal.Signals(signum).name)
 
 
-def analyse(out: Path) -> int:
-    """The run's metrics (``OUT/metrics.json``) from its bag, in this process."""
-    return analyze.main([str(out / 'bag'), '--json', str(out / 'metrics.json'), '--quiet'])
+class BagAnalysis:
+    """The run's metrics from its bag, in a thread of this process started (``start``) as soon as
+    the recorder has closed the bag, while the nodes leave; ``finish`` waits for it (starting it
+    if it was not), writes ``OUT/metrics.json`` and returns the analyser's status (0, or 1 with
+    its one-line error printed): what ``analyze BAG --json OUT/metrics.json`` does."""
+
+    def __init__(self, out: Path):
+        self.out = out
+        self.runs, self.failed = [], 0
+        self.thread: threading.Thread | None = None
+
+    def _run(self) -> None:
+        self.runs, self.failed = analyze.load([self.out / 'bag'], None)
+
+    def start(self) -> None:
+        if self.thread is None:
+            self.thread = threading.Thread(target=self._run, daemon=True)
+            self.thread.start()
+
+    def finish(self) -> int:
+        self.start()
+        self.thread.join()
+        if self.failed or not self.runs:
+            return 1
+        try:
+            (self.out / 'metrics.json').write_text(json_text([r.metrics for r in self.runs]))
+        except OSError as exc:
+            print(f'analyze: error: cannot write output: {exc}', file=sys.stderr)
+            return 1
+        return 0
 
 
 def main(argv=None) -> int:
@@ -200,21 +240,31 @@ def main(argv=None) -> int:
         return 2
     times['forking'] = time.time()
     try:
-        status = fly(out, label, nodes, opts['params'], os.environ.get('QUAD_PSMC_PROGRESS', '1') != '0')
+        status = fly(out, label, nodes, opts['params'], os.environ.get('QUAD_PSMC_PROGRESS', '1') != '0', times)
     except GraphError as exc:
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 1
-    times['stopped'] = time.time()
-    if status == 0:
-        status = analyse(out)
-        times['analysed'] = time.time()
+    times['exiting'] = time.time()
     _write_times(out, times)
     return status
 
 
+def cli() -> None:
+    """``main`` as a command: its exit status without the interpreter's teardown of every module
+    loaded for the nodes (rclpy, SciPy, CasADi), which took longer than the analysis."""
+    status = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(status)
+
+
 def _write_times(out: Path, times: dict) -> None:
-    """``OUT/logs/phases.json``: when (unix s) this run started, forked its nodes, had them all
-    stopped and had its bag analysed (the plant's metrics add the first and last step)."""
+    """``OUT/logs/phases.json``: when (unix s) this run started, forked its nodes, had its plant and
+    recorder gone, had its bag analysed and had every node stopped (the plant's metrics add the
+    first and last step)."""
     try:
         (out / 'logs' / 'phases.json').write_text(json.dumps(times) + '\n')
     except OSError:
@@ -222,4 +272,4 @@ def _write_times(out: Path, times: dict) -> None:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    cli()
