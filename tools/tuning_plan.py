@@ -128,22 +128,24 @@ def steps(records: dict) -> list[dict]:
 
 
 def compile_structures(mode: str) -> int:
-    """Build (and cache) every structure of ``mode``'s search space once."""
+    """Build (and cache) every structure of ``mode``'s search space once, flying 1 s of it: the
+    solvers compile on their first step. Prints each structure's CPU time per step against the cap."""
     import itertools
     import time
 
-    from quad_psmc.controllers import make_controller
     from quad_psmc.controllers.search import Choice
-    from quad_psmc.io.config import gain_set, quad_params
-    from quad_psmc.tuning.study import search_space
+    from quad_psmc.io.config import gain_set
+    from quad_psmc.tuning.compute import step_cpu_ms
+    from quad_psmc.tuning.study import COMPUTE_CAP_MS, search_space, structure_key
     choices = {k: r for k, r in search_space(mode).items() if isinstance(r, Choice)}
-    base = {k: v for k, v in gain_set('hand', mode).items()}
-    params = quad_params()
+    base = {k: v for k, v in gain_set('hand', mode).items() if k != 'fallback_dsmc'}
     for combo in itertools.product(*(r.options for r in choices.values())):
         g = dict(base, **{r.key: v for r, v in zip(choices.values(), combo)})
         t0 = time.monotonic()
-        make_controller(mode, params, 0.01, g)
-        print(f'{mode} {dict(zip(choices, combo))}: {time.monotonic() - t0:.1f} s', flush=True)
+        p99 = step_cpu_ms(mode, g, seconds=1.0)
+        ok = 'admissible' if p99 <= COMPUTE_CAP_MS else 'over the cap'
+        print(f'{mode} {structure_key(g)}: CPU p99 {p99:.2f} ms per step ({ok}); built and flown in '
+              f'{time.monotonic() - t0:.1f} s', flush=True)
     return 0
 
 
