@@ -26,7 +26,7 @@ from quad_psmc.core.model import QuadParams
 from quad_psmc.io.config import GAIN_SETS, TUNING_SEEDS, gain_set, load_params_file
 from quad_psmc.tuning import objective as O
 from quad_psmc.tuning.compute import step_cpu_ms
-from quad_psmc.tuning.output import choose_tuned, convergence, file_gains, on_bound, render
+from quad_psmc.tuning.output import choose_tuned, convergence, file_gains, on_bound, render, tuned_choice
 from quad_psmc.tuning.study import (COMPUTE_CAP_MS, P_OVER_CAP, PROTOCOL, capped, check_space, has_structure,
                                     search_space, structure_key, trial_gains)
 from quad_psmc.tuning.training import (EVALUATION_SEEDS, HAND_EVALUATION_SEEDS, TRAINING, TRAINING_SEEDS,
@@ -310,3 +310,20 @@ def test_step_cpu_time_ranks_laws_whatever_the_load():
     dsmc = step_cpu_ms('dsmc', file_gains(gain_set('hand', 'dsmc')), seconds=1.0)
     nmpc = step_cpu_ms('nmpc', file_gains(gain_set('hand', 'nmpc')), seconds=1.0)
     assert 0 < dsmc < COMPUTE_CAP_MS and nmpc > 3 * dsmc
+
+
+def test_tuned_keeps_the_older_record_until_every_study_is_converged_and_validated(tmp_path):
+    (tmp_path / 'legacy').mkdir()
+    (tmp_path / 'validation').mkdir()
+    old = dict(_rec('dsmc', 0, 50.0), name='dsmc', protocol=None)
+    (tmp_path / 'legacy' / 'dsmc.json').write_text(json.dumps(old))
+    for s, best in ((0, 3.0), (1, 2.0)):
+        (tmp_path / f'dsmc-s{s}.json').write_text(json.dumps(_rec('dsmc', s, best)))
+    assert tuned_choice(tmp_path)['dsmc'][0]['name'] == 'dsmc'               # not validated
+    (tmp_path / 'validation' / 'dsmc.json').write_text(json.dumps(
+        {'by_seed': {'0': {'value': 1.0}, '1': {'value': 4.0}}}))
+    assert tuned_choice(tmp_path)['dsmc'][0]['name'] == 'dsmc'               # validated, not converged
+    for s, best in ((0, 3.0), (1, 2.0)):
+        (tmp_path / f'dsmc-s{s}.json').write_text(json.dumps(_rec('dsmc', s, best, convergence={'converged': True})))
+    r, why = tuned_choice(tmp_path)['dsmc']
+    assert r['name'] == 'dsmc-s0' and 'validation objective 1' in why    # seed 0: best on validation

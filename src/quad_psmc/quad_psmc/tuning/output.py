@@ -162,16 +162,20 @@ def choose_tuned(records: dict, validation: dict) -> dict:
 
 
 def tuned_choice(folder: Path) -> dict:
-    """mode -> (record, why) behind the gain set ``tuned``: the validated choice of ``choose_tuned``;
-    a mode whose seeds are not all validated yet keeps its older single-study record where it has
-    one (so ``tuned`` changes only when the validation step has run), else the training choice."""
+    """mode -> (record, why) behind the gain set ``tuned``: the validated choice of ``choose_tuned``
+    once every seed's study of the mode is converged (the budget rule) and validated; until then a
+    mode keeps its older single-study record where it has one (so ``tuned``, the default gain set,
+    never becomes a set of an unfinished study), else the training choice."""
     folder = Path(folder)
-    chosen = choose_tuned(load_all_records(folder), load_validation(folder))
+    records = load_all_records(folder)
+    chosen = choose_tuned(records, load_validation(folder))
     out = {}
     for m, r in load_legacy(folder).items():
-        out[m] = (r, 'the older single-study record, kept until every seed\'s study is validated')
+        out[m] = (r, 'the older single-study record, kept until every seed\'s study is converged and validated')
     for m, (r, why) in chosen.items():
-        if m not in out or 'TRAINING' not in why:
+        done = all((x.get('convergence') or {}).get('converged') for x in records.values()
+                   if x['mode'] == m and is_main(x) and x['trials'])
+        if m not in out or ('TRAINING' not in why and done):
             out[m] = (r, why)
     return out
 
