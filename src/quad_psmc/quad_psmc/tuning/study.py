@@ -281,9 +281,11 @@ def tune(cfg: TuneConfig, path: Path, out: Path, log=print, session: dict | None
     t0 = time.monotonic()
     sessions = list(study.user_attrs.get('sessions', []))
     # stored at once and after every batch: a session killed with -9 keeps its wall time to its last batch
+    # (a call that finds the budget already reached flies nothing and records no session)
     sessions.append(dict(session or {}, trials_target=cfg.trials, started=time.strftime('%Y-%m-%dT%H:%M:%S'),
                          wall_s=0.0, interrupted=None))
-    study.set_user_attr('sessions', sessions)
+    if len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < cfg.trials:
+        study.set_user_attr('sessions', sessions)
     client, cluster = None, None
     try:
         while len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < cfg.trials:
@@ -317,7 +319,8 @@ def tune(cfg: TuneConfig, path: Path, out: Path, log=print, session: dict | None
         result.wall_s = time.monotonic() - t0
         sessions[-1]['wall_s'] = round(result.wall_s, 1)
         sessions[-1]['interrupted'] = result.interrupted
-        study.set_user_attr('sessions', sessions)
+        if client is not None:
+            study.set_user_attr('sessions', sessions)
     complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     if complete:
         best = min(complete, key=lambda t: (t.value, t.number))
