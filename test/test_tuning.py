@@ -249,7 +249,7 @@ def test_same_seed_and_budget_give_the_same_set_and_a_killed_tune_resumes(tmp_pa
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and not (_states(db).get('COMPLETE', 0) >= 2 and _states(db).get('RUNNING')
                                                and (cfg['b'] / 'out' / 'batches' / 'batch_0002').is_dir()):
-        time.sleep(0.05)
+        time.sleep(0.02)
     os.killpg(p.pid, signal.SIGKILL)
     p.wait()
     left = _states(db)
