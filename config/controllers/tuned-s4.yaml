@@ -2,7 +2,10 @@
 # config/controllers/tuning/ (docs/tuning.md). Do not edit by hand: the hand-tuned values are `hand`.
 # Gains outside the search space (filters, tilt limits, R) are the hand set's as it is now.
 # Objective (the same for every mode): mean over training scenarios of the mean over seeds of min(PRMSE, 1000 cm) + 10 x effort (sum over inputs of RMS command step in % of the eq. 28 range) + 1000 x sum over inputs of (share of steps + mean excess / range) of the law's own command before clipping outside eq. 28 (u_raw for the MPCs) + 10000 x (2 - share flown) if diverged or failed (docs/tuning.md).
-# dsmc: not tuned by `tune` yet: the hand set's values.
+# dsmc: dsmc-s4: 32 trials (batches of 4), TPE seed 4, best objective 73.97 (trial 25; hand 91.22, paper 2.868e+04),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ff9045e4fc58+dirty; 564.1 s.
+#   NOT converged: the best improved by 18.9 % over the last quarter of the trials (and under 100 trials: not judged)
 # nmpc: not tuned by `tune` yet: the hand set's values.
 # psmc: not tuned by `tune` yet: the hand set's values.
 # smc: not tuned by `tune` yet: the hand set's values.
@@ -10,9 +13,11 @@
 /**:
   ros__parameters:
     dsmc:
-      lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
-      mu: [0.3, 0.3, 0.3, 0.5, 0.5, 0.1]
-      sigma: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
+      lambda: [1.2945530028913286, 1.2945530028913286, 2.044709495296287, 10.430835819796606, 10.430835819796606,
+        2.6107031991890763]
+      mu: [0.2504949961771745, 0.2504949961771745, 0.21736582436031518, 0.08290776043460134, 0.08290776043460134,
+        0.5243475263081943]
+      sigma: [3.347317282702495, 3.347317282702495, 9.439996669043195, 27.542481874987743, 27.542481874987743, 3.4231943621896836]
       eta: 0.05
       saturate: false
       rate_filter_tau: 0.02
