@@ -18,7 +18,10 @@ from quad_psmc.controllers import make_controller
 from quad_psmc.controllers.ocp import hpipm
 from quad_psmc.controllers.ocp.controller import clear_solver_cache
 from quad_psmc.controllers.pool import ControllerPool, frozen
+from quad_psmc.core import preview_cache
 from quad_psmc.core.model import QuadParams
+from quad_psmc.core.preview_cache import CachedTrajectory
+from quad_psmc.core.trajectories import make_trajectory
 from quad_psmc.core.simulation import run_scenario_in_process
 from quad_psmc.io.config import gain_set
 from quad_psmc.io.scenario import load_scenario
@@ -136,7 +139,6 @@ def test_failed_qps_fall_back_shifted_then_dsmc_and_recover():
     c = mpc('psmc')
     n = c.ocp.native
     scenario = load_scenario('helix')
-    from quad_psmc.core.trajectories import make_trajectory
     traj = make_trajectory(**scenario['trajectory'])
     x = np.zeros(12)
     prev = [traj.preview(0.01 * k, c.horizon + 1, c.preview_step) for k in range(3 + 5 * c.N)]
@@ -201,3 +203,26 @@ def test_the_pool_keys_on_every_gain_and_forgets_the_oldest():
     assert frozen({'R': np.array([1, 2.0]), 'k': 3}) == frozen({'k': 3.0, 'R': [1.0, 2.0]})
     with pytest.raises(TypeError, match='cannot key a controller on object'):
         frozen({'x': object()})
+
+
+def test_cached_previews_fly_the_run_bit_for_bit():
+    """A run on the cached previews equals one on the trajectory itself; the next run with the same
+    trajectory, period and rows reads the same table; any other time goes to the trajectory."""
+    s = load_scenario('case2_square_wind')
+    preview_cache.clear()
+    dsmc = make_controller('dsmc', P, 0.01, gain_set('tuned', 'dsmc'))
+    runs = []
+    for cached in (True, True, False):
+        dsmc.reset()
+        traj = CachedTrajectory(s['trajectory'], s['dt'], 200) if cached else None
+        runs.append(run_scenario_in_process(s, dsmc, P, duration=2.0, trajectory=traj))
+    assert preview_cache.tables() == 1
+    for r in runs[:2]:
+        assert np.array_equal(r.u_cmd, runs[2].u_cmd) and np.array_equal(r.x, runs[2].x)
+    t = CachedTrajectory(s['trajectory'], s['dt'], 200)
+    plain = make_trajectory(**s['trajectory'])
+    assert np.array_equal(t.preview(0.005, 4, 0.01).pos, plain.preview(0.005, 4, 0.01).pos)   # off the grid
+    assert np.array_equal(t.preview(3.0, 1, 0.01).pos, plain.preview(3.0, 1, 0.01).pos)       # past the run
+    assert preview_cache.tables() == 1
+    with pytest.raises(ValueError, match='read-only'):
+        t.preview(0.5, 1, s['dt']).pos[0, 0] = 1.0

@@ -4,6 +4,8 @@
     python tools/benchmark_campaign.py                       # the full study: 20 seeds (long)
     python tools/benchmark_campaign.py --seeds 0 --param duration=2   # a quick check of the same grid
     python tools/benchmark_campaign.py --speedup-only --speedup-seeds 0-15
+    python tools/benchmark_campaign.py --study-grid             # the study's whole grid (1654 runs), end to end
+    python tools/benchmark_campaign.py --study-grid --study-args "--seeds 0 --gain-sets tuned --wind-gains 0.1"
 
 The study: cases 1-3, table3_line, table3_line_wind x dsmc, smc, ibc, nmpc, psmc x tuned, paper
 x seeds (default 0-19), in-process engine, default LocalCluster (one worker per core); case 1 and
@@ -14,12 +16,19 @@ campaign over the same scenarios (tuned set, every seed flown) runs with --worke
 --workers 2 and the ratio is printed.
 Every campaign goes through the real command (python -m quad_psmc.cli.campaign) into a fresh
 folder. The load average is printed: numbers measured on a busy machine are not final.
+
+``--study-grid`` times the study instead of the single campaign: ``python -m quad_psmc.cli.study``
+(every campaign folder of its plan, then the verdicts and the report, no figures) into a fresh
+folder, with ``--study-args`` passed on (the default is the whole grid: seeds 0-19, the tuned, hand
+and paper sets, wind gains 0.05, 0.1, 0.4: 1654 runs); target <= 12 min on 2 cores. Then the 1 -> 2
+worker speed-up as above (target >= 1.8x).
 """
 from __future__ import annotations
 
 import argparse
 import csv
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -85,6 +94,33 @@ def costs(out: Path) -> None:
         print(f'  by {what}: {parts}')
 
 
+def study(out: Path, extra: str, workers=None) -> float:
+    """Wall time of the study command into ``out`` (runs under out/runs, the report under out/report)."""
+    cmd = [sys.executable, '-m', 'quad_psmc.cli.study', '--out', str(out / 'report'), '--runs', str(out / 'runs'),
+           '--no-figures', '--progress-interval', '60', *shlex.split(extra)]
+    if workers:
+        cmd += ['--workers', str(workers)]
+    print('  ' + ' '.join(cmd[1:]))
+    t0 = time.monotonic()
+    r = subprocess.run(cmd, cwd=ROOT)
+    wall = time.monotonic() - t0
+    if r.returncode not in (0, 1):
+        raise SystemExit(f'benchmark_campaign: the study exited {r.returncode}')
+    return wall
+
+
+def study_costs(runs: Path) -> None:
+    """Each campaign folder's costs, then the runs flown in all of them."""
+    folders = sorted(d for d in runs.iterdir() if (d / 'runs.csv').is_file())
+    total = 0
+    for d in folders:
+        with open(d / 'runs.csv', newline='') as f:
+            total += sum(1 for _ in csv.DictReader(f))
+        print(f'  {d.name}:')
+        costs(d)
+    print(f'  {total} rows in {len(folders)} campaign folders')
+
+
 def load() -> str:
     return '/'.join(f'{x:.1f}' for x in os.getloadavg())
 
@@ -100,11 +136,22 @@ def main(argv=None) -> int:
     ap.add_argument('--speedup-only', action='store_true', help='skip the full study')
     ap.add_argument('--no-speedup', action='store_true', help='skip the 1 vs 2 worker measurement')
     ap.add_argument('--out', help='keep the campaign folders here (default: a temporary folder)')
+    ap.add_argument('--study-grid', action='store_true',
+                    help="time the study's whole grid (python -m quad_psmc.cli.study) instead of the single campaign")
+    ap.add_argument('--study-args', default='', help="arguments for the study command with --study-grid, e.g. "
+                    "'--seeds 0 --gain-sets tuned --wind-gains 0.1' for a quick check")
     args = ap.parse_args(argv)
     base = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix='quad_psmc-bench-'))
     base.mkdir(parents=True, exist_ok=True)
     print(f'benchmark_campaign: {os.cpu_count()} cores, load average {load()} -> {base}')
-    if not args.speedup_only:
+    if args.study_grid and not args.speedup_only:
+        w = warm_solvers(MODES, 'tuned,hand,paper')
+        print(f'MPC solvers ready in {w:.1f} s (compiled or loaded from the cache; not counted)')
+        wall = study(base / 'study', args.study_args, args.workers)
+        print(f"study grid ({args.study_args or 'the default: 1654 runs'}): {wall:.1f} s wall ({wall / 60:.1f} min; "
+              f'target <= 12 min for the whole grid on 2 cores), load average now {load()}')
+        study_costs(base / 'study' / 'runs')
+    elif not args.speedup_only:
         w = warm_solvers(MODES, GAIN_SETS)
         print(f'MPC solvers ready in {w:.1f} s (compiled or loaded from the cache; not counted)')
         out = base / 'study'
@@ -123,7 +170,7 @@ def main(argv=None) -> int:
                                 every_seed=True)
         print(f'DSMC-only campaign (tuned set, every seed flown, seeds {args.speedup_seeds}): '
               f'1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s, '
-              f'speed-up {walls[1] / walls[2]:.2f}x (target >= 1.7x), '
+              f'speed-up {walls[1] / walls[2]:.2f}x (target >= 1.8x), '
               f'load average now {load()}')
     return 0
 

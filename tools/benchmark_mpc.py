@@ -9,6 +9,7 @@ step's time goes outside the solver; the PRMSE table of docs/mpc.md.
     python tools/benchmark_mpc.py --profile [--modes nmpc,psmc] [--solvers rti]
     python tools/benchmark_mpc.py --candidates [--modes nmpc,psmc] [--duration 10]
     python tools/benchmark_mpc.py --table [--gain-set paper] [--duration 20]
+    python tools/benchmark_mpc.py --campaign [--repeat 3] [--modes nmpc,psmc,dsmc] [--scenario helix]
 
 Timing: each (mode, solver) runs the scenario (default helix, 30 s) in process with
 ``core.simulation.run_scenario_in_process`` (with the controller node's rescue); the solvers of a
@@ -19,6 +20,15 @@ cpu" per second of this process's CPU time (on a loaded machine the wall clock a
 time other processes had the core). No time
 budget (every solver closes the loop by itself). All code is compiled (cached; a new problem
 compiles once, ~5-15 s).
+
+``--campaign``: the in-process speed goals, before and after, in one run: each mode's campaign run
+(``campaign.runner.run_task`` on the campaign's own task, 30 s helix, the gain set as configured)
+timed three ways, taking turns: *before* (the run builds its controller, the compiled solver
+loaded from the disk cache, the QP through CasADi's interface: ``rti_qp: hpipm_casadi``), *first*
+(the native path, the controller built: a worker's first run) and *reused* (the native path, the
+controller from the worker's pool: every later run). Prints ``wall_s`` as ``runs.csv`` has it and
+its real-time factor, the control step's p50/p99 (``compute_time_ms`` of the run's metrics), the
+targets, and the largest command difference between the two paths on the same inputs.
 
 ``--accuracy``: RTI against the converged FATROP solution on the five trajectories (from rest) and
 the paper's cases 1-3 (scenario files): PRMSE, and whether RTI is within 5 % (or 0.05 cm, whichever
@@ -322,6 +332,158 @@ def table(args, p) -> None:
                   f'{z:9.4f} {ctrl.fallbacks_total:5d} {band:5d} {np.median(step):8.2f} {pct(step, 99):6.2f}')
 
 
+# ---------------------------------------------------------------------------------------------------
+# the campaign run: before and after, taking turns
+# ---------------------------------------------------------------------------------------------------
+#: the in-process goals per campaign run (real-time factor of wall_s) and per step (p99 ms)
+TARGETS = {'nmpc': (25.0, 0.8), 'psmc': (20.0, 1.0)}
+
+
+def campaign_tasks(args) -> dict:
+    """{mode: (before task, after task)} of one seed of ``args.scenario``, as the engine builds them."""
+    import dataclasses
+    import tempfile
+    from quad_psmc.campaign.engine import Campaign, Options
+    from quad_psmc.campaign.spec import build_plan
+    modes = args.modes.split(',')
+    plan = build_plan([args.scenario], modes, [args.gain_set], [1])
+    camp = Campaign(plan, Path(tempfile.mkdtemp(prefix='quad_psmc-bench-')), Options(engine='inproc'))
+    out = {}
+    for spec in plan.specs:
+        task = camp.task(spec)
+        if args.duration:
+            task = dataclasses.replace(task, scenario=dict(task.scenario, duration=args.duration))
+        old = task
+        if spec.mode in CLASSES and task.gains.get('solver', 'rti') == 'rti':
+            old = dataclasses.replace(task, gains=dict(task.gains, rti_qp='hpipm_casadi'))
+        out[spec.mode] = (old, task)
+    return out
+
+
+def timed_task(task, reuse: bool) -> dict:
+    """``run_task`` of ``task``: a fresh process's state (no pooled controller, no shared solver)
+    unless ``reuse``."""
+    from quad_psmc.campaign.runner import run_task
+    from quad_psmc.controllers.ocp.controller import clear_solver_cache
+    from quad_psmc.controllers.pool import POOL
+    if not reuse:
+        POOL.clear()
+        clear_solver_cache()
+    res = run_task(task)
+    if res['status'] == 'fault':
+        raise SystemExit(f"benchmark_mpc: {task.run_id} faulted: {res['reason']}")
+    t = (res['metrics'] or {}).get('compute_time_ms') or {}
+    return {'wall': res['wall_s'], 'p50': t.get('p50', float('nan')), 'p99': t.get('p99', float('nan'))}
+
+
+def same_inputs_du(task_old, task_new, p) -> float:
+    """Largest command difference of the two paths on the same inputs (the old path's run replayed)."""
+    if task_old is task_new:
+        return 0.0
+    from quad_psmc.controllers import make_controller
+    a = make_controller(task_old.mode, p, 0.01, dict(task_old.gains, budget_ms=0.0))
+    b = make_controller(task_new.mode, p, 0.01, dict(task_new.gains, budget_ms=0.0))
+    rec = Recording(a)
+    inputs = []
+    real = rec.compute
+
+    def keep(x, ref):
+        inputs.append((np.array(x), ref))
+        return real(x, ref)
+    rec.compute = keep
+    run_scenario_in_process(task_old.scenario, rec, p, rescue=rescue(p))
+    b.reset()
+    ub = np.array([b.compute(x, ref).u for x, ref in inputs])
+    ua = np.array([np.minimum(np.maximum(i['u_raw'], p.u_min), p.u_max) for i in rec.infos])
+    return float(np.abs(ua - ub).max())
+
+
+def campaign(args, p) -> None:
+    tasks = campaign_tasks(args)
+    s = next(iter(tasks.values()))[1].scenario
+    print(f"# campaign runs (campaign.runner.run_task), {s['name']} {s['duration']:g} s, {args.gain_set} gains, "
+          f"{args.repeat} repeat(s) taking turns; load average {' '.join(f'{v:.1f}' for v in os.getloadavg())}")
+    for old, new in tasks.values():        # compile or load every solver once, untimed
+        timed_task(old, False)
+        timed_task(new, False)
+    rows = {m: {'before': [], 'first': [], 'reused': []} for m in tasks}
+    for _ in range(args.repeat):
+        for mode, (old, new) in tasks.items():
+            rows[mode]['before'].append(timed_task(old, False))
+            rows[mode]['first'].append(timed_task(new, False))
+            rows[mode]['reused'].append(timed_task(new, True))
+    print(f"{'mode':5} {'run':7} {'wall_s':>7} {'RTx':>6} {'step p50 ms':>11} {'p99 ms':>7}   target")
+    for mode, r in rows.items():
+        goal = TARGETS.get(mode)
+        for kind, runs in r.items():
+            wall = float(np.median([x['wall'] for x in runs]))
+            p50, p99 = (float(np.median([x[k] for x in runs])) for k in ('p50', 'p99'))
+            tgt = f'RTx >= {goal[0]:g}, p99 <= {goal[1]:g} ms' if goal and kind == 'reused' else ''
+            print(f"{mode:5} {kind:7} {wall:7.3f} {s['duration'] / wall:6.1f} {p50:11.3f} {p99:7.3f}   {tgt}")
+    for mode, (old, new) in tasks.items():
+        if old is not new:
+            print(f'{mode:5} same inputs, |u_new - u_before| max {same_inputs_du(old, new, p):.1e} '
+                  '(test_mpc_native: <= 1e-4 per step, median <= 1e-7)')
+    print('# before: the run builds its controller (compiled solver from the disk cache), QP through CasADi '
+          '(rti_qp: hpipm_casadi); first: native path, controller built (a worker\'s first run); reused: native '
+          'path, controller from the worker\'s pool (every later run). Medians over the repeats.')
+
+
+# ---------------------------------------------------------------------------------------------------
+# instructions per step (callgrind)
+# ---------------------------------------------------------------------------------------------------
+CG_HELPER = """#include <valgrind/callgrind.h>
+void cg_start(void) { CALLGRIND_ZERO_STATS; CALLGRIND_START_INSTRUMENTATION; }
+void cg_stop(void) { CALLGRIND_STOP_INSTRUMENTATION; CALLGRIND_DUMP_STATS; }
+"""
+CG_WARM, CG_STEPS = 50, 100
+
+
+def callgrind_child(mode: str, qp: str, helper: str, p) -> None:
+    """Under callgrind: CG_STEPS control steps of the helix (after CG_WARM), instrumented alone."""
+    import ctypes
+    cg = ctypes.CDLL(helper)
+    c = controller(p, 'tuned', mode, rti_qp=qp)
+    traj = make_trajectory('helix')
+    n = CG_WARM + CG_STEPS
+    r = run_closed_loop(c, traj, 0.01 * n, p)
+    refs = [traj.preview(0.01 * k, c.horizon + 1, c.preview_step) for k in range(n)]
+    c.reset()
+    for k in range(CG_WARM):
+        c.compute(r.x[k], refs[k])
+    cg.cg_start()
+    for k in range(CG_WARM, n):
+        c.compute(r.x[k], refs[k])
+    cg.cg_stop()
+
+
+def callgrind(args) -> int:
+    import shutil
+    import subprocess
+    import tempfile
+    header = Path('/usr/include/valgrind/callgrind.h')
+    if not shutil.which('valgrind') or not header.is_file():
+        print('benchmark_mpc: --callgrind needs valgrind and its headers (apt-get install valgrind)', file=sys.stderr)
+        return 2
+    tmp = Path(tempfile.mkdtemp(prefix='quad_psmc-cg-'))
+    (tmp / 'cg.c').write_text(CG_HELPER)
+    helper = tmp / 'libcg.so'
+    subprocess.run(['cc', '-O1', '-fPIC', '-shared', str(tmp / 'cg.c'), '-o', str(helper)], check=True)
+    print(f'# instructions per control step (callgrind), tuned gains, helix, {CG_STEPS} steps after {CG_WARM}')
+    print(f"{'mode':5} {'rti_qp':13} {'instructions/step':>18}")
+    for mode in args.modes.split(','):
+        for qp in ('hpipm', 'hpipm_casadi'):
+            out = tmp / f'{mode}-{qp}'
+            subprocess.run(['valgrind', '--tool=callgrind', '--instr-atstart=no', f'--callgrind-out-file={out}',
+                            sys.executable, __file__, '--callgrind-child', f'{mode},{qp},{helper}'],
+                           check=True, capture_output=True)
+            dumps = sorted(tmp.glob(f'{mode}-{qp}.*'))
+            total = sum(int(line.split()[1]) for d in dumps for line in d.read_text().splitlines()
+                        if line.startswith('totals:'))
+            print(f'{mode:5} {qp:13} {total / CG_STEPS / 1e6:16.2f} M')
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--gain-set', default='tuned')
@@ -337,6 +499,11 @@ def main(argv=None) -> int:
     what.add_argument('--table', action='store_true', help='PRMSE table of the gain set (docs/mpc.md)')
     ap.add_argument('--only', help='--accuracy: only these runs (comma-separated trajectory or case names)')
     ap.add_argument('--out', help='also write the output (markdown, with the command and the load) here')
+    what.add_argument('--callgrind', action='store_true',
+                      help='instructions per control step under callgrind: native and CasADi paths per mode')
+    what.add_argument('--callgrind-child', help=argparse.SUPPRESS)
+    what.add_argument('--campaign', action='store_true',
+                      help='campaign runs before/after (wall_s, real-time factor, step p50/p99, same-input |du|)')
     what.add_argument('--candidates', action='store_true',
                       help='QP solvers (and one-iteration FATROP) for the real-time iteration: time and accuracy')
     args = ap.parse_args(argv)
@@ -348,6 +515,14 @@ def main(argv=None) -> int:
     if args.accuracy or args.table:
         args.duration = args.duration or 20.0
         rc = accuracy(args, p) if args.accuracy else table(args, p) or 0
+    elif args.callgrind_child:
+        mode, qp, helper = args.callgrind_child.split(',')
+        callgrind_child(mode, qp, helper, p)
+    elif args.callgrind:
+        rc = callgrind(args)
+    elif args.campaign:
+        args.modes = args.modes if args.modes != 'nmpc,psmc' else 'nmpc,psmc,dsmc'
+        campaign(args, p)
     elif args.profile or args.candidates:
         (profile if args.profile else candidates)(args, p)
     else:

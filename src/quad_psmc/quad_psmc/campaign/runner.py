@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from quad_psmc.analysis.analyze import analyze_bag, metrics_from_data
-from quad_psmc.controllers import make_controller
+from quad_psmc.controllers.pool import pooled_controller
 from quad_psmc.core.model import quaternion_from_euler
 from quad_psmc.core.simulation import run_scenario_in_process
 from quad_psmc.core.step import DomainLimits, status_values
-from quad_psmc.core.trajectories import make_trajectory
+from quad_psmc.core.preview_cache import CachedTrajectory
 from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 from quad_psmc.io import topics as T
 from quad_psmc.io.bag_reader import RunData, Series, align, quaternions_to_euler, read_run
@@ -198,12 +198,17 @@ def inproc_data(task: Task) -> tuple[RunData, object, DivergenceGuard]:
     """Fly ``task`` in process: (its data laid out as the bag of the same run, the loop's
     result, the divergence guard)."""
     s, mode = task.scenario, task.mode
-    ctrl = InfoRecorder(make_controller(mode, task.params, s['dt'], dict(task.gains)))
+    # built once per worker process and handed out reset (controllers/pool.py): a run does not
+    # rebuild its MPC (problem, compiled solver) before its first step
+    ctrl = InfoRecorder(pooled_controller(mode, task.params, s['dt'], task.gains))
     # the controller node's rescue: saturated DSMC (hand set) when an MPC is handed a tumbling state
-    rescue = make_controller('dsmc', task.params, s['dt'], dict(task.rescue_gains))
-    guard = DivergenceGuard(make_trajectory(**s['trajectory']), task.limit_m)
+    rescue = pooled_controller('dsmc', task.params, s['dt'], task.rescue_gains)
+    # the previews of a trajectory are computed once per worker (core/preview_cache.py)
+    traj = CachedTrajectory(s['trajectory'], s['dt'], int(round(s['duration'] / s['dt'])))
+    guard = DivergenceGuard(traj, task.limit_m)
     t0 = time.perf_counter()
-    sim = run_scenario_in_process(s, ctrl, task.params, rescue=rescue, limits=DomainLimits(), stop_when=guard)
+    sim = run_scenario_in_process(s, ctrl, task.params, rescue=rescue, limits=DomainLimits(), stop_when=guard,
+                                  trajectory=traj)
     wall = time.perf_counter() - t0
     return sim_run_data(sim, s, mode, ctrl.infos, wall, sim.stopped), sim, guard
 

@@ -158,11 +158,12 @@ def _wind_source(w: dict, scenario: dict):
 
 def run_scenario_in_process(scenario: dict, controller, params: QuadParams | None = None,
                             duration: float | None = None, rescue=None, limits: DomainLimits | None = None,
-                            stop_when=None) -> SimResult:
+                            stop_when=None, trajectory=None) -> SimResult:
     """A scenario file's run without ROS (same trajectory, initial state, wind, uncertainty and
-    realism profile, its sensors seeded with the scenario's seed)."""
+    realism profile, its sensors seeded with the scenario's seed). ``trajectory``: the scenario's
+    trajectory object to use (e.g. ``core.preview_cache.CachedTrajectory``), else one is made."""
     params = params or QuadParams()
-    traj = make_trajectory(**scenario['trajectory'])
+    traj = trajectory if trajectory is not None else make_trajectory(**scenario['trajectory'])
     realism = RealismProfile.from_dict(scenario['realism']) if scenario.get('realism') else None
     return run_closed_loop(controller, traj, duration or scenario['duration'], params,
                            x0=np.asarray(scenario['initial_state']), dt=scenario['dt'],
