@@ -79,8 +79,10 @@ class StageLayout:
     idxbx: tuple     # per stage: which states are boxed
     offsets: dict
     size: int        # length of the flat output
-    held: tuple      # per stage, per input: 1 for PSMC's slacks (held at 0 in the unconstrained try)
-    decoupled: bool  # the held inputs enter no cost cross term and no dynamics (the try is exact)
+    held: tuple      # per stage, per input: 1 for PSMC's slacks (substituted in the unconstrained try)
+    held_rows: tuple  # per stage, per input: the (up to 2) general rows of the stage a held input is in
+    decoupled: bool  # the held inputs enter no cost cross term, no dynamics, one per row, after the
+                     # free inputs of their stage (the unconstrained try is exact; else it is off)
 
     def packed(self, nv: int, np_: int) -> np.ndarray:
         """The layout as the int32 array ``rti_create`` reads."""
@@ -89,7 +91,8 @@ class StageLayout:
         idx = [i for stage in self.idxbx for i in stage]
         offs = [o for f in FIELDS for o in self.offsets[f]]
         held = [h for stage in self.held for h in stage]
-        return np.array(head + per_stage + idx + offs + held, dtype=np.int32)
+        rows = [r for stage in self.held_rows for pair in stage for r in pair]
+        return np.array(head + per_stage + idx + offs + held + rows, dtype=np.int32)
 
 
 def _stage_inputs(ocp: ShootingOCP, k: int) -> list[int]:
@@ -104,6 +107,31 @@ def _bound_rows(lo, hi, v):
     lower = [(lo[i] - v[i]) if math.isfinite(lo[i]) else ca.SX(-INF_QP) for i in range(len(lo))]
     upper = [(hi[i] - v[i]) if math.isfinite(hi[i]) else ca.SX(INF_QP) for i in range(len(hi))]
     return ca.vertcat(*lower), ca.vertcat(*upper)
+
+
+def _held_rows(ocp: ShootingOCP, Jg, stages, slacks) -> tuple[tuple, bool]:
+    """Per stage and input, the stage's general rows a slack enters (-1 padded to 2), and whether the
+    structure allows the substitution: each row holds one slack at most, a slack two rows at most,
+    the slacks come after the stage's other inputs."""
+    n_dyn, ok, out = NX * ocp.N, True, []
+    rows_of = {}
+    if slacks:
+        sp = Jg[list(range(n_dyn, ocp.ng)), slacks].sparsity()
+        for r, c in zip(*sp.get_triplet()):
+            rows_of.setdefault(slacks[c], []).append(r)
+        per_row = np.bincount(np.array(sp.get_triplet()[0], dtype=int), minlength=ocp.ng - n_dyn)
+        ok = bool(np.all(per_row <= 1))
+    held = set(slacks)
+    for u in stages:
+        flags = [i in held for i in u]
+        ok = ok and flags == sorted(flags)          # free inputs first
+        pairs = []
+        for i in u:
+            rs = rows_of.get(i, []) if i in held else []
+            ok = ok and len(rs) <= 2
+            pairs.append(tuple((list(rs) + [-1, -1])[:2]))
+        out.append(tuple(pairs))
+    return tuple(out), ok
 
 
 def stage_data_function(ocp: ShootingOCP, name: str) -> tuple[ca.Function, StageLayout]:
@@ -160,14 +188,17 @@ def stage_data_function(ocp: ShootingOCP, name: str) -> tuple[ca.Function, Stage
             put('lg', k, lo)
             put('ug', k, hi)
     slacks, others = list(ocp.ei), [i for i in range(ocp.nv) if i not in set(ocp.ei)]
-    decoupled = not slacks or (H[slacks, others].nnz() == 0 and Jg[list(range(NX * N)), slacks].nnz() == 0)
+    held_rows, decoupled = _held_rows(ocp, Jg, stages, slacks)
+    decoupled = decoupled and (not slacks or (H[slacks, others].nnz() == 0
+                                               and Jg[list(range(NX * N)), slacks].nnz() == 0))
     layout = StageLayout(
         N=N, nx=tuple(len(x) for x in states), nu=tuple(len(u) for u in stages),
         nbx=tuple(len(i) for i in idxbx), nbu=tuple(len(u) for u in stages),
         ng=tuple(n_term if k == N - 1 else 0 for k in range(N + 1)),
         xoff=tuple(x[0] if x else -1 for x in states), uoff=tuple(u[0] if u else -1 for u in stages),
         idxbx=tuple(tuple(i) for i in idxbx), offsets=offsets, size=size,
-        held=tuple(tuple(int(i in set(slacks)) for i in u) for u in stages), decoupled=bool(decoupled))
+        held=tuple(tuple(int(i in set(slacks)) for i in u) for u in stages), held_rows=held_rows,
+        decoupled=bool(decoupled))
     for k in range(N + 1):   # the driver copies each stage's states and inputs as one run of w
         for run in (states[k], stages[k]):
             if run and run != list(range(run[0], run[0] + len(run))):
@@ -272,6 +303,7 @@ DRIVER_C = r'''
 #define RTI_CAT(a, b) RTI_CAT2(a, b)
 #define RTI_FN(x) RTI_CAT(STAGE, x)
 #define RTI_OFF(o) ((o) >= 0 ? (o) : 0)    /* a stage without states or inputs has offset -1 */
+#define RTI_INF_HALF 5e5                      /* a side beyond this is infinite (INF_QP = 1e6) */
 
 enum { F_A, F_B, F_b, F_Q, F_S, F_R, F_q, F_r, F_lbx, F_ubx, F_lbu, F_ubu, F_C, F_D, F_lg, F_ug, N_FIELDS };
 
@@ -285,9 +317,10 @@ typedef struct {
   struct d_ocp_qp_dim dim; struct d_ocp_qp qp; struct d_ocp_qp_sol sol;
   struct d_ocp_qp_ipm_arg arg[2]; struct d_ocp_qp_ipm_ws ws[2];
   int use[2];
-  /* the first try of each QP: no inequality active, the held inputs (fix) at their lower bound */
-  int uc, *fix, *ucz;
-  double *r_held;
+  /* the first try of each QP: an active set guessed (none, or the band rows of slacks that were
+     positive), solved as an unconstrained QP without the held inputs (fix: PSMC's slacks) */
+  int uc, *fix, *ucz, *nuf, *hrows, *act, *side;
+  double *G, *a, *T, *Rr, *Sr, *Qr, *rr, *qr;
   void *uc_dim_mem, *uc_qp_mem, *uc_sol_mem, *uc_arg_mem, *uc_ws_mem;
   struct d_ocp_qp_dim uc_dim; struct d_ocp_qp uc_qp; struct d_ocp_qp_sol uc_sol;
   struct d_ocp_qp_ipm_arg uc_arg; struct d_ocp_qp_ipm_ws uc_ws;
@@ -316,7 +349,8 @@ CASADI_SYMBOL_EXPORT void RTI_FN(_rti_free)(void *h) {
   free((void *) s->cas_arg); free(s->cas_res); free(s->cas_iw); free(s->cas_w);
   free(s->dim_mem); free(s->qp_mem); free(s->sol_mem);
   for (i = 0; i < 2; ++i) { free(s->arg_mem[i]); free(s->ws_mem[i]); }
-  free(s->fix); free(s->ucz); free(s->r_held);
+  free(s->fix); free(s->ucz); free(s->nuf); free(s->hrows); free(s->act); free(s->side);
+  free(s->G); free(s->a); free(s->T); free(s->Rr); free(s->Sr); free(s->Qr); free(s->rr); free(s->qr);
   free(s->uc_dim_mem); free(s->uc_qp_mem); free(s->uc_sol_mem); free(s->uc_arg_mem); free(s->uc_ws_mem);
   free(s);
 }
@@ -356,8 +390,27 @@ CASADI_SYMBOL_EXPORT void *RTI_FN(_rti_create)(const int *L) {
   s->idxbu_all = (int *) malloc(sizeof(int) * (nbu_tot > 0 ? nbu_tot : 1));
   s->off = rti_ints(&L, N_FIELDS * n1);
   s->fix = rti_ints(&L, nbu_tot);
+  s->hrows = rti_ints(&L, 2 * nbu_tot);
   s->ucz = (int *) calloc(n1, sizeof(int));
-  s->r_held = (double *) malloc(sizeof(double) * (nbu_tot > 0 ? nbu_tot : 1));
+  s->nuf = (int *) calloc(n1, sizeof(int));
+  s->act = (int *) calloc(nbu_tot > 0 ? nbu_tot : 1, sizeof(int));
+  s->side = (int *) calloc(nbu_tot > 0 ? nbu_tot : 1, sizeof(int));
+  {
+    int nu_max = 1, nx_max = 1, i;
+    for (k = 0, o = 0; k < n1; o += s->nu[k], ++k) {
+      for (i = 0; i < s->nu[k]; ++i) s->nuf[k] += !s->fix[o + i];
+      if (s->nu[k] > nu_max) nu_max = s->nu[k];
+      if (s->nx[k] > nx_max) nx_max = s->nx[k];
+    }
+    s->G = (double *) calloc(nu_max * (nu_max + nx_max), sizeof(double));
+    s->T = (double *) calloc(nu_max * (nu_max + nx_max), sizeof(double));
+    s->a = (double *) calloc(nu_max, sizeof(double));
+    s->Rr = (double *) calloc(nu_max * nu_max, sizeof(double));
+    s->Sr = (double *) calloc(nu_max * nx_max, sizeof(double));
+    s->Qr = (double *) calloc(nx_max * nx_max, sizeof(double));
+    s->rr = (double *) calloc(nu_max, sizeof(double));
+    s->qr = (double *) calloc(nx_max, sizeof(double));
+  }
   s->idxbx = (int **) malloc(sizeof(int *) * n1);
   s->idxbu = (int **) malloc(sizeof(int *) * n1);
   s->q = (double *) malloc(sizeof(double) * s->nq);
@@ -369,7 +422,8 @@ CASADI_SYMBOL_EXPORT void *RTI_FN(_rti_create)(const int *L) {
   s->cas_iw = (casadi_int *) malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
   s->cas_w = (casadi_real *) malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
   if (!s->nx || !s->ns || !s->off || !s->idxbx || !s->idxbu || !s->q || !s->wlin || !s->d || !s->cas_w
-      || !s->fix || !s->ucz || !s->r_held) {
+      || !s->fix || !s->hrows || !s->ucz || !s->nuf || !s->act || !s->side || !s->G || !s->T || !s->a
+      || !s->Rr || !s->Sr || !s->Qr || !s->rr || !s->qr) {
     RTI_FN(_rti_free)(s);
     return NULL;
   }
@@ -394,7 +448,7 @@ CASADI_SYMBOL_EXPORT void *RTI_FN(_rti_create)(const int *L) {
      recursion, no interior point) */
   s->uc_dim_mem = malloc(d_ocp_qp_dim_memsize(s->N));
   d_ocp_qp_dim_create(s->N, &s->uc_dim, s->uc_dim_mem);
-  d_ocp_qp_dim_set_all(s->nx, s->nu, s->ucz, s->ucz, s->ucz, s->ucz, &s->uc_dim);
+  d_ocp_qp_dim_set_all(s->nx, s->nuf, s->ucz, s->ucz, s->ucz, s->ucz, &s->uc_dim);
   s->uc_qp_mem = malloc(d_ocp_qp_memsize(&s->uc_dim));
   d_ocp_qp_create(&s->uc_dim, &s->uc_qp, s->uc_qp_mem);
   s->uc_sol_mem = malloc(d_ocp_qp_sol_memsize(&s->uc_dim));
@@ -409,92 +463,217 @@ CASADI_SYMBOL_EXPORT void *RTI_FN(_rti_create)(const int *L) {
 
 #define RTI_AT(F) (s->off[F * (s->N + 1) + k] >= 0 ? s->q + s->off[F * (s->N + 1) + k] : NULL)
 
-/* The stage blocks into the unconstrained QP; a held input i gets r_i = -(R d_held)_i, so that its
-   unconstrained minimiser is its lower bound (the held inputs are decoupled from the others:
-   checked when the layout was made). */
-static void rti_uc_load(rti_t *s) {
-  int k, i, j, n1 = s->N + 1, fb = 0;
-  for (k = 0; k < n1; ++k) {
-    const double *R = RTI_AT(F_R), *r = RTI_AT(F_r), *lbu = RTI_AT(F_lbu);
-    int nu = s->nu[k], held = 0;
-    if (RTI_AT(F_A)) d_ocp_qp_set_A(k, (double *) RTI_AT(F_A), &s->uc_qp);
-    if (RTI_AT(F_B)) d_ocp_qp_set_B(k, (double *) RTI_AT(F_B), &s->uc_qp);
-    if (RTI_AT(F_b)) d_ocp_qp_set_b(k, (double *) RTI_AT(F_b), &s->uc_qp);
-    if (RTI_AT(F_Q)) d_ocp_qp_set_Q(k, (double *) RTI_AT(F_Q), &s->uc_qp);
-    if (RTI_AT(F_S)) d_ocp_qp_set_S(k, (double *) RTI_AT(F_S), &s->uc_qp);
-    if (RTI_AT(F_q)) d_ocp_qp_set_q(k, (double *) RTI_AT(F_q), &s->uc_qp);
-    if (R) d_ocp_qp_set_R(k, (double *) R, &s->uc_qp);
-    if (r) {
-      for (i = 0; i < nu; ++i) {
-        s->r_held[i] = r[i];
-        if (s->fix[fb + i]) {
-          double v = 0;
-          for (j = 0; j < nu; ++j) if (s->fix[fb + j]) v += R[i + j * nu] * lbu[j];
-          s->r_held[i] = -v;
-          held = 1;
+/* The active set guessed for the held inputs: -1 at their lower bound, else the band row (side: 1
+   upper, 0 lower) they make active. warm: a held input that is positive at the linearisation point
+   keeps its row active (the one of its rows whose finite side is nearest), else none is active. */
+static void rti_guess(rti_t *s, int warm) {
+  int k, i, c, fb, n1 = s->N + 1;
+  for (k = 0, fb = 0; k < n1; fb += s->nu[k], ++k) {
+    const double *lg = RTI_AT(F_lg), *ug = RTI_AT(F_ug);
+    for (i = 0; i < s->nu[k]; ++i) {
+      double best = 0;
+      if (!s->fix[fb + i]) continue;
+      s->act[fb + i] = -1;
+      if (!warm || !(s->wlin[s->uoff[k] + i] > 0)) continue;
+      for (c = 0; c < 2; ++c) {
+        int r = s->hrows[2 * (fb + i) + c], up;
+        if (r < 0) continue;
+        for (up = 0; up < 2; ++up) {
+          double b = up ? ug[r] : lg[r];
+          if (fabs(b) >= RTI_INF_HALF) continue;
+          if (s->act[fb + i] < 0 || fabs(b) < best) { s->act[fb + i] = r; s->side[fb + i] = up; best = fabs(b); }
         }
       }
-      d_ocp_qp_set_r(k, held ? s->r_held : (double *) r, &s->uc_qp);
     }
-    fb += nu;
   }
 }
 
-/* Whether s->d (the unconstrained solution, held inputs set) satisfies every bound and general row
-   and the held inputs' multipliers are >= 0: then it is the full QP's optimum (KKT). */
+/* Stage k's held inputs as d_held = a + G z, z = [free inputs; states] (s->G: n_held x nz, row-major),
+   and the stage's reduced blocks (s->Rr, Sr, Qr, rr, qr) with them substituted into its cost. */
+static void rti_reduce(rti_t *s, int k, int fb) {
+  int nu = s->nu[k], nf = s->nuf[k], nh = nu - nf, nx = s->nx[k], ng = s->ng[k], nz = nf + nx, h, g, c, j;
+  const double *R = RTI_AT(F_R), *S = RTI_AT(F_S), *Q = RTI_AT(F_Q), *r = RTI_AT(F_r), *q = RTI_AT(F_q);
+  const double *C = RTI_AT(F_C), *D = RTI_AT(F_D), *lg = RTI_AT(F_lg), *ug = RTI_AT(F_ug), *lbu = RTI_AT(F_lbu);
+  double *G = s->G, *a = s->a, *T = s->T;
+  for (h = 0; h < nh; ++h) {
+    int i = nf + h, row = s->act[fb + i];
+    for (c = 0; c < nz; ++c) G[h * nz + c] = 0;
+    if (row < 0) { a[h] = lbu[i]; continue; }
+    {
+      double dl = D[row + i * ng], b = s->side[fb + i] ? ug[row] : lg[row];
+      a[h] = b / dl;
+      for (j = 0; j < nf; ++j) G[h * nz + j] = -D[row + j * ng] / dl;
+      for (j = 0; j < nx; ++j) G[h * nz + nf + j] = -C[row + j * ng] / dl;
+    }
+  }
+  /* T = R_hh G; v = R_hh a + r_h (in s->rr's tail scratch: rr[nf..]) */
+  for (h = 0; h < nh; ++h) {
+    double v = r[nf + h];
+    for (c = 0; c < nz; ++c) {
+      double t = 0;
+      for (g = 0; g < nh; ++g) t += R[(nf + h) + (nf + g) * nu] * G[g * nz + c];
+      T[h * nz + c] = t;
+    }
+    for (g = 0; g < nh; ++g) v += R[(nf + h) + (nf + g) * nu] * a[g];
+    s->rr[nf + h] = v;
+  }
+  for (c = 0; c < nz; ++c) {          /* z-gradient and z-Hessian: + G' v, + G' T */
+    double gv = c < nf ? r[c] : q[c - nf];
+    for (h = 0; h < nh; ++h) gv += G[h * nz + c] * s->rr[nf + h];
+    if (c < nf) s->rr[c] = gv; else s->qr[c - nf] = gv;
+    for (j = 0; j < nz; ++j) {
+      double hv;
+      if (c < nf && j < nf) hv = R[c + j * nu];
+      else if (c < nf) hv = S ? S[c + (j - nf) * nu] : 0;
+      else if (j >= nf) hv = Q[(c - nf) + (j - nf) * nx];
+      else continue;                  /* the S' part: only S (nf x nx) goes to HPIPM */
+      for (h = 0; h < nh; ++h) hv += G[h * nz + c] * T[h * nz + j];
+      if (c < nf && j < nf) s->Rr[c + j * nf] = hv;
+      else if (c < nf) s->Sr[c + (j - nf) * nf] = hv;
+      else s->Qr[(c - nf) + (j - nf) * nx] = hv;
+    }
+  }
+}
+
+/* The stage blocks into the unconstrained QP, the held inputs substituted (rti_reduce). */
+static void rti_uc_load(rti_t *s) {
+  int k, fb, n1 = s->N + 1;
+  for (k = 0, fb = 0; k < n1; fb += s->nu[k], ++k) {
+    int held = s->nuf[k] < s->nu[k];
+    if (held) rti_reduce(s, k, fb);
+    if (RTI_AT(F_A)) d_ocp_qp_set_A(k, (double *) RTI_AT(F_A), &s->uc_qp);
+    if (RTI_AT(F_B) && s->nuf[k]) d_ocp_qp_set_B(k, (double *) RTI_AT(F_B), &s->uc_qp);   /* free columns first */
+    if (RTI_AT(F_b)) d_ocp_qp_set_b(k, (double *) RTI_AT(F_b), &s->uc_qp);
+    if (RTI_AT(F_Q)) d_ocp_qp_set_Q(k, held ? s->Qr : (double *) RTI_AT(F_Q), &s->uc_qp);
+    if (RTI_AT(F_q)) d_ocp_qp_set_q(k, held ? s->qr : (double *) RTI_AT(F_q), &s->uc_qp);
+    if (!s->nuf[k]) continue;
+    if (RTI_AT(F_S)) d_ocp_qp_set_S(k, held ? s->Sr : (double *) RTI_AT(F_S), &s->uc_qp);
+    d_ocp_qp_set_R(k, held ? s->Rr : (double *) RTI_AT(F_R), &s->uc_qp);
+    d_ocp_qp_set_r(k, held ? s->rr : (double *) RTI_AT(F_r), &s->uc_qp);
+  }
+}
+
+/* Whether s->d satisfies every bound and general row (an active row's active side by construction)
+   and the multipliers of the guessed active set are >= 0: then it is the full QP's optimum (KKT). */
 static int rti_uc_check(rti_t *s) {
   int k, i, j, n1 = s->N + 1, fb;
   for (k = 0, fb = 0; k < n1; fb += s->nu[k], ++k) {
     double *du = s->d + RTI_OFF(s->uoff[k]), *dx = s->d + RTI_OFF(s->xoff[k]);
     const double *lbu = RTI_AT(F_lbu), *ubu = RTI_AT(F_ubu), *lbx = RTI_AT(F_lbx), *ubx = RTI_AT(F_ubx);
-    int nu = s->nu[k];
-    for (i = 0; i < nu; ++i)
-      if (!s->fix[fb + i] && !(du[i] >= lbu[i] && du[i] <= ubu[i])) return 0;
+    const double *C = RTI_AT(F_C), *D = RTI_AT(F_D), *lg = RTI_AT(F_lg), *ug = RTI_AT(F_ug);
+    const double *R = RTI_AT(F_R), *S = RTI_AT(F_S), *r = RTI_AT(F_r);
+    int nu = s->nu[k], nx = s->nx[k], ng = s->ng[k];
+    for (i = 0; i < nu; ++i) {
+      int held_at_bound = s->fix[fb + i] && s->act[fb + i] < 0;
+      if (!held_at_bound && !(du[i] >= lbu[i] && du[i] <= ubu[i])) return 0;
+    }
     for (i = 0; i < s->nbx[k]; ++i) {
       double v = dx[s->idxbx[k][i]];
       if (!(v >= lbx[i] && v <= ubx[i])) return 0;
     }
-  }
-  for (k = 0, fb = 0; k < n1; fb += s->nu[k], ++k) {
-    const double *C = RTI_AT(F_C), *D = RTI_AT(F_D), *lg = RTI_AT(F_lg), *ug = RTI_AT(F_ug);
-    const double *R = RTI_AT(F_R), *S = RTI_AT(F_S), *r = RTI_AT(F_r);
-    double *du = s->d + RTI_OFF(s->uoff[k]), *dx = s->d + RTI_OFF(s->xoff[k]);
-    int nu = s->nu[k], nx = s->nx[k], ng = s->ng[k];
     for (i = 0; i < ng; ++i) {
       double v = 0;
+      int m, skip_lo = 0, skip_up = 0;
+      for (m = 0; m < nu; ++m) if (s->fix[fb + m] && s->act[fb + m] == i) {
+        if (s->side[fb + m]) skip_up = 1; else skip_lo = 1;
+      }
       for (j = 0; j < nx; ++j) v += C[i + j * ng] * dx[j];
       for (j = 0; j < nu; ++j) v += D[i + j * ng] * du[j];
-      if (!(v >= lg[i] && v <= ug[i])) return 0;
+      if (!(skip_lo || v >= lg[i]) || !(skip_up || v <= ug[i])) return 0;
     }
-    for (i = 0; i < nu; ++i) {
-      double m;
+    for (i = 0; i < nu; ++i) {     /* the held inputs' multipliers: of their bound, or of their row */
+      double f;
       if (!s->fix[fb + i]) continue;
-      m = r[i];
-      for (j = 0; j < nu; ++j) m += R[i + j * nu] * du[j];
-      if (S) for (j = 0; j < nx; ++j) m += S[i + j * nu] * dx[j];
-      if (!(m >= 0)) return 0;
+      f = r[i];
+      for (j = 0; j < nu; ++j) f += R[i + j * nu] * du[j];
+      if (S) for (j = 0; j < nx; ++j) f += S[i + j * nu] * dx[j];
+      if (s->act[fb + i] >= 0) {
+        double dl = D[s->act[fb + i] + i * ng];
+        f = s->side[fb + i] ? -f / dl : f / dl;
+      }
+      if (!(f >= 0)) return 0;
     }
   }
   return 1;
 }
 
-/* The QP's optimum if no inequality is active at it (the held inputs at their lower bounds): the
-   unconstrained QP's solution (one Riccati recursion), kept only if rti_uc_check accepts it.
-   1: s->d holds it. */
-static int rti_unconstrained(rti_t *s) {
-  int k, i, n1 = s->N + 1, status = -1, fb;
+/* The unconstrained QP of one guess solved (one Riccati recursion) and the held inputs recovered.
+   0: HPIPM failed. */
+static int rti_uc_solve(rti_t *s) {
+  int k, h, c, n1 = s->N + 1, status = -1, fb;
   rti_uc_load(s);
   d_ocp_qp_ipm_solve(&s->uc_qp, &s->uc_sol, &s->uc_arg, &s->uc_ws);
   d_ocp_qp_ipm_get_status(&s->uc_ws, &status);
   if (status != 0) return 0;
   for (k = 0, fb = 0; k < n1; fb += s->nu[k], ++k) {
     double *du = s->d + RTI_OFF(s->uoff[k]), *dx = s->d + RTI_OFF(s->xoff[k]);
-    const double *lbu = RTI_AT(F_lbu);
-    if (s->nu[k]) d_ocp_qp_sol_get_u(k, &s->uc_sol, du);
+    int nf = s->nuf[k], nh = s->nu[k] - nf, nz = nf + s->nx[k];
+    if (nf) d_ocp_qp_sol_get_u(k, &s->uc_sol, du);
     if (s->nx[k]) d_ocp_qp_sol_get_x(k, &s->uc_sol, dx);
-    for (i = 0; i < s->nu[k]; ++i) if (s->fix[fb + i]) du[i] = lbu[i];
+    if (!nh) continue;
+    rti_reduce(s, k, fb);            /* G, a of this stage again (s->G is shared between stages) */
+    for (h = 0; h < nh; ++h) {
+      double v = s->a[h];
+      for (c = 0; c < nz; ++c) v += s->G[h * nz + c] * (c < nf ? du[c] : dx[c - nf]);
+      du[nf + h] = v;
+    }
   }
-  return rti_uc_check(s);
+  return 1;
+}
+
+/* The row value C dx + D du of stage k's general row i, and the held input i's multiplier (of its
+   bound, or of its active row) at s->d. */
+static double rti_row(rti_t *s, int k, int i) {
+  int j, nx = s->nx[k], nu = s->nu[k], ng = s->ng[k];
+  const double *C = RTI_AT(F_C), *D = RTI_AT(F_D), *du = s->d + RTI_OFF(s->uoff[k]), *dx = s->d + RTI_OFF(s->xoff[k]);
+  double v = 0;
+  for (j = 0; j < nx; ++j) v += C[i + j * ng] * dx[j];
+  for (j = 0; j < nu; ++j) v += D[i + j * ng] * du[j];
+  return v;
+}
+
+/* After a rejected try: a held input whose slack went below its bound leaves its row; a held input at
+   its bound whose row is violated makes that row active on the violated side. 1: the guess changed. */
+static int rti_update_guess(rti_t *s) {
+  int k, i, c, fb, n1 = s->N + 1, changed = 0;
+  for (k = 0, fb = 0; k < n1; fb += s->nu[k], ++k) {
+    const double *lbu = RTI_AT(F_lbu), *lg = RTI_AT(F_lg), *ug = RTI_AT(F_ug);
+    const double *du = s->d + RTI_OFF(s->uoff[k]);
+    for (i = 0; i < s->nu[k]; ++i) {
+      if (!s->fix[fb + i]) continue;
+      if (s->act[fb + i] >= 0) {
+        if (!(du[i] >= lbu[i])) { s->act[fb + i] = -1; changed = 1; }
+        continue;
+      }
+      for (c = 0; c < 2; ++c) {
+        int r = s->hrows[2 * (fb + i) + c];
+        double v;
+        if (r < 0) continue;
+        v = rti_row(s, k, r);
+        if (v > ug[r] || v < lg[r]) {
+          s->act[fb + i] = r;
+          s->side[fb + i] = v > ug[r];
+          changed = 1;
+          break;
+        }
+      }
+    }
+  }
+  return changed;
+}
+
+/* The QP's optimum from a guessed active set, kept only if rti_uc_check accepts it: the warm-start
+   guess, corrected up to RTI_GUESSES times from what the rejected tries show. 1: s->d holds it. */
+#define RTI_GUESSES 2
+static int rti_unconstrained(rti_t *s) {
+  int t;
+  rti_guess(s, 1);
+  for (t = 0; t < RTI_GUESSES; ++t) {
+    if (!rti_uc_solve(s)) return 0;
+    if (rti_uc_check(s)) return 1;
+    if (!rti_update_guess(s)) return 0;
+  }
+  return 0;
 }
 #undef RTI_AT
 
