@@ -11,7 +11,10 @@
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ff9045e4fc58+dirty; 23.1 s.
 #   NOT converged: the best improved by an unknown share over the last quarter of the trials (and under 100 trials: not judged)
 # psmc: not tuned by `tune` yet: the hand set's values.
-# smc: not tuned by `tune` yet: the hand set's values.
+# smc: smc-s0: 32 trials (batches of 4), TPE seed 0, best objective 60.11 (trial 7; hand 95.07, paper 95.07),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 6b62fdb6c7d4; 464.2 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
 # ibc: not tuned by `tune` yet: the hand set's values.
 /**:
   ros__parameters:
@@ -60,10 +63,10 @@
       mu_init: 0.001
       budget_ms: 0.0
     smc:
-      lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
-      k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]
+      lambda: [8.047102300483454, 8.047102300483454, 14.659876160513694, 4.195880039208819, 4.195880039208819, 15.638354419372074]
+      k: [0.20425787756418604, 0.20425787756418604, 1.1470063060871873, 3.413711500034261, 3.413711500034261, 0.038976087849356876]
       phi: [0.05, 0.05, 0.05, 0.1, 0.1, 0.05]
-      eta: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
+      eta: [1.3388357662108652, 1.3388357662108652, 3.218097351972291, 55.80438414827955, 55.80438414827955, 0.5768181880760693]
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:

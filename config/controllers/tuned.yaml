@@ -6,27 +6,27 @@
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 185.9 s.
 #   (an older single-study record: in-memory study, objective on the applied input)
-#   chosen: the older single-study record, kept until every seed's study is validated
+#   chosen: the older single-study record, kept until every seed's study is converged and validated
 # nmpc: nmpc: 120 trials (batches of 4), TPE seed 0, best objective 37.75 (trial 112; hand 41.09, paper 2688),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 674.0 s.
 #   (an older single-study record: in-memory study, objective on the applied input)
-#   chosen: the older single-study record, kept until every seed's study is validated
+#   chosen: the older single-study record, kept until every seed's study is converged and validated
 # psmc: psmc: 120 trials (batches of 4), TPE seed 0, best objective 40.98 (trial 52; hand 2151, paper 2680),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 4fe5e324ed00+dirty; 737.2 s.
 #   (an older single-study record: in-memory study, objective on the applied input)
-#   chosen: the older single-study record, kept until every seed's study is validated
+#   chosen: the older single-study record, kept until every seed's study is converged and validated
 # smc: smc: 120 trials (batches of 4), TPE seed 0, best objective 39.67 (trial 118; hand 60.18, paper 60.18),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 196.2 s.
 #   (an older single-study record: in-memory study, objective on the applied input)
-#   chosen: the older single-study record, kept until every seed's study is validated
+#   chosen: the older single-study record, kept until every seed's study is converged and validated
 # ibc: ibc: 120 trials (batches of 4), TPE seed 0, best objective 25.43 (trial 109; hand 55.43, paper 55.43),
 #   training: case1_figure8 [0, 8] s seeds 1000, case2_square_wind [0, 9] s wind.t_on=2.0 wind.t_off=8.0 seeds 1000,1001, case3_helix_mismatch [0, 11] s uncertainty.mass_window=[2.0, 6.0] uncertainty.du_window=[7.0, 10.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 6] s wind.t_on=1.0 wind.t_off=5.0 seeds 1000;
 #   optuna 5.1.0, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ee6a43042dc7+dirty; 212.6 s.
 #   (an older single-study record: in-memory study, objective on the applied input)
-#   chosen: the older single-study record, kept until every seed's study is validated
+#   chosen: the older single-study record, kept until every seed's study is converged and validated
 /**:
   ros__parameters:
     dsmc:
