@@ -1,11 +1,15 @@
 """Verdicts over tuning instances: the two-level bootstrap (tuning instance x evaluation seed) and
 the rule "holds pooled and for at least 4 of the 5 instances, else depends on the tuning"."""
+import json
+
 import numpy as np
 import pytest
 
 from quad_psmc.analysis.bootstrap import bootstrap_ci, hierarchical_ci, hierarchical_resamples
-from quad_psmc.analysis.instances import (DEPENDS, HOLDS, INCONCLUSIVE, NOT_HOLDS, instance_values, instance_verdict,
-                                          interval_verdict, verdict_line)
+from quad_psmc.analysis.claims import CATALOGUE
+from quad_psmc.analysis.instances import (DEPENDS, HOLDS, INCONCLUSIVE, NOT_HOLDS, instance_claims, instance_lines,
+                                          instance_values, instance_verdict, interval_verdict, verdict_line)
+from quad_psmc.study.run import StudyConfig, write
 
 RNG = np.random.default_rng(7)
 
@@ -100,3 +104,46 @@ def test_instance_values_group_rows_by_gain_set_and_seed():
     firsts = instance_values(rows, ['tuned-s1'], lambda rs: rs[0]['prmse_cm'])
     assert firsts == [[10.0, 20.0, 30.0]]                # seeds 0, 1, 2 in order
     assert instance_values(rows, ['hand'], ratio) == [[]]  # no DSMC row: the seed is dropped
+
+
+def _claim3_runs(gain_set, devs):
+    """NMPC's case-2 runs whose claim-3 statistic (max deviation in the gusts, m) is ``devs[seed]``."""
+    return [{'scenario': 'case2_square_wind', 'mode': 'nmpc', 'gain_set': gain_set, 'seed': s, 'steps': 100,
+             'run_status': 'finished', 'rescues': 0, 'max_position_error_m': 0.1, 'prmse_cm': 1.0,
+             'phases': {'wind': {'max_position_error_m': d}}} for s, d in enumerate(devs)]
+
+
+def test_catalogue_claims_decided_over_tuning_instances():
+    claim3 = [c for c in CATALOGUE if c.number == 3]       # NMPC deviates by 0.2-0.8 m in case 2's gusts
+    inside, outside = [0.5 + 0.01 * k for k in range(10)], [1.5 + 0.01 * k for k in range(10)]
+    names = [f'tuned-s{i}' for i in range(5)]
+    runs = [m for i, g in enumerate(names) for m in _claim3_runs(g, inside if i < 3 else outside)]
+    runs += _claim3_runs('hand', outside)                      # not an instance: not read
+    (c, v), = instance_claims(runs, names, claims=claim3, n_boot=500)
+    assert c.number == 3 and v.verdict == DEPENDS and v.per_instance == [HOLDS] * 3 + [NOT_HOLDS] * 2
+    assert v.p_holds == pytest.approx(0.6) and v.spread == (pytest.approx(0.545), pytest.approx(1.545))
+    runs = [m for g in names for m in _claim3_runs(g, inside)]
+    (c, v), = instance_claims(runs, names, claims=claim3, n_boot=500)
+    assert v.verdict == HOLDS and v.n_instances == 5
+    text = '\n'.join(instance_lines([(c, v)], names))
+    assert '| 3 nmpc_wind_deviation_case2 | in [0.2, 0.8] m | holds |' in text and '5 of 5' in text
+    # at another wind force gain the runs are not this claim's instances
+    other = [dict(m, force_gain=0.4) for m in runs]
+    assert instance_claims(other, names, claims=claim3, n_boot=100)[0][1].n_instances == 0
+
+
+def test_the_study_report_has_the_instance_section_when_it_flies_instances(tmp_path):
+    names = ['tuned-s0', 'tuned-s1']
+    runs = [m for g in names for m in _claim3_runs(g, [0.5, 0.6, 0.55])]
+    cfg = StudyConfig(out=tmp_path, runs=tmp_path / 'runs', seeds=[0, 1, 2], gain_sets=names, figures=False)
+    write(cfg, [], runs, ['synthetic'], {})
+    text = (tmp_path / 'REPORT.md').read_text().split('## Verdicts over tuning instances')[1]
+    assert 'for at least 2 of the 2 instances' in text
+    assert '| 3 nmpc_wind_deviation_case2 | in [0.2, 0.8] m | holds | 0.55 [0.5, 0.6] | 2 of 2 |' in text
+    rec = json.loads((tmp_path / 'verdicts.json').read_text())['instances']
+    assert rec['gain_sets'] == names and rec['claims'][2]['per_instance'] == ['holds', 'holds']
+    # one instance is no comparison over instances: no section
+    cfg = StudyConfig(out=tmp_path / 'one', runs=tmp_path / 'runs', seeds=[0, 1, 2], gain_sets=names[:1],
+                      figures=False)
+    write(cfg, [], runs, ['synthetic'], {})
+    assert 'Verdicts over tuning instances' not in (tmp_path / 'one' / 'REPORT.md').read_text()

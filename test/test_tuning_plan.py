@@ -39,7 +39,8 @@ def test_steps_are_tune_commands_with_equal_budgets_in_turn():
     assert [d0[f'dsmc-s0 to {lv}']['done'] for lv in plan.LEVELS] == [True, True, False, False, False]
     assert d0['dsmc-s0 to 100']['est_s'] == pytest.approx(40 * 2.0)
     assert not any(s['done'] for s in main if s['what'].startswith('dsmc-s1 '))
-    assert any('--seeds 20-39' in s['cmd'] and '--gain-sets hand' in s['cmd'] for s in st)
+    assert any('study' in s['cmd'] and '--seeds 20-39' in s['cmd'] and '--gain-sets hand ' in s['cmd'] for s in st)
+    assert any('tuned-s0,tuned-s1,tuned-s2,tuned-s3,tuned-s4' in s['cmd'] for s in st)
     assert sum('--leave-out' in s['cmd'] for s in st) == 5 * 5 * len(plan.LEVELS)
 
 

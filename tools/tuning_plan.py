@@ -120,10 +120,14 @@ def steps(records: dict) -> list[dict]:
             if w != W_EFFORT:
                 study(m, 0, f' --effort-weight {w:g}', f'{m}-w{w:g}-s0')
     seeds = f'{HAND_EVALUATION_SEEDS[0]}-{HAND_EVALUATION_SEEDS[-1]}'
-    out.append({'cmd': f'ros2 run quad_psmc campaign --scenarios {",".join(SCENARIOS)} --modes dsmc,smc,ibc,nmpc,psmc '
-                       f'--gain-sets hand --seeds {seeds} --out campaigns/hand-{seeds} --resume',
-                'est_s': 1800.0, 'done': (ROOT / 'campaigns' / f'hand-{seeds}' / 'runs.csv').is_file(),
-                'what': f'the hand set on seeds it never saw ({seeds})'})
+    out.append({'cmd': f'ros2 run quad_psmc study --out campaigns/hand-{seeds}/report --runs campaigns/hand-{seeds} '
+                       f'--gain-sets hand --seeds {seeds} --no-figures',
+                'est_s': 1800.0, 'done': (ROOT / 'campaigns' / f'hand-{seeds}' / 'report' / 'REPORT.md').is_file(),
+                'what': f'the hand set on seeds it never saw ({seeds}): its verdicts'})
+    inst = ','.join(f'tuned-s{s}' for s in TUNING_SEEDS)
+    out.append({'cmd': f'ros2 run quad_psmc study --out docs/report --gain-sets tuned,hand,paper,{inst}',
+                'est_s': 5 * 1800.0, 'done': False,
+                'what': 'the report with every claim over the tuned instances (the lead regenerates it)'})
     return out
 
 

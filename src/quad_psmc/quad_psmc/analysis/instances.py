@@ -25,9 +25,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quad_psmc.analysis.bootstrap import bootstrap_ci, hierarchical_ci, hierarchical_resamples
+from quad_psmc.analysis.claims import CATALOGUE
+from quad_psmc.analysis.evaluation import DEFAULT_GAIN, force_gain, index_runs, readings, value_text
 
 HOLDS, NOT_HOLDS, INCONCLUSIVE, DEPENDS = 'holds', 'does not hold', 'inconclusive', 'depends on the tuning'
 MIN_INSTANCES = 4           # of 5: the instances a claim must hold for (or fail for) besides pooled
+#: the gain sets that are tuning instances (io.config: tuned-s0 ... tuned-s4)
+INSTANCE_PREFIX = 'tuned-s'
 
 
 @dataclass
@@ -106,3 +110,56 @@ def instance_values(rows, instances, value_of) -> list[list[float]]:
         vals = [value_of(mine[s]) for s in sorted(mine)]
         out.append([float(v) for v in vals if v is not None])
     return out
+
+
+def instance_claims(runs, instances, seeds=None, claims=None, n_boot: int = 4000) -> list:
+    """Every claim of the catalogue decided over the tuning ``instances`` (gain set names, e.g.
+    ``tuned-s0`` ... ``tuned-s4``) of ``runs`` (metrics dicts, the study's runs): per claim its
+    readings over ``seeds`` for each instance (at the scenarios' own wind coupling), then
+    :func:`instance_verdict` with the claim's criterion. Returns ``[(claim, InstanceVerdict)]``."""
+    claims = CATALOGUE if claims is None else claims
+    runs = [m for m in runs if force_gain(m) == DEFAULT_GAIN]
+    index = index_runs(runs)
+    out = []
+    for c in claims:
+        groups = []
+        for g in instances:
+            mine = sorted({int(m.get('seed') or 0) for m in runs if m.get('gain_set') == g}) if seeds is None \
+                else list(seeds)
+            groups.append([r.value for r in readings(c, index, g, mine) if r.value is not None])
+        out.append((c, instance_verdict(groups, c.criterion.meets, n_boot=n_boot)))
+    return out
+
+
+def instance_lines(decided, instances) -> list[str]:
+    """The report section: the rule, then one row per claim."""
+    lines = [f'Each claim decided on the tuning instances {", ".join(f"`{g}`" for g in instances)} (one per '
+             'sampler seed of the tuner; analysis/instances.py): it **holds** only if it holds pooled (the '
+             'two-level bootstrap interval, instance x evaluation seed, meets the criterion) and for at least '
+             f'{min(MIN_INSTANCES, len(instances))} of the {len(instances)} instances (each on its own seed '
+             'interval), **does not hold** if it fails pooled and for as many, and **depends on the tuning** '
+             'otherwise. P(holds): the share of instances whose median meets the criterion, with its two-level '
+             'bootstrap interval; spread: the lowest and highest instance median. Only the criterion is read here: '
+             'equivalence and vacuity are decided per gain set in the tables above.', '',
+             '| claim | criterion | verdict | pooled median [95 %] | holds for | P(holds) [95 %] | spread |',
+             '|---|---|---|---|---|---|---|']
+    for c, v in decided:
+        if not v.n_instances:
+            lines.append(f'| {c.number} {c.id} | {c.criterion.text()} | not tested | - | - | - | - |')
+            continue
+        lines.append(f'| {c.number} {c.id} | {c.criterion.text()} | {v.verdict} | {value_text(v.pooled_value)} '
+                     f'[{value_text(v.pooled_ci[0])}, {value_text(v.pooled_ci[1])}] | '
+                     f'{v.per_instance.count(HOLDS)} of {v.n_instances} | {v.p_holds:.2f} '
+                     f'[{v.p_ci[0]:.2f}, {v.p_ci[1]:.2f}] | {value_text(v.spread[0])} to {value_text(v.spread[1])} |')
+    return lines
+
+
+def instance_records(decided, instances) -> dict:
+    """``verdicts.json``'s ``instances`` entry: per claim the verdict over the instances and its numbers."""
+    def num(x):
+        return float(x) if isinstance(x, (int, float)) and math.isfinite(x) else None
+    return {'gain_sets': list(instances), 'min_instances': MIN_INSTANCES, 'claims': [
+        {'number': c.number, 'id': c.id, 'criterion': c.criterion.text(), 'verdict': v.verdict, 'pooled': v.pooled,
+         'pooled_median': num(v.pooled_value), 'pooled_ci': [num(x) for x in v.pooled_ci],
+         'per_instance': list(v.per_instance), 'instance_medians': [num(x) for x in v.values],
+         'p_holds': num(v.p_holds), 'p_ci': [num(x) for x in v.p_ci]} for c, v in decided]} if decided else {}

@@ -19,6 +19,7 @@ from pathlib import Path
 from quad_psmc.analysis.analyze import Run, load_run, metrics_from_data
 from quad_psmc.analysis.claims import CONTROLLERS, SCENARIOS, controller_of
 from quad_psmc.analysis.evaluation import evaluate, records
+from quad_psmc.analysis.instances import INSTANCE_PREFIX, instance_claims, instance_lines, instance_records
 from quad_psmc.analysis.plots import plot_overviews, plot_runs
 from quad_psmc.campaign.results import atomic_write, code_revision
 from quad_psmc.campaign.engine import ROOT, Campaign, Options, close, connect
@@ -149,10 +150,16 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
     previous = json.loads(vfile.read_text()) if vfile.is_file() else None
     if isinstance(previous, dict) and isinstance(previous.get('verdicts'), dict):
         previous = previous['verdicts']
+    # the tuned instances (tuned-s0 ... tuned-s4, one per sampler seed of the tuner): every claim over them
+    inst = [g for g in cfg.gain_sets if g.startswith(INSTANCE_PREFIX)]
+    decided = instance_claims(runs, inst, cfg.seeds) if len(inst) >= 2 else []
+    if decided:
+        extra = list(extra) + [('Verdicts over tuning instances', instance_lines(decided, inst))]
     text = R.document(_meta(cfg, runs, sources), runs, table, previous, figure_files, list(tuning), extra)
     atomic_write(cfg.out / 'REPORT.md', text)
     atomic_write(vfile, json.dumps({'generated': time.strftime('%Y-%m-%d'), 'seeds': cfg.seeds,
-                                    'verdicts': records(table)}, indent=1) + '\n')
+                                    'verdicts': records(table), 'instances': instance_records(decided, inst)},
+                                   indent=1) + '\n')
     for f in folders:
         src = cfg.runs / f.name / 'runs.csv'
         if src.is_file() and src.resolve() != (cfg.out / f'runs-{f.name}.csv').resolve():

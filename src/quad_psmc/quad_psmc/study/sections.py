@@ -4,7 +4,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from quad_psmc.analysis.evaluation import value_text
-from quad_psmc.tuning.output import load_records
+from quad_psmc.tuning.output import load_all_records, load_records, load_validation, tuned_choice
+from quad_psmc.tuning.tables import tables_markdown
 
 
 def tuning_lines(folder: Path) -> list[str]:
@@ -27,4 +28,17 @@ def tuning_lines(folder: Path) -> list[str]:
                      f"| {r['wall_s']} | {r['code_revision']} |")
     if len({r['trials'] for r in records.values()}) > 1:
         lines += ['', '**The modes did not get the same budget** (see the table).']
-    return lines
+    return lines + [''] + stored_study_lines(folder)
+
+
+def stored_study_lines(folder: Path) -> list[str]:
+    """The stored studies (one per mode and sampler seed, the instances tuned-s0 ... tuned-s4) with
+    their convergence, validation, leave-one-out and effort-weight tables (tuning.tables)."""
+    folder = Path(folder)
+    records = {n: r for n, r in load_all_records(folder).items() if r['trials']} if folder.is_dir() else {}
+    if not records:
+        return []
+    text = tables_markdown(records, load_validation(folder), tuned_choice(folder))
+    body = text.split('\n', 2)[2]          # without the file's own title
+    return ['### The stored studies (tuned-s0 ... tuned-s4)', ''] + [
+        ln.replace('## ', '#### ', 1) if ln.startswith('## ') else ln for ln in body.splitlines()]
