@@ -36,6 +36,7 @@ INSTANCE_PREFIX = 'tuned-s'
 
 @dataclass
 class InstanceVerdict:
+    """One claim's verdict over tuning instances and the numbers behind it (module docstring)."""
     verdict: str                           # HOLDS, NOT_HOLDS or DEPENDS
     pooled: str                            # HOLDS, NOT_HOLDS or INCONCLUSIVE
     pooled_value: float

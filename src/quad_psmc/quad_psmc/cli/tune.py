@@ -41,6 +41,7 @@ SOURCE_CONFIG = ROOT / 'config' / 'controllers'
 
 
 def parser() -> OneLineParser:
+    """The command line of ``tune``."""
     ap = OneLineParser(prog=PROG, description=summary(__doc__))
     ap.add_argument('mode', nargs='?', choices=list(MODES))
     ap.add_argument('--trials', type=int, default=16, help='the study\'s trial budget (default 16); '
@@ -158,6 +159,7 @@ def _validate(args, cdir: Path, figures: Path | None) -> int:
 
 
 def main(argv=None) -> int:
+    """Run, resume, validate or refresh a study; the exit status."""
     args = parser().parse_args(argv)
     cdir = Path(args.config)
     figures = Path(args.figures) if args.figures else None

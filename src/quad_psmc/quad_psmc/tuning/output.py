@@ -34,6 +34,7 @@ ON_BOUND = 0.02
 
 
 def versions() -> dict:
+    """The versions of the libraries a record names."""
     out = {}
     for lib in LIBRARIES:
         try:
@@ -44,6 +45,7 @@ def versions() -> dict:
 
 
 def best_so_far(values) -> list[float]:
+    """The running minimum of ``values``."""
     out, b = [], math.inf
     for v in values:
         b = min(b, v)
@@ -186,6 +188,7 @@ def load_records(folder: Path) -> dict:
 
 
 def load_legacy(folder: Path) -> dict:
+    """mode -> the older single-study record (``folder/legacy/MODE.json``)."""
     d = Path(folder) / 'legacy'
     return {r['mode']: r for r in (json.loads(f.read_text()) for f in sorted(d.glob('*.json')))} if d.is_dir() else {}
 

@@ -53,15 +53,18 @@ PROTOCOL = 2                # 1: issue 13's single in-memory study; 2: RDB stora
 
 
 def search_space(mode: str) -> dict:
+    """``mode``'s search space (``SEARCH_SPACE`` beside its control law)."""
     return importlib.import_module(f'quad_psmc.controllers.{mode}').SEARCH_SPACE
 
 
 def has_structure(space: dict) -> bool:
+    """Whether the space searches a structure (the MPCs: solver, step, horizon, integrator)."""
     return any(isinstance(r, Choice) for r in space.values())
 
 
 @dataclass
 class TuneConfig:
+    """One study: mode, budget, sampler seed, batch, training set, effort weight, left-out scenario."""
     mode: str
     trials: int
     seed: int = 0
@@ -97,6 +100,7 @@ class TuneConfig:
 
 @dataclass
 class TuneResult:
+    """One ``tune`` call's outcome: the study's best so far and this call's wall time."""
     mode: str
     best_value: float
     best_trial: int
@@ -107,10 +111,12 @@ class TuneResult:
 
 
 def storage_url(path: Path) -> str:
+    """The SQLAlchemy URL of the SQLite file ``path``."""
     return f'sqlite:///{Path(path).resolve()}'
 
 
 def storage(path: Path):
+    """The Optuna RDB storage in the SQLite file ``path``."""
     import optuna
     # a generous lock timeout: a figure or record being read while a batch is told must not fail it
     return optuna.storages.RDBStorage(storage_url(path), engine_kwargs={'connect_args': {'timeout': 60}})
@@ -123,6 +129,7 @@ def _sampler(seed: int, first_number: int):
 
 
 def distributions(space: dict) -> dict:
+    """Optuna's distributions of a search space (log floats, categorical choices)."""
     import optuna
     d = optuna.distributions
     return {k: d.CategoricalDistribution(list(r.options)) if isinstance(r, Choice)

@@ -27,6 +27,7 @@ def _conv(r: dict) -> str:
 
 
 def studies_table(records: dict) -> list[str]:
+    """One row per stored study: budget, best and its parts, the seeded sets, convergence, bounds, wall time."""
     lines = ['| study | trials | best (trial) | PRMSE / effort / bound parts | hand | paper | last quarter '
              '| on a bound | wall s (trials) | code |', '|---|---|---|---|---|---|---|---|---|---|']
     for name, r in sorted(records.items(), key=lambda kv: (kv[1]['mode'], not is_main(kv[1]), kv[0])):
@@ -42,6 +43,7 @@ def studies_table(records: dict) -> list[str]:
 
 
 def validation_table(validation: dict, chosen: dict) -> list[str]:
+    """Each seed's best set on the validation runs, and which one is `tuned`."""
     lines = ['| mode | seed | trials | training objective | validation objective | tuned |',
              '|---|---|---|---|---|---|']
     for mode, v in sorted(validation.items()):
@@ -56,6 +58,7 @@ def validation_table(validation: dict, chosen: dict) -> list[str]:
 
 
 def loo_table(validation: dict) -> list[str]:
+    """Per left-out scenario: the set tuned without it against the main set, on it."""
     lines = ['| mode | left out | seed | trials (without / main) | objective on it, tuned without it | '
              'tuned with it | ratio |', '|---|---|---|---|---|---|---|']
     for v in (validation[k] for k in sorted(validation)):
@@ -67,6 +70,7 @@ def loo_table(validation: dict) -> list[str]:
 
 
 def effort_table(records: dict) -> list[str]:
+    """Seed 0's studies at each effort weight: best objective and its parts."""
     lines = ['| mode | effort weight | study | trials | best objective | PRMSE / effort / bound parts |',
              '|---|---|---|---|---|---|']
     rows = [r for r in records.values() if not r.get('leave_out') and r['seed'] == 0]

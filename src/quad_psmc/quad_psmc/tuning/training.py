@@ -23,6 +23,7 @@ VALIDATION_SEEDS = (2000, 2001)
 
 @dataclass(frozen=True)
 class TrainingScenario:
+    """One training scenario: its window, training seeds, why, and the overrides that move its disturbances."""
     name: str
     duration_s: float        # window [0, duration]
     seeds: tuple
@@ -80,6 +81,7 @@ def training_plan(mode: str, gain_files: list[str], training=TRAINING) -> Plan:
 
 
 def durations(training=TRAINING) -> dict:
+    """scenario -> window length (s)."""
     return {ts.name: ts.duration_s for ts in training}
 
 
