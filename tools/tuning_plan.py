@@ -65,6 +65,12 @@ def trial_cost(mode: str, records: dict) -> tuple[float, str]:
         # resumed from runs flown in an earlier session
         wall = max(sum(r['trials_wall_s'] for r in mine), sum(r.get('runs_wall_s', 0.0) for r in mine) / WORKERS)
         return wall / n, f'measured over {n} stored trials{load}'
+    return quiet_cost(mode)
+
+
+def quiet_cost(mode: str) -> tuple[float, str]:
+    """(s per trial, source) on a quiet machine: the older single-study records (flown on 2 cores
+    with nothing else running) scaled to this training set's simulated seconds, else the guess."""
     legacy = TUNING / 'legacy' / f'{mode}.json'
     if legacy.is_file():
         r = json.loads(legacy.read_text())
@@ -127,7 +133,8 @@ def steps(records: dict) -> list[dict]:
     inst = ','.join(f'tuned-s{s}' for s in TUNING_SEEDS)
     out.append({'cmd': f'ros2 run quad_psmc study --out docs/report --gain-sets tuned,hand,paper,{inst}',
                 'est_s': 5 * 1800.0, 'done': False,
-                'what': 'the report with every claim over the tuned instances (the lead regenerates it)'})
+                'what': 'the report with every claim over the tuned instances (the lead regenerates it; resumable: '
+                        'stop it after an hour, the same command goes on)'})
     return out
 
 
@@ -161,18 +168,24 @@ def report(records: dict) -> None:
     print(f'Budget: {BUDGET} trials x {len(TUNING_SEEDS)} seeds x 5 modes; one trial flies '
           f'{simulated_s(TRAINING):g} s of training flight; load now {os.getloadavg()[0]:.1f} on '
           f'{os.cpu_count()} cores.')
-    print('| mode | s per trial (2 cores) | from | main studies (5 seeds) |')
-    print('|---|---|---|---|')
-    total = 0.0
+    print('| mode | s per trial (2 cores) | from | main studies (5 seeds) | quiet machine: s per trial, studies |')
+    print('|---|---|---|---|---|')
+    total = quiet = 0.0
     for m in CHEAP + MPC:
         c, src = trial_cost(m, records)
+        q, _ = quiet_cost(m)
         main = BUDGET * len(TUNING_SEEDS) * c
         total += main
-        print(f'| {m} | {c:.1f} | {src} | {_fmt_h(main)} |')
+        quiet += BUDGET * len(TUNING_SEEDS) * q
+        print(f'| {m} | {c:.1f} | {src} | {_fmt_h(main)} | {q:.1f}, {_fmt_h(BUDGET * len(TUNING_SEEDS) * q)} |')
+    print(f'\nMain studies on a quiet machine (the older records, scaled): {_fmt_h(quiet)}.')
     st = steps(records)
     todo = sum(s['est_s'] for s in st if not s['done'])
     print(f'\nMain studies: {_fmt_h(total)}; every step (with leave-one-out, effort weights, validation, MPC '
           f'compiles, the hand set\'s campaign): {_fmt_h(sum(s["est_s"] for s in st))}; still to do: {_fmt_h(todo)}.\n')
+    long = [s['what'] for s in st if s['est_s'] > 1.25 * STEP_S]
+    if long:
+        print(f'Steps over an hour at this cost (each resumes where it stops): {"; ".join(long)}.\n')
     for i, s in enumerate(st, 1):
         flag = 'done' if s['done'] else 'todo'
         print(f'{i:3d} [{flag}] ~{s["est_s"] / 60:5.0f} min  {s["cmd"]}   # {s["what"]}')
