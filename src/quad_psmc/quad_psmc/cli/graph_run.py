@@ -27,12 +27,14 @@ import traceback
 from pathlib import Path
 
 from quad_psmc.cli.progress import watch
+from quad_psmc.ros.typesupport import load_type_supports
 
 DOMAIN_DIR = Path(tempfile.gettempdir()) / 'quad_psmc-domains'
 WATCHDOG_S = float(os.environ.get('GRAPH_WATCHDOG_S', 2))    # a SIGSTOPped node is found within this
 HEARTBEAT_S = float(os.environ.get('GRAPH_HEARTBEAT_S', 5))  # a hung plant is found within this
 EXIT_S = float(os.environ.get('GRAPH_EXIT_S', 20))           # a plant whose run has ended may take this
-POLL_S = 0.01                                                # how often the nodes are looked at
+POLL_S = 0.01           # how often the runner looks for exited nodes and the closed bag
+WATCH_S = 0.1           # ... and for stopped nodes and the plant's heartbeat
 
 
 class GraphError(RuntimeError):
@@ -99,10 +101,13 @@ def _set_process_name(name: str) -> None:
 
 
 def preload(nodes, mode: str | None = None) -> None:
-    """Import every node's module here, before the nodes are forked (they share the imports), and
-    the module of the control law ``mode`` (CasADi for an MPC law)."""
+    """Import every node's module here, before the nodes are forked (they share the imports), the
+    module of the control law ``mode`` (CasADi for an MPC law) and the messages' type supports."""
     for node in nodes:
         importlib.import_module(f'quad_psmc.nodes.{node}_node')
+    load_type_supports()
+    if 'wind' in nodes:
+        importlib.import_module('scipy.linalg')   # the gust model's (core/wind/dryden.py imports it late)
     if mode is not None:
         from quad_psmc.controllers import ModeUnavailable, controller_class   # only when a mode is given
         try:
@@ -280,6 +285,7 @@ class Graph:
         ``on_bag_closed()`` is called once as soon as the recorder has closed its bag."""
         since: dict[str, float] = {}
         self._log_size = -1
+        checked = 0.0
         while True:
             if on_bag_closed is not None and self.bag_closed():
                 on_bag_closed()
@@ -305,6 +311,11 @@ class Graph:
                 return 1
             if plant == 0 and (rec == 0 or 'recorder' not in self.pids):
                 return 0
+            time.sleep(POLL_S)
+            now = time.monotonic()
+            if now - checked < WATCH_S:
+                continue
+            checked = now
             stopped = self._stopped_node(since)
             if stopped:
                 self.say(f"run_scenario: node '{stopped}' is stopped (SIGSTOP?) for {WATCHDOG_S:g} s; "
@@ -317,7 +328,6 @@ class Graph:
                     os.kill(self.pids['plant'], signal.SIGUSR1)   # its Python stacks into its log
                     time.sleep(0.3)
                     return 1
-            time.sleep(POLL_S)
 
     # -- stop ------------------------------------------------------------------------------------
     def _wait_exit(self, node: str, seconds: float) -> bool:

@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg
 
 FT = 0.3048  #: metres per foot
 KT = 1852.0 / 3600.0  #: m/s per knot
@@ -280,6 +279,7 @@ _MODEL_KEYS = ('altitude_m', 'w20', 'airspeed', 'v_min', 'span', 'dt')
 
 @lru_cache(maxsize=64)
 def _discrete(p_key: tuple):
+    import scipy.linalg   # only when a gust model is built: importing SciPy costs more than a short run's start-up
     p = DrydenParams(**dict(p_key))
     A, B, C, k = continuous_model(p)
     n = A.shape[0]
