@@ -34,6 +34,11 @@ def _wrap(words: list[str], indent: str) -> str:
     return textwrap.fill(', '.join(words), 96, initial_indent=indent, subsequent_indent=indent)
 
 
+def _gain_line(gains: list[str]) -> str:
+    text = f"{', '.join(gains)}, or a path to a gain-set YAML (default: tuned)"
+    return textwrap.fill(text, 96, initial_indent='  --gain-set SET    ', subsequent_indent=' ' * 20)
+
+
 def usage() -> str:
     """The help text, with the modes, scenarios and gain sets read from the registries."""
     try:
@@ -56,7 +61,7 @@ usage: scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime]
                     (default: {DEFAULT_PRIORITY} where the system allows it (root, CAP_SYS_NICE,
                     ulimit -r), else 0, with a note in real time; lockstep results never depend
                     on it, only their speed)
-  --gain-set SET    {', '.join(gains)}, or a path to a gain-set YAML (default: tuned)
+{_gain_line(gains)}
   --param NODE:NAME:=VALUE
                     one ROS parameter of one node, e.g. --param controller:dsmc.saturate:=true
                     (NODE: {', '.join(GRAPH_NODES)})
