@@ -176,7 +176,8 @@ def test_progress_lines_and_bar():
     (['--scenarios', 'hover', '--modes', 'dsmc', '--param', 'trajectory.radiuss=2'], ['radiuss']),
     (['--scenarios', 'hover', '--modes', 'dsmc', '--engine', 'k8s'], ['invalid choice']),
     (['--scenarios', 'hover', '--modes', 'dsmc', '--scheduler', 'tcp://127.0.0.1:PORT'], ['cannot reach']),
-    (['--scenarios', 'hover', '--modes', 'dsmc', '--scheduler', 'nonsense'], ['expected tcp://HOST:PORT']),
+    (['--scenarios', 'hover', '--modes', 'dsmc', '--scheduler', 'nonsense'], ['expected tls://HOST:PORT']),
+    (['--scenarios', 'hover', '--modes', 'dsmc', '--scheduler', 'tls://127.0.0.1:PORT'], ['--tls-ca']),
 ])
 def test_bad_arguments_one_line_exit_2_fast(tmp_path, args, words):
     with socket.socket() as s:           # a port nothing listens on
@@ -218,34 +219,47 @@ def test_rows_and_run_folders(one_worker):
 
 
 @pytest.fixture(scope='module')
-def dask_cluster(tmp_path_factory):
-    """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1 (no dashboard)."""
+def tls_cluster(tmp_path_factory):
+    """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1 (no dashboard) that speak
+    only TLS, with certificates of a CA made here. Yields (address, CA, client's TLS options)."""
     from distributed import Client
+    from tlscerts import CA
     logs = tmp_path_factory.mktemp('dask')
+    ca = CA(logs / 'certs')
     with socket.socket() as s:
         s.bind(('127.0.0.1', 0))
         port = s.getsockname()[1]
     env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES='1',
                DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION='1.0')
-    addr = f'tcp://127.0.0.1:{port}'
-    procs = [subprocess.Popen([str(DASK), 'scheduler', '--host', '127.0.0.1', '--port', str(port), '--no-dashboard'],
+    addr = f'tls://127.0.0.1:{port}'
+
+    def tls(name):
+        cert, key = ca.issue(name)
+        return ['--tls-ca-file', str(ca.ca_file), '--tls-cert', str(cert), '--tls-key', str(key)]
+    procs = [subprocess.Popen([str(DASK), 'scheduler', '--host', '127.0.0.1', '--port', str(port), '--protocol', 'tls',
+                               '--no-dashboard', *tls('scheduler')],
                               stdout=open(logs / 'scheduler.log', 'w'), stderr=subprocess.STDOUT, env=env)]
+    client_cert, client_key = ca.issue('client')
+    client_args = ['--tls-ca', ca.ca_file, '--tls-cert', client_cert, '--tls-key', client_key]
     try:
         for i in range(2):
             procs.append(subprocess.Popen([str(DASK), 'worker', addr, '--host', '127.0.0.1', '--nthreads', '1',
-                                           '--nworkers', '1', '--no-dashboard'], env=env, stderr=subprocess.STDOUT,
-                                          stdout=open(logs / f'worker{i}.log', 'w')))
+                                           '--nworkers', '1', '--no-dashboard', *tls(f'worker{i}')], env=env,
+                                          stderr=subprocess.STDOUT, stdout=open(logs / f'worker{i}.log', 'w')))
+        from distributed import Security
+        sec = Security(tls_ca_file=str(ca.ca_file), tls_client_cert=str(client_cert),
+                       tls_client_key=str(client_key), require_encryption=True)
         deadline = time.monotonic() + 60
         while True:
             try:
-                with Client(addr, timeout=5) as c:
+                with Client(addr, timeout=5, security=sec) as c:
                     c.wait_for_workers(2, timeout=60)
                 break
             except OSError:
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.5)
-        yield addr
+        yield addr, ca, client_args
     finally:
         for p in reversed(procs):
             p.send_signal(signal.SIGTERM)
@@ -257,13 +271,16 @@ def dask_cluster(tmp_path_factory):
                 p.wait()
 
 
-def test_one_worker_two_workers_and_a_separate_cluster_give_identical_rows(one_worker, scen, tmp_path, dask_cluster):
+def test_one_worker_two_workers_and_a_separate_tls_cluster_give_identical_rows(one_worker, scen, tmp_path,
+                                                                               tls_cluster):
+    addr, _, client_args = tls_cluster
     two = tmp_path / 'w2'
     r = campaign(*grid(scen), '--out', two, '--workers', 2)
     assert r.returncode == 0, r.stderr
     ext = tmp_path / 'ext'
-    r = campaign(*grid(scen), '--out', ext, '--scheduler', dask_cluster)
+    r = campaign(*grid(scen), '--out', ext, '--scheduler', addr, *client_args)
     assert r.returncode == 0, r.stderr
+    assert '16 to run (2 workers)' in r.stderr       # the cluster's two workers, not a local one
     base = rows_of(one_worker)
     for other in (rows_of(two), rows_of(ext)):
         assert other.keys() == base.keys()
@@ -272,6 +289,36 @@ def test_one_worker_two_workers_and_a_separate_cluster_give_identical_rows(one_w
     # and the file itself is in grid order, whatever order the runs finished in
     assert [ln.split(',')[:4] for ln in (two / 'runs.csv').read_text().splitlines()] == \
            [ln.split(',')[:4] for ln in (one_worker / 'runs.csv').read_text().splitlines()]
+
+
+def test_the_tls_cluster_refuses_a_client_without_a_certificate_or_with_another_cas(scen, tmp_path, tls_cluster):
+    """The scheduler's side of the rule: Dask's TLS is mutual, so a client must show a certificate
+    the cluster's CA signed. Checked with the campaign command (another CA's certificate) and with
+    a bare TLS handshake that trusts the scheduler but shows no certificate (and passes with one)."""
+    import ssl
+    from tlscerts import CA
+    addr, ca, _ = tls_cluster
+    other = CA(tmp_path / 'other', 'another-ca')
+    cert, key = other.issue('intruder')
+    r = campaign(*grid(scen, '0'), '--out', tmp_path / 'c', '--scheduler', addr, '--tls-ca', ca.ca_file,
+                 '--tls-cert', cert, '--tls-key', key)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0].startswith(f'campaign: error: cannot reach the Dask scheduler at {addr}'), lines[0]
+    assert not (tmp_path / 'c' / 'runs.csv').exists()
+    host, port = addr[len('tls://'):].rsplit(':', 1)
+    def handshake(cert=None):
+        ctx = ssl.create_default_context(cafile=str(ca.ca_file))    # trusts the scheduler
+        ctx.check_hostname = False
+        if cert:
+            ctx.load_cert_chain(*map(str, cert))
+        with socket.create_connection((host, int(port)), timeout=10) as raw:
+            with ctx.wrap_socket(raw, server_hostname=host) as conn:
+                conn.sendall(b'\0' * 8)   # TLS 1.3: the server's verdict on the client comes with the first read
+                return conn.recv(1)
+    with pytest.raises(ssl.SSLError, match='CERTIFICATE_REQUIRED'):
+        handshake()
+    assert handshake(ca.issue('good-client')) != b''    # the same handshake with a certificate of the CA passes
 
 
 def _children(pid: int) -> list[int]:

@@ -24,7 +24,6 @@ import json
 import logging
 import math
 import os
-import re
 import time
 from collections import defaultdict, deque
 from dataclasses import dataclass, field
@@ -32,6 +31,7 @@ from pathlib import Path
 
 from quad_psmc.campaign.results import DONE, ResultsTable, atomic_write, code_revision, make_row
 from quad_psmc.campaign.runner import DIVERGENCE_LIMIT_M, run_task
+from quad_psmc.campaign.security import TLSFiles, client_security, scheduler_address
 from quad_psmc.campaign.spec import CampaignError, Plan, RunSpec, overrides_text, write_scenario_files
 from quad_psmc.io.config import quad_params
 from quad_psmc.io.scenario import uses_seed
@@ -47,7 +47,9 @@ ROOT = Path(__file__).resolve().parents[4]
 class Options:
     engine: str = 'inproc'
     workers: int | None = None          # LocalCluster worker processes (default: one per core)
-    scheduler: str | None = None        # tcp://HOST:PORT of an existing Dask scheduler
+    scheduler: str | None = None        # tls://HOST:PORT of an existing Dask scheduler (tcp:// on loopback)
+    tls: TLSFiles | None = None         # the client's CA, certificate and key for a tls:// scheduler
+    insecure: bool = False              # allow a plain tcp:// scheduler on another machine
     resume: bool = False
     limit_m: float = DIVERGENCE_LIMIT_M
     every_seed: bool = False            # fly seed twins too (see the module docstring)
@@ -71,13 +73,6 @@ class Counts:
         return time.monotonic() - self.started
 
 
-def scheduler_address(text: str) -> str:
-    m = re.fullmatch(r'(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[\w.-]+):(\d{1,5})', text.strip())
-    if not m or not 0 < int(m.group(3)) < 65536:
-        raise CampaignError(f"--scheduler '{text}': expected tcp://HOST:PORT")
-    return f'{m.group(1) or "tcp"}://{m.group(2)}:{m.group(3)}'
-
-
 def connect(opts: Options):
     """(client, cluster or None); CampaignError when the scheduler cannot be reached."""
     import dask
@@ -85,8 +80,9 @@ def connect(opts: Options):
     logging.getLogger('distributed').setLevel(logging.CRITICAL)
     if opts.scheduler:
         addr = scheduler_address(opts.scheduler)
+        security = client_security(addr, opts.tls, opts.insecure)   # an open cluster is refused here
         try:
-            return Client(addr, timeout=CONNECT_TIMEOUT_S), None
+            return Client(addr, timeout=CONNECT_TIMEOUT_S, security=security), None
         except (OSError, TimeoutError) as exc:
             text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise CampaignError(f'cannot reach the Dask scheduler at {addr}: {text}') from None

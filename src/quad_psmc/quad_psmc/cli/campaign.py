@@ -3,7 +3,8 @@ campaign, every scenario x mode x gain set x seed, on Dask.
 
     campaign --scenarios case2_square_wind,table3_line_wind --modes dsmc,nmpc --gain-sets tuned \\
              --seeds 0-19 --out campaigns/wind [--engine inproc|graph] [--workers N] \\
-             [--scheduler tcp://HOST:8786] [--param wind.force_gain=0.1 ...] [--resume]
+             [--scheduler tls://HOST:8786 --tls-ca CA --tls-cert CERT --tls-key KEY] \\
+             [--param wind.force_gain=0.1 ...] [--resume]
 
 Writes DIR/runs.csv (one row per run, written as each run finishes) and DIR/runs/<run>/metrics.json
 (with --engine graph also the run's bag, logs and parameters). Exit status: 0 when every run has
@@ -19,7 +20,7 @@ from pathlib import Path
 
 from quad_psmc.campaign.engine import ENGINES, Campaign, Options
 from quad_psmc.campaign.spec import CampaignError, build_plan, parse_names, parse_param, parse_seeds
-from quad_psmc.cli.args import OneLineParser, summary
+from quad_psmc.cli.args import OneLineParser, add_cluster_options, cluster_options, summary
 from quad_psmc.cli.progress import Progress
 from quad_psmc.cli.registry import gain_sets, modes
 
@@ -38,7 +39,6 @@ def parser() -> OneLineParser:
                     help='inproc: the in-process closed loop (default); graph: the full ROS 2 node graph per run')
     ap.add_argument('--workers', type=int, help='local worker processes (default: one per core; graph: at most 2); '
                     'with --scheduler: the most runs in flight for --engine graph')
-    ap.add_argument('--scheduler', metavar='ADDRESS', help='an existing Dask scheduler, tcp://HOST:PORT')
     ap.add_argument('--param', action='append', default=[], metavar='KEY=VALUE',
                     help='scenario override, e.g. wind.force_gain=0.1 or duration=5 (repeatable)')
     ap.add_argument('--resume', action='store_true', help='continue the campaign in --out: recorded runs are kept')
@@ -47,6 +47,7 @@ def parser() -> OneLineParser:
                          'by default the in-process engine flies its lowest seed once and records the others as '
                          'copies (same_as_seed)')
     ap.add_argument('--progress-interval', type=float, default=10.0, help=argparse.SUPPRESS)
+    add_cluster_options(ap)
     return ap
 
 
@@ -92,12 +93,13 @@ def _sigterm(signum, frame):
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
+        cluster = cluster_options(args)
         plan = plan_from_args(args)
         for note in plan.notes:
             print(f'{PROG}: note: {note}', file=sys.stderr)
         out = Path(args.out)
-        opts = Options(engine=args.engine, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                       every_seed=args.every_seed)
+        opts = Options(engine=args.engine, workers=args.workers, resume=args.resume, every_seed=args.every_seed,
+                       **cluster)
         signal.signal(signal.SIGTERM, _sigterm)
         counts = Campaign(plan, out, opts, Display(out, args.progress_interval)).run()
     except CampaignError as exc:

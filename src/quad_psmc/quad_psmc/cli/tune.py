@@ -16,7 +16,7 @@ from pathlib import Path
 from quad_psmc.campaign.engine import ROOT
 from quad_psmc.campaign.results import atomic_write, code_revision
 from quad_psmc.campaign.spec import CampaignError
-from quad_psmc.cli.args import OneLineParser, summary
+from quad_psmc.cli.args import OneLineParser, add_cluster_options, cluster_options, summary
 from quad_psmc.controllers import MODES
 from quad_psmc.tuning.output import convergence_figure, load_records, mode_figure, record, render
 from quad_psmc.tuning.study import DEFAULT_BATCH, TuneConfig, check_space, tune
@@ -33,12 +33,12 @@ def parser() -> OneLineParser:
     ap.add_argument('--seed', type=int, default=0, help='TPE sampler seed (default 0)')
     ap.add_argument('--batch', type=int, default=DEFAULT_BATCH, help='trials asked per batch (default 4)')
     ap.add_argument('--workers', type=int, help='local Dask worker processes (default: one per core)')
-    ap.add_argument('--scheduler', metavar='ADDRESS', help='an existing Dask scheduler, tcp://HOST:PORT')
     ap.add_argument('--out', help='output folder (default: tuning/MODE)')
     ap.add_argument('--write', action='store_true',
                     help='store the record and regenerate config/controllers/tuned.yaml')
     ap.add_argument('--config', default=str(SOURCE_CONFIG), help='the config/controllers folder --write updates')
     ap.add_argument('--quick', type=float, metavar='SECONDS', help='tests: two scenarios of SECONDS each')
+    add_cluster_options(ap)
     return ap
 
 
@@ -51,7 +51,12 @@ def main(argv=None) -> int:
     if bad:
         print(f'{PROG}: error: search space of {args.mode}: ' + '; '.join(bad), file=sys.stderr)
         return 2
-    cfg = TuneConfig(args.mode, args.trials, args.seed, args.batch, workers=args.workers, scheduler=args.scheduler)
+    try:
+        cluster = cluster_options(args)
+    except CampaignError as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        return 2
+    cfg = TuneConfig(args.mode, args.trials, args.seed, args.batch, workers=args.workers, **cluster)
     if args.quick:
         cfg.training = quick_training(args.quick)
     out = Path(args.out or f'tuning/{args.mode}')

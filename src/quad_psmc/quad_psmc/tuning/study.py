@@ -20,6 +20,7 @@ from pathlib import Path
 import yaml
 
 from quad_psmc.campaign.engine import Campaign, Options, connect, _close
+from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.controllers.search import apply_values, outside, values_of
 from quad_psmc.io.config import gain_set
 from quad_psmc.tuning.objective import objective
@@ -44,6 +45,12 @@ class TuneConfig:
     training: tuple = TRAINING
     workers: int | None = None
     scheduler: str | None = None
+    tls: TLSFiles | None = None
+    insecure: bool = False
+
+    def options(self) -> Options:
+        """The campaign engine's options of every batch (the cluster and the local worker count)."""
+        return Options(workers=self.workers, scheduler=self.scheduler, tls=self.tls, insecure=self.insecure)
 
 
 @dataclass
@@ -85,7 +92,7 @@ def run_batch(cfg: TuneConfig, out: Path, k: int, trials, client) -> list[tuple[
         _write_gains(f, cfg.mode, gains)
         files.append(str(f))
     plan = training_plan(cfg.mode, files, cfg.training)
-    camp = Campaign(plan, out / 'batches' / f'batch_{k:03d}', Options(workers=cfg.workers, scheduler=cfg.scheduler))
+    camp = Campaign(plan, out / 'batches' / f'batch_{k:03d}', cfg.options())
     camp.run(client=client)
     rows = list(camp.table.rows.values())
     res = []
@@ -109,7 +116,7 @@ def tune(cfg: TuneConfig, out: Path, log=print) -> TuneResult:
     dists = _distributions(space)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    client, cluster = connect(Options(workers=cfg.workers, scheduler=cfg.scheduler))
+    client, cluster = connect(cfg.options())
     result = TuneResult(cfg.mode, math.inf, -1, {})
     t0 = time.monotonic()
     try:
