@@ -13,7 +13,7 @@ usage() {
 Run one scenario in the ROS 2 node graph (no launch files) and analyse its bag.
 
 usage: scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime] [--rt-priority N]
-                               [--gain-set SET] [--param NODE:NAME:=VALUE ...]
+                               [--gain-set SET] [--param NODE:NAME:=VALUE ...] [--live [PORT]]
 
   SCENARIO          a name from config/scenarios/ or a path to a .yaml; shipped:
 $(usage_wrap "$USAGE_SCENARIOS" '                      ')
@@ -29,6 +29,8 @@ $(usage_wrap "$USAGE_SCENARIOS" '                      ')
   --param NODE:NAME:=VALUE
                     one ROS parameter of one node, e.g. --param controller:dsmc.saturate:=true
                     (NODE: $GRAPH_NODES)
+  --live [PORT]     also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765), from a
+                    node that only reads what is published (layout: config/foxglove/quad_psmc.json)
   -h, --help        this text
 
 Leaves DIR/bag/ (rosbag2, MCAP), DIR/metrics.json, DIR/params/ (the exact node parameters),
@@ -39,7 +41,7 @@ real-time factor, ETA) is one live line on a terminal, else a line every 10 s
 EOF
 }
 
-SCENARIO="" MODE="" SEED="" OUT="" REALTIME="" GAINSET="" RTPRIO=""
+SCENARIO="" MODE="" SEED="" OUT="" REALTIME="" GAINSET="" RTPRIO="" LIVE=""
 GRAPH_PARAMS=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -51,9 +53,12 @@ while [ $# -gt 0 ]; do
     --gain-set) GAINSET="${2:?--gain-set needs a value}"; shift 2;;
     --param)
       case "${2:-}" in
-        plant:*:=*|trajectory:*:=*|controller:*:=*|recorder:*:=*|wind:*:=*) GRAPH_PARAMS+=("$2");;
+        plant:*:=*|trajectory:*:=*|controller:*:=*|recorder:*:=*|wind:*:=*|live:*:=*) GRAPH_PARAMS+=("$2");;
         *) echo "run_scenario: --param needs NODE:NAME:=VALUE with NODE one of $GRAPH_NODES" >&2; exit 2;;
       esac; shift 2;;
+    --live) LIVE=8765; shift
+      case "${1:-}" in ""|-*|*[!0-9]*) ;; *) LIVE="$1"; shift;; esac
+      [ "$LIVE" -le 65535 ] || { echo "run_scenario: --live PORT must be 0..65535" >&2; exit 2; };;
     -h|--help) usage; exit 0;;
     -*) echo "run_scenario: unknown option '$1'" >&2; usage >&2; exit 2;;
     *) if [ -z "$SCENARIO" ]; then SCENARIO="$1"; elif [ -z "$MODE" ]; then MODE="$1";
@@ -85,6 +90,10 @@ extra=()
 [ -n "$GAINSET" ] && extra+=(--gain-set "$GAINSET")
 nodes="$(python -m quad_psmc.cli.scenario prepare "$SCENARIO" --mode "$MODE" --out "$OUT" "${extra[@]}")" || exit 2
 
+if [ -n "$LIVE" ]; then   # the live view: a reader beside the recorder, never waited for
+  printf '/**:\n  ros__parameters:\n    port: %s\n' "$LIVE" > "$OUT/params/live.yaml"
+  nodes="$nodes live"
+fi
 graph_start "$OUT" $nodes
 graph_progress "$OUT" "$name/$MODE"
 status=0

@@ -10,7 +10,7 @@ import pytest
 
 PKG = Path(__file__).resolve().parents[1] / 'src' / 'quad_psmc' / 'quad_psmc'
 #: the layout of README.md, lowest first: a folder may import the folders before it
-LAYERS = ['core', 'controllers', 'io', 'analysis', 'campaign', 'tuning', 'ros', 'nodes', 'cli']
+LAYERS = ['core', 'controllers', 'io', 'analysis', 'campaign', 'tuning', 'ros', 'live', 'nodes', 'cli']
 ROS_LAYERS = {'ros', 'nodes'}
 ROS_PACKAGES = {'rclpy', 'builtin_interfaces', 'std_msgs', 'geometry_msgs', 'diagnostic_msgs', 'sensor_msgs',
                 'nav_msgs', 'rcl_interfaces', 'rosgraph_msgs', 'rosbag2_py', 'ament_index_python', 'rmw'}

@@ -42,6 +42,7 @@ setup(
             'study-report = quad_psmc.cli.study_report:main',
             'bag-recover = quad_psmc.cli.bag_recover:main',
             'play = quad_psmc.nodes.play_node:main',
+            'live = quad_psmc.nodes.live_node:main',
         ],
     },
 )

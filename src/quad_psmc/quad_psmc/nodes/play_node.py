@@ -1,4 +1,5 @@
-"""``ros2 run quad_psmc play BAG [--rate R] [--topics T ...] [--start S] [--delay D] [--wait-for-subscribers]``
+"""``ros2 run quad_psmc play BAG [--rate R] [--topics T ...] [--start S] [--delay D] [--wait-for-subscribers]
+[--live [PORT]]``
 
 Replays a bag (MCAP or sqlite3, CRCs checked: a damaged bag is refused with one line unless
 ``--salvage``) as ``ros2 bag play`` does: every message's serialized bytes, in log-time order,
@@ -9,7 +10,9 @@ by the player at every log time (rosgraph_msgs/Clock, the contract's QoS), so a 
 ``use_sim_time`` or our analyser follows the recorded flight. ``--start S`` skips the first S
 seconds; ``--wait-for-subscribers`` holds the first message until every topic has a subscriber
 (a recorder started beside it then gets everything). At the end the player waits until every
-reliable subscriber has acknowledged what it sent (at most 10 s).
+reliable subscriber has acknowledged what it sent (at most 10 s). ``--live [PORT]`` also serves the
+replay to Foxglove on ws://127.0.0.1:PORT (default 8765; ``live.view``) and starts once a Foxglove
+client has subscribed.
 """
 from __future__ import annotations
 
@@ -22,8 +25,11 @@ from rclpy.utilities import remove_ros_args
 from std_msgs.msg import String
 
 from quad_psmc.ros import interface as ri
+from quad_psmc.ros import wire
 from quad_psmc.io.bag_reader import BagError, read_messages
+from quad_psmc.io.config import quad_params
 from quad_psmc.io.topics import contract_qos
+from quad_psmc.live.view import DEFAULT_PORT, LiveError, LiveView
 
 
 def parse_args(argv):
@@ -40,7 +46,12 @@ def parse_args(argv):
                          "are matched (this project's recorder: 'recorder'); a publisher that sees a subscriber "
                          "does not mean that subscriber already accepts its messages (repeatable)")
     ap.add_argument('--salvage', action='store_true', help='replay the intact part of a damaged bag')
+    ap.add_argument('--live', nargs='?', const=DEFAULT_PORT, type=int, metavar='PORT',
+                    help=f'also serve the replay to Foxglove on ws://127.0.0.1:PORT (default {DEFAULT_PORT}); '
+                         'it starts once a Foxglove client has subscribed')
     args = ap.parse_args(argv)
+    if args.live is not None and not 0 <= args.live <= 65535:
+        ap.error(f'--live PORT must be 0..65535, got {args.live}')
     if not args.rate > 0:
         ap.error(f'--rate must be > 0, got {args.rate}')
     if args.start < 0 or args.delay < 0:
@@ -77,6 +88,13 @@ class PlayNode(Node):
             self.create_subscription(String, ri.READY, self._on_ready, ri.LATCHED_QOS)
         self.exit_code = 0
         self.done = False
+        self.view = None
+        if args.live is not None:
+            p = quad_params()
+            try:
+                self.view = LiveView(port=args.live, bounds=(p.u_min, p.u_max))
+            except LiveError as exc:
+                raise ValueError(str(exc)) from None
 
     def _on_ready(self, m):
         info = ri.parse_ready(self, m)
@@ -103,7 +121,16 @@ class PlayNode(Node):
         if late:
             self.get_logger().warning(f'no subscriber after 30 s on {", ".join(late)}; playing anyway')
 
+    def _wait_for_live_client(self):
+        self.get_logger().info(f'serving on {self.view.url}: waiting for a Foxglove client to subscribe (Ctrl-C stops)')
+        while not self.view.subscribed.wait(0.05):
+            if ri.stop_requested():
+                return
+        time.sleep(0.5)    # the client's other subscriptions, sent with its first
+
     def run(self, executor):
+        if self.view is not None:
+            self._wait_for_live_client()
         if self.args.wait_for_subscribers:
             self._wait_for_subscribers(executor)
         if self.args.wait_for_ready:
@@ -121,12 +148,20 @@ class PlayNode(Node):
                 time.sleep(min(wait, 0.05))
             if self.clock is not None and log_ns != last_clock:
                 self.clock.publish(ri.make_clock(log_ns))
+                if self.view is not None:
+                    self.view.forward(ri.CLOCK, wire.clock(log_ns), log_ns)
                 last_clock = log_ns
             self.pubs[topic].publish(raw)
+            if self.view is not None:
+                self.view.forward(topic, raw, log_ns)
         ri.await_acks(self, 10.0)   # every reliable subscriber has what was sent (at most 10 s in all)
         wall = time.monotonic() - start_wall
         self.get_logger().info(f'played {len(self.msgs)} messages of {len(self.pubs)} topics in {wall:.2f} s')
         self.done = True
+
+    def close(self):
+        if self.view is not None:
+            self.view.close()
 
 
 def main(args=None):
