@@ -20,15 +20,22 @@ else
   NATIVE=0
 fi
 
-if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$STAMP" 2>/dev/null)" != "$(want_hash)-$NATIVE" ]; then
-  echo "[setup] creating $VENV"
+STAMPED="$(cat "$STAMP" 2>/dev/null || true)"
+if [ ! -x "$VENV/bin/python" ] || [ "$STAMPED" != "$(want_hash)-$NATIVE" ]; then
+  # an existing venv of the same kind is updated in place (it may be a link to a shared one,
+  # which `python -m venv` cannot re-create); a new one, or one of the other kind, is created
+  if [ -x "$VENV/bin/python" ] && [ "${STAMPED##*-}" = "$NATIVE" ]; then
+    echo "[setup] updating $VENV (requirements changed)"; MAKE_VENV=0
+  else
+    echo "[setup] creating $VENV"; MAKE_VENV=1
+  fi
   if [ "$NATIVE" = 1 ]; then
-    "$PY" -m venv --system-site-packages "$VENV"
+    [ "$MAKE_VENV" = 0 ] || "$PY" -m venv --system-site-packages "$VENV"
     # ROS python packages come from /opt/ros; install the rest only.
     grep -v '^ros-jazzy-' requirements.txt > "$VENV/requirements-native.txt"
     "$VENV/bin/python" -m pip install -q -r "$VENV/requirements-native.txt" 2>&1 | { grep -v "is ignored: it is neither" || true; }
   else
-    "$PY" -m venv "$VENV"
+    [ "$MAKE_VENV" = 0 ] || "$PY" -m venv "$VENV"
     "$VENV/bin/python" -m pip install -q --upgrade 'pip<27' 2>&1 | { grep -v "is ignored: it is neither" || true; }
     "$VENV/bin/python" -m pip install -q -r requirements.txt -c constraints.txt 2>&1 | { grep -v "is ignored: it is neither" || true; }
   fi

@@ -77,11 +77,11 @@ class LiveView:
         from foxglove.websocket import Capability, ServerListener
         if path_every < 1:
             raise LiveError(f'path_every must be at least 1, got {path_every}')
-        self.subscribed = threading.Event()     # set once a client has subscribed to a channel
+        self.subscribed = subscribed = threading.Event()     # set once a client has subscribed to a channel
 
         class Listener(ServerListener):
-            def on_subscribe(listener, client, channel):  # noqa: N805 - the SDK's callback, on its thread
-                self.subscribed.set()
+            def on_subscribe(self, client, channel):    # called by the SDK, on its own thread
+                subscribed.set()
         self.context = foxglove.Context()
         self.channels = {topic: foxglove.Channel(
             topic, message_encoding='cdr', context=self.context,
