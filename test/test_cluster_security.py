@@ -125,16 +125,16 @@ def test_connect_refuses_before_any_connection(monkeypatch):
         engine.connect(engine.Options(scheduler='tcp://127.0.0.1:8786'))
 
 
-@pytest.mark.parametrize('prog', ['campaign', 'tune'])
+@pytest.mark.parametrize('prog', ['campaign', 'tune', 'envelope'])
 def test_the_commands_refuse_an_open_cluster_in_one_line(prog, monkeypatch, capsys, tmp_path):
-    """``campaign`` and ``tune`` with a plain tcp:// scheduler on another machine: exit 2, one
+    """``campaign``, ``tune`` and ``envelope`` with a plain tcp:// scheduler on another machine: exit 2, one
     line saying why and how, nothing written, no connection tried (run in-process with a Dask
     client that fails the test if built)."""
     import importlib
     import distributed
     monkeypatch.setattr(distributed, 'Client', lambda *a, **k: pytest.fail('a connection was tried'))
     main = importlib.import_module(f'quad_psmc.cli.{prog}').main
-    args = {'campaign': ['--scenarios', 'hover', '--modes', 'dsmc'], 'tune': ['dsmc']}[prog]
+    args = {'campaign': ['--scenarios', 'hover', '--modes', 'dsmc'], 'tune': ['dsmc'], 'envelope': []}[prog]
     code = main([*args, '--out', str(tmp_path / 'out'), '--scheduler', 'tcp://10.0.0.5:8786'])
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert code == 2 and len(err) == 1, err

@@ -3,7 +3,8 @@ where each controller fails along each axis, on the campaign engine.
 
     envelope --modes dsmc,nmpc,psmc --gain-set tuned --scenario case2_square_wind \\
              --axis wind_force=0.2:2 [--axis ...] --seeds 0-9 --out DIR [--workers N] \\
-             [--scheduler tls://HOST:8786 --tls-ca CA --tls-cert CERT --tls-key KEY] [--resume] [--realism NAME] [--depth D] \\
+             [--scheduler tls://HOST:8786 --tls-ca CA --tls-cert CERT --tls-key KEY] \\
+             [--resume] [--realism NAME] [--depth D] \\
              [--slice AXIS,AXIS] [--sobol N] [--prmse-cap CM] [--param KEY=VALUE] [--estimate]
 
 Without --axis: the six default axes at their default ranges (docs/envelope.md). Writes
