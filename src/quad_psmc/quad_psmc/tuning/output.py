@@ -97,6 +97,9 @@ def record_from_study(study) -> dict:
             'code_revision': sessions[-1].get('code_revision', '?') if sessions else '?',
             'wall_s': round(sum(s.get('wall_s', 0.0) for s in sessions), 1),
             'trials_wall_s': round(sum(b for b in batches if b), 1),
+            # the runs' own wall times summed (one worker each): a batch resumed from its campaign
+            # folder costs its session little, its runs were flown earlier
+            'runs_wall_s': round(sum(t.user_attrs.get('run_wall_s') or 0.0 for t in trials), 1),
             'best_objective': best.value if best else None, 'best_trial': best.number if best else None,
             'best_parts': best.user_attrs.get('parts') if best else None,
             'objective_of': {t.user_attrs['source']: t.value for t in trials if t.user_attrs.get('source')},
@@ -159,16 +162,20 @@ def choose_tuned(records: dict, validation: dict) -> dict:
 
 
 def tuned_choice(folder: Path) -> dict:
-    """mode -> (record, why) behind the gain set ``tuned``: the validated choice of ``choose_tuned``;
-    a mode whose seeds are not all validated yet keeps its older single-study record where it has
-    one (so ``tuned`` changes only when the validation step has run), else the training choice."""
+    """mode -> (record, why) behind the gain set ``tuned``: the validated choice of ``choose_tuned``
+    once every seed's study of the mode is converged (the budget rule) and validated; until then a
+    mode keeps its older single-study record where it has one (so ``tuned``, the default gain set,
+    never becomes a set of an unfinished study), else the training choice."""
     folder = Path(folder)
-    chosen = choose_tuned(load_all_records(folder), load_validation(folder))
+    records = load_all_records(folder)
+    chosen = choose_tuned(records, load_validation(folder))
     out = {}
     for m, r in load_legacy(folder).items():
-        out[m] = (r, 'the older single-study record, kept until every seed\'s study is validated')
+        out[m] = (r, 'the older single-study record, kept until every seed\'s study is converged and validated')
     for m, (r, why) in chosen.items():
-        if m not in out or 'TRAINING' not in why:
+        done = all((x.get('convergence') or {}).get('converged') for x in records.values()
+                   if x['mode'] == m and is_main(x) and x['trials'])
+        if m not in out or ('TRAINING' not in why and done):
             out[m] = (r, why)
     return out
 

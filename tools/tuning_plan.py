@@ -2,10 +2,10 @@
 """The tuning plan: every step of the tuning study as one resumable command, its estimated cost,
 and whether the stored studies already hold it (docs/tuning.md, "The plan").
 
-    python scripts/tuning_plan.py                 # the estimate and the step list with their state
-    python scripts/tuning_plan.py --next 3        # the next three steps still to do, as commands
-    python scripts/tuning_plan.py --run 2         # run the next two steps (each resumes after a stop)
-    python scripts/tuning_plan.py --coverage      # which phases of each scenario the training covers
+    python tools/tuning_plan.py                 # the estimate and the step list with their state
+    python tools/tuning_plan.py --next 3        # the next three steps still to do, as commands
+    python tools/tuning_plan.py --run 2         # run the next two steps (each resumes after a stop)
+    python tools/tuning_plan.py --coverage      # which phases of each scenario the training covers
 
 Each step is one command of at most about an hour on 2 cores at the estimated trial cost; a stopped
 step is resumed by running it again. Trial costs come from the stored records (wall time of their
@@ -41,6 +41,7 @@ GUESS_S = {'dsmc': 3.0, 'smc': 3.0, 'ibc': 3.0, 'nmpc': 15.0, 'psmc': 15.0}
 COMPILE_S = 10.0              # one MPC structure at -O1 (controllers/ocp/cache.py)
 STRUCTURES = 36               # controllers.search.MPC_STRUCTURE: 2 x 3 x 3 x 2
 STEP_S = 3600.0
+WORKERS = 2
 
 
 def _records() -> dict:
@@ -60,7 +61,10 @@ def trial_cost(mode: str, records: dict) -> tuple[float, str]:
         loads = [s.get('load_avg_at_start', [None])[0] for r in mine for s in r.get('sessions', [])]
         loads = [x for x in loads if x is not None]
         load = f', load {min(loads):.1f}-{max(loads):.1f} at start' if loads else ''
-        return sum(r['trials_wall_s'] for r in mine) / n, f'measured over {n} stored trials{load}'
+        # the batches' wall time, or the runs' own (one worker each, two workers) where a batch was
+        # resumed from runs flown in an earlier session
+        wall = max(sum(r['trials_wall_s'] for r in mine), sum(r.get('runs_wall_s', 0.0) for r in mine) / WORKERS)
+        return wall / n, f'measured over {n} stored trials{load}'
     legacy = TUNING / 'legacy' / f'{mode}.json'
     if legacy.is_file():
         r = json.loads(legacy.read_text())
@@ -93,7 +97,7 @@ def steps(records: dict) -> list[dict]:
     for group in (CHEAP, MPC):
         if group == MPC:
             for m in MPC:
-                out.append({'cmd': f'python scripts/tuning_plan.py --compile {m}', 'est_s': STRUCTURES * COMPILE_S,
+                out.append({'cmd': f'python tools/tuning_plan.py --compile {m}', 'est_s': STRUCTURES * COMPILE_S,
                             'done': False, 'what': f'compile the {STRUCTURES} {m} structures (cached)'})
         for lv_i, lv in enumerate(LEVELS):
             for m in group:
@@ -124,22 +128,24 @@ def steps(records: dict) -> list[dict]:
 
 
 def compile_structures(mode: str) -> int:
-    """Build (and cache) every structure of ``mode``'s search space once."""
+    """Build (and cache) every structure of ``mode``'s search space once, flying 1 s of it: the
+    solvers compile on their first step. Prints each structure's CPU time per step against the cap."""
     import itertools
     import time
 
-    from quad_psmc.controllers import make_controller
     from quad_psmc.controllers.search import Choice
-    from quad_psmc.io.config import gain_set, quad_params
-    from quad_psmc.tuning.study import search_space
+    from quad_psmc.io.config import gain_set
+    from quad_psmc.tuning.compute import step_cpu_ms
+    from quad_psmc.tuning.study import COMPUTE_CAP_MS, search_space, structure_key
     choices = {k: r for k, r in search_space(mode).items() if isinstance(r, Choice)}
-    base = {k: v for k, v in gain_set('hand', mode).items()}
-    params = quad_params()
+    base = {k: v for k, v in gain_set('hand', mode).items() if k != 'fallback_dsmc'}
     for combo in itertools.product(*(r.options for r in choices.values())):
         g = dict(base, **{r.key: v for r, v in zip(choices.values(), combo)})
         t0 = time.monotonic()
-        make_controller(mode, params, 0.01, g)
-        print(f'{mode} {dict(zip(choices, combo))}: {time.monotonic() - t0:.1f} s', flush=True)
+        p99 = step_cpu_ms(mode, g, seconds=1.0)
+        ok = 'admissible' if p99 <= COMPUTE_CAP_MS else 'over the cap'
+        print(f'{mode} {structure_key(g)}: CPU p99 {p99:.2f} ms per step ({ok}); built and flown in '
+              f'{time.monotonic() - t0:.1f} s', flush=True)
     return 0
 
 
