@@ -158,7 +158,8 @@ def scen(tmp_path_factory):
 
 def _check_against_bag(bag, got, path_every=5):
     """Every received /quad/pose is the bag's message of that stamp, byte for byte; the last flown
-    path holds the bag's poses, one every ``path_every`` steps, from the start."""
+    path holds the bag's poses, one every ``path_every`` steps, from the first pose the view got
+    on. Returns (poses received, points of the last path, the path's first stamp)."""
     _, msgs, _ = read_messages(bag, [T.POSE])
     recorded = {wire.stamp_ns(raw): bytes(raw) for _, _, raw in msgs}
     poses = [(ns, b) for t, ns, b in got if t == T.POSE]
@@ -167,14 +168,14 @@ def _check_against_bag(bag, got, path_every=5):
         assert wire.stamp_ns(b) == ns and recorded[ns] == b
     paths = [decode(PATH_FLOWN, b) for t, _, b in got if t == PATH_FLOWN]
     assert paths, 'no flown path was received'
+    pts = [(ps.header.stamp.sec * 10**9 + ps.header.stamp.nanosec, ps.pose.position.x, ps.pose.position.z)
+           for ps in paths[-1].poses]
     order = sorted(recorded)
-    for path in paths[-1:]:
-        pts = [(ps.header.stamp.sec * 10**9 + ps.header.stamp.nanosec, ps.pose.position.x, ps.pose.position.z)
-               for ps in path.poses]
-        expect = [(ns, *(lambda v: (v[0], v[2]))(wire.POSE.decode(recorded[ns])[1]))
-                  for ns in order[:len(pts) * path_every:path_every]]
-        assert pts == expect
-    return len(poses), len(paths[-1].poses)
+    first = order.index(pts[0][0])
+    expect = [(ns, *(lambda v: (v[0], v[2]))(wire.POSE.decode(recorded[ns])[1]))
+              for ns in order[first:first + len(pts) * path_every:path_every]]
+    assert pts == expect
+    return len(poses), len(pts), pts[0][0]
 
 
 @pytest.mark.ros
@@ -202,7 +203,8 @@ def test_a_lockstep_run_is_the_same_with_the_live_view_and_the_view_serves_it(sc
     for topic in da.series:
         assert np.array_equal(da.series[topic].values, db.series[topic].values), topic
         assert np.array_equal(da.series[topic].t_ns, db.series[topic].t_ns), topic
-    _check_against_bag(live / "bag", got)
+    # (the live node may have come up after the plant's first steps: it never holds the run back)
+    _check_against_bag(live / 'bag', got)
 
 
 def _claim_domain() -> tuple[int, Path]:
@@ -243,6 +245,6 @@ def test_play_live_serves_the_whole_bag_once_a_client_subscribes(scen, tmp_path)
     assert p.returncode == 0, err
     assert 'waiting for a Foxglove client' in err
     n = int(HELIX['duration'] / 0.01)
-    poses, points = _check_against_bag(run / 'bag', got)
-    assert poses == n and points == n // 5          # all of it: play started once the client subscribed
+    poses, points, first = _check_against_bag(run / 'bag', got)
+    assert (poses, points, first) == (n, n // 5, 0)     # all of it: play started once the client subscribed
     assert set(EXTRA_TOPICS) <= set(channels)
