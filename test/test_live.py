@@ -224,7 +224,7 @@ def _claim_domain() -> tuple[int, Path]:
 
 
 @pytest.mark.ros
-def test_play_live_serves_the_whole_bag_once_a_client_subscribes(scen, tmp_path):
+def test_play_live_serves_the_whole_bag_from_a_client_subscribing_until_it_leaves(scen, tmp_path):
     run = tmp_path / 'src'
     r = run_scenario(scen, 'dsmc', run)
     assert r.returncode == 0, r.stderr
@@ -236,15 +236,19 @@ def test_play_live_serves_the_whole_bag_once_a_client_subscribes(scen, tmp_path)
     try:
         time.sleep(3)
         assert p.poll() is None, p.communicate()[1]     # it waits for a client: nothing is played yet
-        channels, got = collect(port, [T.POSE, PATH_FLOWN], timeout_s=120)   # until play ends
+        n = int(HELIX['duration'] / 0.01)
+
+        def everything(got):    # every pose, and a path of all of them: then the client leaves
+            return sum(t == T.POSE for t, _, _ in got) >= n and any(
+                t == PATH_FLOWN and len(decode(t, b).poses) >= n // 5 for t, _, b in got[-50:])
+        channels, got = collect(port, [T.POSE, PATH_FLOWN], until=everything, timeout_s=120)
         out, err = p.communicate(timeout=60)
     finally:
         if p.poll() is None:
             p.kill()
         shutil.rmtree(lock, ignore_errors=True)
     assert p.returncode == 0, err
-    assert 'waiting for a Foxglove client' in err
-    n = int(HELIX['duration'] / 0.01)
+    assert 'waiting for a Foxglove client' in err and 'until its viewers disconnect' in err
     poses, points, first = _check_against_bag(run / 'bag', got)
     assert (poses, points, first) == (n, n // 5, 0)     # all of it: play started once the client subscribed
     assert set(EXTRA_TOPICS) <= set(channels)

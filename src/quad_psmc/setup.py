@@ -41,7 +41,7 @@ setup(
             'envelope = quad_psmc.cli.envelope:main',
             'envelope-summary = quad_psmc.cli.envelope_summary:main',
             'tune = quad_psmc.cli.tune:main',
-            'study-report = quad_psmc.cli.study_report:main',
+            'study = quad_psmc.cli.study:main',
             'bag-recover = quad_psmc.cli.bag_recover:main',
             'run-scenario = quad_psmc.cli.run_scenario:cli',
             'play = quad_psmc.nodes.play_node:main',

@@ -78,10 +78,15 @@ class LiveView:
         if path_every < 1:
             raise LiveError(f'path_every must be at least 1, got {path_every}')
         self.subscribed = subscribed = threading.Event()     # set once a client has subscribed to a channel
+        self.subscriptions = subs = set()                     # (client id, channel id) now subscribed
 
-        class Listener(ServerListener):
-            def on_subscribe(self, client, channel):    # called by the SDK, on its own thread
+        class Listener(ServerListener):     # called by the SDK, on its own thread
+            def on_subscribe(self, client, channel):
+                subs.add((client.id, channel.id))
                 subscribed.set()
+
+            def on_unsubscribe(self, client, channel):      # also when the client disconnects
+                subs.discard((client.id, channel.id))
         self.context = foxglove.Context()
         self.channels = {topic: foxglove.Channel(
             topic, message_encoding='cdr', context=self.context,
@@ -165,10 +170,20 @@ class LiveView:
             if path.count and ch.has_sinks():
                 ch.log(path.message(), log_time=path.last_ns)
 
-    def close(self) -> None:
-        """Send the paths a last time and stop the server."""
+    def wait_until_unwatched(self, stop=lambda: False, poll_s: float = 0.05) -> None:
+        """Send the paths a last time, then return once no client is subscribed any more (it has
+        seen everything and gone) or ``stop()`` is true."""
+        self.send_paths()
+        while self.subscriptions and not stop():
+            time.sleep(poll_s)
+
+    def close(self, grace_s: float = 0.2) -> None:
+        """Send the paths a last time and stop the server, ``grace_s`` later (what is queued for
+        the clients goes out first)."""
         try:
             self.send_paths()
+            if self.subscriptions:
+                time.sleep(grace_s)
         finally:
             self.server.stop()
 

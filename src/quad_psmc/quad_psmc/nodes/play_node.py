@@ -11,8 +11,8 @@ by the player at every log time (rosgraph_msgs/Clock, the contract's QoS), so a 
 seconds; ``--wait-for-subscribers`` holds the first message until every topic has a subscriber
 (a recorder started beside it then gets everything). At the end the player waits until every
 reliable subscriber has acknowledged what it sent (at most 10 s). ``--live [PORT]`` also serves the
-replay to Foxglove on ws://127.0.0.1:PORT (default 8765; ``live.view``) and starts once a Foxglove
-client has subscribed.
+replay to Foxglove on ws://127.0.0.1:PORT (default 8765; ``live.view``): it starts once a Foxglove
+client has subscribed and ends once every viewer has disconnected (or on Ctrl-C).
 """
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ def parse_args(argv):
     ap.add_argument('--salvage', action='store_true', help='replay the intact part of a damaged bag')
     ap.add_argument('--live', nargs='?', const=DEFAULT_PORT, type=int, metavar='PORT',
                     help=f'also serve the replay to Foxglove on ws://127.0.0.1:PORT (default {DEFAULT_PORT}); '
-                         'it starts once a Foxglove client has subscribed')
+                         'it starts once a Foxglove client has subscribed and ends once every one has disconnected')
     args = ap.parse_args(argv)
     if args.live is not None and not 0 <= args.live <= 65535:
         ap.error(f'--live PORT must be 0..65535, got {args.live}')
@@ -157,6 +157,9 @@ class PlayNode(Node):
         ri.await_acks(self, 10.0)   # every reliable subscriber has what was sent (at most 10 s in all)
         wall = time.monotonic() - start_wall
         self.get_logger().info(f'played {len(self.msgs)} messages of {len(self.pubs)} topics in {wall:.2f} s')
+        if self.view is not None:
+            self.get_logger().info('the live view stays up until its viewers disconnect (Ctrl-C stops)')
+            self.view.wait_until_unwatched(ri.stop_requested)
         self.done = True
 
     def close(self):

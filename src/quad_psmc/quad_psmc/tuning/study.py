@@ -28,7 +28,7 @@ from pathlib import Path
 
 import yaml
 
-from quad_psmc.campaign.engine import Campaign, Options, _close, connect
+from quad_psmc.campaign.engine import Campaign, Options, close, connect
 from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.campaign.spec import CampaignError
 from quad_psmc.controllers.search import Choice, apply_values, outside, values_of
@@ -322,7 +322,7 @@ def tune(cfg: TuneConfig, path: Path, out: Path, log=print, session: dict | None
         result.interrupted = True
     finally:
         if client is not None:
-            _close(client, cluster)
+            close(client, cluster)
         result.wall_s = time.monotonic() - t0
         sessions[-1]['wall_s'] = round(result.wall_s, 1)
         sessions[-1]['interrupted'] = result.interrupted
