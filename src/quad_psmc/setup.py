@@ -45,6 +45,7 @@ setup(
             'bag-recover = quad_psmc.cli.bag_recover:main',
             'run-scenario = quad_psmc.cli.run_scenario:cli',
             'play = quad_psmc.nodes.play_node:main',
+            'live = quad_psmc.nodes.live_node:main',
         ],
     },
 )

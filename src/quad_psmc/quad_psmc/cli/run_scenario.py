@@ -26,8 +26,9 @@ from quad_psmc.io.scenario import load_scenario, prepare, scenario_names
 from quad_psmc.ros.scheduling import DEFAULT_PRIORITY, SchedulingError, choose_priority
 
 PROG = 'run_scenario'
-#: the nodes a run may have (``--param NODE:...``)
-GRAPH_NODES = ('plant', 'trajectory', 'controller', 'recorder', 'wind')
+#: the nodes a run may have (``--param NODE:...``; ``live`` only with ``--live``)
+GRAPH_NODES = ('plant', 'trajectory', 'controller', 'recorder', 'wind', 'live')
+LIVE_PORT = 8765
 
 
 def _wrap(words: list[str], indent: str) -> str:
@@ -49,6 +50,7 @@ def usage() -> str:
 
 usage: scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime] [--rt-priority N]
                                [--gain-set SET] [--param NODE:NAME:=VALUE ...] [--bags DIR]
+                               [--live [PORT]]
 
   SCENARIO          a name from config/scenarios/ or a path to a .yaml; shipped:
 {_wrap(scen, ' ' * 22)}
@@ -65,6 +67,8 @@ usage: scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime]
   --param NODE:NAME:=VALUE
                     one ROS parameter of one node, e.g. --param controller:dsmc.saturate:=true
                     (NODE: {', '.join(GRAPH_NODES)})
+  --live [PORT]     also serve the run to Foxglove on ws://127.0.0.1:PORT (default {LIVE_PORT}) from a
+                    node that only reads what is published (layout: config/foxglove/quad_psmc.json)
   -h, --help        this text
 
 Leaves DIR/bag/ (rosbag2, MCAP), DIR/metrics.json, DIR/params/ (the exact node parameters),
@@ -88,7 +92,7 @@ def _value(argv: list[str], i: int) -> str:
 def parse_args(argv: list[str]) -> dict:
     """The options of a command line (as run_scenario.sh always took them); UsageError if bad."""
     opts = {'scenario': None, 'mode': None, 'seed': None, 'out': None, 'bags': 'bags', 'realtime': False,
-            'rt_priority': None, 'gain_set': None, 'params': [], 'help': False}
+            'rt_priority': None, 'gain_set': None, 'params': [], 'help': False, 'live': None}
     flags = {'--seed': 'seed', '--out': 'out', '--bags': 'bags', '--rt-priority': 'rt_priority',
              '--gain-set': 'gain_set'}
     i = 0
@@ -105,6 +109,13 @@ def parse_args(argv: list[str]) -> dict:
                 raise UsageError(f"--param needs NODE:NAME:=VALUE with NODE one of {', '.join(GRAPH_NODES)}")
             opts['params'].append(p)
             i += 2
+            continue
+        if a == '--live':     # an optional port: the next argument when it is a number
+            port = argv[i + 1] if i + 1 < len(argv) and argv[i + 1].isdigit() else None
+            opts['live'] = int(port) if port is not None else LIVE_PORT
+            if opts['live'] > 65535:
+                raise UsageError('--live PORT must be 0..65535')
+            i += 2 if port is not None else 1
             continue
         if a in ('-h', '--help'):
             opts['help'] = True
@@ -144,6 +155,9 @@ def _prepare(opts: dict) -> tuple[Path, str, list[str]]:
         print(f'note: {note}', file=sys.stderr)
     nodes = prepare(s, opts['mode'], out, opts['seed'], opts['realtime'], gain_set=opts['gain_set'],
                     sched_priority=prio)
+    if opts['live'] is not None:    # the live view: a reader beside the recorder, never waited for
+        (out / 'params' / 'live.yaml').write_text(f"/**:\n  ros__parameters:\n    port: {opts['live']}\n")
+        nodes = [*nodes, 'live']
     return out, f"{name}/{opts['mode']}", nodes
 
 

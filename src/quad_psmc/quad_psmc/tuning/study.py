@@ -29,6 +29,7 @@ from pathlib import Path
 import yaml
 
 from quad_psmc.campaign.engine import Campaign, Options, close, connect
+from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.campaign.spec import CampaignError
 from quad_psmc.controllers.search import Choice, apply_values, outside, values_of
 from quad_psmc.io.config import gain_set
@@ -72,6 +73,8 @@ class TuneConfig:
     training: tuple = TRAINING
     workers: int | None = None
     scheduler: str | None = None
+    tls: TLSFiles | None = None          # the client's TLS files for a tls:// scheduler
+    insecure: bool = False               # allow a plain tcp:// scheduler on another machine
     w_effort: float = O.W_EFFORT
     leave_out: str | None = None       # the scenario left out of training (leave-one-out validation)
     compute_cap_ms: float = COMPUTE_CAP_MS
@@ -96,6 +99,10 @@ class TuneConfig:
                             'enqueued': list(SEEDED_SETS)},
                 'space': {k: ([str(o) for o in r.options] if isinstance(r, Choice) else [r.low, r.high])
                           for k, r in search_space(self.mode).items()}}
+
+    def options(self, **kw) -> Options:
+        """The campaign engine's options of every batch: the cluster and the local worker count."""
+        return Options(workers=self.workers, scheduler=self.scheduler, tls=self.tls, insecure=self.insecure, **kw)
 
 
 @dataclass
@@ -208,7 +215,7 @@ def run_batch(cfg: TuneConfig, out: Path, trials, client=None) -> list[dict]:
         files.append(str(f))
     plan = training_plan(cfg.mode, files, cfg.training)
     folder = out / 'batches' / f'batch_{trials[0][0]:04d}'
-    camp = Campaign(plan, folder, Options(workers=cfg.workers, scheduler=cfg.scheduler, resume=True))
+    camp = Campaign(plan, folder, cfg.options(resume=True))
     counts = camp.run(client=client)
     if counts.interrupted:
         raise KeyboardInterrupt
@@ -297,7 +304,7 @@ def tune(cfg: TuneConfig, path: Path, out: Path, log=print, session: dict | None
     try:
         while len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < cfg.trials:
             if client is None:
-                client, cluster = connect(Options(workers=cfg.workers, scheduler=cfg.scheduler))
+                client, cluster = connect(cfg.options())
             batch = _next_batch(cfg, path, study, dists)
             tb = time.monotonic()
             gains = [trial_gains(cfg.mode, t.params, t.user_attrs.get('source', 'tpe')) for t in batch]

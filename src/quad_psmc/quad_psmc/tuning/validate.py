@@ -37,8 +37,7 @@ def _fly(mode: str, sets: dict, training: tuple, out: Path, opts: Options, w_eff
         f = gdir / f'{name}.yaml'
         f.write_text(yaml.safe_dump({'/**': {'ros__parameters': {mode: file_gains(gains)}}}, sort_keys=False))
         files.append(str(f))
-    camp = Campaign(training_plan(mode, files, training), out / 'campaign', Options(
-        workers=opts.workers, scheduler=opts.scheduler, resume=True))
+    camp = Campaign(training_plan(mode, files, training), out / 'campaign', replace(opts, resume=True))
     counts = camp.run()
     if counts.interrupted:
         raise KeyboardInterrupt
