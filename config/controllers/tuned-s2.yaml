@@ -8,7 +8,10 @@
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
 # nmpc: not tuned by `tune` yet: the hand set's values.
 # psmc: not tuned by `tune` yet: the hand set's values.
-# smc: not tuned by `tune` yet: the hand set's values.
+# smc: smc-s2: 32 trials (batches of 4), TPE seed 2, best objective 89.08 (trial 20; hand 95.07, paper 95.07),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 07e5ba805c39; 591.5 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
 # ibc: not tuned by `tune` yet: the hand set's values.
 /**:
   ros__parameters:
@@ -58,10 +61,12 @@
       mu_init: 0.001
       budget_ms: 0.0
     smc:
-      lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
-      k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]
+      lambda: [3.8521088747595753, 3.8521088747595753, 2.75767012773004, 14.214685873206513, 14.214685873206513,
+        3.851709373103072]
+      k: [0.21577796471184532, 0.21577796471184532, 2.233848093576226, 6.489518712390706, 6.489518712390706, 0.14246943924211306]
       phi: [0.05, 0.05, 0.05, 0.1, 0.1, 0.05]
-      eta: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
+      eta: [0.29197247208714333, 0.29197247208714333, 1.3714301040373678, 24.10976767434011, 24.10976767434011,
+        4.0266512853266025]
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
