@@ -4,7 +4,7 @@
 # controller registry and config/scenarios/, so they are always the current ones).
 set -eo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-GRAPH_NODES="plant, trajectory, controller, recorder, wind"
+GRAPH_NODES="plant, trajectory, controller, recorder, wind, estimator"
 # shellcheck source=scripts/lib_usage.sh
 source "$ROOT/scripts/lib_usage.sh"
 usage() {
@@ -13,12 +13,13 @@ usage() {
 Run one scenario in the ROS 2 node graph (no launch files) and analyse its bag.
 
 usage: scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime] [--rt-priority N]
-                               [--gain-set SET] [--param NODE:NAME:=VALUE ...]
+                               [--gain-set SET] [--realism PROFILE] [--param NODE:NAME:=VALUE ...]
 
   SCENARIO          a name from config/scenarios/ or a path to a .yaml; shipped:
 $(usage_wrap "$USAGE_SCENARIOS" '                      ')
   MODE              the controller: $USAGE_MODES
-  --seed N          the wind and uncertainty seed (default: the scenario's)
+  --seed N          the seed of the wind, the uncertainty and the sensor noise (default: the
+                    scenario's)
   --out DIR         where the run goes (default: bags/<scenario>-<mode>-<seed>)
   --realtime        the plant on a 100 Hz wall clock instead of lockstep
   --rt-priority N   SCHED_FIFO priority of the plant and the controller, 0: the normal scheduler
@@ -26,6 +27,8 @@ $(usage_wrap "$USAGE_SCENARIOS" '                      ')
                     ulimit -r), else 0, with a note in real time; lockstep results never depend
                     on it, only their speed)
   --gain-set SET    $USAGE_GAIN_SETS, or a path to a gain-set YAML (default: tuned)
+  --realism PROFILE actuators, sensors and estimator (docs/realism.md): $USAGE_REALISM,
+                    or a path to a profile YAML (default: the scenario's, else ideal)
   --param NODE:NAME:=VALUE
                     one ROS parameter of one node, e.g. --param controller:dsmc.saturate:=true
                     (NODE: $GRAPH_NODES)
@@ -39,7 +42,7 @@ real-time factor, ETA) is one live line on a terminal, else a line every 10 s
 EOF
 }
 
-SCENARIO="" MODE="" SEED="" OUT="" REALTIME="" GAINSET="" RTPRIO=""
+SCENARIO="" MODE="" SEED="" OUT="" REALTIME="" GAINSET="" RTPRIO="" REALISM=""
 GRAPH_PARAMS=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -49,9 +52,10 @@ while [ $# -gt 0 ]; do
     --rt-priority) RTPRIO="${2:?--rt-priority needs a value}"; shift 2
       case "$RTPRIO" in *[!0-9]*) echo "run_scenario: --rt-priority must be an integer 0..98" >&2; exit 2;; esac;;
     --gain-set) GAINSET="${2:?--gain-set needs a value}"; shift 2;;
+    --realism) REALISM="${2:?--realism needs a value}"; shift 2;;
     --param)
       case "${2:-}" in
-        plant:*:=*|trajectory:*:=*|controller:*:=*|recorder:*:=*|wind:*:=*) GRAPH_PARAMS+=("$2");;
+        plant:*:=*|trajectory:*:=*|controller:*:=*|recorder:*:=*|wind:*:=*|estimator:*:=*) GRAPH_PARAMS+=("$2");;
         *) echo "run_scenario: --param needs NODE:NAME:=VALUE with NODE one of $GRAPH_NODES" >&2; exit 2;;
       esac; shift 2;;
     -h|--help) usage; exit 0;;
@@ -83,6 +87,7 @@ extra=()
 [ -n "$REALTIME" ] && extra+=(--realtime)
 [ -n "$RTPRIO" ] && extra+=(--rt-priority "$RTPRIO")
 [ -n "$GAINSET" ] && extra+=(--gain-set "$GAINSET")
+[ -n "$REALISM" ] && extra+=(--realism "$REALISM")
 nodes="$(python -m quad_psmc.cli.scenario prepare "$SCENARIO" --mode "$MODE" --out "$OUT" "${extra[@]}")" || exit 2
 
 graph_start "$OUT" $nodes

@@ -348,3 +348,90 @@ def test_realistic_loop_lags_flies_on_the_estimate_and_is_seeded():
     assert np.allclose(a.u_applied[0], [P.hover_thrust, 0, 0, 0], atol=1e-9)
     step_T = a.u_cmd[:-1, 0] - a.u_applied[1:, 0]
     assert np.max(np.abs(a.u_applied[1:, 0] - a.u_cmd[:-1, 0])) > 0 and np.std(step_T) > 0
+
+
+# --- the guards on the estimate, campaigns under a profile -------------------------------------------
+def _campaign_task(tmp_path, scenario, mode, gain_set_name='tuned', realism='realistic', duration=None):
+    from quad_psmc.campaign.engine import Campaign, Options
+    from quad_psmc.campaign.spec import build_plan
+    overrides = {'realism': realism, **({'duration': duration} if duration else {})}
+    plan = build_plan([scenario], [mode], [gain_set_name], [1], overrides)
+    return Campaign(plan, tmp_path / 'c', Options()).task(plan.specs[0])
+
+
+def test_rescue_flies_when_the_estimate_leaves_the_ocp_domain():
+    from quad_psmc.io.inproc import run_in_process
+    s = load_scenario('case1_figure8')
+    s['realism'] = resolve_realism('realistic')
+    sim = run_in_process(s, 'psmc', 'paper', duration=1.5)   # Table 2's PSMC tumbles on case 1's start
+    assert sim.rescues >= 10 and np.all(np.isfinite(sim.u_cmd))
+    assert sim.odom is not None and len(sim.odom) == len(sim.t)
+
+
+def test_safe_hold_on_a_non_finite_reference_with_the_estimate():
+    class Broken:
+        def __init__(self, traj):
+            self.traj = traj
+
+        def preview(self, t, n, dt):
+            ref = self.traj.preview(t, n, dt)
+            if t >= 0.5:
+                ref.pos[:] = np.nan
+            return ref
+    ctrl = make_controller('ibc', P, DT, gain_set('tuned', 'ibc'))
+    sim = run_closed_loop(ctrl, Broken(make_trajectory('hover')), 1.0, P, dt=DT, substeps=5,
+                          realism=load_profile('realistic'), seed=2)
+    assert sim.safe_hold[50:].all() and not sim.safe_hold[:50].any()
+    assert np.allclose(sim.u_cmd[50:], [P.hover_thrust, 0, 0, 0])       # the hover command, held
+    assert np.all(np.isfinite(sim.odom))                                  # the estimate carries on
+
+
+def test_campaign_runs_under_a_profile_diverge_and_fault_with_one_line(tmp_path):
+    from quad_psmc.campaign.runner import run_task
+    task = _campaign_task(tmp_path, 'helix', 'dsmc', duration=6.0)
+    assert task['scenario']['realism']['name'] == 'realistic'
+    res = run_task(task)    # the tuned DSMC does not survive 25 ms of rotor lag plus a step of delay
+    assert res['status'] == 'diverged' and res['reason'].startswith('position error')
+    m = res['metrics']
+    assert m['realism'] == 'realistic' and 0 < m['estimator']['position_error_rms_m'] < 1
+    assert m['chattering'] > 0 and len(m['chattering_rms']) == 4
+    # an estimate that diverges (a motion capture whose position drifts 5 m per sqrt(s), unmodelled)
+    walk = {'base': 'realistic', 'sensors': {'position': {'std': 0.0035, 'bias_walk': 5.0}}}
+    bad = _campaign_task(tmp_path / 'b', 'helix', 'ibc', duration=2.0, realism=walk)
+    res = run_task(bad)
+    assert res['status'] == 'fault' and res['reason'].startswith('EstimatorDiverged: estimator diverged at t=')
+    assert '\n' not in res['reason']
+
+
+def test_nees_and_chattering_metrics_from_the_run_arrays():
+    from quad_psmc.analysis.analyze import metrics_from_data
+    from quad_psmc.campaign.runner import sim_run_data
+    s = load_scenario('helix')
+    s['realism'] = resolve_realism('realistic')
+    s['duration'] = 2.0
+    from quad_psmc.io.inproc import run_in_process
+    sim = run_in_process(s, 'ibc')
+    m = metrics_from_data(sim_run_data(sim, s, 'ibc', [], 1.0, None), {'mode': 'ibc'}, params=P, scenario=s)
+    est = m['estimator']
+    # by hand: the odometry's pose against the true pose (both through their quaternions), wrapped
+    from quad_psmc.core.model import euler_from_quaternion, quaternion_from_euler
+    o = sim.odom
+    true_eul = np.array([euler_from_quaternion(*quaternion_from_euler(*a)) for a in sim.x[:, [6, 8, 10]]])
+    est_eul = np.array([euler_from_quaternion(*q) for q in o[:, 3:7]])
+    err = np.column_stack([o[:, 0:3] - sim.x[:, [0, 2, 4]], (est_eul - true_eul + np.pi) % (2 * np.pi) - np.pi])
+    cov = o[:, 7:43].reshape(-1, 6, 6)
+    by_hand = np.array([e @ np.linalg.inv(c) @ e for e, c in zip(err, cov)])
+    assert est['pose_mean'] == pytest.approx(by_hand.mean(), rel=1e-9)
+    assert est['pose_in_band'] == pytest.approx(np.mean((by_hand > 1.2373) & (by_hand < 14.449)), abs=1e-12)
+    assert est['position_error_rms_m'] == pytest.approx(np.sqrt(np.mean(np.sum(err[:, :3]**2, axis=1))), rel=1e-9)
+    assert 3.0 < est['pose_mean'] < 12.0 and 3.0 < est['twist_mean'] < 12.0 and est['dof'] == 6
+    # chattering: the RMS above 5 Hz, zero for a smooth command, the eq. 28 ranges' sum
+    from quad_psmc.analysis.metrics import chattering
+    t = np.arange(400) * DT
+    smooth = np.column_stack([np.full(400, 4.0), 0.01 * np.sin(2 * np.pi * 0.5 * t), np.zeros(400), np.zeros(400)])
+    assert chattering(smooth, DT, P)['index'] < 1e-4
+    zigzag = smooth.copy()
+    zigzag[:, 1] += 0.05 * (-1.0) ** np.arange(400)                    # a 50 Hz square of amplitude 0.05
+    c = chattering(zigzag, DT, P)
+    assert c['rms'][1] == pytest.approx(0.05, rel=0.05) and c['rms'][0] < 1e-6
+    assert c['index'] == pytest.approx(0.05 / (P.u_max[1] - P.u_min[1]), rel=0.05)

@@ -34,6 +34,7 @@ setup(
             'controller = quad_psmc.nodes.controller_node:main',
             'recorder = quad_psmc.nodes.recorder_node:main',
             'wind = quad_psmc.nodes.wind_node:main',
+            'estimator = quad_psmc.nodes.estimator_node:main',
             'analyze = quad_psmc.cli.analyze:main',
             'dryden = quad_psmc.cli.dryden:main',
             'campaign = quad_psmc.cli.campaign:main',

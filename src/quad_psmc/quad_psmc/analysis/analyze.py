@@ -33,7 +33,9 @@ from quad_psmc.analysis.metrics import (
     axis_max_errors_m,
     bound_violations,
     cee,
+    chattering,
     cse,
+    estimator_consistency,
     flatten,
     intersect_windows,
     max_position_error_m,
@@ -63,6 +65,28 @@ def run_label(m: dict) -> str:
 
 
 # --- metrics -------------------------------------------------------------------------------------
+def _realism_metrics(data: RunData, window, params, out: dict) -> None:
+    """The chattering of the command and of the applied wrench (``chattering``,
+    ``chattering_applied``: RMS above 5 Hz per input and their range-normalised sum), and with an
+    estimator's /quad/odom its consistency against the truth (``estimator``: NEES of pose and
+    twist, docs/realism.md)."""
+    for topic, key in ((T.CMD, 'chattering'), (T.APPLIED, 'chattering_applied')):
+        if data.has(topic):
+            t, a = align(data, [topic], window)
+            dt = float(np.median(np.diff(t))) / 1e9 if len(t) > 1 else math.nan
+            c = chattering(a[topic], dt, params)
+            out[key] = c['index']
+            out[key + '_rms'] = c['rms']
+    if data.has(T.ODOM) and data.has(T.POSE) and data.has(T.TWIST):
+        _, a = align(data, [T.POSE, T.TWIST, T.ODOM], window)
+        o, pose, twist = a[T.ODOM], a[T.POSE], a[T.TWIST]
+        pe = o[:, 0:6] - pose
+        pe[:, 3:6] = (pe[:, 3:6] + math.pi) % (2 * math.pi) - math.pi
+        te = o[:, 42:48] - twist
+        out['estimator'] = estimator_consistency(pe, o[:, 6:42].reshape(-1, 6, 6), te,
+                                                 o[:, 48:84].reshape(-1, 6, 6))
+
+
 def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, full: bool):
     if data.has(T.REF_POSE):
         t, a = align(data, [T.POSE, T.REF_POSE], window)
@@ -93,6 +117,8 @@ def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, fu
         elif skipped is not None:
             for k in ('cse', 'cee', 'bound_violations'):
                 skipped[k + (suffix or ('_cmd' if k == 'bound_violations' else ''))] = f'no {topic}'
+    if full:
+        _realism_metrics(data, window, params, out)
 
 
 def expand_ctrl_status(data: RunData) -> RunData:

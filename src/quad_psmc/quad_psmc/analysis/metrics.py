@@ -122,6 +122,7 @@ def tracking_metrics(ref_pos, pos, ref_euler, euler, u_cmd, u_applied=None, comp
 
 #: list-valued metrics and the names of their elements (for flat tables)
 _ELEMENT_NAMES = {'cse': INPUTS, 'cee': INPUTS, 'cse_applied': INPUTS, 'cee_applied': INPUTS, 'count': INPUTS,
+                  'chattering_rms': INPUTS, 'chattering_applied_rms': INPUTS,
                   'share': INPUTS, 'worst_excess': INPUTS, 'position_error_max_axis_m': AXES,
                   'rms': WIND_COMPONENTS, 'max_abs': WIND_COMPONENTS, 'window_s': ('t0', 't1')}
 
@@ -150,3 +151,62 @@ def intersect_windows(a, b):
         return a
     lo, hi = max(a[0], b[0]), min(a[1], b[1])
     return (lo, hi) if hi > lo else None
+
+
+#: chattering: the part of a command above this frequency (Hz): the closed loops' bandwidths are
+#: about 1 Hz, the references' content lower still; the 100 Hz loop's switching sits near 50 Hz
+CHATTER_CUTOFF_HZ = 5.0
+CHATTER_ORDER = 4
+
+
+def chattering(u: np.ndarray, dt: float, params: QuadParams | None = None,
+               cutoff_hz: float = CHATTER_CUTOFF_HZ) -> dict:
+    """The chattering of a command sequence ``u`` (n x 4, one row per control period ``dt`` s):
+    per input the RMS of its part above ``cutoff_hz`` (a 4th-order Butterworth high-pass, run
+    forwards and backwards: no phase shift, no start-up transient), in the input's units
+    (``rms``); and their sum, each divided by its input's eq. 28 range (``index``, dimensionless:
+    0 for a command without content above the cut-off)."""
+    from scipy.signal import butter, sosfiltfilt   # scipy.signal only when a run is analysed
+    params = params or QuadParams()
+    u = np.asarray(u, dtype=float)
+    if u.ndim != 2 or len(u) <= 3 * (2 * CHATTER_ORDER + 1) or not 0 < cutoff_hz < 0.5 / dt:
+        return {'rms': [math.nan] * 4, 'index': math.nan, 'cutoff_hz': cutoff_hz}
+    sos = butter(CHATTER_ORDER, cutoff_hz, btype='highpass', fs=1.0 / dt, output='sos')
+    hf = sosfiltfilt(sos, u, axis=0)
+    rms = np.sqrt(np.mean(hf**2, axis=0))
+    span = params.u_max - params.u_min
+    return {'rms': rms.tolist(), 'index': float(np.sum(rms / span)), 'cutoff_hz': cutoff_hz}
+
+
+#: the per-step 95 % interval of a consistent estimator's NEES over 6 degrees of freedom
+NEES_DOF = 6
+NEES_BAND_6 = (1.2373442, 14.449375)
+
+
+def nees_steps(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """Per step ``e_k^T P_k^-1 e_k`` of errors ``err`` (n x d) and covariances ``cov`` (n x d x d)."""
+    err = np.asarray(err, dtype=float)
+    if not len(err):
+        return np.zeros(0)
+    sol = np.linalg.solve(np.asarray(cov, dtype=float), err[..., None])[..., 0]
+    return np.einsum('ij,ij->i', err, sol)
+
+
+def estimator_consistency(pose_err, pose_cov, twist_err, twist_cov) -> dict:
+    """An estimator's consistency over a run from the errors of its pose (position, Euler angles)
+    and twist (world velocity, body rates) and their 6 x 6 covariances: the mean NEES of each
+    (6 for a consistent estimator), the share of steps inside the 95 % interval (0.95), and the
+    RMS position and attitude errors."""
+    n_pose, n_twist = nees_steps(pose_err, pose_cov), nees_steps(twist_err, twist_cov)
+    lo, hi = NEES_BAND_6
+    pe = np.asarray(pose_err, dtype=float)
+
+    def mean(a):
+        return float(np.mean(a)) if len(a) else math.nan
+
+    return {'dof': NEES_DOF, 'pose_mean': mean(n_pose), 'twist_mean': mean(n_twist),
+            'pose_in_band': mean((n_pose >= lo) & (n_pose <= hi)),
+            'twist_in_band': mean((n_twist >= lo) & (n_twist <= hi)),
+            'position_error_rms_m': float(np.sqrt(np.mean(np.sum(pe[:, :3]**2, axis=1)))) if len(pe) else math.nan,
+            'attitude_error_rms_deg': float(np.degrees(np.sqrt(np.mean(np.sum(pe[:, 3:6]**2, axis=1)))))
+            if len(pe) else math.nan}

@@ -33,7 +33,7 @@ from quad_psmc.core.step import DomainLimits, status_values
 from quad_psmc.core.trajectories import make_trajectory
 from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 from quad_psmc.io import topics as T
-from quad_psmc.io.bag_reader import RunData, Series, align, quaternions_to_euler, read_run
+from quad_psmc.io.bag_reader import RunData, Series, align, odometry_rows, quaternions_to_euler, read_run
 from quad_psmc.io.scenario import WIND_COUPLING_KEYS
 
 DIVERGENCE_LIMIT_M = 10.0
@@ -175,6 +175,13 @@ def sim_run_data(sim, scenario: dict, mode: str, infos, wall_s: float, stop_reas
     data.series[T.APPLIED] = Series(ns, np.asarray(sim.u_applied, float).reshape(n, 4))
     if scenario.get('wind'):
         data.series[T.WIND] = Series(ns, wind_samples(scenario, n))
+    if getattr(sim, 'sensor_pose', None) is not None:    # a realism profile's sensors (and estimator)
+        data.series[T.TWIST] = Series(ns, np.asarray(sim.twist, float).reshape(n, 6))
+        sp = np.asarray(sim.sensor_pose, float).reshape(n, 7)
+        data.series[T.SENSOR_POSE] = Series(ns, np.column_stack([sp[:, :3], quaternions_to_euler(sp[:, 3:7])]))
+        data.series[T.SENSOR_TWIST] = Series(ns, np.asarray(sim.sensor_twist, float).reshape(n, 6))
+        if sim.odom is not None:
+            data.series[T.ODOM] = Series(ns, odometry_rows(sim.odom))
     data.ctrl_status = _ctrl_status(ns, mode, sim, infos)
     values = {'steps': n, 'deadline_misses': 0, 'wall_time_s': wall_s,
               'speed_x_realtime': n * scenario['dt'] / wall_s if wall_s > 0 else math.inf}
@@ -190,6 +197,8 @@ def run_meta(task: dict) -> dict:
     sat = ((s.get('controller') or {}).get('dsmc') or {}).get('saturate')
     if sat is not None:
         meta['saturate'] = bool(sat)
+    if s.get('realism'):
+        meta['realism'] = s['realism']['name']
     return meta
 
 

@@ -23,7 +23,7 @@ from quad_psmc.io.scenario import WIND_COUPLING_KEYS, load_scenario, scenario_pa
 #: the scenarios that already have the section (it never adds gusts to a calm scenario)
 OPTIONAL_SECTIONS = ('wind', 'uncertainty')
 #: keys set by other options, never by --param
-RESERVED = {'seed': '--seeds', 'controller.gain_set': '--gain-sets'}
+RESERVED = {'seed': '--seeds', 'controller.gain_set': '--gain-sets', 'realism': '--realism'}
 MAX_SEED = 2**31 - 1
 
 

@@ -3,7 +3,7 @@ campaign, every scenario x mode x gain set x seed, on Dask.
 
     campaign --scenarios case2_square_wind,table3_line_wind --modes dsmc,nmpc --gain-sets tuned \\
              --seeds 0-19 --out campaigns/wind [--engine inproc|graph] [--workers N] \\
-             [--scheduler tcp://HOST:8786] [--param wind.force_gain=0.1 ...] [--resume]
+             [--scheduler tcp://HOST:8786] [--param wind.force_gain=0.1 ...] [--realism PROFILE] [--resume]
 
 Writes DIR/runs.csv (one row per run, written as each run finishes) and DIR/runs/<run>/metrics.json
 (with --engine graph also the run's bag, logs and parameters). Exit status: 0 when every run has
@@ -22,6 +22,8 @@ from quad_psmc.campaign.spec import CampaignError, build_plan, parse_names, pars
 from quad_psmc.cli.args import OneLineParser, summary
 from quad_psmc.cli.progress import Progress
 from quad_psmc.cli.registry import gain_sets, modes
+from quad_psmc.io.config import ConfigError
+from quad_psmc.io.realism import profile_names
 
 PROG = 'campaign'
 
@@ -41,6 +43,9 @@ def parser() -> OneLineParser:
     ap.add_argument('--scheduler', metavar='ADDRESS', help='an existing Dask scheduler, tcp://HOST:PORT')
     ap.add_argument('--param', action='append', default=[], metavar='KEY=VALUE',
                     help='scenario override, e.g. wind.force_gain=0.1 or duration=5 (repeatable)')
+    ap.add_argument('--realism', metavar='PROFILE',
+                    help=f"every run under this realism profile (docs/realism.md): {', '.join(_profiles())} or a "
+                         ".yaml path (default: each scenario's own, else ideal)")
     ap.add_argument('--resume', action='store_true', help='continue the campaign in --out: recorded runs are kept')
     ap.add_argument('--every-seed', action='store_true',
                     help='fly every seed of a scenario that does not use its seed (no gusts, no drawn mass offset); '
@@ -50,8 +55,17 @@ def parser() -> OneLineParser:
     return ap
 
 
+def _profiles() -> list[str]:
+    try:
+        return profile_names()
+    except ConfigError:
+        return []
+
+
 def plan_from_args(args):
     overrides = dict(parse_param(p) for p in args.param)
+    if args.realism is not None:
+        overrides['realism'] = args.realism
     return build_plan(parse_names(args.scenarios, 'scenarios'), parse_names(args.modes, 'modes'),
                       parse_names(args.gain_sets, 'gain-sets'), parse_seeds(args.seeds), overrides)
 

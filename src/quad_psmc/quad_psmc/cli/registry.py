@@ -1,9 +1,9 @@
-"""``python -m quad_psmc.cli.registry modes|loadable-modes|scenarios|study-scenarios|gain-sets|rt-priority ...``:
-what this build offers, one line per list asked for (space separated; ``--sep``), read from the
-registries so that help texts
-never list a mode or scenario that is gone or miss a new one: the controller registry
-(``controllers.MODES``), the scenario folder (``config/scenarios/*.yaml``) and the gain-set
-files (``config/controllers/*.yaml``)."""
+"""``python -m quad_psmc.cli.registry LIST...`` (modes, loadable-modes, scenarios, study-scenarios,
+gain-sets, rt-priority, realism): what this build offers, one line per list asked for (space
+separated; ``--sep``), read from the registries so that help texts never list a mode or scenario
+that is gone or miss a new one: the controller registry (``controllers.MODES``), the scenario
+folder (``config/scenarios/*.yaml``), the gain-set files (``config/controllers/*.yaml``) and the
+realism profiles (``config/realism/*.yaml``)."""
 from __future__ import annotations
 
 import argparse
@@ -12,6 +12,7 @@ import sys
 from quad_psmc.analysis.claims import SCENARIOS as STUDY_SCENARIOS
 from quad_psmc.controllers import MODES, ModeUnavailable, controller_class
 from quad_psmc.io.config import ConfigError, config_dir
+from quad_psmc.io.realism import profile_names
 from quad_psmc.io.scenario import scenario_names
 from quad_psmc.ros.scheduling import DEFAULT_PRIORITY
 
@@ -47,7 +48,7 @@ def rt_priority() -> list[str]:
 
 
 LISTS = {'modes': modes, 'loadable-modes': loadable_modes, 'scenarios': scenario_names, 'gain-sets': gain_sets,
-         'study-scenarios': study_scenarios, 'rt-priority': rt_priority}
+         'study-scenarios': study_scenarios, 'rt-priority': rt_priority, 'realism': profile_names}
 
 
 def main(argv=None) -> int:

@@ -8,8 +8,16 @@ from pathlib import Path
 
 from quad_psmc.cli.registry import gain_sets, modes
 from quad_psmc.io.config import ConfigError, config_dir
+from quad_psmc.io.realism import profile_names
 from quad_psmc.io.scenario import load_scenario, prepare, scenario_names
 from quad_psmc.ros.scheduling import DEFAULT_PRIORITY, SchedulingError, choose_priority
+
+
+def _profiles() -> list[str]:
+    try:
+        return profile_names()
+    except ConfigError:
+        return []
 
 
 def _epilog() -> str:
@@ -38,6 +46,8 @@ def parse_args(argv):
     p.add_argument('--preview-points', type=int, help="preview rows (default: the mode's horizon + 1)")
     p.add_argument('--preview-step', type=float, help="preview spacing in s (default: the mode's prediction step)")
     p.add_argument('--gain-set', help='a gain set name or a path to a gain-set YAML (default: tuned)')
+    p.add_argument('--realism', metavar='PROFILE', help="a realism profile (config/realism/: "
+                   f"{', '.join(_profiles())}) or a .yaml path (default: the scenario's, else ideal)")
     d = sub.add_parser('describe', help='one line: the description, duration and seed of a scenario')
     d.add_argument('scenario')
     d.add_argument('--prefix', default='')
@@ -64,7 +74,7 @@ def main(argv=None) -> int:
         if note:
             print(f'note: {note}', file=sys.stderr)
         nodes = prepare(s, args.mode, Path(args.out), args.seed, args.realtime, args.preview_points,
-                        args.preview_step, args.gain_set, sched_priority=prio)
+                        args.preview_step, args.gain_set, sched_priority=prio, realism=args.realism)
         print('\n'.join(nodes))
         return 0
     except (ConfigError, SchedulingError) as exc:

@@ -87,6 +87,13 @@ def _vec3(m):
     return (m.vector.x, m.vector.y, m.vector.z)
 
 
+def _odom(m):
+    p, q = m.pose.pose.position, m.pose.pose.orientation
+    lin, ang = m.twist.twist.linear, m.twist.twist.angular
+    return (p.x, p.y, p.z, q.x, q.y, q.z, q.w, *m.pose.covariance, lin.x, lin.y, lin.z, ang.x, ang.y, ang.z,
+            *m.twist.covariance)
+
+
 #: topic -> (expected type, extractor of a deserialised message, number of doubles after the
 #: header in the raw layout, indices of the wanted doubles)
 _LAYOUT = {
@@ -96,9 +103,10 @@ _LAYOUT = {
     'geometry_msgs/msg/Vector3Stamped': (_vec3, 3, None),
 }
 EXTRACT = {T.POSE: _pose, T.REF_POSE: _pose, T.TWIST: _twist, T.WIND: _twist, T.CMD: _wrench, T.APPLIED: _wrench,
-           T.ATT_REF: _vec3}
+           T.ATT_REF: _vec3, T.SENSOR_POSE: _pose, T.SENSOR_TWIST: _twist, T.ODOM: _odom}
 STATUS_TOPICS = (T.CTRL_STATUS, T.RUN_STATUS)
-POSE_TOPICS = (T.POSE, T.REF_POSE)
+POSE_TOPICS = (T.POSE, T.REF_POSE, T.SENSOR_POSE)
+ODOM_TYPE = 'nav_msgs/msg/Odometry'
 
 
 # --- raw CDR (XCDR1, plain, little or big endian) -------------------------------------------------
@@ -108,7 +116,7 @@ class _Layout(RuntimeError):
 
 _HDR = {e: struct.Struct(e + 'iII') for e in '<>'}
 _U32 = {e: struct.Struct(e + 'I') for e in '<>'}
-_DOUBLES = {(e, n): struct.Struct(f'{e}{n}d') for e in '<>' for n in (3, 6, 7)}
+_DOUBLES = {(e, n): struct.Struct(f'{e}{n}d') for e in '<>' for n in (3, 6, 7, 85)}
 
 
 def _endian(raw) -> str:
@@ -129,6 +137,28 @@ def parse_stamped(raw, n_doubles: int) -> tuple[int, tuple]:
     if 4 + off + 8 * n_doubles > len(raw):
         raise _Layout('message shorter than its layout')
     return sec * 1_000_000_000 + nsec, _DOUBLES[(e, n_doubles)].unpack_from(raw, 4 + off)
+
+
+def parse_odometry(raw) -> tuple[int, tuple]:
+    """(stamp ns, the 85 doubles) of a nav_msgs/Odometry: the Header, ``child_frame_id``, then
+    pose (7), its covariance (36), twist (6), its covariance (36)."""
+    e = _endian(raw)
+    sec, nsec, n = _HDR[e].unpack_from(raw, 4)
+    off = (12 + n + 3) & ~3
+    if 4 + off + 4 > len(raw):
+        raise _Layout('message shorter than its layout')
+    (c,) = _U32[e].unpack_from(raw, 4 + off)
+    off = (off + 4 + c + 7) & ~7
+    if 4 + off + 8 * 85 > len(raw):
+        raise _Layout('message shorter than its layout')
+    return sec * 1_000_000_000 + nsec, _DOUBLES[(e, 85)].unpack_from(raw, 4 + off)
+
+
+def odometry_rows(v: np.ndarray) -> np.ndarray:
+    """Odometry doubles (n x 85) as analysed rows (n x 84): position, Euler angles, the pose
+    covariance (36), world velocity, body rates, the twist covariance (36)."""
+    v = np.asarray(v, dtype=float).reshape(-1, 85)
+    return np.concatenate([v[:, :3], quaternions_to_euler(v[:, 3:7]), v[:, 7:]], axis=1)
 
 
 def parse_diagnostic_array(raw) -> tuple[int, list]:
@@ -357,7 +387,8 @@ def read_run(path, topics=None, salvage: bool = False) -> RunData:
     """Every contract topic of the bag at ``path`` (or only ``topics``) as time-sorted arrays.
 
     Values: pose topics (x, y, z, phi, theta, psi); twist topics (vx, vy, vz, p, q, r); wrench
-    topics (T, tau_x, tau_y, tau_z); attitude_ref (phi_d, theta_d, psi_d). Stamps are the
+    topics (T, tau_x, tau_y, tau_z); attitude_ref (phi_d, theta_d, psi_d); odometry
+    (``odometry_rows``: pose, its covariance, twist, its covariance). Stamps are the
     messages' header stamps (simulation time). Damage raises BagError unless ``salvage``."""
     path = Path(path)
     target = _resolve(path)
@@ -494,11 +525,15 @@ def _parse_topic(deserialize, topic, groups, data: RunData):
         layout = _LAYOUT.get(msgtype)
         n_doubles = layout[1] if layout is not None and extract is layout[0] else None
         pick = layout[2] if n_doubles else None
+        odom = msgtype == ODOM_TYPE and extract is _odom
         for raw in raws:
             try:
-                if n_doubles is None:
+                if odom:
+                    ns, vals = parse_odometry(raw)
+                elif n_doubles is None:
                     raise _Layout('type')
-                ns, vals = parse_stamped(raw, n_doubles)
+                else:
+                    ns, vals = parse_stamped(raw, n_doubles)
                 if pick is not None:
                     vals = tuple(vals[i] for i in pick)
                 fast += 1
@@ -512,6 +547,8 @@ def _parse_topic(deserialize, topic, groups, data: RunData):
     v = np.asarray(vs, dtype=float).reshape(len(ts), -1)
     if topic in POSE_TOPICS:
         v = np.concatenate([v[:, :3], quaternions_to_euler(v[:, 3:7])], axis=1) if len(v) else np.zeros((0, 6))
+    elif topic == T.ODOM:
+        v = odometry_rows(v) if len(v) else np.zeros((0, 84))
     order = np.argsort(t, kind='stable')
     data.series[topic] = Series(t[order], v[order])
 

@@ -64,3 +64,23 @@ def resolve_realism(spec, where: str = 'realism') -> dict:
 def load_profile(spec) -> RealismProfile:
     """The profile object of a name, a path, a mapping or an already resolved profile."""
     return RealismProfile.from_dict(resolve_realism(spec) if not isinstance(spec, RealismProfile) else spec.as_dict())
+
+
+def node_parameters(profile: dict) -> dict:
+    """A resolved profile as the plant's and the estimator's ROS parameters (flat, ``actuators.*``,
+    ``sensors.*``, ``estimator.*``; ``ros.realism_params`` declares and reads them back). A slew
+    without limit is 0.0 there (ROS parameter files have no infinity)."""
+    act = profile['actuators']
+    out = {'actuators.motor_tau_s': float(act['motor_tau_s']),
+           'actuators.motor_slew_rps2': float(act['motor_slew_rps2'] or 0.0),
+           'actuators.cmd_delay_steps': int(act['cmd_delay_steps'])}
+    sensors = profile.get('sensors')
+    out['sensors.enabled'] = sensors is not None
+    for channel, noise in (sensors or {}).items():
+        if isinstance(noise, dict):
+            out.update({f'sensors.{channel}.{k}': float(v) for k, v in noise.items()})
+    if sensors is not None:
+        out['sensors.latency_steps'] = int(sensors['latency_steps'])
+    for k, v in (profile.get('estimator') or {}).items():
+        out[f'estimator.{k}'] = float(v)
+    return out

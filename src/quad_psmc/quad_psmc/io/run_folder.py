@@ -71,4 +71,7 @@ def run_metadata(bag: Path) -> dict:
     sat = params.get('dsmc.saturate', (ctrl.get('dsmc') or {}).get('saturate'))
     if sat is not None:
         out['saturate'] = bool(sat)
+    realism = (s or {}).get('realism')
+    if isinstance(realism, dict):          # flown under a realism profile (docs/realism.md)
+        out['realism'] = realism.get('name')
     return {k: v for k, v in out.items() if v is not None}

@@ -17,9 +17,9 @@ from quad_psmc.core.disturbances import RecordedWind
 from quad_psmc.core.state import ANGLE_RATES, ANGLES, POS, VEL
 from quad_psmc.io.bag_reader import BagError, read_run
 from quad_psmc.io.config import ConfigError, config_dir, read_yaml
-from quad_psmc.io.realism import resolve_realism
+from quad_psmc.io.realism import node_parameters, resolve_realism
 from quad_psmc.controllers import MODES
-from quad_psmc.io.topics import BAG_TOPICS, WIND
+from quad_psmc.io.topics import BAG_TOPICS, ODOM, REALISM_TOPICS, WIND
 from quad_psmc.core.trajectories import TRAJECTORIES, trajectory_params
 from quad_psmc.core.wind.dryden import DrydenParams
 from quad_psmc.io.config import gain_set
@@ -223,16 +223,39 @@ def preview_for(mode: str, gain_set_name: str) -> tuple[int, float]:
     return int(g.get('horizon', 15)) + 1, float(g.get('prediction_step', 0.01))
 
 
+def _realism_nodes(s: dict, plant: dict, ctrl: dict, rec: dict, nodes: list, pdir: Path) -> None:
+    """A realism profile's parameters: the plant's actuators and sensors, the estimator node
+    (with the same actuators and sensors, and the plant's substeps), the controller's state
+    source, and the sensors' and the estimate's topics in the bag."""
+    r = s['realism']
+    params = node_parameters(r)
+    plant.update({k: v for k, v in params.items() if not k.startswith('estimator.')})
+    plant['sensors.seed'] = s['seed']
+    ctrl['state_source'] = r['state_source']
+    topics = list(rec.get('topics') or BAG_TOPICS)
+    if r.get('sensors') is not None:
+        topics += [t for t in REALISM_TOPICS if t != ODOM or r.get('estimator') is not None]
+    rec['topics'] = topics
+    if r.get('estimator') is not None:
+        nodes.append('estimator')
+        plant['wait_for'].append('estimator')
+        _params_file(pdir / 'estimator.yaml', {'dt': s['dt'], 'substeps': s['substeps'], 'exit_on_finish': True,
+                                               **params})
+
+
 def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realtime: bool = False,
             preview_points: int | None = None, preview_step: float | None = None,
-            gain_set: str | None = None, sched_priority: int = 0) -> list[str]:
+            gain_set: str | None = None, sched_priority: int = 0, realism: str | None = None) -> list[str]:
     """Write the per-node parameter files for one run; returns the nodes to start.
-    ``sched_priority`` > 0 puts the plant and the controller on SCHED_FIFO (ros/scheduling.py)."""
+    ``sched_priority`` > 0 puts the plant and the controller on SCHED_FIFO (ros/scheduling.py);
+    ``realism`` (a profile name or path) replaces the scenario's realism profile."""
     if mode not in MODES:
         raise ConfigError(f"unknown mode '{mode}'; valid modes: {', '.join(MODES)}")
     s = dict(scenario)
     if seed is not None:
         s['seed'] = int(seed)
+    if realism is not None:
+        s['realism'] = resolve_realism(realism, '--realism')
     pdir = out / 'params'
     pdir.mkdir(parents=True, exist_ok=True)
     dt = s['dt']
@@ -278,6 +301,8 @@ def prepare(scenario: dict, mode: str, out: Path, seed: int | None = None, realt
     rec = {'output': str(out / 'bag'), 'dt': dt, 'overwrite': True}
     if 'wind' not in s:
         rec['topics'] = [t for t in BAG_TOPICS if t != WIND]
+    if s.get('realism'):
+        _realism_nodes(s, plant, ctrl, rec, nodes, pdir)
     _params_file(pdir / 'plant.yaml', plant)
     _params_file(pdir / 'trajectory.yaml', traj)
     _params_file(pdir / 'controller.yaml', ctrl)

@@ -18,6 +18,10 @@ CTRL_STATUS = '/quad/controller/status'      # diagnostic_msgs/DiagnosticArray, 
 RUN_STATUS = '/sil/run_status'               # diagnostic_msgs/DiagnosticArray, latched: run end/fault
 READY = '/sil/ready'                         # std_msgs/String (JSON), latched: node is matched
 RECORDER_PROGRESS = '/sil/recorder/progress'  # std_msgs/String (JSON): last complete step written
+# a realism profile's (docs/realism.md): what the sensors report, and the estimator's state
+SENSOR_POSE = '/quad/sensors/pose'           # geometry_msgs/PoseStamped: motion capture (noisy, biased, late)
+SENSOR_TWIST = '/quad/sensors/twist'         # geometry_msgs/TwistStamped: mocap velocity (world), gyro (body)
+ODOM = '/quad/odom'                          # nav_msgs/Odometry: the EKF's estimate and covariance
 
 #: message of a compact /quad/controller/status: it carries only the per-step keys (mode, compute
 #: time, iterations); every other key, and the message, are those of the last full status before it
@@ -38,6 +42,15 @@ BAG_TOPICS = {
     CTRL_STATUS: 'diagnostic_msgs/msg/DiagnosticArray',
     RUN_STATUS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
+#: the topics only a realism profile's sensors (and estimator) publish, with their types: a run's
+#: bag holds them when its profile has sensors (docs/realism.md)
+REALISM_TOPICS = {
+    SENSOR_POSE: 'geometry_msgs/msg/PoseStamped',
+    SENSOR_TWIST: 'geometry_msgs/msg/TwistStamped',
+    ODOM: 'nav_msgs/msg/Odometry',
+}
+#: every topic a bag of this project may hold, with its type
+TOPIC_TYPES = {**BAG_TOPICS, **REALISM_TOPICS}
 
 #: The QoS every contract publisher offers (ros_interface.STEP_QOS / LATCHED_QOS), as plain data:
 #: what a bag records as ``offered_qos_profiles`` where DDS discovery cannot tell (history, depth).

@@ -1,6 +1,7 @@
 """Controller node: ``-p mode:=dsmc|nmpc|psmc``; one control law per step, whichever mode is set.
 
-Inputs: /quad/pose + /quad/twist (the state at t_k) and /quad/reference/preview (the reference
+Inputs: /quad/pose + /quad/twist (the state at t_k; with ``state_source:=estimate`` the
+estimator's /quad/odom instead, docs/realism.md) and /quad/reference/preview (the reference
 from t_k on), taken as bytes (ros/wire.py). Output, stamped t_k: /quad/cmd first (the plant waits
 for it), then /quad/controller/attitude_ref and /quad/controller/status: every step, a full status
 (compute time, solver status, fallbacks...) when anything but the compute time, iterations and
@@ -19,6 +20,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rcl_interfaces.msg import SetParametersResult
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
+from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
 
 from quad_psmc.ros import interface as ri
@@ -41,6 +43,8 @@ class ControllerNode(Node):
                                                       read_only=True))
         self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
         self.declare_parameter('exit_on_finish', False, d('exit when the plant reports the run finished'))
+        self.declare_parameter('state_source', 'truth', d("the state the law reads: 'truth' (/quad/pose, /quad/twist) "
+                                                          "or 'estimate' (/quad/odom)", read_only=True))
         self.declare_parameter('fault_injection.nan_command_at', -1.0,
                                d('test hook: publish a NaN command at this sim time (s), bypassing every guard; '
                                  '-1: off', -1.0, 86400.0))
@@ -79,9 +83,15 @@ class ControllerNode(Node):
         self.status = wire.StatusThrottle(int(self.get_parameter('status.full_every').value),
                                           per_step=PER_STEP_KEYS)
         self.poses, self.twists, self.previews = {}, {}, {}
-        self.subs = [self.create_subscription(PoseStamped, ri.POSE, self._on_pose, q, raw=True),
-                     self.create_subscription(TwistStamped, ri.TWIST, self._on_twist, q, raw=True),
-                     self.create_subscription(Float64MultiArray, ri.PREVIEW, self._on_preview, q, raw=True)]
+        source = self.get_parameter('state_source').value
+        if source == 'truth':
+            state = [self.create_subscription(PoseStamped, ri.POSE, self._on_pose, q, raw=True),
+                     self.create_subscription(TwistStamped, ri.TWIST, self._on_twist, q, raw=True)]
+        elif source == 'estimate':
+            state = [self.create_subscription(Odometry, ri.ODOM, self._on_odom, q, raw=True)]
+        else:
+            raise ValueError(f"'state_source' must be truth or estimate, got '{source}'")
+        self.subs = state + [self.create_subscription(Float64MultiArray, ri.PREVIEW, self._on_preview, q, raw=True)]
         self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS, raw=True)
         limits = DomainLimits(float(self.get_parameter('rescue.max_tilt').value),
                               float(self.get_parameter('rescue.max_rate').value))
@@ -160,6 +170,13 @@ class ControllerNode(Node):
     def _on_twist(self, data):
         ns, values = wire.TWIST.decode(data)
         self.twists[ns] = values
+        self._arrived(ns, 1)
+        self._try(ns)
+
+    def _on_odom(self, data):
+        ns, values = wire.ODOM.decode(data)     # the estimate's pose and twist (core.estimator.odom_values)
+        self.poses[ns], self.twists[ns] = values[0:7], values[43:49]
+        self._arrived(ns, 0)
         self._arrived(ns, 1)
         self._try(ns)
 

@@ -24,11 +24,12 @@ from std_msgs.msg import String
 
 from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
+from quad_psmc.ros.realism_params import declare_realism_parameters
 from quad_psmc.ros.timing_log import TimingLog, GcLog
 from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN, UncertaintySchedule, WindCoupling
 from quad_psmc.core.model import Plant, QuadParams
 
-ROLES = ('controller', 'trajectory', 'recorder', 'wind')
+ROLES = ('controller', 'trajectory', 'recorder', 'wind', 'estimator')
 PROCESS_START = time.time()
 
 
@@ -37,6 +38,7 @@ class PlantNode(Node):
         super().__init__('plant')
         self.params: QuadParams = ri.declare_model_parameters(self)
         self._declare_parameters()
+        self.realism = declare_realism_parameters(self)   # actuators and sensors (docs/realism.md)
         self.add_on_set_parameters_callback(self._on_set)
         self.sched_priority = ri.declare_sched_priority(self)
 
@@ -48,7 +50,9 @@ class PlantNode(Node):
         x0 = np.asarray(param('initial_state').value, dtype=float)
         if x0.size != 12 or not np.all(np.isfinite(x0)):
             raise ValueError(f"'initial_state' needs 12 finite values, got {x0.size}")
-        self.plant = Plant(self.params, dt=self.dt, substeps=int(param('substeps').value))
+        self.plant = Plant(self.params, dt=self.dt, substeps=int(param('substeps').value),
+                           actuators=self.realism.make_actuators(self.params, self.dt))
+        self.sensors = self.realism.make_sensors(self.dt, int(param('sensors.seed').value))
         self.plant.set_paper_state(x0)
         self.realtime = bool(param('realtime').value)
         self.recorder_window = int(param('recorder_window').value)
@@ -72,6 +76,9 @@ class PlantNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, ri.POSE, q)
         self.pub_twist = self.create_publisher(TwistStamped, ri.TWIST, q)
         self.pub_applied = self.create_publisher(WrenchStamped, ri.APPLIED, q)
+        if self.sensors is not None:
+            self.pub_sensor_pose = self.create_publisher(PoseStamped, ri.SENSOR_POSE, q)
+            self.pub_sensor_twist = self.create_publisher(TwistStamped, ri.SENSOR_TWIST, q)
         self.pub_status = self.create_publisher(ri.DiagnosticArray, ri.RUN_STATUS, ri.LATCHED_QOS)
         self.cmds: dict[int, np.ndarray] = {}
         self.winds: dict[int, np.ndarray] = {}
@@ -128,6 +135,8 @@ class PlantNode(Node):
         self.declare_parameter('uncertainty.du_after_mixer', False,
                                d('add du to the rotors\' wrench instead of to the command (see docs)'))
         self.declare_parameter('uncertainty.seed', 0, d('seed for gamma', 0, 2**31 - 1, integer=True))
+        self.declare_parameter('sensors.seed', 0, d('seed of the sensor noise', 0, 2**31 - 1, integer=True,
+                                                    read_only=True))
         self.declare_parameter('uncertainty.gamma', float('nan'),
                                d('mass offset gamma; NaN: drawn from U(-0.125, 0.125) with the seed'))
 
@@ -182,7 +191,9 @@ class PlantNode(Node):
             # every role announced itself, and this node's own inputs from them are matched too
             missing = [r for r in self.wait_for if r not in self.ready
                        or (r in self.input_subs and self.input_subs[r].get_publisher_count() == 0)]
-            if not missing and (self.pub_pose.get_subscription_count() > 0 or 'controller' not in self.wait_for):
+            state_read = self.pub_pose.get_subscription_count() > 0 or (   # by the controller, or the estimator
+                self.sensors is not None and self.pub_sensor_pose.get_subscription_count() > 0)
+            if not missing and (state_read or 'controller' not in self.wait_for):
                 break
             if time.monotonic() - t0 > limit:
                 raise ri.FatalNodeError(f'graph not ready after {limit:.0f} s: waiting for {", ".join(missing)}')
@@ -203,6 +214,10 @@ class PlantNode(Node):
         # (clock, the previous step's applied wrench) goes out while the controller computes
         self.pub_pose.publish(wire.pose(ns, x[0:3], x[6:9]))
         self.pub_twist.publish(wire.twist(ns, x[3:6], x[9:12]))
+        if self.sensors is not None:          # what the motion capture and the gyro report
+            m = self.sensors.measure(x)
+            self.pub_sensor_pose.publish(wire.POSE.encode(ns, m.pose))
+            self.pub_sensor_twist.publish(wire.TWIST.encode(ns, m.twist))
         self.pub_clock.publish(wire.clock(ns))
         if self.applied is not None:
             self.pub_applied.publish(wire.wrench(*self.applied))

@@ -29,7 +29,8 @@ from quad_psmc.io.rosbag2_meta import qos_profile
 from quad_psmc.io.topics import contract_qos
 
 #: Topics that carry one message per step; the progress watermark is the minimum over them.
-STEP_TOPICS = (ri.POSE, ri.TWIST, ri.REF_POSE, ri.CMD, ri.ATT_REF, ri.APPLIED, ri.CTRL_STATUS)
+STEP_TOPICS = (ri.POSE, ri.TWIST, ri.REF_POSE, ri.CMD, ri.ATT_REF, ri.APPLIED, ri.CTRL_STATUS,
+               *ri.REALISM_TOPICS)
 
 #: seconds the recorder waits for the last step's messages after the plant's run status
 FINISHED_GRACE_S, FAULT_GRACE_S = 10.0, 1.0
@@ -65,7 +66,8 @@ class RecorderNode(Node):
         self.declare_parameter('storage', 'mcap', d('storage plugin: mcap | sqlite3', read_only=True))
         self.declare_parameter('compression', 'none', d('MCAP chunk compression: none | zstd | lz4', read_only=True))
         self.declare_parameter('overwrite', False, d('replace an existing bag directory', read_only=True))
-        self.declare_parameter('topics', list(ri.BAG_TOPICS), d('topics to record', read_only=True))
+        self.declare_parameter('topics', list(ri.BAG_TOPICS), d('topics to record (a realism profile\'s sensors and '
+                                                               'estimate too when asked for)', read_only=True))
         self.declare_parameter('require', ['all'],
                                d("topics whose publishers must be matched before announcing ready; 'all': "
                                  'every recorded topic but the run status', read_only=True))
@@ -85,9 +87,9 @@ class RecorderNode(Node):
         if not compression_available(compression):
             raise ValueError(f"'compression' {compression} needs a Python package that is not installed")
         topics = list(param('topics').value)
-        unknown = [t for t in topics if t not in ri.BAG_TOPICS]
+        unknown = [t for t in topics if t not in ri.TOPIC_TYPES]
         if unknown:
-            raise ValueError(f"'topics' has unknown topic(s) {unknown}; known: {', '.join(ri.BAG_TOPICS)}")
+            raise ValueError(f"'topics' has unknown topic(s) {unknown}; known: {', '.join(ri.TOPIC_TYPES)}")
         self.out = Path(param('output').value)
         if self.out.exists():
             if not param('overwrite').value:
@@ -97,7 +99,7 @@ class RecorderNode(Node):
         self.dt_ns = int(round(param('dt').value * ri.NS_PER_S))
         self.progress_every = int(param('progress_every').value)
         self.expected = [t for t in topics if t != ri.RUN_STATUS]
-        self.writer = BagWriter(self.out, {t: ri.BAG_TOPICS[t] for t in topics}, storage=storage,
+        self.writer = BagWriter(self.out, {t: ri.TOPIC_TYPES[t] for t in topics}, storage=storage,
                                 compression=compression, expected=self.expected,
                                 flush_s=float(param('flush_s').value), max_bag_size=int(param('max_bag_size').value))
         self.closed = False
@@ -107,7 +109,7 @@ class RecorderNode(Node):
         for topic in topics:
             qos = ri.LATCHED_QOS if topic == ri.RUN_STATUS else RECORD_QOS
             self.subs[topic] = self.create_subscription(
-                ri.message_class(ri.BAG_TOPICS[topic]), topic, self._writer_cb(topic), qos, raw=True)
+                ri.message_class(ri.TOPIC_TYPES[topic]), topic, self._writer_cb(topic), qos, raw=True)
         self.pub_progress = self.create_publisher(String, ri.RECORDER_PROGRESS, ri.STEP_QOS)
         req = list(param('require').value)
         self.required = [t for t in (self.subs if req == ['all'] else req) if t in self.subs and t != ri.RUN_STATUS]
@@ -129,7 +131,7 @@ class RecorderNode(Node):
             infos = []
         qos = offered_qos(topic, infos) or [qos_profile(**contract_qos(topic))]
         hashes = [str(i.topic_type_hash) for i in infos if str(getattr(i, 'topic_type_hash', '')).startswith('RIHS')]
-        self.writer.add_topic(topic, ri.BAG_TOPICS[topic], qos, hashes[0] if hashes else None)
+        self.writer.add_topic(topic, ri.TOPIC_TYPES[topic], qos, hashes[0] if hashes else None)
 
     def _writer_cb(self, topic):
         is_step = topic in self.step_topics

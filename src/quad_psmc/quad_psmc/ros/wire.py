@@ -128,6 +128,41 @@ def paper_state(pose_values, twist_values) -> np.ndarray:
     return np.array([px, vx, py, vy, pz, vz, phi, dphi, theta, dtheta, psi, dpsi])
 
 
+class OdometryCodec:
+    """nav_msgs/Odometry: a Header, ``child_frame_id``, then 85 doubles: pose (position 3,
+    quaternion x y z w), its covariance (36), twist (linear 3, angular 3), its covariance (36)."""
+
+    N = 85
+
+    def __init__(self, frame: str = 'world', child: str = 'base_link'):
+        f, c = frame.encode() + b'\x00', child.encode() + b'\x00'
+        pad1 = (-(12 + len(f))) % 4
+        pad2 = (-(12 + len(f) + pad1 + 4 + len(c))) % 8
+        self._out = struct.Struct(f'<4siII{len(f)}s{pad1}xI{len(c)}s{pad2}x{self.N}d')
+        self._frame, self._child = f, c
+        self._doubles = {e: struct.Struct(f'{e}{self.N}d') for e in '<>'}
+
+    def encode(self, ns: int, values) -> bytes:
+        sec, nsec = _split_ns(ns)
+        return self._out.pack(LE, sec, nsec, len(self._frame), self._frame, len(self._child), self._child, *values)
+
+    def decode(self, data) -> tuple[int, tuple]:
+        """(stamp ns, the 85 doubles) of an Odometry with any frame ids, in either byte order."""
+        e = _endian(data)
+        sec, nsec, flen = _HEADER[e].unpack_from(data, 4)
+        off = (12 + flen + 3) & ~3
+        if 4 + off + 4 > len(data):
+            raise WireError(f'message of {len(data)} bytes is shorter than its layout')
+        (clen,) = _U32[e].unpack_from(data, 4 + off)
+        off = (off + 4 + clen + 7) & ~7
+        if 4 + off + 8 * self.N > len(data):
+            raise WireError(f'message of {len(data)} bytes is shorter than its layout')
+        return sec * NS_PER_S + nsec, self._doubles[e].unpack_from(data, 4 + off)
+
+
+ODOM = OdometryCodec()
+
+
 def string(data) -> str:
     """The text of a serialized std_msgs/String."""
     e = _endian(data) if len(data) >= 12 else '<'
