@@ -85,7 +85,7 @@ def test_same_seed_same_bag_and_the_ideal_profile_is_todays_bag(runs):
             assert np.array_equal(da.series[topic].t_ns, db.series[topic].t_ns), (x, y, topic)
     assert T.ODOM not in read_run(runs['ideal'] / 'bag').series
     ma, mb = (json.loads((runs[k] / 'metrics.json').read_text()) for k in ('ideal', 'plain'))
-    for key in ('prmse_cm', 'armse_deg', 'cse', 'cee', 'max_position_error_m', 'chattering'):
+    for key in ('prmse_cm', 'armse_deg', 'cse', 'cee', 'max_position_error_m', 'chatter_share'):
         assert ma[key] == mb[key], key
 
 

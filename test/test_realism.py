@@ -389,12 +389,12 @@ def test_safe_hold_on_a_non_finite_reference_with_the_estimate():
 def test_campaign_runs_under_a_profile_diverge_and_fault_with_one_line(tmp_path):
     from quad_psmc.campaign.runner import run_task
     task = _campaign_task(tmp_path, 'helix', 'dsmc', duration=6.0)
-    assert task['scenario']['realism']['name'] == 'realistic'
+    assert task.scenario['realism']['name'] == 'realistic'
     res = run_task(task)    # the tuned DSMC does not survive 25 ms of rotor lag plus a step of delay
     assert res['status'] == 'diverged' and res['reason'].startswith('position error')
     m = res['metrics']
     assert m['realism'] == 'realistic' and 0 < m['estimator']['position_error_rms_m'] < 1
-    assert m['chattering'] > 0 and len(m['chattering_rms']) == 4
+    assert len(m['chatter_share']) == 4 and all(0 < c < 1 for c in m['chatter_share'])
     # an estimate that diverges (a motion capture whose position drifts 5 m per sqrt(s), unmodelled)
     walk = {'base': 'realistic', 'sensors': {'position': {'std': 0.0035, 'bias_walk': 5.0}}}
     bad = _campaign_task(tmp_path / 'b', 'helix', 'ibc', duration=2.0, realism=walk)
@@ -403,7 +403,7 @@ def test_campaign_runs_under_a_profile_diverge_and_fault_with_one_line(tmp_path)
     assert '\n' not in res['reason']
 
 
-def test_nees_and_chattering_metrics_from_the_run_arrays():
+def test_nees_metrics_from_the_run_arrays():
     from quad_psmc.analysis.analyze import metrics_from_data
     from quad_psmc.campaign.runner import sim_run_data
     s = load_scenario('helix')
@@ -425,13 +425,3 @@ def test_nees_and_chattering_metrics_from_the_run_arrays():
     assert est['pose_in_band'] == pytest.approx(np.mean((by_hand > 1.2373) & (by_hand < 14.449)), abs=1e-12)
     assert est['position_error_rms_m'] == pytest.approx(np.sqrt(np.mean(np.sum(err[:, :3]**2, axis=1))), rel=1e-9)
     assert 3.0 < est['pose_mean'] < 12.0 and 3.0 < est['twist_mean'] < 12.0 and est['dof'] == 6
-    # chattering: the RMS above 5 Hz, zero for a smooth command, the eq. 28 ranges' sum
-    from quad_psmc.analysis.metrics import chattering
-    t = np.arange(400) * DT
-    smooth = np.column_stack([np.full(400, 4.0), 0.01 * np.sin(2 * np.pi * 0.5 * t), np.zeros(400), np.zeros(400)])
-    assert chattering(smooth, DT, P)['index'] < 1e-4
-    zigzag = smooth.copy()
-    zigzag[:, 1] += 0.05 * (-1.0) ** np.arange(400)                    # a 50 Hz square of amplitude 0.05
-    c = chattering(zigzag, DT, P)
-    assert c['rms'][1] == pytest.approx(0.05, rel=0.05) and c['rms'][0] < 1e-6
-    assert c['index'] == pytest.approx(0.05 / (P.u_max[1] - P.u_min[1]), rel=0.05)

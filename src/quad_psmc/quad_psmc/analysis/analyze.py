@@ -33,7 +33,7 @@ from quad_psmc.analysis.metrics import (
     axis_max_errors_m,
     bound_violations,
     cee,
-    chattering,
+    chatter_share,
     cse,
     estimator_consistency,
     flatten,
@@ -65,18 +65,10 @@ def run_label(m: dict) -> str:
 
 
 # --- metrics -------------------------------------------------------------------------------------
-def _realism_metrics(data: RunData, window, params, out: dict) -> None:
-    """The chattering of the command and of the applied wrench (``chattering``,
-    ``chattering_applied``: RMS above 5 Hz per input and their range-normalised sum), and with an
-    estimator's /quad/odom its consistency against the truth (``estimator``: NEES of pose and
-    twist, docs/realism.md)."""
-    for topic, key in ((T.CMD, 'chattering'), (T.APPLIED, 'chattering_applied')):
-        if data.has(topic):
-            t, a = align(data, [topic], window)
-            dt = float(np.median(np.diff(t))) / 1e9 if len(t) > 1 else math.nan
-            c = chattering(a[topic], dt, params)
-            out[key] = c['index']
-            out[key + '_rms'] = c['rms']
+def _estimator_metrics(data: RunData, window, out: dict) -> None:
+    """With an estimator's /quad/odom (a realism profile, docs/realism.md): its consistency against
+    the truth (``estimator``: the NEES of its pose and of its twist, their share inside the 95 %
+    interval, the estimate's RMS position and attitude errors)."""
     if data.has(T.ODOM) and data.has(T.POSE) and data.has(T.TWIST):
         _, a = align(data, [T.POSE, T.TWIST, T.ODOM], window)
         o, pose, twist = a[T.ODOM], a[T.POSE], a[T.TWIST]
@@ -109,16 +101,19 @@ def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, fu
         skipped['armse_deg'] = f'no {T.ATT_REF}'
     for topic, suffix in ((T.CMD, ''), (T.APPLIED, '_applied')):
         if data.has(topic):
-            _, a = align(data, [topic], window)
+            tu, a = align(data, [topic], window)
             u = a[topic]
             out['cse' + suffix] = cse(u)
             out['cee' + suffix] = cee(u)
+            if not suffix:
+                dt = float(np.median(np.diff(tu))) / 1e9 if len(tu) > 1 else 0.01
+                out['chatter_share'] = chatter_share(u, dt)
             out['bound_violations' + ('_cmd' if not suffix else suffix)] = bound_violations(u, params)
         elif skipped is not None:
             for k in ('cse', 'cee', 'bound_violations'):
                 skipped[k + (suffix or ('_cmd' if k == 'bound_violations' else ''))] = f'no {topic}'
     if full:
-        _realism_metrics(data, window, params, out)
+        _estimator_metrics(data, window, out)
 
 
 def expand_ctrl_status(data: RunData) -> RunData:

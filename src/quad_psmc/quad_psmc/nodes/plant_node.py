@@ -30,7 +30,6 @@ from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN, DEFAULT_TORQUE_GAIN,
 from quad_psmc.core.model import Plant, QuadParams
 
 ROLES = ('controller', 'trajectory', 'recorder', 'wind', 'estimator')
-PROCESS_START = time.time()
 
 
 class PlantNode(Node):
@@ -69,6 +68,7 @@ class PlantNode(Node):
             frequency=param('uncertainty.frequency').value, du_window=tuple(param('uncertainty.du_window').value),
             du=tuple(param('uncertainty.du').value), seed=param('uncertainty.seed').value,
             du_after_mixer=param('uncertainty.du_after_mixer').value,
+            inertia_error=param('uncertainty.inertia_error').value, du_scale=param('uncertainty.du_scale').value,
             gamma=None if math.isnan(param('uncertainty.gamma').value) else param('uncertainty.gamma').value)
 
         q = ri.STEP_QOS
@@ -135,6 +135,9 @@ class PlantNode(Node):
         self.declare_parameter('uncertainty.du_after_mixer', False,
                                d('add du to the rotors\' wrench instead of to the command (see docs)'))
         self.declare_parameter('uncertainty.seed', 0, d('seed for gamma', 0, 2**31 - 1, integer=True))
+        self.declare_parameter('uncertainty.inertia_error', 0.0,
+                               d('inertia offset e: I~ = (1 + a sin(f t) + e) I in the mass window', -0.9, 10.0))
+        self.declare_parameter('uncertainty.du_scale', 1.0, d('factor on du in the du window', -100.0, 100.0))
         self.declare_parameter('sensors.seed', 0, d('seed of the sensor noise', 0, 2**31 - 1, integer=True,
                                                     read_only=True))
         self.declare_parameter('uncertainty.gamma', float('nan'),
@@ -314,7 +317,7 @@ class PlantNode(Node):
         values = {'steps': k, 'sim_time_s': k * self.dt, 'wall_time_s': wall,
                   'speed_x_realtime': (k * self.dt / wall) if wall > 0 else math.inf,
                   'startup_s': self.startup_s, 'first_step_unix_s': self.first_step_wall,
-                  'process_start_unix_s': PROCESS_START, 'deadline_misses': self.misses,
+                  'process_start_unix_s': ri.process_start_unix_s(), 'deadline_misses': self.misses,
                   'sched_priority': self.sched_priority,
                   'mode': 'realtime' if self.realtime else 'lockstep',
                   'lockstep_wait_s': self.wait_s, 'lockstep_work_s': self.work_s}
@@ -325,6 +328,8 @@ class PlantNode(Node):
             f'waited {self.wait_s:.2f} s for inputs, worked {self.work_s:.2f} s')
         self._beat(k, force=True, state='ended')   # the last step, at once
         self._linger(executor, k)
+        # the recorder's bag holds every message of the run: no acknowledgement wait at exit
+        self.delivered = self.recorder_finished
         if level != ri.DIAG_OK:
             raise ri.FatalNodeError(reason, code=self.exit_code)
 
