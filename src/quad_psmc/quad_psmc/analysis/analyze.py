@@ -35,6 +35,7 @@ from quad_psmc.analysis.metrics import (
     cee,
     chatter_share,
     cse,
+    estimator_consistency,
     flatten,
     intersect_windows,
     max_position_error_m,
@@ -64,6 +65,20 @@ def run_label(m: dict) -> str:
 
 
 # --- metrics -------------------------------------------------------------------------------------
+def _estimator_metrics(data: RunData, window, out: dict) -> None:
+    """With an estimator's /quad/odom (a realism profile, docs/realism.md): its consistency against
+    the truth (``estimator``: the NEES of its pose and of its twist, their share inside the 95 %
+    interval, the estimate's RMS position and attitude errors)."""
+    if data.has(T.ODOM) and data.has(T.POSE) and data.has(T.TWIST):
+        _, a = align(data, [T.POSE, T.TWIST, T.ODOM], window)
+        o, pose, twist = a[T.ODOM], a[T.POSE], a[T.TWIST]
+        pe = o[:, 0:6] - pose
+        pe[:, 3:6] = (pe[:, 3:6] + math.pi) % (2 * math.pi) - math.pi
+        te = o[:, 42:48] - twist
+        out['estimator'] = estimator_consistency(pe, o[:, 6:42].reshape(-1, 6, 6), te,
+                                                 o[:, 48:84].reshape(-1, 6, 6))
+
+
 def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, full: bool):
     if data.has(T.REF_POSE):
         t, a = align(data, [T.POSE, T.REF_POSE], window)
@@ -97,6 +112,8 @@ def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, fu
         elif skipped is not None:
             for k in ('cse', 'cee', 'bound_violations'):
                 skipped[k + (suffix or ('_cmd' if k == 'bound_violations' else ''))] = f'no {topic}'
+    if full:
+        _estimator_metrics(data, window, out)
 
 
 def expand_ctrl_status(data: RunData) -> RunData:
