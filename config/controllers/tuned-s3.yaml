@@ -8,7 +8,10 @@
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
 # nmpc: not tuned by `tune` yet: the hand set's values.
 # psmc: not tuned by `tune` yet: the hand set's values.
-# smc: not tuned by `tune` yet: the hand set's values.
+# smc: smc-s3: 32 trials (batches of 4), TPE seed 3, best objective 95.07 (trial 0; hand 95.07, paper 95.07),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code f31a56ee0936; 587.7 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
 # ibc: not tuned by `tune` yet: the hand set's values.
 /**:
   ros__parameters:
