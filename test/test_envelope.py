@@ -27,7 +27,8 @@ from quad_psmc.envelope.report import report_lines
 from quad_psmc.envelope.search import Search
 from quad_psmc.envelope.sobol import indices, ishigami, ishigami_indices, saltelli
 from quad_psmc.envelope.stats import Boundary, Survival, boundary, compare, wilson
-from quad_psmc.envelope.table import EnvelopeTable, envelope_row
+from quad_psmc.envelope.summary import sobol_indices
+from quad_psmc.envelope.table import EnvelopeTable, envelope_row, read_rows
 from quad_psmc.io.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,6 +45,7 @@ def test_wilson_interval_hand_cases():
     # with 10 seeds, 9 survivors are the fewest whose interval clears 1/2; 8 are not enough
     assert Survival(1.0, 9, 10).clearly_survives and not Survival(1.0, 8, 10).clearly_survives
     assert Survival(1.0, 1, 10).clearly_fails and not Survival(1.0, 2, 10).clearly_fails
+    assert wilson(10, 10) == (pytest.approx(0.72247, abs=5e-5), 1.0) and wilson(0, 7)[0] == 0.0
     assert all(math.isnan(v) for v in wilson(0, 0))
 
 
@@ -261,6 +263,29 @@ def test_report_decides_the_claim_from_the_boundaries(tmp_path):
     assert any('overall **not tested**' in ln for ln in report_lines(tmp_path / 'c'))
 
 
+def test_sobol_rows_of_an_envelope_find_the_one_factor_that_matters(tmp_path):
+    """Runs made up so that only wind_force decides failure: its indices come out near 1, the mass
+    error's total index exactly 0 (each AB_i row differs from A in axis i alone)."""
+    name, raw = base_scenario('case2_square_wind', {})
+    axes = tuple(resolve_axes([parse_axis('wind_force=0.2:1.8'), parse_axis('mass_error=-0.5:0.5')], raw))
+    cfg = EnvelopeConfig('case2_square_wind', name, raw, ('psmc',), 'tuned', (0, 1, 2), axes, sobol_m=7)
+    points = cfg.sobol_points()
+    assert len(points) == 128 * 4 and {p.seeds for _, _, p in points} == {(0,), (1,), (2,)}
+    out = []
+    for _, _, p in points:
+        v = dict(p.values)
+        fail = v['wind_force'] > 1.0
+        run = {'scenario': p.name(name), 'mode': 'psmc', 'gain_set': 'tuned', 'seed': p.seeds[0],
+               'status': 'diverged' if fail else 'finished', 'prmse_cm': 50.0 if fail else 10.0 + 10 * v['mass_error']}
+        out.append(envelope_row(run, p, axes, cfg.failure))
+    EnvelopeTable(tmp_path, axes).rewrite(out)
+    idx = sobol_indices(cfg, read_rows(tmp_path / 'envelope.csv'), 'psmc')
+    fail = idx['failure']
+    assert fail.total[1] == 0
+    assert fail.first[0] == pytest.approx(1.0, abs=0.15) and fail.total[0] == pytest.approx(1.0, abs=0.1)
+    assert idx['prmse'].total[1] > 0          # the capped PRMSE does depend on the mass error
+
+
 # --- on the campaign engine ----------------------------------------------------------------------
 def _cli(module, *args, timeout=300):
     return subprocess.run([sys.executable, '-m', f'quad_psmc.cli.{module}', *map(str, args)], capture_output=True,
@@ -337,6 +362,9 @@ def test_envelope_resumes_after_kill_9_without_flying_a_recorded_run_again(flown
         assert (out / 'runs' / name / 'row.json').read_bytes() == content, name
     rows = _rows(out / 'runs.csv')
     assert len(rows) == 30 and len(list(csv.DictReader(open(out / 'envelope.csv')))) == 30
+    # envelope.csv lists the probes in one order, whatever was interrupted
+    order = list(dict.fromkeys(r['probe'] for r in csv.DictReader(open(out / 'envelope.csv'))))
+    assert order == list(dict.fromkeys(r['probe'] for r in csv.DictReader(open(flown / 'envelope.csv'))))
     ref = _rows(flown / 'runs.csv')
     for k in ref:                                     # seeds 0-1 are the same runs as the uninterrupted ones
         assert _same(rows[k], ref[k]) == _same(ref[k], ref[k]), k
@@ -367,12 +395,17 @@ def test_bad_arguments_one_line_exit_2(tmp_path, capsys, args, words):
     assert not (tmp_path / 'e').exists()
 
 
-def test_summary_command_writes_the_section_and_figures(flown):
-    r = _cli('envelope_summary', flown)
+def test_summary_command_writes_the_section_and_figures(flown, tmp_path):
+    assert (flown / 'envelope.md').read_text().startswith('## Where each controller fails')   # the run wrote it
+    r = _cli('envelope_summary', flown, '--out', tmp_path / 'docs')
     assert r.returncode == 0, r.stderr
-    md = (flown / 'envelope.md').read_text()
-    assert md.startswith('## Where each controller fails') and '| wind_force |' in md
-    assert (flown / 'figures' / 'survival_wind_force.png').stat().st_size > 5000
-    s = json.loads((flown / 'envelope_summary.json').read_text())
+    out = tmp_path / 'docs'
+    md = (out / 'envelope.md').read_text()
+    assert md == (flown / 'envelope.md').read_text() and '| wind_force |' in md
+    assert (out / 'envelope.csv').read_bytes() == (flown / 'envelope.csv').read_bytes()
+    assert (out / 'figures' / 'survival_wind_force.png').stat().st_size > 5000
+    s = json.loads((out / 'envelope_summary.json').read_text())
     (b,) = s['boundaries']
-    assert b['axis'] == 'wind_force' and [p['value'] for p in b['probes']][0] == 0.2
+    assert b['axis'] == 'wind_force' and [p['value'] for p in b['probes']] == [0.2, 3.1, 6.0]
+    r = _cli('envelope_summary', tmp_path / 'nothing')
+    assert r.returncode == 2 and r.stderr.count('\n') == 1 and 'not an envelope folder' in r.stderr

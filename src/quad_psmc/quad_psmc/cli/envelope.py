@@ -4,14 +4,16 @@ where each controller fails along each axis, on the campaign engine.
     envelope --modes dsmc,nmpc,psmc --gain-set tuned --scenario case2_square_wind \\
              --axis wind_force=0.2:2 [--axis ...] --seeds 0-9 --out DIR [--workers N] \\
              [--scheduler tcp://HOST:8786] [--resume] [--realism NAME] [--depth D] \\
-             [--slice AXIS,AXIS] [--sobol N] [--prmse-cap CM] [--param KEY=VALUE] [--estimate]
+             [--slice AXIS,AXIS] [--sobol N] [--prmse-cap CM] [--param KEY=VALUE] \\
+             [--report-dir DIR2] [--estimate]
 
 Without --axis: the six default axes at their default ranges (docs/envelope.md). Writes
 DIR/envelope.json (the configuration and the failure definition), DIR/envelope.csv (one row per
 run), DIR/scenarios/<probe>.yaml and the campaign engine's DIR/runs.csv, DIR/runs/. Exit status:
 0 when every run has a result, 1 when some are faults, 2 for bad arguments, 130 when interrupted
-(--resume continues where it stopped, recomputing nothing recorded). ``envelope-summary DIR``
-writes the figures and the report section.
+(--resume continues where it stopped, recomputing nothing recorded; --resume on an empty folder
+starts it, so one command both starts and continues). At the end the report section and its
+figures are written (into DIR, or --report-dir DIR2); ``envelope-summary DIR`` writes them again.
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ from quad_psmc.envelope.design import DEFAULT_DEPTH, DEFAULT_SLICE_POINTS, Envel
     check_grid, check_slices
 from quad_psmc.envelope.failure import DEFAULT_PRMSE_CAP_CM, FailureRule
 from quad_psmc.envelope.realism import apply_realism
+from quad_psmc.envelope.report import write_summary
 from quad_psmc.envelope.runner import EnvOptions, Envelope, calibrate, estimate
 
 PROG = 'envelope'
@@ -65,6 +68,9 @@ def parser() -> OneLineParser:
                     help=f'a finished run with a PRMSE above this (cm) fails (default: {DEFAULT_PRMSE_CAP_CM:g})')
     ap.add_argument('--param', action='append', default=[], metavar='KEY=VALUE',
                     help='an edit of the base scenario, as campaign --param (e.g. duration=20)')
+    ap.add_argument('--report-dir', metavar='DIR2', help='at the end, write the report section, its figures and '
+                    'copies of envelope.csv and envelope.json there, as envelope-summary DIR --out DIR2 does '
+                    '(default: into DIR)')
     ap.add_argument('--estimate', action='store_true',
                     help="print the plan's size and an upper bound of its time (measured per mode here), run nothing")
     ap.add_argument('--progress-interval', type=float, default=10.0, help=argparse.SUPPRESS)
@@ -116,11 +122,11 @@ def describe(cfg: EnvelopeConfig) -> str:
 
 def print_estimate(cfg: EnvelopeConfig, workers: int) -> None:
     print(describe(cfg), file=sys.stderr)
-    print(f'{PROG}: measuring each mode on a short nominal flight ...', file=sys.stderr)
+    print(f'{PROG}: timing each mode on the nominal flight ...', file=sys.stderr)
     e = estimate(cfg, calibrate(cfg), workers)
     cost = ', '.join(f'{m} {c * 1e3:.0f} ms' for m, c in e['cost_s_per_sim_s'].items())
     print(f"{PROG}: plan: at most {e['max_runs']} runs in at most {e['max_rounds']} rounds "
-          f"(round 0: {e['round0_runs']} runs; {e['searches']} searches per mode); wall time per simulated second "
+          f"(round 0: {e['round0_runs']} runs; {e['searches']} searches per mode); CPU time per simulated second "
           f"{cost}; at most {format_seconds(e['wall_s'])} on {workers} workers (no early stop counted)")
 
 
@@ -179,9 +185,10 @@ def main(argv=None) -> int:
     if env.interrupted:
         print(f'{PROG}: interrupted; --resume continues', file=sys.stderr)
         return 130
+    report = Path(args.report_dir) if args.report_dir else out
+    write_summary(out, report)
     print(f'{PROG}: done: {len(rounds)} rounds, {sum(r.runs for r in rounds)} runs planned -> '
-          f"{out / 'envelope.csv'}; envelope-summary {out} writes the figures and the report section",
-          file=sys.stderr)
+          f"{out / 'envelope.csv'}; report section {report / 'envelope.md'}", file=sys.stderr)
     return 1 if display.faults else 0
 
 

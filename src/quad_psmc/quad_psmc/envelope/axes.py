@@ -195,11 +195,11 @@ class Axis:
 
 AXES: dict[str, Axis] = {a.name: a for a in (
     Axis('wind_force', 'wind.force_gain', 'N s/m', 'gust force per m/s of gust velocity, all three axes (K_f)',
-         (0.2, 2.0), (0.0, 100.0), _wind_force_nominal, _wind_force_set),
+         (0.2, 1.4), (0.0, 100.0), _wind_force_nominal, _wind_force_set),
     Axis('wind_torque', 'wind.torque_gain', 'x nominal', "factor on the scenario's gust torque gains K_t",
-         (1.0, 40.0), (0.0, 1000.0), _wind_torque_nominal, _wind_torque_set),
+         (1.0, 13.0), (0.0, 1000.0), _wind_torque_nominal, _wind_torque_set),
     Axis('gust', 'wind.w20', 'm/s', 'Dryden intensity W20 (every gust sigma is proportional to it)',
-         (15.4333, 60.0), (0.0, 200.0), _gust_nominal, _gust_set),
+         (15.4333, 63.4333), (0.0, 200.0), _gust_nominal, _gust_set),
     Axis('mass_error', 'uncertainty.gamma', '1', 'mass step: m~ = m (1 + gamma), both signs',
          (-0.5, 0.5), (-0.5, 0.5), lambda raw: _unc_value(raw, 'mass_window', 'gamma', 0.0, 0.0),
          _setter('mass_window', 'gamma')),
@@ -207,10 +207,10 @@ AXES: dict[str, Axis] = {a.name: a for a in (
          '-a is the same sinusoid half a period later)', (0.0, 0.95), (0.0, 0.99),
          lambda raw: _unc_value(raw, 'mass_window', 'amplitude', 0.4, 0.0), _setter('mass_window', 'amplitude')),
     Axis('inertia_error', 'uncertainty.inertia_error', '1', 'inertia step: I~ = (1 + e) I, both signs',
-         (-0.8, 3.0), (-0.9, 10.0), lambda raw: _unc_value(raw, 'mass_window', 'inertia_error', 0.0, 0.0),
+         (0.0, 8.0), (-0.9, 10.0), lambda raw: _unc_value(raw, 'mass_window', 'inertia_error', 0.0, 0.0),
          _setter('mass_window', 'inertia_error')),
     Axis('input_dist', 'uncertainty.du_scale', 'x case 3', "factor s: u~ = u + s du, du the scenario's "
-         '(or case 3\'s [2, 0.5, 0.5, 0.05])', (0.0, 4.0), (-100.0, 100.0),
+         '(or case 3\'s [2, 0.5, 0.5, 0.05])', (0.0, 1.6), (-100.0, 100.0),
          lambda raw: _unc_value(raw, 'du_window', 'du_scale', 1.0, 0.0), _setter('du_window', 'du_scale')),
     Axis('cmd_delay', 'realism.actuators.cmd_delay_steps', 'steps', 'whole control periods between a command and '
          'the mixer', (0.0, 8.0), (0.0, 100.0), *_actuator('cmd_delay_steps', 'cmd_delay'), integer=True),

@@ -8,6 +8,7 @@
 """
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -46,8 +47,8 @@ def survival_figure(cfg, stats, bounds, axis: str, path: Path) -> Path:
         ci = np.array([p.interval for p in pts])
         off = (k - (len(cfg.modes) - 1) / 2) * 0.006 * (a.hi - a.lo)    # side by side, not on top
         c = COLORS.get(mode)
-        ax.errorbar(x + off, y, yerr=[y - ci[:, 0], ci[:, 1] - y], fmt='o-', ms=4, capsize=2, color=c,
-                    label=mode.upper())
+        err = [np.maximum(y - ci[:, 0], 0), np.maximum(ci[:, 1] - y, 0)]
+        ax.errorbar(x + off, y, yerr=err, fmt='o-', ms=4, capsize=2, color=c, label=mode.upper())
         for b in bounds:
             if b.axis == axis and b.mode == mode and b.estimate is not None:
                 ax.axvline(b.estimate, color=c, ls=':', lw=1)
@@ -56,7 +57,7 @@ def survival_figure(cfg, stats, bounds, axis: str, path: Path) -> Path:
     ax.set_ylim(-0.05, 1.05)
     ax.set_xlabel(f'{axis} ({a.axis.unit})', fontsize=8)
     ax.set_ylabel(f'survival over {len(cfg.seeds)} seeds', fontsize=8)
-    ax.set_title(f'{cfg.base}: {a.axis.doc}', fontsize=8)
+    ax.set_title('\n'.join(textwrap.wrap(f'{cfg.base}: {a.axis.doc}', 60)), fontsize=8)
     ax.legend(fontsize=7)
     fig.savefig(path)
     return path

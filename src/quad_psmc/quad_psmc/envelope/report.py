@@ -12,12 +12,18 @@ each, does not hold if it fails against either, else inconclusive.
 """
 from __future__ import annotations
 
+import json
 import math
+import shutil
 from pathlib import Path
 
+import numpy as np
+
 from quad_psmc.analysis.formatting import fmt_sig
+from quad_psmc.envelope.runner import META_NAME
 from quad_psmc.envelope.summary import CLAIMED, RIVALS, AxisBoundary, boundaries, load, probe_stats, slice_grid, \
     sobol_indices, verdicts
+from quad_psmc.envelope.table import CSV_NAME
 
 TITLE = 'Where each controller fails'
 
@@ -110,7 +116,7 @@ def _sobol_lines(cfg, rows) -> list[str]:
         if not lines:
             lines = [f'Sobol indices over the joint space ({2 ** cfg.sobol_m} base samples, Saltelli scheme, one seed '
                      'per sample row; 95 % bootstrap intervals). Output: failure (0/1) and PRMSE capped at the cap.',
-                     '', '| controller | output | ' + ' | '.join(f'{a.name} S1 / ST' for a in cfg.axes) +
+                     '', '| controller | output | ' + ' | '.join(f'{a.name} S1 / ST [ST 95 %]' for a in cfg.axes) +
                      ' | most sensitive to |', '|' + '---|' * (len(cfg.axes) + 3)]
         for out, ind in idx.items():
             if not ind.variance > 0:
@@ -118,7 +124,8 @@ def _sobol_lines(cfg, rows) -> list[str]:
                 continue
             cells = [f'{_v(s1)} / {_v(st)} [{_v(ci[0])}, {_v(ci[1])}]'
                      for s1, st, ci in zip(ind.first, ind.total, ind.total_ci)]
-            top = cfg.axes[int(max(range(len(cfg.axes)), key=lambda i: ind.total[i]))].name
+            k = int(np.nanargmax(ind.total)) if np.any(ind.total > 0) else None
+            top = cfg.axes[k].name if k is not None else 'none (no total index above 0)'
             lines.append(f'| {m.upper()} | {out} | ' + ' | '.join(cells) + f' | {top} |')
     return lines + [''] if lines else []
 
@@ -149,3 +156,41 @@ def report_lines(folder: Path, figures: list[str] | None = None) -> list[str]:
     if figures:
         lines += ['Figures: ' + ', '.join(f'[{Path(f).stem}]({f})' for f in figures) + '.', '']
     return lines
+
+
+def _num(x):
+    return x if x is None or math.isfinite(x) else ('inf' if x > 0 else '-inf')
+
+
+def summary_json(folder: Path) -> str:
+    """Every boundary (its probes, estimate and interval in axis values) and every verdict."""
+    cfg, rows = load(folder)
+    bounds = boundaries(cfg, probe_stats(cfg, rows))
+    out = {'failure': cfg.failure.as_dict(), 'boundaries': [
+        {'axis': b.axis, 'direction': b.direction, 'mode': b.mode, 'nominal': b.nominal, 'end': b.end,
+         'estimate': _num(b.estimate), 'low': _num(b.interval[0]), 'high': _num(b.interval[1]),
+         'probes': [{'value': v, 'survived': k, 'n': n} for v, k, n in b.points]} for b in bounds],
+        'verdicts': [dict(axis=a, direction=d, **v) for (a, d), v in verdicts(bounds).items()]}
+    return json.dumps(out, indent=1) + '\n'
+
+
+def write_summary(folder: Path, out: Path | None = None, figures: bool = True) -> tuple[str, list[Path]]:
+    """Write ``envelope.md``, ``envelope_summary.json`` and ``figures/`` of the envelope in
+    ``folder`` into ``out`` (default: ``folder``; another folder also gets copies of
+    ``envelope.csv`` and ``envelope.json``, the files the section is computed from).
+    Returns (the section's text, the figure files)."""
+    folder = Path(folder)
+    out = Path(out) if out is not None else folder
+    out.mkdir(parents=True, exist_ok=True)
+    if out.resolve() != folder.resolve():
+        for name in (CSV_NAME, META_NAME):
+            shutil.copyfile(folder / name, out / name)
+    files = []
+    if figures:
+        from quad_psmc.envelope.figures import plot_all   # matplotlib only when plotting
+        cfg, rows = load(folder)
+        files = plot_all(cfg, rows, out / 'figures')
+    text = '\n'.join(report_lines(folder, [str(f.relative_to(out)) for f in files])).rstrip('\n') + '\n'
+    (out / 'envelope.md').write_text(text)
+    (out / 'envelope_summary.json').write_text(summary_json(folder))
+    return text, files

@@ -158,30 +158,39 @@ class Envelope:
         self.on_event(kind, counts, row)
 
     def write_csv(self, rows: dict) -> None:
-        """envelope.csv from the campaign rows, in probe order (then mode and seed)."""
-        order = {n: i for i, n in enumerate(self.names)}
+        """envelope.csv from the campaign rows, in the order of the probes as the recorded survival
+        lists them (then mode and seed): the same file however the rounds were interrupted."""
+        flights = self.cfg.flights(recorded_survival(self.cfg, rows))
+        self.names.update({n: p for n, (p, _) in flights.items()})
+        order = {n: i for i, n in enumerate(list(flights) + [n for n in self.names if n not in flights])}
         modes = {m: i for i, m in enumerate(self.cfg.modes)}
         keys = sorted((k for k in rows if k[0] in order), key=lambda k: (order[k[0]], modes.get(k[1], 99), k[3]))
         self.table.rewrite([envelope_row(rows[k], self.names[k[0]], self.cfg.axes, self.cfg.failure) for k in keys])
 
 
 # --- size and time -------------------------------------------------------------------------------
-def calibrate(cfg: EnvelopeConfig, seconds: float = 2.0) -> dict[str, float]:
-    """Wall seconds per simulated second of each mode, measured here on the nominal probe (a
-    ``seconds``-long flight, flown twice: the second is timed, after the solvers are built)."""
+def calibrate(cfg: EnvelopeConfig, seconds: float | None = None) -> dict[str, float]:
+    """CPU seconds per simulated second of each mode, measured here on the nominal probe: a short
+    flight first (the solvers are built or loaded), then the timed one, the whole scenario (or
+    ``seconds`` of it; its first seconds, the climb, cost the MPCs more than the rest). CPU time,
+    not wall time: on a busy machine it still gives what a run costs on a quiet one (a campaign
+    worker runs one single-threaded run at a time)."""
     import tempfile
+    seconds = float(seconds or cfg.raw['duration'])
     out = {}
     with tempfile.TemporaryDirectory(prefix='quad_psmc-envelope-cal-') as tmp:
-        f = Path(tmp) / f'{cfg.base}.yaml'
-        raw = dict(cfg.raw, duration=float(seconds))
-        f.write_text(yaml.safe_dump(raw, sort_keys=False))
-        plan = build_plan([str(f)], list(cfg.modes), [cfg.gain_set], [cfg.seeds[0]])
-        camp = Campaign(plan, Path(tmp) / 'c', Options())
-        for spec in plan.specs:
-            run_task(camp.task(spec))
-            t0 = time.perf_counter()
-            run_task(camp.task(spec))
-            out[spec.mode] = (time.perf_counter() - t0) / seconds
+        tasks = {}
+        for length in (0.5, seconds):
+            f = Path(tmp) / f'{cfg.base}.yaml'
+            f.write_text(yaml.safe_dump(dict(cfg.raw, duration=length), sort_keys=False))
+            plan = build_plan([str(f)], list(cfg.modes), [cfg.gain_set], [cfg.seeds[0]])
+            camp = Campaign(plan, Path(tmp) / 'c', Options())
+            tasks[length] = {s.mode: camp.task(s) for s in plan.specs}
+        for mode in cfg.modes:
+            run_task(tasks[0.5][mode])
+            t0 = time.process_time()
+            run_task(tasks[seconds][mode])
+            out[mode] = (time.process_time() - t0) / seconds
     return out
 
 
