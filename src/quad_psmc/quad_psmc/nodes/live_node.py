@@ -1,15 +1,18 @@
 """Live node: serves a running graph to Foxglove (``live.view``) on a WebSocket bound to 127.0.0.1.
 
 It subscribes to every contract topic as the recorder does, raw (the bytes, never deserialized),
-but best effort and volatile: a best-effort reader is never waited for, neither by a reliable
-writer's history nor by a node's end-of-run acknowledgement wait, so the plant and the controller
-run exactly as without it (the lockstep run, its bag and its metrics are unchanged; tested). The
-plant does not wait for it either: it is not in ``wait_for``. It runs until it is stopped.
+but best effort: a best-effort reader is never waited for, neither by a reliable writer's history
+nor by a node's end-of-run acknowledgement wait, so the plant and the controller run exactly as
+without it (the lockstep run, its bag and its metrics are unchanged; tested). Transient local:
+matched after the plant's first steps, it still gets what the writers hold anyway (their last 500
+steps), best effort. The plant does not wait for it: it is not in ``wait_for``. It runs until it
+is stopped.
 
     ros2 run quad_psmc live --ros-args -p port:=8765        (run_scenario.sh --live starts it)
 """
 from __future__ import annotations
 
+import os
 import sys
 
 from rclpy.node import Node
@@ -20,13 +23,20 @@ from quad_psmc.io.config import quad_params
 from quad_psmc.live.view import DEFAULT_PORT, LiveError, LiveView
 from quad_psmc.ros import interface as ri
 
-#: read what is published, never hold a writer back
+#: read what is published, never hold a writer back; a late match still gets the writers' history
 LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+#: the live node's niceness: on a busy machine the graph's own nodes (the recorder, which paces a
+#: lockstep plant, the trajectory, the wind) get the processor first. Set before its threads start
+#: (DDS, the WebSocket server), which inherit it.
+NICENESS = 10
 
 
 class LiveNode(Node):
     def __init__(self):
+        os.nice(NICENESS)
         super().__init__('live')
         d = ri.describe
         self.declare_parameter('host', '127.0.0.1', d('address the WebSocket server binds', read_only=True))
