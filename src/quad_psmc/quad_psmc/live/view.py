@@ -1,9 +1,10 @@
 """The live view's Foxglove WebSocket server (official ``foxglove-sdk``). No ROS import: it is
 handed each message's serialized bytes by whoever reads them (the live node, ``play --live``).
 
-Every contract topic (``io.topics.BAG_TOPICS``) becomes a channel of its ROS 2 type, CDR encoded,
-with the type's full ``ros2msg`` definition as its schema, so Foxglove decodes it as it would a
-bag. Besides them, for a 3-D panel and the plots of the shipped layout:
+Every topic a run may publish (``io.topics.TOPIC_TYPES``: the contract's and a realism profile's
+sensors and estimate) becomes a channel of its ROS 2 type, CDR encoded, with the type's full
+``ros2msg`` definition as its schema, so Foxglove decodes it as it would a bag. Besides them,
+for a 3-D panel and the plots of the shipped layout:
 
 - ``/tf`` (tf2_msgs/TFMessage): the body frame ``base_link`` in ``world`` at every pose;
 - ``/live/path/flown`` and ``/live/path/reference`` (nav_msgs/Path): the poses and the reference
@@ -43,7 +44,7 @@ EXTRA_TOPICS = {
     BOUNDS_LOWER: 'geometry_msgs/msg/WrenchStamped',
     BOUNDS_UPPER: 'geometry_msgs/msg/WrenchStamped',
 }
-SERVED_TOPICS = {**T.BAG_TOPICS, **EXTRA_TOPICS}
+SERVED_TOPICS = {**T.TOPIC_TYPES, **EXTRA_TOPICS}
 
 
 class LiveError(RuntimeError):

@@ -12,7 +12,6 @@ is stopped.
 """
 from __future__ import annotations
 
-import os
 import sys
 
 from rclpy.node import Node
@@ -28,15 +27,8 @@ LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=R
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-#: the live node's niceness: on a busy machine the graph's own nodes (the recorder, which paces a
-#: lockstep plant, the trajectory, the wind) get the processor first. Set before its threads start
-#: (DDS, the WebSocket server), which inherit it.
-NICENESS = 10
-
-
 class LiveNode(Node):
     def __init__(self):
-        os.nice(NICENESS)
         super().__init__('live')
         d = ri.describe
         self.declare_parameter('host', '127.0.0.1', d('address the WebSocket server binds', read_only=True))
@@ -53,7 +45,7 @@ class LiveNode(Node):
             raise ValueError(str(exc)) from None
         self.unreadable: set[str] = set()
         self.subs = [self.create_subscription(ri.message_class(msgtype), topic, self._forwarder(topic), LIVE_QOS,
-                                              raw=True) for topic, msgtype in T.BAG_TOPICS.items()]
+                                              raw=True) for topic, msgtype in T.TOPIC_TYPES.items()]
         print(f'live: serving the run on {self.view.url} (Foxglove: open connection, Foxglove WebSocket)',
               file=sys.stderr, flush=True)
 
@@ -71,6 +63,7 @@ class LiveNode(Node):
 
     def close(self):
         self.view.close()
+        print(f'live: forwarded {self.view.forwarded} messages', file=sys.stderr, flush=True)
 
 
 def main(args=None):
