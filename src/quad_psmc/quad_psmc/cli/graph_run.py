@@ -27,6 +27,7 @@ import traceback
 from pathlib import Path
 
 from quad_psmc.cli.progress import watch
+from quad_psmc.io.config import ConfigError, read_yaml
 from quad_psmc.ros.typesupport import load_type_supports
 
 DOMAIN_DIR = Path(tempfile.gettempdir()) / 'quad_psmc-domains'
@@ -100,9 +101,10 @@ def _set_process_name(name: str) -> None:
         pass
 
 
-def preload(nodes, mode: str | None = None) -> None:
+def preload(nodes, mode: str | None = None, gain_files=()) -> None:
     """Import every node's module here, before the nodes are forked (they share the imports), the
-    module of the control law ``mode`` (CasADi for an MPC law) and the messages' type supports."""
+    module of the control law ``mode`` (CasADi for an MPC law) and the messages' type supports,
+    and parse the YAML files ``gain_files`` (the nodes find them parsed: io/config.py)."""
     for node in nodes:
         importlib.import_module(f'quad_psmc.nodes.{node}_node')
     load_type_supports()
@@ -113,6 +115,11 @@ def preload(nodes, mode: str | None = None) -> None:
         try:
             controller_class(mode)
         except ModeUnavailable:   # the controller node says why, in its log and the run's status
+            pass
+    for gains in gain_files:   # parsed here once: the controller reads them once per mode
+        try:
+            read_yaml(gains)
+        except ConfigError:    # the node that reads it says what is wrong
             pass
 
 

@@ -21,7 +21,7 @@ from quad_psmc.analysis.analyze import json_text
 from quad_psmc.cli import analyze
 from quad_psmc.cli.graph_run import Graph, GraphError, Interrupted, ProgressLine, preload
 from quad_psmc.cli.registry import gain_sets, modes
-from quad_psmc.io.config import ConfigError
+from quad_psmc.io.config import ConfigError, config_dir, load_params_file
 from quad_psmc.io.scenario import load_scenario, prepare, scenario_names
 from quad_psmc.ros.scheduling import DEFAULT_PRIORITY, SchedulingError, choose_priority
 
@@ -147,6 +147,19 @@ def _prepare(opts: dict) -> tuple[Path, str, list[str]]:
     return out, f"{name}/{opts['mode']}", nodes
 
 
+def _config_files(out: Path) -> list[Path]:
+    """The YAML files the nodes read at start: Table 1 and every shipped gain set, and a gain-set
+    file the controller's parameters name."""
+    files = [config_dir() / 'quadrotor.yaml', *sorted((config_dir() / 'controllers').glob('*.yaml'))]
+    try:
+        gs = str(load_params_file(out / 'params' / 'controller.yaml').get('gain_set', ''))
+    except ConfigError:
+        gs = ''
+    if gs.endswith(('.yaml', '.yml')):
+        files.append(Path(gs))
+    return files
+
+
 def fly(out: Path, label: str, nodes: list[str], params: list[str], progress: bool = True,
         times: dict | None = None) -> int:
     """Start the graph, follow it to its end, analyse the bag of a run that ended well (while the
@@ -239,7 +252,7 @@ def main(argv=None) -> int:
         return 0
     try:
         out, label, nodes = _prepare(opts)
-        preload(nodes, opts['mode'])
+        preload(nodes, opts['mode'], _config_files(out))
     except (ConfigError, SchedulingError, OSError) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2

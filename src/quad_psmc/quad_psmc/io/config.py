@@ -6,6 +6,7 @@ directory (via AMENT_PREFIX_PATH), then the source tree next to this package.
 """
 from __future__ import annotations
 
+import copy
 import os
 from pathlib import Path
 
@@ -37,19 +38,29 @@ def config_dir() -> Path:
     raise ConfigError('cannot find the quad_psmc config directory; set QUAD_PSMC_CONFIG_DIR')
 
 
+#: file text -> its parsed mapping: parsing is what costs (a controller node reads the same gain
+#: files once per mode), and keyed by the text itself a changed file is never served stale
+_PARSED: dict[str, dict] = {}
+
+
 def read_yaml(path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f'{path}: file not found')
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' (line {mark.line + 1})' if mark else ''
-        raise ConfigError(f'{path}: not valid YAML{where}') from None
-    if not isinstance(data, dict):
-        raise ConfigError(f'{path}: expected a mapping at the top level')
-    return data
+    text = path.read_text()
+    data = _PARSED.get(text)
+    if data is None:
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, 'problem_mark', None)
+            where = f' (line {mark.line + 1})' if mark else ''
+            raise ConfigError(f'{path}: not valid YAML{where}') from None
+        if not isinstance(data, dict):
+            raise ConfigError(f'{path}: expected a mapping at the top level')
+        if len(_PARSED) < 256:
+            _PARSED[text] = data
+    return copy.deepcopy(data)
 
 
 def _flatten(d: dict, prefix: str = '') -> dict:

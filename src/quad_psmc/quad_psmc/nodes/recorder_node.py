@@ -100,9 +100,6 @@ class RecorderNode(Node):
         self.dt_ns = int(round(param('dt').value * ri.NS_PER_S))
         self.progress_every = int(param('progress_every').value)
         self.expected = [t for t in topics if t != ri.RUN_STATUS]
-        self.writer = BagWriter(self.out, {t: ri.BAG_TOPICS[t] for t in topics}, storage=storage,
-                                compression=compression, expected=self.expected,
-                                flush_s=float(param('flush_s').value), max_bag_size=int(param('max_bag_size').value))
         self.closed = False
         self.last = {}
         self.lead = {}   # the last stamp of each LEAD_TOPICS topic seen
@@ -122,6 +119,10 @@ class RecorderNode(Node):
         self.done = False
         self.failure: str | None = None
         self.exit_code = 0
+        # the bag last: DDS discovery of the endpoints above runs (in its own threads) meanwhile
+        self.writer = BagWriter(self.out, {t: ri.BAG_TOPICS[t] for t in topics}, storage=storage,
+                                compression=compression, expected=self.expected,
+                                flush_s=float(param('flush_s').value), max_bag_size=int(param('max_bag_size').value))
         self.ready = ri.ReadyWhenMatched(self, 'recorder', [self.subs[t] for t in self.required],
                                          lambda: {'output': str(self.out)})
 
@@ -138,7 +139,6 @@ class RecorderNode(Node):
     def _writer_cb(self, topic):
         is_step = topic in self.step_topics
         is_lead = topic in LEAD_TOPICS
-        write = self.writer.write
         last, lead = self.last, self.lead
         seen = []
 
@@ -147,7 +147,7 @@ class RecorderNode(Node):
                 seen.append(True)
                 self._describe_topic(topic)
             ns = ri.raw_stamp_ns(data)
-            write(topic, ns, data)
+            self.writer.write(topic, ns, data)
             if self.writer.error is not None and self.failure is None:
                 self.failure = self.writer.error
             if is_step:

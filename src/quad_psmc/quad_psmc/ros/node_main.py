@@ -138,7 +138,9 @@ def run_node(factory, prog: str, args=None) -> int:
     profile_dir = os.environ.get('QUAD_PSMC_PROFILE_DIR')
     if profile_dir:   # a cProfile of the whole node, written at exit (tools/benchmark.py --profile)
         import cProfile
-        profiler = cProfile.Profile()
+        # the main thread's CPU time, not the wall clock: on a shared machine a profile in wall
+        # time charges a call for every moment its process waited for a core
+        profiler = cProfile.Profile(time.thread_time)
         profiler.enable()
         try:
             return _run_node(factory, prog, args)
