@@ -213,3 +213,37 @@ def unflatten(flat: dict) -> dict:
         else:
             node[parts[-1]] = value
     return out
+
+
+#: the per-step 95 % interval of a consistent estimator's NEES over 6 degrees of freedom
+NEES_DOF = 6
+NEES_BAND_6 = (1.2373442, 14.449375)
+
+
+def nees_steps(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """Per step ``e_k^T P_k^-1 e_k`` of errors ``err`` (n x d) and covariances ``cov`` (n x d x d)."""
+    err = np.asarray(err, dtype=float)
+    if not len(err):
+        return np.zeros(0)
+    sol = np.linalg.solve(np.asarray(cov, dtype=float), err[..., None])[..., 0]
+    return np.einsum('ij,ij->i', err, sol)
+
+
+def estimator_consistency(pose_err, pose_cov, twist_err, twist_cov) -> dict:
+    """An estimator's consistency over a run from the errors of its pose (position, Euler angles)
+    and twist (world velocity, body rates) and their 6 x 6 covariances: the mean NEES of each
+    (6 for a consistent estimator), the share of steps inside the 95 % interval (0.95), and the
+    RMS position and attitude errors."""
+    n_pose, n_twist = nees_steps(pose_err, pose_cov), nees_steps(twist_err, twist_cov)
+    lo, hi = NEES_BAND_6
+    pe = np.asarray(pose_err, dtype=float)
+
+    def mean(a):
+        return float(np.mean(a)) if len(a) else math.nan
+
+    return {'dof': NEES_DOF, 'pose_mean': mean(n_pose), 'twist_mean': mean(n_twist),
+            'pose_in_band': mean((n_pose >= lo) & (n_pose <= hi)),
+            'twist_in_band': mean((n_twist >= lo) & (n_twist <= hi)),
+            'position_error_rms_m': float(np.sqrt(np.mean(np.sum(pe[:, :3]**2, axis=1)))) if len(pe) else math.nan,
+            'attitude_error_rms_deg': float(np.degrees(np.sqrt(np.mean(np.sum(pe[:, 3:6]**2, axis=1)))))
+            if len(pe) else math.nan}

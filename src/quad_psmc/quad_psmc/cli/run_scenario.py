@@ -22,12 +22,14 @@ from quad_psmc.cli import analyze
 from quad_psmc.cli.graph_run import Graph, GraphError, Interrupted, ProgressLine, preload
 from quad_psmc.cli.registry import gain_sets, modes
 from quad_psmc.io.config import ConfigError, config_dir, load_params_file
+from quad_psmc.io.realism import profile_names
 from quad_psmc.io.scenario import load_scenario, prepare, scenario_names
 from quad_psmc.ros.scheduling import DEFAULT_PRIORITY, SchedulingError, choose_priority
 
 PROG = 'run_scenario'
-#: the nodes a run may have (``--param NODE:...``)
-GRAPH_NODES = ('plant', 'trajectory', 'controller', 'recorder', 'wind')
+#: the nodes a run may have (``--param NODE:...``; ``live`` only with ``--live``)
+GRAPH_NODES = ('plant', 'trajectory', 'controller', 'recorder', 'wind', 'estimator', 'live')
+LIVE_PORT = 8765
 
 
 def _wrap(words: list[str], indent: str) -> str:
@@ -42,18 +44,20 @@ def _gain_line(gains: list[str]) -> str:
 def usage() -> str:
     """The help text, with the modes, scenarios and gain sets read from the registries."""
     try:
-        scen, gains = scenario_names(), gain_sets()
+        scen, gains, profiles = scenario_names(), gain_sets(), profile_names()
     except ConfigError as exc:
-        scen = gains = [f'(cannot list: {exc})']
+        scen = gains = profiles = [f'(cannot list: {exc})']
     return f"""Run one scenario in the ROS 2 node graph (no launch files) and analyse its bag.
 
 usage: scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime] [--rt-priority N]
-                               [--gain-set SET] [--param NODE:NAME:=VALUE ...] [--bags DIR]
+                               [--gain-set SET] [--realism PROFILE] [--param NODE:NAME:=VALUE ...]
+                               [--bags DIR] [--live [PORT]]
 
   SCENARIO          a name from config/scenarios/ or a path to a .yaml; shipped:
 {_wrap(scen, ' ' * 22)}
   MODE              the controller: {', '.join(modes())}
-  --seed N          the wind and uncertainty seed (default: the scenario's)
+  --seed N          the seed of the wind, the uncertainty and the sensor noise (default: the
+                    scenario's)
   --out DIR         where the run goes (default: BAGS/<scenario>-<mode>-<seed>)
   --bags DIR        BAGS above (default: ./bags; run_scenario.sh: the workspace's bags/)
   --realtime        the plant on a 100 Hz wall clock instead of lockstep
@@ -62,9 +66,13 @@ usage: scripts/run_scenario.sh SCENARIO MODE [--seed N] [--out DIR] [--realtime]
                     ulimit -r), else 0, with a note in real time; lockstep results never depend
                     on it, only their speed)
 {_gain_line(gains)}
+  --realism PROFILE actuators, sensors and estimator (docs/realism.md): {', '.join(profiles)},
+                    or a path to a profile YAML (default: the scenario's, else ideal)
   --param NODE:NAME:=VALUE
                     one ROS parameter of one node, e.g. --param controller:dsmc.saturate:=true
                     (NODE: {', '.join(GRAPH_NODES)})
+  --live [PORT]     also serve the run to Foxglove on ws://127.0.0.1:PORT (default {LIVE_PORT}) from a
+                    node that only reads what is published (layout: config/foxglove/quad_psmc.json)
   -h, --help        this text
 
 Leaves DIR/bag/ (rosbag2, MCAP), DIR/metrics.json, DIR/params/ (the exact node parameters),
@@ -88,9 +96,9 @@ def _value(argv: list[str], i: int) -> str:
 def parse_args(argv: list[str]) -> dict:
     """The options of a command line (as run_scenario.sh always took them); UsageError if bad."""
     opts = {'scenario': None, 'mode': None, 'seed': None, 'out': None, 'bags': 'bags', 'realtime': False,
-            'rt_priority': None, 'gain_set': None, 'params': [], 'help': False}
+            'rt_priority': None, 'gain_set': None, 'params': [], 'help': False, 'live': None, 'realism': None}
     flags = {'--seed': 'seed', '--out': 'out', '--bags': 'bags', '--rt-priority': 'rt_priority',
-             '--gain-set': 'gain_set'}
+             '--gain-set': 'gain_set', '--realism': 'realism'}
     i = 0
     while i < len(argv):
         a = argv[i]
@@ -105,6 +113,13 @@ def parse_args(argv: list[str]) -> dict:
                 raise UsageError(f"--param needs NODE:NAME:=VALUE with NODE one of {', '.join(GRAPH_NODES)}")
             opts['params'].append(p)
             i += 2
+            continue
+        if a == '--live':     # an optional port: the next argument when it is a number
+            port = argv[i + 1] if i + 1 < len(argv) and argv[i + 1].isdigit() else None
+            opts['live'] = int(port) if port is not None else LIVE_PORT
+            if opts['live'] > 65535:
+                raise UsageError('--live PORT must be 0..65535')
+            i += 2 if port is not None else 1
             continue
         if a in ('-h', '--help'):
             opts['help'] = True
@@ -143,7 +158,10 @@ def _prepare(opts: dict) -> tuple[Path, str, list[str]]:
     if note:
         print(f'note: {note}', file=sys.stderr)
     nodes = prepare(s, opts['mode'], out, opts['seed'], opts['realtime'], gain_set=opts['gain_set'],
-                    sched_priority=prio)
+                    sched_priority=prio, realism=opts['realism'])
+    if opts['live'] is not None:    # the live view: a reader beside the recorder, never waited for
+        (out / 'params' / 'live.yaml').write_text(f"/**:\n  ros__parameters:\n    port: {opts['live']}\n")
+        nodes = [*nodes, 'live']
     return out, f"{name}/{opts['mode']}", nodes
 
 

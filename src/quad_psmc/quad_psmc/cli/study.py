@@ -3,7 +3,8 @@ command: the campaigns it needs (resumable), every claim of the paper decided on
 the report (OUT/REPORT.md, OUT/verdicts.json, OUT/figures/, OUT/runs-*.csv, OUT/study.json).
 
     study --out docs/report [--engine inproc|graph] [--seeds 0-19] [--gain-sets tuned,hand,paper]
-          [--wind-gains 0.05,0.1,0.4] [--runs campaigns/study] [--workers N] [--scheduler ADDRESS]
+          [--wind-gains 0.05,0.1,0.4] [--runs campaigns/study] [--workers N]
+          [--scheduler tls://HOST:PORT --tls-ca CA --tls-cert CERT --tls-key KEY]
           [--report-only] [--no-figures]
 
 With one seed every claim rests on one run (no interval): ``--seeds 1 --engine graph`` is the
@@ -22,7 +23,7 @@ from pathlib import Path
 from quad_psmc.analysis.claims import SCENARIOS
 from quad_psmc.campaign.engine import ENGINES
 from quad_psmc.campaign.spec import CampaignError, parse_names, parse_seeds
-from quad_psmc.cli.args import OneLineParser, summary
+from quad_psmc.cli.args import OneLineParser, add_cluster_options, cluster_options, summary
 from quad_psmc.cli.campaign import Display
 from quad_psmc.cli.registry import gain_sets, modes
 from quad_psmc.io.config import ConfigError
@@ -45,12 +46,12 @@ def parser() -> OneLineParser:
     ap.add_argument('--wind-gains', default='0.05,0.1,0.4', help="other wind force gains (N s/m) for the wind "
                     "claims, comma-separated; '' for none")
     ap.add_argument('--workers', type=int, help='local worker processes (default: one per core)')
-    ap.add_argument('--scheduler', metavar='ADDRESS', help='an existing Dask scheduler')
     ap.add_argument('--report-only', action='store_true', help='fly nothing; decide and write from what is there')
     ap.add_argument('--no-figures', action='store_true', help='no figures (they fly one seed again in process)')
     ap.add_argument('--tuning', default='config/controllers/tuning', help='the tuning records for the report')
     ap.add_argument('--note', action='append', default=[], help="a line for the report's header (repeatable)")
     ap.add_argument('--progress-interval', type=float, default=10.0, help=argparse.SUPPRESS)
+    add_cluster_options(ap)
     return ap
 
 
@@ -70,7 +71,7 @@ def config_from_args(args, argv) -> StudyConfig:
         raise CampaignError('--workers must be at least 1')
     return StudyConfig(out=Path(args.out), runs=runs, engine=args.engine, seeds=parse_seeds(args.seeds),
                        gain_sets=parse_names(args.gain_sets, 'gain-sets'), wind_gains=_gains(args.wind_gains),
-                       modes=parse_names(args.modes, 'modes'), workers=args.workers, scheduler=args.scheduler,
+                       modes=parse_names(args.modes, 'modes'), workers=args.workers, **cluster_options(args),
                        report_only=args.report_only, figures=not args.no_figures, notes=args.note,
                        command=' '.join(['study'] + [shlex.quote(a) for a in argv]))
 

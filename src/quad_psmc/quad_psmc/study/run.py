@@ -24,6 +24,7 @@ from quad_psmc.analysis.plots import plot_overviews, plot_runs
 from quad_psmc.campaign.results import atomic_write, code_revision
 from quad_psmc.campaign.engine import ROOT, Campaign, Options, close, connect
 from quad_psmc.campaign.runner import inproc_data, run_meta
+from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.controllers import MODES
 from quad_psmc.study import plan as P
 from quad_psmc.study import report as R
@@ -46,6 +47,8 @@ class StudyConfig:
     workers: int | None = None
     scheduler: str | None = None
     security: object = None
+    tls: TLSFiles | None = None          # the client's TLS files for a tls:// scheduler
+    insecure: bool = False               # allow a plain tcp:// scheduler on another machine
     report_only: bool = False
     figures: bool = True
     title: str = 'The study: every claim of the paper, decided on the runs'
@@ -56,7 +59,8 @@ class StudyConfig:
 def fly(cfg: StudyConfig, folders, events=None, log=print) -> None:
     """Run every folder's campaign (resuming what is there) on one Dask client. ``events(folder)``
     gives the campaign's ``on_event`` callback for that folder (None: quiet)."""
-    opts = Options(engine=cfg.engine, workers=cfg.workers, scheduler=cfg.scheduler, resume=True)
+    opts = Options(engine=cfg.engine, workers=cfg.workers, scheduler=cfg.scheduler, tls=cfg.tls, insecure=cfg.insecure,
+                   resume=True)
     client, cluster = connect(opts)
     try:
         for f in folders:
@@ -164,7 +168,7 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
         src = cfg.runs / f.name / 'runs.csv'
         if src.is_file() and src.resolve() != (cfg.out / f'runs-{f.name}.csv').resolve():
             shutil.copyfile(src, cfg.out / f'runs-{f.name}.csv')
-    conf = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k != 'security'}
+    conf = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k not in ('security', 'tls')}
     atomic_write(cfg.out / 'study.json', json.dumps({'config': conf, 'folders': [f.name for f in folders],
                                                      'aliases': {f.name: f.aliases for f in folders},
                                                      'runs': len(runs), 'code_revision': code_revision(ROOT)},
