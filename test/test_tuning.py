@@ -18,15 +18,17 @@ import yaml
 
 import numpy as np
 
+from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.analysis.metrics import INPUTS, bound_violations, flatten, tracking_metrics
 from quad_psmc.controllers import MODES
 from quad_psmc.controllers.search import MPC_STRUCTURE, Choice, Range, apply_values, outside, values_of
 from quad_psmc.core.model import QuadParams
 from quad_psmc.io.config import GAIN_SETS, TUNING_SEEDS, gain_set, load_params_file
 from quad_psmc.tuning import objective as O
-from quad_psmc.tuning.output import choose_tuned, convergence, file_gains, on_bound, render
-from quad_psmc.tuning.study import (P_OVER_CAP, PROTOCOL, capped, check_space, has_structure, search_space,
-                                    structure_key, trial_gains)
+from quad_psmc.tuning.compute import step_cpu_ms
+from quad_psmc.tuning.output import choose_tuned, convergence, file_gains, on_bound, render, tuned_choice
+from quad_psmc.tuning.study import (COMPUTE_CAP_MS, P_OVER_CAP, PROTOCOL, capped, check_space, has_structure,
+                                    search_space, structure_key, trial_gains)
 from quad_psmc.tuning.training import (EVALUATION_SEEDS, HAND_EVALUATION_SEEDS, TRAINING, TRAINING_SEEDS,
                                        VALIDATION_SEEDS, coverage, coverage_markdown, phases)
 
@@ -160,11 +162,16 @@ def test_case3_training_covers_both_signs_of_the_mass_variation_and_a_10s_distur
 
 def test_convergence_rule_and_bounds():
     flat = [100.0] * 3 + [50.0] + [49.5] * 12            # 16 trials: best 49.5 from trial 4 on
-    c = convergence(flat)
-    assert c['best_at_3q'] == 49.5 and c['improvement'] == 0.0 and c['converged']
+    c = convergence(flat, min_trials=16)
+    assert c['best_at_3q'] == 49.5 and c['improvement'] == 0.0 and c['converged'] and c['judged']
+    # too short to judge by default: unchanged for a quarter of 16 trials says nothing yet
+    assert not convergence(flat)['converged'] and not convergence(flat)['judged']
     late = [100.0] * 12 + [90.0, 80.0, 80.0, 80.0]         # 20 % better in the last quarter
-    c = convergence(late)
+    c = convergence(late, min_trials=16)
     assert c['improvement'] == pytest.approx(0.2) and not c['converged']
+    # 1.5 % over the last quarter of 100 trials is converged, 2.5 % is not
+    assert convergence([100.0] * 75 + [98.5] * 25)['converged']
+    assert not convergence([100.0] * 75 + [97.5] * 25)['converged']
     assert not convergence([1.0, 2.0])['converged']
     space = {'a': Range('a', None, 0.01, 100.0), 'b': Range('b', None, 0.0, 1.0, log=False)}
     assert on_bound({'a': 0.0105, 'b': 0.5}, space) == ['a 0.0105 at low bound 0.01']
@@ -242,7 +249,7 @@ def test_same_seed_and_budget_give_the_same_set_and_a_killed_tune_resumes(tmp_pa
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and not (_states(db).get('COMPLETE', 0) >= 2 and _states(db).get('RUNNING')
                                                and (cfg['b'] / 'out' / 'batches' / 'batch_0002').is_dir()):
-        time.sleep(0.05)
+        time.sleep(0.02)
     os.killpg(p.pid, signal.SIGKILL)
     p.wait()
     left = _states(db)
@@ -276,6 +283,9 @@ def test_same_seed_and_budget_give_the_same_set_and_a_killed_tune_resumes(tmp_pa
     assert list(val['by_seed']) == ['3'] and math.isfinite(val['by_seed']['3']['value'])
     tuned = (cfg['a'] / 'tuned.yaml').read_text()
     assert tuned.endswith(body) and 'chosen: seed 3: lowest validation objective' in tuned
+    tables = (cfg['a'] / 'tuning' / 'TABLES.md').read_text()
+    assert f"| dsmc-s3 | 6 | {fmt_sig(a['best_objective'], 4, strip=True)} ({a['best_trial']}) |" in tables
+    assert '| dsmc | 3 | 6 |' in tables and tables.split('| dsmc | 3 | 6 |')[1].split('\n')[0].endswith('| yes |')
 
 
 def test_compute_cap_makes_a_slow_structure_inadmissible():
@@ -293,3 +303,27 @@ def test_compute_cap_makes_a_slow_structure_inadmissible():
     # the enqueued sets fly as themselves: the paper's MPC with its own structure
     assert trial_gains('psmc', {}, 'paper') == file_gains(gain_set('paper', 'psmc'))
     assert len(list(itertools.product(*(r.options for r in MPC_STRUCTURE.values())))) == 36
+
+
+def test_step_cpu_time_ranks_laws_whatever_the_load():
+    # CPU time per call (not wall time): the MPC's RTI step costs several times DSMC's closed form
+    dsmc = step_cpu_ms('dsmc', file_gains(gain_set('hand', 'dsmc')), seconds=1.0)
+    nmpc = step_cpu_ms('nmpc', file_gains(gain_set('hand', 'nmpc')), seconds=1.0)
+    assert 0 < dsmc < COMPUTE_CAP_MS and nmpc > 3 * dsmc
+
+
+def test_tuned_keeps_the_older_record_until_every_study_is_converged_and_validated(tmp_path):
+    (tmp_path / 'legacy').mkdir()
+    (tmp_path / 'validation').mkdir()
+    old = dict(_rec('dsmc', 0, 50.0), name='dsmc', protocol=None)
+    (tmp_path / 'legacy' / 'dsmc.json').write_text(json.dumps(old))
+    for s, best in ((0, 3.0), (1, 2.0)):
+        (tmp_path / f'dsmc-s{s}.json').write_text(json.dumps(_rec('dsmc', s, best)))
+    assert tuned_choice(tmp_path)['dsmc'][0]['name'] == 'dsmc'               # not validated
+    (tmp_path / 'validation' / 'dsmc.json').write_text(json.dumps(
+        {'by_seed': {'0': {'value': 1.0}, '1': {'value': 4.0}}}))
+    assert tuned_choice(tmp_path)['dsmc'][0]['name'] == 'dsmc'               # validated, not converged
+    for s, best in ((0, 3.0), (1, 2.0)):
+        (tmp_path / f'dsmc-s{s}.json').write_text(json.dumps(_rec('dsmc', s, best, convergence={'converged': True})))
+    r, why = tuned_choice(tmp_path)['dsmc']
+    assert r['name'] == 'dsmc-s0' and 'validation objective 1' in why    # seed 0: best on validation

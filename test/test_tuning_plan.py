@@ -1,4 +1,4 @@
-"""The tuning plan (scripts/tuning_plan.py): every step is one `tune` command its parser accepts,
+"""The tuning plan (tools/tuning_plan.py): every step is one `tune` command its parser accepts,
 the budget levels bring every (mode, seed) up in turn, the estimate is trials x trial cost, and a
 step is done exactly when the stored record holds its budget."""
 import importlib.util
@@ -11,7 +11,7 @@ from quad_psmc.cli.tune import parser
 from quad_psmc.io.config import TUNING_SEEDS
 
 ROOT = Path(__file__).resolve().parents[1]
-spec = importlib.util.spec_from_file_location('tuning_plan', ROOT / 'scripts' / 'tuning_plan.py')
+spec = importlib.util.spec_from_file_location('tuning_plan', ROOT / 'tools' / 'tuning_plan.py')
 plan = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(plan)
 
@@ -39,7 +39,8 @@ def test_steps_are_tune_commands_with_equal_budgets_in_turn():
     assert [d0[f'dsmc-s0 to {lv}']['done'] for lv in plan.LEVELS] == [True, True, False, False, False]
     assert d0['dsmc-s0 to 100']['est_s'] == pytest.approx(40 * 2.0)
     assert not any(s['done'] for s in main if s['what'].startswith('dsmc-s1 '))
-    assert any('--seeds 20-39' in s['cmd'] and '--gain-sets hand' in s['cmd'] for s in st)
+    assert any('study' in s['cmd'] and '--seeds 20-39' in s['cmd'] and '--gain-sets hand ' in s['cmd'] for s in st)
+    assert any('tuned-s0,tuned-s1,tuned-s2,tuned-s3,tuned-s4' in s['cmd'] for s in st)
     assert sum('--leave-out' in s['cmd'] for s in st) == 5 * 5 * len(plan.LEVELS)
 
 

@@ -24,15 +24,16 @@ import json
 import logging
 import math
 import os
-import re
 import time
 from collections import defaultdict, deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from quad_psmc.campaign.results import DONE, ResultsTable, atomic_write, code_revision, make_row
-from quad_psmc.campaign.runner import DIVERGENCE_LIMIT_M, run_task
+from quad_psmc.campaign.runner import run_task
+from quad_psmc.campaign.security import TLSFiles, client_security, scheduler_address
 from quad_psmc.campaign.spec import CampaignError, Plan, RunSpec, overrides_text, write_scenario_files
+from quad_psmc.campaign.task import DIVERGENCE_LIMIT_M, Task
 from quad_psmc.io.config import quad_params
 from quad_psmc.io.scenario import uses_seed
 
@@ -40,6 +41,7 @@ ENGINES = ('inproc', 'graph')
 CONNECT_TIMEOUT_S = 5
 #: the graph engine never runs more ROS graphs at once on the local machine than this
 GRAPH_MAX_PARALLEL = 2
+#: the source checkout this module runs from, for the code revision only ('unknown' outside git)
 ROOT = Path(__file__).resolve().parents[4]
 
 
@@ -47,7 +49,9 @@ ROOT = Path(__file__).resolve().parents[4]
 class Options:
     engine: str = 'inproc'
     workers: int | None = None          # LocalCluster worker processes (default: one per core)
-    scheduler: str | None = None        # tcp://HOST:PORT of an existing Dask scheduler
+    scheduler: str | None = None        # tls://HOST:PORT of an existing Dask scheduler (tcp:// on loopback)
+    tls: TLSFiles | None = None         # the client's CA, certificate and key for a tls:// scheduler
+    insecure: bool = False              # allow a plain tcp:// scheduler on another machine
     resume: bool = False
     limit_m: float = DIVERGENCE_LIMIT_M
     every_seed: bool = False            # fly seed twins too (see the module docstring)
@@ -71,13 +75,6 @@ class Counts:
         return time.monotonic() - self.started
 
 
-def scheduler_address(text: str) -> str:
-    m = re.fullmatch(r'(?:(tcp|tls)://)?(\[[0-9a-fA-F:]+\]|[\w.-]+):(\d{1,5})', text.strip())
-    if not m or not 0 < int(m.group(3)) < 65536:
-        raise CampaignError(f"--scheduler '{text}': expected tcp://HOST:PORT")
-    return f'{m.group(1) or "tcp"}://{m.group(2)}:{m.group(3)}'
-
-
 def connect(opts: Options):
     """(client, cluster or None); CampaignError when the scheduler cannot be reached."""
     import dask
@@ -85,8 +82,9 @@ def connect(opts: Options):
     logging.getLogger('distributed').setLevel(logging.CRITICAL)
     if opts.scheduler:
         addr = scheduler_address(opts.scheduler)
+        security = client_security(addr, opts.tls, opts.insecure)   # an open cluster is refused here
         try:
-            return Client(addr, timeout=CONNECT_TIMEOUT_S), None
+            return Client(addr, timeout=CONNECT_TIMEOUT_S, security=security), None
         except (OSError, TimeoutError) as exc:
             text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise CampaignError(f'cannot reach the Dask scheduler at {addr}: {text}') from None
@@ -136,8 +134,6 @@ class Campaign:
             for k, v in self._meta().items():
                 if k in ('overrides', 'engine') and k in meta and meta[k] != v:
                     raise CampaignError(f"{self.out} was run with {k} '{meta[k]}', not '{v}'; use another --out")
-        if self.opts.engine == 'graph' and not (ROOT / 'scripts' / 'run_scenario.sh').is_file():
-            raise CampaignError(f'--engine graph needs scripts/run_scenario.sh (not found under {ROOT})')
         rows = self.table.load() if self.opts.resume else {}
         todo = [s for s in self.plan.specs if rows.get(s.key, {}).get('status') not in DONE]
         self.counts.before = len(self.plan.specs) - len(todo)
@@ -156,15 +152,12 @@ class Campaign:
         if self.opts.engine == 'graph':
             self.scenario_files = write_scenario_files(self.plan, self.out / 'scenarios')
 
-    def task(self, spec: RunSpec) -> dict:
-        t = {'run_id': spec.run_id, 'engine': self.opts.engine, 'mode': spec.mode, 'gain_set': spec.gain_set,
-             'gain_set_source': self.plan.gain_sets[spec.gain_set], 'scenario': self.plan.scenario_for(spec),
-             'gains': self.plan.gains_for(spec), 'rescue_gains': self.plan.rescue_gains(), 'params': self.params,
-             'limit_m': self.opts.limit_m}
-        if self.opts.engine == 'graph':
-            t.update(root=str(ROOT), run_dir=str(self.table.runs_dir / spec.run_id),
-                     scenario_file=str(self.scenario_files[spec.scenario]))
-        return t
+    def task(self, spec: RunSpec) -> Task:
+        graph = self.opts.engine == 'graph'
+        return Task(spec.run_id, self.opts.engine, spec.mode, spec.gain_set, self.plan.gain_sets[spec.gain_set],
+                    self.plan.scenario_for(spec), self.plan.gains_for(spec), self.plan.rescue_gains(), self.params,
+                    self.opts.limit_m, str(self.table.runs_dir / spec.run_id) if graph else None,
+                    str(self.scenario_files[spec.scenario]) if graph else None)
 
     # -- running ----------------------------------------------------------------------------------
     def run(self, client=None) -> Counts:
@@ -190,7 +183,7 @@ class Campaign:
         finally:
             self.table.rewrite(order=[s.key for s in self.plan.specs])
             if own:
-                _close(client, cluster)
+                close(client, cluster)
         self.on_event('end', self.counts)
         return self.counts
 
@@ -311,7 +304,8 @@ def _result(fut) -> dict:
     return {'status': 'fault', 'reason': reason, 'diverged_at_s': None, 'metrics': {}, 'wall_s': math.nan}
 
 
-def _close(client, cluster) -> None:
+def close(client, cluster) -> None:
+    """Close a client and its cluster (either may be None or already dead)."""
     for obj in (client, cluster):
         if obj is None:
             continue
@@ -321,4 +315,4 @@ def _close(client, cluster) -> None:
             pass
 
 
-__all__ = ['Campaign', 'Counts', 'ENGINES', 'Options', 'connect', 'scheduler_address']
+__all__ = ['Campaign', 'Counts', 'ENGINES', 'Options', 'close', 'connect', 'scheduler_address']

@@ -3,7 +3,8 @@ where each controller fails along each axis, on the campaign engine.
 
     envelope --modes dsmc,nmpc,psmc --gain-set tuned --scenario case2_square_wind \\
              --axis wind_force=0.2:2 [--axis ...] --seeds 0-9 --out DIR [--workers N] \\
-             [--scheduler tcp://HOST:8786] [--resume] [--realism NAME] [--depth D] \\
+             [--scheduler tls://HOST:8786 --tls-ca CA --tls-cert CERT --tls-key KEY] \\
+             [--resume] [--realism NAME] [--depth D] \\
              [--slice AXIS,AXIS] [--sobol N] [--prmse-cap CM] [--param KEY=VALUE] \\
              [--report-dir DIR2] [--estimate]
 
@@ -25,7 +26,7 @@ import sys
 from pathlib import Path
 
 from quad_psmc.campaign.spec import CampaignError, parse_names, parse_param, parse_seeds
-from quad_psmc.cli.args import OneLineParser, summary
+from quad_psmc.cli.args import OneLineParser, add_cluster_options, cluster_options, summary
 from quad_psmc.cli.progress import Progress, format_seconds
 from quad_psmc.cli.registry import gain_sets, modes
 from quad_psmc.envelope.axes import AXES, DEFAULT_AXES, AxisError, parse_axis, resolve_axes
@@ -53,7 +54,6 @@ def parser() -> OneLineParser:
     ap.add_argument('--seeds', default='0-9', help="seeds of each probe, e.g. '0-9' (default: 0-9)")
     ap.add_argument('--out', required=True, help='envelope folder')
     ap.add_argument('--workers', type=int, help='local worker processes (default: one per core)')
-    ap.add_argument('--scheduler', metavar='ADDRESS', help='an existing Dask scheduler, tcp://HOST:PORT')
     ap.add_argument('--resume', action='store_true', help='continue the envelope in --out: recorded runs are kept')
     ap.add_argument('--realism', metavar='NAME', help='a realism profile (config/realism/NAME.yaml) on every probe')
     ap.add_argument('--depth', type=int, default=DEFAULT_DEPTH,
@@ -74,6 +74,7 @@ def parser() -> OneLineParser:
     ap.add_argument('--estimate', action='store_true',
                     help="print the plan's size and an upper bound of its time (measured per mode here), run nothing")
     ap.add_argument('--progress-interval', type=float, default=10.0, help=argparse.SUPPRESS)
+    add_cluster_options(ap)
     return ap
 
 
@@ -166,6 +167,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     try:
         cfg = config_from_args(args)
+        cluster = cluster_options(args)
         workers = args.workers or os.cpu_count() or 1
         if args.estimate:
             print_estimate(cfg, workers)
@@ -173,7 +175,7 @@ def main(argv=None) -> int:
         print(describe(cfg) + f' -> {out}', file=sys.stderr)
         signal.signal(signal.SIGTERM, _sigterm)
         display = Display(out, args.progress_interval)
-        env = Envelope(cfg, out, EnvOptions(args.workers, args.scheduler, args.resume), display)
+        env = Envelope(cfg, out, EnvOptions(args.workers, resume=args.resume, **cluster), display)
         rounds = env.run()
     except (CampaignError, AxisError) as exc:
         text = re.sub(r'\s+', ' ', str(exc))

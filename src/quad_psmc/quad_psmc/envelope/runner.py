@@ -24,6 +24,7 @@ import yaml
 from quad_psmc.campaign.engine import ROOT, Campaign, Options, connect
 from quad_psmc.campaign.results import ResultsTable, atomic_write, code_revision
 from quad_psmc.campaign.runner import run_task
+from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.campaign.spec import CampaignError, build_plan, merge_plans
 from quad_psmc.envelope.design import EnvelopeConfig, Probe
 from quad_psmc.envelope.table import EnvelopeTable, envelope_row
@@ -37,6 +38,12 @@ class EnvOptions:
     workers: int | None = None
     scheduler: str | None = None
     resume: bool = False
+    tls: TLSFiles | None = None         # the client's TLS files for a tls:// scheduler
+    insecure: bool = False              # allow a plain tcp:// scheduler on another machine
+
+    def campaign_options(self, **kw) -> Options:
+        """The campaign engine's options: this cluster and worker count, plus ``kw``."""
+        return Options(workers=self.workers, scheduler=self.scheduler, tls=self.tls, insecure=self.insecure, **kw)
 
 
 @dataclass
@@ -118,7 +125,7 @@ class Envelope:
     def run(self, client=None) -> list[RoundInfo]:
         self.prepare()
         own = client is None
-        client, cluster = connect(Options(workers=self.opts.workers, scheduler=self.opts.scheduler)) if own \
+        client, cluster = connect(self.opts.campaign_options()) if own \
             else (client, None)
         rows = ResultsTable(self.out).load() if (self.out / 'runs').is_dir() else {}
         planned: set = set()
@@ -145,7 +152,7 @@ class Envelope:
         info = RoundInfo(len(self.rounds), len(todo), len(plan.specs))
         self.rounds.append(info)
         self.on_event('round', info)
-        camp = Campaign(plan, self.out, Options(workers=self.opts.workers, scheduler=self.opts.scheduler, resume=True),
+        camp = Campaign(plan, self.out, self.opts.campaign_options(resume=True),
                         self._forward)
         counts = camp.run(client=client)
         self.interrupted = counts.interrupted

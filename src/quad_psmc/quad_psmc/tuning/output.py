@@ -27,11 +27,14 @@ OBJECTIVE_TEXT = O.objective_text()
 LIBRARIES = ('optuna', 'sqlalchemy', 'numpy', 'casadi', 'dask', 'distributed')
 #: the convergence rule: the best improved by less than this share over the last quarter of the trials
 CONVERGED_IMPROVEMENT = 0.02
+#: studies shorter than this are not judged converged or not
+MIN_TRIALS_JUDGED = 100
 #: a searched value within this share of its range (log scale where searched so) sits on the bound
 ON_BOUND = 0.02
 
 
 def versions() -> dict:
+    """The versions of the libraries a record names."""
     out = {}
     for lib in LIBRARIES:
         try:
@@ -42,6 +45,7 @@ def versions() -> dict:
 
 
 def best_so_far(values) -> list[float]:
+    """The running minimum of ``values``."""
     out, b = [], math.inf
     for v in values:
         b = min(b, v)
@@ -49,17 +53,21 @@ def best_so_far(values) -> list[float]:
     return out
 
 
-def convergence(values, share: float = CONVERGED_IMPROVEMENT) -> dict:
+def convergence(values, share: float = CONVERGED_IMPROVEMENT, min_trials: int = MIN_TRIALS_JUDGED) -> dict:
     """The budget rule on one study's trial values (in trial order): the best after the first three
-    quarters of the trials against the final best; converged when it improved by less than ``share``."""
+    quarters of the trials against the final best; converged when it improved by less than ``share``.
+    A study shorter than ``min_trials`` is not judged (converged False, ``judged`` False): early on
+    TPE's random start-up can leave the best unchanged for a quarter of the trials by chance."""
     n = len(values)
     if n < 4:
         return {'trials': n, 'best_at_3q': None, 'best': min(values) if n else None, 'improvement': None,
-                'converged': False}
+                'converged': False, 'judged': False}
     best = best_so_far(values)
     at = best[(3 * n) // 4 - 1]
     imp = (at - best[-1]) / at if at > 0 else 0.0
-    return {'trials': n, 'best_at_3q': at, 'best': best[-1], 'improvement': imp, 'converged': imp < share}
+    judged = n >= min_trials
+    return {'trials': n, 'best_at_3q': at, 'best': best[-1], 'improvement': imp, 'converged': judged and imp < share,
+            'judged': judged}
 
 
 def on_bound(params: dict, space: dict, tol: float = ON_BOUND) -> list[str]:
@@ -91,6 +99,9 @@ def record_from_study(study) -> dict:
             'code_revision': sessions[-1].get('code_revision', '?') if sessions else '?',
             'wall_s': round(sum(s.get('wall_s', 0.0) for s in sessions), 1),
             'trials_wall_s': round(sum(b for b in batches if b), 1),
+            # the runs' own wall times summed (one worker each): a batch resumed from its campaign
+            # folder costs its session little, its runs were flown earlier
+            'runs_wall_s': round(sum(t.user_attrs.get('run_wall_s') or 0.0 for t in trials), 1),
             'best_objective': best.value if best else None, 'best_trial': best.number if best else None,
             'best_parts': best.user_attrs.get('parts') if best else None,
             'objective_of': {t.user_attrs['source']: t.value for t in trials if t.user_attrs.get('source')},
@@ -153,16 +164,20 @@ def choose_tuned(records: dict, validation: dict) -> dict:
 
 
 def tuned_choice(folder: Path) -> dict:
-    """mode -> (record, why) behind the gain set ``tuned``: the validated choice of ``choose_tuned``;
-    a mode whose seeds are not all validated yet keeps its older single-study record where it has
-    one (so ``tuned`` changes only when the validation step has run), else the training choice."""
+    """mode -> (record, why) behind the gain set ``tuned``: the validated choice of ``choose_tuned``
+    once every seed's study of the mode is converged (the budget rule) and validated; until then a
+    mode keeps its older single-study record where it has one (so ``tuned``, the default gain set,
+    never becomes a set of an unfinished study), else the training choice."""
     folder = Path(folder)
-    chosen = choose_tuned(load_all_records(folder), load_validation(folder))
+    records = load_all_records(folder)
+    chosen = choose_tuned(records, load_validation(folder))
     out = {}
     for m, r in load_legacy(folder).items():
-        out[m] = (r, 'the older single-study record, kept until every seed\'s study is validated')
+        out[m] = (r, 'the older single-study record, kept until every seed\'s study is converged and validated')
     for m, (r, why) in chosen.items():
-        if m not in out or 'TRAINING' not in why:
+        done = all((x.get('convergence') or {}).get('converged') for x in records.values()
+                   if x['mode'] == m and is_main(x) and x['trials'])
+        if m not in out or ('TRAINING' not in why and done):
             out[m] = (r, why)
     return out
 
@@ -173,6 +188,7 @@ def load_records(folder: Path) -> dict:
 
 
 def load_legacy(folder: Path) -> dict:
+    """mode -> the older single-study record (``folder/legacy/MODE.json``)."""
     d = Path(folder) / 'legacy'
     return {r['mode']: r for r in (json.loads(f.read_text()) for f in sorted(d.glob('*.json')))} if d.is_dir() else {}
 
@@ -211,7 +227,8 @@ def header_lines(name: str, chosen: dict) -> list[str]:
             imp = conv.get('improvement')
             lines.append('#   NOT converged: the best improved by '
                          + (f'{100 * imp:.1f} %' if imp is not None else 'an unknown share')
-                         + ' over the last quarter of the trials')
+                         + ' over the last quarter of the trials'
+                         + ('' if conv.get('judged') else f' (and under {MIN_TRIALS_JUDGED} trials: not judged)'))
         if why:
             lines.append(f'#   chosen: {why}')
     return lines

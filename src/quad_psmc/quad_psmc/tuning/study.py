@@ -28,34 +28,44 @@ from pathlib import Path
 
 import yaml
 
-from quad_psmc.campaign.engine import Campaign, Options, _close, connect
+from quad_psmc.campaign.engine import Campaign, Options, close, connect
+from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.campaign.spec import CampaignError
 from quad_psmc.controllers.search import Choice, apply_values, outside, values_of
 from quad_psmc.io.config import gain_set
 from quad_psmc.tuning import objective as O
+from quad_psmc.tuning.compute import SCENARIO as CPU_SCENARIO
+from quad_psmc.tuning.compute import SECONDS as CPU_SECONDS
+from quad_psmc.tuning.compute import WARMUP_STEPS as CPU_WARMUP
+from quad_psmc.tuning.compute import step_cpu_ms
 from quad_psmc.tuning.training import TRAINING, durations, training_plan
 
 STARTUP_TRIALS = 8          # TPE's random start-up trials (after the two enqueued ones)
 DEFAULT_BATCH = 4
 BASE_SET = 'hand'           # gains outside the search space come from here
 SEEDED_SETS = ('hand', 'paper')
-#: the MPCs' per-step compute cap (in-process p99, ms): a structure over it is inadmissible
+#: the MPCs' per-step compute cap (in-process p99 of CPU time, ms): a structure over it is inadmissible
 COMPUTE_CAP_MS = 5.0
+COMPUTE_MEASURE = (f'p99 of the law\'s CPU time per step (time.thread_time) on {CPU_SCENARIO} [0, {CPU_SECONDS:g}] s '
+                   f'after {CPU_WARMUP} steps, in the tuner\'s process, once per structure and study')
 #: the value of a trial whose structure breaks the compute cap (worse than any diverged run)
 P_OVER_CAP = 3.0 * O.P_DIVERGED
 PROTOCOL = 2                # 1: issue 13's single in-memory study; 2: RDB storage, seeds, raw bound term
 
 
 def search_space(mode: str) -> dict:
+    """``mode``'s search space (``SEARCH_SPACE`` beside its control law)."""
     return importlib.import_module(f'quad_psmc.controllers.{mode}').SEARCH_SPACE
 
 
 def has_structure(space: dict) -> bool:
+    """Whether the space searches a structure (the MPCs: solver, step, horizon, integrator)."""
     return any(isinstance(r, Choice) for r in space.values())
 
 
 @dataclass
 class TuneConfig:
+    """One study: mode, budget, sampler seed, batch, training set, effort weight, left-out scenario."""
     mode: str
     trials: int
     seed: int = 0
@@ -63,6 +73,8 @@ class TuneConfig:
     training: tuple = TRAINING
     workers: int | None = None
     scheduler: str | None = None
+    tls: TLSFiles | None = None          # the client's TLS files for a tls:// scheduler
+    insecure: bool = False               # allow a plain tcp:// scheduler on another machine
     w_effort: float = O.W_EFFORT
     leave_out: str | None = None       # the scenario left out of training (leave-one-out validation)
     compute_cap_ms: float = COMPUTE_CAP_MS
@@ -79,6 +91,7 @@ class TuneConfig:
         return {'protocol': PROTOCOL, 'mode': self.mode, 'objective': O.objective_text(self.w_effort),
                 'w_effort': self.w_effort, 'batch': self.batch, 'seed': self.seed, 'leave_out': self.leave_out,
                 'compute_cap_ms': self.compute_cap_ms if has_structure(search_space(self.mode)) else None,
+                **({'compute_measure': COMPUTE_MEASURE} if has_structure(search_space(self.mode)) else {}),
                 'training': [{'scenario': t.name, 'duration_s': t.duration_s, 'seeds': list(t.seeds),
                               'overrides': dict(t.overrides), 'why': t.why} for t in self.training],
                 'sampler': {'name': 'optuna TPESampler', 'seed': self.seed, 'n_startup_trials': STARTUP_TRIALS,
@@ -87,9 +100,14 @@ class TuneConfig:
                 'space': {k: ([str(o) for o in r.options] if isinstance(r, Choice) else [r.low, r.high])
                           for k, r in search_space(self.mode).items()}}
 
+    def options(self, **kw) -> Options:
+        """The campaign engine's options of every batch: the cluster and the local worker count."""
+        return Options(workers=self.workers, scheduler=self.scheduler, tls=self.tls, insecure=self.insecure, **kw)
+
 
 @dataclass
 class TuneResult:
+    """One ``tune`` call's outcome: the study's best so far and this call's wall time."""
     mode: str
     best_value: float
     best_trial: int
@@ -100,10 +118,12 @@ class TuneResult:
 
 
 def storage_url(path: Path) -> str:
+    """The SQLAlchemy URL of the SQLite file ``path``."""
     return f'sqlite:///{Path(path).resolve()}'
 
 
 def storage(path: Path):
+    """The Optuna RDB storage in the SQLite file ``path``."""
     import optuna
     # a generous lock timeout: a figure or record being read while a batch is told must not fail it
     return optuna.storages.RDBStorage(storage_url(path), engine_kwargs={'connect_args': {'timeout': 60}})
@@ -116,6 +136,7 @@ def _sampler(seed: int, first_number: int):
 
 
 def distributions(space: dict) -> dict:
+    """Optuna's distributions of a search space (log floats, categorical choices)."""
     import optuna
     d = optuna.distributions
     return {k: d.CategoricalDistribution(list(r.options)) if isinstance(r, Choice)
@@ -194,7 +215,7 @@ def run_batch(cfg: TuneConfig, out: Path, trials, client=None) -> list[dict]:
         files.append(str(f))
     plan = training_plan(cfg.mode, files, cfg.training)
     folder = out / 'batches' / f'batch_{trials[0][0]:04d}'
-    camp = Campaign(plan, folder, Options(workers=cfg.workers, scheduler=cfg.scheduler, resume=True))
+    camp = Campaign(plan, folder, cfg.options(resume=True))
     counts = camp.run(client=client)
     if counts.interrupted:
         raise KeyboardInterrupt
@@ -243,8 +264,8 @@ def _next_batch(cfg: TuneConfig, path: Path, study, dists) -> list:
 
 def capped(value: float, key: str | None, p99_ms: float, structures: dict, cap_ms: float) -> float:
     """A trial's value under the compute cap: ``P_OVER_CAP`` when its structure's p99 per-step compute
-    time exceeds ``cap_ms`` (or is unknown). The first trial of a structure measures it: its p99 is
-    stored in ``structures`` (structure -> ms) and every later trial of that structure uses it."""
+    time exceeds ``cap_ms`` (or is unknown). A structure is measured once: what ``structures``
+    (structure -> ms) holds is used; else ``p99_ms`` is stored there and used."""
     if key is None:
         return value
     p99 = structures.setdefault(key, p99_ms)
@@ -274,19 +295,25 @@ def tune(cfg: TuneConfig, path: Path, out: Path, log=print, session: dict | None
     t0 = time.monotonic()
     sessions = list(study.user_attrs.get('sessions', []))
     # stored at once and after every batch: a session killed with -9 keeps its wall time to its last batch
+    # (a call that finds the budget already reached flies nothing and records no session)
     sessions.append(dict(session or {}, trials_target=cfg.trials, started=time.strftime('%Y-%m-%dT%H:%M:%S'),
                          wall_s=0.0, interrupted=None))
-    study.set_user_attr('sessions', sessions)
+    if len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < cfg.trials:
+        study.set_user_attr('sessions', sessions)
     client, cluster = None, None
     try:
         while len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < cfg.trials:
             if client is None:
-                client, cluster = connect(Options(workers=cfg.workers, scheduler=cfg.scheduler))
+                client, cluster = connect(cfg.options())
             batch = _next_batch(cfg, path, study, dists)
             tb = time.monotonic()
             gains = [trial_gains(cfg.mode, t.params, t.user_attrs.get('source', 'tpe')) for t in batch]
             results = run_batch(cfg, out, [(t.number, g) for t, g in zip(batch, gains)], client)
             structures = dict(study.user_attrs.get('structure_p99_ms', {}))
+            for g in gains:      # each MPC structure's CPU time per step, measured once per study
+                key = structure_key(g)
+                if key is not None and key not in structures:
+                    structures[key] = step_cpu_ms(cfg.mode, g)
             wall = time.monotonic() - tb
             for t, g, r in zip(batch, gains, results):
                 _tell(study, cfg, t, g, r, wall, structures)
@@ -302,11 +329,12 @@ def tune(cfg: TuneConfig, path: Path, out: Path, log=print, session: dict | None
         result.interrupted = True
     finally:
         if client is not None:
-            _close(client, cluster)
+            close(client, cluster)
         result.wall_s = time.monotonic() - t0
         sessions[-1]['wall_s'] = round(result.wall_s, 1)
         sessions[-1]['interrupted'] = result.interrupted
-        study.set_user_attr('sessions', sessions)
+        if client is not None:
+            study.set_user_attr('sessions', sessions)
     complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     if complete:
         best = min(complete, key=lambda t: (t.value, t.number))
