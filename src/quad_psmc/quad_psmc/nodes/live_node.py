@@ -1,10 +1,12 @@
 """Live node: serves a running graph to Foxglove (``live.view``) on a WebSocket bound to 127.0.0.1.
 
 It subscribes to every contract topic as the recorder does, raw (the bytes, never deserialized),
-but best effort and volatile: a best-effort reader is never waited for, neither by a reliable
-writer's history nor by a node's end-of-run acknowledgement wait, so the plant and the controller
-run exactly as without it (the lockstep run, its bag and its metrics are unchanged; tested). The
-plant does not wait for it either: it is not in ``wait_for``. It runs until it is stopped.
+but best effort: a best-effort reader is never waited for, neither by a reliable writer's history
+nor by a node's end-of-run acknowledgement wait, so the plant and the controller run exactly as
+without it (the lockstep run, its bag and its metrics are unchanged; tested). Transient local:
+matched after the plant's first steps, it still gets what the writers hold anyway (their last 500
+steps), best effort. The plant does not wait for it: it is not in ``wait_for``. It runs until it
+is stopped.
 
     ros2 run quad_psmc live --ros-args -p port:=8765        (run_scenario.sh --live starts it)
 """
@@ -20,9 +22,9 @@ from quad_psmc.io.config import quad_params
 from quad_psmc.live.view import DEFAULT_PORT, LiveError, LiveView
 from quad_psmc.ros import interface as ri
 
-#: read what is published, never hold a writer back
+#: read what is published, never hold a writer back; a late match still gets the writers' history
 LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class LiveNode(Node):
@@ -43,7 +45,7 @@ class LiveNode(Node):
             raise ValueError(str(exc)) from None
         self.unreadable: set[str] = set()
         self.subs = [self.create_subscription(ri.message_class(msgtype), topic, self._forwarder(topic), LIVE_QOS,
-                                              raw=True) for topic, msgtype in T.BAG_TOPICS.items()]
+                                              raw=True) for topic, msgtype in T.TOPIC_TYPES.items()]
         print(f'live: serving the run on {self.view.url} (Foxglove: open connection, Foxglove WebSocket)',
               file=sys.stderr, flush=True)
 
@@ -61,6 +63,7 @@ class LiveNode(Node):
 
     def close(self):
         self.view.close()
+        print(f'live: forwarded {self.view.forwarded} messages', file=sys.stderr, flush=True)
 
 
 def main(args=None):
