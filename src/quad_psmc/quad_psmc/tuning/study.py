@@ -29,6 +29,7 @@ from pathlib import Path
 import yaml
 
 from quad_psmc.campaign.engine import Campaign, Options, close, connect
+from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.campaign.spec import CampaignError
 from quad_psmc.controllers.search import Choice, apply_values, outside, values_of
 from quad_psmc.io.config import gain_set
@@ -53,15 +54,18 @@ PROTOCOL = 2                # 1: issue 13's single in-memory study; 2: RDB stora
 
 
 def search_space(mode: str) -> dict:
+    """``mode``'s search space (``SEARCH_SPACE`` beside its control law)."""
     return importlib.import_module(f'quad_psmc.controllers.{mode}').SEARCH_SPACE
 
 
 def has_structure(space: dict) -> bool:
+    """Whether the space searches a structure (the MPCs: solver, step, horizon, integrator)."""
     return any(isinstance(r, Choice) for r in space.values())
 
 
 @dataclass
 class TuneConfig:
+    """One study: mode, budget, sampler seed, batch, training set, effort weight, left-out scenario."""
     mode: str
     trials: int
     seed: int = 0
@@ -69,6 +73,8 @@ class TuneConfig:
     training: tuple = TRAINING
     workers: int | None = None
     scheduler: str | None = None
+    tls: TLSFiles | None = None          # the client's TLS files for a tls:// scheduler
+    insecure: bool = False               # allow a plain tcp:// scheduler on another machine
     w_effort: float = O.W_EFFORT
     leave_out: str | None = None       # the scenario left out of training (leave-one-out validation)
     compute_cap_ms: float = COMPUTE_CAP_MS
@@ -94,9 +100,14 @@ class TuneConfig:
                 'space': {k: ([str(o) for o in r.options] if isinstance(r, Choice) else [r.low, r.high])
                           for k, r in search_space(self.mode).items()}}
 
+    def options(self, **kw) -> Options:
+        """The campaign engine's options of every batch: the cluster and the local worker count."""
+        return Options(workers=self.workers, scheduler=self.scheduler, tls=self.tls, insecure=self.insecure, **kw)
+
 
 @dataclass
 class TuneResult:
+    """One ``tune`` call's outcome: the study's best so far and this call's wall time."""
     mode: str
     best_value: float
     best_trial: int
@@ -107,10 +118,12 @@ class TuneResult:
 
 
 def storage_url(path: Path) -> str:
+    """The SQLAlchemy URL of the SQLite file ``path``."""
     return f'sqlite:///{Path(path).resolve()}'
 
 
 def storage(path: Path):
+    """The Optuna RDB storage in the SQLite file ``path``."""
     import optuna
     # a generous lock timeout: a figure or record being read while a batch is told must not fail it
     return optuna.storages.RDBStorage(storage_url(path), engine_kwargs={'connect_args': {'timeout': 60}})
@@ -123,6 +136,7 @@ def _sampler(seed: int, first_number: int):
 
 
 def distributions(space: dict) -> dict:
+    """Optuna's distributions of a search space (log floats, categorical choices)."""
     import optuna
     d = optuna.distributions
     return {k: d.CategoricalDistribution(list(r.options)) if isinstance(r, Choice)
@@ -201,7 +215,7 @@ def run_batch(cfg: TuneConfig, out: Path, trials, client=None) -> list[dict]:
         files.append(str(f))
     plan = training_plan(cfg.mode, files, cfg.training)
     folder = out / 'batches' / f'batch_{trials[0][0]:04d}'
-    camp = Campaign(plan, folder, Options(workers=cfg.workers, scheduler=cfg.scheduler, resume=True))
+    camp = Campaign(plan, folder, cfg.options(resume=True))
     counts = camp.run(client=client)
     if counts.interrupted:
         raise KeyboardInterrupt
@@ -290,7 +304,7 @@ def tune(cfg: TuneConfig, path: Path, out: Path, log=print, session: dict | None
     try:
         while len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) < cfg.trials:
             if client is None:
-                client, cluster = connect(Options(workers=cfg.workers, scheduler=cfg.scheduler))
+                client, cluster = connect(cfg.options())
             batch = _next_batch(cfg, path, study, dists)
             tb = time.monotonic()
             gains = [trial_gains(cfg.mode, t.params, t.user_attrs.get('source', 'tpe')) for t in batch]
