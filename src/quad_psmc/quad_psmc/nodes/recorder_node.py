@@ -178,6 +178,9 @@ class RecorderNode(Node):
         return min(received, durable // self.dt_ns) if durable >= 0 else -1
 
     def _progress(self):
+        if self.final_ns is None and self.failure is None and \
+                self.writer.durable_ns // self.dt_ns - self.reported < self.progress_every:
+            return   # the watermark (at most the durable step) cannot have moved far enough: most messages
         received = min(self.last.values()) // self.dt_ns if len(self.last) == len(self.step_topics) else -1
         # done when every step topic (and a lead topic seen) reached the last step, or
         # (FAULT_GRACE_S after a fault, or FINISHED_GRACE_S on a heavily loaded machine) when it will not come
