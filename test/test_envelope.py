@@ -124,6 +124,12 @@ def test_failure_rule_either_side_of_each_threshold():
     assert rule.outcome(dict(run, prmse_cm=float('nan'))) == 'prmse_cap'
     assert rule.outcome(dict(run, status='diverged', prmse_cm=1.0)) == 'diverged'
     assert rule.failed(dict(run, status='fault', prmse_cm=1.0)) is None
+    # the realism profile's estimator diverged: the campaign records a fault; the flight failed
+    from quad_psmc.core.estimator import EstimatorDiverged
+    from quad_psmc.campaign.runner import one_line
+    lost = dict(run, status='fault', reason=one_line(EstimatorDiverged('estimator diverged at t=0.98 s')))
+    assert rule.outcome(lost) == 'estimator' and rule.failed(lost) is True
+    assert rule.failed(dict(run, status='fault', reason='KilledWorker: worker died')) is None
     # divergence: the campaign engine's stop, at the rule's limit
     x = np.zeros(12)
     assert divergence_reason(1.0, x, 9.99, rule.divergence_limit_m) is None

@@ -2,10 +2,12 @@
 
 A run **fails** if it diverged (the campaign engine's stop: position error above
 ``divergence_limit_m`` or a non-finite state) or if it finished with a PRMSE above
-``prmse_cap_cm``. A run **survives** otherwise. Separately, and not a failure, a run's command
-**leaves eq. 28** if any step's command is outside the paper's input bounds
-(``bound_violations_cmd.any_steps > 0``). A ``fault`` (the run itself broke: a Python error, a dead
-worker) is neither: it is left out of every survival count and reported.
+``prmse_cap_cm``, or if the state estimator of its realism profile diverged (the campaign engine
+records that as a ``fault`` whose reason names ``EstimatorDiverged``: the loop lost the vehicle,
+which is a failure of the flight, not of the run). A run **survives** otherwise. Separately, and
+not a failure, a run's command **leaves eq. 28** if any step's command is outside the paper's
+input bounds (``bound_violations_cmd.any_steps > 0``). Any other ``fault`` (the run itself broke:
+a Python error, a dead worker) is neither: it is left out of every survival count and reported.
 """
 from __future__ import annotations
 
@@ -13,10 +15,13 @@ import math
 from dataclasses import asdict, dataclass
 
 from quad_psmc.campaign.runner import DIVERGENCE_LIMIT_M
+from quad_psmc.core.estimator import EstimatorDiverged
 
 #: the default PRMSE cap (cm): five times the square's nominal PRMSE of about 6 cm
 DEFAULT_PRMSE_CAP_CM = 30.0
-OUTCOMES = ('survived', 'diverged', 'prmse_cap', 'fault')
+OUTCOMES = ('survived', 'diverged', 'prmse_cap', 'estimator', 'fault')
+#: how the campaign engine's one-line reason of a fault starts when the estimator diverged
+ESTIMATOR_REASON = f'{EstimatorDiverged.__name__}:'
 CMD_COLUMN = 'bound_violations_cmd.any_steps'
 
 
@@ -37,10 +42,12 @@ class FailureRule:
             raise ValueError(f'the PRMSE cap must be a positive number of cm, got {self.prmse_cap_cm}')
 
     def outcome(self, row: dict) -> str:
-        """``survived``, ``diverged``, ``prmse_cap`` or ``fault`` of one campaign row."""
+        """``survived``, ``diverged``, ``prmse_cap``, ``estimator`` or ``fault`` of one campaign row."""
         status = row.get('status')
         if status == 'diverged':
             return 'diverged'
+        if status == 'fault' and str(row.get('reason') or '').startswith(ESTIMATOR_REASON):
+            return 'estimator'
         if status != 'finished':
             return 'fault'
         prmse = _number(row.get('prmse_cm'))
@@ -62,9 +69,11 @@ class FailureRule:
             f'fails: status diverged (position error > {self.divergence_limit_m:g} m or a non-finite state; '
             'the run stops there)',
             f'fails: finished with PRMSE > {self.prmse_cap_cm:g} cm',
+            'fails: the realism profile\'s state estimator diverged (a fault row whose reason starts with '
+            f'{ESTIMATOR_REASON!r})',
             'survives: finished with PRMSE <= the cap',
             f'separate outcome, not a failure: the command leaves eq. 28 ({CMD_COLUMN} > 0)',
-            'fault (a broken run): counted in neither'])
+            'any other fault (a broken run): counted in neither'])
 
     @classmethod
     def from_dict(cls, d: dict) -> FailureRule:

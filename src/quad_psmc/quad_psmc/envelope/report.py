@@ -50,8 +50,8 @@ def _intro(cfg) -> list[str]:
                                          if cfg.params else '') +
         f', gain set `{cfg.gain_set}`, {seeds} per probe' + (f', realism `{cfg.realism}`' if cfg.realism else '') + '.',
         f'A run **fails** if it diverges (position error above {f.divergence_limit_m:g} m or a non-finite state) '
-        f'or finishes with a PRMSE above {f.prmse_cap_cm:g} cm; a command outside eq. 28 is counted apart, not as '
-        'a failure; faults count in neither.',
+        f'or finishes with a PRMSE above {f.prmse_cap_cm:g} cm, or its state estimator diverges (with a realism '
+        'profile); a command outside eq. 28 is counted apart, not as a failure; other faults count in neither.',
         f'Each axis is moved alone from the scenario\'s value towards each end of its range: the end first, then '
         f'{cfg.depth} bisection steps, so a boundary is bracketed to 1/{2 ** cfg.depth} of the way. A boundary is '
         'where survival over the seeds crosses 1/2; its 95 % interval runs from the farthest probe whose Wilson '
