@@ -252,3 +252,20 @@ def test_play_live_serves_the_whole_bag_from_a_client_subscribing_until_it_leave
     poses, points, first = _check_against_bag(run / 'bag', got)
     assert (poses, points, first) == (n, n // 5, 0)     # all of it: play started once the client subscribed
     assert set(EXTRA_TOPICS) <= set(channels)
+
+
+def test_the_live_options_of_run_scenario_and_play():
+    from quad_psmc.cli.run_scenario import UsageError, parse_args
+    assert parse_args(['hover', 'dsmc'])['live'] is None
+    assert parse_args(['hover', 'dsmc', '--live'])['live'] == 8765
+    assert parse_args(['--live', 'hover', 'dsmc'])['live'] == 8765          # the next word is no port
+    got = parse_args(['hover', 'dsmc', '--live', '9000', '--seed', '2'])
+    assert (got['live'], got['seed'], got['scenario'], got['mode']) == (9000, 2, 'hover', 'dsmc')
+    with pytest.raises(UsageError, match='0..65535'):
+        parse_args(['hover', 'dsmc', '--live', '70000'])
+    assert parse_args(['hover', 'dsmc', '--param', 'live:path_every:=2'])['params'] == ['live:path_every:=2']
+    from quad_psmc.nodes.play_node import parse_args as play_args
+    assert play_args(['bag']).live is None
+    assert play_args(['bag', '--live']).live == 8765 and play_args(['bag', '--live', '0']).live == 0
+    with pytest.raises(SystemExit):
+        play_args(['bag', '--live', '99999'])
