@@ -34,6 +34,10 @@ def _plot(title: str, series: list[dict]) -> dict:
             'isSynced': True, 'xAxisVal': 'timestamp', 'timeWindowMode': 'automatic'}
 
 
+def _line(width: float, color: str) -> dict:
+    return {'visible': True, 'type': 'line', 'lineWidth': width, 'gradient': [color, color]}
+
+
 def _three_d() -> dict:
     return {'foxglovePanelTitle': '3-D: flown path (blue), reference (orange), body frame',
             'followTf': WORLD, 'followMode': 'follow-none',
@@ -41,8 +45,7 @@ def _three_d() -> dict:
                             'target': [0, 0, 0], 'targetOffset': [0, 0, 1], 'targetOrientation': [0, 0, 0, 1],
                             'fovy': 45, 'near': 0.01, 'far': 1000},
             'transforms': {f'frame:{BODY}': {'visible': True}, f'frame:{WORLD}': {'visible': True}},
-            'topics': {PATH_FLOWN: {'visible': True, 'lineWidth': 0.03, 'gradient': ['#1f77b4ff', '#1f77b4ff']},
-                       PATH_REFERENCE: {'visible': True, 'lineWidth': 0.02, 'gradient': ['#ff7f0eff', '#ff7f0eff']},
+            'topics': {PATH_FLOWN: _line(0.03, '#1f77b4ff'), PATH_REFERENCE: _line(0.02, '#ff7f0eff'),
                        T.POSE: {'visible': True, 'type': 'axis', 'axisScale': 0.4},
                        TF: {'visible': True}},
             'layers': {'grid': {'visible': True, 'layerId': 'foxglove.Grid', 'frameId': WORLD, 'size': 10,
