@@ -415,3 +415,31 @@ def test_summary_command_writes_the_section_and_figures(flown, tmp_path):
     assert b['axis'] == 'wind_force' and [p['value'] for p in b['probes']] == [0.2, 3.1, 6.0]
     r = _cli('envelope_summary', tmp_path / 'nothing')
     assert r.returncode == 2 and r.stderr.count('\n') == 1 and 'not an envelope folder' in r.stderr
+
+
+@pytest.mark.ros
+def test_a_probe_with_the_new_scalars_flies_the_same_in_the_graph(tmp_path):
+    """The plant node takes inertia_error and du_scale as the in-process loop does: the graph
+    engine's row of an envelope probe equals the in-process one (position metrics to 1e-6 m)."""
+    _, raw = base_scenario('case3_helix_mismatch', {'duration': 6.0, 'uncertainty.mass_window': [1.0, 5.0],
+                                                    'uncertainty.du_window': [3.0, 6.0]})
+    f = tmp_path / 'probe.yaml'
+    f.write_text(yaml.safe_dump(apply_values(raw, {'inertia_error': 1.5, 'input_dist': 2.0}), sort_keys=False))
+    rows = {}
+    for engine in ('inproc', 'graph'):
+        r = _cli('campaign', '--scenarios', f, '--modes', 'dsmc', '--seeds', '0', '--engine', engine,
+                 '--workers', '1', '--out', tmp_path / engine)
+        assert r.returncode == 0, r.stderr
+        (rows[engine],) = _rows(tmp_path / engine / 'runs.csv').values()
+    i, g = rows['inproc'], rows['graph']
+    assert i['status'] == g['status'] == 'finished'
+    assert abs(float(i['prmse_cm']) - float(g['prmse_cm'])) * 0.01 < 1e-6
+    assert abs(float(i['max_position_error_m']) - float(g['max_position_error_m'])) < 1e-6
+    for k in ('cse.T', 'cee.tau_x', 'cee.tau_z'):
+        assert float(g[k]) == pytest.approx(float(i[k]), rel=1e-6), k
+    # and the scalars acted: the same probe without them is another run
+    f.write_text(yaml.safe_dump(raw, sort_keys=False))
+    r = _cli('campaign', '--scenarios', f, '--modes', 'dsmc', '--seeds', '0', '--workers', '1', '--out', tmp_path / 'o')
+    assert r.returncode == 0, r.stderr
+    (o,) = _rows(tmp_path / 'o' / 'runs.csv').values()
+    assert abs(float(o['prmse_cm']) - float(i['prmse_cm'])) > 1.0
