@@ -17,7 +17,8 @@ from dataclasses import asdict, dataclass
 from quad_psmc.campaign.runner import DIVERGENCE_LIMIT_M
 from quad_psmc.core.estimator import EstimatorDiverged
 
-#: the default PRMSE cap (cm): five times the square's nominal PRMSE of about 6 cm
+#: the default PRMSE cap (cm): about twice the nominal PRMSE of the tuned MPCs on case 2 (11.5 and
+#: 15.6 cm at seed 0 when it was chosen), 4-6 times DSMC's (4.9-6.8 cm over seeds 0-1)
 DEFAULT_PRMSE_CAP_CM = 30.0
 OUTCOMES = ('survived', 'diverged', 'prmse_cap', 'estimator', 'fault')
 #: how the campaign engine's one-line reason of a fault starts when the estimator diverged
