@@ -91,7 +91,7 @@ def test_same_seed_same_bag_and_the_ideal_profile_is_todays_bag(runs):
 
 def test_a_diverging_estimate_stops_the_run_with_one_line(tmp_path):
     scen = dict(HELIX, duration=2.0, realism={'base': 'realistic', 'sensors': {
-        'position': {'std': 0.0035, 'bias_walk': 5.0}}})     # an unmodelled 5 m/sqrt(s) drift
+        'position': {'std': 0.0035, 'bias_walk': 50.0}}})    # an unmodelled 50 m/sqrt(s) drift
     f = tmp_path / 'drift.yaml'
     f.write_text(yaml.safe_dump(scen))
     r = run_scenario(f, 'ibc', tmp_path / 'run')

@@ -9,7 +9,7 @@ from scipy.stats import chi2
 
 from quad_psmc.controllers import make_controller
 from quad_psmc.core.actuators import ActuatorParams, RotorActuators, make_actuators
-from quad_psmc.core.estimator import (NIS_GATE, Ekf, EstimatorDiverged, EstimatorParams, dynamics_jacobian,
+from quad_psmc.core.estimator import (Ekf, EstimatorDiverged, EstimatorParams, dynamics_jacobian,
                                       odom_paper_state, odom_values, state_error)
 from quad_psmc.core.model import Plant, QuadParams, derivative, paper_to_plant, rk4
 from quad_psmc.core.realism import IDEAL, RealismProfile
@@ -196,10 +196,6 @@ def test_dynamics_jacobian_matches_finite_differences():
         assert np.max(np.abs(A - num)) < 1e-6
 
 
-def test_nis_gate_is_the_chi_square_tail():
-    assert NIS_GATE == pytest.approx(chi2.isf(1e-6, 12), rel=1e-5)
-
-
 def test_odometry_carries_the_pose_and_twist_blocks():
     rng = np.random.default_rng(4)
     x = rng.normal(size=15) * 0.3
@@ -268,13 +264,18 @@ def test_a_diverging_estimate_raises_a_one_line_reason():
         ekf.step(sensors.measure(plant.s))
         ekf.command(plant.mixer.apply(np.array([P.hover_thrust, 0, 0, 0])))
     jumped = list(plant.s)
-    jumped[0] += 1.0                           # the motion capture suddenly reports 1 m away
+    jumped[0] += 1.0                 # the motion capture jumps 1 m: the estimate follows it, not lost
+    for _ in range(20):
+        ekf.step(sensors.measure(tuple(jumped)))
+        ekf.command(np.array([P.hover_thrust, 0, 0, 0]))
     with pytest.raises(EstimatorDiverged) as exc:
-        for _ in range(20):
+        for _ in range(30):          # then runs away at 100 m/s: no vehicle moves so
+            jumped[0] += 1.0
             ekf.step(sensors.measure(tuple(jumped)))
             ekf.command(np.array([P.hover_thrust, 0, 0, 0]))
     text = str(exc.value)
-    assert '\n' not in text and 'estimator diverged at t=' in text and 'normalised innovation' in text
+    assert '\n' not in text and 'estimator diverged at t=' in text and 'limits 0.5 m, 0.5 rad' in text
+    assert 0.25 < ekf.k * DT < 0.55            # within the 30 steps of the run-away, not at the jump
     with pytest.raises(ValueError, match='positive std'):
         Ekf(P, DT, 5, SensorParams(), EstimatorParams())
 
@@ -395,8 +396,8 @@ def test_campaign_runs_under_a_profile_diverge_and_fault_with_one_line(tmp_path)
     m = res['metrics']
     assert m['realism'] == 'realistic' and 0 < m['estimator']['position_error_rms_m'] < 1
     assert len(m['chatter_share']) == 4 and all(0 < c < 1 for c in m['chatter_share'])
-    # an estimate that diverges (a motion capture whose position drifts 5 m per sqrt(s), unmodelled)
-    walk = {'base': 'realistic', 'sensors': {'position': {'std': 0.0035, 'bias_walk': 5.0}}}
+    # an estimate that diverges (a motion capture whose position drifts 50 m per sqrt(s), unmodelled)
+    walk = {'base': 'realistic', 'sensors': {'position': {'std': 0.0035, 'bias_walk': 50.0}}}
     bad = _campaign_task(tmp_path / 'b', 'helix', 'ibc', duration=2.0, realism=walk)
     res = run_task(bad)
     assert res['status'] == 'fault' and res['reason'].startswith('EstimatorDiverged: estimator diverged at t=')

@@ -75,7 +75,9 @@ def excess(m: dict, inputs=range(4), key: str = 'bound_violations_cmd') -> float
 
 def run_id(m: dict) -> tuple:
     """The identity of the run behind a metrics dict (a seed twin is its representative's run)."""
-    seed = None if m.get('scenario') in SEED_INDEPENDENT else m.get('same_as_seed', m.get('seed'))
+    # a realism profile's sensor noise makes every seed a run of its own (docs/realism.md)
+    alike = m.get('scenario') in SEED_INDEPENDENT and not m.get('realism_seeded')
+    seed = None if alike else m.get('same_as_seed', m.get('seed'))
     return (m.get('scenario'), controller_of(m), m.get('gain_set'), seed, m.get('force_gain'))
 
 

@@ -35,6 +35,7 @@ from quad_psmc.core.trajectories import make_trajectory
 from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 from quad_psmc.io import topics as T
 from quad_psmc.io.bag_reader import RunData, Series, align, odometry_rows, quaternions_to_euler, read_run
+from quad_psmc.io.realism import realism_meta
 from quad_psmc.io.scenario import WIND_COUPLING_KEYS
 from quad_psmc.campaign.task import DIVERGENCE_LIMIT_M, Task
 
@@ -199,7 +200,7 @@ def run_meta(task: Task) -> dict:
     if sat is not None:
         meta['saturate'] = bool(sat)
     if s.get('realism'):
-        meta['realism'] = s['realism']['name']
+        meta.update(realism_meta(s['realism']))
     return meta
 
 

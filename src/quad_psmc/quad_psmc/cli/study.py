@@ -5,12 +5,16 @@ the report (OUT/REPORT.md, OUT/verdicts.json, OUT/figures/, OUT/runs-*.csv, OUT/
     study --out docs/report [--engine inproc|graph] [--seeds 0-19] [--gain-sets tuned,hand,paper]
           [--wind-gains 0.05,0.1,0.4] [--runs campaigns/study] [--workers N]
           [--scheduler tls://HOST:PORT --tls-ca CA --tls-cert CERT --tls-key KEY]
-          [--report-only] [--no-figures]
+          [--realism PROFILE [--ideal DIR]] [--report-only] [--no-figures]
 
 With one seed every claim rests on one run (no interval): ``--seeds 1 --engine graph`` is the
-one-seed study flown in the ROS 2 graph. ``--report-only`` decides and writes again from what is
-there: the campaign folders under --runs, or else the run tables in OUT. Exit status: 0, 1 when a
-campaign recorded faults, 2 for bad arguments, 130 when interrupted (the same command resumes).
+one-seed study flown in the ROS 2 graph. ``--realism realistic`` flies every run under a realism
+profile (docs/realism.md; runs in campaigns/study-realistic) and adds a section with every verdict
+beside the ideal study's (its runs: ``--ideal``, default the ideal study's campaign folders, else
+the run tables of docs/report), each controller's chattering and its estimator's NEES.
+``--report-only`` decides and writes again from what is there: the campaign folders under --runs,
+or else the run tables in OUT. Exit status: 0, 1 when a campaign recorded faults, 2 for bad
+arguments, 130 when interrupted (the same command resumes).
 """
 from __future__ import annotations
 
@@ -27,6 +31,7 @@ from quad_psmc.cli.args import OneLineParser, add_cluster_options, cluster_optio
 from quad_psmc.cli.campaign import Display
 from quad_psmc.cli.registry import gain_sets, modes
 from quad_psmc.io.config import ConfigError
+from quad_psmc.io.realism import profile_names, resolve_realism
 from quad_psmc.study.run import StudyConfig, run
 from quad_psmc.study.sections import tuning_lines
 
@@ -46,6 +51,10 @@ def parser() -> OneLineParser:
     ap.add_argument('--wind-gains', default='0.05,0.1,0.4', help="other wind force gains (N s/m) for the wind "
                     "claims, comma-separated; '' for none")
     ap.add_argument('--workers', type=int, help='local worker processes (default: one per core)')
+    ap.add_argument('--realism', metavar='PROFILE', help='every run under this realism profile '
+                    f"({', '.join(_profiles())} or a .yaml path; docs/realism.md), beside the ideal study")
+    ap.add_argument('--ideal', metavar='DIR', help="the ideal study's campaign folders or report (its runs-*.csv) "
+                    'for --realism (default: the default --runs of the ideal study, else docs/report)')
     ap.add_argument('--report-only', action='store_true', help='fly nothing; decide and write from what is there')
     ap.add_argument('--no-figures', action='store_true', help='no figures (they fly one seed again in process)')
     ap.add_argument('--tuning', default='config/controllers/tuning', help='the tuning records for the report')
@@ -65,15 +74,36 @@ def _gains(text: str) -> list[float]:
     return out
 
 
+def _profiles() -> list[str]:
+    try:
+        return profile_names()
+    except ConfigError:
+        return []
+
+
+def _realism(args) -> tuple[str | None, list, str]:
+    """(the profile's name, where the ideal study's runs are, the runs folder's suffix)."""
+    if args.realism is None:
+        if args.ideal is not None:
+            raise CampaignError('--ideal goes with --realism')
+        return None, [], ''
+    name = resolve_realism(args.realism, '--realism')['name']
+    ideal_runs = 'campaigns/study-graph' if args.engine == 'graph' else 'campaigns/study'
+    return args.realism, [args.ideal] if args.ideal else [ideal_runs, 'docs/report'], f'-{name}'
+
+
 def config_from_args(args, argv) -> StudyConfig:
-    runs = Path(args.runs or ('campaigns/study-graph' if args.engine == 'graph' else 'campaigns/study'))
+    realism, ideal, suffix = _realism(args)
+    runs = Path(args.runs or ('campaigns/study-graph' if args.engine == 'graph' else 'campaigns/study') + suffix)
     if args.workers is not None and args.workers < 1:
         raise CampaignError('--workers must be at least 1')
     return StudyConfig(out=Path(args.out), runs=runs, engine=args.engine, seeds=parse_seeds(args.seeds),
                        gain_sets=parse_names(args.gain_sets, 'gain-sets'), wind_gains=_gains(args.wind_gains),
                        modes=parse_names(args.modes, 'modes'), workers=args.workers, **cluster_options(args),
                        report_only=args.report_only, figures=not args.no_figures, notes=args.note,
-                       command=' '.join(['study'] + [shlex.quote(a) for a in argv]))
+                       command=' '.join(['study'] + [shlex.quote(a) for a in argv]), realism=realism, ideal=ideal,
+                       **({'title': f'The study under the `{realism}` realism profile: every claim of the paper, '
+                                    'decided on the runs'} if realism else {}))
 
 
 def main(argv=None) -> int:

@@ -15,9 +15,13 @@ No ROS. State (15): position (m, world), velocity (m/s, world), ZYX Euler angles
   from the sensors' standard deviations. Linear in the state, so the update is exact; Joseph form.
 - Latency: a measurement taken ``latency_steps`` periods ago is fused at its own step and the
   estimate is carried forward to now through the commands since then.
-- Divergence: a non-finite estimate, or ``DIVERGE_STEPS`` updates in a row whose normalised
-  innovation squared exceeds ``NIS_GATE`` (probability 1e-6 for a consistent filter), raises
-  :class:`EstimatorDiverged` with a one-line reason.
+- Divergence: a non-finite estimate, a position standard deviation above ``MAX_POSITION_STD_M``,
+  or ``DIVERGE_STEPS`` updates in a row whose position innovation exceeds ``LOST_POSITION_M`` or
+  whose attitude innovation exceeds ``LOST_ATTITUDE_RAD`` (the estimate that far from what the
+  millimetre-accurate sensors report: lost) raises :class:`EstimatorDiverged` with a one-line
+  reason. An estimate that is only inconsistent (its normalised innovation far above its chi-square
+  band under unmodelled gusts or case 3's input disturbance, yet millimetres from the truth:
+  scripts/realism_consistency.py) is not lost and flies on.
 """
 from __future__ import annotations
 
@@ -35,9 +39,10 @@ N_EST = 15
 N_CORE = 12
 #: the 12 core states' slices (plant state layout) and the bias's
 P_, V_, ETA, W_, B_ = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
-#: chi-square 12 degrees of freedom, upper tail 1e-6 (scipy.stats.chi2.isf(1e-6, 12); tested)
-NIS_GATE = 50.8253
-#: updates in a row beyond NIS_GATE that make the estimate a diverged one
+#: an update whose position (m) or attitude (rad) innovation exceeds these is one of a lost estimate
+LOST_POSITION_M = 0.5
+LOST_ATTITUDE_RAD = 0.5
+#: such updates in a row that make the estimate a diverged one
 DIVERGE_STEPS = 10
 #: a position standard deviation above this (m) is a lost estimate
 MAX_POSITION_STD_M = 100.0
@@ -258,11 +263,14 @@ class Ekf(Estimator):
         IKH = self._I15 - K @ H
         P = IKH @ P @ IKH.T + K @ self.R @ K.T
         self.x, self.P = x, (P + P.T) / 2
-        self.outliers = self.outliers + 1 if not nis <= NIS_GATE else 0
+        far, turned = float(np.linalg.norm(nu[0:3])), float(np.max(np.abs(nu[6:9])))
+        lost = not (far <= LOST_POSITION_M and turned <= LOST_ATTITUDE_RAD)
+        self.outliers = self.outliers + 1 if lost else 0
         if self.outliers >= DIVERGE_STEPS:
-            raise EstimatorDiverged(f'estimator diverged at t={m.step * self.dt:.2f} s: the sensors disagree with '
-                                    f'the estimate (normalised innovation {nis:.3g} > {NIS_GATE:g}) for '
-                                    f'{DIVERGE_STEPS} steps in a row')
+            raise EstimatorDiverged(f'estimator diverged at t={m.step * self.dt:.2f} s: the sensors report a '
+                                    f'position {far:.3g} m and an attitude {turned:.3g} rad away from the estimate '
+                                    f'(limits {LOST_POSITION_M:g} m, {LOST_ATTITUDE_RAD:g} rad) for {DIVERGE_STEPS} '
+                                    'steps in a row')
         return nis
 
     def _check(self, x, P) -> None:

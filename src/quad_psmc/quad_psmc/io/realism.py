@@ -84,3 +84,16 @@ def node_parameters(profile: dict) -> dict:
     for k, v in (profile.get('estimator') or {}).items():
         out[f'estimator.{k}'] = float(v)
     return out
+
+
+def seeded(profile: dict | None) -> bool:
+    """Whether a resolved profile draws from the run's seed (its sensors add noise or bias): then
+    every seed of a scenario is a different run, even of a scenario without gusts."""
+    sensors = (profile or {}).get('sensors') or {}
+    return any(v for c in sensors.values() if isinstance(c, dict) for v in c.values())
+
+
+def realism_meta(profile: dict) -> dict:
+    """A run's metadata of its realism profile: its name, and ``realism_seeded`` when its sensors
+    draw from the seed (:func:`seeded`)."""
+    return {'realism': profile.get('name'), **({'realism_seeded': True} if seeded(profile) else {})}

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import yaml
 
+from quad_psmc.io.realism import realism_meta
+
 
 def bag_dir(bag: Path) -> Path:
     """The rosbag2 directory of ``bag`` (a bag directory, its storage file, or a run folder)."""
@@ -73,5 +75,6 @@ def run_metadata(bag: Path) -> dict:
         out['saturate'] = bool(sat)
     realism = (s or {}).get('realism')
     if isinstance(realism, dict):          # flown under a realism profile (docs/realism.md)
-        out['realism'] = realism.get('name')
+        out.update(realism_meta(realism))
     return {k: v for k, v in out.items() if v is not None}
+

@@ -17,7 +17,7 @@ from quad_psmc.core.disturbances import RecordedWind
 from quad_psmc.core.state import ANGLE_RATES, ANGLES, POS, VEL
 from quad_psmc.io.bag_reader import BagError, read_run
 from quad_psmc.io.config import ConfigError, config_dir, read_yaml
-from quad_psmc.io.realism import node_parameters, resolve_realism
+from quad_psmc.io.realism import node_parameters, resolve_realism, seeded
 from quad_psmc.controllers import MODES
 from quad_psmc.io.topics import BAG_TOPICS, ODOM, REALISM_TOPICS, WIND
 from quad_psmc.core.trajectories import TRAJECTORIES, trajectory_params
@@ -162,8 +162,7 @@ def uses_seed(s: dict) -> bool:
     w = s.get('wind')
     if w and 'from_bag' not in w:
         return True
-    sensors = (s.get('realism') or {}).get('sensors') or {}
-    if any(v for c in sensors.values() if isinstance(c, dict) for v in c.values()):
+    if seeded(s.get('realism')):
         return True
     u = s.get('uncertainty')
     return bool(u) and u.get('gamma') is None

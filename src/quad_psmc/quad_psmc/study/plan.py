@@ -1,7 +1,8 @@
 """The campaigns of a study: which runs it flies, in which folders (no ROS, no I/O).
 
 ``main``: every scenario x mode x gain set x seed (a scenario without a random element at the
-first seed only: one run stands for every seed). ``sat``: DSMC with its input saturation in
+first seed only: one run stands for every seed; under a realism profile with sensor noise every
+scenario has one, docs/realism.md). ``sat``: DSMC with its input saturation in
 case 2. ``wind-G``: the two wind scenarios at wind force gain G with every mode, the first gain
 set only, and ``wind-G-sat`` its saturated DSMC. A gain set whose gains equal an earlier one's
 for a mode is not flown for that mode: its runs are the earlier set's (``aliases``).
@@ -14,6 +15,7 @@ from dataclasses import dataclass, field
 from quad_psmc.analysis.claims import SCENARIOS, SEED_INDEPENDENT
 from quad_psmc.campaign.spec import Plan, build_plan, merge_plans
 from quad_psmc.io.config import gain_set
+from quad_psmc.io.realism import resolve_realism, seeded
 
 WIND_SCENARIOS = ('case2_square_wind', 'table3_line_wind')
 SATURATE = {'controller.dsmc.saturate': True}
@@ -44,10 +46,12 @@ def unique_sets(mode: str, gain_sets) -> tuple[list[str], dict]:
 
 def _grid(scenarios, modes, gain_sets, seeds, overrides) -> tuple[Plan | None, dict]:
     plans, aliases = [], {}
+    noisy = 'realism' in overrides and seeded(resolve_realism(overrides['realism']))
     for mode in modes:
         fly, aliases[mode] = unique_sets(mode, gain_sets)
         for s in scenarios:
-            plans.append(build_plan([s], [mode], fly, seeds[:1] if s in SEED_INDEPENDENT else seeds, overrides))
+            once = s in SEED_INDEPENDENT and not noisy
+            plans.append(build_plan([s], [mode], fly, seeds[:1] if once else seeds, overrides))
     return merge_plans(plans), {m: a for m, a in aliases.items() if a}
 
 

@@ -26,7 +26,9 @@ from quad_psmc.campaign.engine import ROOT, Campaign, Options, close, connect
 from quad_psmc.campaign.runner import inproc_data, run_meta
 from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.controllers import MODES
+from quad_psmc.io.realism import resolve_realism
 from quad_psmc.study import plan as P
+from quad_psmc.study import realism as RE
 from quad_psmc.study import report as R
 from quad_psmc.study.runs import load_folder, load_table
 
@@ -54,6 +56,8 @@ class StudyConfig:
     title: str = 'The study: every claim of the paper, decided on the runs'
     notes: list = field(default_factory=list)
     command: str = ''
+    realism: str | None = None          # a realism profile every run flies under (docs/realism.md)
+    ideal: list = field(default_factory=list)   # where the ideal study's runs are, for the comparison
 
 
 def fly(cfg: StudyConfig, folders, events=None, log=print) -> None:
@@ -146,10 +150,28 @@ def _ranges(seeds) -> str:
     return ', '.join(map(str, seeds))
 
 
+def _versus(cfg: StudyConfig, table: dict, runs) -> list[tuple[str, list[str]]]:
+    """Under a realism profile: the section comparing this study with the ideal one (the first of
+    ``cfg.ideal`` that holds its runs), every claim decided on both by the same code."""
+    if not cfg.realism:
+        return []
+    profile = resolve_realism(cfg.realism, '--realism')
+    title = f"The ideal study against `{profile['name']}`"
+    folders = P.folders(cfg.modes, cfg.gain_sets, cfg.seeds, cfg.wind_gains)
+    for src in cfg.ideal:
+        ideal = RE.ideal_runs(Path(src), folders)
+        if ideal:
+            ideal_table = {g: evaluate(ideal, g, cfg.seeds) for g in cfg.gain_sets}
+            return [(title, RE.section(profile, ideal_table, table, ideal, runs, str(src)))]
+    return [(title, [f"No ideal study's runs in {', '.join(map(str, cfg.ideal)) or '(none given)'}: run "
+                     '`study` without `--realism` first (or give `--ideal DIR`).'])]
+
+
 def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuning=()) -> dict:
     """Decide, and write the report folder. Returns ``{gain set: [ClaimVerdict]}``."""
     cfg.out.mkdir(parents=True, exist_ok=True)
     table = {g: evaluate(runs, g, cfg.seeds) for g in cfg.gain_sets}
+    extra = _versus(cfg, table, runs) + list(extra)
     vfile = cfg.out / 'verdicts.json'
     previous = json.loads(vfile.read_text()) if vfile.is_file() else None
     if isinstance(previous, dict) and isinstance(previous.get('verdicts'), dict):
@@ -179,7 +201,8 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
 def run(cfg: StudyConfig, events=None, log=None, extra=(), tuning=()) -> dict:
     """The whole study (see the module docstring); ``events`` as in :func:`fly`."""
     log = log or (lambda text: print(text, file=sys.stderr, flush=True))
-    folders = P.folders(cfg.modes, cfg.gain_sets, cfg.seeds, cfg.wind_gains)
+    folders = P.folders(cfg.modes, cfg.gain_sets, cfg.seeds, cfg.wind_gains,
+                        overrides={'realism': cfg.realism} if cfg.realism else None)
     if not cfg.report_only:
         fly(cfg, folders, events, log)
     runs, sources = collect(cfg, folders)
