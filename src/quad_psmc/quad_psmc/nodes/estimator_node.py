@@ -29,7 +29,8 @@ class EstimatorNode(Node):
         self.declare_parameter('dt', 0.01, d('control period (s)', 1e-3, 0.1, read_only=True))
         self.declare_parameter('substeps', 5, d("RK4 substeps of the prediction (the plant's)", 1, 1000,
                                                 integer=True, read_only=True))
-        self.declare_parameter('exit_on_finish', False, d('exit when the plant reports the run finished'))
+        self.declare_parameter('exit_on_finish', False, d('exit when the run has ended and the recorder has closed '
+                                                          'its bag (no recorder: on the run status)'))
         self.params = ri.declare_model_parameters(self)
         profile = declare_realism_parameters(self, estimator=True)
         if profile.sensors is None:
@@ -44,9 +45,8 @@ class EstimatorNode(Node):
         self.subs = [self.create_subscription(PoseStamped, ri.SENSOR_POSE, self._on_pose, q, raw=True),
                      self.create_subscription(TwistStamped, ri.SENSOR_TWIST, self._on_twist, q, raw=True),
                      self.create_subscription(WrenchStamped, ri.CMD, self._on_cmd, q, raw=True)]
-        self.create_subscription(ri.DiagnosticArray, ri.RUN_STATUS, self._on_run_status, ri.LATCHED_QOS, raw=True)
+        self.run_end = ri.RunEnd(self)
         self.k = 0
-        self.done = False
         self.failure: str | None = None
         self.ready = ri.ReadyWhenMatched(self, 'estimator', self.subs)
 
@@ -65,9 +65,15 @@ class EstimatorNode(Node):
         self.cmds[ns] = u
         self._advance()
 
-    def _on_run_status(self, data):
-        if self.get_parameter('exit_on_finish').value:
-            self.done = True
+    @property
+    def done(self) -> bool:
+        """The run loop ends here (``exit_on_finish``)."""
+        return self.run_end.over and self.get_parameter('exit_on_finish').value
+
+    @property
+    def delivered(self) -> bool:
+        """Everything published is recorded: the node main skips the acknowledgement wait."""
+        return self.run_end.recorded
 
     def _advance(self):
         """Every step whose inputs are all in, in order: the command of the step before (the

@@ -13,6 +13,9 @@ from rcl_interfaces import msg as rcl_msg, srv as rcl_srv
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, String
 
+from quad_psmc.io.topics import TOPIC_TYPES
+from quad_psmc.ros.messages import message_class
+
 #: the messages of the contract and of every node's own endpoints (rosout, parameter events)
 MESSAGES = (Clock, PoseStamped, TwistStamped, WrenchStamped, Vector3Stamped, DiagnosticArray, String,
             Float64MultiArray, Time, rcl_msg.Log, rcl_msg.ParameterEvent)
@@ -22,9 +25,9 @@ SERVICES = (rcl_srv.DescribeParameters, rcl_srv.GetParameters, rcl_srv.GetParame
 
 
 def load_type_supports() -> int:
-    """Load the type supports of MESSAGES and SERVICES (and the type-description service's);
-    returns how many types were loaded."""
-    types = list(MESSAGES) + list(SERVICES)
+    """Load the type supports of MESSAGES, of every topic a bag may hold (io/topics.py), and of
+    SERVICES (and the type-description service's); returns how many types were loaded."""
+    types = list(dict.fromkeys([*MESSAGES, *(message_class(t) for t in TOPIC_TYPES.values())])) + list(SERVICES)
     try:   # Jazzy: every node serves its types' descriptions
         from type_description_interfaces.srv import GetTypeDescription
         types.append(GetTypeDescription)
