@@ -411,3 +411,22 @@ def test_progress_of_a_growing_mcap(bag60, tmp_path):
     done = [s for s in seen if s is not None]
     assert done == sorted(done) and len(set(done)) >= 2
     assert seen[-1] == 60 * NS           # the whole file: the last stamp
+
+
+def test_the_bag_to_metrics_route_aligns_once(bag60, monkeypatch):
+    """A bag's series are put on one time axis once (RunArrays.from_data) and every metric reads
+    them through masks: bag_reader.align is not called on the way."""
+    from quad_psmc.io import bag_reader, record
+    calls = {'from_data': 0}
+    real = record.RunArrays.from_data.__func__
+
+    def counted(cls, data):
+        calls['from_data'] += 1
+        return real(cls, data)
+
+    def forbidden(*a, **k):
+        raise AssertionError('align called')
+    monkeypatch.setattr(record.RunArrays, 'from_data', classmethod(counted))
+    monkeypatch.setattr(bag_reader, 'align', forbidden)
+    m = analyze_bag(bag60)
+    assert calls['from_data'] == 1 and m['steps'] == 6001 and 'phases' not in m

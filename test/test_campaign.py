@@ -470,3 +470,22 @@ def test_inproc_and_graph_rows_agree(scen, tmp_path):
             assert abs(a - b) * scale < 1e-6, k
         else:
             assert a == pytest.approx(b, rel=1e-6, abs=1e-9), k
+    # the run record is one type whichever way the run was flown: the graph's bag and the in-process
+    # loop give the same series on the same steps (poses to the quaternion round trip's rounding)
+    from quad_psmc.campaign.engine import Campaign, Options
+    from quad_psmc.campaign.runner import inproc_record
+    from quad_psmc.io import topics as T
+    from quad_psmc.io.record import RunRecord
+    bag_rec, _ = RunRecord.from_bag(tmp_path / 'g' / 'runs' / 'windy-dsmc-tuned-2' / 'bag')
+    plan = build_plan([windy], ['dsmc'], ['tuned'], [2])
+    sim_rec, _, _ = inproc_record(Campaign(plan, tmp_path / 'x', Options()).task(plan.specs[0]))
+    a, b = bag_rec.arrays, sim_rec.arrays
+    n = len(b.t_ns)
+    assert np.array_equal(a.t_ns[:n], b.t_ns) and len(a.t_ns) in (n, n + 1)     # + the run status's stamp
+    for topic, tol in ((T.POSE, 1e-9), (T.REF_POSE, 1e-9), (T.CMD, 1e-7), (T.APPLIED, 1e-7), (T.WIND, 0.0),
+                       (T.ATT_REF, 1e-7)):
+        assert np.array_equal(a.present[topic][:n], b.present[topic]), topic
+        assert np.max(np.abs(a.values[topic][:n] - b.values[topic])) <= tol, topic
+    for key in ('mode', 'rescues', 'safe_holds'):
+        assert a.status_strings(key) == b.status_strings(key), key
+    assert bag_rec.meta == sim_rec.meta and bag_rec.run_status['message'] == sim_rec.run_status['message']

@@ -20,7 +20,7 @@ import csv
 import io
 import json
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +48,8 @@ from quad_psmc.core.reference import flatness_attitude
 from quad_psmc.core.step import U_RAW_KEYS
 from quad_psmc.core.trajectories import make_trajectory
 from quad_psmc.io import topics as T
-from quad_psmc.io.bag_reader import BagError, RunData, align, read_run, status_series, status_strings
+from quad_psmc.io.bag_reader import BagError, RunData
+from quad_psmc.io.record import RunArrays, RunRecord
 from quad_psmc.io.run_folder import bag_dir, run_dir, run_metadata, run_name, run_scenario  # noqa: F401 - the run API
 from quad_psmc.io.scenario import disturbance_windows
 
@@ -64,9 +65,9 @@ def run_label(m: dict) -> str:
 
 
 # --- metrics -------------------------------------------------------------------------------------
-def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, full: bool):
-    if data.has(T.REF_POSE):
-        t, a = align(data, [T.POSE, T.REF_POSE], window)
+def _tracking(arr: RunArrays, window, params, out: dict, skipped: dict | None, full: bool):
+    if arr.has(T.REF_POSE):
+        t, a = arr.steps([T.POSE, T.REF_POSE], window)
         pos, ref = a[T.POSE][:, :3], a[T.REF_POSE][:, :3]
         out['prmse_cm'] = prmse_cm(ref, pos)
         out['max_position_error_m'] = max_position_error_m(ref, pos)
@@ -79,14 +80,14 @@ def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, fu
     elif skipped is not None:
         for k in ('prmse_cm', 'max_position_error_m'):
             skipped[k] = f'no {T.REF_POSE}'
-    if data.has(T.ATT_REF):
-        _, a = align(data, [T.POSE, T.ATT_REF], window)
+    if arr.has(T.ATT_REF):
+        _, a = arr.steps([T.POSE, T.ATT_REF], window)
         out['armse_deg'] = armse_deg(a[T.ATT_REF], a[T.POSE][:, 3:6])
     elif skipped is not None:
         skipped['armse_deg'] = f'no {T.ATT_REF}'
     for topic, suffix in ((T.CMD, ''), (T.APPLIED, '_applied')):
-        if data.has(topic):
-            tu, a = align(data, [topic], window)
+        if arr.has(topic):
+            tu, a = arr.steps([topic], window)
             u = a[topic]
             out['cse' + suffix] = cse(u)
             out['cee' + suffix] = cee(u)
@@ -99,44 +100,26 @@ def _tracking(data: RunData, window, params, out: dict, skipped: dict | None, fu
                 skipped[k + (suffix or ('_cmd' if k == 'bound_violations' else ''))] = f'no {topic}'
 
 
-def expand_ctrl_status(data: RunData) -> RunData:
-    """``data`` with every compact controller status (message CTRL_STATUS_UNCHANGED: only the
-    per-step keys) completed from the last full status before it: its other keys and its message.
-    A bag whose statuses are all full (older bags) is returned as it is."""
-    entries = data.ctrl_status
-    if not any(e[2] == T.CTRL_STATUS_UNCHANGED for e in entries):
-        return data
-    out, full = [], None
-    for ns, level, message, values in entries:
-        if message == T.CTRL_STATUS_UNCHANGED and full is not None:
-            out.append((ns, level, full[2], {**full[3], **values}))
-        else:
-            out.append((ns, level, message, values))
-            if message != T.CTRL_STATUS_UNCHANGED:
-                full = (ns, level, message, values)
-    return replace(data, ctrl_status=out)
-
-
-def _honest_extras(data: RunData, window, params, out: dict) -> None:
+def _honest_extras(arr: RunArrays, window, params, out: dict) -> None:
     """The optimiser's own first input before clipping (``u_raw_*`` status keys, MPCs only) against
     eq. 28, and PSMC's terminal-band activity: the share of its solved steps with the band's slack on."""
-    raw = [status_series(data, k, window) for k in U_RAW_KEYS]
+    raw = [arr.status_series(k, window) for k in U_RAW_KEYS]
     n = min(len(r) for r in raw)
     if n:
         u = np.column_stack([r[:n] for r in raw])
         u = u[np.all(np.isfinite(u), axis=1)]
         out['u_raw_steps'] = int(len(u))
         out['bound_violations_raw'] = bound_violations(u, params)
-    band = status_strings(data, 'terminal_band_active', window)
+    band = arr.status_strings('terminal_band_active', window)
     if band:
         out['terminal_band_share'] = sum(v == 'True' for v in band) / len(band)
 
 
-def _common_armse(data: RunData, window, scenario: dict, params, out: dict) -> None:
+def _common_armse(arr: RunArrays, window, scenario: dict, params, out: dict) -> None:
     """ARMSE against one attitude reference for every controller: roll and pitch from the flatness
     map of the reference trajectory's acceleration, yaw the reference yaw (``armse_common_deg``);
     ``armse_deg`` stays the error against the controller's own published attitude reference."""
-    t, a = align(data, [T.POSE], window)
+    t, a = arr.steps([T.POSE], window)
     if not len(t):
         return
     traj = make_trajectory(**scenario['trajectory'])
@@ -154,86 +137,111 @@ def _common_armse(data: RunData, window, scenario: dict, params, out: dict) -> N
     out['armse_common_deg'] = armse_deg(np.column_stack([phi, theta, yaw]), a[T.POSE][:, 3:6])
 
 
-def metrics_from_data(data: RunData, meta: dict | None = None, window=None, params: QuadParams | None = None,
-                      scenario: dict | None = None) -> dict:
-    """docs/model.md §7 metrics of one bag's data (see :func:`analyze_bag`)."""
-    params = params or QuadParams()
-    data = expand_ctrl_status(data)
-    out = {'bag': str(data.path), **(meta or {})}
-    skipped = {}
-    modes = [m for m in dict.fromkeys(status_strings(data, 'mode'))]
-    if modes and not out.get('mode'):
-        out['mode'] = modes[0] if len(modes) == 1 else '+'.join(modes)
-    if len(modes) > 1:
-        out['modes_seen'] = modes
-    if 'saturate' not in out and any(v == 'True' for v in status_strings(data, 'saturated')):
-        out['saturate'] = True
-    if not data.has(T.POSE):
-        raise BagError(f'{data.path}: no {T.POSE} messages; nothing to analyse')
-    steps_t, _ = align(data, [T.POSE], window)
-    out['steps'] = int(len(steps_t))
-    if len(steps_t):
-        out['t0_s'], out['t1_s'] = float(steps_t[0] / 1e9), float(steps_t[-1] / 1e9)
-    _tracking(data, window, params, out, skipped, full=True)
-    ms = status_series(data, 'compute_time_ms', window)
-    if len(ms):
-        out['compute_time_ms'] = timing(ms)
-        fb = status_series(data, 'fallbacks_total', window)
-        if len(fb):
-            out['fallbacks'] = int(np.nanmax(fb)) if np.isfinite(fb).any() else 0
-        fbs = status_strings(data, 'fallback', window)
-        if fbs:
-            out['fallback_steps'] = sum(1 for v in fbs if v.strip().lower() not in _NO_FALLBACK)
-        st = status_strings(data, 'solver_status', window)
-        if st:
-            counts = {}
-            for v in st:
-                counts[v] = counts.get(v, 0) + 1
-            out['solver_status_counts'] = dict(sorted(counts.items(), key=lambda kv: -kv[1]))
-        for key in ('safe_holds', 'rescues'):   # running counters of the controller's step
-            counter = status_series(data, key, window)
-            out[key] = int(np.nanmax(counter)) if len(counter) else 0
-        _honest_extras(data, window, params, out)
-    else:
+def _controller(arr: RunArrays, window, params, out: dict, skipped: dict) -> None:
+    """What the controller status says: compute time, fallbacks, solver statuses, rescues."""
+    ms = arr.status_series('compute_time_ms', window)
+    if not len(ms):
         skipped['compute_time_ms'] = f'no {T.CTRL_STATUS}'
-    if scenario and scenario.get('trajectory') and data.has(T.POSE):
-        _common_armse(data, window, scenario, params, out)
-    windows = disturbance_windows(scenario)
-    if data.has(T.WIND):
-        _, a = align(data, [T.WIND], window)
-        out['wind'] = wind_stats(a[T.WIND])
-    elif 'wind' in windows:
-        skipped['wind'] = f'no {T.WIND} (the scenario has wind)'
-    if data.run_status:
-        v = data.run_status['values']
-        out['run_status'] = data.run_status['message']
-        for key in ('deadline_misses', 'sched_priority'):
-            if key in v:
-                out[key] = int(float(v[key]))
-        for key in ('speed_x_realtime', 'wall_time_s', 'startup_s', 'first_step_unix_s'):
-            if key in v:
-                out[key] = float(v[key])
-    else:
+        return
+    out['compute_time_ms'] = timing(ms)
+    fb = arr.status_series('fallbacks_total', window)
+    if len(fb):
+        out['fallbacks'] = int(np.nanmax(fb)) if np.isfinite(fb).any() else 0
+    fbs = arr.status_strings('fallback', window)
+    if fbs:
+        out['fallback_steps'] = sum(1 for v in fbs if v.strip().lower() not in _NO_FALLBACK)
+    st = arr.status_strings('solver_status', window)
+    if st:
+        counts = {}
+        for v in st:
+            counts[v] = counts.get(v, 0) + 1
+        out['solver_status_counts'] = dict(sorted(counts.items(), key=lambda kv: -kv[1]))
+    for key in ('safe_holds', 'rescues'):   # running counters of the controller's step
+        counter = arr.status_series(key, window)
+        out[key] = int(np.nanmax(counter)) if len(counter) else 0
+    _honest_extras(arr, window, params, out)
+
+
+def _plant(run_status: dict | None, out: dict, skipped: dict) -> None:
+    """The plant's last word: how the run ended, its deadline misses and timings."""
+    if not run_status:
         skipped['run_status'] = f'no {T.RUN_STATUS} (bag not recorded by quad_psmc, or run cut short)'
+        return
+    v = run_status['values']
+    out['run_status'] = run_status['message']
+    for key in ('deadline_misses', 'sched_priority'):
+        if key in v:
+            out[key] = int(float(v[key]))
+    for key in ('speed_x_realtime', 'wall_time_s', 'startup_s', 'first_step_unix_s'):
+        if key in v:
+            out[key] = float(v[key])
+
+
+def _phases(arr: RunArrays, windows: dict, window, params) -> dict:
+    """The tracking and input metrics again inside each disturbance window of the scenario."""
     phases = {}
     for name, w in windows.items():
         w = intersect_windows(w, window)
         if w is None:
             continue
         ph = {'window_s': list(w)}
-        t, _ = align(data, [T.POSE], w)
+        t, _ = arr.steps([T.POSE], w)
         ph['steps'] = int(len(t))
         if len(t):
-            _tracking(data, w, params, ph, None, full=False)
+            _tracking(arr, w, params, ph, None, full=False)
             for k in ('bound_violations_applied', 'cse_applied', 'cee_applied'):
                 ph.pop(k, None)
         phases[name] = ph
+    return phases
+
+
+def metrics_from_record(rec: RunRecord, window=None, params: QuadParams | None = None) -> dict:
+    """docs/model.md §7 metrics of one run's record (optionally inside ``window`` = (t0, t1) s)."""
+    params = params or QuadParams()
+    arr, scenario = rec.arrays, rec.scenario
+    out = {'bag': rec.source, **rec.meta}
+    skipped = {}
+    modes = list(dict.fromkeys(arr.status_strings('mode')))
+    if modes and not out.get('mode'):
+        out['mode'] = modes[0] if len(modes) == 1 else '+'.join(modes)
+    if len(modes) > 1:
+        out['modes_seen'] = modes
+    if 'saturate' not in out and any(v == 'True' for v in arr.status_strings('saturated')):
+        out['saturate'] = True
+    if not arr.has(T.POSE):
+        raise BagError(f'{rec.source}: no {T.POSE} messages; nothing to analyse')
+    steps_t, _ = arr.steps([T.POSE], window)
+    out['steps'] = int(len(steps_t))
+    if len(steps_t):
+        out['t0_s'], out['t1_s'] = float(steps_t[0] / 1e9), float(steps_t[-1] / 1e9)
+    _tracking(arr, window, params, out, skipped, full=True)
+    _controller(arr, window, params, out, skipped)
+    if scenario and scenario.get('trajectory'):
+        _common_armse(arr, window, scenario, params, out)
+    windows = disturbance_windows(scenario)
+    if arr.has(T.WIND):
+        _, a = arr.steps([T.WIND], window)
+        out['wind'] = wind_stats(a[T.WIND])
+    elif 'wind' in windows:
+        skipped['wind'] = f'no {T.WIND} (the scenario has wind)'
+    _plant(rec.run_status, out, skipped)
+    phases = _phases(arr, windows, window, params)
     if phases:
         out['phases'] = phases
     if window is not None:
         out['window_s'] = list(window)
     out['skipped'] = skipped
+    if rec.damage:
+        out['damage'] = rec.damage
+    if rec.warnings:
+        out['warnings'] = rec.warnings
     return out
+
+
+def metrics_from_data(data: RunData, meta: dict | None = None, window=None, params: QuadParams | None = None,
+                      scenario: dict | None = None) -> dict:
+    """The metrics of one bag's data: :func:`metrics_from_record` of its record."""
+    return metrics_from_record(RunRecord.from_data(data, meta, scenario), window, params)
 
 
 def analyze_bag(bag, window=None, params: QuadParams | None = None, salvage: bool = False) -> dict:
@@ -243,11 +251,12 @@ def analyze_bag(bag, window=None, params: QuadParams | None = None, salvage: boo
 
 @dataclass
 class Run:
-    """One analysed bag: its metrics, data and scenario (for the plots)."""
+    """One analysed run: its metrics, record, data and scenario (for the plots)."""
     bag: Path
     metrics: dict
     data: RunData
     scenario: dict | None
+    record: RunRecord | None = None
 
     @property
     def label(self) -> str:
@@ -255,15 +264,8 @@ class Run:
 
 
 def load_run(bag, window=None, params: QuadParams | None = None, salvage: bool = False) -> Run:
-    bag = Path(bag)
-    data = read_run(bag, salvage=salvage)
-    scen = run_scenario(bag)
-    m = metrics_from_data(data, run_metadata(bag), window, params, scen)
-    if data.damage:
-        m['damage'] = data.damage
-    if data.warnings:
-        m['warnings'] = data.warnings
-    return Run(bag, m, data, scen)
+    rec, data = RunRecord.from_bag(Path(bag), salvage=salvage)
+    return Run(Path(bag), metrics_from_record(rec, window, params), data, rec.scenario, rec)
 
 
 # --- tables --------------------------------------------------------------------------------------

@@ -23,7 +23,7 @@ import numpy as np
 from quad_psmc.analysis.metrics import intersect_windows
 from quad_psmc.core.model import QuadParams
 from quad_psmc.io import topics as T
-from quad_psmc.io.bag_reader import align
+from quad_psmc.io.record import RunArrays
 from quad_psmc.io.run_folder import run_name
 from quad_psmc.io.scenario import disturbance_windows
 
@@ -110,27 +110,27 @@ class _RunSeries:
     """The time series of one run that the figures need, inside ``window``."""
 
     def __init__(self, run, window=None):
-        d = run.data
-        self.t, a = align(d, [T.POSE], window)
+        d = run.record.arrays if run.record is not None else RunArrays.from_data(run.data)
+        self.t, a = d.steps([T.POSE], window)
         self.t = self.t / 1e9
         self.pos, self.eul = a[T.POSE][:, :3], a[T.POSE][:, 3:6]
         self.ref_t = self.ref = None
         if d.has(T.REF_POSE):
-            t, a = align(d, [T.POSE, T.REF_POSE], window)
+            t, a = d.steps([T.POSE, T.REF_POSE], window)
             self.ref_t, self.ref = t / 1e9, a[T.REF_POSE]
             self.err_pos = np.linalg.norm(a[T.REF_POSE][:, :3] - a[T.POSE][:, :3], axis=1)
         self.att_t = self.att_err = None
         if d.has(T.ATT_REF):
-            t, a = align(d, [T.POSE, T.ATT_REF], window)
+            t, a = d.steps([T.POSE, T.ATT_REF], window)
             e = (a[T.ATT_REF] - a[T.POSE][:, 3:6] + math.pi) % (2 * math.pi) - math.pi
             self.att_t, self.att_err = t / 1e9, np.degrees(np.linalg.norm(e, axis=1))
         self.u_t = self.u = None
         if d.has(T.CMD):
-            t, a = align(d, [T.CMD], window)
+            t, a = d.steps([T.CMD], window)
             self.u_t, self.u = t / 1e9, a[T.CMD]
         self.w_t = self.w = None
         if d.has(T.WIND):
-            t, a = align(d, [T.WIND], window)
+            t, a = d.steps([T.WIND], window)
             self.w_t, self.w = t / 1e9, a[T.WIND]
 
 

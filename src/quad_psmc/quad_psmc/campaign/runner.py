@@ -1,16 +1,16 @@
 """One campaign run, executed on a Dask worker: ``run_task(task) -> result``.
 
-``inproc``: the in-process closed loop (``simulation.run_scenario_in_process``); its arrays are
-laid out as the bag of the same run would hold them (the same quaternion round trip of the
-poses, the same status strings) and handed to the analyser's own ``metrics_from_data``, so an
-in-process row and a graph row are computed by the same functions from the same arrays.
+``inproc``: the in-process closed loop (``simulation.run_scenario_in_process``), recorded as the
+bag of the same run would hold it (``io.record.record_from_sim``: the same quaternion round trip
+of the poses, the same status strings) and measured by the analyser's own
+``metrics_from_record``, so an in-process row and a graph row come from the same record type.
 ``graph``: ``python -m quad_psmc.cli.run_scenario`` (installed with the package; it claims its
 own ROS_DOMAIN_ID), then the ``metrics.json`` it leaves.
 
 A run that diverges (position error above ``DIVERGENCE_LIMIT_M`` or a non-finite state) is
 ``diverged`` with the time; in-process it stops there. Any error is ``fault`` with a one-line
 reason; nothing is raised to Dask (a deterministic error retried would fail again). Nothing
-global is seeded or read: the task dict carries everything the run depends on.
+global is seeded or read: the ``Task`` carries everything the run depends on.
 """
 from __future__ import annotations
 
@@ -26,16 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-from quad_psmc.analysis.analyze import analyze_bag, metrics_from_data
+from quad_psmc.analysis.analyze import analyze_bag, metrics_from_record
 from quad_psmc.controllers import make_controller
-from quad_psmc.core.model import quaternion_from_euler
 from quad_psmc.core.simulation import run_scenario_in_process
-from quad_psmc.core.step import DomainLimits, status_values
+from quad_psmc.core.step import DomainLimits
 from quad_psmc.core.trajectories import make_trajectory
-from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 from quad_psmc.io import topics as T
-from quad_psmc.io.bag_reader import RunData, Series, align, quaternions_to_euler, read_run
-from quad_psmc.io.scenario import WIND_COUPLING_KEYS
+from quad_psmc.io.bag_reader import align, read_run
+from quad_psmc.io.record import RunRecord, record_from_sim
 from quad_psmc.campaign.task import DIVERGENCE_LIMIT_M, Task
 
 #: test hook: "RUN_ID:N:FILE[,...]" kills the worker process running RUN_ID on its first N
@@ -106,84 +104,6 @@ class InfoRecorder:
         return out
 
 
-def _diag_str(v) -> str:
-    """A value as the nodes put it into a DiagnosticStatus (ros_interface.make_diagnostics)."""
-    if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else str(v)
-    return str(v)
-
-
-def _pose_series(ns, pos, euler) -> Series:
-    """What the analyser reads back from a PoseStamped: position and the quaternion's Euler angles."""
-    q = np.array([quaternion_from_euler(*(float(a) for a in e)) for e in euler]).reshape(-1, 4)
-    return Series(ns, np.column_stack([pos, quaternions_to_euler(q)]) if len(ns) else np.zeros((0, 6)))
-
-
-
-
-def _step_info(sim, infos) -> list[tuple[int, str, dict]]:
-    """(level, message, info) of each step as ``core.step.ControlStep`` produced it: a rescued step
-    is the rescue's, a safe hold has none, any other step is the law's (``infos``, one per call)."""
-    calls = iter(infos)
-    out = []
-    for x, rescued, hold in zip(sim.x, sim.rescued, sim.safe_hold):
-        if rescued:
-            out.append((1, 'state outside the OCP domain: DSMC', {'fallback': 'dsmc'}))
-        elif hold:
-            called = bool(np.all(np.isfinite(x)))     # the law ran and its output was not finite
-            if called:
-                next(calls, None)
-            out.append((2, 'controller output non-finite' if called else 'non-finite state or reference', {}))
-        else:
-            info = next(calls, {})
-            out.append((1 if info.get('fallback') else 0, '', info))
-    return out
-
-
-def _ctrl_status(ns, mode: str, sim, infos) -> list:
-    """The /quad/controller/status entries the node publishes for these steps."""
-    out = []
-    holds, rescues = np.cumsum(sim.safe_hold), np.cumsum(sim.rescued)
-    for k, (t, (level, message, info)) in enumerate(zip(ns, _step_info(sim, infos))):
-        values = {'mode': mode, 'compute_time_ms': float(sim.compute_s[k]) * 1e3, 'safe_holds': int(holds[k]),
-                  'rescues': int(rescues[k])}
-        values.update(status_values(info))
-        out.append((int(t), level, message or mode, {key: _diag_str(v) for key, v in values.items()}))
-    return out
-
-
-def wind_samples(scenario: dict, n: int) -> np.ndarray:
-    """The gust samples of the first ``n`` steps (the wind node's sequence: same model, seed, dt;
-    or the samples of the bag a ``from_bag`` wind replays)."""
-    w = {k: v for k, v in scenario['wind'].items() if k not in WIND_COUPLING_KEYS}
-    model = w['recorded'].restart() if 'from_bag' in w else \
-        DrydenWind(DrydenParams.from_dict({**w, 'seed': scenario['seed'], 'dt': scenario['dt']}))
-    return np.array([model.step() for _ in range(n)], dtype=float).reshape(n, 6)
-
-
-def sim_run_data(sim, scenario: dict, mode: str, infos, wall_s: float, stop_reason: str | None) -> RunData:
-    """The in-process result laid out as ``bag_reader.read_run`` returns a bag of the same run."""
-    dt_ns = int(round(scenario['dt'] * 1e9))
-    n = len(sim.t)
-    ns = np.arange(n, dtype=np.int64) * dt_ns
-    x = np.asarray(sim.x, float).reshape(n, 12)
-    data = RunData(Path('in-process'))
-    data.series[T.POSE] = _pose_series(ns, x[:, [0, 2, 4]], x[:, [6, 8, 10]])
-    ref_euler = np.column_stack([np.zeros(n), np.zeros(n), np.asarray(sim.ref_yaw, float)])
-    data.series[T.REF_POSE] = _pose_series(ns, np.asarray(sim.ref_pos, float).reshape(n, 3), ref_euler)
-    data.series[T.ATT_REF] = Series(ns, np.asarray(sim.att_ref, float).reshape(n, 3))
-    data.series[T.CMD] = Series(ns, np.asarray(sim.u_cmd, float).reshape(n, 4))
-    data.series[T.APPLIED] = Series(ns, np.asarray(sim.u_applied, float).reshape(n, 4))
-    if scenario.get('wind'):
-        data.series[T.WIND] = Series(ns, wind_samples(scenario, n))
-    data.ctrl_status = _ctrl_status(ns, mode, sim, infos)
-    values = {'steps': n, 'deadline_misses': 0, 'wall_time_s': wall_s,
-              'speed_x_realtime': n * scenario['dt'] / wall_s if wall_s > 0 else math.inf}
-    data.run_status = {'t_ns': n * dt_ns, 'level': 2 if stop_reason else 0, 'message': stop_reason or 'finished',
-                       'values': {k: _diag_str(v) for k, v in values.items()}}
-    return data
-
-
 def run_meta(task: Task) -> dict:
     """What the analyser takes from a graph run's folder (analyze.run_metadata)."""
     s = task.scenario
@@ -194,9 +114,9 @@ def run_meta(task: Task) -> dict:
     return meta
 
 
-def inproc_data(task: Task) -> tuple[RunData, object, DivergenceGuard]:
-    """Fly ``task`` in process: (its data laid out as the bag of the same run, the loop's
-    result, the divergence guard)."""
+def inproc_record(task: Task) -> tuple[RunRecord, object, DivergenceGuard]:
+    """Fly ``task`` in process: (its record, as the bag of the same run would give it; the loop's
+    result; the divergence guard)."""
     s, mode = task.scenario, task.mode
     ctrl = InfoRecorder(make_controller(mode, task.params, s['dt'], dict(task.gains)))
     # the controller node's rescue: saturated DSMC (hand set) when an MPC is handed a tumbling state
@@ -205,12 +125,12 @@ def inproc_data(task: Task) -> tuple[RunData, object, DivergenceGuard]:
     t0 = time.perf_counter()
     sim = run_scenario_in_process(s, ctrl, task.params, rescue=rescue, limits=DomainLimits(), stop_when=guard)
     wall = time.perf_counter() - t0
-    return sim_run_data(sim, s, mode, ctrl.infos, wall, sim.stopped), sim, guard
+    return record_from_sim(sim, s, run_meta(task), ctrl.infos, wall, sim.stopped), sim, guard
 
 
 def run_inproc(task: Task) -> dict:
-    data, sim, guard = inproc_data(task)
-    metrics = metrics_from_data(data, run_meta(task), params=task.params, scenario=task.scenario)
+    rec, sim, guard = inproc_record(task)
+    metrics = metrics_from_record(rec, params=task.params)
     if sim.stopped:
         return {'status': 'diverged', 'reason': sim.stopped, 'diverged_at_s': guard.t, 'metrics': metrics}
     return {'status': 'finished', 'reason': '', 'diverged_at_s': None, 'metrics': metrics}

@@ -16,13 +16,13 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from quad_psmc.analysis.analyze import Run, load_run, metrics_from_data
+from quad_psmc.analysis.analyze import Run, load_run, metrics_from_record
 from quad_psmc.analysis.claims import CONTROLLERS, SCENARIOS, controller_of
 from quad_psmc.analysis.evaluation import evaluate, records
 from quad_psmc.analysis.plots import plot_overviews, plot_runs
 from quad_psmc.campaign.results import atomic_write, code_revision
 from quad_psmc.campaign.engine import ROOT, Campaign, Options, close, connect
-from quad_psmc.campaign.runner import inproc_data, run_meta
+from quad_psmc.campaign.runner import inproc_record
 from quad_psmc.controllers import MODES
 from quad_psmc.study import plan as P
 from quad_psmc.study import report as R
@@ -99,10 +99,9 @@ def _figure_runs(cfg: StudyConfig, folders, gain_set: str, scenario: str) -> lis
                 continue
             with tempfile.TemporaryDirectory() as tmp:
                 task = Campaign(f.plan, Path(tmp), Options()).task(s)
-            data, _, _ = inproc_data(task)
-            meta = dict(run_meta(task), gain_set=gain_set)
-            out.append(Run(Path(s.run_id), metrics_from_data(data, meta, params=task.params,
-                                                             scenario=task.scenario), data, task.scenario))
+            rec, _, _ = inproc_record(task)
+            rec.meta['gain_set'] = gain_set
+            out.append(Run(Path(s.run_id), metrics_from_record(rec, params=task.params), None, task.scenario, rec))
     order = {c: i for i, c in enumerate(CONTROLLERS)}
     return sorted(out, key=lambda r: order.get(controller_of(r.metrics), 99))
 
