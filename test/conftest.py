@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
+from quad_psmc.controllers.defaults import GAIN_DEFAULTS
 from quad_psmc.io.config import gain_set
 
 #: per-test limit (s) of a ``-m ros`` graph test without its own timeout marker
@@ -36,6 +37,12 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker('ros') is not None and item.get_closest_marker('timeout') is None:
             item.add_marker(pytest.mark.timeout(ROS_TIMEOUT_S))
+
+
+def whole(mode: str, gains: dict) -> dict:
+    """``gains`` completed with the law's declared defaults (controllers.defaults), as
+    io.config.gain_set completes a gain set: a law is built from whole gain dicts only."""
+    return {**GAIN_DEFAULTS[mode], **gains}
 
 
 def tuned(mode: str, **overrides) -> dict:

@@ -17,6 +17,8 @@ DT = 0.01
 class Law:
     """A stand-in law: records what it was handed, returns a fixed command."""
 
+    needs_domain, preview_step = False, None
+
     def __init__(self, u=(5.0, 0.1, -0.2, 0.03), att=(0.01, -0.02, 0.3), info=None, horizon=0,
                  needs_domain=None, preview_step=None):
         self.u, self.att, self.info, self.horizon = np.array(u), np.array(att), dict(info or {}), horizon

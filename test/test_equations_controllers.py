@@ -24,6 +24,7 @@ from quad_psmc.controllers.psmc import PSMC
 from quad_psmc.controllers.smc import SMC
 from quad_psmc.core.model import QuadParams
 from quad_psmc.core.step import LEVEL_WARN, LEVEL_ERROR, ControlStep
+from conftest import whole
 
 P = QuadParams()
 H = 0.01
@@ -266,9 +267,9 @@ def test_control_period_and_whole_gain_sets():
     assert SMC(P, 0.01, gain_set('tuned', 'smc')).k == pytest.approx(gain_set('tuned', 'smc')['k'])
     for cls in (DSMC, SMC, IBC):
         with pytest.raises(ValueError, match=rf"missing {cls.name} gain\(s\) \["):
-            cls(P, 0.01, {})
+            cls(P, 0.01, whole(cls.name, {}))
     with pytest.raises(ValueError, match="gain 'fallback_dsmc' missing"):
-        NMPC(P, 0.01, {})
+        NMPC(P, 0.01, whole('nmpc', {}))
 
 
 def test_gain_edges_are_accepted_or_refused():
@@ -438,7 +439,7 @@ def nmpc_cost(X, U, r, Q, Hw, R, u_ref):
 
 @pytest.mark.parametrize('x0', [X0_SMALL, X0_LARGE])
 def test_nmpc_cost_of_the_plan(x0):
-    c = NMPC(P, 0.01, dict(MPC_BASE, Q=NMPC_Q, H_scale=7.0))
+    c = NMPC(P, 0.01, whole('nmpc', dict(MPC_BASE, Q=NMPC_Q, H_scale=7.0)))
     N, h = 15, 0.05
     ref = line_preview(N, h)
     out = c.compute(x0, ref)
@@ -456,14 +457,15 @@ def test_nmpc_cost_of_the_plan(x0):
 
 def test_nmpc_explicit_terminal_weight():
     Hw = np.linspace(1.0, 12.0, 12)
-    c = NMPC(P, 0.01, dict(MPC_BASE, Q=NMPC_Q, H=Hw.tolist()))
+    c = NMPC(P, 0.01, whole('nmpc', dict(MPC_BASE, Q=NMPC_Q, H=Hw.tolist())))
     ref = line_preview(15, 0.05)
     out = c.compute(X0_SMALL, ref)
     X, U = c.last_plan
     stage, terminal = nmpc_cost(X, U, horizon_state_reference(ref, 15), np.array(NMPC_Q), Hw,
                                 np.array(MPC_BASE['R']), np.array([P.m * P.g, 0, 0, 0]))
     assert out.info['cost'] == pytest.approx(stage + terminal, rel=1e-9)
-    assert NMPC(P, 0.01, dict(MPC_BASE, Q=NMPC_Q)).H == pytest.approx(10 * np.array(NMPC_Q))   # model.md §4.2: H = 10 Q
+    assert NMPC(P, 0.01, whole('nmpc', dict(MPC_BASE, Q=NMPC_Q))).H == \
+        pytest.approx(10 * np.array(NMPC_Q))   # model.md §4.2: H = 10 Q
 
 
 def psmc_surfaces(X, r, lam):
@@ -475,7 +477,7 @@ def test_psmc_cost_of_the_plan(x0, penalty, band_active):
     """A cheap band penalty lets the large offset leave the terminal band: the slack term counts."""
     g = dict(MPC_BASE, **PSMC_G)
     g['band_penalty'] = penalty
-    c = PSMC(P, 0.01, g)
+    c = PSMC(P, 0.01, whole('psmc', g))
     N, h = 15, 0.05
     ref = line_preview(N, h)
     out = c.compute(x0, ref)
@@ -514,7 +516,7 @@ def test_psmc_cost_of_the_plan(x0, penalty, band_active):
 def test_psmc_without_band_and_with_the_psign_law():
     g = dict(MPC_BASE, **PSMC_G)
     g['reaching_law'], g['terminal_band'] = 'psign', False
-    c = PSMC(P, 0.01, g)
+    c = PSMC(P, 0.01, whole('psmc', g))
     N, h = 15, 0.05
     ref = line_preview(N, h)
     out = c.compute(X0_LARGE, ref)
@@ -540,7 +542,7 @@ def test_psmc_without_band_and_with_the_psign_law():
 
 
 def test_psmc_info_without_a_solve():
-    c = PSMC(P, 0.01, dict(MPC_BASE, **PSMC_G))
+    c = PSMC(P, 0.01, whole('psmc', dict(MPC_BASE, **PSMC_G)))
     c.force_failure(1)
     out = c.compute(X0_SMALL, line_preview(15, 0.05))
     assert out.info['fallback'] == 'dsmc'
@@ -550,7 +552,7 @@ def test_psmc_info_without_a_solve():
 
 @pytest.mark.parametrize('cls,extra', [(NMPC, {'Q': NMPC_Q}), (PSMC, PSMC_G)])
 def test_solver_options_reach_the_ocp(cls, extra):
-    c = cls(P, 0.01, dict(MPC_BASE, **extra, solver='ipopt', tol=3e-8, max_iter=77, mu_init=0.02))
+    c = cls(P, 0.01, whole(cls.name, dict(MPC_BASE, **extra, solver='ipopt', tol=3e-8, max_iter=77, mu_init=0.02)))
     out = c.compute(X0_SMALL, line_preview(15, 0.05))
     assert out.info['solver'] == 'ipopt' and out.info['fallback'] is None
     ocp = c.ocp
@@ -563,10 +565,10 @@ def test_solver_options_reach_the_ocp(cls, extra):
 def test_compiled_solver_gives_the_same_plan(cls, extra):
     """compile: true builds (or loads from $QUAD_PSMC_CACHE_DIR) the C code of the same NLP."""
     ref = line_preview(15, 0.05)
-    fast = cls(P, 0.01, dict(MPC_BASE, **extra, compile=True))
+    fast = cls(P, 0.01, whole(cls.name, dict(MPC_BASE, **extra, compile=True)))
     a = fast.compute(X0_SMALL, ref)
     assert fast.ocp.compiled
-    b = cls(P, 0.01, dict(MPC_BASE, **extra)).compute(X0_SMALL, ref)
+    b = cls(P, 0.01, whole(cls.name, dict(MPC_BASE, **extra))).compute(X0_SMALL, ref)
     assert a.u == pytest.approx(b.u, abs=1e-6) and a.info['cost'] == pytest.approx(b.info['cost'], rel=1e-6)
 
 
@@ -587,7 +589,7 @@ def test_predicted_plans_follow_the_spec3_model():
         return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     for cls, extra, step in ((NMPC, {'Q': NMPC_Q}, rk4), (PSMC, dict(PSMC_G, integrator='euler'),
                                                          lambda x, u, h: x + h * f(x, u))):
-        c = cls(P, 0.01, dict(MPC_BASE, **extra))
+        c = cls(P, 0.01, whole(cls.name, dict(MPC_BASE, **extra)))
         c.compute(X0_LARGE, line_preview(15, 0.05))
         X, U = c.last_plan
         gaps = [X[k + 1] - step(X[k], U[k], 0.05) for k in range(15)]
@@ -628,7 +630,7 @@ def test_canonical_euler_is_the_same_rotation_in_the_box():
 
 def test_psmc_band_is_active_only_above_its_tolerance():
     """terminal_band_active: the largest terminal slack strictly above band_tol (eq. 27's soft band)."""
-    c = PSMC(P, 0.01, dict(MPC_BASE, **PSMC_G))
+    c = PSMC(P, 0.01, whole('psmc', dict(MPC_BASE, **PSMC_G)))
     out = c.compute(X0_SMALL, line_preview(c.N, c.h))         # builds the OCP
     assert set(out.info) == {'band_active_total', 'cost', 'fallback', 'fallbacks_total', 'iterations', 'slack_max',
                              'solve_time_s', 'solver', 'solver_status', 'surfaces', 'terminal_band_active', 'u_raw'}
@@ -688,7 +690,7 @@ def test_horizon_reference_by_flatness():
 
 
 def test_fallback_flies_the_last_plan_then_dsmc():
-    c = NMPC(P, 0.01, dict(MPC_BASE, Q=NMPC_Q))              # h = 0.05: one stage lasts five control steps
+    c = NMPC(P, 0.01, whole('nmpc', dict(MPC_BASE, Q=NMPC_Q)))      # h = 0.05: one stage lasts five control steps
     ref = line_preview(15, 0.05)
     out = c.compute(X0_SMALL, ref)
     _, U = c.last_plan
@@ -707,7 +709,7 @@ def test_fallback_flies_the_last_plan_then_dsmc():
 
 def test_domain_guard_hands_a_tumbling_vehicle_to_the_rescue():
     class Law:
-        horizon, needs_domain = 0, True
+        horizon, needs_domain, preview_step = 0, True, None
 
         def compute(self, x, ref):
             return ControlOutput(u=np.array([1.0, 0, 0, 0]), attitude_ref=np.zeros(3))
@@ -736,15 +738,16 @@ def test_domain_guard_hands_a_tumbling_vehicle_to_the_rescue():
 def test_psmc_gain_defaults_and_checks():
     # every gain but the fallback DSMC's has a documented default in the MPC laws
     FB = {'fallback_dsmc': gain_set('tuned', 'dsmc')}
-    c = PSMC(P, 0.01, dict(FB))
+    c = PSMC(P, 0.01, whole('psmc', dict(FB)))
     assert c.Ws == pytest.approx(np.ones(6)) and c.Wt == pytest.approx(10 * np.ones(6))
     assert c.band_on is True and c.band_penalty == 1000.0 and c.band_tol == 1e-6 and c.eta == 0.05
     assert c.band_active_total == 0
-    assert PSMC(P, 0.01, {**FB, 'Ws': [2.0] * 6}).Wt == pytest.approx(20 * np.ones(6))     # Wt defaults to 10 Ws
-    g = PSMC(P, 0.01, {**FB, 'terminal_band': False, 'eta': 0.2, 'band_tol': 1e-3, 'band_penalty': 5.0})
+    # Wt defaults to 10 Ws
+    assert PSMC(P, 0.01, whole('psmc', {**FB, 'Ws': [2.0] * 6})).Wt == pytest.approx(20 * np.ones(6))
+    g = PSMC(P, 0.01, whole('psmc', {**FB, 'terminal_band': False, 'eta': 0.2, 'band_tol': 1e-3, 'band_penalty': 5.0}))
     assert g.band_on is False and g.eta == 0.2 and g.band_tol == 1e-3 and g.band_penalty == 5.0
     # eta is the pseudo-sign width of the psign reaching law
-    p = PSMC(P, 0.01, {**FB, 'reaching_law': 'psign', 'eta': 0.2})
+    p = PSMC(P, 0.01, whole('psmc', {**FB, 'reaching_law': 'psign', 'eta': 0.2}))
     s0 = np.array([0.1, -0.3, 0.0, 0.5, 1.0, -2.0])
     assert p.reference_surfaces(s0)[1] == pytest.approx(
         (1 - 0.01 * p.sigma) * s0 - 0.01 * p.mu * s0 / (np.abs(s0) + 0.2))
@@ -755,13 +758,15 @@ def test_psmc_gain_defaults_and_checks():
                      # linear law: |1 - h (sigma + mu)| < 1 (here exactly 1)
                      ({'prediction_step': 0.05, 'sigma': [10.0] * 6, 'mu': [30.0] * 6}, r"0 < h \(sigma \+ mu\) < 2")):
         with pytest.raises(ValueError, match=msg):
-            PSMC(P, 0.01, {**FB, **bad})
-    PSMC(P, 0.01, {**FB, 'prediction_step': 0.05, 'sigma': [5.0] * 6, 'mu': [20.0] * 6})     # h (sigma + mu) = 1.25
+            PSMC(P, 0.01, whole('psmc', {**FB, **bad}))
+    # h (sigma + mu) = 1.25
+    PSMC(P, 0.01, whole('psmc', {**FB, 'prediction_step': 0.05, 'sigma': [5.0] * 6, 'mu': [20.0] * 6}))
     # the pseudo-sign law has no such bound
-    PSMC(P, 0.01, {**FB, 'prediction_step': 0.05, 'sigma': [10.0] * 6, 'mu': [30.0] * 6, 'reaching_law': 'psign'})
+    PSMC(P, 0.01, whole('psmc', {**FB, 'prediction_step': 0.05, 'sigma': [10.0] * 6, 'mu': [30.0] * 6,
+                                 'reaching_law': 'psign'}))
 
 
 def test_ocp_names_carry_the_prediction_step():
     for cls, extra in ((NMPC, {'Q': NMPC_Q}), (PSMC, PSMC_G)):
-        c = cls(P, 0.0125, dict(MPC_BASE, **extra, prediction_step=0.0125, integrator='euler'))
+        c = cls(P, 0.0125, whole(cls.name, dict(MPC_BASE, **extra, prediction_step=0.0125, integrator='euler')))
         assert c._ensure_ocp().name == f'{cls.name}_N15_h12p5ms_euler'

@@ -20,6 +20,7 @@ from quad_psmc.controllers.psmc import PSMC, surfaces
 from quad_psmc.core.model import QuadParams
 from quad_psmc.core.simulation import run_closed_loop
 from quad_psmc.core.trajectories import make_trajectory
+from conftest import whole
 
 P = QuadParams()
 CLASSES = {'nmpc': NMPC, 'psmc': PSMC}
@@ -43,7 +44,7 @@ def tuned(mode):
     if mode not in _CTRL:
         # budget off: on a loaded test machine a late solve would add (harmless) fallbacks and
         # make the fallback counts below flaky; the budget has its own test
-        c = CLASSES[mode](P, 0.01, dict(TUNED[mode], budget_ms=0.0))
+        c = CLASSES[mode](P, 0.01, whole(mode, dict(TUNED[mode], budget_ms=0.0)))
         c.warmup()
         _CTRL[mode] = c
     c = _CTRL[mode]
@@ -84,7 +85,7 @@ def test_paper_sets_are_table2_verbatim():
         assert PAPER[m]['horizon'] == 15 and PAPER[m]['prediction_step'] == 0.01
         assert PAPER[m]['solver'] == 'fatrop'   # converged: the paper's optimum (ipopt_paper: same commands)
     assert PAPER['nmpc']['integrator'] == 'rk4' and PAPER['psmc']['integrator'] == 'euler'
-    c = NMPC(P, 0.01, PAPER['nmpc'])
+    c = NMPC(P, 0.01, whole('nmpc', PAPER['nmpc']))
     assert np.allclose(c.H, 10 * np.array(q))
     assert c.horizon == 15 and c.preview_step == 0.01
 
@@ -102,21 +103,21 @@ def test_paper_sets_are_table2_verbatim():
 ])
 def test_bad_gains_give_one_line_errors(mode, gains, match):
     with pytest.raises(ValueError, match=match) as exc:
-        CLASSES[mode](P, 0.01, gains)
+        CLASSES[mode](P, 0.01, whole(mode, gains))
     assert '\n' not in str(exc.value)
 
 
 def test_specific_gain_errors():
     with pytest.raises(ValueError, match="gain 'Q' needs 12 values"):
-        NMPC(P, 0.01, {'Q': [1.0] * 6})
+        NMPC(P, 0.01, whole('nmpc', {'Q': [1.0] * 6}))
     with pytest.raises(ValueError, match="'H' and 'H_scale' are exclusive"):
-        NMPC(P, 0.01, {'H': [1.0] * 12, 'H_scale': 2.0})
+        NMPC(P, 0.01, whole('nmpc', {'H': [1.0] * 12, 'H_scale': 2.0}))
     with pytest.raises(ValueError, match="gain 'sigma' must satisfy 0 <= h sigma < 1"):
-        PSMC(P, 0.01, {'prediction_step': 0.5, 'sigma': [3.0] * 6})
+        PSMC(P, 0.01, whole('psmc', {'prediction_step': 0.5, 'sigma': [3.0] * 6}))
     with pytest.raises(ValueError, match="gain 'reaching_law' must be one of"):
-        PSMC(P, 0.01, {'reaching_law': 'sign'})
+        PSMC(P, 0.01, whole('psmc', {'reaching_law': 'sign'}))
     with pytest.raises(ValueError, match="unknown nmpc gain"):
-        NMPC(P, 0.01, {'lambda': [1.0] * 6})   # a PSMC key
+        NMPC(P, 0.01, whole('nmpc', {'lambda': [1.0] * 6}))   # a PSMC key
 
 
 def test_preview_at_the_wrong_step_is_refused():
@@ -146,7 +147,7 @@ def test_flatness_attitude_realises_the_acceleration():
 @pytest.mark.parametrize('mode,gains', [('nmpc', 'tuned'), ('psmc', 'tuned'), ('nmpc', 'paper'), ('psmc', 'paper')])
 def test_ocp_solution_satisfies_dynamics_and_bounds(mode, gains):
     g = dict(TUNED[mode]) if gains == 'tuned' else dict(PAPER[mode], solver='fatrop', compile=False)
-    c = tuned(mode) if gains == 'tuned' else CLASSES[mode](P, 0.01, g)
+    c = tuned(mode) if gains == 'tuned' else CLASSES[mode](P, 0.01, whole(mode, g))
     ocp = c._ensure_ocp()
     for x, ref in perturbed_problems(c, 6):
         c.reset()
@@ -176,7 +177,7 @@ def test_numpy_and_casadi_integrators_agree():
 
 
 def test_psmc_predicted_surfaces_and_reference_law():
-    c = PSMC(P, 0.01, dict(TUNED['psmc'], compile=False))
+    c = PSMC(P, 0.01, whole('psmc', dict(TUNED['psmc'], compile=False)))
     x = np.arange(12) * 0.01
     r = np.arange(12)[::-1] * 0.02
     s = surfaces(x, r, c.lam)
@@ -186,7 +187,7 @@ def test_psmc_predicted_surfaces_and_reference_law():
     h = c.preview_step
     assert sref[0] == pytest.approx(s)
     assert sref[1] == pytest.approx((1 - h * c.sigma) * s - h * c.mu * s)            # eq. 24 (linear)
-    cp = PSMC(P, 0.01, dict(TUNED['psmc'], compile=False, reaching_law='psign'))
+    cp = PSMC(P, 0.01, whole('psmc', dict(TUNED['psmc'], compile=False, reaching_law='psign')))
     sref = cp.reference_surfaces(s)
     assert sref[1] == pytest.approx((1 - h * c.sigma) * s - h * c.mu * s / (np.abs(s) + 0.05))   # eq. 15/20
     assert c.band == pytest.approx(h * c.mu / (1 - h * c.sigma))
@@ -196,8 +197,8 @@ def test_psmc_predicted_surfaces_and_reference_law():
 def test_fast_solver_agrees_with_ipopt(mode):
     """The default (FATROP, tol 1e-7) and IPOPT (tol 1e-10) reach the same optimum: |du0| < 1e-6."""
     fast = tuned(mode)
-    ref_solver = CLASSES[mode](P, 0.01, dict(TUNED[mode], solver='ipopt', tol=1e-10, max_iter=500, compile=False,
-                                             budget_ms=0.0))
+    ref_solver = CLASSES[mode](P, 0.01, whole(mode, dict(TUNED[mode], solver='ipopt', tol=1e-10, max_iter=500,
+                                                         compile=False, budget_ms=0.0)))
     worst = 0.0
     for x, ref in perturbed_problems(fast, 8, seed=1):
         fast.reset()
@@ -247,7 +248,7 @@ def test_psmc_command_stays_inside_eq28_at_every_step():
 def test_psmc_reports_the_terminal_band():
     # Table 2's PSMC: the band |s_i[N]| <= h mu_i / (1 - h sigma_i) is ~1e-2 wide and the horizon
     # 0.15 s, so from case 1's start it cannot be reached: the slack takes it up and it is reported
-    c = PSMC(P, 0.01, dict(PAPER['psmc'], solver='fatrop', compile=False))
+    c = PSMC(P, 0.01, whole('psmc', dict(PAPER['psmc'], solver='fatrop', compile=False)))
     ref = make_trajectory('hover').preview(0.0, 16, 0.01)
     out = c.compute(CASE1_X0, ref)
     assert out.info['fallback'] is None
@@ -256,7 +257,7 @@ def test_psmc_reports_the_terminal_band():
     c.reset()
     out = c.compute(np.zeros(12), ref)
     assert out.info['terminal_band_active'] is False and out.info['band_active_total'] == 0
-    off = PSMC(P, 0.01, dict(PAPER['psmc'], solver='fatrop', compile=False, terminal_band=False))
+    off = PSMC(P, 0.01, whole('psmc', dict(PAPER['psmc'], solver='fatrop', compile=False, terminal_band=False)))
     assert off.compute(CASE1_X0, ref).info['terminal_band_active'] is False
 
 
@@ -287,7 +288,7 @@ def test_forced_failure_falls_back_and_recovers(mode):
 
 
 def test_shifted_fallback_is_step_one_when_h_equals_dt():
-    c = NMPC(P, 0.01, dict(PAPER['nmpc'], solver='fatrop', compile=False))
+    c = NMPC(P, 0.01, whole('nmpc', dict(PAPER['nmpc'], solver='fatrop', compile=False)))
     traj = make_trajectory('helix')
     c.compute(np.zeros(12), traj.preview(0.0, 16, 0.01))
     U = c.last_plan[1]
@@ -299,14 +300,14 @@ def test_shifted_fallback_is_step_one_when_h_equals_dt():
 
 
 def test_periodic_forced_failures_keep_tracking():
-    c = NMPC(P, 0.01, dict(TUNED['nmpc'], force_failure_every=7, budget_ms=0.0))
+    c = NMPC(P, 0.01, whole('nmpc', dict(TUNED['nmpc'], force_failure_every=7, budget_ms=0.0)))
     r = run(c, 'helix', 4.0)
     assert c.fallbacks_total == 400 // 7
     assert r.prmse_cm() < 0.5 and np.all(np.isfinite(r.u_cmd))
 
 
 def test_over_budget_solves_use_the_fallback():
-    c = NMPC(P, 0.01, dict(TUNED['nmpc'], budget_ms=1e-6))
+    c = NMPC(P, 0.01, whole('nmpc', dict(TUNED['nmpc'], budget_ms=1e-6)))
     traj = make_trajectory('helix')
     outs = [c.compute(np.zeros(12), traj.preview(0.01 * k, c.horizon + 1, c.preview_step)) for k in range(3)]
     assert [o.info['fallback'] for o in outs] == ['dsmc', 'shifted', 'shifted']
@@ -349,9 +350,10 @@ def test_compiled_solver_is_cached_across_processes(tmp_path):
         from quad_psmc.controllers.nmpc import NMPC
         from quad_psmc.core.model import QuadParams
         from quad_psmc.io.config import gain_set
+        from quad_psmc.controllers.defaults import GAIN_DEFAULTS
         t0 = time.perf_counter()
-        c = NMPC(QuadParams(), 0.01, {'horizon': 3, 'prediction_step': 0.02, 'solver': 'fatrop',
-                                      'fallback_dsmc': gain_set('tuned', 'dsmc')})
+        c = NMPC(QuadParams(), 0.01, {**GAIN_DEFAULTS['nmpc'], 'horizon': 3, 'prediction_step': 0.02,
+                                      'solver': 'fatrop', 'fallback_dsmc': gain_set('tuned', 'dsmc')})
         c.warmup()
         print(json.dumps({'compiled': c.ocp.compiled, 'hit': c.ocp.cache_hit, 'lib': str(c.ocp.library),
                           't': time.perf_counter() - t0}))
@@ -374,7 +376,8 @@ def test_without_a_compiler_it_warns_and_runs_uncompiled(tmp_path, monkeypatch):
     monkeypatch.setenv('QUAD_PSMC_CACHE_DIR', str(tmp_path))
     monkeypatch.setenv('CC', str(tmp_path / 'no-such-compiler'))
     with pytest.warns(RuntimeWarning, match='running uncompiled'):
-        c = NMPC(P, 0.01, {'horizon': 3, 'prediction_step': 0.02, 'fallback_dsmc': gain_set('tuned', 'dsmc')})
+        c = NMPC(P, 0.01, whole('nmpc', {'horizon': 3, 'prediction_step': 0.02,
+                                         'fallback_dsmc': gain_set('tuned', 'dsmc')}))
         c.warmup()
     assert not c.ocp.compiled
     out = c.compute(np.zeros(12), make_trajectory('hover').preview(0.0, 4, 0.02))
@@ -390,14 +393,14 @@ def test_paper_nmpc_has_no_effective_xy_feedback():
     flatness feed-forward; without it (level attitude reference) the helix is not tracked at all,
     and from case 1's offset start x-y run away while z is held."""
     g = dict(PAPER['nmpc'], solver='fatrop', compile=False)   # same optimum as ipopt_paper, faster
-    c = NMPC(P, 0.01, g)
+    c = NMPC(P, 0.01, whole('nmpc', g))
     r = run(c, 'helix', 6.0)
     assert r.prmse_cm() < 3.0                                  # feed-forward only
-    c = NMPC(P, 0.01, dict(g, attitude_ref='level'))
+    c = NMPC(P, 0.01, whole('nmpc', dict(g, attitude_ref='level')))
     r = run(c, 'helix', 12.0)
     e = r.ref_pos - r.x[:, [0, 2, 4]]
     assert r.prmse_cm() > 40.0 and np.sqrt(np.mean(e[:, 2] ** 2)) < 0.01   # x-y lost, z tracked
-    c = NMPC(P, 0.01, g)
+    c = NMPC(P, 0.01, whole('nmpc', g))
     r = run(c, 'figure8', 6.0, x0=CASE1_X0)
     e = r.ref_pos - r.x[:, [0, 2, 4]]
     assert r.prmse_cm() > 100.0 and np.abs(e[-100:, 2]).max() < 0.1
@@ -406,15 +409,15 @@ def test_paper_nmpc_has_no_effective_xy_feedback():
 def test_paper_nmpc_ipopt_paper_matches_fatrop_on_the_failure():
     """The x-y failure is the formulation's, not the solver's: the paper's IPOPT settings give the
     commands of the paper set's FATROP."""
-    a = NMPC(P, 0.01, dict(PAPER['nmpc'], solver='ipopt_paper', compile=False))
-    b = NMPC(P, 0.01, dict(PAPER['nmpc'], solver='fatrop', compile=False))
+    a = NMPC(P, 0.01, whole('nmpc', dict(PAPER['nmpc'], solver='ipopt_paper', compile=False)))
+    b = NMPC(P, 0.01, whole('nmpc', dict(PAPER['nmpc'], solver='fatrop', compile=False)))
     ra, rb = run(a, 'figure8', 0.5, x0=CASE1_X0), run(b, 'figure8', 0.5, x0=CASE1_X0)
     assert np.abs(ra.u_cmd - rb.u_cmd).max() < 1e-4
     assert a.fallbacks_total == 0
 
 
 def test_paper_psmc_does_not_correct_xy_errors():
-    c = PSMC(P, 0.01, dict(PAPER['psmc'], solver='fatrop', compile=False))
+    c = PSMC(P, 0.01, whole('psmc', dict(PAPER['psmc'], solver='fatrop', compile=False)))
     r = run(c, 'hover', 8.0, disturbance=PUSH)
     e = r.ref_pos - r.x[:, [0, 2, 4]]
     assert np.linalg.norm(e[-1, :2]) > 0.08                   # the push is never taken back (lambda_x = 0.05)

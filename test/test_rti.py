@@ -16,6 +16,7 @@ from quad_psmc.core.model import QuadParams
 from quad_psmc.io.scenario import load_scenario
 from quad_psmc.core.simulation import run_scenario_in_process
 from quad_psmc.core.trajectories import make_trajectory
+from conftest import whole
 
 P = QuadParams()
 CLASSES = {'nmpc': NMPC, 'psmc': PSMC}
@@ -27,8 +28,8 @@ def ctrl(mode, solver):
     """One warmed-up controller of the reference (hand) set per (mode, solver), reset before each use; the caller passes
     the fallback DSMC's gains as the node does."""
     if (mode, solver) not in _CTRL:
-        c = CLASSES[mode](P, 0.01, dict(gain_set('hand', mode), solver=solver, budget_ms=0.0,
-                                        fallback_dsmc=DSMC_GAINS))
+        c = CLASSES[mode](P, 0.01, whole(mode, dict(gain_set('hand', mode), solver=solver, budget_ms=0.0,
+                                        fallback_dsmc=DSMC_GAINS)))
         c.warmup()
         _CTRL[mode, solver] = c
     c = _CTRL[mode, solver]
@@ -51,7 +52,7 @@ def problem(c, t=4.0, seed=0):
 def test_qp_layout_is_the_same_problem_as_the_nlp_layout():
     """'qp' puts the slacks with the last input and the band rows on F(x_{N-1}, u_{N-1}): at a point
     where the dynamics hold, cost and terminal rows equal the 'nlp' layout's."""
-    c = PSMC(P, 0.01, dict(gain_set('hand', 'psmc'), compile=False, fallback_dsmc=DSMC_GAINS))
+    c = PSMC(P, 0.01, whole('psmc', dict(gain_set('hand', 'psmc'), compile=False, fallback_dsmc=DSMC_GAINS)))
     a = ShootingOCP('a', P, c.N, c.h, c.integrator, c._costs(), layout='nlp')
     b = ShootingOCP('b', P, c.N, c.h, c.integrator, c._costs(), layout='qp')
     rng = np.random.default_rng(1)
@@ -96,7 +97,8 @@ def test_cold_rti_converges_to_the_converged_solvers_optimum(mode):
 
 def test_extra_iterations_when_time_allows():
     one = ctrl('nmpc', 'rti')
-    more = NMPC(P, 0.01, dict(gain_set('hand', 'nmpc'), budget_ms=0.0, rti_time_ms=1000.0, fallback_dsmc=DSMC_GAINS))
+    more = NMPC(P, 0.01, whole('nmpc', dict(gain_set('hand', 'nmpc'), budget_ms=0.0, rti_time_ms=1000.0,
+                                            fallback_dsmc=DSMC_GAINS)))
     traj = make_trajectory('helix')
     x = np.zeros(12)
     for c in (one, more):
@@ -110,20 +112,20 @@ def test_extra_iterations_when_time_allows():
 @pytest.mark.parametrize('qp', ['osqp', 'qrqp'])
 def test_other_qp_solvers_take_the_same_step(qp):
     ref_c = ctrl('nmpc', 'rti')
-    c = NMPC(P, 0.01, dict(gain_set('hand', 'nmpc'), rti_qp=qp, compile=False, fallback_dsmc=DSMC_GAINS))
+    c = NMPC(P, 0.01, whole('nmpc', dict(gain_set('hand', 'nmpc'), rti_qp=qp, compile=False, fallback_dsmc=DSMC_GAINS)))
     x, ref = problem(ref_c)
     assert np.abs(c.compute(x, ref).u - ref_c.compute(x, ref).u).max() < 1e-5
 
 
 def test_rti_gain_errors():
     with pytest.raises(ValueError, match=r"gain 'rti_qp' must be one of \['hpipm', 'osqp', 'qrqp'\]"):
-        NMPC(P, 0.01, {'rti_qp': 'gurobi'})
+        NMPC(P, 0.01, whole('nmpc', {'rti_qp': 'gurobi'}))
     with pytest.raises(ValueError, match=r"gain 'rti_iterations' must be >= 1"):
-        PSMC(P, 0.01, {'rti_iterations': 0})
+        PSMC(P, 0.01, whole('psmc', {'rti_iterations': 0}))
     with pytest.raises(ValueError, match=r"gain 'fallback_dsmc' must be a mapping"):
-        NMPC(P, 0.01, {'fallback_dsmc': 3})
+        NMPC(P, 0.01, whole('nmpc', {'fallback_dsmc': 3}))
     with pytest.raises(ValueError, match=r"or 'rti' \(real-time iteration\)"):
-        NMPC(P, 0.01, {'solver': 'sqp'})
+        NMPC(P, 0.01, whole('nmpc', {'solver': 'sqp'}))
 
 
 def test_shift_map_moves_the_plan_by_the_elapsed_time():
@@ -201,5 +203,5 @@ def test_a_qp_the_fast_mode_fails_is_retried_in_hpipms_robust_mode():
 
 def test_fallback_dsmc_uses_the_gains_passed_in():
     g = dict(DSMC_GAINS, sigma=[1.5, 1.5, 5.0, 30.0, 30.0, 10.0])
-    c = NMPC(P, 0.01, dict(gain_set('hand', 'nmpc'), fallback_dsmc=g))
+    c = NMPC(P, 0.01, whole('nmpc', dict(gain_set('hand', 'nmpc'), fallback_dsmc=g)))
     assert c.fallback.dsmc.sigma.tolist() == g['sigma'] and c.fallback.dsmc.saturate

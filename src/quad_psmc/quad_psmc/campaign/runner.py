@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from quad_psmc.analysis.analyze import analyze_bag, metrics_from_record
-from quad_psmc.controllers import make_controller
+from quad_psmc.controllers import make_controller, rescue_law
 from quad_psmc.core.simulation import run_scenario_in_process
 from quad_psmc.core.step import DomainLimits
 from quad_psmc.core.trajectories import make_trajectory
@@ -87,23 +87,7 @@ def first_divergence(t_s, ref_pos, pos, limit: float = DIVERGENCE_LIMIT_M):
     return float(t_s[i]), divergence_reason(float(t_s[i]), pos[i], float(e[i]), limit)
 
 
-# --- the in-process run as bag arrays ------------------------------------------------------------
-class InfoRecorder:
-    """Wraps a controller and keeps each step's ``info`` (solver status, fallbacks, ...)."""
-
-    def __init__(self, ctrl):
-        self._ctrl = ctrl
-        self.infos: list[dict] = []
-
-    def __getattr__(self, name):
-        return getattr(self._ctrl, name)
-
-    def compute(self, x, ref):
-        out = self._ctrl.compute(x, ref)
-        self.infos.append(out.info)
-        return out
-
-
+# --- the in-process run ---------------------------------------------------------------------------
 def run_meta(task: Task) -> dict:
     """What the analyser takes from a graph run's folder (analyze.run_metadata)."""
     s = task.scenario
@@ -118,14 +102,14 @@ def inproc_record(task: Task) -> tuple[RunRecord, object, DivergenceGuard]:
     """Fly ``task`` in process: (its record, as the bag of the same run would give it; the loop's
     result; the divergence guard)."""
     s, mode = task.scenario, task.mode
-    ctrl = InfoRecorder(make_controller(mode, task.params, s['dt'], dict(task.gains)))
+    ctrl = make_controller(mode, task.params, s['dt'], dict(task.gains))
     # the controller node's rescue: saturated DSMC (hand set) when an MPC is handed a tumbling state
-    rescue = make_controller('dsmc', task.params, s['dt'], dict(task.rescue_gains))
+    rescue = rescue_law(task.params, s['dt'], task.rescue_gains)
     guard = DivergenceGuard(make_trajectory(**s['trajectory']), task.limit_m)
     t0 = time.perf_counter()
     sim = run_scenario_in_process(s, ctrl, task.params, rescue=rescue, limits=DomainLimits(), stop_when=guard)
     wall = time.perf_counter() - t0
-    return record_from_sim(sim, s, run_meta(task), ctrl.infos, wall, sim.stopped), sim, guard
+    return record_from_sim(sim, s, run_meta(task), wall, sim.stopped), sim, guard
 
 
 def run_inproc(task: Task) -> dict:

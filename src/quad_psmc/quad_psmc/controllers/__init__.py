@@ -37,4 +37,11 @@ def controller_class(mode: str):
 
 
 def make_controller(mode: str, params, dt: float, gains: dict):
+    """The law ``mode`` built with its whole gain dict ``gains``."""
     return controller_class(mode)(params, dt, gains)
+
+
+def rescue_law(params, dt: float, dsmc_gains: dict):
+    """The law that flies a state outside an optimiser's domain, and an MPC's last fallback: DSMC
+    with ``dsmc_gains``, its command saturated to eq. 28. The one place it is built."""
+    return make_controller('dsmc', params, dt, {**dsmc_gains, 'saturate': True})

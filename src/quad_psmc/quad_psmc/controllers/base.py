@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quad_psmc.controllers.gains import check_gain_keys
 from quad_psmc.core.model import QuadParams
 from quad_psmc.core.reference import Preview  # noqa: F401 - the type every compute() takes
 
@@ -20,24 +21,49 @@ class ControlOutput:
 
 
 class Controller:
-    """Base class. Subclasses set ``name`` and implement ``compute``.
+    """What a control law is: the template every law implements (a new law is one new file).
 
-    ``compute(x, ref)`` takes the paper state (docs/model.md §1) at step k and a ``Preview`` whose row 0
-    is step k, and returns the command for step k. ``horizon`` says how many preview rows
-    beyond row 0 the controller needs.
+    Attributes a law may set (the defaults suit a law that needs only this step's reference):
+
+    name : str
+        The mode name (``controllers.MODES``).
+    horizon : int
+        Preview rows the law needs beyond row 0 (0: this step's reference only).
+    preview_step : float or None
+        Spacing (s) of the preview rows; None: the control period ``dt``.
+    needs_domain : bool
+        An optimisation-based law is only handed states inside ``core.step.DomainLimits``; beyond
+        them the rescue law flies (``core.step.ControlStep``).
+    gain_keys : tuple of str
+        Every gain the law takes. Its constructor refuses a dict with a key missing or unknown
+        (one-line ``ValueError``): the caller passes the whole gain set.
+    gain_defaults : dict
+        The value a gain set that leaves a key out gets (``io.config.gain_set`` completes sets from
+        it); empty for laws whose gains must all be given. Its keys join ``gain_keys``.
+
+    Methods: ``compute(x, ref)`` the command for the paper state ``x`` (docs/model.md §1) at step
+    k and a ``Preview`` whose row 0 is step k; ``reset()`` forgets internal state (filters, warm
+    starts); ``warmup()`` prepares expensive resources (a compiled solver) before the first step.
     """
 
     name = 'base'
     horizon = 1
-    #: an optimisation-based law only ever sees states inside ``core.step.DomainLimits``
+    preview_step: float | None = None
     needs_domain = False
+    gain_keys: tuple = ()
+    gain_defaults: dict = {}
 
-    def __init__(self, params: QuadParams, dt: float = 0.01):
+    def __init__(self, params: QuadParams, dt: float = 0.01, gains: dict | None = None):
         self.p = params
         self.dt = dt
+        keys = tuple(self.gain_keys) + tuple(k for k in self.gain_defaults if k not in self.gain_keys)
+        self.gains = check_gain_keys(self.name, gains or {}, keys)
 
     def reset(self) -> None:
         """Forget internal state (filters, warm starts)."""
+
+    def warmup(self) -> None:
+        """Build what the first step would otherwise wait for (nothing for most laws)."""
 
     def compute(self, x: np.ndarray, ref: Preview) -> ControlOutput:
         raise NotImplementedError

@@ -21,7 +21,7 @@ import numpy as np
 from quad_psmc.core.state import PHID, PSI, PSID, THETAD
 from quad_psmc.core.model import QuadParams, wrap_angle
 from quad_psmc.controllers.base import ControlOutput, Controller, FilteredDifference, thrust_and_attitude
-from quad_psmc.controllers.gains import attitude_gains, check_gain_keys, check_gain_vector
+from quad_psmc.controllers.gains import attitude_gains, check_gain_vector
 from quad_psmc.core.reference import Preview
 from quad_psmc.controllers.search import Range
 
@@ -53,10 +53,11 @@ def psign(s, eta):
 class DSMC(Controller):
     name = 'dsmc'
     horizon = 0   # row 0 of the preview is all it needs
+    gain_keys = GAIN_KEYS
 
     def __init__(self, params: QuadParams, dt: float, gains: dict):
-        super().__init__(params, dt)
-        g = check_gain_keys('dsmc', gains, GAIN_KEYS)
+        super().__init__(params, dt, gains)
+        g = self.gains
         self.lam = check_gain_vector('lambda', g['lambda'])
         self.mu = check_gain_vector('mu', g['mu'], positive=False)
         self.sigma = check_gain_vector('sigma', g['sigma'], positive=False)

@@ -12,10 +12,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from quad_psmc.controllers.defaults import GAIN_DEFAULTS
 from quad_psmc.controllers.ocp import NU, NX, OCPCosts, PredictiveController, gain_float, gain_vector
 from quad_psmc.controllers.search import MPC_STRUCTURE, Range
 
-PAPER_Q = [0.5, 0.05, 0.5, 0.05, 60.0, 20.0, 20.0, 3.0, 20.0, 3.0, 65.0, 53.5]
 N_STAGE = NX + NU          # r_k, u_ref_k
 N_GLOB = NX + NU + NX      # Q, R, H
 
@@ -53,16 +53,17 @@ def _terminal_cost(x, pk, glob, _e):
 
 class NMPC(PredictiveController):
     name = 'nmpc'
-    _specific_keys = ('Q', 'H', 'H_scale')
+    #: Table 2's weights; the terminal weight as ``H`` or as ``H_scale`` x Q (both None: H = 10 Q)
+    gain_defaults = GAIN_DEFAULTS['nmpc']
 
     def _parse_specific(self, g: dict) -> None:
-        self.Q = gain_vector(g, 'Q', NX, PAPER_Q)
-        if 'H' in g and 'H_scale' in g:
+        self.Q = gain_vector(g, 'Q', NX)
+        if g['H'] is not None and g['H_scale'] is not None:
             raise ValueError("gains 'H' and 'H_scale' are exclusive; give the terminal weight one way")
-        if 'H' in g:
-            self.H = gain_vector(g, 'H', NX, None)
+        if g['H'] is not None:
+            self.H = gain_vector(g, 'H', NX)
         else:
-            self.H = gain_float(g, 'H_scale', 10.0) * self.Q
+            self.H = (10.0 if g['H_scale'] is None else gain_float(g, 'H_scale')) * self.Q
 
     def _costs(self) -> OCPCosts:
         return OCPCosts(_stage_cost, _terminal_cost, N_STAGE, N_GLOB)

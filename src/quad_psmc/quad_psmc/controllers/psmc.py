@@ -20,15 +20,14 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from quad_psmc.controllers.defaults import GAIN_DEFAULTS, PAPER_PSMC
 from quad_psmc.controllers.ocp import (NU, NX, OCPCosts, PredictiveController, gain_bool, gain_choice, gain_float,
                                        gain_vector)
 from quad_psmc.controllers.search import MPC_STRUCTURE, Range
 from quad_psmc.core.state import ANGLE_RATES, ANGLES, POS, VEL
 
 N_SURFACES = 6
-PAPER = {'lambda': [0.05, 0.05, 18.5, 10.0, 10.0, 11.0],
-         'mu': [0.85, 0.85, 0.005, 0.22, 0.22, 0.35],
-         'sigma': [1.0, 1.0, 1.5, 0.55, 0.55, 1.85]}
+PAPER = PAPER_PSMC     # Table 2's surfaces
 REACHING_LAWS = ('linear', 'psign')
 N_STAGE = NX + NU + N_SURFACES                 # r_k, u_ref_k, s_ref_k
 _GLOB_SIZES = (NU, N_SURFACES, N_SURFACES, N_SURFACES, N_SURFACES, 1)   # R, Ws, Wt, lambda, band, penalty
@@ -111,22 +110,20 @@ def _terminal_band(x, pk, glob, e):
 
 class PSMC(PredictiveController):
     name = 'psmc'
-    _default_integrator = 'euler'
-    _specific_keys = ('lambda', 'mu', 'sigma', 'eta', 'reaching_law', 'Ws', 'Wt', 'terminal_band',
-                      'band_penalty', 'band_tol')
+    gain_defaults = GAIN_DEFAULTS['psmc']
 
     def _parse_specific(self, g: dict) -> None:
         ns = N_SURFACES
-        self.lam = gain_vector(g, 'lambda', ns, PAPER['lambda'], positive=True)
-        self.mu = gain_vector(g, 'mu', ns, PAPER['mu'])
-        self.sigma = gain_vector(g, 'sigma', ns, PAPER['sigma'])
-        self.eta = gain_float(g, 'eta', 0.05, lo=0.0, lo_open=True)
-        self.law = gain_choice(g, 'reaching_law', 'linear', REACHING_LAWS)
-        self.Ws = gain_vector(g, 'Ws', ns, [1.0] * ns)
-        self.Wt = gain_vector(g, 'Wt', ns, 10 * self.Ws)
-        self.band_on = gain_bool(g, 'terminal_band', True)
-        self.band_penalty = gain_float(g, 'band_penalty', 1e3)
-        self.band_tol = gain_float(g, 'band_tol', 1e-6, lo=0.0, lo_open=True)
+        self.lam = gain_vector(g, 'lambda', ns, positive=True)
+        self.mu = gain_vector(g, 'mu', ns)
+        self.sigma = gain_vector(g, 'sigma', ns)
+        self.eta = gain_float(g, 'eta', lo=0.0, lo_open=True)
+        self.law = gain_choice(g, 'reaching_law', REACHING_LAWS)
+        self.Ws = gain_vector(g, 'Ws', ns)
+        self.Wt = 10 * self.Ws if g['Wt'] is None else gain_vector(g, 'Wt', ns)
+        self.band_on = gain_bool(g, 'terminal_band')
+        self.band_penalty = gain_float(g, 'band_penalty')
+        self.band_tol = gain_float(g, 'band_tol', lo=0.0, lo_open=True)
         h = self.h
         if np.any(h * self.sigma >= 1):
             raise ValueError(f"gain 'sigma' must satisfy 0 <= h sigma < 1 (h = prediction_step = {h:g}), "

@@ -20,7 +20,7 @@ import numpy as np
 from quad_psmc.core.state import PHID, PSI, PSID, THETAD
 from quad_psmc.core.model import QuadParams, wrap_angle
 from quad_psmc.controllers.base import ControlOutput, Controller, FilteredDifference, thrust_and_attitude
-from quad_psmc.controllers.gains import attitude_gains, check_gain_keys, check_gain_vector
+from quad_psmc.controllers.gains import attitude_gains, check_gain_vector
 from quad_psmc.core.reference import Preview
 from quad_psmc.controllers.search import Range
 
@@ -33,8 +33,8 @@ class CascadeController(Controller):
     gain_keys: tuple = COMMON_KEYS
 
     def __init__(self, params: QuadParams, dt: float, gains: dict):
-        super().__init__(params, dt)
-        g = check_gain_keys(self.name, gains, self.gain_keys)
+        super().__init__(params, dt, gains)
+        g = self.gains
         self.rate_tau, self.max_tilt = attitude_gains(g)
         self._set_gains(g)
         self.reset()

@@ -3,7 +3,7 @@ the nodes wrap, and the same control step (``core.step.ControlStep``), in one Py
 by the tests, the campaigns and as the reference the ROS graph must match."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,6 +36,8 @@ class SimResult:
     sensor_pose: np.ndarray | None = None
     sensor_twist: np.ndarray | None = None
     odom: np.ndarray | None = None
+    #: per step, what the controller node would publish as its status: (level, message, info)
+    status: list = field(default_factory=list)
 
     def position_error(self) -> np.ndarray:
         return np.linalg.norm(self.ref_pos - self.x[:, POS], axis=1)
@@ -103,8 +105,9 @@ def run_closed_loop(controller, trajectory: Trajectory, duration: float,
     loop = RealismLoop(realism, params, dt, substeps, seed)
     n = int(round(duration / dt))
     rows = controller.horizon + 1
-    spacing = getattr(controller, 'preview_step', dt)
+    spacing = controller.preview_step or dt
     out = {k: [] for k in _FIELDS}
+    status = []
     stopped = None
     for k in range(n):
         t = k * dt
@@ -114,13 +117,14 @@ def run_closed_loop(controller, trajectory: Trajectory, duration: float,
             break
         res = step(loop.state(plant, x), ref)
         loop.command(res.u)
+        status.append((res.level, res.message, res.info))
         applied = plant.step(res.u, **(disturbance(k, t) if disturbance else {}))
         for key, value in (('t', t), ('x', x), ('ref_pos', ref.pos[0]), ('ref_yaw', ref.yaw[0]), ('u_cmd', res.u),
                            ('u_applied', applied), ('att_ref', res.attitude_ref), ('compute_s', res.compute_s),
                            ('rescued', res.rescued), ('safe_hold', res.safe_hold)):
             out[key].append(value)
     arrays = {k: np.asarray(v, dtype=bool if k in ('rescued', 'safe_hold') else float) for k, v in out.items()}
-    return SimResult(**arrays, stopped=stopped, **loop.arrays())
+    return SimResult(**arrays, stopped=stopped, **loop.arrays(), status=status)
 
 
 def scenario_disturbance(scenario: dict, params: QuadParams):

@@ -77,7 +77,8 @@ class StepOutput:
 
 class ControlStep:
     """``step(x, ref)``: the command for state ``x`` (paper state) and a preview ``ref`` whose row 0
-    is this step. ``controller`` is the active law, ``rescue`` the controller that flies when a law
+    is this step. ``controller`` is the active law (a ``controllers.base.Controller``: its
+    ``horizon``, ``preview_step`` and ``needs_domain`` are read), ``rescue`` the controller that flies when a law
     that ``needs_domain`` is handed a state outside ``limits`` (None: no rescue), ``hover_thrust``
     the command held when the inputs or the law's output are not finite."""
 
@@ -101,12 +102,12 @@ class ControlStep:
         ctrl = self.controller
         if not (np.all(np.isfinite(x)) and ref.is_finite()):
             return self._hold('non-finite state or reference')
-        if self.rescue is not None and getattr(ctrl, 'needs_domain', False) and not self.limits.contains(x):
+        if self.rescue is not None and ctrl.needs_domain and not self.limits.contains(x):
             self.rescues += 1
             res = self.rescue.compute(x, resample(ref, 1, self.dt))
             return StepOutput(res.u, res.attitude_ref, LEVEL_WARN, 'state outside the OCP domain: DSMC',
                               {'fallback': 'dsmc'}, rescued=True)
-        res = ctrl.compute(x, resample(ref, ctrl.horizon + 1, getattr(ctrl, 'preview_step', self.dt)))
+        res = ctrl.compute(x, resample(ref, ctrl.horizon + 1, ctrl.preview_step or self.dt))
         if not (np.all(np.isfinite(res.u)) and np.all(np.isfinite(res.attitude_ref))):
             return self._hold('controller output non-finite')
         level = LEVEL_WARN if res.info.get('fallback') else LEVEL_OK

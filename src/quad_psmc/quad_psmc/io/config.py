@@ -12,6 +12,7 @@ from pathlib import Path
 import yaml
 
 from quad_psmc.controllers import FALLBACK_DSMC_MODES
+from quad_psmc.controllers.defaults import GAIN_DEFAULTS
 from quad_psmc.core.model import QuadParams
 
 #: the sampler seeds of the tuning studies: each seed's best sets are the gain set ``tuned-sS``
@@ -99,7 +100,8 @@ def gain_set(name: str, mode: str) -> dict:
         raise ConfigError(f"unknown gain_set '{name}'; valid: {', '.join(GAIN_SETS)} or a .yaml path")
     flat = load_params_file(path)
     prefix = mode + '.'
-    gains = {k[len(prefix):]: v for k, v in flat.items() if k.startswith(prefix)}
+    # the law's declared defaults first: a set may leave its solver options out
+    gains = {**GAIN_DEFAULTS.get(mode, {}), **{k[len(prefix):]: v for k, v in flat.items() if k.startswith(prefix)}}
     if mode in FALLBACK_DSMC_MODES:   # the MPC laws' last fallback: a saturated DSMC with these gains
         gains['fallback_dsmc'] = gain_set(RESCUE_GAIN_SET, 'dsmc')
     return gains

@@ -4,7 +4,7 @@ hand set) and domain limits, the plant's Table 1 parameters. Tests and campaigns
 that "the graph equals the in-process loop" holds for every run, tumbling ones included."""
 from __future__ import annotations
 
-from quad_psmc.controllers import make_controller
+from quad_psmc.controllers import make_controller, rescue_law
 from quad_psmc.core.model import QuadParams
 from quad_psmc.core.simulation import SimResult, run_scenario_in_process
 from quad_psmc.core.step import DomainLimits
@@ -13,7 +13,7 @@ from quad_psmc.io.config import gain_set, quad_params, rescue_dsmc_gains
 
 def rescue_controller(params: QuadParams, dt: float):
     """The controller node's rescue law: DSMC with the hand set's gains, saturated to eq. 28."""
-    return make_controller('dsmc', params, dt, rescue_dsmc_gains())
+    return rescue_law(params, dt, rescue_dsmc_gains())
 
 
 def build_controller(mode: str, gain_set_name: str, params: QuadParams, dt: float, overrides: dict | None = None):

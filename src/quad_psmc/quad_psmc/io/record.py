@@ -152,30 +152,13 @@ def pose_series(ns, pos, euler) -> Series:
     return Series(ns, np.column_stack([pos, quaternions_to_euler(q)]) if len(ns) else np.zeros((0, 6)))
 
 
-def _step_info(sim, infos) -> list[tuple[int, str, dict]]:
-    """(level, message, info) of each step as ``core.step.ControlStep`` produced it: a rescued step
-    is the rescue's, a safe hold has none, any other step is the law's (``infos``, one per call)."""
-    calls = iter(infos)
-    out = []
-    for x, rescued, hold in zip(sim.x, sim.rescued, sim.safe_hold):
-        if rescued:
-            out.append((1, 'state outside the OCP domain: DSMC', {'fallback': 'dsmc'}))
-        elif hold:
-            called = bool(np.all(np.isfinite(x)))     # the law ran and its output was not finite
-            if called:
-                next(calls, None)
-            out.append((2, 'controller output non-finite' if called else 'non-finite state or reference', {}))
-        else:
-            info = next(calls, {})
-            out.append((1 if info.get('fallback') else 0, '', info))
-    return out
-
-
-def ctrl_status(ns, mode: str, sim, infos) -> list:
-    """The /quad/controller/status entries the controller node publishes for these steps."""
+def ctrl_status(ns, mode: str, sim) -> list:
+    """The /quad/controller/status entries the controller node publishes for these steps (the
+    loop's ``sim.status``: each step's level, message and info, as ``core.step.ControlStep``
+    gave them)."""
     out = []
     holds, rescues = np.cumsum(sim.safe_hold), np.cumsum(sim.rescued)
-    for k, (t, (level, message, info)) in enumerate(zip(ns, _step_info(sim, infos))):
+    for k, (t, (level, message, info)) in enumerate(zip(ns, sim.status)):
         values = {'mode': mode, 'compute_time_ms': float(sim.compute_s[k]) * 1e3, 'safe_holds': int(holds[k]),
                   'rescues': int(rescues[k])}
         values.update(status_values(info))
@@ -192,7 +175,7 @@ def wind_samples(scenario: dict, n: int) -> np.ndarray:
     return np.array([model.step() for _ in range(n)], dtype=float).reshape(n, 6)
 
 
-def sim_data(sim, scenario: dict, mode: str, infos, wall_s: float, stop_reason: str | None) -> RunData:
+def sim_data(sim, scenario: dict, mode: str, wall_s: float, stop_reason: str | None) -> RunData:
     """The in-process result laid out as ``bag_reader.read_run`` returns the bag of the same run."""
     dt_ns = int(round(scenario['dt'] * 1e9))
     n = len(sim.t)
@@ -207,7 +190,7 @@ def sim_data(sim, scenario: dict, mode: str, infos, wall_s: float, stop_reason: 
     data.series[T.APPLIED] = Series(ns, np.asarray(sim.u_applied, float).reshape(n, 4))
     if scenario.get('wind'):
         data.series[T.WIND] = Series(ns, wind_samples(scenario, n))
-    data.ctrl_status = ctrl_status(ns, mode, sim, infos)
+    data.ctrl_status = ctrl_status(ns, mode, sim)
     values = {'steps': n, 'deadline_misses': 0, 'wall_time_s': wall_s,
               'speed_x_realtime': n * scenario['dt'] / wall_s if wall_s > 0 else math.inf}
     data.run_status = {'t_ns': n * dt_ns, 'level': 2 if stop_reason else 0, 'message': stop_reason or 'finished',
@@ -215,7 +198,7 @@ def sim_data(sim, scenario: dict, mode: str, infos, wall_s: float, stop_reason: 
     return data
 
 
-def record_from_sim(sim, scenario: dict, meta: dict, infos, wall_s: float, stop_reason: str | None) -> RunRecord:
+def record_from_sim(sim, scenario: dict, meta: dict, wall_s: float, stop_reason: str | None) -> RunRecord:
     """The record of an in-process run: the same as its bag's (up to the machine's timings)."""
-    data = sim_data(sim, scenario, meta['mode'], infos, wall_s, stop_reason)
+    data = sim_data(sim, scenario, meta['mode'], wall_s, stop_reason)
     return RunRecord.from_data(data, meta, scenario)

@@ -25,7 +25,7 @@ from quad_psmc.ros import interface as ri
 from quad_psmc.ros import wire
 from quad_psmc.ros.timing_log import GcLog, TimingLog
 from quad_psmc.io.config import ConfigError, GAIN_SETS, gain_set, rescue_dsmc_gains
-from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class
+from quad_psmc.controllers import MODES, ModeUnavailable, check_mode, controller_class, rescue_law
 from quad_psmc.core.step import PER_STEP_KEYS, STATUS_KEYS, status_values, ControlStep, DomainLimits
 
 
@@ -87,7 +87,7 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._on_set)
         limits = DomainLimits(float(self.get_parameter('rescue.max_tilt').value),
                               float(self.get_parameter('rescue.max_rate').value))
-        rescue = controller_class('dsmc')(self.params, self.dt, rescue_dsmc_gains())
+        rescue = rescue_law(self.params, self.dt, rescue_dsmc_gains())
         self.step = ControlStep(self.ctrl, self.params.hover_thrust, self.dt, rescue, limits)
         self.ready = ri.ReadyWhenMatched(self, 'controller', self.subs, lambda: {'mode': self.mode})
         # QUAD_PSMC_TIMING_DIR: per step, when each input arrived, the law ran and the command left
@@ -115,10 +115,9 @@ class ControllerNode(Node):
     def _build(self, mode, overrides=None):
         cls = controller_class(mode)
         ctrl = cls(self.params, self.dt, self._gains(mode, overrides))
-        if hasattr(ctrl, 'warmup'):
-            t0 = time.monotonic()
-            ctrl.warmup()
-            self.get_logger().info(f'{mode} ready in {time.monotonic() - t0:.2f} s')
+        t0 = time.monotonic()
+        ctrl.warmup()
+        self.get_logger().info(f'{mode} ready in {time.monotonic() - t0:.2f} s')
         self.controllers[mode] = ctrl
         return ctrl
 

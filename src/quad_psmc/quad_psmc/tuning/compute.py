@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from quad_psmc.controllers import FALLBACK_DSMC_MODES, make_controller
+from quad_psmc.controllers import FALLBACK_DSMC_MODES, make_controller, rescue_law
 from quad_psmc.core.simulation import run_scenario_in_process
 from quad_psmc.io.config import RESCUE_GAIN_SET, gain_set, quad_params, rescue_dsmc_gains
 from quad_psmc.io.scenario import load_scenario
@@ -45,7 +45,7 @@ def step_cpu_ms(mode: str, gains: dict, seconds: float = SECONDS, warmup: int = 
     if mode in FALLBACK_DSMC_MODES:     # as io.config.gain_set builds an MPC's gains
         g.setdefault('fallback_dsmc', gain_set(RESCUE_GAIN_SET, 'dsmc'))
     law = _CpuTimed(make_controller(mode, params, s['dt'], g))
-    rescue = make_controller('dsmc', params, s['dt'], rescue_dsmc_gains())
+    rescue = rescue_law(params, s['dt'], rescue_dsmc_gains())
     run_scenario_in_process(s, law, params, duration=seconds, rescue=rescue)
     cpu = np.asarray(law.cpu_s[warmup:], float)
     return float(np.percentile(cpu, 99) * 1e3) if len(cpu) else float('nan')

@@ -15,7 +15,7 @@ from quad_psmc.controllers.base import ControlOutput, Controller
 from quad_psmc.controllers.ocp.buffers import BoundFunction
 from quad_psmc.controllers.ocp.dynamics import NU, NX
 from quad_psmc.controllers.ocp.fallback import FallbackChain
-from quad_psmc.controllers.ocp.gains import check_keys, parse_common
+from quad_psmc.controllers.ocp.gains import COMMON_DEFAULTS, parse_common
 from quad_psmc.controllers.ocp.nlp import OCPCosts, ShootingOCP, shift_map
 from quad_psmc.controllers.ocp.nlpsolver import NLPSolver
 from quad_psmc.controllers.ocp.flatness import PreviewSX, canonical_euler, horizon_reference_sx
@@ -25,7 +25,8 @@ from quad_psmc.controllers.ocp.rti import RTISolver
 class PredictiveController(Controller):
     """Receding-horizon controller on a ``ShootingOCP``; subclasses define the costs.
 
-    Subclasses set ``name``, ``_specific_keys`` and implement ``_parse_specific(g)``, ``_costs()``,
+    Subclasses set ``name``, ``gain_defaults`` (``COMMON_DEFAULTS`` plus their own keys) and
+    implement ``_parse_specific(g)``, ``_costs()``,
     ``_settings()`` (their numeric reference options and weights) and
     ``_stages_sx(x0, r, u_ref, settings) -> (stage parameters (N+1, n_stage), glob, extra outputs)``;
     stage parameters start with ``[r_k (12), u_ref_k (4)]``. Optional: ``_extras_info(extras)`` (the
@@ -34,17 +35,15 @@ class PredictiveController(Controller):
 
     name = 'predictive'
     needs_domain = True   # never handed a tumbling vehicle (core/step.py's rescue flies it)
-    _specific_keys: tuple = ()
-    _default_integrator = 'rk4'
+    gain_defaults = {**COMMON_DEFAULTS, 'integrator': 'rk4'}   # a subclass states its own
 
-    def __init__(self, params: QuadParams, dt: float = 0.01, gains: dict | None = None):
-        super().__init__(params, dt)
+    def __init__(self, params: QuadParams, dt: float, gains: dict):
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f'dt must be > 0, got {dt}')
-        g = dict(gains or {})
-        check_keys(self.name, g, self._specific_keys)
-        c = parse_common(g, dt, self._default_integrator)
-        self.gains = c
+        super().__init__(params, dt, gains)
+        g = self.gains
+        c = parse_common(g, dt)
+        self.common = c
         self.solver_name, self.N, self.h, self.integrator, self.R = c.solver, c.N, c.h, c.integrator, c.R
         self.tol, self.max_iter, self.mu_init, self.budget_s = c.tol, c.max_iter, c.mu_init, c.budget_s
         self.force_failure_every, self.att_mode, self.rate_mode = c.force_failure_every, c.att_mode, c.rate_mode

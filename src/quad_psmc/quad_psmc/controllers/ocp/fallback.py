@@ -6,7 +6,7 @@ import math
 
 from quad_psmc.core.model import QuadParams
 from quad_psmc.core.reference import Preview
-from quad_psmc.controllers.dsmc import DSMC
+from quad_psmc.controllers import rescue_law
 
 
 def shifted_input(plan, k: int, dt: float, h: float, N: int):
@@ -29,7 +29,7 @@ class FallbackChain:
         if dsmc_gains is None:
             raise ValueError("gain 'fallback_dsmc' missing: the DSMC gains of the last fallback "
                              "(io.config.gain_set adds the rescue set's)")
-        self.dsmc = DSMC(params, dt, dict(dsmc_gains, saturate=True))
+        self.dsmc = rescue_law(params, dt, dsmc_gains)
         self.dsmc_active = False
 
     def reset(self) -> None:
