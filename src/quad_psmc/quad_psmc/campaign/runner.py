@@ -95,6 +95,8 @@ def run_meta(task: Task) -> dict:
     sat = ((s.get('controller') or {}).get('dsmc') or {}).get('saturate')
     if sat is not None:
         meta['saturate'] = bool(sat)
+    if s.get('realism'):
+        meta['realism'] = s['realism']['name']
     return meta
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 from quad_psmc.campaign.engine import ROOT, Options
 from quad_psmc.campaign.results import atomic_write, code_revision
 from quad_psmc.campaign.spec import CampaignError
-from quad_psmc.cli.args import OneLineParser, summary
+from quad_psmc.cli.args import OneLineParser, add_cluster_options, cluster_options, summary
 from quad_psmc.controllers import MODES
 from quad_psmc.io.config import TUNING_SEEDS
 from quad_psmc.tuning import objective as O
@@ -41,6 +41,7 @@ SOURCE_CONFIG = ROOT / 'config' / 'controllers'
 
 
 def parser() -> OneLineParser:
+    """The command line of ``tune``."""
     ap = OneLineParser(prog=PROG, description=summary(__doc__))
     ap.add_argument('mode', nargs='?', choices=list(MODES))
     ap.add_argument('--trials', type=int, default=16, help='the study\'s trial budget (default 16); '
@@ -49,7 +50,6 @@ def parser() -> OneLineParser:
                     f'{TUNING_SEEDS[0]}-{TUNING_SEEDS[-1]})')
     ap.add_argument('--batch', type=int, default=DEFAULT_BATCH, help='trials asked per batch (default 4)')
     ap.add_argument('--workers', type=int, help='local Dask worker processes (default: one per core)')
-    ap.add_argument('--scheduler', metavar='ADDRESS', help='an existing Dask scheduler, tcp://HOST:PORT')
     ap.add_argument('--leave-out', choices=list(SCENARIOS), help='train without this scenario (leave-one-out)')
     ap.add_argument('--effort-weight', type=float, default=O.W_EFFORT,
                     help=f'cm per %% of effort (default {O.W_EFFORT:g}; the sensitivity study uses '
@@ -64,6 +64,7 @@ def parser() -> OneLineParser:
     ap.add_argument('--validate-loo', action='store_true',
                     help='fly each leave-one-out study\'s best set of MODE on the scenario it left out')
     ap.add_argument('--quick', type=float, metavar='SECONDS', help='tests: two scenarios of SECONDS each')
+    add_cluster_options(ap)
     return ap
 
 
@@ -121,8 +122,12 @@ def _config(args) -> TuneConfig | str:
     bad = check_space(args.mode)
     if bad:
         return f'search space of {args.mode}: ' + '; '.join(bad)
-    cfg = TuneConfig(args.mode, args.trials, args.seed, args.batch, workers=args.workers, scheduler=args.scheduler,
-                     w_effort=args.effort_weight)
+    try:
+        cluster = cluster_options(args)
+    except CampaignError as exc:
+        return str(exc)
+    cfg = TuneConfig(args.mode, args.trials, args.seed, args.batch, workers=args.workers, w_effort=args.effort_weight,
+                     **cluster)
     if args.quick:
         cfg.training = quick_training(args.quick)
     if args.leave_out:
@@ -132,10 +137,10 @@ def _config(args) -> TuneConfig | str:
 
 def _validate(args, cdir: Path, figures: Path | None) -> int:
     """``--validate`` / ``--validate-loo``: a resumable campaign, its record in CDIR/tuning/validation/."""
-    opts = Options(workers=args.workers, scheduler=args.scheduler)
     name = f'{args.mode}-loo' if args.validate_loo else args.mode
     out = Path(args.out or f'tuning/validation-{name}')
     try:
+        opts = Options(workers=args.workers, **cluster_options(args))
         regenerate(cdir)
         if args.validate_loo:
             rec = leave_one_out(args.mode, cdir / 'tuning', out, opts, window_s=args.quick)
@@ -158,6 +163,7 @@ def _validate(args, cdir: Path, figures: Path | None) -> int:
 
 
 def main(argv=None) -> int:
+    """Run, resume, validate or refresh a study; the exit status."""
     args = parser().parse_args(argv)
     cdir = Path(args.config)
     figures = Path(args.figures) if args.figures else None

@@ -16,7 +16,7 @@ from quad_psmc.core.model import quaternion_from_euler
 from quad_psmc.core.step import status_values
 from quad_psmc.core.wind.dryden import DrydenParams, DrydenWind
 from quad_psmc.io import topics as T
-from quad_psmc.io.bag_reader import RunData, Series, quaternions_to_euler, read_run
+from quad_psmc.io.bag_reader import RunData, Series, odometry_rows, quaternions_to_euler, read_run
 from quad_psmc.io.run_folder import run_metadata, run_scenario
 from quad_psmc.io.scenario import WIND_COUPLING_KEYS
 
@@ -190,6 +190,13 @@ def sim_data(sim, scenario: dict, mode: str, wall_s: float, stop_reason: str | N
     data.series[T.APPLIED] = Series(ns, np.asarray(sim.u_applied, float).reshape(n, 4))
     if scenario.get('wind'):
         data.series[T.WIND] = Series(ns, wind_samples(scenario, n))
+    if sim.sensor_pose is not None:    # a realism profile's sensors (and estimator)
+        data.series[T.TWIST] = Series(ns, np.asarray(sim.twist, float).reshape(n, 6))
+        sp = np.asarray(sim.sensor_pose, float).reshape(n, 7)
+        data.series[T.SENSOR_POSE] = Series(ns, np.column_stack([sp[:, :3], quaternions_to_euler(sp[:, 3:7])]))
+        data.series[T.SENSOR_TWIST] = Series(ns, np.asarray(sim.sensor_twist, float).reshape(n, 6))
+        if sim.odom is not None:
+            data.series[T.ODOM] = Series(ns, odometry_rows(sim.odom))
     data.ctrl_status = ctrl_status(ns, mode, sim)
     values = {'steps': n, 'deadline_misses': 0, 'wall_time_s': wall_s,
               'speed_x_realtime': n * scenario['dt'] / wall_s if wall_s > 0 else math.inf}
