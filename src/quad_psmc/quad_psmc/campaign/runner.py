@@ -34,6 +34,7 @@ from quad_psmc.core.trajectories import make_trajectory
 from quad_psmc.io import topics as T
 from quad_psmc.io.bag_reader import align, read_run
 from quad_psmc.io.record import RunRecord, record_from_sim
+from quad_psmc.io.realism import realism_meta
 from quad_psmc.campaign.task import DIVERGENCE_LIMIT_M, Task
 
 #: test hook: "RUN_ID:N:FILE[,...]" kills the worker process running RUN_ID on its first N
@@ -96,7 +97,7 @@ def run_meta(task: Task) -> dict:
     if sat is not None:
         meta['saturate'] = bool(sat)
     if s.get('realism'):
-        meta['realism'] = s['realism']['name']
+        meta.update(realism_meta(s['realism']))
     return meta
 
 
