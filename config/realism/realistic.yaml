@@ -15,6 +15,6 @@ sensors:
     bias_walk: 3.8785e-5              # rad/s per sqrt(s)
   latency_steps: 0                    # periods
 estimator:
-  accel_std: 3.0            # m/s^2 held over a period: consistent through the gusts (scripts/realism_consistency.py)
+  accel_std: 3.0            # m/s^2 held over a period: consistent through the gusts (tools/realism_consistency.py)
   ang_accel_std: 9.0        # rad/s^2 held over a period: 3 x accel_std, the same script
 state_source: estimate

@@ -21,7 +21,7 @@ No ROS. State (15): position (m, world), velocity (m/s, world), ZYX Euler angles
   millimetre-accurate sensors report: lost) raises :class:`EstimatorDiverged` with a one-line
   reason. An estimate that is only inconsistent (its normalised innovation far above its chi-square
   band under unmodelled gusts or case 3's input disturbance, yet millimetres from the truth:
-  scripts/realism_consistency.py) is not lost and flies on.
+  tools/realism_consistency.py) is not lost and flies on.
 """
 from __future__ import annotations
 

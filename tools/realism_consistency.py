@@ -2,7 +2,7 @@
 """How consistent the realistic profile's EKF stays through the study's disturbances, per process
 noise: the numbers docs/realism.md quotes for ``estimator.accel_std`` and the divergence rule.
 
-    scripts/realism_consistency.py [--accel-std 1,3,10] [--mode ibc] [--scenarios a,b] [--duration S]
+    tools/realism_consistency.py [--accel-std 1,3,10] [--mode ibc] [--scenarios a,b] [--duration S]
 
 Flies each scenario in process under ``realistic`` with ``accel_std`` = each value (and
 ``ang_accel_std`` = 3 x it, the profile's ratio), the controller on the estimate, and prints per
