@@ -405,14 +405,14 @@ def test_campaign_runs_under_a_profile_diverge_and_fault_with_one_line(tmp_path)
 
 
 def test_nees_metrics_from_the_run_arrays():
-    from quad_psmc.analysis.analyze import metrics_from_data
-    from quad_psmc.campaign.runner import sim_run_data
+    from quad_psmc.analysis.analyze import metrics_from_record
+    from quad_psmc.io.record import record_from_sim
     s = load_scenario('helix')
     s['realism'] = resolve_realism('realistic')
     s['duration'] = 2.0
     from quad_psmc.io.inproc import run_in_process
     sim = run_in_process(s, 'ibc')
-    m = metrics_from_data(sim_run_data(sim, s, 'ibc', [], 1.0, None), {'mode': 'ibc'}, params=P, scenario=s)
+    m = metrics_from_record(record_from_sim(sim, s, {'mode': 'ibc'}, 1.0, None), params=P)
     est = m['estimator']
     # by hand: the odometry's pose against the true pose (both through their quaternions), wrapped
     from quad_psmc.core.model import euler_from_quaternion, quaternion_from_euler
