@@ -19,7 +19,7 @@ from dataclasses import astuple
 
 import numpy as np
 
-from quad_psmc.controllers import make_controller
+from quad_psmc.controllers import make_controller, rescue_law
 from quad_psmc.controllers.base import Controller
 from quad_psmc.core.model import QuadParams
 
@@ -56,12 +56,13 @@ class ControllerPool:
     def key(mode: str, params: QuadParams, dt: float, gains: dict) -> tuple:
         return (mode, float(dt), astuple(params), frozen(gains))
 
-    def get(self, mode: str, params: QuadParams, dt: float, gains: dict) -> Controller:
-        """The controller ``make_controller(mode, params, dt, gains)`` would build, reset."""
+    def get(self, mode: str, params: QuadParams, dt: float, gains: dict, build=None) -> Controller:
+        """The controller ``make_controller(mode, params, dt, gains)`` would build (or ``build(params,
+        dt, gains)``, keyed as ``mode``), reset."""
         key = self.key(mode, params, dt, gains)
         ctrl = self._items.get(key)
         if ctrl is None:
-            ctrl = make_controller(mode, params, dt, dict(gains))
+            ctrl = (build or (lambda p, d, g: make_controller(mode, p, d, g)))(params, dt, dict(gains))
             self._items[key] = ctrl
             self.built += 1
             while len(self._items) > self.size:
@@ -86,3 +87,8 @@ POOL = ControllerPool()
 def pooled_controller(mode: str, params: QuadParams, dt: float, gains: dict) -> Controller:
     """``make_controller``'s controller from this process's pool (built once, handed out reset)."""
     return POOL.get(mode, params, dt, gains)
+
+
+def pooled_rescue(params: QuadParams, dt: float, dsmc_gains: dict) -> Controller:
+    """``rescue_law``'s controller from this process's pool (built once, handed out reset)."""
+    return POOL.get('rescue', params, dt, dsmc_gains, build=rescue_law)

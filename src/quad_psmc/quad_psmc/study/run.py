@@ -16,17 +16,19 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from quad_psmc.analysis.analyze import Run, load_run, metrics_from_data
+from quad_psmc.analysis.analyze import Run, load_run, metrics_from_record
 from quad_psmc.analysis.claims import CONTROLLERS, SCENARIOS, controller_of
 from quad_psmc.analysis.evaluation import evaluate, records
 from quad_psmc.analysis.instances import INSTANCE_PREFIX, instance_claims, instance_lines, instance_records
 from quad_psmc.analysis.plots import plot_overviews, plot_runs
 from quad_psmc.campaign.results import atomic_write, code_revision
 from quad_psmc.campaign.engine import ROOT, Campaign, Options, close, connect
-from quad_psmc.campaign.runner import inproc_data, run_meta
+from quad_psmc.campaign.runner import inproc_record
 from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.controllers import MODES
+from quad_psmc.io.realism import resolve_realism
 from quad_psmc.study import plan as P
+from quad_psmc.study import realism as RE
 from quad_psmc.study import report as R
 from quad_psmc.study.runs import load_folder, load_table
 
@@ -54,6 +56,8 @@ class StudyConfig:
     title: str = 'The study: every claim of the paper, decided on the runs'
     notes: list = field(default_factory=list)
     command: str = ''
+    realism: str | None = None          # a realism profile every run flies under (docs/realism.md)
+    ideal: list = field(default_factory=list)   # where the ideal study's runs are, for the comparison
 
 
 def fly(cfg: StudyConfig, folders, events=None, log=print) -> None:
@@ -104,10 +108,9 @@ def _figure_runs(cfg: StudyConfig, folders, gain_set: str, scenario: str) -> lis
                 continue
             with tempfile.TemporaryDirectory() as tmp:
                 task = Campaign(f.plan, Path(tmp), Options()).task(s)
-            data, _, _ = inproc_data(task)
-            meta = dict(run_meta(task), gain_set=gain_set)
-            out.append(Run(Path(s.run_id), metrics_from_data(data, meta, params=task.params,
-                                                             scenario=task.scenario), data, task.scenario))
+            rec, _, _ = inproc_record(task)
+            rec.meta['gain_set'] = gain_set
+            out.append(Run(Path(s.run_id), metrics_from_record(rec, params=task.params), None, task.scenario, rec))
     order = {c: i for i, c in enumerate(CONTROLLERS)}
     return sorted(out, key=lambda r: order.get(controller_of(r.metrics), 99))
 
@@ -146,10 +149,28 @@ def _ranges(seeds) -> str:
     return ', '.join(map(str, seeds))
 
 
+def _versus(cfg: StudyConfig, table: dict, runs) -> list[tuple[str, list[str]]]:
+    """Under a realism profile: the section comparing this study with the ideal one (the first of
+    ``cfg.ideal`` that holds its runs), every claim decided on both by the same code."""
+    if not cfg.realism:
+        return []
+    profile = resolve_realism(cfg.realism, '--realism')
+    title = f"The ideal study against `{profile['name']}`"
+    folders = P.folders(cfg.modes, cfg.gain_sets, cfg.seeds, cfg.wind_gains)
+    for src in cfg.ideal:
+        ideal = RE.ideal_runs(Path(src), folders)
+        if ideal:
+            ideal_table = {g: evaluate(ideal, g, cfg.seeds) for g in cfg.gain_sets}
+            return [(title, RE.section(profile, ideal_table, table, ideal, runs, str(src)))]
+    return [(title, [f"No ideal study's runs in {', '.join(map(str, cfg.ideal)) or '(none given)'}: run "
+                     '`study` without `--realism` first (or give `--ideal DIR`).'])]
+
+
 def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuning=()) -> dict:
     """Decide, and write the report folder. Returns ``{gain set: [ClaimVerdict]}``."""
     cfg.out.mkdir(parents=True, exist_ok=True)
     table = {g: evaluate(runs, g, cfg.seeds) for g in cfg.gain_sets}
+    extra = _versus(cfg, table, runs) + list(extra)
     vfile = cfg.out / 'verdicts.json'
     previous = json.loads(vfile.read_text()) if vfile.is_file() else None
     if isinstance(previous, dict) and isinstance(previous.get('verdicts'), dict):
@@ -179,7 +200,8 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
 def run(cfg: StudyConfig, events=None, log=None, extra=(), tuning=()) -> dict:
     """The whole study (see the module docstring); ``events`` as in :func:`fly`."""
     log = log or (lambda text: print(text, file=sys.stderr, flush=True))
-    folders = P.folders(cfg.modes, cfg.gain_sets, cfg.seeds, cfg.wind_gains)
+    folders = P.folders(cfg.modes, cfg.gain_sets, cfg.seeds, cfg.wind_gains,
+                        overrides={'realism': cfg.realism} if cfg.realism else None)
     if not cfg.report_only:
         fly(cfg, folders, events, log)
     runs, sources = collect(cfg, folders)
