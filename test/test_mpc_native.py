@@ -17,7 +17,7 @@ import pytest
 from quad_psmc.controllers import make_controller
 from quad_psmc.controllers.ocp import hpipm
 from quad_psmc.controllers.ocp.controller import clear_solver_cache
-from quad_psmc.controllers.pool import ControllerPool, frozen
+from quad_psmc.controllers.pool import ControllerPool, frozen, pooled_controller, pooled_rescue
 from quad_psmc.core import preview_cache
 from quad_psmc.core.model import QuadParams
 from quad_psmc.core.preview_cache import CachedTrajectory
@@ -201,6 +201,8 @@ def test_the_pool_keys_on_every_gain_and_forgets_the_oldest():
     assert len({id(a), id(b), id(c)}) == 3 and len(pool) == 2 and pool.built == 3
     assert pool.get('dsmc', P, 0.01, g) is not a                        # a was the oldest: rebuilt
     assert frozen({'R': np.array([1, 2.0]), 'k': 3}) == frozen({'k': 3.0, 'R': [1.0, 2.0]})
+    r = pooled_rescue(P, 0.01, g)                                       # the rescue law: saturated
+    assert r.saturate and pooled_rescue(P, 0.01, dict(g)) is r and r is not pooled_controller('dsmc', P, 0.01, g)
     with pytest.raises(TypeError, match='cannot key a controller on object'):
         frozen({'x': object()})
 
