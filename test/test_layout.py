@@ -74,3 +74,63 @@ def test_no_function_is_longer_than_80_lines(path):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
             n = node.end_lineno - node.lineno + 1
             assert n <= MAX_FUNCTION_LINES, f'{path.relative_to(PKG)}:{node.lineno} {node.name} has {n} lines'
+
+
+def _module_name(path: Path) -> str:
+    parts = ['quad_psmc', *path.relative_to(PKG).with_suffix('').parts]
+    return '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
+
+
+def test_no_private_name_is_imported_from_another_module():
+    for path in _modules():
+        for name, node, _ in _imports(ast.parse(path.read_text()), path):
+            if name.startswith('quad_psmc.') and isinstance(node, ast.ImportFrom):
+                leaf = name.rsplit('.', 1)[-1] if node.module == 'quad_psmc' else None
+                for a in node.names:
+                    assert not a.name.startswith('_') and not (leaf or '').startswith('_'), \
+                        f'{path.relative_to(PKG)}:{node.lineno} imports the private {a.name} of {node.module}'
+
+
+def find_cycle(graph: dict) -> list | None:
+    """A cycle of ``graph`` ({node: set of nodes}) as a path that ends where it starts, or None."""
+    state = {}
+
+    def visit(m, trail):
+        state[m] = 1
+        for d in sorted(graph.get(m, ())):
+            if state.get(d) == 1:
+                return trail[trail.index(d):] + [d]
+            if d not in state:
+                found = visit(d, trail + [d])
+                if found:
+                    return found
+        state[m] = 2
+        return None
+    for m in sorted(graph):
+        if m not in state:
+            found = visit(m, [m])
+            if found:
+                return found
+    return None
+
+
+def test_find_cycle_finds_cycles():
+    assert find_cycle({'a': {'b'}, 'b': {'c'}, 'c': set()}) is None
+    assert find_cycle({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == ['a', 'b', 'c', 'a']
+
+
+def test_the_module_import_graph_has_no_cycle():
+    """Imports at module level (a lazy import inside a function is not part of the graph)."""
+    graph = {}
+    known = {_module_name(p) for p in _modules()} | {'quad_psmc'}
+    for path in _modules():
+        deps = set()
+        for name, _node, at_top in _imports(ast.parse(path.read_text()), path):
+            if not at_top:
+                continue
+            while name and name not in known:
+                name = name.rpartition('.')[0]
+            if name and name != _module_name(path):
+                deps.add(name)
+        graph[_module_name(path)] = deps
+    assert find_cycle(graph) is None, ' -> '.join(find_cycle(graph))

@@ -286,7 +286,8 @@ def load_run(bag, window=None, params: QuadParams | None = None, salvage: bool =
 
 
 # --- tables --------------------------------------------------------------------------------------
-def _cols():
+def metric_columns():
+    """(column title, getter) of the analyser's tables, in order: identity, tracking, effort, timing."""
     cols = [('run', lambda r: run_name(r['bag'])), ('scenario', lambda r: r.get('scenario')),
             ('mode', lambda r: run_label(r) if r.get('mode') else None), ('gains', lambda r: r.get('gain_set')),
             ('seed', lambda r: r.get('seed')),
@@ -306,7 +307,7 @@ def _cols():
 
 
 def markdown_table(rows: list[dict]) -> str:
-    cols = _cols()
+    cols = metric_columns()
     lines = ['| ' + ' | '.join(c for c, _ in cols) + ' |', '|' + '---|' * len(cols)]
     for r in rows:
         lines.append('| ' + ' | '.join(fmt_sig(f(r), 4, strip=True) for _, f in cols) + ' |')

@@ -16,7 +16,7 @@ import textwrap
 from dataclasses import dataclass
 from collections.abc import Callable
 
-from quad_psmc.analysis.analyze import _cols, run_label
+from quad_psmc.analysis.analyze import metric_columns, run_label
 from quad_psmc.analysis.formatting import fmt_sig
 from quad_psmc.io.run_folder import run_name
 from quad_psmc.analysis.metrics import INPUTS
@@ -60,7 +60,7 @@ def compact_columns(rows: list[dict], labels: list[str]) -> list[Column]:
 def wide_columns(rows: list[dict]) -> list[Column]:
     """Every column of the Markdown table, then each disturbance window's PRMSE and max error."""
     cols = []
-    for name, get in _cols():
+    for name, get in metric_columns():
         words = name.split(' ')
         unit = words[-1] if len(words) > 1 and words[-1] in ('cm', 'deg', 'm', 's', 'ms') else ''
         head = (' '.join(words[:-1]) if unit else name, f'[{unit}]' if unit else '')

@@ -207,7 +207,8 @@ class DrydenParams:
 _S3 = math.sqrt(3.0)
 
 
-def _filter_constants(p: DrydenParams) -> dict:
+def filter_constants(p: DrydenParams) -> dict:
+    """The shaping filters' constants (scales, intensities, time constants) of ``p`` (docs/model.md §5)."""
     V = p.V
     sc = dryden_scales(p.altitude_m)
     sg = dryden_sigmas(p.altitude_m, p.w20)
@@ -227,7 +228,7 @@ def _filter_constants(p: DrydenParams) -> dict:
 
 def continuous_model(p: DrydenParams):
     """(A, B, C, consts): 8-state continuous model, 4 unit-intensity noises, 6 outputs u..r."""
-    k = _filter_constants(p)
+    k = filter_constants(p)
     V = k['V']
     A = np.zeros((8, 8))
     B = np.zeros((8, 4))
@@ -330,12 +331,13 @@ def analytic_variance(component: str, params: DrydenParams | None = None) -> flo
     ``sigma_w^2 0.8 (pi/(4b))^(1/3) L_w^(-2/3) pi^2/(8b)``).
     """
     p = params if params is not None else DrydenParams()
-    i = _component_index(component)
+    i = component_index(component)
     _, _, _, P, _, C, _ = _discrete(_key(p))
     return float(C[i] @ P @ C[i])
 
 
-def _component_index(component: str) -> int:
+def component_index(component: str) -> int:
+    """The index of a gust component name (u, v, w, p, q, r); one-line ValueError if unknown."""
     try:
         return COMPONENTS.index(component)
     except ValueError:

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import scipy.integrate
 
-from quad_psmc.core.wind.dryden import DrydenParams, _component_index, _filter_constants, analytic_variance
+from quad_psmc.core.wind.dryden import DrydenParams, component_index, filter_constants, analytic_variance
 
 
 def analytic_psd(component: str, omega, params: DrydenParams | None = None) -> np.ndarray:
@@ -19,8 +19,8 @@ def analytic_psd(component: str, omega, params: DrydenParams | None = None) -> n
     it (``scaling='density'``), is ``S(f) = 2 pi Phi(2 pi f)``.
     """
     p = params if params is not None else DrydenParams()
-    _component_index(component)
-    k = _filter_constants(p)
+    component_index(component)
+    k = filter_constants(p)
     V = k['V']
     w = np.asarray(omega, dtype=float)
 
@@ -47,7 +47,7 @@ def analytic_autocorrelation(component: str, tau, params: DrydenParams | None = 
     u: ``exp(-V tau / L_u)``; v, w: ``(1 - V tau / (2 L)) exp(-V tau / L)``.
     """
     p = params if params is not None else DrydenParams()
-    k = _filter_constants(p)
+    k = filter_constants(p)
     x = np.abs(np.asarray(tau, dtype=float)) * k['V']
     if component == 'u':
         return np.exp(-x / k['L_u'])
@@ -65,7 +65,7 @@ def std_standard_error(component: str, params: DrydenParams, duration: float) ->
     error of the std is ``0.5 sqrt(2 pi int Phi^2 / (sigma^4 T))``. For u this is sqrt(L_u/(2 V T)).
     """
     var = analytic_variance(component, params)
-    k = _filter_constants(params)
+    k = filter_constants(params)
     scale = k['V'] / k['L_u']  # split the integral around the slowest corner and the fast ones
 
     def f(w):
