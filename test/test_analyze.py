@@ -17,7 +17,8 @@ from bagtools import M, NS, TS, pose, status, vec3, wrench, write_bag
 from quad_psmc.io import topics as T
 from quad_psmc.analysis.analyze import analyze_bag, csv_text, markdown_table
 from quad_psmc.cli.analyze import main as analyze_main
-from quad_psmc.io.bag_reader import McapProgress, parse_diagnostic_array, parse_stamped, read_run
+from quad_psmc.io.bag_reader import McapProgress, read_run
+from quad_psmc.io.cdr import parse_diagnostic_array, parse_stamped
 from quad_psmc.core.model import QuadParams
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -415,8 +416,8 @@ def test_progress_of_a_growing_mcap(bag60, tmp_path):
 
 def test_the_bag_to_metrics_route_aligns_once(bag60, monkeypatch):
     """A bag's series are put on one time axis once (RunArrays.from_data) and every metric reads
-    them through masks: bag_reader.align is not called on the way."""
-    from quad_psmc.io import bag_reader, record
+    them through masks: io.record.align (the per-call alignment) is not called on the way."""
+    from quad_psmc.io import record
     calls = {'from_data': 0}
     real = record.RunArrays.from_data.__func__
 
@@ -427,6 +428,6 @@ def test_the_bag_to_metrics_route_aligns_once(bag60, monkeypatch):
     def forbidden(*a, **k):
         raise AssertionError('align called')
     monkeypatch.setattr(record.RunArrays, 'from_data', classmethod(counted))
-    monkeypatch.setattr(bag_reader, 'align', forbidden)
+    monkeypatch.setattr(record, 'align', forbidden)
     m = analyze_bag(bag60)
     assert calls['from_data'] == 1 and m['steps'] == 6001 and 'phases' not in m

@@ -11,7 +11,8 @@ import pytest
 from bagtools import pose, status, vec3, wrench, write_bag
 from quad_psmc.io import topics as T
 from quad_psmc.analysis.analyze import analyze_bag
-from quad_psmc.io.bag_reader import align, quaternions_to_euler, read_run, status_series, status_strings
+from quad_psmc.io.bag_reader import quaternions_to_euler, read_run
+from quad_psmc.io.record import align, status_series, status_strings
 from quad_psmc.analysis.metrics import (armse_deg, axis_max_errors_m, bound_violations, cee, cse, flatten,
                                intersect_windows,
                                max_position_error_m, prmse_cm, settle_time_s, timing, tracking_metrics,

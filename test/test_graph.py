@@ -11,7 +11,8 @@ from conftest import tuned
 import yaml
 
 from quad_psmc.io import topics as T
-from quad_psmc.io.bag_reader import align, read_run
+from quad_psmc.io.bag_reader import read_run
+from quad_psmc.io.record import align
 from quad_psmc.io.config import gain_set
 from quad_psmc.controllers.dsmc import DSMC
 from quad_psmc.core.model import QuadParams

@@ -14,7 +14,8 @@ import yaml
 from quad_psmc.io import topics as T
 from quad_psmc.analysis.analyze import analyze_bag
 from quad_psmc.cli.progress import read_heartbeat_times
-from quad_psmc.io.bag_reader import align, read_run
+from quad_psmc.io.bag_reader import read_run
+from quad_psmc.io.record import align
 from quad_psmc.io.config import gain_set, quad_params
 from quad_psmc.controllers import make_controller
 from quad_psmc.core.model import body_to_euler_rates

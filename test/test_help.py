@@ -86,3 +86,14 @@ def test_help_commands_run_as_commands():
                  ['-m', 'quad_psmc.cli.progress', 'watch', '--help'], ['-m', 'quad_psmc.cli.registry', 'modes']):
         r = subprocess.run([sys.executable, *argv], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0 and r.stdout.strip(), (argv, r.stderr)
+
+
+def test_every_environment_variable_the_code_reads_is_documented():
+    """docs/environment.md lists every variable that the package, the scripts and the tools read."""
+    doc = (ROOT / 'docs' / 'environment.md').read_text()
+    used = set()
+    for folder in ('src', 'scripts', 'tools'):
+        for f in (ROOT / folder).rglob('*'):
+            if f.suffix in ('.py', '.sh') or f.name in ('ros2',):
+                used |= set(re.findall(r'\b(QUAD_PSMC_[A-Z_]+|GRAPH_[A-Z]+_S)\b', f.read_text(errors='replace')))
+    assert used and not {v for v in used if f'`{v}`' not in doc}, sorted(v for v in used if f'`{v}`' not in doc)

@@ -12,10 +12,11 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from quad_psmc.core.trajectories import make_trajectory  # noqa: E402
 from quad_psmc.io import topics as T  # noqa: E402
 from quad_psmc.ros import messages as M  # noqa: E402
+from quad_psmc.io.topics import NS_PER_S  # noqa: E402
 from quad_psmc.ros import wire as W  # noqa: E402
 
 ser, deser = serialization.serialize_message, serialization.deserialize_message
-NS = 12 * W.NS_PER_S + 340_000_000
+NS = 12 * NS_PER_S + 340_000_000
 RNG = np.random.default_rng(0)
 
 
@@ -57,7 +58,7 @@ def test_decoders_take_any_frame_id_and_big_endian():
     swapped = (payload[0:4][::-1] + payload[4:8][::-1] + payload[8:12][::-1] + payload[12:24]
                + b''.join(payload[24 + 8 * i:32 + 8 * i][::-1] for i in range(7)))
     assert W.POSE.decode(bytes(be[:4]) + swapped) == (NS, tuple(float(i) for i in range(7)))
-    with pytest.raises(W.WireError):
+    with pytest.raises(W.CdrError):
         W.POSE.decode(b'\x00\x01\x00\x00' + b'\x00' * 20)
 
 

@@ -39,7 +39,7 @@ SEP = '\u01c1'   # mutmut's class/method separator in mangled names
 
 #: modules run without arguments
 DEFAULT = ['model', 'trajectories', 'disturbances', 'wind.dryden', 'wind.spectra', 'metrics', 'base', 'dsmc', 'smc',
-           'ibc', 'nmpc', 'psmc', 'ocp.dynamics', 'ocp.flatness', 'core.step', 'bag_reader']
+           'ibc', 'nmpc', 'psmc', 'ocp.dynamics', 'ocp.flatness', 'core.step', 'io.record', 'bag_reader']
 
 #: functions left out per module, with the reason (docs/testing.md repeats it): what is not
 #: mathematics (parsing, validation messages, file output, the command line)
@@ -52,8 +52,11 @@ EXCLUDE = {
 }
 #: modules where only these functions are mathematics (the rest reads files)
 ONLY = {
-    'bag_reader': ({'align', 'quaternions_to_euler', 'status_series', 'status_strings'},
-                   'only the alignment of the read series is in scope; the rest parses storage files'),
+    'bag_reader': ({'quaternions_to_euler'},
+                   'only the quaternion conversion is mathematics; the rest parses storage files'),
+    'io.record': ({'align', 'status_series', 'status_strings', 'expand_status', 'RunArrays.from_data',
+                   'RunArrays.steps', 'RunArrays.status_strings', 'RunArrays.status_series'},
+                  'only the alignment of the read series is in scope; the rest lays out runs as records'),
 }
 
 #: the fast test subset that drives the mutants (mutmut runs, per mutant, only those of these

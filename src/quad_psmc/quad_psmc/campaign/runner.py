@@ -32,7 +32,8 @@ from quad_psmc.core.simulation import run_scenario_in_process
 from quad_psmc.core.step import DomainLimits
 from quad_psmc.core.trajectories import make_trajectory
 from quad_psmc.io import topics as T
-from quad_psmc.io.bag_reader import align, read_run
+from quad_psmc.io.bag_reader import read_run
+from quad_psmc.io.record import align
 from quad_psmc.io.record import RunRecord, record_from_sim
 from quad_psmc.io.realism import realism_meta
 from quad_psmc.campaign.task import DIVERGENCE_LIMIT_M, Task

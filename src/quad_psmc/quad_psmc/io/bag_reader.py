@@ -17,28 +17,20 @@ says the bag was closed, and an unclosed one (its recorder was killed) when ther
 """
 from __future__ import annotations
 
-import math
-import sqlite3
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from quad_psmc.core.model import euler_from_quaternion
 from quad_psmc.io import mcap_scan
+from quad_psmc.io.cdr import CdrError, parse_diagnostic_array, parse_odometry, parse_stamped
 from quad_psmc.io import topics as T
-from quad_psmc.io.bag_repair import storage_files as mcap_files
+from quad_psmc.io.bag_damage import diagnose, diagnose_metadata
+from quad_psmc.io.bag_files import (MCAP_MAGIC, BagError, closed_expected, is_mcap, resolve,  # noqa: F401
+                                     storage_files)
 from quad_psmc.io.rosbag2_meta import normalize_qos, parse_qos_yaml
 
-MCAP_MAGIC = b'\x89MCAP0\r\n'
-SQLITE_MAGIC = b'SQLite format 3\x00'
-STORAGE_SUFFIXES = ('.mcap', '.db3')
-
-
-class BagError(RuntimeError):
-    pass
 
 
 @dataclass
@@ -109,100 +101,11 @@ POSE_TOPICS = (T.POSE, T.REF_POSE, T.SENSOR_POSE)
 ODOM_TYPE = 'nav_msgs/msg/Odometry'
 
 
-# --- raw CDR (XCDR1, plain, little or big endian) -------------------------------------------------
-class _Layout(RuntimeError):
-    """The bytes do not fit the expected layout (fall back to the generic deserialiser)."""
-
-
-_HDR = {e: struct.Struct(e + 'iII') for e in '<>'}
-_U32 = {e: struct.Struct(e + 'I') for e in '<>'}
-_DOUBLES = {(e, n): struct.Struct(f'{e}{n}d') for e in '<>' for n in (3, 6, 7, 85)}
-
-
-def _endian(raw) -> str:
-    # encapsulation header: 0x00 0x01 = CDR little endian, 0x00 0x00 = CDR big endian
-    if len(raw) < 16 or raw[0] != 0 or raw[1] > 1:
-        raise _Layout('not plain CDR')
-    return '<' if raw[1] == 1 else '>'
-
-
-def parse_stamped(raw, n_doubles: int) -> tuple[int, tuple]:
-    """(stamp ns, the ``n_doubles`` doubles after the header) of a ``*Stamped`` message.
-
-    Header = int32 sec, uint32 nanosec, string frame_id (uint32 length incl. NUL, bytes); the
-    doubles are aligned to 8 relative to the payload start (after the 4-byte encapsulation)."""
-    e = _endian(raw)
-    sec, nsec, n = _HDR[e].unpack_from(raw, 4)
-    off = (12 + n + 7) & ~7
-    if 4 + off + 8 * n_doubles > len(raw):
-        raise _Layout('message shorter than its layout')
-    return sec * 1_000_000_000 + nsec, _DOUBLES[(e, n_doubles)].unpack_from(raw, 4 + off)
-
-
-def parse_odometry(raw) -> tuple[int, tuple]:
-    """(stamp ns, the 85 doubles) of a nav_msgs/Odometry: the Header, ``child_frame_id``, then
-    pose (7), its covariance (36), twist (6), its covariance (36)."""
-    e = _endian(raw)
-    sec, nsec, n = _HDR[e].unpack_from(raw, 4)
-    off = (12 + n + 3) & ~3
-    if 4 + off + 4 > len(raw):
-        raise _Layout('message shorter than its layout')
-    (c,) = _U32[e].unpack_from(raw, 4 + off)
-    off = (off + 4 + c + 7) & ~7
-    if 4 + off + 8 * 85 > len(raw):
-        raise _Layout('message shorter than its layout')
-    return sec * 1_000_000_000 + nsec, _DOUBLES[(e, 85)].unpack_from(raw, 4 + off)
-
-
 def odometry_rows(v: np.ndarray) -> np.ndarray:
     """Odometry doubles (n x 85) as analysed rows (n x 84): position, Euler angles, the pose
     covariance (36), world velocity, body rates, the twist covariance (36)."""
     v = np.asarray(v, dtype=float).reshape(-1, 85)
     return np.concatenate([v[:, :3], quaternions_to_euler(v[:, 3:7]), v[:, 7:]], axis=1)
-
-
-def parse_diagnostic_array(raw) -> tuple[int, list]:
-    """(stamp ns, [(level, name, message, hardware_id, {key: value})]) of a DiagnosticArray."""
-    e = _endian(raw)
-    u32 = _U32[e].unpack_from
-    size = len(raw)
-    sec, nsec, n = _HDR[e].unpack_from(raw, 4)
-    off = 12 + n
-
-    def string(off):
-        off = (off + 3) & ~3
-        (n,) = u32(raw, 4 + off)
-        end = 4 + off + 4 + n
-        if end > size:
-            raise _Layout('string past the end of the message')
-        return (bytes(raw[4 + off + 4:end - 1]).decode('utf-8', 'replace') if n else ''), off + 4 + n
-
-    off = (off + 3) & ~3
-    (count,) = u32(raw, 4 + off)
-    off += 4
-    if count > size:
-        raise _Layout('implausible status count')
-    out = []
-    for _ in range(count):
-        if 4 + off >= size:
-            raise _Layout('status past the end of the message')
-        level = raw[4 + off]
-        off += 1
-        name, off = string(off)
-        message, off = string(off)
-        hw, off = string(off)
-        off = (off + 3) & ~3
-        (nkv,) = u32(raw, 4 + off)
-        off += 4
-        if nkv > size:
-            raise _Layout('implausible key-value count')
-        values = {}
-        for _ in range(nkv):
-            k, off = string(off)
-            v, off = string(off)
-            values[k] = v
-        out.append((int(level), name, message, hw, values))
-    return sec * 1_000_000_000 + nsec, out
 
 
 def _diag_generic(msg):
@@ -220,162 +123,6 @@ def quaternions_to_euler(q: np.ndarray) -> np.ndarray:
     return np.stack([phi, theta, psi], axis=1)
 
 
-# --- locating the storage and diagnosing damage --------------------------------------------------
-def _resolve(path: Path) -> Path:
-    """The bag directory, or a lone storage file."""
-    if not path.exists():
-        raise BagError(f'{path}: no such bag')
-    if path.is_file():
-        if path.suffix in STORAGE_SUFFIXES:
-            return path
-        if path.name == 'metadata.yaml':
-            return path.parent
-        raise BagError(f'{path}: unreadable bag: not a rosbag2 directory, .mcap or .db3 file')
-    if (path / 'metadata.yaml').is_file():
-        return path
-    files = [f for f in sorted(path.iterdir()) if f.suffix in STORAGE_SUFFIXES]
-    if len(files) == 1:
-        return files[0]   # the recorder never wrote metadata.yaml: read the storage file alone
-    if not files and (path / 'bag').is_dir():
-        return _resolve(path / 'bag')   # a run folder: its bag
-    if not files:
-        raise BagError(f'{path}: unreadable bag: no metadata.yaml and no .mcap/.db3 file in the directory')
-    if all(f.suffix == '.mcap' for f in files):
-        return path   # the split files of a bag whose recorder never wrote metadata.yaml: all of them
-    raise BagError(f'{path}: unreadable bag: no metadata.yaml and {len(files)} storage files '
-                   f'({", ".join(f.name for f in files)}); give one of them')
-
-
-def _load_yaml(text: str):
-    return yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
-
-
-def storage_files(path: Path) -> list[Path]:
-    """The storage files of a bag (metadata.yaml's list, else the directory's .mcap/.db3)."""
-    if path.is_file():
-        return [path]
-    files = []
-    meta = path / 'metadata.yaml'
-    if meta.is_file():
-        try:
-            info = (_load_yaml(meta.read_text()) or {}).get('rosbag2_bagfile_information') or {}
-            files = [path / f for f in info.get('relative_file_paths') or []]
-        except Exception:  # noqa: BLE001 - diagnosed separately
-            files = []
-    if files:
-        return files
-    found = [f for f in sorted(path.iterdir()) if f.suffix in STORAGE_SUFFIXES]
-    return mcap_files(path) if found and all(f.suffix == '.mcap' for f in found) else found
-
-
-def diagnose_metadata(path: Path) -> tuple[Path, str] | None:
-    """(file, what is wrong) with a bag directory's ``metadata.yaml`` or the files it lists."""
-    meta = Path(path) / 'metadata.yaml'
-    if not (Path(path).is_dir() and meta.is_file()):
-        return None
-    try:
-        info = _load_yaml(meta.read_text())
-    except yaml.YAMLError as exc:
-        where = getattr(exc, 'problem_mark', None)
-        at = f' at line {where.line + 1}' if where is not None else ''
-        return meta, f'malformed metadata.yaml (YAML error{at})'
-    if not isinstance(info, dict) or not isinstance(info.get('rosbag2_bagfile_information'), dict):
-        return meta, "metadata.yaml has no 'rosbag2_bagfile_information' mapping"
-    listed = info['rosbag2_bagfile_information'].get('relative_file_paths')
-    if not listed:
-        return meta, 'metadata.yaml lists no storage files (relative_file_paths)'
-    for f in listed:
-        if not (Path(path) / f).is_file():
-            return Path(path) / f, 'storage file listed in metadata.yaml is missing'
-    return None
-
-
-def diagnose(path: Path) -> tuple[Path, str] | None:
-    """(damaged file, what is wrong with it), or None when nothing obvious is wrong."""
-    path = Path(path)
-    damage = diagnose_metadata(path)
-    if damage:
-        return damage
-    for f in storage_files(path):
-        damage = _diagnose_file(f)
-        if damage:
-            return f, damage
-    return None
-
-
-def _diagnose_file(f: Path) -> str | None:
-    try:
-        size = f.stat().st_size
-        with f.open('rb') as fh:
-            head = fh.read(16)
-            if size >= 8:
-                fh.seek(-8, 2)
-            tail = fh.read(8)
-    except OSError as exc:
-        return f'cannot be read ({exc.strerror})'
-    if size == 0:
-        return 'empty file (0 bytes)'
-    if f.suffix == '.mcap' or head.startswith(MCAP_MAGIC):
-        if not head.startswith(MCAP_MAGIC):
-            return f'not an MCAP file (bad magic at the start: {head[:8].hex()}; {size} bytes)'
-        if tail != MCAP_MAGIC:
-            return (f'truncated MCAP: no footer magic at the end ({size} bytes; the file was cut or its '
-                    'writer never closed it)')
-        return _walk_mcap(f, size)
-    if f.suffix == '.db3' or head.startswith(SQLITE_MAGIC):
-        if not head.startswith(SQLITE_MAGIC):
-            return f'not an SQLite database (bad header: {head[:16]!r}; {size} bytes)'
-        try:
-            con = sqlite3.connect(f'file:{f}?mode=ro', uri=True)
-            try:
-                row = con.execute('PRAGMA quick_check').fetchone()
-                con.execute('SELECT count(*) FROM messages').fetchone()
-            finally:
-                con.close()
-        except sqlite3.Error as exc:
-            return f'damaged SQLite database ({exc}; {size} bytes)'
-        if row and row[0] != 'ok':
-            return f'damaged SQLite database (quick_check: {row[0]}; {size} bytes)'
-    return None
-
-
-def _walk_mcap(f: Path, size: int) -> str | None:
-    """Check every record's opcode and length (and those inside uncompressed chunks)."""
-    def walk(buf, start, end, where):
-        off = start
-        while off < end:
-            if off + 9 > end:
-                return f'corrupt MCAP: record header cut at byte {where + off}'
-            op, length = buf[off], int.from_bytes(buf[off + 1:off + 9], 'little')
-            if not 0x01 <= op <= 0x10:
-                return f'corrupt MCAP: unknown record opcode 0x{op:02x} at byte {where + off}'
-            if off + 9 + length > end:
-                return (f'corrupt MCAP: record (opcode 0x{op:02x}) at byte {where + off} claims {length} bytes, '
-                        f'beyond its end at byte {where + end}')
-            if op == 0x06 and length >= 32:       # chunk: walk its records when uncompressed
-                body = off + 9
-                clen = int.from_bytes(buf[body + 28:body + 32], 'little')
-                comp = bytes(buf[body + 32:body + 32 + clen])
-                rec = body + 32 + clen
-                if comp == b'' and rec + 8 <= off + 9 + length:
-                    n = int.from_bytes(buf[rec:rec + 8], 'little')
-                    if rec + 8 + n > off + 9 + length:
-                        return f'corrupt MCAP: chunk at byte {where + off} claims {n} record bytes beyond its end'
-                    err = walk(buf, rec + 8, rec + 8 + n, where)
-                    if err:
-                        return err
-            if op == 0x02:   # footer
-                return None
-            off += 9 + length
-        return None
-    try:
-        buf = memoryview(f.read_bytes())
-    except OSError as exc:
-        return f'cannot be read ({exc.strerror})'
-    # magic, then records up to the footer (whose magic is the last 8 bytes)
-    return walk(buf, 8, size - 8, 0)
-
-
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip()
     kind = 'struct.error' if isinstance(exc, struct.error) else type(exc).__name__
@@ -391,35 +138,20 @@ def read_run(path, topics=None, salvage: bool = False) -> RunData:
     (``odometry_rows``: pose, its covariance, twist, its covariance). Stamps are the
     messages' header stamps (simulation time). Damage raises BagError unless ``salvage``."""
     path = Path(path)
-    target = _resolve(path)
+    target = resolve(path)
     data = RunData(path)
     wanted = set(EXTRACT) | set(STATUS_TOPICS)
     if topics is not None:
         wanted &= set(topics)
     files = storage_files(target)
-    if files and all(_is_mcap(f) for f in files):
+    if files and all(is_mcap(f) for f in files):
         damage = diagnose_metadata(target)
         if damage:
             raise BagError(f'{damage[0]}: unreadable bag: {damage[1]}')
-        _read_mcap(files, data, wanted, salvage, _closed_expected(target))
+        _read_mcap(files, data, wanted, salvage, closed_expected(target))
     else:
         _read_rosbags(target, data, wanted)
     return data
-
-
-def _is_mcap(f: Path) -> bool:
-    if f.suffix == '.mcap':
-        return True
-    try:
-        with f.open('rb') as fh:
-            return fh.read(8) == MCAP_MAGIC
-    except OSError:
-        return False
-
-
-def _closed_expected(target: Path) -> bool:
-    """metadata.yaml is written when a bag is closed: its files must have their footers."""
-    return (target if target.is_dir() else target.parent).joinpath('metadata.yaml').is_file()
 
 
 def _read_mcap(files, data: RunData, wanted, salvage: bool, closed_expected: bool) -> None:
@@ -503,10 +235,10 @@ def _parse_topic(deserialize, topic, groups, data: RunData):
             for raw in raws:
                 try:
                     if msgtype != 'diagnostic_msgs/msg/DiagnosticArray':
-                        raise _Layout('type')
+                        raise CdrError('type')
                     ns, statuses = parse_diagnostic_array(raw)
                     fast += 1
-                except (_Layout, struct.error, IndexError):
+                except (CdrError, struct.error, IndexError):
                     ns, statuses = _diag_generic(deserialize(raw, msgtype))
                 for level, _name, message, _hw, values in statuses:
                     entries.append((ns, level, message, values))
@@ -531,13 +263,13 @@ def _parse_topic(deserialize, topic, groups, data: RunData):
                 if odom:
                     ns, vals = parse_odometry(raw)
                 elif n_doubles is None:
-                    raise _Layout('type')
+                    raise CdrError('type')
                 else:
                     ns, vals = parse_stamped(raw, n_doubles)
                 if pick is not None:
                     vals = tuple(vals[i] for i in pick)
                 fast += 1
-            except (_Layout, struct.error):
+            except (CdrError, struct.error):
                 msg = deserialize(raw, msgtype)
                 ns, vals = _stamp(msg.header), extract(msg)
             ts.append(ns)
@@ -553,44 +285,6 @@ def _parse_topic(deserialize, topic, groups, data: RunData):
     data.series[topic] = Series(t[order], v[order])
 
 
-def align(data: RunData, topics, window=None):
-    """Steps present in every topic of ``topics`` (intersection of stamps), inside ``window``
-    (t0, t1) seconds if given. Returns (t_ns, {topic: values aligned})."""
-    common = None
-    for topic in topics:
-        t = data.series[topic].t_ns
-        common = t if common is None else np.intersect1d(common, t, assume_unique=False)
-    common = np.unique(common) if common is not None else np.zeros(0, np.int64)
-    if window is not None:
-        t0, t1 = window
-        sec = common / 1e9
-        common = common[(sec >= t0 - 1e-12) & (sec <= t1 + 1e-12)]
-    out = {}
-    for topic in topics:
-        s = data.series[topic]
-        _, first = np.unique(s.t_ns, return_index=True)
-        t_u, v_u = s.t_ns[first], s.values[first]
-        idx = np.searchsorted(t_u, common)
-        out[topic] = v_u[idx]
-    return common, out
-
-
-def status_series(data: RunData, key: str, window=None) -> np.ndarray:
-    vals = []
-    for t_ns, _, _, values in data.ctrl_status:
-        if key in values and (window is None or window[0] - 1e-12 <= t_ns / 1e9 <= window[1] + 1e-12):
-            try:
-                vals.append(float(values[key]))
-            except ValueError:
-                vals.append(math.nan)
-    return np.asarray(vals, dtype=float)
-
-
-def status_strings(data: RunData, key: str, window=None) -> list[str]:
-    return [values[key] for t_ns, _, _, values in data.ctrl_status
-            if key in values and (window is None or window[0] - 1e-12 <= t_ns / 1e9 <= window[1] + 1e-12)]
-
-
 # --- every message, in log-time order (replay) ------------------------------------------------------
 @dataclass
 class BagTopic:
@@ -603,10 +297,10 @@ class BagTopic:
 def read_messages(path, topics=None, salvage: bool = False) -> tuple[dict, list, list]:
     """({topic: BagTopic}, [(log_ns, topic, raw bytes)] in log-time order, warnings) of every
     message of the bag at ``path`` (or only those of ``topics``), CRCs checked as by read_run."""
-    target = _resolve(Path(path))
+    target = resolve(Path(path))
     files = storage_files(target)
     keep = None if topics is None else set(topics)
-    if not (files and all(_is_mcap(f) for f in files)):
+    if not (files and all(is_mcap(f) for f in files)):
         return _messages_rosbags(target, keep)
     damage = diagnose_metadata(target)
     if damage:
@@ -619,7 +313,7 @@ def read_messages(path, topics=None, salvage: bool = False) -> tuple[dict, list,
             s = mcap_scan.scan(f, want=lambda topic: False, ordered=True)
         except mcap_scan.McapError as exc:
             raise BagError(f'{f}: unreadable bag: {exc}') from None
-        _mcap_problems(f, s, data, salvage, _closed_expected(target) or i < len(files) - 1)
+        _mcap_problems(f, s, data, salvage, closed_expected(target) or i < len(files) - 1)
         names = {}
         for cid, ch in s.channels.items():
             if keep is None or ch.topic in keep:
@@ -697,6 +391,5 @@ class McapProgress:
         return self.last_ns
 
 
-__all__ = ['BagError', 'BagTopic', 'RunData', 'Series', 'align', 'diagnose', 'euler_from_quaternion', 'read_messages',
-           'read_run',
-           'status_series', 'status_strings', 'parse_stamped', 'parse_diagnostic_array', 'McapProgress']
+__all__ = ['BagError', 'BagTopic', 'McapProgress', 'RunData', 'Series', 'odometry_rows', 'quaternions_to_euler',
+           'read_messages', 'read_run']

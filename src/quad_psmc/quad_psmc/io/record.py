@@ -138,6 +138,44 @@ class RunRecord:
         return cls.from_data(data, run_metadata(Path(bag)), run_scenario(Path(bag))), data
 
 
+def align(data: RunData, topics, window=None):
+    """Steps present in every topic of ``topics`` (intersection of stamps), inside ``window``
+    (t0, t1) seconds if given. Returns (t_ns, {topic: values aligned})."""
+    common = None
+    for topic in topics:
+        t = data.series[topic].t_ns
+        common = t if common is None else np.intersect1d(common, t, assume_unique=False)
+    common = np.unique(common) if common is not None else np.zeros(0, np.int64)
+    if window is not None:
+        t0, t1 = window
+        sec = common / 1e9
+        common = common[(sec >= t0 - 1e-12) & (sec <= t1 + 1e-12)]
+    out = {}
+    for topic in topics:
+        s = data.series[topic]
+        _, first = np.unique(s.t_ns, return_index=True)
+        t_u, v_u = s.t_ns[first], s.values[first]
+        idx = np.searchsorted(t_u, common)
+        out[topic] = v_u[idx]
+    return common, out
+
+
+def status_series(data: RunData, key: str, window=None) -> np.ndarray:
+    vals = []
+    for t_ns, _, _, values in data.ctrl_status:
+        if key in values and (window is None or window[0] - 1e-12 <= t_ns / 1e9 <= window[1] + 1e-12):
+            try:
+                vals.append(float(values[key]))
+            except ValueError:
+                vals.append(math.nan)
+    return np.asarray(vals, dtype=float)
+
+
+def status_strings(data: RunData, key: str, window=None) -> list[str]:
+    return [values[key] for t_ns, _, _, values in data.ctrl_status
+            if key in values and (window is None or window[0] - 1e-12 <= t_ns / 1e9 <= window[1] + 1e-12)]
+
+
 # --- an in-process run, laid out as its bag would hold it ------------------------------------------
 def diag_str(v) -> str:
     """A value as the nodes put it into a DiagnosticStatus."""

@@ -80,7 +80,7 @@ class RunEnd:
         if not self.recorded:
             try:
                 self.recorded = bool(json.loads(wire.string(data)).get('finished'))
-            except (ValueError, AttributeError, wire.WireError):
+            except (ValueError, AttributeError, wire.CdrError):
                 pass
 
     @property
