@@ -1,4 +1,4 @@
-"""Campaign engine (issue 12): determinism over worker counts and a separate Dask cluster,
+"""Campaign engine: determinism over worker counts and a separate Dask cluster,
 resume after kill -9, worker death, divergence stop, in-process vs graph rows, bad arguments,
 the summary's bootstrap and the progress display."""
 import csv

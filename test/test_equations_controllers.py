@@ -1,4 +1,4 @@
-"""The control laws against hand computations (issue 16): the pseudo-sign and the boundary-layer
+"""The control laws against hand computations: the pseudo-sign and the boundary-layer
 saturation by hand values, DSMC/SMC/IBC commands from their closed forms (model.md §4) with thrust and
 attitude checked through a rotation matrix built here, the rate filter by its recursion, and the
 NMPC (eq. 22) and PSMC (eq. 26) costs recomputed in numpy from the returned plan, every term

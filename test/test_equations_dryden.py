@@ -1,4 +1,4 @@
-"""The Dryden wind against the MIL-F-8785C transfer functions written out here (issue 16):
+"""The Dryden wind against the MIL-F-8785C transfer functions written out here:
 the state-space realisation's frequency response C (jw - A)^-1 B at chosen frequencies equals
 sqrt(pi) H(jw) of model.md §5 in magnitude and phase (including the signs of H_q and H_r), the
 discrete model's autocovariance equals the continuous one at every lag, and the envelope, the

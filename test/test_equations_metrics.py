@@ -1,4 +1,4 @@
-"""Every metric of model.md §7 by hand (issue 16), and bag alignment by stamp with a lost, a duplicated
+"""Every metric of model.md §7 by hand, and bag alignment by stamp with a lost, a duplicated
 and a late message: the expected numbers are computed here from the per-step values that went
 into the bag, pairing steps by their stamps, never with the code's own alignment.
 """

@@ -1,5 +1,5 @@
 """The truth model, the controllers' model, the mixer, the disturbances and the trajectories, each
-against an independent formulation written here (issue 16): rotation matrices built from
+against an independent formulation written here: rotation matrices built from
 elementary rotations, Newton-Euler with ``np.cross``, the Euler-rate matrix W checked against a
 finite difference of R, rotor wrenches from the rotor positions, ``solve_ivp`` for the
 integration, finite differences for the trajectories' derivatives. None of the expected values

@@ -1,4 +1,4 @@
-"""Honest measurements (issue 13): the MPC's own first input before clipping in the step status,
+"""Honest measurements: the MPC's own first input before clipping in the step status,
 ARMSE against the common flatness reference, PSMC's terminal-band share, rescue counts."""
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""SMC and IBC (Table 3's baselines, issue 7) in-process: equilibrium, every trajectory, the shipped
+"""SMC and IBC (Table 3's baselines) in-process: equilibrium, every trajectory, the shipped
 scenarios, the integral action of IBC against constant disturbances, gain validation."""
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""The package's layering (issue 10), checked on the source: each folder imports only the folders
+"""The package's layering, checked on the source: each folder imports only the folders
 below it in README's layout (absolute, ``from quad_psmc import x`` and relative imports alike),
 ROS packages only in ros/ and nodes/, no import of the package inside a function unless its line
 says why (lazy third-party imports such as matplotlib or dask are allowed: they keep start-up
@@ -134,3 +134,15 @@ def test_the_module_import_graph_has_no_cycle():
                 deps.add(name)
         graph[_module_name(path)] = deps
     assert find_cycle(graph) is None, ' -> '.join(find_cycle(graph))
+
+
+def test_no_code_or_doc_names_a_tracker_issue():
+    """A reader has no tracker: say what, not which issue (generated benchmark outputs included)."""
+    import re
+    root = PKG.parents[2]
+    files = [*root.joinpath('src').rglob('*.py'), *root.joinpath('test').rglob('*.py'),
+             *root.joinpath('docs').rglob('*.md'), *root.joinpath('docs').rglob('*.txt'),
+             *root.joinpath('tools').rglob('*.py'), root / 'README.md']
+    hits = [f'{f.relative_to(root)}:{i}' for f in files for i, line in enumerate(f.read_text().splitlines(), 1)
+            if re.search(r'\b[Ii]ssues? #?[0-9]+', line) and f.name != 'test_layout.py']
+    assert not hits, hits[:10]

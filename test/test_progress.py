@@ -77,7 +77,7 @@ def test_restart_measures_from_the_first_step():
 
 
 def test_campaign_style_use_still_works():
-    """The API the campaign engine uses (issue 12): total, label, unit, failures, note, message."""
+    """The API the campaign engine uses: total, label, unit, failures, note, message."""
     out, clk = io.StringIO(), Clock()
     p = Progress(4, 'campaign', 'runs', stream=out, interval=10.0, done_at_start=1, clock=clk)
     clk.t = 1.0

@@ -1,4 +1,4 @@
-"""Invariants, checked with Hypothesis (issue 16): hover is an equilibrium at any yaw; a torque-free
+"""Invariants, checked with Hypothesis: hover is an equilibrium at any yaw; a torque-free
 rigid body keeps its world-frame angular momentum (and its rotational energy); mirrored references
 give mirrored commands; the rotor mixer round-trips inside the rotor limits and only ever applies
 an achievable wrench; a bag's metrics do not depend on the order its messages were written in.

@@ -1,4 +1,4 @@
-"""The README's command examples run: a test fails when one of them breaks (issue 15).
+"""The README's command examples run: a test fails when one of them breaks.
 
 Whatever README.md is there is read; the examples are found by a simple convention:
 

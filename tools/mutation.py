@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Mutation testing of the maths modules with mutmut (issue 16); run it through tools/mutation.sh.
+"""Mutation testing of the maths modules with mutmut; run it through tools/mutation.sh.
 
     tools/mutation.sh [--jobs N] [--keep] [--show] [MODULE...]
 
@@ -13,7 +13,7 @@ How: the package, test/ and pytest.ini are copied to ``.mutation/`` (gitignored,
 run unless ``--keep``), where a generated ``setup.cfg`` configures mutmut (``.mutation/mutants/``
 is mutmut's own copy). mutmut runs every mutant against the tests that execute its function,
 drawn from the fast subset TESTS (the per-mutant run stays well under 60 s). Mutants listed as
-equivalent in docs/testing.md (``| `module.mangled_name__mutmut_N` | reason |``) are excluded from
+equivalent in docs/mutation.md (``| `module.mangled_name__mutmut_N` | reason |``) are excluded from
 the score; one listed there that no longer survives is reported as stale.
 """
 from __future__ import annotations
@@ -34,14 +34,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / 'src' / 'quad_psmc' / 'quad_psmc'
 WORK = ROOT / '.mutation'
-DOC = ROOT / 'docs' / 'testing.md'
+DOC = ROOT / 'docs' / 'mutation.md'
 SEP = '\u01c1'   # mutmut's class/method separator in mangled names
 
 #: modules run without arguments
 DEFAULT = ['model', 'trajectories', 'disturbances', 'wind.dryden', 'wind.spectra', 'metrics', 'base', 'dsmc', 'smc',
            'ibc', 'nmpc', 'psmc', 'ocp.dynamics', 'ocp.flatness', 'core.step', 'io.record', 'bag_reader']
 
-#: functions left out per module, with the reason (docs/testing.md repeats it): what is not
+#: functions left out per module, with the reason (docs/mutation.md repeats it): what is not
 #: mathematics (parsing, validation messages, file output, the command line)
 EXCLUDE = {
     'model': ({'QuadParams.from_dict', 'QuadParams.validate'}, 'parameter-file parsing and validation'),
@@ -243,7 +243,7 @@ RULES = [('dtype', 'the dtype=float conversion of numeric input: without it an i
 
 @dataclass
 class Listed:
-    """One row of an equivalents table in docs/testing.md."""
+    """One row of an equivalents table in docs/mutation.md."""
     line: int              # 0-based line in the file
     name: str              # the mutant's name when it was listed
     key: tuple[str, str]   # (function, change column)
@@ -310,7 +310,7 @@ def _replace_section(begin: str, end: str, lines: list[str]) -> None:
 
 
 def write_rule_equivalents(rows: list[tuple[str, str, str, str]]) -> None:
-    """Rewrite the generated list of docs/testing.md: (mutant, removed, added, rule) rows."""
+    """Rewrite the generated list of docs/mutation.md: (mutant, removed, added, rule) rows."""
     reasons = {name: reason for name, reason, _ in RULES}
     table = ['| mutant | change | reason |', '| --- | --- | --- |']
     for name, removed, added, rule in sorted(rows):
@@ -325,7 +325,7 @@ def _floor1(x: float) -> float:
 
 
 def write_result(rows, tot: dict, total: float, summary: str) -> None:
-    """Rewrite the result table of docs/testing.md from this report (never typed by hand)."""
+    """Rewrite the result table of docs/mutation.md from this report (never typed by hand)."""
     def pct(x):
         return f'{_floor1(x):.1f} %'
     table = ['| module | mutants | killed | survived | equivalent | score | raw (killed / mutants) |',
@@ -439,7 +439,7 @@ def main(argv=None) -> int:
     ap.add_argument('--show', action='store_true', help='print the diff of every surviving mutant')
     ap.add_argument('--report-only', action='store_true', help='no run: the report of the last run')
     ap.add_argument('--write-equivalents', action='store_true',
-                    help='write to docs/testing.md the surviving mutants that match an equivalence rule and, '
+                    help='write to docs/mutation.md the surviving mutants that match an equivalence rule and, '
                          'after a complete run of the default modules, the result table')
     args = ap.parse_args(argv)
     modules = [Module(n) for n in (args.modules or DEFAULT)]

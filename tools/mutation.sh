@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Mutation testing of the maths modules (mutmut, issue 16): killed / survived per module and a score.
+# Mutation testing of the maths modules (mutmut): killed / survived per module and a score.
 #   tools/mutation.sh [--jobs N] [--keep] [--show] [MODULE...]    e.g. tools/mutation.sh model dsmc
 # Details: tools/mutation.py and docs/testing.md. Works from a clean clone (sets itself up).
 set -eo pipefail

@@ -1,4 +1,4 @@
-# Hand-tuned gain set (`hand`, -p gain_set:=hand): the values tuned by hand before issue 13,
+# Hand-tuned gain set (`hand`, -p gain_set:=hand): the values tuned by hand before the tuner,
 # kept verbatim (as main's tuned.yaml had them, RTI solver included). The controller node's rescue
 # and the MPCs' DSMC fallback use this set's DSMC (io.config.RESCUE_GAIN_SET), so regenerating
 # `tuned` never changes the rescue law.
@@ -58,7 +58,7 @@
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
-    # SMC (Table 3; issue 7): continuous Slotine surface with a boundary layer, the continuous
+    # SMC (Table 3): continuous Slotine surface with a boundary layer, the continuous
     # counterpart of DSMC: lambda as DSMC's, eta = DSMC's sigma, k/phi a stiff boundary layer.
     smc:
       lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
@@ -67,7 +67,7 @@
       eta: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
-    # IBC (Table 3; issue 7): integral backstepping, Bouabdallah & Siegwart 2007. Error dynamics
+    # IBC (Table 3): integral backstepping, Bouabdallah & Siegwart 2007. Error dynamics
     # s^3 + (c1 + c2) s^2 + (c1 c2 + 1 + lambda) s + lambda c2. Anti-windup: chi integrates only
     # while |e1| <= int_band and is clamped to chi_max. Yaw slow (a yaw torque demand near |tau_z| <=
     # 0.0507 takes all rotor authority and starves roll/pitch in case 1's 40 deg start), but with a

@@ -1,4 +1,4 @@
-"""Monte Carlo campaigns on Dask (issue 12): every scenario x controller x gain set x seed.
+"""Monte Carlo campaigns on Dask: every scenario x controller x gain set x seed.
 
 - :mod:`.spec`: the grid (seed ranges, scenario overrides validated against the scenario schema)
 - :mod:`.runner`: one run on a worker (in-process loop or the ROS graph), its metrics and status

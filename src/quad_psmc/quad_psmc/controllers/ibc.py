@@ -1,4 +1,4 @@
-"""Integral backstepping control (Table 3's IBC; Bouabdallah & Siegwart 2007; issue 7).
+"""Integral backstepping control (Table 3's IBC; Bouabdallah & Siegwart 2007).
 
 Per channel i (x, y, z, phi, theta, psi), with ``e1 = r - x``:
 

@@ -1,4 +1,4 @@
-"""Continuous-time sliding mode control (Table 3's SMC; issue 7): the continuous counterpart of DSMC.
+"""Continuous-time sliding mode control (Table 3's SMC): the continuous counterpart of DSMC.
 
 Per channel i (x, y, z, phi, theta, psi), ``e = r - x``: Slotine's surface ``s = e_dot + lambda e``
 with a boundary layer, and the acceleration wanted

@@ -1,4 +1,4 @@
-"""Gain tuning (issue 13): the same objective, trial budget and seeded TPE sampler for every mode.
+"""Gain tuning: the same objective, trial budget and seeded TPE sampler for every mode.
 
 - :mod:`.objective`: the objective (docs/tuning.md), pure over campaign rows
 - :mod:`.training`: the training set (scenarios, shortened windows, training seeds) as campaign plans

@@ -50,7 +50,7 @@ COMPUTE_MEASURE = (f'p99 of the law\'s CPU time per step (time.thread_time) on {
                    f'after {CPU_WARMUP} steps, in the tuner\'s process, once per structure and study')
 #: the value of a trial whose structure breaks the compute cap (worse than any diverged run)
 P_OVER_CAP = 3.0 * O.P_DIVERGED
-PROTOCOL = 2                # 1: issue 13's single in-memory study; 2: RDB storage, seeds, raw bound term
+PROTOCOL = 2                # 1: the first tuner's single in-memory study; 2: RDB storage, seeds, raw bound term
 
 
 def search_space(mode: str) -> dict:
