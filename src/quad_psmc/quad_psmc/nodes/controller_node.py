@@ -64,8 +64,9 @@ class ControllerNode(Node):
         self.gain_keys, self.fixed_gains = {}, {}
         for mode in MODES:
             gains = gain_set(gs, mode)
-            # a mapping (the MPC's fallback DSMC gains) is no ROS parameter: it is passed as it is
-            self.fixed_gains[mode] = {k: v for k, v in gains.items() if isinstance(v, dict)}
+            # a mapping (the MPC's fallback DSMC gains) or an unset value (None: the law's derived
+            # default, e.g. prediction_step = dt) is no ROS parameter: it is passed as it is
+            self.fixed_gains[mode] = {k: v for k, v in gains.items() if isinstance(v, dict) or v is None}
             self.gain_keys[mode] = [k for k in gains if k not in self.fixed_gains[mode]]
             for key in self.gain_keys[mode]:
                 self.declare_parameter(f'{mode}.{key}', gains[key], d(f'{mode} gain {key} (gain set {gs})'))
