@@ -1,4 +1,4 @@
-"""Every metric of model.md §7 by hand (issue 16), and bag alignment by stamp with a lost, a duplicated
+"""Every metric of model.md §7 by hand, and bag alignment by stamp with a lost, a duplicated
 and a late message: the expected numbers are computed here from the per-step values that went
 into the bag, pairing steps by their stamps, never with the code's own alignment.
 """
@@ -11,7 +11,8 @@ import pytest
 from bagtools import pose, status, vec3, wrench, write_bag
 from quad_psmc.io import topics as T
 from quad_psmc.analysis.analyze import analyze_bag
-from quad_psmc.io.bag_reader import align, quaternions_to_euler, read_run, status_series, status_strings
+from quad_psmc.io.bag_reader import quaternions_to_euler, read_run
+from quad_psmc.io.record import align, status_series, status_strings
 from quad_psmc.analysis.metrics import (armse_deg, axis_max_errors_m, bound_violations, cee, cse, flatten,
                                intersect_windows,
                                max_position_error_m, prmse_cm, settle_time_s, timing, tracking_metrics,
