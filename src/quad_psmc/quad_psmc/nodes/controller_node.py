@@ -69,10 +69,7 @@ class ControllerNode(Node):
             self.fixed_gains[mode] = {k: v for k, v in gains.items() if isinstance(v, dict) or v is None}
             self.gain_keys[mode] = [k for k in gains if k not in self.fixed_gains[mode]]
             for key in self.gain_keys[mode]:
-                unset = gains[key] is None   # a law's option left to its own rule (e.g. nmpc.H: 10 Q)
-                desc = d(f'{mode} gain {key} (gain set {gs})' + ("; not set: the law's rule" if unset else ''))
-                desc.dynamic_typing = unset   # a ROS parameter of no type must be dynamically typed
-                self.declare_parameter(f'{mode}.{key}', gains[key], desc)
+                self.declare_parameter(f'{mode}.{key}', gains[key], d(f'{mode} gain {key} (gain set {gs})'))
         mode = self.get_parameter('mode').value
         check_mode(mode)
         self.nan_command_at = float(self.get_parameter('fault_injection.nan_command_at').value)
