@@ -51,8 +51,11 @@ def test_the_realistic_study_beside_the_ideal_one(tmp_path):
     rows = [ln for ln in section.splitlines() if ln.startswith('| case2_square_wind | dsmc |')]
     assert len(rows) == 1
     cells = [c.strip() for c in rows[0].split('|')[1:-1]]
-    assert cells[2] == '1 (0)' and cells[3].startswith('1 (')
-    assert cells[6] != '-' and float(cells[6]) > 0                # the estimator's pose NEES
+    assert cells[2] == '1 (0)' and cells[3] in ('1 (0)', '1 (1)')
+    if cells[3] == '1 (1)':          # a diverged run: no estimator numbers
+        assert cells[6] == cells[7] == cells[9] == '-'
+    else:
+        assert float(cells[6]) > 0 and float(cells[9]) > 0   # the estimator's pose NEES, its error in mm
     from quad_psmc.study.runs import load_table
     real_rows = load_table(real / 'runs-main.csv')
     assert {r['overrides'] for r in real_rows} == {'realism="realistic"'}

@@ -81,9 +81,10 @@ def _by_run(runs, gain_set):
 def controller_lines(ideal: list[dict], real: list[dict], gain_set: str, profile: str) -> list[str]:
     """Per scenario and controller (gain set ``gain_set``, the scenarios' wind coupling): runs and
     divergences in both studies, the mean over the inputs of ``chatter_share`` (median over the
-    seeds) in both, and under the profile the estimator's mean NEES of its pose and its twist
-    (median over the seeds; 6 when consistent), their share of steps inside the 95 % interval,
-    and the estimate's RMS position error."""
+    seeds) in both, and under the profile, over its runs that did not diverge (a tumbling
+    vehicle's Euler angles say nothing of the estimator), the estimator's mean NEES of its pose and
+    its twist (median over the seeds; 6 when consistent), their share of steps inside the 95 %
+    interval, and the estimate's RMS position error."""
     a, b = _by_run(ideal, gain_set), _by_run(real, gain_set)
     order = {c: i for i, c in enumerate(CONTROLLERS)}
     lines = [f'| scenario | controller | runs (diverged) ideal | {profile} | chatter share ideal | {profile} '
@@ -91,7 +92,7 @@ def controller_lines(ideal: list[dict], real: list[dict], gain_set: str, profile
              '|---|---|---|---|---|---|---|---|---|---|']
     for key in sorted(set(a) | set(b), key=lambda k: (str(k[0]), order.get(k[1], 99))):
         ia, ib = a.get(key, []), b.get(key, [])
-        est = [m.get('estimator') or {} for m in ib]
+        est = [m.get('estimator') or {} for m in ib if not diverged(m)]
 
         def med(k, est=est):
             return _median(est, lambda e: e.get(k))
@@ -118,6 +119,7 @@ def section(profile: dict, ideal_table: dict, table: dict, ideal: list[dict], re
     for g in table:
         lines += [f'**Per controller, gains `{g}`.** Chatter share: the share of an input\'s power above 10 Hz, '
                   f'averaged over {", ".join(INPUTS)}. NEES: the estimator\'s normalised error against the truth, '
-                  f'{NEES_DOF} for a consistent estimator.', '']
+                  f'{NEES_DOF} for a consistent estimator; it and the estimate\'s error over the runs that did not '
+                  'diverge (- when every run did). Medians over the seeds.', '']
         lines += controller_lines(ideal, real, g, name) + ['']
     return lines
