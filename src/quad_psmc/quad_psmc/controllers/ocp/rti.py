@@ -20,7 +20,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from quad_psmc.controllers.ocp import hpipm
+from quad_psmc.controllers.ocp.hpipm import NativeRTI, available, driver_source, link_flags, stage_data_function
 from quad_psmc.controllers.ocp.cache import compile_and_load, fresh_copy
 from quad_psmc.controllers.ocp.dynamics import NU, NX
 from quad_psmc.controllers.ocp.gains import RTI_QP_SOLVERS, RTIOptions
@@ -77,7 +77,7 @@ def qp_options(qp: str, ocp: ShootingOCP, robust: bool = False) -> dict:
 class RTISolver:
     """SQP iterations on ``ocp`` (layout 'qp'); ``companions`` are compiled into the same library.
 
-    ``rti_qp: hpipm`` (compiled): the whole solve is one C call (``hpipm.NativeRTI``); otherwise
+    ``rti_qp: hpipm`` (compiled): the whole solve is one C call (``NativeRTI``); otherwise
     (``hpipm_casadi``, ``osqp``, ``qrqp``, or nothing compiled) the iterations run here on CasADi's
     QP interface (``iterate``)."""
 
@@ -97,7 +97,7 @@ class RTISolver:
         self.qp_retries = 0           # QPs the fast mode failed and the robust retry solved
         self.functions = {f.name(): f for f in companions}
         t0 = time.perf_counter()
-        if options.qp == 'hpipm' and compile and hpipm.available():
+        if options.qp == 'hpipm' and compile and available():
             self._build_native(cache, list(companions))
         if self.native is None:
             self._build_casadi(compile, cache, list(companions))
@@ -109,14 +109,14 @@ class RTISolver:
     def _build_native(self, cache, companions) -> None:
         ocp = self.ocp
         fn = f'{ocp.name}_stage'
-        stage, layout = hpipm.stage_data_function(ocp, fn)
+        stage, layout = stage_data_function(ocp, fn)
         names = [f.name() for f in companions]
 
         def load(lib):
-            return (hpipm.NativeRTI(str(lib), fn, layout, ocp.nv, ocp.np_),
+            return (NativeRTI(str(lib), fn, layout, ocp.nv, ocp.np_),
                     {n: ca.external(n, str(lib)) for n in names})
         built = compile_and_load(ocp.name, 'rti_hpipm', [stage] + companions, self._meta(), load, cache,
-                                 extra_source=hpipm.driver_source(fn), link=hpipm.link_flags())
+                                 extra_source=driver_source(fn), link=link_flags())
         if built is not None:
             self.native, self.functions = built.loaded
             self.compiled, self.cache_hit, self.library = True, built.cache_hit, built.path
@@ -206,7 +206,7 @@ class RTISolver:
         M = self._shift.get(key)
         if M is None:
             ia, ib, aw = shift_map(self.ocp, shift)
-            M = self._shift[key] = (hpipm.NativeRTI.shift_map_arrays(ia, ib, aw) if self.native is not None
+            M = self._shift[key] = (NativeRTI.shift_map_arrays(ia, ib, aw) if self.native is not None
                                     else self._shift_function(ia, ib, aw))
         if self.native is not None:
             return self.native.shifted(M)
