@@ -15,7 +15,10 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 6b62fdb6c7d4; 464.2 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# ibc: not tuned by `tune` yet: the hand set's values.
+# ibc: ibc-s0: 32 trials (batches of 4), TPE seed 0, best objective 48.89 (trial 22; hand 90.36, paper 90.36),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 2363bbb9bbf8; 424.0 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
 /**:
   ros__parameters:
     dsmc:
@@ -70,9 +73,10 @@
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
-      c1: [2.0, 2.0, 3.0, 15.0, 15.0, 1.0]
-      c2: [3.0, 3.0, 6.0, 40.0, 40.0, 3.0]
-      lambda: [2.0, 2.0, 4.0, 20.0, 20.0, 1.0]
+      c1: [0.24722546611759508, 0.24722546611759508, 0.6112293052440001, 3.4985484848463204, 3.4985484848463204,
+        3.7406128046566325]
+      c2: [4.683545824471457, 4.683545824471457, 12.075016862819599, 71.31688048127404, 71.31688048127404, 0.9260958587796412]
+      lambda: [6.327216371264879, 6.327216371264879, 0.9503317004225749, 53.4528185272793, 53.4528185272793, 1.7902223547622758]
       chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
       int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
       rate_filter_tau: 0.02

@@ -12,7 +12,10 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code a814660839e8; 408.7 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# ibc: not tuned by `tune` yet: the hand set's values.
+# ibc: ibc-s1: 32 trials (batches of 4), TPE seed 1, best objective 65.19 (trial 20; hand 90.36, paper 90.36),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code a1a194fa8b8c; 457.4 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
 /**:
   ros__parameters:
     dsmc:
@@ -68,9 +71,10 @@
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
-      c1: [2.0, 2.0, 3.0, 15.0, 15.0, 1.0]
-      c2: [3.0, 3.0, 6.0, 40.0, 40.0, 3.0]
-      lambda: [2.0, 2.0, 4.0, 20.0, 20.0, 1.0]
+      c1: [0.19821015034166176, 0.19821015034166176, 1.46804099268754, 23.823101061062577, 23.823101061062577, 1.2722310246151716]
+      c2: [1.0330703727905215, 1.0330703727905215, 3.388552140814083, 26.716301238138072, 26.716301238138072, 2.5612633034404357]
+      lambda: [7.377436820483316, 7.377436820483316, 1.3653274773219308, 20.974144321398995, 20.974144321398995,
+        0.4319121065966794]
       chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
       int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
       rate_filter_tau: 0.02

@@ -12,7 +12,10 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 07e5ba805c39; 591.5 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# ibc: not tuned by `tune` yet: the hand set's values.
+# ibc: ibc-s2: 32 trials (batches of 4), TPE seed 2, best objective 56.89 (trial 20; hand 90.36, paper 90.36),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code a1a194fa8b8c; 219.5 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
 /**:
   ros__parameters:
     dsmc:
@@ -70,9 +73,11 @@
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
-      c1: [2.0, 2.0, 3.0, 15.0, 15.0, 1.0]
-      c2: [3.0, 3.0, 6.0, 40.0, 40.0, 3.0]
-      lambda: [2.0, 2.0, 4.0, 20.0, 20.0, 1.0]
+      c1: [0.37487750922704244, 0.37487750922704244, 0.4594994335538217, 11.364025345304706, 11.364025345304706,
+        0.6101959268310191]
+      c2: [0.4922233656680616, 0.4922233656680616, 30.909059566905594, 52.39721305333184, 52.39721305333184, 1.1113162755291053]
+      lambda: [10.692262437527246, 10.692262437527246, 0.9313432400582581, 15.550236320256182, 15.550236320256182,
+        1.0214343782125694]
       chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
       int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
       rate_filter_tau: 0.02

@@ -12,7 +12,10 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 2363bbb9bbf8; 603.0 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# ibc: not tuned by `tune` yet: the hand set's values.
+# ibc: ibc-s4: 32 trials (batches of 4), TPE seed 4, best objective 61.82 (trial 12; hand 90.36, paper 90.36),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code a1a194fa8b8c; 79.6 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
 /**:
   ros__parameters:
     dsmc:
@@ -68,9 +71,10 @@
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
-      c1: [2.0, 2.0, 3.0, 15.0, 15.0, 1.0]
-      c2: [3.0, 3.0, 6.0, 40.0, 40.0, 3.0]
-      lambda: [2.0, 2.0, 4.0, 20.0, 20.0, 1.0]
+      c1: [0.42383028545629503, 0.42383028545629503, 0.7558376521924923, 8.639455467638829, 8.639455467638829, 0.2341919901076955]
+      c2: [9.687748063094677, 9.687748063094677, 1.806816959040044, 53.22785123359722, 53.22785123359722, 1.8189886509831121]
+      lambda: [0.32187665480038974, 0.32187665480038974, 4.0494019294773445, 15.164239323230161, 15.164239323230161,
+        1.3368908537559128]
       chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
       int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
       rate_filter_tau: 0.02
