@@ -16,7 +16,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rcl_interfaces.msg import SetParametersResult
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
@@ -34,7 +33,7 @@ from quad_psmc.core.step import PER_STEP_KEYS, STATUS_KEYS, status_values, Contr
 __all__ = ['STATUS_KEYS', 'ControllerNode', 'main']
 
 
-class ControllerNode(Node):
+class ControllerNode(ri.SilNode):
     def __init__(self):
         super().__init__('controller')
         d = ri.describe

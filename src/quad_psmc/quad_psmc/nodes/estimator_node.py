@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 
 from quad_psmc.core.estimator import EstimatorDiverged
 from quad_psmc.core.sensors import Measurement
@@ -22,7 +21,7 @@ from quad_psmc.ros import wire
 from quad_psmc.ros.realism_params import declare_realism_parameters
 
 
-class EstimatorNode(Node):
+class EstimatorNode(ri.SilNode):
     def __init__(self):
         super().__init__('estimator')
         d = ri.describe

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import sys
 
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from quad_psmc.io import topics as T
@@ -27,7 +26,7 @@ LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=R
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-class LiveNode(Node):
+class LiveNode(ri.SilNode):
     def __init__(self):
         super().__init__('live')
         d = ri.describe

@@ -16,7 +16,6 @@ import math
 import time
 
 import numpy as np
-from rclpy.node import Node
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
@@ -32,7 +31,7 @@ from quad_psmc.core.model import Plant, QuadParams
 ROLES = ('controller', 'trajectory', 'recorder', 'wind', 'estimator')
 
 
-class PlantNode(Node):
+class PlantNode(ri.SilNode):
     def __init__(self):
         super().__init__('plant')
         self.params: QuadParams = ri.declare_model_parameters(self)

@@ -20,7 +20,6 @@ import argparse
 import sys
 import time
 
-from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import String
 
@@ -59,7 +58,7 @@ def parse_args(argv):
     return args
 
 
-class PlayNode(Node):
+class PlayNode(ri.SilNode):
     def __init__(self, args):
         super().__init__('play')
         self.args = args

@@ -18,7 +18,6 @@ import shutil
 import time
 from pathlib import Path
 
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -61,7 +60,7 @@ def offered_qos(topic: str, infos) -> list[dict]:
     return out
 
 
-class RecorderNode(Node):
+class RecorderNode(ri.SilNode):
     def __init__(self):
         super().__init__('recorder')
         d = ri.describe

@@ -3,7 +3,7 @@ publish ``lead_steps`` ahead of the plant's /clock, so they are never on the loc
 path, stop at the run's last step, and announce themselves once /clock is matched."""
 from __future__ import annotations
 
-from rclpy.node import Node
+from quad_psmc.ros.node_main import SilNode
 from rosgraph_msgs.msg import Clock
 
 from quad_psmc.io.topics import CLOCK
@@ -13,7 +13,7 @@ from quad_psmc.ros.messages import NS_PER_S
 from quad_psmc.ros.qos import STEP_QOS
 
 
-class LookAheadNode(Node):
+class LookAheadNode(SilNode):
     """Subclasses call ``start(dt, role, extra)`` at the end of their ``__init__`` and implement
     ``publish_steps(steps)``: publish the messages of steps ``steps`` (a range), in order."""
 

@@ -11,6 +11,7 @@ import time
 import traceback
 
 import rclpy
+from rclpy.node import Node
 import rclpy.signals
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
@@ -120,6 +121,28 @@ def await_acks(node, limit_s: float = ACK_LIMIT_S) -> bool:
     return ok
 
 
+class SilNode(Node):
+    """What ``run_node`` expects of a node (every node of the project is one).
+
+    Attributes: ``done`` (True: the node has finished and ``run`` returns), ``exit_code`` (the
+    process's exit status), ``delivered`` (True: the node knows its readers have its last
+    messages, e.g. from the recorder's end-of-run word, so it need not wait for their
+    acknowledgements). Methods: ``run(executor)`` spins until done or stopped (a node with a
+    loop of its own overrides it); ``close()`` writes the node's files and last words at exit.
+    """
+
+    done = False
+    exit_code = 0
+    delivered = False
+
+    def run(self, executor) -> None:
+        while rclpy.ok() and not self.done and not stop_requested():
+            executor.spin_once(timeout_sec=0.1)
+
+    def close(self) -> None:
+        """Nothing to close by default."""
+
+
 def _exit_after_hung_cleanup(prog: str, code: int) -> None:
     print(f'{prog}: note: rclpy clean-up hung for {CLEANUP_LIMIT_S:.0f} s after the node closed its files; '
           f'exiting with status {code}', file=sys.stderr, flush=True)
@@ -166,12 +189,8 @@ def _run_node(factory, prog: str, args=None) -> int:
         node = factory()
         executor = make_executor()
         executor.add_node(node)
-        if hasattr(node, 'run'):
-            node.run(executor)
-        else:
-            while rclpy.ok() and not getattr(node, 'done', False) and not stop_requested():
-                executor.spin_once(timeout_sec=0.1)
-        code = getattr(node, 'exit_code', 0)
+        node.run(executor)
+        code = node.exit_code
     except (ConfigError, ValueError, ParameterException, InvalidParameterTypeException) as exc:
         _say(f'{prog}: error: {exc}')
         code = 2
@@ -179,7 +198,7 @@ def _run_node(factory, prog: str, args=None) -> int:
         _say(f'{prog}: error: {exc}')
         code = exc.code
     except (KeyboardInterrupt, ExternalShutdownException):
-        code = getattr(node, 'exit_code', 0) if node is not None else 0
+        code = node.exit_code if node is not None else 0
     except Exception as exc:  # a bug: one line by default, the traceback with QUAD_PSMC_DEBUG=1
         if os.environ.get('QUAD_PSMC_DEBUG'):
             traceback.print_exc()
@@ -196,9 +215,8 @@ def _run_node(factory, prog: str, args=None) -> int:
                     pass
             executor.shutdown(timeout_sec=2.0)
         if node is not None:
-            if hasattr(node, 'close'):
-                node.close()      # the node's files and last words first: nothing below may lose them
-            if not getattr(node, 'delivered', False):
+            node.close()      # the node's files and last words first: nothing below may lose them
+            if not node.delivered:
                 await_acks(node)  # and its last messages delivered before its writers go
             # rclpy's destroy_node was seen to spin for ever (destroy_when_not_in_use) after the
             # recorder had closed its bag: past CLEANUP_LIMIT_S the process exits with its code
