@@ -51,11 +51,11 @@ def _one_seed(n, v, s):  # noqa: C901 - one synthetic world per claim
                 _m(C2, 'dsmc-sat', s, max_position_error_m=0.2 * v)]
     if n == 7:
         return [_m(C3, 'dsmc', s, phases={'mass_variation': {'bound_violations_cmd': _exc(v, (0,))}})]
-    if n in (8, 18):
+    if n in (8, 18):   # the torques decide (the thrust's element is beside); the wind line binds
         key = 'cee' if n == 8 else 'cse'
-        vals = {'nmpc': [100.0 if n == 18 else v] + [v] * 3, 'smc': [100.0] * (n == 18) + [1.0] * (4 - (n == 18)),
-                'ibc': [100.0] * (n == 18) + [2.0] * (4 - (n == 18))}
-        return [_m(t, k, s, **{key: x}) for t in C.TABLE3 for k, x in vals.items()]
+        vals = {'nmpc': [100.0] + [v] * 3, 'smc': [100.0] + [1.0] * 3, 'ibc': [100.0] + [2.0] * 3}
+        return [_m(t, k, s, **{key: [x[0]] + [e * (1.0 if t == T3W or k != 'nmpc' else 0.9) for e in x[1:]]})
+                for t in C.TABLE3 for k, x in vals.items()]
     if n in (9, 16):
         rivals = {'dsmc': 10.0, 'nmpc': 20.0} if n == 9 else {'dsmc': 10.0, 'nmpc': 20.0, 'smc': 30.0, 'ibc': 40.0}
         scen = (C3,) if n == 9 else (C2, C3)
@@ -65,9 +65,10 @@ def _one_seed(n, v, s):  # noqa: C901 - one synthetic world per claim
     if n == 11:
         vals = {'smc': (10.0 * v, 0.1), 'ibc': (10.0, 1.0), 'nmpc': (20.0, 2.0)}
         return [_m(T3W, k, s, prmse_cm=p, armse_common_deg=a) for k, (p, a) in vals.items()]
-    if n == 12:
+    if n == 12:        # the wind line binds (its ratio is the smaller)
         t = {'nmpc': v, 'smc': 1.0, 'ibc': 0.5}
-        return [_m(x, k, s, compute_time_ms={'mean': ms}) for x in C.TABLE3 for k, ms in t.items()]
+        return [_m(x, k, s, compute_time_ms={'mean': ms * (1.1 if x == T3 and k == 'nmpc' else 1.0)})
+                for x in C.TABLE3 for k, ms in t.items()]
     if n == 13:
         return [_m(C1, 'dsmc', s, settle_time_s=2.0 + v), _m(C1, 'psmc', s, settle_time_s=1.0),
                 _m(C1, 'nmpc', s, settle_time_s=2.0)]
@@ -75,13 +76,15 @@ def _one_seed(n, v, s):  # noqa: C901 - one synthetic world per claim
         return [_m(C2, 'psmc', s, phases={'wind': {'cee': [9.0, v, 0.1, 9.0]}}),
                 _m(C2, 'dsmc', s, phases={'wind': {'cee': [1.0] * 4}})]
     if n == 15:
-        return [_m(C2, 'dsmc', s, phases={'wind': {'bound_violations_cmd': _exc(v, (1,))}})]
+        return [_m(C2, 'dsmc', s, phases={'wind': {'bound_violations_cmd': _exc(v, (1, 2))}})]
     if n == 17:
         vals = {'nmpc': [v] * 4, 'dsmc': [1.0] * 4, 'psmc': [2.0] * 4}
         return [_m(C2, k, s, phases={'wind': {'cee': x}}) for k, x in vals.items()]
-    if n == 19:
+    if n == 19:        # the torques decide; the wind line binds
         vals = {'smc': v, 'ibc': 1.0, 'nmpc': 0.5}
-        return [_m(t, k, s, cee=[x] * 4, cse=[50.0, x, x, x]) for t in C.TABLE3 for k, x in vals.items()]
+        return [_m(t, k, s, cee=[1.0] + [x * (1.1 if t == T3 and k == 'smc' else 1.0)] * 3,
+                   cse=[50.0] + [x * (1.1 if t == T3 and k == 'smc' else 1.0)] * 3)
+                for t in C.TABLE3 for k, x in vals.items()]
     if n == 20:
         return [_m(C3, k, s, phases={'mass_variation': {'cee': [x] * 4}}) for k, x in (('psmc', v), ('dsmc', 1.0))]
     raise AssertionError(n)
@@ -247,3 +250,35 @@ def test_sentences_name_the_verdict_and_number_and_leave_out_the_untested():
         ' HOLD' in text and '0 [0, 0] (n = 5)' in text
     assert 'table3' not in text.lower()          # nothing on Table 3 was flown
     assert all(len(line) <= 100 for line in lines)
+
+
+def test_a_worst_case_on_a_deterministic_scenario_rests_on_one_run():
+    """Claim 12 over both Table 3 lines: when the plain line (no random element) gives the worst
+    ratio at every seed, the statistic is one run's, not twenty independent ones."""
+    runs = []
+    for seed in SEEDS:
+        runs += [m for m in _one_seed(12, 2.0, seed) if m['scenario'] != T3 or seed == 0]
+    for m in runs:
+        if m['scenario'] == T3 and m['mode'] == 'nmpc':
+            m['compute_time_ms'] = {'mean': 1.5}          # 1.5 / 1.0 < 2.0 / 1.0: the plain line binds
+    d = evaluate(runs, 'g', SEEDS, claims=[C.CLAIMS_BY_ID['nmpc_slowest']], n_boot=200)[0].decision
+    assert d.n_runs == 1 and d.ci_low is None and d.median == 1.5
+
+
+def test_a_missing_rival_makes_the_reading_missing_not_easier():
+    """Claim 16 with SMC (the one rival PSMC loses to) absent: no reading, not a win."""
+    runs = [m for m in world(16, 0.5) if m['mode'] != 'smc']
+    for m in runs:
+        if m['mode'] == 'psmc':
+            m['prmse_cm'] = 5.0
+    v = evaluate(runs, 'g', SEEDS, claims=[C.CLAIMS_BY_ID['psmc_outperforms_all']], n_boot=200)[0]
+    assert v.verdict == NOT_TESTED
+
+
+def test_claim_7_reads_the_whole_mismatch_and_shows_each_window():
+    runs = [_m(C3, 'dsmc', s, phases={'mass_variation': {'bound_violations_cmd': _exc(0.0, (0,))},
+                                      'input_disturbance': {'bound_violations_cmd': _exc(0.07, (1,))}})
+            for s in SEEDS]
+    v = evaluate(runs, 'g', SEEDS, claims=[C.CATALOGUE[6]], n_boot=200)[0]
+    assert v.verdict == HOLDS and v.decision.median == pytest.approx(0.07)
+    assert v.decision.beside == {'in mass_variation': 0.0, 'in input_disturbance': pytest.approx(0.07)}

@@ -139,7 +139,7 @@ def test_the_study_report_has_the_instance_section_when_it_flies_instances(tmp_p
     write(cfg, [], runs, ['synthetic'], {})
     text = (tmp_path / 'REPORT.md').read_text().split('## Verdicts over tuning instances')[1]
     assert 'for at least 2 of the 2 instances' in text
-    assert '| 3 nmpc_wind_deviation_case2 | in [0.2, 0.8] m | holds | 0.55 [0.5, 0.6] | 2 of 2 |' in text
+    assert '| 3 nmpc_wind_deviation_case2 | in [0.2, 0.8] m | holds | 0.55 [0.5, 0.6] | 2 of 2 (needs 2) |' in text
     rec = json.loads((tmp_path / 'verdicts.json').read_text())['instances']
     assert rec['gain_sets'] == names and rec['claims'][2]['per_instance'] == ['holds', 'holds']
     # one instance is no comparison over instances: no section

@@ -55,7 +55,7 @@ def test_a_small_study_end_to_end_and_again_from_its_tables(tmp_path, capsys):
     hand = {r['id']: r for r in doc['verdicts']['hand']}
     assert len(hand) == 21
     c1 = hand['dsmc_torque_limits_case1']          # case 1 has no random element: one run
-    assert c1['n_runs'] == 1 and c1['ci_low'] is None and c1['verdict'] in ('holds', 'does not hold')
+    assert c1['n_runs'] == 1 and c1['ci_low'] is None and c1['verdict'] == 'holds'   # hand DSMC: 2.6 of the range
     assert hand['dsmc_limits_wind_case2']['n_runs'] == 2     # decided over the two seeds' gusts
     assert hand['psmc_within_bounds']['verdict'] == 'not tested'      # no PSMC flown
     rows = load_table(out / 'runs-main.csv')
@@ -82,3 +82,49 @@ def test_bad_arguments_are_one_line_errors(capsys):
     assert err == "study: error: --wind-gains 'abc': expected numbers (N s/m), e.g. 0.05,0.1"
     assert cli.main(['--out', '/tmp/x', '--modes', 'pid']) == 2
     assert 'unknown mode' in capsys.readouterr().err
+
+
+def test_an_interrupted_study_writes_no_report_and_exits_130(tmp_path, monkeypatch):
+    from quad_psmc.campaign.engine import Counts
+    from quad_psmc.study import run as R
+
+    class Stopped:
+        def __init__(self, *a, **k):
+            pass
+
+        def run(self, client=None):
+            return Counts(total=10, done=3, interrupted=True)
+    monkeypatch.setattr(R, 'Campaign', Stopped)
+    monkeypatch.setattr(R, 'connect', lambda opts: (None, None))
+    monkeypatch.setattr(R, 'close', lambda client, cluster: None)
+    out = tmp_path / 'report'
+    assert cli.main(['--out', str(out), '--runs', str(tmp_path / 'runs'), '--modes', 'dsmc', '--seeds', '0',
+                     '--gain-sets', 'hand', '--wind-gains', '']) == 130
+    assert not (out / 'REPORT.md').exists() and not (out / 'verdicts.json').exists()
+
+
+def test_a_run_that_faulted_counts_as_diverged(tmp_path):
+    """A fault row (no metrics.json) is loaded from runs.csv: the claim it is about fails, not vanishes."""
+    import csv
+    from quad_psmc.analysis.evaluation import evaluate
+    from quad_psmc.study.runs import load_folder
+    camp = tmp_path / 'main'
+    (camp / 'runs').mkdir(parents=True)
+    rows = [{'scenario': 'case2_square_wind', 'mode': 'nmpc', 'gain_set': 'g', 'seed': s, 'overrides': '',
+             'status': 'fault', 'reason': 'EstimatorDiverged: estimator diverged at t=3.1 s'} for s in range(3)]
+    with (camp / 'runs.csv').open('w', newline='') as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    runs = load_folder(camp)
+    assert len(runs) == 3 and runs[0]['run_status'].startswith('fault: EstimatorDiverged')
+    from quad_psmc.analysis.claims import CLAIMS_BY_ID
+    v = evaluate(runs, 'g', range(3), claims=[CLAIMS_BY_ID['nmpc_wind_deviation_case2']], n_boot=200)[0]
+    assert v.verdict == 'does not hold' and v.decision.median >= 1e12
+
+
+def test_report_only_draws_no_figures_unless_asked():
+    a = cli.config_from_args(cli.parser().parse_args(['--out', 'x', '--report-only']), [])
+    b = cli.config_from_args(cli.parser().parse_args(['--out', 'x', '--report-only', '--figures']), [])
+    c = cli.config_from_args(cli.parser().parse_args(['--out', 'x']), [])
+    assert (a.figures, b.figures, c.figures) == (False, True, True)

@@ -60,9 +60,19 @@ def test_one_run_decides_by_its_value_without_an_interval():
     assert decide([Reading(1.02, runs=('a',))], Criterion('<', 1.0, margin=0.05)).verdict == EQUIVALENT
 
 
-def test_diverged_values_are_the_worst_and_nan_counts_as_diverged():
+def test_diverged_values_are_the_worst_and_nan_counts_on_the_failing_side():
     d = decide(_r([0.5, np.inf, np.nan, 1e15]), Criterion('<', 1.0), n_boot=500)
-    assert d.values[1:] == [DIVERGED_VALUE] * 3 and d.verdict in (INCONCLUSIVE, FAILS)
+    assert d.values[1:] == [DIVERGED_VALUE] * 3 and d.verdict == INCONCLUSIVE   # one good run of four
+    d = decide(_r([5.0, 6.0, np.nan]), Criterion('>', 1.0), n_boot=500)       # a '>' claim: NaN is low
+    assert d.values[2] == -DIVERGED_VALUE and d.verdict == INCONCLUSIVE
+    assert decide(_r([np.nan] * 3), Criterion('>', 1.0), n_boot=500).verdict == FAILS
+
+
+def test_a_repeated_run_is_one_sample_and_missing_seeds_are_said():
+    same = [Reading(0.5, runs=('one',)) for _ in range(5)] + [Reading(0.7, runs=('two',))]
+    d = decide(same + [Reading()], Criterion('<', 1.0), n_boot=500)
+    assert d.n_runs == 2 and sorted(d.values) == [0.5, 0.7]
+    assert d.caveats == ['1 of 7 seeds have no reading (a run it needs is missing)']
 
 
 def test_missing_and_untested_readings():

@@ -52,7 +52,7 @@ def fly(scenario: str, mode: str, accel_std: float, duration: float | None) -> d
         nis.append(est.nis)
         nees.append(float(e @ np.linalg.solve(est.P[:12, :12], e)))
         err.append(float(np.linalg.norm(e[:3])))
-        u = step(est.paper_state(), traj.preview(k * dt, ctrl.horizon + 1, getattr(ctrl, 'preview_step', dt))).u
+        u = step(est.paper_state(), traj.preview(k * dt, ctrl.horizon + 1, ctrl.preview_step or dt)).u
         ekf.command(u)
         plant.step(u, **dist(k, k * dt))
     nis = np.asarray(nis[1:])

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from quad_psmc.analysis.metrics import DIVERGENCE_LIMIT_M, INPUTS
 from quad_psmc.analysis.verdicts import DIVERGED_VALUE, Criterion, Decision, Reading, decide
+from quad_psmc.core.disturbances import DEFAULT_FORCE_GAIN
 from quad_psmc.core.model import QuadParams
 
 #: the paper's scenarios, in its order
@@ -95,10 +96,12 @@ class Runs:
             return m
         return None
 
-    def reading(self, value, vacuous=None, not_tested=None, **beside) -> Reading:
-        why = vacuous or next((f'{controller_of(m)} in {m["scenario"]} was rescued' for m in self.used
-                               if rescued(m)), None)
-        return Reading(value, tuple(run_id(m) for m in self.used), beside, why, not_tested)
+    def reading(self, value, vacuous=None, not_tested=None, binding=None, **beside) -> Reading:
+        """A reading resting on the runs used so far, or only on those of the scenarios in
+        ``binding`` (the ones whose numbers decide the statistic: they count the independent runs)."""
+        used = [m for m in self.used if binding is None or m['scenario'] in binding]
+        why = vacuous or next((f'{controller_of(m)} in {m["scenario"]} was rescued' for m in used if rescued(m)), None)
+        return Reading(value, tuple(sorted(set(map(run_id, used)), key=str)), beside, why, not_tested)
 
 
 # --- reading patterns --------------------------------------------------------------------------------
@@ -110,17 +113,18 @@ def compare(r: Runs, claimed: str, rivals, scenarios, metric, window=None, lower
     controller should have the lower value (statistic = max ratio, < 1), else the higher
     (statistic = min ratio, > 1). A claimed controller that diverged gives the worst value; a
     rival that diverged makes the reading rest on it (so does the claimed one, when
-    ``worst_if_diverged`` is False: its metric is still compared). Missing runs or metrics: no value."""
-    worst, lost, beside = None, [], {}
+    ``worst_if_diverged`` is False: its metric is still compared). A missing run of the claimed
+    controller or of any rival, or a missing metric: no value. The reading rests on the runs of
+    the scenario that gives the worst case."""
+    worst, worst_s, lost, beside = None, None, [], {}
     pick = max if lower else min
     for s in scenarios:
-        mc = r.get(s, claimed)
-        mr = {k: v for k in rivals if (v := r.get(s, k)) is not None}
-        if mc is None or not mr:
+        mc, mr = r.get(s, claimed), {k: r.get(s, k) for k in rivals}
+        if mc is None or None in mr.values():
             return Reading()
         lost += [f'{k} diverged in {s}' for k, v in mr.items() if diverged(v)]
         if diverged(mc) and worst_if_diverged:
-            worst = DIVERGED_VALUE if lower else 0.0
+            worst, worst_s = (DIVERGED_VALUE if lower else 0.0), s
             continue
         if diverged(mc):
             lost.append(f'{claimed} diverged in {s}')
@@ -133,9 +137,10 @@ def compare(r: Runs, claimed: str, rivals, scenarios, metric, window=None, lower
             ratio = _ratio(a, (min if lower else max)(best)) if best else (0.0 if lower else DIVERGED_VALUE)
             if math.isnan(ratio):
                 return Reading()
-            worst = ratio if worst is None else pick(worst, ratio)
+            if worst is None or pick(worst, ratio) != worst:
+                worst, worst_s = ratio, s
         beside.update({f'{claimed}/{k} {s}': pick(_ratio(a, b) for a, b in zip(vc, v)) for k, v in vr.items()})
-    return r.reading(worst, vacuous=lost[0] if lost else None, **beside)
+    return r.reading(worst, vacuous=lost[0] if lost else None, binding=(worst_s,), **beside)
 
 
 def _as_list(v) -> list[float]:
@@ -153,16 +158,18 @@ def _ratio(a: float, b: float) -> float:
     return min(a / b, DIVERGED_VALUE)
 
 
-def limit_excess(r: Runs, scenario: str, inputs, window=None, agg=max) -> Reading:
-    """The controller DSMC's command excess over eq. 28 on ``inputs`` (``agg`` over them)."""
+def limit_excess(r: Runs, scenario: str, inputs, windows=(None,), agg=max) -> Reading:
+    """DSMC's command excess over eq. 28 on ``inputs`` (``agg`` over them), the largest over the
+    disturbance ``windows`` (None: the whole run) it lived to see; each window's beside."""
     m = r.get(scenario, 'dsmc')
     if m is None:
         return Reading()
-    ph = phase(m, window)
-    if ph is None:
-        return r.reading(0.0, not_tested=f'DSMC ended before the {window} window')
-    w = agg(excess(ph, [j]) for j in inputs)
-    return r.reading(w, vacuous='DSMC diverged (a diverging loop exceeds every limit)' if diverged(m) else None)
+    per = {w: agg(excess(ph, [j]) for j in inputs) for w in windows if (ph := phase(m, w)) is not None}
+    if not per:
+        return r.reading(0.0, not_tested=f"DSMC ended before the {' and '.join(map(str, windows))} window")
+    beside = {f'in {w}': v for w, v in per.items()} if len(windows) > 1 else {}
+    return r.reading(max(per.values()), vacuous='DSMC diverged (a diverging loop exceeds every limit)'
+                     if diverged(m) else None, **beside)
 
 
 def cee(inputs=range(4)):
@@ -209,6 +216,7 @@ class Claim:
     wind: bool = False        # decided again at every wind force gain
     note: str = ''            # a caveat that is always true
     figures: tuple = ()       # (scenario, figure kind) pairs that show it
+    basis: str = ''           # 'by construction' or 'calibrated': why the verdict cannot come out otherwise
 
     def decide(self, readings, **kw) -> Decision:
         d = decide(readings, self.criterion, **kw)
@@ -328,8 +336,9 @@ CATALOGUE: tuple[Claim, ...] = (
           'The NMPC fails to track the reference trajectory in the presence of wind, in particular in X and Y '
           'positions Figures 5(a) and 5(b) which has a large error that reaches 0.4 m', 'Sec. 3.2, Fig. 5(a)-(b)',
           ('nmpc',), "NMPC's max position error during the gusts (m)", Criterion('in', (0.2, 0.8), 'm'), _nmpc_gust,
-          wind=True, note='calibrated, not tested: the wind force gain (0.2 N s/m) was chosen so that NMPC deviates '
-                          'by decimetres; see the sensitivity to the wind coupling',
+          wind=True, basis='calibrated',
+          note=f'calibrated, not tested: the wind force gain ({DEFAULT_FORCE_GAIN[0]:g} N s/m) was chosen so that '
+               'NMPC deviates by decimetres; see the sensitivity to the wind coupling',
           figures=((CASE2, 'tracking'), (CASE2, 'wind'))),
     Claim(4, 'dsmc_psmc_track_wind_case2', 'DSMC and PSMC track under wind, NMPC does not (case 2)',
           'With the outperforming of DSMC, this latter and PSMC exhibit strong tracking ability against wind gusts',
@@ -340,7 +349,7 @@ CATALOGUE: tuple[Claim, ...] = (
     Claim(5, 'psmc_within_bounds', 'PSMC keeps its inputs within bounds (all cases)',
           'the PSMC control effort remains within a limits control', 'Sec. 3.2-3.3 and the abstract', ('psmc',),
           "PSMC's worst excess over eq. 28 of the optimiser's own first input before clipping, over the scenarios "
-          '(fraction of the range)', _WITHIN, _psmc_bounds, note=_BY_CONSTRUCTION),
+          '(fraction of the range)', _WITHIN, _psmc_bounds, note=_BY_CONSTRUCTION, basis='by construction'),
     Claim(6, 'dsmc_sat_deviates_wind_case2', 'DSMC with saturation deviates under wind (case 2)',
           'Figures 5(a) to 5(d) shows how the quadrotor deviates when it is controlled via the DSMC with saturation '
           'on inputs', 'Sec. 3.2, Fig. 5(a)-(d) (dash-dotted)', ('dsmc-sat', 'dsmc'),
@@ -348,14 +357,16 @@ CATALOGUE: tuple[Claim, ...] = (
           wind=True, figures=((CASE2, 'tracking'),)),
     Claim(7, 'dsmc_limits_mismatch_case3', 'DSMC exceeds the input limits under model mismatch (case 3)',
           "it's observed that DSMC inputs exceeds the limitations on control inputs", 'Sec. 3.3, Fig. 6(e)-(h)',
-          ('dsmc',), "DSMC's worst command excess over eq. 28 during the mass/inertia variation, any input (fraction "
-          'of the range)', _EXCEEDS, lambda r: limit_excess(r, CASE3, range(4), 'mass_variation'),
+          ('dsmc',), "DSMC's worst command excess over eq. 28 during the model mismatch (the mass/inertia "
+          'variation and the input disturbance), any input (fraction of the range)', _EXCEEDS,
+          lambda r: limit_excess(r, CASE3, range(4), ('mass_variation', 'input_disturbance')),
           figures=((CASE3, 'inputs'),)),
     Claim(8, 'nmpc_lowest_cee_table3', 'NMPC has the lowest control effort, CEE (Table 3)',
           'NMPC provides the lowest fluctuations and smoothness at control inputs which are revealed by the CEE '
           'values', 'Sec. 3, Table 3', ('nmpc', 'smc', 'ibc'),
-          "largest over both Table 3 lines and the four inputs of NMPC's CEE over the lower of SMC's and IBC's",
-          _LT1, _ratio_claim('nmpc', ('smc', 'ibc'), TABLE3, cee()), beside=('dsmc', 'psmc')),
+          "largest over both Table 3 lines and the three torques of NMPC's CEE over the lower of SMC's and IBC's "
+          "(the thrust's is fixed by the trajectory's climb for every law)", _LT1,
+          _ratio_claim('nmpc', ('smc', 'ibc'), TABLE3, cee(TORQUES)), beside=('dsmc', 'psmc')),
     Claim(9, 'psmc_best_mismatch_case3', 'PSMC tracks best under model mismatch (case 3)',
           'As it can be seen the PSMC preserves its good tracking performance with small tracking errors',
           'Sec. 3.3, Fig. 6(a)-(d)', ('psmc', 'dsmc', 'nmpc'), "PSMC's PRMSE over the lower of DSMC's and NMPC's",
@@ -390,8 +401,9 @@ CATALOGUE: tuple[Claim, ...] = (
     Claim(15, 'dsmc_limits_wind_case2', 'DSMC exceeds the roll/pitch torque limits under wind (case 2)',
           "Although, the DSMC's good tracking, it has a large control effort; more chattering phenomena and exceeds "
           'the control limits Figures 5(f) and 5(g)', 'Sec. 3.2, Fig. 5(f)-(g)', ('dsmc',),
-          "larger of DSMC's worst tau_x, tau_y command excess during the gusts (fraction of the range)", _EXCEEDS,
-          lambda r: limit_excess(r, CASE2, (1, 2), 'wind'), wind=True, figures=((CASE2, 'inputs'),)),
+          "smaller of DSMC's worst tau_x and tau_y command excess during the gusts (fraction of the range)",
+          _EXCEEDS, lambda r: limit_excess(r, CASE2, (1, 2), ('wind',), agg=min), wind=True,
+          figures=((CASE2, 'inputs'),)),
     Claim(16, 'psmc_outperforms_all', 'PSMC tracks better than every other controller under wind and mismatch',
           'under both wind turbulence and time-variant uncertainties, the PSMC outperforms the other controllers',
           'Abstract; Sec. 4', ('psmc', 'dsmc', 'nmpc', 'smc', 'ibc'),
@@ -412,9 +424,9 @@ CATALOGUE: tuple[Claim, ...] = (
     Claim(19, 'smc_highest_effort_table3', 'SMC has the highest control effort, CEE and CSE (Table 3)',
           'As a result of the chattering phenomena, the SMC approach has a high effort (CEE and CSE values) compared '
           'to the other controllers', 'Sec. 3, Table 3', ('smc', 'ibc', 'nmpc'),
-          "smallest over both Table 3 lines of SMC's CEE (four inputs) and CSE (three torques) over the higher of "
-          "IBC's and NMPC's", _GT1, _ratio_claim('smc', ('ibc', 'nmpc'), TABLE3,
-                                                 lambda m: cee()(m) + cse(TORQUES)(m), lower=False)),
+          "smallest over both Table 3 lines of SMC's CEE and CSE of the three torques over the higher of IBC's and "
+          "NMPC's (the thrust's are fixed by the trajectory for every law)", _GT1,
+          _ratio_claim('smc', ('ibc', 'nmpc'), TABLE3, lambda m: cee(TORQUES)(m) + cse(TORQUES)(m), lower=False)),
     Claim(20, 'dsmc_more_chattering_case3', 'DSMC chatters more than PSMC under model mismatch (case 3)',
           'DSMC inputs exceeds the limitations on control inputs and has more chattering compared to PSMC in the '
           'presence of mismatched mass and inertia', 'Sec. 3.3, Fig. 6(e)-(h)', ('psmc', 'dsmc'),
@@ -423,7 +435,8 @@ CATALOGUE: tuple[Claim, ...] = (
     Claim(21, 'nmpc_within_bounds_case3', 'NMPC keeps its inputs within bounds under model mismatch (case 3)',
           'while NMPC and PSMC preserve the control inputs within bounded constraints', 'Sec. 3.3, Fig. 6(e)-(h)',
           ('nmpc',), "NMPC's worst excess over eq. 28 of the optimiser's own first input before clipping in case 3 "
-          '(fraction of the range)', _WITHIN, lambda r: _psmc_bounds(r, 'nmpc', (CASE3,)), note=_BY_CONSTRUCTION),
+          '(fraction of the range)', _WITHIN, lambda r: _psmc_bounds(r, 'nmpc', (CASE3,)), note=_BY_CONSTRUCTION,
+          basis='by construction'),
 )
 
 

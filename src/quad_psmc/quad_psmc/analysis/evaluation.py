@@ -38,10 +38,11 @@ def index_runs(runs) -> dict:
 
 def instance(index: dict, gain_set: str, seed: int) -> Runs:
     """The runs of one evaluation instance. A scenario without a random element stands for every
-    seed with its run at any seed; a controller not flown at this seed takes no part."""
+    seed with its run at any seed (not under a realism profile whose sensors are seeded); a
+    controller not flown at this seed has no run (a claim that needs it has no reading)."""
     fallback = {}
     for (g, _s, scen, c), m in sorted(index.items(), key=lambda kv: kv[0][1]):
-        if g == gain_set and scen in SEED_INDEPENDENT:
+        if g == gain_set and scen in SEED_INDEPENDENT and not m.get('realism_seeded'):
             fallback.setdefault((scen, c), m)
     flown = {c for (g, s, _scen, c) in index if g == gain_set and s == seed}
 
@@ -72,7 +73,7 @@ class ClaimVerdict:
         out = {'number': c.number, 'id': c.id, 'text': c.text, 'paper': {'sentence': c.paper, 'section': c.section},
                'controllers': list(c.controllers), 'beside': list(c.beside), 'statistic': c.statistic,
                'n_runs': d.n_runs, 'median': _num(d.median), 'ci_low': _num(d.ci_low), 'ci_high': _num(d.ci_high),
-               'criterion': c.criterion.text(), 'verdict': d.verdict, 'caveats': list(d.caveats),
+               'criterion': c.criterion.text(), 'verdict': d.verdict, 'basis': c.basis, 'caveats': list(d.caveats),
                'beside_medians': {k: _num(v) for k, v in d.beside.items()}}
         if self.by_wind_gain:
             out['by_wind_gain'] = {f'{g:g}': {'verdict': x.verdict, 'median': _num(x.median), 'n_runs': x.n_runs,
@@ -84,7 +85,9 @@ class ClaimVerdict:
 def _num(v):
     if v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
         return None
-    return 'diverged' if abs(v) >= DIVERGED_VALUE else float(v)
+    if abs(v) >= DIVERGED_VALUE:
+        return 'diverged' if v > 0 else '-diverged'
+    return float(v)
 
 
 def readings(claim: Claim, index: dict, gain_set: str, seeds) -> list:

@@ -127,7 +127,9 @@ def instance_claims(runs, instances, seeds=None, claims=None, n_boot: int = 4000
         for g in instances:
             mine = sorted({int(m.get('seed') or 0) for m in runs if m.get('gain_set') == g}) if seeds is None \
                 else list(seeds)
-            groups.append([r.value for r in readings(c, index, g, mine) if r.value is not None])
+            # a reading where the claim's condition never occurred is not a number of the claim
+            groups.append([r.value for r in readings(c, index, g, mine)
+                           if r.value is not None and r.not_tested is None])
         out.append((c, instance_verdict(groups, c.criterion.meets, n_boot=n_boot)))
     return out
 
@@ -150,7 +152,7 @@ def instance_lines(decided, instances) -> list[str]:
             continue
         lines.append(f'| {c.number} {c.id} | {c.criterion.text()} | {v.verdict} | {value_text(v.pooled_value)} '
                      f'[{value_text(v.pooled_ci[0])}, {value_text(v.pooled_ci[1])}] | '
-                     f'{v.per_instance.count(HOLDS)} of {v.n_instances} | {v.p_holds:.2f} '
+                     f'{v.per_instance.count(HOLDS)} of {v.n_instances} (needs {v.min_instances}) | {v.p_holds:.2f} '
                      f'[{v.p_ci[0]:.2f}, {v.p_ci[1]:.2f}] | {value_text(v.spread[0])} to {value_text(v.spread[1])} |')
     return lines
 
@@ -159,8 +161,9 @@ def instance_records(decided, instances) -> dict:
     """``verdicts.json``'s ``instances`` entry: per claim the verdict over the instances and its numbers."""
     def num(x):
         return float(x) if isinstance(x, (int, float)) and math.isfinite(x) else None
-    return {'gain_sets': list(instances), 'min_instances': MIN_INSTANCES, 'claims': [
+    return {'gain_sets': list(instances), 'min_instances_rule': MIN_INSTANCES, 'claims': [
         {'number': c.number, 'id': c.id, 'criterion': c.criterion.text(), 'verdict': v.verdict, 'pooled': v.pooled,
          'pooled_median': num(v.pooled_value), 'pooled_ci': [num(x) for x in v.pooled_ci],
          'per_instance': list(v.per_instance), 'instance_medians': [num(x) for x in v.values],
-         'p_holds': num(v.p_holds), 'p_ci': [num(x) for x in v.p_ci]} for c, v in decided]} if decided else {}
+         'p_holds': num(v.p_holds), 'p_ci': [num(x) for x in v.p_ci], 'n_instances': v.n_instances,
+         'min_instances': v.min_instances} for c, v in decided]} if decided else {}

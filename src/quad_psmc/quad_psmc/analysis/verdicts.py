@@ -123,7 +123,7 @@ class Decision:
 
 def independent_runs(readings) -> int:
     """How many different sets of runs the readings read (a seed twin is the same run)."""
-    return len({tuple(sorted(r.runs)) for r in readings})
+    return len({tuple(sorted(r.runs, key=str)) for r in readings})
 
 
 def _classify(c: Criterion, point: float, lo: float, hi: float, lo90: float, hi90: float) -> str:
@@ -163,12 +163,15 @@ def decide(readings, criterion: Criterion, n_boot: int = 10000, boot_seed: int =
     readings = list(readings)
     tested = [r for r in readings if r.value is not None and r.not_tested is None]
     untested = [r.not_tested for r in readings if r.value is not None and r.not_tested is not None]
+    missing = sum(r.value is None for r in readings)
     if not tested:
         why = untested[0] if untested else 'the runs it needs are missing or failed'
         return Decision(NOT_TESTED, n_readings=len(readings), caveats=[why])
-    x = np.clip(np.array([r.value for r in tested], dtype=float), -DIVERGED_VALUE, DIVERGED_VALUE)
-    x = np.where(np.isnan(x), DIVERGED_VALUE, x)
-    n_runs = independent_runs(tested)
+    groups = {}                    # one reading per independent run set: a repeated run is one sample
+    for r in tested:
+        groups.setdefault(tuple(sorted(r.runs, key=str)), r)
+    x = np.array([_sample(r.value, criterion) for r in groups.values()], dtype=float)
+    n_runs = len(groups)
     point = float(np.median(x))
     d = Decision('', n_runs=n_runs, n_readings=len(tested), median=point, values=x.tolist(),
                  beside=_beside_medians(tested))
@@ -179,7 +182,6 @@ def decide(readings, criterion: Criterion, n_boot: int = 10000, boot_seed: int =
         lo90, hi90 = bootstrap_ci(x, np.median, 0.90, n_boot, boot_seed)
         d.ci_low, d.ci_high = lo, hi
         d.verdict = _classify(criterion, point, lo, hi, lo90, hi90)
-    groups = {tuple(sorted(r.runs)): r for r in tested}          # one reading per independent run set
     resting = [r.vacuous for r in groups.values() if r.vacuous]
     if resting:
         share = len(resting) / len(groups)
@@ -190,4 +192,14 @@ def decide(readings, criterion: Criterion, n_boot: int = 10000, boot_seed: int =
                          f'({resting[0]})')
     if untested:
         d.caveats.append(f'{len(untested)} of {len(untested) + len(tested)} readings left out: {untested[0]}')
+    if missing:
+        d.caveats.append(f'{missing} of {len(readings)} seeds have no reading (a run it needs is missing)')
     return d
+
+
+def _sample(v: float, c: Criterion) -> float:
+    """A reading's value as a bootstrap sample: clipped to the divergence sentinel; a NaN (a
+    number that could not be computed) on the failing side of the criterion."""
+    if math.isnan(v):
+        return -DIVERGED_VALUE if c.op == '>' else DIVERGED_VALUE
+    return min(max(float(v), -DIVERGED_VALUE), DIVERGED_VALUE)

@@ -20,6 +20,7 @@ run leaves its own bag).
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 import logging
 import math
@@ -132,6 +133,9 @@ class Campaign:
             except (OSError, ValueError):
                 meta = {}
             for k, v in self._meta().items():
+                if k == 'gains' and k in meta and meta[k] != v:
+                    raise CampaignError(f'{self.out} was run with other gains (a gain set changed since); '
+                                        'use another --out')
                 if k in ('overrides', 'engine') and k in meta and meta[k] != v:
                     raise CampaignError(f"{self.out} was run with {k} '{meta[k]}', not '{v}'; use another --out")
         rows = self.table.load() if self.opts.resume else {}
@@ -142,9 +146,14 @@ class Campaign:
 
     def _meta(self) -> dict:
         return {'overrides': overrides_text(self.plan.overrides), 'engine': self.opts.engine,
-                'code_revision': self.revision, 'grid': {
+                'code_revision': self.revision, 'gains': self._gains_hash(), 'grid': {
                     'scenarios': list(self.plan.scenarios), 'modes': sorted({s.mode for s in self.plan.specs}),
                     'gain_sets': list(self.plan.gain_sets), 'seeds': sorted({s.seed for s in self.plan.specs})}}
+
+    def _gains_hash(self) -> str:
+        """A digest of every run's gains: a resumed campaign must fly the gains it was started with."""
+        gains = {f'{s.gain_set}/{s.mode}/{s.scenario}': self.plan.gains_for(s) for s in self.plan.specs}
+        return hashlib.sha256(json.dumps(gains, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
     def _write_folder(self) -> None:
         self.out.mkdir(parents=True, exist_ok=True)

@@ -30,7 +30,7 @@ from quad_psmc.campaign.spec import CampaignError, parse_names, parse_seeds
 from quad_psmc.cli.args import OneLineParser, add_cluster_options, cluster_options, summary
 from quad_psmc.cli.campaign import Display
 from quad_psmc.cli.registry import gain_sets, modes
-from quad_psmc.io.config import ConfigError
+from quad_psmc.io.config import ConfigError, config_dir
 from quad_psmc.io.realism import profile_names, resolve_realism
 from quad_psmc.study.run import StudyConfig, run
 from quad_psmc.study.sections import tuning_lines
@@ -57,7 +57,10 @@ def parser() -> OneLineParser:
                     'for --realism (default: the default --runs of the ideal study, else docs/report)')
     ap.add_argument('--report-only', action='store_true', help='fly nothing; decide and write from what is there')
     ap.add_argument('--no-figures', action='store_true', help='no figures (they fly one seed again in process)')
-    ap.add_argument('--tuning', default='config/controllers/tuning', help='the tuning records for the report')
+    ap.add_argument('--figures', action='store_true', help='with --report-only: draw the figures too (off '
+                    'by default there: drawing flies one seed again with today\'s code)')
+    ap.add_argument('--tuning', help='the tuning records for the report (default: the config folder\'s '
+                    'controllers/tuning)')
     ap.add_argument('--note', action='append', default=[], help="a line for the report's header (repeatable)")
     ap.add_argument('--progress-interval', type=float, default=10.0, help=argparse.SUPPRESS)
     add_cluster_options(ap)
@@ -100,7 +103,8 @@ def config_from_args(args, argv) -> StudyConfig:
     return StudyConfig(out=Path(args.out), runs=runs, engine=args.engine, seeds=parse_seeds(args.seeds),
                        gain_sets=parse_names(args.gain_sets, 'gain-sets'), wind_gains=_gains(args.wind_gains),
                        modes=parse_names(args.modes, 'modes'), workers=args.workers, **cluster_options(args),
-                       report_only=args.report_only, figures=not args.no_figures, notes=args.note,
+                       report_only=args.report_only,
+                       figures=not args.no_figures and (args.figures or not args.report_only), notes=args.note,
                        command=' '.join(['study'] + [shlex.quote(a) for a in argv]), realism=realism, ideal=ideal,
                        **({'title': f'The study under the `{realism}` realism profile: every claim of the paper, '
                                     'decided on the runs'} if realism else {}))
@@ -112,13 +116,18 @@ def main(argv=None) -> int:
     try:
         cfg = config_from_args(args, argv)
         signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
-        run(cfg, events=lambda d: Display(d, args.progress_interval), tuning=tuning_lines(Path(args.tuning)))
+        tuning = Path(args.tuning) if args.tuning else config_dir() / 'controllers' / 'tuning'
+        _, faults = run(cfg, events=lambda d: Display(d, args.progress_interval), tuning=tuning_lines(tuning))
     except (CampaignError, ConfigError, FileNotFoundError) as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f'{PROG}: interrupted; the same command resumes', file=sys.stderr)
+        print(f'{PROG}: interrupted; no report written; the same command resumes', file=sys.stderr)
         return 130
+    if faults:
+        print(f'{PROG}: {faults} runs ended in a fault (they count as diverged; --resume flies them again)',
+              file=sys.stderr)
+        return 1
     return 0
 
 

@@ -76,10 +76,14 @@ def folders(modes, gain_sets, seeds, wind_gains=(), scenarios=SCENARIOS, overrid
 
 
 def with_aliases(runs: list[dict], aliases: dict) -> list[dict]:
-    """``runs`` plus, for every alias, copies of the flown set's runs under the alias's name."""
+    """``runs`` plus, for every alias, copies of the flown set's runs under the alias's name
+    (none where the runs already hold the alias's own runs of that mode, as a table may)."""
     out = list(runs)
+    present = {(m.get('mode'), m.get('gain_set')) for m in runs}
     for mode, al in aliases.items():
         for alias, flown in al.items():
+            if (mode, alias) in present:
+                continue
             out += [dict(m, gain_set=alias, aliased_from=flown) for m in runs
                     if m.get('mode') == mode and m.get('gain_set') == flown]
     return out

@@ -12,7 +12,7 @@ import numpy as np
 
 from quad_psmc.analysis.claims import CONTROLLERS, controller_of, diverged
 from quad_psmc.analysis.evaluation import DEFAULT_GAIN, ClaimVerdict, force_gain, value_text
-from quad_psmc.analysis.metrics import INPUTS, NEES_DOF
+from quad_psmc.analysis.metrics import CHATTER_HZ, INPUTS, NEES_DOF
 from quad_psmc.analysis.verdicts import NOT_TESTED
 from quad_psmc.study import plan as P
 from quad_psmc.study.runs import load_folder, load_table
@@ -117,7 +117,8 @@ def section(profile: dict, ideal_table: dict, table: dict, ideal: list[dict], re
              'A verdict that changes is one the paper\'s ideal loop does not carry into this one.', '']
     lines += verdict_lines(ideal_table, table, name) + ['']
     for g in table:
-        lines += [f'**Per controller, gains `{g}`.** Chatter share: the share of an input\'s power above 10 Hz, '
+        lines += [f'**Per controller, gains `{g}`.** Chatter share: the share of an input\'s power above '
+                  f'{CHATTER_HZ:g} Hz, '
                   f'averaged over {", ".join(INPUTS)}. NEES: the estimator\'s normalised error against the truth, '
                   f'{NEES_DOF} for a consistent estimator; it and the estimate\'s error over the runs that did not '
                   'diverge (- when every run did). Medians over the seeds.', '']

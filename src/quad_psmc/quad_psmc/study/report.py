@@ -3,8 +3,8 @@
 Sections: how the runs were made, the verdict classes, one overview row per claim, a table per
 gain set with the numbers that decide each claim, the wind claims at every force gain, the
 verdicts that changed since the previous report, Table 3 beside the paper's, rescues and
-fallbacks, attitude error against one reference, PSMC's terminal band, chattering, and the
-figures. Other studies add sections of their own (``extra``).
+fallbacks, attitude error against one reference, chattering, and the figures. Other studies add
+sections of their own (``extra``).
 """
 from __future__ import annotations
 
@@ -61,7 +61,8 @@ def overview(table: dict[str, list[ClaimVerdict]]) -> list[str]:
         c = v.claim
         who = ', '.join(x.upper() for x in c.controllers) + (f' (beside: {", ".join(x.upper() for x in c.beside)})'
                                                               if c.beside else '')
-        cells = ' | '.join(f'**{table[g][i].verdict}**' for g in gsets)
+        tag = f' ({c.basis})' if c.basis else ''
+        cells = ' | '.join(f'**{table[g][i].verdict}**{tag if table[g][i].verdict == "holds" else ""}' for g in gsets)
         lines.append(f'| {c.number} | {c.text} | "{c.paper}" ({c.section}) | {who} | {cells} |')
     return lines
 

@@ -60,9 +60,12 @@ class StudyConfig:
     ideal: list = field(default_factory=list)   # where the ideal study's runs are, for the comparison
 
 
-def fly(cfg: StudyConfig, folders, events=None, log=print) -> None:
-    """Run every folder's campaign (resuming what is there) on one Dask client. ``events(folder)``
-    gives the campaign's ``on_event`` callback for that folder (None: quiet)."""
+def fly(cfg: StudyConfig, folders, events=None, log=print) -> int:
+    """Run every folder's campaign (resuming what is there) on one Dask client; returns the
+    faults recorded. ``events(folder)`` gives the campaign's ``on_event`` callback for that folder
+    (None: quiet). An interrupted campaign raises KeyboardInterrupt: no report is written from
+    part of the runs (the same command resumes)."""
+    faults = 0
     opts = Options(engine=cfg.engine, workers=cfg.workers, scheduler=cfg.scheduler, tls=cfg.tls, insecure=cfg.insecure,
                    resume=True)
     client, cluster = connect(opts)
@@ -72,8 +75,12 @@ def fly(cfg: StudyConfig, folders, events=None, log=print) -> None:
             c = Campaign(f.plan, d, opts, events(d) if events else None).run(client=client)
             log(f'study: {f.name}: {c.before + c.done}/{c.total} runs ({c.diverged} diverged, {c.faults} faults) '
                 f'in {c.elapsed:.0f} s')
+            if c.interrupted:
+                raise KeyboardInterrupt
+            faults += c.faults
     finally:
         close(client, cluster)
+    return faults
 
 
 def collect(cfg: StudyConfig, folders) -> tuple[list[dict], list[str]]:
@@ -166,6 +173,17 @@ def _versus(cfg: StudyConfig, table: dict, runs) -> list[tuple[str, list[str]]]:
                      '`study` without `--realism` first (or give `--ideal DIR`).'])]
 
 
+def _same_gains(folders, inst) -> list[str]:
+    """A caveat naming the modes whose tuning instances fly the same gains (not independent)."""
+    main = next((f for f in folders if f.name == 'main'), None)
+    same = {mode: sorted(a for a in al if a in inst) for mode, al in (main.aliases if main else {}).items()}
+    parts = [f"{mode}: {', '.join(names)}" for mode, names in same.items() if names]
+    if not parts:
+        return []
+    return ['', 'Not independent instances (the same gains as another instance: their studies are not tuned yet, '
+            'or found the same set): ' + '; '.join(parts) + '.']
+
+
 def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuning=()) -> dict:
     """Decide, and write the report folder. Returns ``{gain set: [ClaimVerdict]}``."""
     cfg.out.mkdir(parents=True, exist_ok=True)
@@ -179,7 +197,8 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
     inst = [g for g in cfg.gain_sets if g.startswith(INSTANCE_PREFIX)]
     decided = instance_claims(runs, inst, cfg.seeds) if len(inst) >= 2 else []
     if decided:
-        extra = list(extra) + [('Verdicts over tuning instances', instance_lines(decided, inst))]
+        lines = instance_lines(decided, inst) + _same_gains(folders, inst)
+        extra = list(extra) + [('Verdicts over tuning instances', lines)]
     text = R.document(_meta(cfg, runs, sources), runs, table, previous, figure_files, list(tuning), extra)
     atomic_write(cfg.out / 'REPORT.md', text)
     atomic_write(vfile, json.dumps({'generated': time.strftime('%Y-%m-%d'), 'seeds': cfg.seeds,
@@ -197,17 +216,17 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
     return table
 
 
-def run(cfg: StudyConfig, events=None, log=None, extra=(), tuning=()) -> dict:
-    """The whole study (see the module docstring); ``events`` as in :func:`fly`."""
+def run(cfg: StudyConfig, events=None, log=None, extra=(), tuning=()) -> tuple[dict, int]:
+    """The whole study (see the module docstring); ``events`` as in :func:`fly`. Returns the
+    verdicts and the number of faults the campaigns recorded this session."""
     log = log or (lambda text: print(text, file=sys.stderr, flush=True))
     folders = P.folders(cfg.modes, cfg.gain_sets, cfg.seeds, cfg.wind_gains,
                         overrides={'realism': cfg.realism} if cfg.realism else None)
-    if not cfg.report_only:
-        fly(cfg, folders, events, log)
+    faults = 0 if cfg.report_only else fly(cfg, folders, events, log)
     runs, sources = collect(cfg, folders)
     if not runs:
         raise FileNotFoundError(f'no runs: neither campaign folders under {cfg.runs} nor run tables in {cfg.out}')
     figs = draw(cfg, folders, log) if cfg.figures else {}
     table = write(cfg, folders, runs, sources, figs, extra, tuning)
     log(f'study: {len(runs)} runs -> {cfg.out / "REPORT.md"} ({os.cpu_count()} cores)')
-    return table
+    return table, faults

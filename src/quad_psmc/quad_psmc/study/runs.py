@@ -10,6 +10,7 @@ from pathlib import Path
 
 from quad_psmc.analysis.evaluation import DEFAULT_GAIN
 from quad_psmc.analysis.metrics import unflatten
+from quad_psmc.campaign.results import run_id
 
 #: campaign columns that are not metrics of the run
 ROW_COLUMNS = ('overrides', 'status', 'reason', 'diverged_at_s', 'wall_s', 'engine', 'code_revision')
@@ -31,13 +32,30 @@ def _tag(m: dict, overrides: str, status: str, folder: str) -> dict:
     return m
 
 
+def _faulted(m: dict, row: dict) -> dict:
+    """A run that ended in a fault (no metrics): it counts as diverged for the claims."""
+    m.update({k: row.get(k) for k in ('scenario', 'mode', 'gain_set') if row.get(k)})
+    m['seed'] = int(float(row.get('seed') or 0))
+    m['steps'], m['max_position_error_m'] = 0, None
+    m['run_status'] = f"fault: {row.get('reason') or 'no reason recorded'}"
+    return m
+
+
 def load_folder(folder: Path) -> list[dict]:
-    """Every run's metrics of one campaign folder."""
-    runs = []
+    """Every run's metrics of one campaign folder; a run that ended in a fault (no metrics.json)
+    from its row, as a faulted run."""
+    runs, seen = [], set()
     for f in sorted(Path(folder).glob('runs/*/metrics.json')):
         m = json.loads(f.read_text())
         camp = m.get('campaign') or {}
         runs.append(_tag(m, camp.get('overrides', ''), camp.get('status', 'finished'), Path(folder).name))
+        seen.add(f.parent.name)
+    table = Path(folder) / 'runs.csv'
+    if table.is_file():
+        with table.open(newline='') as fh:
+            for row in csv.DictReader(fh):
+                if row.get('status') == 'fault' and run_id(row) not in seen:
+                    runs.append(_tag(_faulted({}, row), row.get('overrides', ''), 'fault', Path(folder).name))
     return runs
 
 
@@ -48,6 +66,8 @@ def load_table(path: Path) -> list[dict]:
         for row in csv.DictReader(fh):
             m = unflatten({k: v for k, v in row.items() if k not in ROW_COLUMNS})
             m['campaign'] = {k: row.get(k, '') for k in ROW_COLUMNS}
+            if row.get('status') == 'fault':
+                _faulted(m, row)
             name = Path(path).stem
             out.append(_tag(m, row.get('overrides', ''), row.get('status', ''),
                             name[len('runs-'):] if name.startswith('runs-') else name))

@@ -12,7 +12,7 @@ def tuning_lines(folder: Path) -> list[str]:
     """The tuning table from the tuner's records (``config/controllers/tuning/<mode>.json``)."""
     records = load_records(folder) if Path(folder).is_dir() else {}
     if not records:
-        return ['No tuning record: the `tuned` set is the hand set.']
+        return [f'No tuning record found in {folder}.']
     r0 = next(iter(records.values()))
     train = '; '.join(f"{t['scenario']} [0, {t['duration_s']:g}] s"
                       + ''.join(f' {k}={v}' for k, v in (t.get('overrides') or {}).items())

@@ -268,7 +268,7 @@ class PredictiveController(Controller):
             return ocp.pack(np.tile(x0, (self.N + 1, 1)), np.clip(u_ref, self._u_min, self._u_max)), None, None
         w, lam_x, lam_g, k_prev = self._warm
         delta = self._k - k_prev
-        shifted = getattr(self.ocp, 'shifted_guess', None)     # RTI: the shift on its own matrices
+        shifted = self.ocp.shifted_guess     # RTI: the shift on its own matrices; None for an NLP solver
         if shifted is not None:
             return shifted(delta * self.dt / self.h), None, None
         m = self._shift_maps.get(delta)

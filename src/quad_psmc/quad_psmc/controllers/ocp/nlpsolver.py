@@ -18,6 +18,9 @@ class NLPSolver:
     """One NLP solver on ``ocp`` (layout 'nlp'); ``companions`` are extra CasADi functions compiled
     into the same library (the controller's reference function), available as ``functions[name]``."""
 
+    #: only the real-time iteration shifts its last solution on its own matrices (RTISolver)
+    shifted_guess = None
+
     def __init__(self, ocp: ShootingOCP, solver: str, tol: float = 1e-7, max_iter: int = 100,
                  mu_init: float = 0.1, compile: bool = True, cache: Path | None = None, companions=()):
         if solver not in NLP_SOLVERS:
