@@ -133,12 +133,14 @@ class Campaign:
             except (OSError, ValueError):
                 meta = {}
             for k, v in self._meta().items():
-                if k == 'gains' and k in meta and meta[k] != v:
-                    raise CampaignError(f'{self.out} was run with other gains (a gain set changed since); '
-                                        'use another --out')
                 if k in ('overrides', 'engine') and k in meta and meta[k] != v:
                     raise CampaignError(f"{self.out} was run with {k} '{meta[k]}', not '{v}'; use another --out")
         rows = self.table.load() if self.opts.resume else {}
+        stale = [s for s in self.plan.specs
+                 if rows.get(s.key, {}).get('gains_hash') not in (None, '', self.gains_hash(s))]
+        if stale:
+            raise CampaignError(f'{self.out}: {len(stale)} recorded runs flew other gains than their gain set has now '
+                                f'(e.g. {stale[0].run_id}); use another --out')
         todo = [s for s in self.plan.specs if rows.get(s.key, {}).get('status') not in DONE]
         self.counts.before = len(self.plan.specs) - len(todo)
         self.counts.to_run = len(todo)
@@ -146,14 +148,15 @@ class Campaign:
 
     def _meta(self) -> dict:
         return {'overrides': overrides_text(self.plan.overrides), 'engine': self.opts.engine,
-                'code_revision': self.revision, 'gains': self._gains_hash(), 'grid': {
+                'code_revision': self.revision, 'grid': {
                     'scenarios': list(self.plan.scenarios), 'modes': sorted({s.mode for s in self.plan.specs}),
                     'gain_sets': list(self.plan.gain_sets), 'seeds': sorted({s.seed for s in self.plan.specs})}}
 
-    def _gains_hash(self) -> str:
-        """A digest of every run's gains: a resumed campaign must fly the gains it was started with."""
-        gains = {f'{s.gain_set}/{s.mode}/{s.scenario}': self.plan.gains_for(s) for s in self.plan.specs}
-        return hashlib.sha256(json.dumps(gains, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    def gains_hash(self, spec: RunSpec) -> str:
+        """A digest of the gains a run flies: a resumed campaign never keeps a run flown with other
+        gains under the same gain set's name (a gain set regenerated since)."""
+        text = json.dumps(self.plan.gains_for(spec), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
 
     def _write_folder(self) -> None:
         self.out.mkdir(parents=True, exist_ok=True)
@@ -261,6 +264,7 @@ class Campaign:
 
     def _record(self, spec: RunSpec, result: dict) -> None:
         row = make_row(spec, result, self.opts.engine, self.revision)
+        row['gains_hash'] = self.gains_hash(spec)
         metrics = result.get('metrics') or None
         if metrics is not None:
             metrics = dict(metrics, campaign={k: row[k] for k in ('status', 'reason', 'diverged_at_s', 'wall_s',

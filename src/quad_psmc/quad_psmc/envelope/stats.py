@@ -36,12 +36,8 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     return (0.0 if k == 0 else max(0.0, centre - half)), (1.0 if k == n else min(1.0, centre + half))
 
 
-@dataclass(frozen=True)
-class Survival:
-    """One probe's survival over its seeds (faults left out)."""
-    s: float            # distance from the nominal value along the search direction
-    survived: int
-    n: int
+class SurvivalShare:
+    """The share of ``survived`` runs of ``n`` and its Wilson interval (a class with those fields)."""
 
     @property
     def frac(self) -> float:
@@ -50,6 +46,14 @@ class Survival:
     @property
     def interval(self) -> tuple[float, float]:
         return wilson(self.survived, self.n)
+
+
+@dataclass(frozen=True)
+class Survival(SurvivalShare):
+    """One probe's survival over its seeds (faults left out)."""
+    s: float            # distance from the nominal value along the search direction
+    survived: int
+    n: int
 
     @property
     def clearly_survives(self) -> bool:

@@ -19,7 +19,7 @@ import numpy as np
 from quad_psmc.envelope.design import EnvelopeConfig
 from quad_psmc.envelope.runner import META_NAME
 from quad_psmc.envelope.sobol import Indices, indices
-from quad_psmc.envelope.stats import Boundary, Survival, boundary, compare, wilson
+from quad_psmc.envelope.stats import Boundary, Survival, SurvivalShare, boundary, compare
 from quad_psmc.envelope.table import CSV_NAME, read_rows
 
 RIVALS = ('dsmc', 'nmpc')
@@ -27,7 +27,7 @@ CLAIMED = 'psmc'
 
 
 @dataclass
-class ProbeStat:
+class ProbeStat(SurvivalShare):
     probe: str
     mode: str
     kind: str
@@ -37,14 +37,6 @@ class ProbeStat:
     faults: int = 0
     cmd_outside: int = 0
     prmse: list = field(default_factory=list)
-
-    @property
-    def frac(self) -> float:
-        return self.survived / self.n if self.n else math.nan
-
-    @property
-    def interval(self) -> tuple[float, float]:
-        return wilson(self.survived, self.n)
 
     @property
     def median_prmse(self) -> float:

@@ -33,7 +33,7 @@ from quad_psmc.core.step import PER_STEP_KEYS, STATUS_KEYS, status_values, Contr
 __all__ = ['STATUS_KEYS', 'ControllerNode', 'main']
 
 
-class ControllerNode(ri.SilNode):
+class ControllerNode(ri.FinishingNode):
     def __init__(self):
         super().__init__('controller')
         d = ri.describe
@@ -157,16 +157,6 @@ class ControllerNode(ri.SilNode):
         return SetParametersResult(successful=True)
 
     # -- data -----------------------------------------------------------------------------------------
-    @property
-    def done(self) -> bool:
-        """The node main's loop ends here (``exit_on_finish``)."""
-        return self.run_end.over and self.get_parameter('exit_on_finish').value
-
-    @property
-    def delivered(self) -> bool:
-        """Everything published is recorded: the node main skips the acknowledgement wait."""
-        return self.run_end.recorded
-
     def _on_pose(self, data):
         ns, values = wire.POSE.decode(data)
         self.poses[ns] = values

@@ -21,7 +21,7 @@ from quad_psmc.ros import wire
 from quad_psmc.ros.realism_params import declare_realism_parameters
 
 
-class EstimatorNode(ri.SilNode):
+class EstimatorNode(ri.FinishingNode):
     def __init__(self):
         super().__init__('estimator')
         d = ri.describe
@@ -63,16 +63,6 @@ class EstimatorNode(ri.SilNode):
         ns, u = wire.wrench_u(data)
         self.cmds[ns] = u
         self._advance()
-
-    @property
-    def done(self) -> bool:
-        """The run loop ends here (``exit_on_finish``)."""
-        return self.run_end.over and self.get_parameter('exit_on_finish').value
-
-    @property
-    def delivered(self) -> bool:
-        """Everything published is recorded: the node main skips the acknowledgement wait."""
-        return self.run_end.recorded
 
     def _advance(self):
         """Every step whose inputs are all in, in order: the command of the step before (the

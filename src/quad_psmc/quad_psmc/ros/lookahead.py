@@ -3,7 +3,7 @@ publish ``lead_steps`` ahead of the plant's /clock, so they are never on the loc
 path, stop at the run's last step, and announce themselves once /clock is matched."""
 from __future__ import annotations
 
-from quad_psmc.ros.node_main import SilNode
+from quad_psmc.ros.node_main import FinishingNode
 from rosgraph_msgs.msg import Clock
 
 from quad_psmc.io.topics import CLOCK
@@ -13,7 +13,7 @@ from quad_psmc.ros.messages import NS_PER_S
 from quad_psmc.ros.qos import STEP_QOS
 
 
-class LookAheadNode(SilNode):
+class LookAheadNode(FinishingNode):
     """Subclasses call ``start(dt, role, extra)`` at the end of their ``__init__`` and implement
     ``publish_steps(steps)``: publish the messages of steps ``steps`` (a range), in order."""
 
@@ -57,13 +57,3 @@ class LookAheadNode(SilNode):
         k = wire.stamp_ns(data) // self.dt_ns
         if self.next_k <= k + self.refill_at:  # top up in batches: fewer wake-ups, same messages
             self.publish_until(k + self.lead)
-
-    @property
-    def done(self) -> bool:
-        """The node main's loop ends here (``exit_on_finish``)."""
-        return self.run_end.over and self.get_parameter('exit_on_finish').value
-
-    @property
-    def delivered(self) -> bool:
-        """Everything published is recorded: the node main skips the acknowledgement wait."""
-        return self.run_end.recorded

@@ -143,6 +143,22 @@ class SilNode(Node):
         """Nothing to close by default."""
 
 
+class FinishingNode(SilNode):
+    """A node that leaves when the run is over (its ``exit_on_finish`` parameter) and knows from the
+    recorder's end-of-run word (``self.run_end``, a ``ros.graph.RunEnd``) that its messages are in
+    the bag."""
+
+    @property
+    def done(self) -> bool:
+        """The node main's loop ends here (``exit_on_finish``)."""
+        return self.run_end.over and self.get_parameter('exit_on_finish').value
+
+    @property
+    def delivered(self) -> bool:
+        """Everything published is recorded: the node main skips the acknowledgement wait."""
+        return self.run_end.recorded
+
+
 def _exit_after_hung_cleanup(prog: str, code: int) -> None:
     print(f'{prog}: note: rclpy clean-up hung for {CLEANUP_LIMIT_S:.0f} s after the node closed its files; '
           f'exiting with status {code}', file=sys.stderr, flush=True)
