@@ -139,6 +139,17 @@ def draw(cfg: StudyConfig, folders, log=print) -> dict:
     return figs
 
 
+def existing_figures(cfg: StudyConfig) -> dict:
+    """The figures already in ``out/figures`` (a report written again without drawing them)."""
+    figs = {}
+    for g in cfg.gain_sets:
+        for scen in SCENARIOS:
+            files = sorted((cfg.out / 'figures').glob(f'{scen}-{g}-*.png'))
+            if files:
+                figs[(scen, g)] = [p.relative_to(cfg.out).as_posix() for p in files]
+    return figs
+
+
 def _meta(cfg: StudyConfig, runs, sources) -> dict:
     revs = sorted({str((m.get('campaign') or {}).get('code_revision') or '?') for m in runs})
     seeds = sorted({int(m.get('seed') or 0) for m in runs})
@@ -226,7 +237,7 @@ def run(cfg: StudyConfig, events=None, log=None, extra=(), tuning=()) -> tuple[d
     runs, sources = collect(cfg, folders)
     if not runs:
         raise FileNotFoundError(f'no runs: neither campaign folders under {cfg.runs} nor run tables in {cfg.out}')
-    figs = draw(cfg, folders, log) if cfg.figures else {}
+    figs = draw(cfg, folders, log) if cfg.figures else existing_figures(cfg)
     table = write(cfg, folders, runs, sources, figs, extra, tuning)
     log(f'study: {len(runs)} runs -> {cfg.out / "REPORT.md"} ({os.cpu_count()} cores)')
     return table, faults
