@@ -33,6 +33,8 @@ from quad_psmc.study import report as R
 from quad_psmc.study.runs import load_folder, load_table
 
 OVERVIEW_SCENARIOS = ('case2_square_wind',)
+#: what a scenario's figure files are named after (analysis.plots)
+FIGURE_KINDS = ('tracking', 'inputs', 'path3d', 'error', 'wind', 'overview')
 
 
 @dataclass
@@ -144,7 +146,8 @@ def existing_figures(cfg: StudyConfig) -> dict:
     figs = {}
     for g in cfg.gain_sets:
         for scen in SCENARIOS:
-            files = sorted((cfg.out / 'figures').glob(f'{scen}-{g}-*.png'))
+            files = [f for f in sorted((cfg.out / 'figures').glob(f'{scen}-{g}-*.png'))
+                     if f.stem[len(f'{scen}-{g}-'):].split('-')[0] in FIGURE_KINDS]
             if files:
                 figs[(scen, g)] = [p.relative_to(cfg.out).as_posix() for p in files]
     return figs
