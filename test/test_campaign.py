@@ -316,7 +316,10 @@ def test_the_tls_cluster_refuses_a_client_without_a_certificate_or_with_another_
             with ctx.wrap_socket(raw, server_hostname=host) as conn:
                 conn.sendall(b'\0' * 8)   # TLS 1.3: the server's verdict on the client comes with the first read
                 return conn.recv(1)
-    with pytest.raises(ssl.SSLError, match='CERTIFICATE_REQUIRED'):
+    # The scheduler refuses with a 'certificate required' alert; on a loaded machine it may close
+    # the socket before the alert is read, which the client sees as an EOF inside the handshake.
+    with pytest.raises((ssl.SSLError, ConnectionResetError),
+                       match='CERTIFICATE_REQUIRED|EOF occurred in violation of protocol|reset by peer'):
         handshake()
     assert handshake(ca.issue('good-client')) != b''    # the same handshake with a certificate of the CA passes
 

@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bagtools import write_bag
+from conftest import whole
 from quad_psmc.analysis.analyze import analyze_bag
 from quad_psmc.analysis.metrics import flatten
 from quad_psmc.core.reference import Preview
@@ -148,8 +149,8 @@ def test_mirrored_references_give_mirrored_mpc_commands(cls, extra):
         v = rng.normal(0, 0.2, 3)
         ref = Preview(t, np.array([1.0, 0.0, 1.0]) + np.outer(t, v), np.tile(v, (16, 1)), np.zeros((16, 3)),
                       np.full(16, 0.2), np.zeros(16))
-        a = cls(P, 0.01, dict(MPC_BASE, **extra)).compute(x, ref)
-        b = cls(P, 0.01, dict(MPC_BASE, **extra)).compute(x * MIRROR_X, mirrored(ref))
+        a = cls(P, 0.01, whole(cls.name, dict(MPC_BASE, **extra))).compute(x, ref)
+        b = cls(P, 0.01, whole(cls.name, dict(MPC_BASE, **extra))).compute(x * MIRROR_X, mirrored(ref))
         assert a.info['fallback'] is None and b.info['fallback'] is None
         assert b.u == pytest.approx(a.u * MIRROR_U, rel=1e-5, abs=1e-6)
 

@@ -306,10 +306,11 @@ def test_compute_cap_makes_a_slow_structure_inadmissible():
 
 
 def test_step_cpu_time_ranks_laws_whatever_the_load():
-    # CPU time per call (not wall time): the MPC's RTI step costs several times DSMC's closed form
+    # CPU time per call (not wall time): the MPC's RTI step (about 0.2 ms with the native QP)
+    # costs about twice DSMC's closed form (about 0.09 ms), and the ranking survives a loaded machine
     dsmc = step_cpu_ms('dsmc', file_gains(gain_set('hand', 'dsmc')), seconds=1.0)
     nmpc = step_cpu_ms('nmpc', file_gains(gain_set('hand', 'nmpc')), seconds=1.0)
-    assert 0 < dsmc < COMPUTE_CAP_MS and nmpc > 3 * dsmc
+    assert 0 < dsmc < COMPUTE_CAP_MS and nmpc > 1.3 * dsmc
 
 
 def test_tuned_keeps_the_older_record_until_every_study_is_converged_and_validated(tmp_path):

@@ -7,6 +7,7 @@ seed every claim rests on one run and has no interval.
 from __future__ import annotations
 
 import math
+import numbers
 import textwrap
 from dataclasses import dataclass, field
 
@@ -128,7 +129,8 @@ def evaluate(runs, gain_set: str, seeds=None, claims=CATALOGUE, n_boot: int = 10
 
 def value_text(v, unit: str = '') -> str:
     """A statistic as the reports print it (a diverged run's sentinel is 'diverged')."""
-    if isinstance(v, (int, float)) and math.isfinite(v) and abs(v) >= DIVERGED_VALUE:
+    if isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) \
+            and abs(v) >= DIVERGED_VALUE:
         return 'diverged' if v > 0 else '-diverged'
     return fmt_sig(v, 3, strip=True, nonfinite='-', none='-', unit=unit)
 
