@@ -203,26 +203,37 @@ def watch(heartbeat: Path, pid: int | None = None, label: str = '', total: float
     """Follow a run's heartbeat until it reaches its duration, ``pid`` exits or ``stop()``; returns 0."""
     prog = None
     stepping = False
+
+    def beat() -> bool:
+        """Read the heartbeat once and redraw; True once the run has reached its duration."""
+        nonlocal prog, stepping
+        hb = read_heartbeat_times(heartbeat)
+        if hb is None:
+            return False
+        step, dt, duration, written, first = hb
+        sim = max(step, 0) * dt
+        if prog is None:
+            prog = Progress(total or duration or math.inf, label, 's', stream=stream, interval=interval,
+                            tty=tty, clock=clock, rate_unit='x real time', value_format='.1f')
+        if step >= 0 and not stepping:
+            stepping = True
+            prog.done = sim
+            prog.restart()   # rate and ETA from the first step seen, not from the start-up
+        if first is not None and written > first:
+            # the plant's own clock: right even when the first beat read is the last step
+            prog.rate_override = sim / (written - first)
+        prog.update(sim, note='' if stepping else 'starting the graph')
+        return sim >= prog.total
+
     try:
+        reached = False
         while not stop() and _alive(pid):
-            hb = read_heartbeat_times(heartbeat)
-            if hb is not None:
-                step, dt, duration, written, first = hb
-                sim = max(step, 0) * dt
-                if prog is None:
-                    prog = Progress(total or duration or math.inf, label, 's', stream=stream, interval=interval,
-                                    tty=tty, clock=clock, rate_unit='x real time', value_format='.1f')
-                if step >= 0 and not stepping:
-                    stepping = True
-                    prog.done = sim
-                    prog.restart()   # rate and ETA from the first step seen, not from the start-up
-                if first is not None and written > first:
-                    # the plant's own clock: right even when the first beat read is the last step
-                    prog.rate_override = sim / (written - first)
-                prog.update(sim, note='' if stepping else 'starting the graph')
-                if sim >= prog.total:
-                    break
+            if beat():
+                reached = True
+                break
             sleep(poll)
+        if not reached:
+            beat()     # stopped between two polls: the last beat the plant wrote is the line's last frame
     finally:
         if prog is not None:
             prog.close()
