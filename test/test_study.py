@@ -128,3 +128,22 @@ def test_report_only_draws_no_figures_unless_asked():
     b = cli.config_from_args(cli.parser().parse_args(['--out', 'x', '--report-only', '--figures']), [])
     c = cli.config_from_args(cli.parser().parse_args(['--out', 'x']), [])
     assert (a.figures, b.figures, c.figures) == (False, True, True)
+
+
+def test_changes_since_the_previous_report_print_both_numbers_as_the_report_does():
+    from quad_psmc.analysis.claims import CATALOGUE
+    from quad_psmc.analysis.evaluation import ClaimVerdict
+    from quad_psmc.analysis.verdicts import Decision
+    from quad_psmc.study.report import changes
+    c9, c10 = CATALOGUE[8], CATALOGUE[9]
+    table = {'tuned': [ClaimVerdict(c9, 'tuned', Decision('equivalent', 20, 20, 1.00694, 1.0061, 1.0092)),
+                       ClaimVerdict(c10, 'tuned', Decision('holds', 1, 1, 0.338))]}
+    previous = {'tuned': [{'id': c9.id, 'verdict': 'does not hold', 'median': 1.006941369379701,
+                           'criterion': '< 1'},
+                          {'id': c10.id, 'verdict': 'holds', 'median': 0.3}]}
+    lines = changes(previous, table)
+    assert lines == [f'- `tuned` claim 9 ({c9.text}): **does not hold** (1.01, criterion < 1) -> **equivalent** '
+                     f'(1.01 [1.01, 1.01] (n = 20), criterion {c9.criterion.text()}).']
+    assert changes({'tuned': [{'id': c9.id, 'verdict': 'equivalent'}, {'id': c10.id, 'verdict': 'holds'}]},
+                   table) == ['None.']
+    assert changes({}, table)[1] == f'- `tuned` claim 10 ({c10.text}): new, **holds**.'

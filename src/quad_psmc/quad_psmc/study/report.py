@@ -106,7 +106,7 @@ def changes(previous: dict, table: dict[str, list[ClaimVerdict]]) -> list[str]:
                 out.append(f'- `{g}` claim {v.claim.number} ({v.claim.text}): new, **{v.verdict}**.')
             elif o.get('verdict') != v.verdict:
                 out.append(f"- `{g}` claim {v.claim.number} ({v.claim.text}): **{o.get('verdict')}** "
-                           f"({o.get('median', '-')}, criterion {o.get('criterion', '-')}) -> **{v.verdict}** "
+                           f"({value_text(o.get('median'))}, criterion {o.get('criterion', '-')}) -> **{v.verdict}** "
                            f'({number_text(v.decision)}, criterion {v.claim.criterion.text()}).')
     return out or ['None.']
 
