@@ -147,3 +147,22 @@ def test_changes_since_the_previous_report_print_both_numbers_as_the_report_does
     assert changes({'tuned': [{'id': c9.id, 'verdict': 'equivalent'}, {'id': c10.id, 'verdict': 'holds'}]},
                    table) == ['None.']
     assert changes({}, table)[1] == f'- `tuned` claim 10 ({c10.text}): new, **holds**.'
+
+
+def test_the_committed_report_is_what_its_run_tables_decide(tmp_path):
+    """docs/report/verdicts.json comes from docs/report/runs-*.csv with today's claims: a claim or a
+    verdict rule changed without regenerating the report fails here."""
+    import shutil
+    from pathlib import Path
+    report = Path(__file__).resolve().parents[1] / 'docs' / 'report'
+    committed = json.loads((report / 'verdicts.json').read_text())
+    out = tmp_path / 'report'
+    out.mkdir()
+    for f in report.glob('runs-*.csv'):
+        shutil.copy(f, out / f.name)
+    assert cli.main(['--out', str(out), '--runs', str(tmp_path / 'gone'), '--report-only',
+                     '--gain-sets', ','.join(committed['verdicts']), '--seeds', '0-19']) == 0
+    again = json.loads((out / 'verdicts.json').read_text())['verdicts']
+    key = ('id', 'verdict', 'median', 'ci_low', 'ci_high', 'n_runs')
+    for g, rows in committed['verdicts'].items():
+        assert [tuple(r[k] for k in key) for r in again[g]] == [tuple(r[k] for k in key) for r in rows], g
