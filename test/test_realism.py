@@ -9,11 +9,11 @@ from scipy.stats import chi2
 
 from quad_psmc.controllers import make_controller
 from quad_psmc.core.actuators import ActuatorParams, RotorActuators, make_actuators
-from quad_psmc.core.estimator import (Ekf, EstimatorDiverged, EstimatorParams, dynamics_jacobian,
-                                      odom_paper_state, odom_values, state_error)
+from quad_psmc.core.estimator import (DIVERGE_STEPS, Ekf, EstimatorDiverged, EstimatorParams, dynamics_jacobian,
+                                      euler_difference, odom_paper_state, odom_values, state_error)
 from quad_psmc.core.model import Plant, QuadParams, derivative, paper_to_plant, rk4
 from quad_psmc.core.realism import IDEAL, RealismProfile
-from quad_psmc.core.sensors import Channel, MotionCaptureGyro, SensorParams
+from quad_psmc.core.sensors import Channel, Measurement, MotionCaptureGyro, SensorParams
 from quad_psmc.core.simulation import run_closed_loop
 from quad_psmc.core.trajectories import make_trajectory
 from quad_psmc.io.config import ConfigError, gain_set, rescue_dsmc_gains
@@ -254,6 +254,33 @@ def test_an_overconfident_filter_fails_the_same_check():
     """The check above can fail: the same runs with a filter that assumes 4x less process noise."""
     nees = _nees_runs('hover', 0, 10, 120, assumed=0.25)
     assert nees.mean() > 1.3 * 12
+
+
+def test_an_attitude_in_its_other_euler_form_is_the_same_attitude():
+    """A vehicle that flips: the estimate, integrated through pitch +/-pi/2, sits on the other Euler
+    form of the attitude the sensors report. Its innovation is what the rotations differ by, and the
+    estimate is not lost (before, the plain difference of the angles, 2.4 rad in a case-1 flight
+    of NMPC under the realistic profile, faulted such runs as a diverged estimate)."""
+    from quad_psmc.core.model import quaternion_from_euler, rotation_zyx
+    a = np.array([0.3, 1.2, -0.4])
+    b = np.array([a[0] + math.pi, math.pi - a[1], a[2] - math.pi])      # the same rotation
+    assert np.allclose(rotation_zyx(*a), rotation_zyx(*b))
+    assert np.allclose(euler_difference(a, b), 0, atol=1e-12) and np.allclose(euler_difference(b, a), 0, atol=1e-12)
+    assert euler_difference(a + [0.01, -0.02, 0.03], a) == pytest.approx([0.01, -0.02, 0.03])
+    assert euler_difference([3.1, 0, 0], [-3.1, 0, 0]) == pytest.approx([6.2 - 2 * math.pi, 0, 0])   # wrapped
+    assert np.allclose(state_error(np.r_[np.zeros(6), b, np.zeros(6)], np.r_[np.zeros(6), a, np.zeros(3)]), 0,
+                       atol=1e-12)
+    prof = load_profile('realistic')
+    ekf = prof.make_estimator(P, DT, 5)
+    q = quaternion_from_euler(*a)
+    pose = (0.0, 0.0, 1.0, *q)
+    ekf.step(Measurement(pose, (0.0,) * 6, 0))
+    ekf.x[6:9] = b                          # the estimate on the other form
+    for k in range(1, 2 * DIVERGE_STEPS):
+        ekf.command(np.array([P.hover_thrust, 0, 0, 0]))
+        ekf.step(Measurement(pose, (0.0,) * 6, k))
+    assert ekf.outliers == 0
+    assert np.allclose(rotation_zyx(*ekf.x[6:9]), rotation_zyx(*a), atol=0.05)
 
 
 def test_a_diverging_estimate_raises_a_one_line_reason():

@@ -11,7 +11,8 @@ No ROS. State (15): position (m, world), velocity (m/s, world), ZYX Euler angles
   acceleration (world, m/s^2) and angular acceleration (body, rad/s^2), each held over one period
   with standard deviations ``accel_std`` and ``ang_accel_std``, and the bias's random walk.
 - Update: every step, from the sensor messages (``core.sensors``): position, velocity, Euler
-  angles (the innovation's roll and yaw wrapped), gyro rates = rates + bias; measurement noise
+  angles (the innovation's angles wrapped, the measured attitude in the Euler form nearest the
+  estimate: ``euler_difference``), gyro rates = rates + bias; measurement noise
   from the sensors' standard deviations. Linear in the state, so the update is exact; Joseph form.
 - Latency: a measurement taken ``latency_steps`` periods ago is fused at its own step and the
   estimate is carried forward to now through the commands since then.
@@ -162,6 +163,19 @@ def _wrap(a):
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def euler_difference(measured, estimate) -> np.ndarray:
+    """``measured - estimate`` of two ZYX Euler triples (rad), each angle wrapped, taking the
+    measured attitude in whichever of its two Euler forms lies nearer the estimate:
+    ``(phi, theta, psi)`` and ``(phi + pi, pi - theta, psi + pi)`` are the same rotation. A sensor's
+    angles come from a quaternion with pitch in [-pi/2, pi/2]; an estimate integrated through a flip
+    may sit on the other form, and the plain difference would call the same attitude far off."""
+    m = np.asarray(measured, dtype=float)
+    e = np.asarray(estimate, dtype=float)
+    plain = _wrap(m - e)
+    other = _wrap(np.array([m[0] + math.pi, math.pi - m[1], m[2] + math.pi]) - e)
+    return other if np.max(np.abs(other)) < np.max(np.abs(plain)) else plain
+
+
 class Estimator:
     """Template of a state estimator, called once per control step in this order:
     ``step(measurement) -> Estimate`` (the estimate at this step from the sensors' messages of this
@@ -252,9 +266,9 @@ class Ekf(Estimator):
 
     def _update(self, m: Measurement) -> float:
         x, P, H = self.x, self.P, self.H
-        nu = measurement_vector(m) - H @ x
-        nu[6] = _wrap(nu[6])
-        nu[8] = _wrap(nu[8])
+        z = measurement_vector(m)
+        nu = z - H @ x
+        nu[6:9] = euler_difference(z[6:9], x[6:9])
         Si = np.linalg.inv(H @ P @ H.T + self.R)
         K = P @ H.T @ Si
         nis = float(nu @ Si @ nu)
@@ -291,5 +305,5 @@ def nees(err, P) -> float:
 def state_error(x_est, s_true) -> np.ndarray:
     """Estimate minus truth of the 12 core states (plant state layout), angles wrapped."""
     e = np.asarray(x_est[:N_CORE], dtype=float) - np.asarray(s_true[:N_CORE], dtype=float)
-    e[6:9] = (e[6:9] + math.pi) % (2 * math.pi) - math.pi
+    e[6:9] = -euler_difference(s_true[6:9], x_est[6:9])
     return e
