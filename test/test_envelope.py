@@ -267,6 +267,13 @@ def test_report_decides_the_claim_from_the_boundaries(tmp_path):
     assert cells[4].startswith('beyond 1.8') and cells[7:] == ['does not hold', 'does not hold', '**does not hold**']
     _synthetic_envelope(tmp_path / 'c', {'dsmc': 9.0, 'nmpc': 9.0, 'psmc': 9.0})
     assert any('overall **not tested**' in ln for ln in report_lines(tmp_path / 'c'))
+    # survival and PRMSE at the nominal probe: every synthetic nominal run survives with 5 cm
+    nominal = [c.strip() for c in next(ln for ln in lines if ln.startswith('| DSMC |')).strip('|').split('|')]
+    assert nominal[:4] == ['DSMC', '10/10', '[0.722, 1]', '5 / 5']
+    _synthetic_envelope(tmp_path / 'd', {'dsmc': 0.1, 'nmpc': 9.0, 'psmc': 9.0})   # DSMC fails at nominal
+    nominal = [c.strip() for c in next(ln for ln in report_lines(tmp_path / 'd')
+                                       if ln.startswith('| DSMC |')).strip('|').split('|')]
+    assert nominal[:4] == ['DSMC', '0/10', '[0, 0.278]', 'failed / failed']
 
 
 def test_sobol_rows_of_an_envelope_find_the_one_factor_that_matters(tmp_path):

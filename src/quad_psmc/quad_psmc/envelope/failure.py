@@ -17,9 +17,10 @@ from dataclasses import asdict, dataclass
 from quad_psmc.campaign.runner import DIVERGENCE_LIMIT_M
 from quad_psmc.core.estimator import EstimatorDiverged
 
-#: the default PRMSE cap (cm): about twice the nominal PRMSE of the tuned MPCs on case 2 (11.5 and
-#: 15.6 cm at seed 0 when it was chosen), 4-6 times DSMC's (4.9-6.8 cm over seeds 0-1)
-DEFAULT_PRMSE_CAP_CM = 30.0
+#: the default PRMSE cap (cm): half the side of case 2's 2 m square, a vehicle that far off the
+#: path does not fly it; well above the tuned sets' nominal PRMSE on case 2 (the envelope report
+#: prints it), which a tighter cap (30 cm) cut through
+DEFAULT_PRMSE_CAP_CM = 100.0
 OUTCOMES = ('survived', 'diverged', 'prmse_cap', 'estimator', 'fault')
 #: how the campaign engine's one-line reason of a fault starts when the estimator diverged
 ESTIMATOR_REASON = f'{EstimatorDiverged.__name__}:'

@@ -75,20 +75,34 @@ def _boundary_table(cfg, bounds, verdict) -> list[str]:
     return lines + ['']
 
 
+def _prmse_cell(st) -> str:
+    """Median and largest PRMSE (cm) of a probe's runs; a failed run counts as 'failed'."""
+    if not st.prmse:
+        return '-'
+    worst = max(st.prmse)
+    med = st.median_prmse
+    return (f"{_v(med) if math.isfinite(med) else 'failed'} / "
+            f"{_v(worst) if math.isfinite(worst) else 'failed'}")
+
+
 def _nominal_lines(cfg, stats) -> list[str]:
-    lines = ['Survival at the scenario as given, and commands outside eq. 28 over every run of the envelope:', '',
-             '| controller | survived at nominal | Wilson 95 % | runs | failed | command outside eq. 28 |',
-             '|---|---|---|---|---|---|']
+    lines = ['Survival at the scenario as given (with its PRMSE, the median and the largest over the seeds: a '
+             'cap is only a failure rule where the nominal runs stay well inside it), and commands outside eq. 28 '
+             'over every run of the envelope:', '',
+             '| controller | survived at nominal | Wilson 95 % | PRMSE at nominal, median / largest (cm) | runs '
+             '| failed | command outside eq. 28 |',
+             '|---|---|---|---|---|---|---|']
     for m in cfg.modes:
         st = stats.get((f'{cfg.base}@nominal', m))
         mine = [s for (p, mm), s in stats.items() if mm == m]
         runs, failed = sum(s.n for s in mine), sum(s.n - s.survived for s in mine)
         cmd = sum(s.cmd_outside for s in mine)
         if st is None or not st.n:
-            lines.append(f'| {m.upper()} | not flown | - | {runs} | {failed} | {cmd} |')
+            lines.append(f'| {m.upper()} | not flown | - | - | {runs} | {failed} | {cmd} |')
             continue
         lo, hi = st.interval
-        lines.append(f'| {m.upper()} | {st.survived}/{st.n} | [{_v(lo)}, {_v(hi)}] | {runs} | {failed} | {cmd} |')
+        lines.append(f'| {m.upper()} | {st.survived}/{st.n} | [{_v(lo)}, {_v(hi)}] | {_prmse_cell(st)} | {runs} '
+                     f'| {failed} | {cmd} |')
     return lines + ['']
 
 
