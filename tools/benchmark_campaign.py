@@ -42,6 +42,16 @@ MODES = 'dsmc,smc,ibc,nmpc,psmc'
 GAIN_SETS = 'tuned,paper'
 
 
+
+def timed(cmd: list, what: str) -> float:
+    """Wall time (s) of ``cmd`` run from the repository; exit codes 0 and 1 (runs that faulted) pass."""
+    t0 = time.monotonic()
+    r = subprocess.run(cmd, cwd=ROOT)
+    wall = time.monotonic() - t0
+    if r.returncode not in (0, 1):
+        raise SystemExit(f'benchmark_campaign: {what} exited {r.returncode}')
+    return wall
+
 def campaign(out: Path, scenarios: str, modes: str, gain_sets: str, seeds: str, params, workers=None,
              every_seed: bool = False) -> float:
     cmd = [sys.executable, '-m', 'quad_psmc.cli.campaign', '--scenarios', scenarios, '--modes', modes,
@@ -51,12 +61,7 @@ def campaign(out: Path, scenarios: str, modes: str, gain_sets: str, seeds: str, 
     cmd += [a for p in params for a in ('--param', p)]
     if workers:
         cmd += ['--workers', str(workers)]
-    t0 = time.monotonic()
-    r = subprocess.run(cmd, cwd=ROOT)
-    wall = time.monotonic() - t0
-    if r.returncode not in (0, 1):
-        raise SystemExit(f'benchmark_campaign: campaign exited {r.returncode}')
-    return wall
+    return timed(cmd, 'campaign')
 
 
 def warm_solvers(modes: str, gain_sets: str) -> float:
@@ -101,12 +106,7 @@ def study(out: Path, extra: str, workers=None) -> float:
     if workers:
         cmd += ['--workers', str(workers)]
     print('  ' + ' '.join(cmd[1:]))
-    t0 = time.monotonic()
-    r = subprocess.run(cmd, cwd=ROOT)
-    wall = time.monotonic() - t0
-    if r.returncode not in (0, 1):
-        raise SystemExit(f'benchmark_campaign: the study exited {r.returncode}')
-    return wall
+    return timed(cmd, 'the study')
 
 
 def study_costs(runs: Path) -> None:
