@@ -219,9 +219,10 @@ def test_realism_axes_move_one_value_of_the_profile(tmp_path):
 
 
 # --- the report on synthetic runs ----------------------------------------------------------------
-def _synthetic_envelope(folder: Path, fail_at: dict) -> EnvelopeConfig:
+def _synthetic_envelope(folder: Path, fail_at: dict, nominal: dict | None = None) -> EnvelopeConfig:
     """An envelope folder whose runs are made up: along wind_force, mode m fails (every seed) from
-    ``fail_at[m]`` on; the searches walk exactly as the envelope's would."""
+    ``fail_at[m]`` on; the searches walk exactly as the envelope's would. ``nominal[m]``: the
+    nominal probe's (status, PRMSE cm) per seed instead."""
     name, raw = base_scenario('case2_square_wind', {})
     axes = tuple(resolve_axes([parse_axis('wind_force=0.2:1.8')], raw))
     cfg = EnvelopeConfig('case2_square_wind', name, raw, ('dsmc', 'nmpc', 'psmc'), 'tuned', tuple(range(10)), axes,
@@ -244,8 +245,10 @@ def _synthetic_envelope(folder: Path, fail_at: dict) -> EnvelopeConfig:
     out = []
     for (n, m), surv in rows.items():
         for seed in cfg.seeds:
-            run = {'scenario': n, 'mode': m, 'gain_set': 'tuned', 'seed': seed,
-                   'status': 'finished' if surv else 'diverged', 'prmse_cm': 5.0 if surv else 200.0,
+            status, prmse = ('finished', 5.0) if surv else ('diverged', 200.0)
+            if nominal and m in nominal and n.endswith('@nominal'):
+                status, prmse = nominal[m][seed]
+            run = {'scenario': n, 'mode': m, 'gain_set': 'tuned', 'seed': seed, 'status': status, 'prmse_cm': prmse,
                    'bound_violations_cmd.any_steps': 0}
             out.append(envelope_row(run, flights[n][0], axes, cfg.failure))
     table.rewrite(out)
@@ -270,10 +273,17 @@ def test_report_decides_the_claim_from_the_boundaries(tmp_path):
     # survival and PRMSE at the nominal probe: every synthetic nominal run survives with 5 cm
     nominal = [c.strip() for c in next(ln for ln in lines if ln.startswith('| DSMC |')).strip('|').split('|')]
     assert nominal[:4] == ['DSMC', '10/10', '[0.722, 1]', '5 / 5']
-    _synthetic_envelope(tmp_path / 'd', {'dsmc': 0.1, 'nmpc': 9.0, 'psmc': 9.0})   # DSMC fails at nominal
+    _synthetic_envelope(tmp_path / 'd', {'dsmc': 0.1, 'nmpc': 9.0, 'psmc': 9.0})   # DSMC diverges at nominal
     nominal = [c.strip() for c in next(ln for ln in report_lines(tmp_path / 'd')
                                        if ln.startswith('| DSMC |')).strip('|').split('|')]
-    assert nominal[:4] == ['DSMC', '0/10', '[0, 0.278]', 'failed / failed']
+    assert nominal[:4] == ['DSMC', '0/10', '[0, 0.278]', 'none finished']
+    # a cap inside the nominal spread: 4 of 10 finished runs over the 100 cm cap, one run diverged;
+    # the cell shows what the finished runs flew, not only that they failed
+    runs = [('finished', 10.0 + 20 * k) for k in range(9)] + [('diverged', 900.0)]   # 10, 30, ..., 170 cm
+    _synthetic_envelope(tmp_path / 'e', {'dsmc': 9.0, 'nmpc': 9.0, 'psmc': 9.0}, nominal={'dsmc': runs})
+    nominal = [c.strip() for c in next(ln for ln in report_lines(tmp_path / 'e')
+                                       if ln.startswith('| DSMC |')).strip('|').split('|')]
+    assert nominal[:4] == ['DSMC', '5/10', '[0.237, 0.763]', '90 / 170 (4 over the cap, 1 did not finish)']
 
 
 def test_sobol_rows_of_an_envelope_find_the_one_factor_that_matters(tmp_path):

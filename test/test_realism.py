@@ -270,6 +270,11 @@ def test_an_attitude_in_its_other_euler_form_is_the_same_attitude():
     assert euler_difference([3.1, 0, 0], [-3.1, 0, 0]) == pytest.approx([6.2 - 2 * math.pi, 0, 0])   # wrapped
     assert np.allclose(state_error(np.r_[np.zeros(6), b, np.zeros(6)], np.r_[np.zeros(6), a, np.zeros(3)]), 0,
                        atol=1e-12)
+    d = np.array([0.01, -0.02, 0.03])
+    truth = np.r_[np.zeros(6), a + d, np.zeros(3)]
+    assert state_error(np.r_[np.zeros(6), a, np.zeros(6)], truth)[6:9] == pytest.approx(-d)
+    # against the estimate's other form: the same error, in that form's angles (roll, yaw flip sign)
+    assert state_error(np.r_[np.zeros(6), b, np.zeros(6)], truth)[6:9] == pytest.approx([-d[0], d[1], -d[2]])
     prof = load_profile('realistic')
     ekf = prof.make_estimator(P, DT, 5)
     q = quaternion_from_euler(*a)

@@ -162,7 +162,7 @@ def test_the_committed_report_is_what_its_run_tables_decide(tmp_path):
         shutil.copy(f, out / f.name)
     assert cli.main(['--out', str(out), '--runs', str(tmp_path / 'gone'), '--report-only',
                      '--gain-sets', ','.join(committed['verdicts']), '--seeds', '0-19']) == 0
-    again = json.loads((out / 'verdicts.json').read_text())['verdicts']
-    key = ('id', 'verdict', 'median', 'ci_low', 'ci_high', 'n_runs')
-    for g, rows in committed['verdicts'].items():
-        assert [tuple(r[k] for k in key) for r in again[g]] == [tuple(r[k] for k in key) for r in rows], g
+    again = json.loads((out / 'verdicts.json').read_text())
+    for g, rows in committed['verdicts'].items():     # every field: text, criterion, numbers, caveats,
+        assert again['verdicts'][g] == rows, g        # the decisions at each wind gain
+    assert again['seeds'] == committed['seeds'] and again['instances'] == committed['instances']

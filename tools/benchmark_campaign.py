@@ -42,7 +42,6 @@ MODES = 'dsmc,smc,ibc,nmpc,psmc'
 GAIN_SETS = 'tuned,paper'
 
 
-
 def timed(cmd: list, what: str) -> float:
     """Wall time (s) of ``cmd`` run from the repository; exit codes 0 and 1 (runs that faulted) pass."""
     t0 = time.monotonic()
@@ -51,6 +50,7 @@ def timed(cmd: list, what: str) -> float:
     if r.returncode not in (0, 1):
         raise SystemExit(f'benchmark_campaign: {what} exited {r.returncode}')
     return wall
+
 
 def campaign(out: Path, scenarios: str, modes: str, gain_sets: str, seeds: str, params, workers=None,
              every_seed: bool = False) -> float:

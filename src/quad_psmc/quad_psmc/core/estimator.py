@@ -303,7 +303,8 @@ def nees(err, P) -> float:
 
 
 def state_error(x_est, s_true) -> np.ndarray:
-    """Estimate minus truth of the 12 core states (plant state layout), angles wrapped."""
+    """Estimate minus truth of the 12 core states (plant state layout), angles wrapped, the truth's
+    attitude in its Euler form nearest the estimate (:func:`euler_difference`)."""
     e = np.asarray(x_est[:N_CORE], dtype=float) - np.asarray(s_true[:N_CORE], dtype=float)
     e[6:9] = -euler_difference(s_true[6:9], x_est[6:9])
     return e

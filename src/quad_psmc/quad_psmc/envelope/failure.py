@@ -18,7 +18,7 @@ from quad_psmc.campaign.runner import DIVERGENCE_LIMIT_M
 from quad_psmc.core.estimator import EstimatorDiverged
 
 #: the default PRMSE cap (cm): half the side of case 2's 2 m square, a vehicle that far off the
-#: path does not fly it; well above the tuned sets' nominal PRMSE on case 2 (the envelope report
+#: path does not fly it; above the tuned sets' nominal PRMSE on case 2 (the envelope report
 #: prints it), which a tighter cap (30 cm) cut through
 DEFAULT_PRMSE_CAP_CM = 100.0
 OUTCOMES = ('survived', 'diverged', 'prmse_cap', 'estimator', 'fault')

@@ -75,20 +75,22 @@ def _boundary_table(cfg, bounds, verdict) -> list[str]:
     return lines + ['']
 
 
-def _prmse_cell(st) -> str:
-    """Median and largest PRMSE (cm) of a probe's runs; a failed run counts as 'failed'."""
-    if not st.prmse:
-        return '-'
-    worst = max(st.prmse)
-    med = st.median_prmse
-    return (f"{_v(med) if math.isfinite(med) else 'failed'} / "
-            f"{_v(worst) if math.isfinite(worst) else 'failed'}")
+def _prmse_cell(st, cap_cm: float) -> str:
+    """Median and largest PRMSE (cm) of a probe's runs that flew to their end, whatever the cap
+    decided, with how many of them are over the cap and how many runs did not finish."""
+    done = [x for x in st.finished_prmse if math.isfinite(x)]
+    if not done:
+        return 'none finished' if st.diverged else '-'
+    text = f'{_v(float(np.median(done)))} / {_v(max(done))}'
+    over = sum(x > cap_cm for x in done)
+    notes = ([f'{over} over the cap'] if over else []) + ([f'{st.diverged} did not finish'] if st.diverged else [])
+    return text + (f" ({', '.join(notes)})" if notes else '')
 
 
 def _nominal_lines(cfg, stats) -> list[str]:
-    lines = ['Survival at the scenario as given (with its PRMSE, the median and the largest over the seeds: a '
-             'cap is only a failure rule where the nominal runs stay well inside it), and commands outside eq. 28 '
-             'over every run of the envelope:', '',
+    lines = ['Survival at the scenario as given, with the PRMSE of its runs that flew to their end (median and '
+             'largest over the seeds: a cap is a failure rule only where the nominal runs stay inside it), and '
+             'commands outside eq. 28 over every run of the envelope:', '',
              '| controller | survived at nominal | Wilson 95 % | PRMSE at nominal, median / largest (cm) | runs '
              '| failed | command outside eq. 28 |',
              '|---|---|---|---|---|---|---|']
@@ -101,8 +103,9 @@ def _nominal_lines(cfg, stats) -> list[str]:
             lines.append(f'| {m.upper()} | not flown | - | - | {runs} | {failed} | {cmd} |')
             continue
         lo, hi = st.interval
-        lines.append(f'| {m.upper()} | {st.survived}/{st.n} | [{_v(lo)}, {_v(hi)}] | {_prmse_cell(st)} | {runs} '
-                     f'| {failed} | {cmd} |')
+        prmse = _prmse_cell(st, cfg.failure.prmse_cap_cm)
+        lines.append(f'| {m.upper()} | {st.survived}/{st.n} | [{_v(lo)}, {_v(hi)}] | {prmse} | {runs} | {failed} '
+                     f'| {cmd} |')
     return lines + ['']
 
 

@@ -37,6 +37,9 @@ class ProbeStat(SurvivalShare):
     faults: int = 0
     cmd_outside: int = 0
     prmse: list = field(default_factory=list)
+    #: the PRMSE (cm) of every run that flew to its end, whatever the cap decided
+    finished_prmse: list = field(default_factory=list)
+    diverged: int = 0
 
     @property
     def median_prmse(self) -> float:
@@ -65,6 +68,10 @@ def probe_stats(cfg: EnvelopeConfig, rows) -> dict[tuple, ProbeStat]:
         st.survived += not failed
         st.cmd_outside += bool(cfg.failure.cmd_outside(r))
         st.prmse.append(math.inf if failed else float(r['prmse_cm']))
+        if r.get('status') == 'finished':
+            st.finished_prmse.append(float(r['prmse_cm']))
+        else:
+            st.diverged += 1
     return out
 
 
