@@ -460,3 +460,17 @@ def test_a_probe_with_the_new_scalars_flies_the_same_in_the_graph(tmp_path):
     assert r.returncode == 0, r.stderr
     (o,) = _rows(tmp_path / 'o' / 'runs.csv').values()
     assert abs(float(o['prmse_cm']) - float(i['prmse_cm'])) > 1.0
+
+
+def test_the_most_sensitive_factor_is_named_only_when_its_interval_stands_apart():
+    from quad_psmc.envelope.report import most_sensitive
+    names = ['wind_force', 'mass_error', 'gust']
+    assert most_sensitive(names, [0.8, 0.1, 0.05], [[0.6, 0.95], [0.0, 0.3], [0.0, 0.2]]) == 'wind_force'
+    # a second factor whose interval reaches the first's: not resolved, both named
+    assert most_sensitive(names, [0.8, 0.5, 0.05], [[0.6, 0.95], [0.2, 0.7], [0.0, 0.2]]) == \
+        'not resolved: wind_force, mass_error'
+    # the few-sample case of a nearly constant output: every interval from 0 to about 1
+    assert most_sensitive(names, [0.516, 0.516, 0.0], [[0.0, 1.05], [0.0, 2.03], [0.0, 0.0]]) == \
+        'not resolved: wind_force, mass_error'
+    assert most_sensitive(names, [0.0, 0.0, 0.0], [[0, 0]] * 3) == 'none (no total index above 0)'
+

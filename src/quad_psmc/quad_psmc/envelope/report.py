@@ -124,6 +124,31 @@ def _claim_lines(verdict) -> list[str]:
             'hold where PSMC fails first on any).', '']
 
 
+def most_sensitive(names, total, total_ci) -> str:
+    """The factor with the largest total index, named only when its 95 % interval lies above every
+    other factor's; else the factors whose intervals reach it ('not resolved: A, B'). With few
+    samples or an output that is nearly constant the intervals are wide and nothing is resolved.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The factors, in the order of the indices.
+    total : array of float
+        The total indices S_Ti.
+    total_ci : array of shape (d, 2)
+        Their 95 % intervals.
+    """
+    total = np.asarray(total, dtype=float)
+    if not np.any(total > 0):
+        return 'none (no total index above 0)'
+    k = int(np.nanargmax(total))
+    ci = np.asarray(total_ci, dtype=float)
+    tied = [names[i] for i in range(len(names)) if i != k and ci[i, 1] > ci[k, 0]]
+    if not tied:
+        return names[k]
+    return 'not resolved: ' + ', '.join([names[k]] + tied)
+
+
 def _sobol_lines(cfg, rows) -> list[str]:
     lines = []
     for m in cfg.modes:
@@ -141,8 +166,7 @@ def _sobol_lines(cfg, rows) -> list[str]:
                 continue
             cells = [f'{_v(s1)} / {_v(st)} [{_v(ci[0])}, {_v(ci[1])}]'
                      for s1, st, ci in zip(ind.first, ind.total, ind.total_ci)]
-            k = int(np.nanargmax(ind.total)) if np.any(ind.total > 0) else None
-            top = cfg.axes[k].name if k is not None else 'none (no total index above 0)'
+            top = most_sensitive([a.name for a in cfg.axes], ind.total, ind.total_ci)
             lines.append(f'| {m.upper()} | {out} | ' + ' | '.join(cells) + f' | {top} |')
     return lines + [''] if lines else []
 
