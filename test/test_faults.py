@@ -220,4 +220,10 @@ def test_realtime_under_load_holds_100hz_or_counts_every_miss(tmp_path):
     by_t = dict(zip(cmd.t_ns.tolist(), cmd.values))
     held = sum(1 for t, a in zip(applied.t_ns.tolist(), applied.values)
                if t not in by_t or not np.allclose(mix.apply(by_t[t]), a, atol=1e-12))
-    assert held == m['deadline_misses']
+    # a miss whose late command equals the one held is invisible in the bag: e.g. a miss at step 0
+    # of a flight that starts in hover, where the plant holds the hover command the controller sends
+    p = QuadParams()
+    before = [mix.apply(np.array([p.hover_thrust, 0.0, 0.0, 0.0]))] + list(applied.values[:-1])
+    same = sum(1 for t, a, b in zip(applied.t_ns.tolist(), applied.values, before)
+               if t in by_t and np.allclose(mix.apply(by_t[t]), a, atol=1e-12) and np.allclose(a, b, atol=1e-12))
+    assert held <= m['deadline_misses'] <= held + same, (held, same)
