@@ -245,9 +245,9 @@ def test_sentences_name_the_verdict_and_number_and_leave_out_the_untested():
     vs = evaluate(world(3, 0.5) + world(15, 0.0), 'g', SEEDS, n_boot=200)
     lines = sentences(vs, width=100)
     text = '\n'.join(lines).replace('\n  ', ' ')
-    assert '- 3. NMPC deviates up to 0.4 m under wind (case 2) (Sec. 3.2, Fig. 5(a)-(b)): HOLDS' in text
+    assert '- 3. NMPC deviates up to 0.4 m under wind (case 2) (Sec. 3.2, Fig. 5(a)-(b)): HOLDS (calibrated):' in text
     assert '- 15. DSMC exceeds the roll/pitch torque limits under wind (case 2) (Sec. 3.2, Fig. 5(f)-(g)): DOES NOT' \
-        ' HOLD' in text and '0 [0, 0] (n = 5)' in text
+        ' HOLD:' in text and '0 [0, 0] (n = 5)' in text       # a claim without a basis: no mark
     assert 'table3' not in text.lower()          # nothing on Table 3 was flown
     assert all(len(line) <= 100 for line in lines)
 

@@ -145,13 +145,15 @@ def number_text(d: Decision, unit: str = '') -> str:
 
 def sentences(verdicts, width: int = 100) -> list[str]:
     """One sentence per decided claim, wrapped to ``width``: the claim, where the paper makes
-    it, the verdict and the number that decides it. Claims not tested are left out."""
+    it, the verdict (with the claim's basis: 'by construction' or 'calibrated') and the number that
+    decides it. Claims not tested are left out."""
     out = []
     for v in verdicts:
         if v.verdict == NOT_TESTED:
             continue
         c = v.claim
-        text = (f'{c.number}. {c.text} ({c.section}): {v.verdict.upper()}: {c.statistic} '
+        basis = f' ({c.basis})' if c.basis else ''     # 'by construction', 'calibrated', as the report marks it
+        text = (f'{c.number}. {c.text} ({c.section}): {v.verdict.upper()}{basis}: {c.statistic} '
                 f'{number_text(v.decision, c.criterion.unit)}, criterion {c.criterion.text()}')
         out += textwrap.wrap(text, width, initial_indent='- ', subsequent_indent='  ')
     return out
