@@ -159,17 +159,6 @@ class FinishingNode(SilNode):
         return self.run_end.recorded
 
 
-def destroy_entities(node) -> None:
-    """Destroy every publisher, subscription, timer, client, service and guard condition of
-    ``node`` (what rclpy's ``destroy_node`` does first), but not the node handle itself."""
-    for entities, destroy in ((node.publishers, node.destroy_publisher),
-                              (node.subscriptions, node.destroy_subscription),
-                              (node.timers, node.destroy_timer), (node.clients, node.destroy_client),
-                              (node.services, node.destroy_service), (node.guards, node.destroy_guard_condition)):
-        for entity in list(entities):
-            destroy(entity)
-
-
 def _exit_after_hung_cleanup(prog: str, code: int) -> None:
     print(f'{prog}: note: rclpy clean-up hung for {CLEANUP_LIMIT_S:.0f} s after the node closed its files; '
           f'exiting with status {code}', file=sys.stderr, flush=True)
@@ -250,14 +239,7 @@ def _run_node(factory, prog: str, args=None) -> int:
             guard = threading.Timer(CLEANUP_LIMIT_S, _exit_after_hung_cleanup, args=(prog, code))
             guard.daemon = True
             guard.start()
-            if _PARENT['pid'] is not None:
-                # under the graph runner the process ends with os._exit just after this: its
-                # publishers, subscriptions and timers go one by one, the node handle with the
-                # process. That spin was also seen holding the interpreter lock, so the guard
-                # above could not fire and the run hung until the runner killed the node.
-                destroy_entities(node)
-            else:
-                node.destroy_node()
+            node.destroy_node()
         rclpy.try_shutdown()
         if node is not None and time.monotonic() - t0 > 1.0:   # diagnosing a slow exit (watchdog)
             print(f'{prog}: note: clean-up (close, destroy, rclpy shutdown) took {time.monotonic() - t0:.1f} s',
