@@ -80,10 +80,10 @@ def _prmse_cell(st, cap_cm: float) -> str:
     decided, with how many of them are over the cap and how many runs did not finish."""
     done = [x for x in st.finished_prmse if math.isfinite(x)]
     if not done:
-        return 'none finished' if st.diverged else '-'
+        return 'none finished' if st.unfinished else '-'
     text = f'{_v(float(np.median(done)))} / {_v(max(done))}'
     over = sum(x > cap_cm for x in done)
-    notes = ([f'{over} over the cap'] if over else []) + ([f'{st.diverged} did not finish'] if st.diverged else [])
+    notes = ([f'{over} over the cap'] if over else []) + ([f'{st.unfinished} did not finish'] if st.unfinished else [])
     return text + (f" ({', '.join(notes)})" if notes else '')
 
 

@@ -39,7 +39,7 @@ class ProbeStat(SurvivalShare):
     prmse: list = field(default_factory=list)
     #: the PRMSE (cm) of every run that flew to its end, whatever the cap decided
     finished_prmse: list = field(default_factory=list)
-    diverged: int = 0
+    unfinished: int = 0      # runs that did not fly to their end (diverged, a lost estimate)
 
     @property
     def median_prmse(self) -> float:
@@ -71,7 +71,7 @@ def probe_stats(cfg: EnvelopeConfig, rows) -> dict[tuple, ProbeStat]:
         if r.get('status') == 'finished':
             st.finished_prmse.append(float(r['prmse_cm']))
         else:
-            st.diverged += 1
+            st.unfinished += 1
     return out
 
 
