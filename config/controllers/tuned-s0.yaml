@@ -6,11 +6,14 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 3f64a143f319+dirty; 358.1 s.
 #   NOT converged: the best improved by 27.9 % over the last quarter of the trials (and under 100 trials: not judged)
-# nmpc: nmpc-s0: 2 trials (batches of 4), TPE seed 0, best objective 40.79 (trial 0; hand 40.79, paper 1.168e+04),
+# nmpc: nmpc-s0: 32 trials (batches of 4), TPE seed 0, best objective 40.79 (trial 0; hand 40.79, paper 1.168e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ff9045e4fc58+dirty; 23.1 s.
-#   NOT converged: the best improved by an unknown share over the last quarter of the trials (and under 100 trials: not judged)
-# psmc: not tuned by `tune` yet: the hand set's values.
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 156.7 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+# psmc: psmc-s0: 32 trials (batches of 4), TPE seed 0, best objective 50.43 (trial 30; hand 2527, paper 3e+04),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 229.3 s.
+#   NOT converged: the best improved by 22.3 % over the last quarter of the trials (and under 100 trials: not judged)
 # smc: smc-s0: 32 trials (batches of 4), TPE seed 0, best objective 60.11 (trial 7; hand 95.07, paper 95.07),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 6b62fdb6c7d4; 464.2 s.
@@ -34,37 +37,58 @@
       solver: rti
       horizon: 15
       prediction_step: 0.05
-      integrator: rk4
-      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
-      H_scale: 10.0
       R: [1.0, 0.01, 0.01, 0.001]
-      attitude_ref: flatness
-      attitude_rate_ref: diff
       tol: 1.0e-07
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
+      force_failure_every: 0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      compile: true
+      rti_qp: hpipm
+      rti_iterations: 1
+      rti_cold_iterations: 30
+      rti_tol: 1.0e-08
+      rti_time_ms: 0.0
+      integrator: rk4
+      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
+      H: null
+      H_scale: 10.0
     psmc:
       solver: rti
       horizon: 15
       prediction_step: 0.05
-      integrator: rk4
       R: [1.0, 0.01, 0.01, 0.001]
-      lambda: [3.0, 3.0, 4.0, 10.0, 10.0, 3.0]
-      mu: [0.5, 0.5, 0.5, 0.5, 0.5, 0.2]
-      sigma: [3.0, 3.0, 3.0, 4.0, 4.0, 2.0]
-      eta: 0.05
-      reaching_law: linear
-      Ws: [10.0, 10.0, 10.0, 0.1, 0.1, 1.0]
-      Wt: [100.0, 100.0, 100.0, 1.0, 1.0, 10.0]
-      terminal_band: true
-      band_penalty: 1000.0
-      attitude_ref: flatness
-      attitude_rate_ref: diff
       tol: 1.0e-07
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
+      force_failure_every: 0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      compile: true
+      rti_qp: hpipm
+      rti_iterations: 1
+      rti_cold_iterations: 30
+      rti_tol: 1.0e-08
+      rti_time_ms: 0.0
+      integrator: rk4
+      lambda: [13.247957475900572, 13.247957475900572, 0.7856493668054731, 2.442505455444729, 2.442505455444729,
+        5.990242916694841]
+      mu: [0.6765431205725436, 0.6765431205725436, 4.697482489107894, 0.01745275308994809, 0.01745275308994809,
+        0.021039000016234103]
+      sigma: [1.4034325227328501, 1.4034325227328501, 7.288912203158239, 11.689960207388614, 11.689960207388614,
+        4.970869190499739]
+      eta: 0.05
+      reaching_law: linear
+      Ws: [431.99886326387883, 431.99886326387883, 431.99886326387883, 0.00021675509381333444, 0.00021675509381333444,
+        0.062147317948379306]
+      Wt: [4319.988632638789, 4319.988632638789, 4319.988632638789, 0.0021675509381333443, 0.0021675509381333443,
+        0.6214731794837931]
+      terminal_band: true
+      band_penalty: 1000.0
+      band_tol: 1.0e-06
     smc:
       lambda: [8.047102300483454, 8.047102300483454, 14.659876160513694, 4.195880039208819, 4.195880039208819, 15.638354419372074]
       k: [0.20425787756418604, 0.20425787756418604, 1.1470063060871873, 3.413711500034261, 3.413711500034261, 0.038976087849356876]

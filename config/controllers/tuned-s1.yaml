@@ -6,8 +6,14 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 3f64a143f319+dirty; 589.5 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# nmpc: not tuned by `tune` yet: the hand set's values.
-# psmc: not tuned by `tune` yet: the hand set's values.
+# nmpc: nmpc-s1: 32 trials (batches of 4), TPE seed 1, best objective 40.79 (trial 0; hand 40.79, paper 1.168e+04),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 129.9 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+# psmc: psmc-s1: 32 trials (batches of 4), TPE seed 1, best objective 62.73 (trial 26; hand 2527, paper 3e+04),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 200.4 s.
+#   NOT converged: the best improved by 59.5 % over the last quarter of the trials (and under 100 trials: not judged)
 # smc: smc-s1: 32 trials (batches of 4), TPE seed 1, best objective 95.07 (trial 0; hand 95.07, paper 95.07),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code a814660839e8; 408.7 s.
@@ -32,37 +38,56 @@
       solver: rti
       horizon: 15
       prediction_step: 0.05
-      integrator: rk4
-      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
-      H_scale: 10.0
       R: [1.0, 0.01, 0.01, 0.001]
-      attitude_ref: flatness
-      attitude_rate_ref: diff
       tol: 1.0e-07
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
+      force_failure_every: 0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      compile: true
+      rti_qp: hpipm
+      rti_iterations: 1
+      rti_cold_iterations: 30
+      rti_tol: 1.0e-08
+      rti_time_ms: 0.0
+      integrator: rk4
+      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
+      H: null
+      H_scale: 10.0
     psmc:
       solver: rti
       horizon: 15
       prediction_step: 0.05
-      integrator: rk4
       R: [1.0, 0.01, 0.01, 0.001]
-      lambda: [3.0, 3.0, 4.0, 10.0, 10.0, 3.0]
-      mu: [0.5, 0.5, 0.5, 0.5, 0.5, 0.2]
-      sigma: [3.0, 3.0, 3.0, 4.0, 4.0, 2.0]
-      eta: 0.05
-      reaching_law: linear
-      Ws: [10.0, 10.0, 10.0, 0.1, 0.1, 1.0]
-      Wt: [100.0, 100.0, 100.0, 1.0, 1.0, 10.0]
-      terminal_band: true
-      band_penalty: 1000.0
-      attitude_ref: flatness
-      attitude_rate_ref: diff
       tol: 1.0e-07
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
+      force_failure_every: 0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      compile: true
+      rti_qp: hpipm
+      rti_iterations: 1
+      rti_cold_iterations: 30
+      rti_tol: 1.0e-08
+      rti_time_ms: 0.0
+      integrator: euler
+      lambda: [1.6937358131253244, 1.6937358131253244, 890.6012123623996, 22.574546532267135, 22.574546532267135,
+        38.890603914061295]
+      mu: [0.3910826603945712, 0.3910826603945712, 0.0012721546956288821, 0.011904079452394436, 0.011904079452394436,
+        0.32113569948613596]
+      sigma: [6.437227574581439, 6.437227574581439, 2.7509381517614777, 0.29181948425756143, 0.29181948425756143,
+        7.118227316172736]
+      eta: 0.05
+      reaching_law: linear
+      Ws: [199.02978898114455, 199.02978898114455, 199.02978898114455, 0.3929501958867676, 0.3929501958867676, 1.2894901265531817]
+      Wt: [1990.2978898114454, 1990.2978898114454, 1990.2978898114454, 3.929501958867676, 3.929501958867676, 12.894901265531818]
+      terminal_band: true
+      band_penalty: 1000.0
+      band_tol: 1.0e-06
     smc:
       lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
       k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]

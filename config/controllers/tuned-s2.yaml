@@ -6,8 +6,14 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 4529fd0d4f68+dirty; 563.7 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# nmpc: not tuned by `tune` yet: the hand set's values.
-# psmc: not tuned by `tune` yet: the hand set's values.
+# nmpc: nmpc-s2: 32 trials (batches of 4), TPE seed 2, best objective 40.7 (trial 21; hand 40.79, paper 1.168e+04),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 128.7 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+# psmc: psmc-s2: 32 trials (batches of 4), TPE seed 2, best objective 84.55 (trial 30; hand 2527, paper 4523),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 420.1 s.
+#   NOT converged: the best improved by 43.2 % over the last quarter of the trials (and under 100 trials: not judged)
 # smc: smc-s2: 32 trials (batches of 4), TPE seed 2, best objective 89.08 (trial 20; hand 95.07, paper 95.07),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 07e5ba805c39; 591.5 s.
@@ -32,37 +38,56 @@
       solver: rti
       horizon: 15
       prediction_step: 0.05
-      integrator: rk4
-      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
-      H_scale: 10.0
       R: [1.0, 0.01, 0.01, 0.001]
-      attitude_ref: flatness
-      attitude_rate_ref: diff
       tol: 1.0e-07
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
+      force_failure_every: 0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      compile: true
+      rti_qp: hpipm
+      rti_iterations: 1
+      rti_cold_iterations: 30
+      rti_tol: 1.0e-08
+      rti_time_ms: 0.0
+      integrator: rk4
+      Q: [3.469785044819794, 0.8356115179016608, 3.469785044819794, 0.8356115179016608, 293.1561526717464, 5.153075461486734,
+        2.760722233169432, 0.08131665858070088, 2.760722233169432, 0.08131665858070088, 289.35069316626425, 3.755771865760561]
+      H: null
+      H_scale: 41.84162671686874
     psmc:
       solver: rti
-      horizon: 15
-      prediction_step: 0.05
-      integrator: rk4
+      horizon: 20
+      prediction_step: 0.02
       R: [1.0, 0.01, 0.01, 0.001]
-      lambda: [3.0, 3.0, 4.0, 10.0, 10.0, 3.0]
-      mu: [0.5, 0.5, 0.5, 0.5, 0.5, 0.2]
-      sigma: [3.0, 3.0, 3.0, 4.0, 4.0, 2.0]
-      eta: 0.05
-      reaching_law: linear
-      Ws: [10.0, 10.0, 10.0, 0.1, 0.1, 1.0]
-      Wt: [100.0, 100.0, 100.0, 1.0, 1.0, 10.0]
-      terminal_band: true
-      band_penalty: 1000.0
-      attitude_ref: flatness
-      attitude_rate_ref: diff
       tol: 1.0e-07
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
+      force_failure_every: 0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      compile: true
+      rti_qp: hpipm
+      rti_iterations: 1
+      rti_cold_iterations: 30
+      rti_tol: 1.0e-08
+      rti_time_ms: 0.0
+      integrator: euler
+      lambda: [0.23260297342311964, 0.23260297342311964, 0.2774384043749204, 0.9876321851663624, 0.9876321851663624,
+        62.51574090760773]
+      mu: [0.18473437893415337, 0.18473437893415337, 15.254295367223277, 0.1300349241692002, 0.1300349241692002,
+        0.1072687716571855]
+      sigma: [9.735597995406607, 9.735597995406607, 1.313925403586973, 7.51439433698453, 7.51439433698453, 0.692490774221086]
+      eta: 0.05
+      reaching_law: linear
+      Ws: [205.5453872034989, 205.5453872034989, 205.5453872034989, 1.3111191196503893, 1.3111191196503893, 11.594669500549033]
+      Wt: [2055.453872034989, 2055.453872034989, 2055.453872034989, 13.111191196503892, 13.111191196503892, 115.94669500549033]
+      terminal_band: true
+      band_penalty: 1000.0
+      band_tol: 1.0e-06
     smc:
       lambda: [3.8521088747595753, 3.8521088747595753, 2.75767012773004, 14.214685873206513, 14.214685873206513,
         3.851709373103072]

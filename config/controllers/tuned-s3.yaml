@@ -6,8 +6,14 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ef22e8a1de0f+dirty; 504.0 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# nmpc: not tuned by `tune` yet: the hand set's values.
-# psmc: not tuned by `tune` yet: the hand set's values.
+# nmpc: nmpc-s3: 32 trials (batches of 4), TPE seed 3, best objective 37.13 (trial 12; hand 40.79, paper 1.168e+04),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 155.7 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+# psmc: psmc-s3: 32 trials (batches of 4), TPE seed 3, best objective 177.9 (trial 25; hand 2527, paper 4523),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 243.3 s.
+#   NOT converged: the best improved by 92.7 % over the last quarter of the trials (and under 100 trials: not judged)
 # smc: smc-s3: 32 trials (batches of 4), TPE seed 3, best objective 95.07 (trial 0; hand 95.07, paper 95.07),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code f31a56ee0936; 587.7 s.
@@ -32,37 +38,56 @@
       solver: rti
       horizon: 15
       prediction_step: 0.05
-      integrator: rk4
-      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
-      H_scale: 10.0
       R: [1.0, 0.01, 0.01, 0.001]
-      attitude_ref: flatness
-      attitude_rate_ref: diff
       tol: 1.0e-07
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
+      force_failure_every: 0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      compile: true
+      rti_qp: hpipm
+      rti_iterations: 1
+      rti_cold_iterations: 30
+      rti_tol: 1.0e-08
+      rti_time_ms: 0.0
+      integrator: rk4
+      Q: [3.913618547490542, 0.23559751706909537, 3.913618547490542, 0.23559751706909537, 117.50504070674548, 40.4272364279317,
+        3.1285546074708206, 0.004884108150778415, 3.1285546074708206, 0.004884108150778415, 2.7071309132729695,
+        28.21460736057039]
+      H: null
+      H_scale: 2.73483056626861
     psmc:
       solver: rti
-      horizon: 15
+      horizon: 20
       prediction_step: 0.05
-      integrator: rk4
       R: [1.0, 0.01, 0.01, 0.001]
-      lambda: [3.0, 3.0, 4.0, 10.0, 10.0, 3.0]
-      mu: [0.5, 0.5, 0.5, 0.5, 0.5, 0.2]
-      sigma: [3.0, 3.0, 3.0, 4.0, 4.0, 2.0]
-      eta: 0.05
-      reaching_law: linear
-      Ws: [10.0, 10.0, 10.0, 0.1, 0.1, 1.0]
-      Wt: [100.0, 100.0, 100.0, 1.0, 1.0, 10.0]
-      terminal_band: true
-      band_penalty: 1000.0
-      attitude_ref: flatness
-      attitude_rate_ref: diff
       tol: 1.0e-07
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
+      force_failure_every: 0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      compile: true
+      rti_qp: hpipm
+      rti_iterations: 1
+      rti_cold_iterations: 30
+      rti_tol: 1.0e-08
+      rti_time_ms: 0.0
+      integrator: rk4
+      lambda: [6.229684469499168, 6.229684469499168, 112.01956034919942, 20.31506082294099, 20.31506082294099, 84.79552604828766]
+      mu: [0.6699733462252695, 0.6699733462252695, 0.051921524848273094, 5.666024378659879, 5.666024378659879, 0.3021173018066171]
+      sigma: [1.6470324405346919, 1.6470324405346919, 2.100619862344269, 7.9511625562966275, 7.9511625562966275,
+        1.8433398524139608]
+      eta: 0.05
+      reaching_law: linear
+      Ws: [105.01770606129567, 105.01770606129567, 105.01770606129567, 20.90199912516263, 20.90199912516263, 13.90435595672553]
+      Wt: [1050.1770606129567, 1050.1770606129567, 1050.1770606129567, 209.0199912516263, 209.0199912516263, 139.0435595672553]
+      terminal_band: true
+      band_penalty: 1000.0
+      band_tol: 1.0e-06
     smc:
       lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
       k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]

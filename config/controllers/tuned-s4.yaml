@@ -6,8 +6,14 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ff9045e4fc58+dirty; 564.1 s.
 #   NOT converged: the best improved by 18.9 % over the last quarter of the trials (and under 100 trials: not judged)
-# nmpc: not tuned by `tune` yet: the hand set's values.
-# psmc: not tuned by `tune` yet: the hand set's values.
+# nmpc: nmpc-s4: 32 trials (batches of 4), TPE seed 4, best objective 38.27 (trial 23; hand 40.79, paper 1.168e+04),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 104.6 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+# psmc: psmc-s4: 32 trials (batches of 4), TPE seed 4, best objective 51.8 (trial 14; hand 2527, paper 4523),
+#   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 266.8 s.
+#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
 # smc: smc-s4: 32 trials (batches of 4), TPE seed 4, best objective 95.07 (trial 0; hand 95.07, paper 95.07),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 2363bbb9bbf8; 603.0 s.
@@ -32,37 +38,59 @@
       solver: rti
       horizon: 15
       prediction_step: 0.05
-      integrator: rk4
-      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
-      H_scale: 10.0
       R: [1.0, 0.01, 0.01, 0.001]
-      attitude_ref: flatness
-      attitude_rate_ref: diff
       tol: 1.0e-07
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
+      force_failure_every: 0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      compile: true
+      rti_qp: hpipm
+      rti_iterations: 1
+      rti_cold_iterations: 30
+      rti_tol: 1.0e-08
+      rti_time_ms: 0.0
+      integrator: rk4
+      Q: [28.614521748067574, 4.027470844541392, 28.614521748067574, 4.027470844541392, 340.87838121045223, 1.2408451514886327,
+        0.08096035566880534, 0.09786272363970389, 0.08096035566880534, 0.09786272363970389, 20.518711984530103,
+        0.9530076959071888]
+      H: null
+      H_scale: 5.698404743512813
     psmc:
       solver: rti
       horizon: 15
       prediction_step: 0.05
-      integrator: rk4
       R: [1.0, 0.01, 0.01, 0.001]
-      lambda: [3.0, 3.0, 4.0, 10.0, 10.0, 3.0]
-      mu: [0.5, 0.5, 0.5, 0.5, 0.5, 0.2]
-      sigma: [3.0, 3.0, 3.0, 4.0, 4.0, 2.0]
-      eta: 0.05
-      reaching_law: linear
-      Ws: [10.0, 10.0, 10.0, 0.1, 0.1, 1.0]
-      Wt: [100.0, 100.0, 100.0, 1.0, 1.0, 10.0]
-      terminal_band: true
-      band_penalty: 1000.0
-      attitude_ref: flatness
-      attitude_rate_ref: diff
       tol: 1.0e-07
       max_iter: 100
       mu_init: 0.001
       budget_ms: 0.0
+      force_failure_every: 0
+      attitude_ref: flatness
+      attitude_rate_ref: diff
+      compile: true
+      rti_qp: hpipm
+      rti_iterations: 1
+      rti_cold_iterations: 30
+      rti_tol: 1.0e-08
+      rti_time_ms: 0.0
+      integrator: rk4
+      lambda: [9.899623706939026, 9.899623706939026, 0.26615928875229383, 0.8830897603340034, 0.8830897603340034,
+        2.704534323789861]
+      mu: [0.09691778043547962, 0.09691778043547962, 6.440194338168205, 0.0778649118212306, 0.0778649118212306,
+        2.8789683427536077]
+      sigma: [2.184186777082513, 2.184186777082513, 3.3427545743429605, 1.3683999683451393, 1.3683999683451393,
+        11.256858461148168]
+      eta: 0.05
+      reaching_law: linear
+      Ws: [170.0232821380425, 170.0232821380425, 170.0232821380425, 0.010466886110161944, 0.010466886110161944,
+        0.9218923604379389]
+      Wt: [1700.232821380425, 1700.232821380425, 1700.232821380425, 0.10466886110161944, 0.10466886110161944, 9.21892360437939]
+      terminal_band: true
+      band_penalty: 1000.0
+      band_tol: 1.0e-06
     smc:
       lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
       k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]
