@@ -9,7 +9,9 @@ node's, its pid is in ``OUT/logs/<node>.pid`` and its output in ``OUT/logs/<node
 Every process started here is stopped on exit, on SIGINT/SIGTERM (``Interrupted``) or when a node
 fails (the reason names it). The watchdogs: a node stopped (SIGSTOP) for ``GRAPH_WATCHDOG_S``
 seconds, a plant whose heartbeat file is older than ``GRAPH_HEARTBEAT_S`` (``GRAPH_EXIT_S`` once
-the run has ended). Each run claims its own ROS_DOMAIN_ID (1..100) unless one is set.
+the run has ended). A plant that has closed its files (heartbeat 'closed') and lingers in rclpy's
+clean-up for ``GRAPH_CLOSED_S`` once the bag is closed is killed, and the run counts. Each run
+claims its own ROS_DOMAIN_ID (1..100) unless one is set.
 """
 from __future__ import annotations
 
@@ -34,6 +36,7 @@ DOMAIN_DIR = Path(tempfile.gettempdir()) / 'quad_psmc-domains'
 WATCHDOG_S = float(os.environ.get('GRAPH_WATCHDOG_S', 2))    # a SIGSTOPped node is found within this
 HEARTBEAT_S = float(os.environ.get('GRAPH_HEARTBEAT_S', 5))  # a hung plant is found within this
 EXIT_S = float(os.environ.get('GRAPH_EXIT_S', 20))           # a plant whose run has ended may take this
+CLOSED_S = float(os.environ.get('GRAPH_CLOSED_S', 2))        # a plant whose files are closed, bag closed
 POLL_S = 0.01           # how often the runner looks for exited nodes and the closed bag
 WATCH_S = 0.1           # ... and for stopped nodes and the plant's heartbeat
 
@@ -266,16 +269,32 @@ class Graph:
                 since.pop(node, None)
         return None
 
-    def _heartbeat_age(self) -> tuple[float, float]:
-        """(seconds since the plant's heartbeat file was written, the limit for it now)."""
+    def _heartbeat(self) -> tuple[float, float, str]:
+        """(seconds since the plant's heartbeat file was written, the limit for it now, the state
+        it wrote: 'running', 'ended' once its run is over, 'closed' once its files are closed)."""
         hb = self.out / 'logs' / 'plant.heartbeat'
         try:
             age = time.time() - hb.stat().st_mtime
-            ended = 'ended' in hb.read_text()
+            fields = hb.read_text().split()
         except OSError:
-            return 0.0, HEARTBEAT_S
+            return 0.0, HEARTBEAT_S, 'running'
+        state = fields[4] if len(fields) > 4 else 'running'
         # once the run has ended the plant only lingers and exits: slow on a loaded machine, not hung
-        return age, EXIT_S if ended else HEARTBEAT_S
+        return age, EXIT_S if state in ('ended', 'closed') else HEARTBEAT_S, state
+
+    def _stop_lingering_plant(self, age: float) -> bool:
+        """A plant whose files are closed (heartbeat 'closed'), past ``CLOSED_S``, once the recorder
+        has closed the bag (or none runs): all the run holds is on disk, and the plant is only in
+        rclpy's clean-up, which was seen to hang. It is killed and the run counts (True)."""
+        rec = self.codes.get('recorder')
+        if age < CLOSED_S or not (rec == 0 or 'recorder' not in self.pids):
+            return False
+        self._signal('plant', signal.SIGKILL)
+        self._wait_exit('plant', 5.0)
+        self.killed = True   # its DDS shared memory is left: stop() cleans it
+        self.say(f'run_scenario: note: the plant closed its files and the bag is closed, but its rclpy '
+                 f'clean-up did not end in {age:.0f} s; stopped it (the run is complete)')
+        return True
 
     def bag_closed(self) -> bool:
         """Whether the recorder has said that it closed its bag (its log's ``bag closed:`` line,
@@ -332,7 +351,9 @@ class Graph:
                          'stopping the run')
                 return 1
             if plant is None:
-                age, limit = self._heartbeat_age()
+                age, limit, state = self._heartbeat()
+                if state == 'closed' and self._stop_lingering_plant(age):
+                    return 0
                 if age >= limit:
                     self.say(f'run_scenario: plant unresponsive (no heartbeat for {age:.0f} s); stopping the run')
                     os.kill(self.pids['plant'], signal.SIGUSR1)   # its Python stacks into its log

@@ -55,7 +55,7 @@ class PlantNode(ri.SilNode):
         self.realtime = bool(param('realtime').value)
         self.recorder_window = int(param('recorder_window').value)
         self.heartbeat = param('heartbeat_file').value or None
-        self._beat_at, self._beat_state = 0.0, 'running'
+        self._beat_at, self._beat_state, self._beat_k = 0.0, 'running', -1
         self.first_step_wall = None   # unix time of step 0, once the graph is ready
         self.wait_for = list(param('wait_for').value)
         bad = [r for r in self.wait_for if r not in ROLES]
@@ -177,7 +177,7 @@ class PlantNode(ri.SilNode):
         which may take longer than a step on a loaded machine)."""
         now = time.monotonic()
         if self.heartbeat and (force or now - self._beat_at > 0.2 or state != self._beat_state):
-            self._beat_at, self._beat_state = now, state
+            self._beat_at, self._beat_state, self._beat_k = now, state, k
             try:
                 with open(self.heartbeat, 'w') as f:
                     first = f'{self.first_step_wall:.3f}' if self.first_step_wall else '-'
@@ -333,10 +333,14 @@ class PlantNode(ri.SilNode):
             raise ri.FatalNodeError(reason, code=self.exit_code)
 
     def close(self):
-        """node_main calls this at exit: the timing log (if asked for) goes to disk."""
+        """node_main calls this at exit: the timing log (if asked for) goes to disk. The heartbeat
+        then says 'closed': every file of this node is complete, and what is left is rclpy's
+        clean-up (the graph runner stops a plant that hangs in it once the bag is closed)."""
         self.timing.close()
         self.cmd_log.close()
         self.gc_log.close()
+        if self._beat_state == 'ended':
+            self._beat(self._beat_k, force=True, state='closed')
 
     def _linger(self, executor, k):
         """Keep the latched run status alive until the recorder has it (or briefly)."""
