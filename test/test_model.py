@@ -128,3 +128,49 @@ def test_quad_params_validation_messages():
         QuadParams.from_dict({'m': -1.0})
     with pytest.raises(ValueError, match="'Ix' must be finite"):
         QuadParams.from_dict({'Ix': float('nan')})
+
+
+def test_the_compiled_rk4_is_the_python_rk4_bit_for_bit(monkeypatch):
+    """The plant's RK4 in C (core/native_rk4.py) gives the same doubles as the Python code, on
+    random states, inputs, disturbances, masses, inertias and substep counts, and so a whole
+    plant run is the same either way."""
+    import shutil
+
+    from quad_psmc.core import native_rk4
+    from quad_psmc.core.model import derivative, derivative_params, rk4
+    native = native_rk4.load()
+    if native is None:
+        assert not (shutil.which('gcc') or shutil.which('cc')), 'a C compiler is here but the RK4 did not build'
+        pytest.skip('no C compiler: the plant runs the Python RK4')
+    p = quad_params()
+    rng = np.random.default_rng(7)
+    scale = np.array([5, 5, 5, 3, 3, 3, 1.5, 1.2, 3, 8, 8, 8])
+    for _ in range(3000):
+        s = tuple(float(v) for v in rng.normal(size=12) * scale)
+        T, tau = float(rng.uniform(0, 15)), tuple(float(v) for v in rng.normal(size=3) * 0.1)
+        force, torque = tuple(rng.normal(size=3).tolist()), tuple((rng.normal(size=3) * 0.01).tolist())
+        mass, inertia = float(rng.uniform(0.3, 0.7)), tuple(rng.uniform(2e-3, 9e-3, 3).tolist())
+        n = int(rng.integers(1, 11))
+        args = (T, tau, p, force, torque, mass, inertia)
+        assert native.rk4(derivative_params(*args), s, 0.01 / n, n) == rk4(derivative(*args), s, 0.01 / n, n)
+    runs = []
+    for use_native in (True, False):
+        plant = Plant(p, dt=0.01, substeps=5, state=[0, 0, 1, 0, 0, 0, 0.7, -0.5, 0.2, 1, -2, 0.5])
+        plant.native = native if use_native else None
+        for k in range(300):
+            plant.step([p.m * p.g * (1 + 0.1 * math.sin(k / 10)), 0.01, -0.02, 0.001], force=(0.3, -0.1, 0.0),
+                       mass=0.5 + 0.001 * k)
+        runs.append(plant.s)
+    assert runs[0] == runs[1]
+    assert runs[0] != Plant(p, dt=0.01, substeps=5).s    # it moved: the comparison is not vacuous
+
+
+def test_the_python_rk4_is_used_where_the_compiled_one_is_switched_off():
+    import os
+    import subprocess
+    import sys
+    code = ('from quad_psmc.core import native_rk4; from quad_psmc.core.model import Plant, QuadParams; '
+            'print(native_rk4.load() is None, Plant(QuadParams()).native is None)')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True,
+                         env={**os.environ, 'QUAD_PSMC_NATIVE_PLANT': '0'}).stdout.split()
+    assert out == ['True', 'True']

@@ -111,6 +111,9 @@ def preload(nodes, mode: str | None = None, gain_files=()) -> None:
     for node in nodes:
         importlib.import_module(f'quad_psmc.nodes.{node}_node')
     load_type_supports()
+    if 'plant' in nodes:   # its compiled RK4, built or found in the cache once, not in the node
+        from quad_psmc.core import native_rk4
+        native_rk4.load()
     if 'wind' in nodes:
         importlib.import_module('scipy.linalg')   # the gust model's (core/wind/dryden.py imports it late)
     if 'recorder' in nodes:   # the bag writer's message definitions and type hashes (io/bag_writer.py)

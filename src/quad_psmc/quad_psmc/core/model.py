@@ -15,6 +15,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from quad_psmc.core import native_rk4
 from quad_psmc.core.state import PHI, PHID, PSI, PSID, THETA, THETAD, XD, YD, ZD, X, Y, Z
 
 #: Index helpers into the paper state.
@@ -178,16 +179,20 @@ def plant_derivative(s, T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.
     return derivative(T, tau, p, force, torque, mass, inertia)(s)
 
 
+def derivative_params(T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0), mass=None,
+                      inertia=None) -> tuple:
+    """What :func:`derivative` works out once for a held input and disturbance, as the 18 numbers
+    ``core.native_rk4.PARAMS`` names (the compiled RK4 takes them)."""
+    m = p.m if mass is None else mass
+    ix, iy, iz = (p.Ix, p.Iy, p.Iz) if inertia is None else inertia
+    return (m, T / m, -p.kx, -p.ky, -p.kz, p.g, *force, *tau, *torque, ix, iy, iz)
+
+
 def derivative(T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0), mass=None, inertia=None):
     """``f(s)``: :func:`plant_derivative` for one held input and disturbance, with everything that
     does not depend on the state worked out once (the plant calls it 4 x substeps times a step)."""
-    m = p.m if mass is None else mass
-    ix, iy, iz = (p.Ix, p.Iy, p.Iz) if inertia is None else inertia
-    tm = T / m
-    nkx, nky, nkz, g = -p.kx, -p.ky, -p.kz, p.g
-    f0, f1, f2 = force
-    t0, t1, t2 = tau
-    q0, q1, q2 = torque
+    m, tm, nkx, nky, nkz, g, f0, f1, f2, t0, t1, t2, q0, q1, q2, ix, iy, iz = derivative_params(
+        T, tau, p, force, torque, mass, inertia)
     iyz, izx, ixy = iy - iz, iz - ix, ix - iy
     cos, sin = math.cos, math.sin
 
@@ -286,6 +291,7 @@ class Plant:
         self.s = tuple(float(v) for v in (state if state is not None else np.zeros(12)))
         self.t = 0.0
         self.k = 0
+        self.native = native_rk4.load()   # the same substeps in C (bit for bit), or None: Python
 
     @property
     def paper_state(self) -> np.ndarray:
@@ -322,8 +328,12 @@ class Plant:
         T, tau = float(applied[0]), (float(applied[1]), float(applied[2]), float(applied[3]))
         force = tuple(float(v) for v in force)
         torque = tuple(float(v) for v in torque)
-        f = derivative(T, tau, self.p, force, torque, mass, inertia)
-        s = rk4(f, self.s, self.dt / self.substeps, self.substeps)
+        if self.native is not None:
+            s = self.native.rk4(derivative_params(T, tau, self.p, force, torque, mass, inertia), self.s,
+                                self.dt / self.substeps, self.substeps)
+        else:
+            s = rk4(derivative(T, tau, self.p, force, torque, mass, inertia), self.s, self.dt / self.substeps,
+                    self.substeps)
         if not all(math.isfinite(v) for v in s):
             raise FloatingPointError(f'plant state became non-finite at t={self.t + self.dt:.3f} s')
         self.s = s
