@@ -604,3 +604,31 @@ def test_a_topic_nobody_publishes_does_not_hold_the_bag_back(tmp_path):
     assert w.durable_ns >= 1.7 * NS and w.late == 0
     w.close()
     assert log_times_never_decrease(check_mcap(bag / 'bag_0.mcap')['messages'])
+
+
+def test_the_cached_message_definitions_are_the_type_stores(tmp_path):
+    """The schemas a bag carries come from a cache file (io/msgdefs.py) once known: the same text,
+    MD5 and RIHS01 hash as rosbags' store, for every type a bag may hold; a second reader of the
+    file answers without building the store; a damaged file is rebuilt."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from quad_psmc.io.msgdefs import MessageDefinitions
+    from quad_psmc.io.topics import TOPIC_TYPES
+    store = get_typestore(Stores.ROS2_JAZZY)
+    path = tmp_path / 'msgdefs.json'
+    first = MessageDefinitions(path)
+    types = sorted(set(TOPIC_TYPES.values()))
+    for t in types:
+        assert first.generate_msgdef(t) == store.generate_msgdef(t, ros_version=2)
+        assert first.hash_rihs01(t) == store.hash_rihs01(t)
+    assert first.store_built
+    second = MessageDefinitions(path)
+    assert [second.generate_msgdef(t) for t in types] == [first.generate_msgdef(t) for t in types]
+    assert [second.hash_rihs01(t) for t in types] == [store.hash_rihs01(t) for t in types]
+    assert not second.store_built                       # the file alone answered
+    with pytest.raises(Exception, match='unknown'):
+        second.hash_rihs01('foo_msgs/msg/Nothing')      # not a type: the store says so, nothing cached
+    path.write_text('{"geometry_msgs/msg/PoseStamped": 3')  # a damaged file
+    third = MessageDefinitions(path)
+    assert third.hash_rihs01('geometry_msgs/msg/PoseStamped') == store.hash_rihs01('geometry_msgs/msg/PoseStamped')
+    assert third.store_built

@@ -116,9 +116,9 @@ def preload(nodes, mode: str | None = None, gain_files=()) -> None:
         native_rk4.load()
     if 'wind' in nodes:
         importlib.import_module('scipy.linalg')   # the gust model's (core/wind/dryden.py imports it late)
-    if 'recorder' in nodes:   # the bag writer's message definitions and type hashes (io/bag_writer.py)
-        from rosbags.typesys import Stores, get_typestore   # only when a recorder is in the graph
-        get_typestore(Stores.ROS2_JAZZY)
+    if 'recorder' in nodes:   # the bag writer's message definitions and type hashes (io/msgdefs.py)
+        from quad_psmc.io import msgdefs   # only when a recorder is in the graph
+        msgdefs.shared()
     if mode is not None:
         from quad_psmc.controllers import ModeUnavailable, controller_class   # only when a mode is given
         try:

@@ -20,10 +20,11 @@ import ctypes
 import hashlib
 import os
 import shlex
-import shutil
 import subprocess
 import tempfile
 from pathlib import Path
+
+from quad_psmc.core.cache import cache_dir, find_compiler
 
 #: flags that keep the arithmetic exactly as written (no fused multiply-adds, no fast math, the
 #: C library's sin and cos)
@@ -84,16 +85,6 @@ void qpsmc_rk4(const double *p, double *s, double dt, int n)
 _LOADED: list = []    # [NativeRK4 or None] once tried in this process
 
 
-def cache_dir() -> Path:
-    """Where the compiled library lives: ``$QUAD_PSMC_CACHE_DIR`` or ``~/.cache/quad_psmc``."""
-    env = os.environ.get('QUAD_PSMC_CACHE_DIR')
-    return Path(env).expanduser() if env else Path.home() / '.cache' / 'quad_psmc'
-
-
-def _compiler() -> str | None:
-    return os.environ.get('CC') or shutil.which('gcc') or shutil.which('cc')
-
-
 def _build(cc: str, cache: Path) -> Path:
     key = hashlib.sha256('\0'.join([SOURCE, cc, *CFLAGS]).encode()).hexdigest()[:16]
     lib = cache / f'plant_rk4_{key}.so'
@@ -144,7 +135,7 @@ def load() -> NativeRK4 | None:
     code. Tried once per process."""
     if not _LOADED:
         native = None
-        cc = _compiler()
+        cc = find_compiler()
         if os.environ.get('QUAD_PSMC_NATIVE_PLANT', '1') != '0' and cc:
             try:
                 native = NativeRK4(_build(cc, cache_dir()))

@@ -33,7 +33,7 @@ import heapq
 import os
 from pathlib import Path
 
-from quad_psmc.io import bag_repair, mcap_scan
+from quad_psmc.io import bag_repair, mcap_scan, msgdefs
 from quad_psmc.io.rosbag2_meta import FileInfo, TopicInfo, bag_metadata, qos_yaml, serialized_metadata
 
 STORAGE = {'mcap': '.mcap', 'sqlite3': '.db3'}
@@ -51,10 +51,6 @@ def compression_available(name: str) -> bool:
         return False
     return True
 
-
-def _typestore():
-    from rosbags.typesys import Stores, get_typestore
-    return get_typestore(Stores.ROS2_JAZZY)
 
 
 class _FdStream:
@@ -204,7 +200,7 @@ class BagWriter:
         self.path = Path(path)
         self.path.mkdir(parents=True, exist_ok=False)
         self.storage, self.compression = storage, compression
-        self.typestore = _typestore()
+        self.typestore = msgdefs.shared()   # the store's answers, from the cache where it has them
         self.topics = {name: TopicInfo(name, typ, type_hash=self._hash(typ)) for name, typ in topics.items()}
         self.flush_ns, self.buffer_ns = int(flush_s * 1e9), int(buffer_s * 1e9)
         self.chunk_bytes, self.max_bag_size = int(chunk_bytes), int(max_bag_size)
@@ -260,7 +256,7 @@ class BagWriter:
         if self.storage == 'mcap':
             self.file = _McapFile(self.path / name, self.compression, self.typestore)
         else:
-            self.file = _SqliteFile(self.path, self.typestore)
+            self.file = _SqliteFile(self.path, self.typestore.store)
 
     def _roll(self) -> None:
         """Size split: close this file (time-ordered before the next one) and open the next."""

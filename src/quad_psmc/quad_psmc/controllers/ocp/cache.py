@@ -13,7 +13,6 @@ import hashlib
 import json
 import os
 import shlex
-import shutil
 import subprocess
 import tempfile
 import time
@@ -22,19 +21,14 @@ from pathlib import Path
 
 import casadi as ca
 
+from quad_psmc.core.cache import cache_dir, find_compiler
+
+__all__ = ['CFLAGS', 'CompiledLibrary', 'cache_dir', 'compile_and_load', 'compiled_library', 'find_compiler',
+           'fresh_copy']
+
 #: Compiler flags for the generated code. -O1: ~10 s compile for N = 15-20, and as fast at run
 #: time as -O2/-O3 here (which take minutes on the unrolled Hessian).
 CFLAGS = ('-O1', '-fPIC', '-shared')
-
-
-def cache_dir() -> Path:
-    """Where compiled solvers live: ``$QUAD_PSMC_CACHE_DIR`` or ``~/.cache/quad_psmc``."""
-    env = os.environ.get('QUAD_PSMC_CACHE_DIR')
-    return Path(env).expanduser() if env else Path.home() / '.cache' / 'quad_psmc'
-
-
-def find_compiler() -> str | None:
-    return os.environ.get('CC') or shutil.which('gcc') or shutil.which('cc')
 
 
 def compiled_library(name: str, tag: str, functions, meta: dict, cache: Path, cc: str, extra_source: str = '',

@@ -1,0 +1,19 @@
+"""The project's on-disk cache: compiled MPC solvers, the plant's compiled RK4, the message
+definitions the recorder writes into its bags. Everything in it can be rebuilt; removing the
+folder only costs the next run the time to build it again."""
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+
+def cache_dir() -> Path:
+    """``$QUAD_PSMC_CACHE_DIR`` or ``~/.cache/quad_psmc``."""
+    env = os.environ.get('QUAD_PSMC_CACHE_DIR')
+    return Path(env).expanduser() if env else Path.home() / '.cache' / 'quad_psmc'
+
+
+def find_compiler() -> str | None:
+    """The C compiler: ``$CC``, else ``gcc``, else ``cc``; None without one."""
+    return os.environ.get('CC') or shutil.which('gcc') or shutil.which('cc')
