@@ -29,6 +29,7 @@ import traceback
 from pathlib import Path
 
 from quad_psmc.cli.progress import watch
+from quad_psmc.core import native_rk4
 from quad_psmc.io.config import ConfigError, read_yaml
 from quad_psmc.ros.typesupport import load_type_supports
 
@@ -112,7 +113,6 @@ def preload(nodes, mode: str | None = None, gain_files=()) -> None:
         importlib.import_module(f'quad_psmc.nodes.{node}_node')
     load_type_supports()
     if 'plant' in nodes:   # its compiled RK4, built or found in the cache once, not in the node
-        from quad_psmc.core import native_rk4
         native_rk4.load()
     if 'wind' in nodes:
         importlib.import_module('scipy.linalg')   # the gust model's (core/wind/dryden.py imports it late)
