@@ -1,5 +1,7 @@
 """The nodes' serialized messages (ros/wire.py) against rclpy's own serialization: the same bytes
 (up to padding, which rclpy leaves uninitialised) and the same values both ways."""
+import struct
+
 import numpy as np
 import pytest
 
@@ -104,3 +106,56 @@ def test_status_throttle_sends_full_on_change_and_every_n():
     assert (th.full, th.compact) == (3, 6)
     with pytest.raises(ValueError):
         W.StatusThrottle(0)
+
+
+def test_many_stamped_messages_read_as_arrays_are_read_one_by_one():
+    """io/cdr.py's ``parse_stamped_many`` (the bag reader's array read) gives exactly what
+    ``parse_stamped`` gives message by message, in either byte order and for any frame_id; a
+    group whose messages differ in layout is refused (None) so that it is read one by one."""
+    from quad_psmc.io.cdr import parse_stamped, parse_stamped_many
+    rng = np.random.default_rng(5)
+    values = rng.normal(size=(40, 7)) * 10.0 ** rng.integers(-300, 300, size=(40, 7))
+    stamps = [int(v) for v in rng.integers(-2**31 * NS_PER_S // 2, 2**31 * NS_PER_S // 2, size=40)]
+    stamps = [max(s, 0) for s in stamps]   # Time.sec is int32, nanosec uint32
+    for frame in ('world', '', 'a_much_longer_frame'):
+        raws = [ser(M.make_pose(ns, v[:3], (0.1, 0.2, 0.3), frame=frame)) for ns, v in zip(stamps, values)]
+        raws = [bytes(r[:-56]) + np.asarray(v, '<f8').tobytes() for r, v in zip(raws, values)]
+        ns, vals = parse_stamped_many([memoryview(r) for r in raws], 7)
+        one = [parse_stamped(r, 7) for r in raws]
+        assert ns.tolist() == [o[0] for o in one] == stamps
+        assert vals.tolist() == [list(o[1]) for o in one]
+        assert np.array_equal(vals.view(np.int64), values.view(np.int64))   # every bit
+    be = []
+    for ns, v in zip(stamps[:5], values[:5]):
+        sec, nsec = divmod(ns, NS_PER_S)
+        be.append(b'\x00\x00\x00\x00' + struct.pack('>iII6s6x7d', sec, nsec, 6, b'world\x00', *v))
+    ns, vals = parse_stamped_many(be, 7)
+    assert ns.tolist() == [parse_stamped(r, 7)[0] for r in be] and vals.tolist() == values[:5].tolist()
+    a = ser(M.make_pose(NS, (1.0, 2.0, 3.0), (0, 0, 0), frame='abcd'))
+    b = ser(M.make_pose(NS, (1.0, 2.0, 3.0), (0, 0, 0), frame='abcdefg'))   # the same size after padding
+    assert len(a) == len(b) and parse_stamped_many([a, b], 7) is None
+    assert parse_stamped_many([a, a[:-8]], 7) is None and parse_stamped_many([a], 9) is None
+    assert parse_stamped_many([], 7) is None
+
+
+def test_the_bag_reader_reads_the_same_with_and_without_array_reads(tmp_path, monkeypatch):
+    from quad_psmc.io import bag_reader
+    from quad_psmc.io.bag_writer import BagWriter
+    topics = {T.POSE: 'geometry_msgs/msg/PoseStamped', T.CMD: 'geometry_msgs/msg/WrenchStamped',
+              T.ATT_REF: 'geometry_msgs/msg/Vector3Stamped'}
+    w = BagWriter(tmp_path / 'bag', topics)
+    rng = np.random.default_rng(1)
+    for k in range(300):
+        ns = k * 10_000_000
+        w.write(T.POSE, ns, W.POSE.encode(ns, rng.normal(size=7)))
+        w.write(T.CMD, ns, W.WRENCH.encode(ns, rng.normal(size=6)))
+        w.write(T.ATT_REF, ns, W.VECTOR3.encode(ns, rng.normal(size=3)))
+    w.close()
+    fast = bag_reader.read_run(tmp_path / 'bag')
+    monkeypatch.setattr(bag_reader, 'parse_stamped_many', lambda raws, n: None)
+    slow = bag_reader.read_run(tmp_path / 'bag')
+    assert set(fast.series) == set(slow.series) == set(topics)
+    for topic in topics:
+        a, b = fast.series[topic], slow.series[topic]
+        assert np.array_equal(a.t_ns, b.t_ns) and np.array_equal(a.values, b.values), topic
+        assert a.values.shape[0] == 300

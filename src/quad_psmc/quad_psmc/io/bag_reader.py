@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from quad_psmc.io import mcap_scan
-from quad_psmc.io.cdr import CdrError, parse_diagnostic_array, parse_odometry, parse_stamped
+from quad_psmc.io.cdr import CdrError, parse_diagnostic_array, parse_odometry, parse_stamped, parse_stamped_many
 from quad_psmc.io import topics as T
 from quad_psmc.io.bag_damage import diagnose, diagnose_metadata
 from quad_psmc.io.bag_files import (MCAP_MAGIC, BagError, closed_expected, is_mcap, resolve,  # noqa: F401
@@ -257,32 +257,50 @@ def _parse_topic(deserialize, topic, groups, data: RunData):
         layout = _LAYOUT.get(msgtype)
         n_doubles = layout[1] if layout is not None and extract is layout[0] else None
         pick = layout[2] if n_doubles else None
-        odom = msgtype == ODOM_TYPE and extract is _odom
-        for raw in raws:
-            try:
-                if odom:
-                    ns, vals = parse_odometry(raw)
-                elif n_doubles is None:
-                    raise CdrError('type')
-                else:
-                    ns, vals = parse_stamped(raw, n_doubles)
-                if pick is not None:
-                    vals = tuple(vals[i] for i in pick)
-                fast += 1
-            except (CdrError, struct.error):
-                msg = deserialize(raw, msgtype)
-                ns, vals = _stamp(msg.header), extract(msg)
+        many = parse_stamped_many(raws, n_doubles) if n_doubles else None
+        if many is not None:     # every message of the group in one array read: the same numbers
+            ns, vals = many
             ts.append(ns)
-            vs.append(vals)
+            vs.append(vals[:, list(pick)] if pick is not None else vals)
+            fast += len(raws)
+            continue
+        gts, gvs, n_fast = _parse_each(raws, msgtype, deserialize, extract, n_doubles, pick)
+        fast += n_fast
+        ts.append(np.asarray(gts, dtype=np.int64))
+        vs.append(np.asarray(gvs, dtype=float).reshape(len(gts), -1))
     data.fast_path[topic] = fast
-    t = np.asarray(ts, dtype=np.int64)
-    v = np.asarray(vs, dtype=float).reshape(len(ts), -1)
+    t = np.concatenate(ts)
+    v = np.concatenate(vs)
     if topic in POSE_TOPICS:
         v = np.concatenate([v[:, :3], quaternions_to_euler(v[:, 3:7])], axis=1) if len(v) else np.zeros((0, 6))
     elif topic == T.ODOM:
         v = odometry_rows(v) if len(v) else np.zeros((0, 84))
     order = np.argsort(t, kind='stable')
     data.series[topic] = Series(t[order], v[order])
+
+
+def _parse_each(raws, msgtype, deserialize, extract, n_doubles, pick):
+    """(stamps, values, how many took the fast path) of one group's messages, one by one."""
+    ts, vs = [], []
+    fast = 0
+    odom = msgtype == ODOM_TYPE and extract is _odom
+    for raw in raws:
+        try:
+            if odom:
+                ns, vals = parse_odometry(raw)
+            elif n_doubles is None:
+                raise CdrError('type')
+            else:
+                ns, vals = parse_stamped(raw, n_doubles)
+            if pick is not None:
+                vals = tuple(vals[i] for i in pick)
+            fast += 1
+        except (CdrError, struct.error):
+            msg = deserialize(raw, msgtype)
+            ns, vals = _stamp(msg.header), extract(msg)
+        ts.append(ns)
+        vs.append(vals)
+    return ts, vs, fast
 
 
 # --- every message, in log-time order (replay) ------------------------------------------------------

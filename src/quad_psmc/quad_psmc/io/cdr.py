@@ -170,6 +170,33 @@ def parse_stamped(raw, n_doubles: int) -> tuple[int, tuple]:
     return _STAMPED[n_doubles].decode(raw)
 
 
+def parse_stamped_many(raws, n_doubles: int):
+    """``parse_stamped`` of every message in ``raws`` at once, as (stamps ns int64 (k,), doubles
+    (k, n_doubles)): the same numbers, read as arrays. None unless every message has the same
+    size, encapsulation header and frame_id length (then each has the same layout); the caller
+    then parses them one by one (which also names a bad message)."""
+    import numpy as np   # only when a reader parses many messages at once (the nodes never do)
+    k = len(raws)
+    if k == 0:
+        return None
+    size = len(raws[0])
+    try:
+        e = endian(raws[0])
+        flen = HEADER[e].unpack_from(raws[0], 4)[2]
+    except (CdrError, struct.error):
+        return None
+    off = 4 + ((12 + flen + 7) & ~7)
+    if off + 8 * n_doubles > size or any(len(r) != size for r in raws):
+        return None
+    a = np.frombuffer(b''.join(raws), dtype=np.uint8).reshape(k, size)
+    if not ((a[:, :4] == a[0, :4]).all() and (a[:, 12:16] == a[0, 12:16]).all()):
+        return None
+    sec = np.ascontiguousarray(a[:, 4:8]).view(e + 'i4')[:, 0].astype(np.int64)
+    nsec = np.ascontiguousarray(a[:, 8:12]).view(e + 'u4')[:, 0].astype(np.int64)
+    vals = np.ascontiguousarray(a[:, off:off + 8 * n_doubles]).view(e + 'f8').astype(float)
+    return sec * NS_PER_S + nsec, vals
+
+
 def parse_odometry(raw) -> tuple[int, tuple]:
     """(stamp ns, the 85 doubles) of a nav_msgs/Odometry."""
     return ODOM.decode(raw)
