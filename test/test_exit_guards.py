@@ -65,7 +65,10 @@ def _graph(tmp_path, state: str, recorder: str) -> tuple[Graph, subprocess.Popen
     (tmp_path / 'logs' / 'plant.heartbeat').write_text(f'{time.time():.3f} 2999 0.01 30 {state} 0\n')
     g = Graph(tmp_path, [], say=lambda line: g.lines.append(line))
     g.lines = []
-    plant = subprocess.Popen(['sleep', '60'])
+    # the plant: a process that ignores SIGUSR1 (the stack dump the runner asks for first)
+    plant = subprocess.Popen(['python3', '-c', 'import signal, time; signal.signal(signal.SIGUSR1, signal.SIG_IGN); '
+                              'time.sleep(60)'])
+    time.sleep(0.3)    # its handler is set
     g.pids['plant'] = plant.pid
     rec = None
     if recorder != 'none':

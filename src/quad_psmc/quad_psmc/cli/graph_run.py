@@ -292,6 +292,8 @@ class Graph:
         rec = self.codes.get('recorder')
         if age < CLOSED_S or not (rec == 0 or 'recorder' not in self.pids):
             return False
+        self._signal('plant', signal.SIGUSR1)   # its Python stacks into its log: where it was
+        time.sleep(0.2)
         self._signal('plant', signal.SIGKILL)
         self._wait_exit('plant', 5.0)
         self.killed = True   # its DDS shared memory is left: stop() cleans it
