@@ -17,8 +17,6 @@ import threading
 import time
 from pathlib import Path
 
-from quad_psmc.analysis.analyze import json_text
-from quad_psmc.cli import analyze
 from quad_psmc.cli.graph_run import Graph, GraphError, Interrupted, ProgressLine, preload
 from quad_psmc.cli.registry import gain_sets, modes
 from quad_psmc.io.config import ConfigError, config_dir, load_params_file
@@ -201,6 +199,7 @@ def fly(out: Path, label: str, nodes: list[str], params: list[str], progress: bo
         if progress:
             line = ProgressLine(out / 'logs' / 'plant.heartbeat', label)
         analysis = BagAnalysis(out)
+        analysis.prepare()       # the analyser's imports, while the nodes start
         status = graph.wait(on_bag_closed=analysis.start)   # analysed while the nodes leave
         times['stopped'] = time.time()    # the plant and the recorder are gone
         if status == 0:
@@ -234,8 +233,23 @@ class BagAnalysis:
         self.out = out
         self.runs, self.failed = [], 0
         self.thread: threading.Thread | None = None
+        self._imported: threading.Thread | None = None
+
+    @staticmethod
+    def _import() -> None:
+        # the nodes never need the analyser: its imports (about 0.1 s) overlap their start
+        import quad_psmc.cli.analyze  # noqa: F401 - only when the nodes are forked
+
+    def prepare(self) -> None:
+        """Import the analyser in a thread (called once the nodes are forked)."""
+        if self._imported is None:
+            self._imported = threading.Thread(target=self._import, daemon=True)
+            self._imported.start()
 
     def _run(self) -> None:
+        self.prepare()
+        self._imported.join()
+        from quad_psmc.cli import analyze  # only when the run is over (imported by prepare)
         self.runs, self.failed = analyze.load([self.out / 'bag'], None)
 
     def start(self) -> None:
@@ -249,6 +263,7 @@ class BagAnalysis:
         if self.failed or not self.runs:
             return 1
         try:
+            from quad_psmc.analysis.analyze import json_text  # only when the run is over (imported by then)
             (self.out / 'metrics.json').write_text(json_text([r.metrics for r in self.runs]))
         except OSError as exc:
             print(f'analyze: error: cannot write output: {exc}', file=sys.stderr)
