@@ -7,6 +7,7 @@ from pathlib import Path
 
 import yaml
 
+from quad_psmc.io.bag_files import load_yaml
 from quad_psmc.io.realism import realism_meta
 
 
@@ -32,7 +33,7 @@ def run_name(bag) -> str:
 
 def _read_yaml(f: Path):
     try:
-        return yaml.safe_load(f.read_text()) if f.is_file() else None
+        return load_yaml(f.read_text()) if f.is_file() else None
     except (OSError, yaml.YAMLError):
         return None
 
