@@ -334,7 +334,9 @@ class Plant:
         else:
             s = rk4(derivative(T, tau, self.p, force, torque, mass, inertia), self.s, self.dt / self.substeps,
                     self.substeps)
-        if not all(math.isfinite(v) for v in s):
+        # a finite sum means every term is finite (a NaN or inf makes it NaN or inf); only a sum
+        # that overflowed from finite terms needs the look at each value
+        if not math.isfinite(sum(s)) and not all(math.isfinite(v) for v in s):
             raise FloatingPointError(f'plant state became non-finite at t={self.t + self.dt:.3f} s')
         self.s = s
         self.k += 1
