@@ -3,7 +3,7 @@
 No ROS. State (15): position (m, world), velocity (m/s, world), ZYX Euler angles (rad), body rates
 (rad/s), and the gyro's bias (rad/s): the truth model's plant state (docs/model.md §2) and the bias.
 
-- Prediction: the truth model's own equations (``core.model.derivative``, RK4 with the plant's
+- Prediction: the truth model's own equations (``core.model.integrate``, RK4 with the plant's
   substeps) with Table 1's nominal parameters, driven by the wrench the commanded inputs produce
   through the estimator's copy of the actuator model (delay, rotor lag: ``core.actuators``; the
   estimator knows its motors, not the wind or case 3's disturbances). Covariance: the analytic
@@ -32,8 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from quad_psmc.core.actuators import ActuatorParams, RotorActuators
-from quad_psmc.core.model import (QuadParams, derivative, euler_from_quaternion, measured_paper_state,
-                                  quaternion_from_euler, rk4)
+from quad_psmc.core.model import (QuadParams, euler_from_quaternion, integrate, measured_paper_state,
+                                  quaternion_from_euler)
 from quad_psmc.core.sensors import Measurement, SensorParams
 
 N_EST = 15
@@ -254,7 +254,7 @@ class Ekf(Estimator):
         """One period ahead under the applied wrench ``u`` (mean, covariance)."""
         T, tau = float(u[0]), (float(u[1]), float(u[2]), float(u[3]))
         core = x[:N_CORE].tolist()
-        s = rk4(derivative(T, tau, self.quad), core, self.dt / self.substeps, self.substeps)
+        s = integrate(core, self.dt / self.substeps, self.substeps, T, tau, self.quad)
         A = dynamics_jacobian(core, u, self.quad) * self.dt
         F = self._F
         F[:N_CORE, :N_CORE] = self._I12 + A + A @ A / 2

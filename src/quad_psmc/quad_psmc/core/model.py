@@ -233,6 +233,16 @@ def rk4(f, s, dt, n: int):
     return s
 
 
+def integrate(s, dt: float, n: int, T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0),
+              mass=None, inertia=None) -> tuple:
+    """``n`` RK4 steps of length ``dt`` of the truth dynamics under a held input: ``rk4`` on
+    ``derivative``, in C where ``core.native_rk4`` is built (the same doubles), else in Python."""
+    native = native_rk4.load()
+    if native is not None:
+        return native.rk4(derivative_params(T, tau, p, force, torque, mass, inertia), s, dt, n)
+    return rk4(derivative(T, tau, p, force, torque, mass, inertia), s, dt, n)
+
+
 def measured_paper_state(pos, quat, vel, body_rates) -> np.ndarray:
     """Paper state from what the pose and twist messages carry (docs/model.md §8.3): position,
     orientation quaternion (x, y, z, w), world velocity and body rates."""
