@@ -174,3 +174,32 @@ def test_the_python_rk4_is_used_where_the_compiled_one_is_switched_off():
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True,
                          env={**os.environ, 'QUAD_PSMC_NATIVE_PLANT': '0'}).stdout.split()
     assert out == ['True', 'True']
+
+
+def test_the_compiled_rk4_gives_each_thread_its_own_answer():
+    """The C call runs without the GIL: threads integrating different states at once each get
+    the Python code's answer for their own state (no shared buffer between calls)."""
+    import threading
+
+    from quad_psmc.core import native_rk4
+    from quad_psmc.core.model import derivative, derivative_params, rk4
+    native = native_rk4.load()
+    if native is None:
+        pytest.skip('no C compiler: the plant runs the Python RK4')
+    p = quad_params()
+    states = [tuple(float(v) for v in np.random.default_rng(i).normal(size=12)) for i in range(4)]
+    wrong = []
+
+    def work(s):
+        args = (p.m * p.g, (0.01, -0.02, 0.003), p)
+        want = rk4(derivative(*args), s, 0.002, 5)
+        for _ in range(2000):
+            if native.rk4(derivative_params(*args), s, 0.002, 5) != want:
+                wrong.append(s)
+                return
+    threads = [threading.Thread(target=work, args=(s,)) for s in states]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not wrong

@@ -110,23 +110,22 @@ def _build(cc: str, cache: Path) -> Path:
 
 class NativeRK4:
     """The loaded library: ``rk4(params, s, dt, n)`` as ``model.rk4`` with ``model.derivative``'s
-    closure given as its 18 numbers (``PARAMS``); ``s`` a sequence of 12 floats, a tuple back."""
+    closure given as its 18 numbers (``PARAMS``); ``s`` a sequence of 12 floats, a tuple back.
+    Each call has its own buffers: the C call runs without the GIL, so threads may overlap."""
 
     def __init__(self, path: Path):
         self.path = path
         lib = ctypes.CDLL(str(path))
         self._fn = lib.qpsmc_rk4
         self._fn.restype = None
-        self._fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_int]
-        self._p = (ctypes.c_double * len(PARAMS))()
-        self._s = (ctypes.c_double * 12)()
-        self._pp, self._sp = ctypes.addressof(self._p), ctypes.addressof(self._s)
+        self._fn.argtypes = [ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double), ctypes.c_double,
+                             ctypes.c_int]
+        self._params_t, self._state_t = ctypes.c_double * len(PARAMS), ctypes.c_double * 12
 
     def rk4(self, params, s, dt: float, n: int) -> tuple:
-        self._p[:] = params
-        self._s[:] = s
-        self._fn(self._pp, self._sp, dt, n)
-        return tuple(self._s)
+        state = self._state_t(*s)
+        self._fn(self._params_t(*params), state, dt, n)
+        return tuple(state)
 
 
 def load() -> NativeRK4 | None:
