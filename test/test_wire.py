@@ -90,6 +90,18 @@ def test_diagnostics_match_rclpy():
     assert (m.status[0].name, m.status[0].message, m.status[0].hardware_id) == ('controller', 'a message', 'quad_psmc')
     assert M.diagnostics_values(m) == M.diagnostics_values(typed)
     assert len(raw) == len(ser(typed))
+    # the same name, level, message and count again (the part built once is reused): other
+    # stamps, keys of other lengths and values give rclpy's message every time
+    rng = np.random.default_rng(2)
+    for j in range(30):
+        ns = NS + j * 10_000_003
+        vals = {'k' * int(rng.integers(1, 9)): float(rng.normal()), 'mode': 'psmc' if j % 2 else 'dsmc',
+                'n' * int(rng.integers(1, 5)): int(rng.integers(0, 10**int(rng.integers(1, 12))))}
+        raw = W.diagnostics(ns, 'controller', 0, 'unchanged', vals)
+        typed = M.make_diagnostics(ns, 'controller', 0, 'unchanged', vals)
+        m = deser(raw, DiagnosticArray)
+        assert M.stamp_ns(m.header.stamp) == ns and M.diagnostics_values(m) == M.diagnostics_values(typed)
+        assert m.status[0].message == 'unchanged' and len(raw) == len(ser(typed))
 
 
 def test_status_throttle_sends_full_on_change_and_every_n():
@@ -159,3 +171,20 @@ def test_the_bag_reader_reads_the_same_with_and_without_array_reads(tmp_path, mo
         a, b = fast.series[topic], slow.series[topic]
         assert np.array_equal(a.t_ns, b.t_ns) and np.array_equal(a.values, b.values), topic
         assert a.values.shape[0] == 300
+
+
+def test_a_decoded_preview_is_checked_for_finite_values_once():
+    """A preview decoded from its message carries the one array its fields are views of; a NaN or
+    inf in any field is found there, as by the field-by-field check."""
+    traj = make_trajectory('helix')
+    ref = traj.preview(1.0, 16, 0.01)
+    raw = W.PreviewCodec(16).encode(ref)
+    for name in ('t', 'pos', 'vel', 'acc', 'yaw', 'yaw_rate'):
+        for bad in (float('nan'), float('inf')):
+            dec = W.preview_from_bytes(raw)
+            assert dec.rows is not None and dec.is_finite()
+            field = getattr(dec, name)
+            field[(3, 1) if field.ndim == 2 else 3] = bad
+            assert not dec.is_finite(), (name, bad)
+            dec.rows = None
+            assert not dec.is_finite(), (name, bad)   # the field-by-field check agrees

@@ -3,7 +3,7 @@ to a controller's own step. No ROS."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -12,7 +12,9 @@ import numpy as np
 class Preview:
     """Reference over a horizon: row 0 is the current step k, row j is step k + j.
 
-    ``pos, vel, acc`` are (n, 3) world-frame arrays; ``yaw, yaw_rate`` are (n,).
+    ``pos, vel, acc`` are (n, 3) world-frame arrays; ``yaw, yaw_rate`` are (n,). ``rows``, when
+    given, is the one (n, 12) array all of them are views of (a decoded message): ``is_finite``
+    then checks it once.
     """
 
     t: np.ndarray
@@ -21,12 +23,15 @@ class Preview:
     acc: np.ndarray
     yaw: np.ndarray
     yaw_rate: np.ndarray
+    rows: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __len__(self) -> int:
         return len(self.t)
 
     def is_finite(self) -> bool:
         # a NaN or inf anywhere makes the sum non-finite: one reduction per array, no temporaries
+        if self.rows is not None:
+            return math.isfinite(self.rows.sum())
         return all(math.isfinite(a.sum()) for a in (self.t, self.pos, self.vel, self.acc, self.yaw, self.yaw_rate))
 
 

@@ -140,21 +140,43 @@ def fmt(v) -> str:
     return str(v)
 
 
+_DIAG_HEAD: dict = {}   # (name, level, message, hardware_id, count) -> the bytes after the stamp
+_U32_LE = struct.Struct('<I').pack
+
+
 def diagnostics(ns: int, name: str, level: int, message: str, values: dict, hardware_id='quad_psmc') -> bytes:
-    """A DiagnosticArray of one DiagnosticStatus (``messages.make_diagnostics``), encoded directly."""
+    """A DiagnosticArray of one DiagnosticStatus (``messages.make_diagnostics``), encoded directly.
+    The bytes between the stamp and the first key are the same for the same name, level, message,
+    hardware id and number of values: they are built once (the controller sends one per step)."""
     sec, nsec = split_ns(ns)
+    key = (name, level, message, hardware_id, len(values))
+    head = _DIAG_HEAD.get(key)
+    if head is None:
+        buf = bytearray(LE)
+        buf += struct.pack('<iII', 0, 0, 1)
+        buf += b'\x00'                                           # frame_id ''
+        align(buf, 4)
+        buf += struct.pack('<IB', 1, level)
+        for s in (name, message, hardware_id):
+            cdr_string(buf, s)
+        align(buf, 4)
+        buf += struct.pack('<I', len(values))
+        head = _DIAG_HEAD[key] = bytes(buf[16:])
+        if len(_DIAG_HEAD) > 256:     # not a per-step pattern: do not keep every message's head
+            _DIAG_HEAD.clear()
     buf = bytearray(LE)
-    buf += struct.pack('<iII', sec, nsec, 1)
-    buf += b'\x00'                                           # frame_id ''
-    align(buf, 4)
-    buf += struct.pack('<IB', 1, level)
-    for s in (name, message, hardware_id):
-        cdr_string(buf, s)
-    align(buf, 4)
-    buf += struct.pack('<I', len(values))
+    buf += TIME['<'].pack(sec, nsec)
+    buf += b'\x01\x00\x00\x00'                                   # frame_id length (1)
+    buf += head
+    u32 = _U32_LE
     for k, v in values.items():
-        cdr_string(buf, str(k))
-        cdr_string(buf, fmt(v))
+        for text in (str(k), fmt(v)):
+            b = text.encode('utf-8') + b'\x00'
+            pad = (len(buf) & 3)          # the payload starts at 4: align on the whole buffer
+            if pad:
+                buf += b'\x00' * (4 - pad)
+            buf += u32(len(b))
+            buf += b
     return bytes(buf)
 
 

@@ -114,7 +114,7 @@ def preview_from_bytes(data) -> Preview:
     if 4 + off + 8 * count > size or count % _NF:
         raise CdrError(f'preview of {count} doubles in {size} bytes')
     a = np.frombuffer(data, dtype=e + 'f8', count=count, offset=4 + off).reshape(-1, _NF).astype(float)
-    return Preview(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10], a[:, 10], a[:, 11])
+    return Preview(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10], a[:, 10], a[:, 11], rows=a)
 
 
 # --- diagnostics (diagnostic_msgs/DiagnosticArray) ----------------------------------------------------
