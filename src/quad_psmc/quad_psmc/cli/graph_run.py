@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import importlib
+import inspect
 import os
 import shutil
 import signal
@@ -130,6 +131,9 @@ def preload(nodes, mode: str | None = None, gain_files=()) -> None:
             read_yaml(gains)
         except ConfigError:    # the node that reads it says what is wrong
             pass
+    # rclpy's logger finds its caller's file with inspect, whose first call maps every loaded
+    # module to its file (about 35 ms here): done once here, every node inherits the map
+    inspect.getframeinfo(sys._getframe())
 
 
 def _node_child(node: str, args: list[str], log: Path, fault_file: str | None) -> None:
