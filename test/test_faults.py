@@ -144,6 +144,8 @@ def test_nan_command_stops_the_plant_with_the_reason(tmp_path):
     assert 'non-finite command' in data.run_status['message']
     pos = data.series[T.POSE].values
     assert np.all(np.isfinite(pos)) and len(pos) == 201   # never integrated the NaN
+    # a failed run's plant never says 'closed' (which lets the runner count a lingering plant's run)
+    assert (out / 'logs' / 'plant.heartbeat').read_text().split()[4] == 'ended'
 
 
 def test_nan_reference_gives_a_safe_finite_command(tmp_path):

@@ -156,7 +156,7 @@ def test_the_compiled_rk4_is_the_python_rk4_bit_for_bit(monkeypatch):
     runs = []
     for use_native in (True, False):
         plant = Plant(p, dt=0.01, substeps=5, state=[0, 0, 1, 0, 0, 0, 0.7, -0.5, 0.2, 1, -2, 0.5])
-        plant.native = native if use_native else None
+        plant.native = use_native
         for k in range(300):
             plant.step([p.m * p.g * (1 + 0.1 * math.sin(k / 10)), 0.01, -0.02, 0.001], force=(0.3, -0.1, 0.0),
                        mass=0.5 + 0.001 * k)
@@ -170,10 +170,49 @@ def test_the_python_rk4_is_used_where_the_compiled_one_is_switched_off():
     import subprocess
     import sys
     code = ('from quad_psmc.core import native_rk4; from quad_psmc.core.model import Plant, QuadParams; '
-            'print(native_rk4.load() is None, Plant(QuadParams()).native is None)')
+            'p = Plant(QuadParams(), state=[0, 0, 1, 0, 0, 0, 0.3, 0.2, 0.1, 1, 2, 3]); p.step([5, 0, 0, 0]); '
+            'print(native_rk4.load() is None, repr(p.s))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True,
-                         env={**os.environ, 'QUAD_PSMC_NATIVE_PLANT': '0'}).stdout.split()
-    assert out == ['True', 'True']
+                         env={**os.environ, 'QUAD_PSMC_NATIVE_PLANT': '0'}).stdout.split(' ', 1)
+    here = Plant(QuadParams(), state=[0, 0, 1, 0, 0, 0, 0.3, 0.2, 0.1, 1, 2, 3])
+    here.step([5, 0, 0, 0])
+    assert out[0] == 'True' and out[1].strip() == repr(here.s)   # switched off: Python, the same state
+
+
+def test_both_rk4s_fail_alike_and_take_only_whole_inputs():
+    """A state that leaves the doubles stops the plant the same way on both paths (Python's math
+    raises where the C library returns NaN); short inputs are refused, not padded with zeros; a
+    float32 state is integrated in doubles; a plant can be copied (for process pools)."""
+    import copy
+    import pickle
+
+    from quad_psmc.core import native_rk4
+    from quad_psmc.core.model import derivative_params, integrate
+    p = quad_params()
+    for native in (True, False):
+        for state, inertia in (([0] * 6 + [math.inf, 0, 0, 0, 0, 0], None), ([0.0] * 12, (0.0, 1e-3, 1e-3))):
+            plant = Plant(p, state=state)
+            plant.native = native
+            with pytest.raises(FloatingPointError, match='non-finite'):
+                plant.step([p.m * p.g, 0.01, 0, 0], inertia=inertia)
+    s32 = np.array([0, 0, 1, 0.1, 0, 0, 0.3, 0.2, 0.1, 1, 2, 3], dtype=np.float32)
+    args = (p.m * p.g, (0.01, 0.0, 0.0), p)
+    assert integrate(s32, 0.002, 5, *args) == integrate(s32.astype(float), 0.002, 5, *args)
+    assert integrate(s32, 0.002, 5, *args, native=False) == integrate(s32.astype(float), 0.002, 5, *args)
+    native = native_rk4.load()
+    if native is not None:
+        with pytest.raises(ValueError, match='12 states'):
+            native.rk4(derivative_params(*args), [0.0] * 11, 0.002, 5)
+    with pytest.raises(ValueError, match='3 values'):
+        derivative_params(p.m * p.g, (0.01, 0.0), p)
+    plant = Plant(p)
+    plant.step([p.m * p.g, 0.01, 0, 0])
+    again = pickle.loads(pickle.dumps(plant))
+    twin = copy.deepcopy(plant)
+    for other in (again, twin):
+        other.step([p.m * p.g, 0.01, 0, 0])
+    plant.step([p.m * p.g, 0.01, 0, 0])
+    assert again.s == twin.s == plant.s
 
 
 def test_the_compiled_rk4_gives_each_thread_its_own_answer():

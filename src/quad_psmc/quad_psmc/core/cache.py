@@ -5,13 +5,20 @@ from __future__ import annotations
 
 import os
 import shutil
+import tempfile
 from pathlib import Path
 
 
 def cache_dir() -> Path:
-    """``$QUAD_PSMC_CACHE_DIR`` or ``~/.cache/quad_psmc``."""
+    """``$QUAD_PSMC_CACHE_DIR`` or ``~/.cache/quad_psmc`` (a folder of the temporary directory for
+    a user without a home, e.g. a service account in a container)."""
     env = os.environ.get('QUAD_PSMC_CACHE_DIR')
-    return Path(env).expanduser() if env else Path.home() / '.cache' / 'quad_psmc'
+    if env:
+        return Path(env).expanduser()
+    try:
+        return Path.home() / '.cache' / 'quad_psmc'
+    except (RuntimeError, KeyError):   # no HOME and no passwd entry
+        return Path(tempfile.gettempdir()) / f'quad_psmc-cache-{os.getuid()}'
 
 
 def find_compiler() -> str | None:

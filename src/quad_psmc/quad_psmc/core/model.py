@@ -183,16 +183,23 @@ def derivative_params(T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.0,
                       inertia=None) -> tuple:
     """What :func:`derivative` works out once for a held input and disturbance, as the 18 numbers
     ``core.native_rk4.PARAMS`` names (the compiled RK4 takes them)."""
-    m = p.m if mass is None else mass
-    ix, iy, iz = (p.Ix, p.Iy, p.Iz) if inertia is None else inertia
-    return (m, T / m, -p.kx, -p.ky, -p.kz, p.g, *force, *tau, *torque, ix, iy, iz)
+    m = float(p.m if mass is None else mass)      # doubles, as the compiled RK4 computes in
+    ix, iy, iz = (float(v) for v in ((p.Ix, p.Iy, p.Iz) if inertia is None else inertia))
+    f, t, q = (tuple(float(v) for v in vec) for vec in (force, tau, torque))
+    if len(f) != 3 or len(t) != 3 or len(q) != 3:
+        raise ValueError('force, tau and torque take 3 values each')
+    return (m, float(T) / m, -p.kx, -p.ky, -p.kz, p.g, *f, *t, *q, ix, iy, iz)
 
 
 def derivative(T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0), mass=None, inertia=None):
     """``f(s)``: :func:`plant_derivative` for one held input and disturbance, with everything that
     does not depend on the state worked out once (the plant calls it 4 x substeps times a step)."""
-    m, tm, nkx, nky, nkz, g, f0, f1, f2, t0, t1, t2, q0, q1, q2, ix, iy, iz = derivative_params(
-        T, tau, p, force, torque, mass, inertia)
+    return derivative_of(derivative_params(T, tau, p, force, torque, mass, inertia))
+
+
+def derivative_of(params):
+    """``f(s)`` of :func:`derivative` from :func:`derivative_params`'s 18 numbers."""
+    m, tm, nkx, nky, nkz, g, f0, f1, f2, t0, t1, t2, q0, q1, q2, ix, iy, iz = params
     iyz, izx, ixy = iy - iz, iz - ix, ix - iy
     cos, sin = math.cos, math.sin
 
@@ -234,13 +241,20 @@ def rk4(f, s, dt, n: int):
 
 
 def integrate(s, dt: float, n: int, T, tau, p: QuadParams, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0),
-              mass=None, inertia=None) -> tuple:
+              mass=None, inertia=None, native: bool = True) -> tuple:
     """``n`` RK4 steps of length ``dt`` of the truth dynamics under a held input: ``rk4`` on
-    ``derivative``, in C where ``core.native_rk4`` is built (the same doubles), else in Python."""
-    native = native_rk4.load()
-    if native is not None:
-        return native.rk4(derivative_params(T, tau, p, force, torque, mass, inertia), s, dt, n)
-    return rk4(derivative(T, tau, p, force, torque, mass, inertia), s, dt, n)
+    ``derivative``, in C where ``core.native_rk4`` is built (the same doubles) unless ``native`` is
+    False, else in Python. A state that leaves the doubles comes back as NaN on either path (where
+    Python's ``math`` raises, e.g. ``sin(inf)``, the C library returns NaN)."""
+    s = [float(v) for v in s]
+    params = derivative_params(T, tau, p, force, torque, mass, inertia)
+    lib = native_rk4.load() if native else None
+    if lib is not None:
+        return lib.rk4(params, s, dt, n)
+    try:
+        return rk4(derivative_of(params), s, dt, n)
+    except (ValueError, ZeroDivisionError, OverflowError):   # sin(inf), a zero inertia: as the C code
+        return (math.nan,) * 12
 
 
 def measured_paper_state(pos, quat, vel, body_rates) -> np.ndarray:
@@ -301,7 +315,7 @@ class Plant:
         self.s = tuple(float(v) for v in (state if state is not None else np.zeros(12)))
         self.t = 0.0
         self.k = 0
-        self.native = native_rk4.load()   # the same substeps in C (bit for bit), or None: Python
+        self.native = True   # the substeps in C where they are built (bit for bit the Python code)
 
     @property
     def paper_state(self) -> np.ndarray:
@@ -338,12 +352,8 @@ class Plant:
         T, tau = float(applied[0]), (float(applied[1]), float(applied[2]), float(applied[3]))
         force = tuple(float(v) for v in force)
         torque = tuple(float(v) for v in torque)
-        if self.native is not None:
-            s = self.native.rk4(derivative_params(T, tau, self.p, force, torque, mass, inertia), self.s,
-                                self.dt / self.substeps, self.substeps)
-        else:
-            s = rk4(derivative(T, tau, self.p, force, torque, mass, inertia), self.s, self.dt / self.substeps,
-                    self.substeps)
+        s = integrate(self.s, self.dt / self.substeps, self.substeps, T, tau, self.p, force, torque, mass, inertia,
+                      native=self.native)
         # a finite sum means every term is finite (a NaN or inf makes it NaN or inf); only a sum
         # that overflowed from finite terms needs the look at each value
         if not math.isfinite(sum(s)) and not all(math.isfinite(v) for v in s):

@@ -19,7 +19,9 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shlex
+import sys
 import subprocess
 import tempfile
 from pathlib import Path
@@ -86,7 +88,8 @@ _LOADED: list = []    # [NativeRK4 or None] once tried in this process
 
 
 def _build(cc: str, cache: Path) -> Path:
-    key = hashlib.sha256('\0'.join([SOURCE, cc, *CFLAGS]).encode()).hexdigest()[:16]
+    # the machine too: a cache folder shared between architectures (a network home) keeps one of each
+    key = hashlib.sha256('\0'.join([SOURCE, cc, platform.machine(), *CFLAGS]).encode()).hexdigest()[:16]
     lib = cache / f'plant_rk4_{key}.so'
     if lib.is_file():
         return lib
@@ -101,6 +104,7 @@ def _build(cc: str, cache: Path) -> Path:
                                  text=True, timeout=120)
             if res.returncode != 0:
                 raise OSError(f'{cc} failed: {res.stderr.strip()[:200]}')
+            os.chmod(part, 0o755)    # mkstemp's 0600 would hide it from the other users of a shared cache
             os.replace(part, lib)    # atomic: a process building it at the same time never sees half
         finally:
             if os.path.exists(part):
@@ -123,6 +127,10 @@ class NativeRK4:
         self._params_t, self._state_t = ctypes.c_double * len(PARAMS), ctypes.c_double * 12
 
     def rk4(self, params, s, dt: float, n: int) -> tuple:
+        """``n`` RK4 steps of length ``dt`` from ``s`` (12 floats) under ``params`` (the 18 numbers of
+        ``PARAMS``, as ``model.derivative_params`` gives them): the new state, a tuple of floats."""
+        if len(params) != len(PARAMS) or len(s) != 12:   # ctypes would pad a short one with zeros
+            raise ValueError(f'rk4 takes {len(PARAMS)} parameters and 12 states, got {len(params)} and {len(s)}')
         state = self._state_t(*s)
         self._fn(self._params_t(*params), state, dt, n)
         return tuple(state)
@@ -138,7 +146,9 @@ def load() -> NativeRK4 | None:
         if os.environ.get('QUAD_PSMC_NATIVE_PLANT', '1') != '0' and cc:
             try:
                 native = NativeRK4(_build(cc, cache_dir()))
-            except (OSError, subprocess.SubprocessError, AttributeError):
+            except Exception as exc:  # noqa: BLE001 - any failure: the Python code gives the same numbers
+                print(f'note: the plant integrates in Python (its compiled RK4 did not build or load: '
+                      f'{type(exc).__name__}: {str(exc)[:160]})', file=sys.stderr)
                 native = None
         _LOADED.append(native)
     return _LOADED[0]

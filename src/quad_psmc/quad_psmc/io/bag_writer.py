@@ -52,7 +52,6 @@ def compression_available(name: str) -> bool:
     return True
 
 
-
 class _FdStream:
     """The file the mcap writer writes through: every write goes to the OS at once (no user-space
     buffer a SIGKILL could lose), and ``offset`` counts only bytes the OS accepted."""

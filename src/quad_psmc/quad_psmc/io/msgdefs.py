@@ -64,6 +64,7 @@ class MessageDefinitions:
             fd, tmp = tempfile.mkstemp(prefix=self.path.name + '.', dir=self.path.parent)
             with os.fdopen(fd, 'w') as f:
                 json.dump({k: list(v) for k, v in sorted(self._known.items())}, f, indent=0)
+            os.chmod(tmp, 0o644)          # mkstemp's 0600 would hide it from other users of the cache
             os.replace(tmp, self.path)    # atomic: another process reads the old file or the new one
         except OSError:                   # a read-only or full cache: the store answers next time too
             pass

@@ -334,12 +334,13 @@ class PlantNode(ri.SilNode):
 
     def close(self):
         """node_main calls this at exit: the timing log (if asked for) goes to disk. The heartbeat
-        then says 'closed': every file of this node is complete, and what is left is rclpy's
-        clean-up (the graph runner stops a plant that hangs in it once the bag is closed)."""
+        then says 'closed' after a run that ended well: every file of this node is complete, and
+        what is left is rclpy's clean-up (the graph runner stops a plant that hangs in it once the
+        bag is closed, and counts the run)."""
         self.timing.close()
         self.cmd_log.close()
         self.gc_log.close()
-        if self._beat_state == 'ended':
+        if self._beat_state == 'ended' and self.exit_code == 0:   # a failed run is never 'closed'
             self._beat(self._beat_k, force=True, state='closed')
 
     def _linger(self, executor, k):

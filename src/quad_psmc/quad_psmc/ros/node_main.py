@@ -6,6 +6,7 @@ import faulthandler
 import os
 import signal
 import sys
+import threading
 import time
 import traceback
 
@@ -158,6 +159,12 @@ class FinishingNode(SilNode):
         return self.run_end.recorded
 
 
+def _exit_after_hung_cleanup(prog: str, code: int) -> None:
+    print(f'{prog}: note: rclpy clean-up hung for {CLEANUP_LIMIT_S:.0f} s after the node closed its files; '
+          f'exiting with status {code}', file=sys.stderr, flush=True)
+    os._exit(code)
+
+
 def run_node(factory, prog: str, args=None) -> int:
     """The five-line main of every node: init, build, spin, clean shutdown, exit code.
 
@@ -228,13 +235,20 @@ def _run_node(factory, prog: str, args=None) -> int:
             if not node.delivered:
                 await_acks(node)  # and its last messages delivered before its writers go
             # rclpy's destroy_node was seen to spin for ever (destroy_when_not_in_use) after the
-            # recorder had closed its bag, holding the GIL, so no Python timer could fire. The
-            # faulthandler's watchdog is a C thread that needs no GIL: past CLEANUP_LIMIT_S it
-            # prints every thread's stack and ends the process with status 1.
-            faulthandler.dump_traceback_later(CLEANUP_LIMIT_S, exit=True)
-            node.destroy_node()
+            # recorder had closed its bag. Past CLEANUP_LIMIT_S a timer ends the process with its
+            # code; that timer needs the GIL, which the spinning call was seen to hold, so the
+            # faulthandler's watchdog (a C thread, no GIL) prints every stack and exits with
+            # status 1 two seconds later
+            guard = threading.Timer(CLEANUP_LIMIT_S, _exit_after_hung_cleanup, args=(prog, code))
+            guard.daemon = True
+            guard.start()
+            faulthandler.dump_traceback_later(CLEANUP_LIMIT_S + 2.0, exit=True)
+            try:
+                node.destroy_node()
+            finally:
+                faulthandler.cancel_dump_traceback_later()
+                guard.cancel()
         rclpy.try_shutdown()
-        faulthandler.cancel_dump_traceback_later()
         if node is not None and time.monotonic() - t0 > 1.0:   # diagnosing a slow exit (watchdog)
             print(f'{prog}: note: clean-up (close, destroy, rclpy shutdown) took {time.monotonic() - t0:.1f} s',
                   file=sys.stderr)
