@@ -38,10 +38,13 @@ if ! command -v ros2 >/dev/null 2>&1 || [ "$(command -v ros2)" = "$_qp_root/scri
     export PATH="$_qp_root/scripts/ros2cli_shim:$PATH";; esac
 fi
 case " $* " in *" --no-workspace "*) ;; *)
-  if [ -f "$_qp_root/install/local_setup.bash" ]; then
+  # colcon's local_setup.bash runs a Python script (about 0.1 s): skipped when this shell has
+  # sourced this workspace already (a script started from such a shell, e.g. run_scenario.sh)
+  case ":${COLCON_PREFIX_PATH:-}:" in *":$_qp_root/install:"*) _qp_ws=1;; *) _qp_ws=0;; esac
+  if [ "$_qp_ws" = 0 ] && [ -f "$_qp_root/install/local_setup.bash" ]; then
     # shellcheck disable=SC1091
     COLCON_CURRENT_PREFIX="$_qp_root/install" source "$_qp_root/install/local_setup.bash"
   fi;;
 esac
 [ "$_qp_u" = 1 ] && set -u
-unset _qp_u _qp_native _qp_sp _qp_ld _qp_d _qp_root
+unset _qp_u _qp_native _qp_sp _qp_ld _qp_d _qp_root _qp_ws
