@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-from quad_psmc.analysis.claims import SCENARIOS as STUDY_SCENARIOS
 from quad_psmc.controllers import MODES, ModeUnavailable, controller_class
 from quad_psmc.io.config import ConfigError, config_dir
 from quad_psmc.io.realism import profile_names
@@ -39,7 +38,8 @@ def loadable_modes() -> list[str]:
 
 def study_scenarios() -> list[str]:
     """The scenarios of the paper's study (the claims and the report are decided on these)."""
-    return list(STUDY_SCENARIOS)
+    from quad_psmc.analysis.claims import SCENARIOS   # only when a study's scenarios are asked for
+    return list(SCENARIOS)
 
 
 def rt_priority() -> list[str]:

@@ -15,7 +15,6 @@ import yaml
 
 from quad_psmc.core.disturbances import RecordedWind
 from quad_psmc.core.state import ANGLE_RATES, ANGLES, POS, VEL
-from quad_psmc.io.bag_reader import BagError, read_run
 from quad_psmc.io.config import ConfigError, config_dir, read_yaml
 from quad_psmc.io.realism import node_parameters, resolve_realism, seeded
 from quad_psmc.controllers import MODES
@@ -191,6 +190,7 @@ def _recorded_wind(where, wind: dict, base: Path, dt: float) -> dict:
     path = Path(src).expanduser()
     if not path.is_absolute() and not path.exists():
         path = base / path
+    from quad_psmc.io.bag_reader import BagError, read_run   # only when a scenario replays a bag's wind
     try:
         data = read_run(path, topics=[WIND])
     except BagError as exc:
