@@ -128,3 +128,117 @@ def test_quad_params_validation_messages():
         QuadParams.from_dict({'m': -1.0})
     with pytest.raises(ValueError, match="'Ix' must be finite"):
         QuadParams.from_dict({'Ix': float('nan')})
+
+
+def test_the_compiled_rk4_is_the_python_rk4_bit_for_bit(monkeypatch):
+    """The plant's RK4 in C (core/native_rk4.py) gives the same doubles as the Python code, on
+    random states, inputs, disturbances, masses, inertias and substep counts, and so a whole
+    plant run is the same either way."""
+    import shutil
+
+    from quad_psmc.core import native_rk4
+    from quad_psmc.core.model import derivative, derivative_params, rk4
+    native = native_rk4.load()
+    if native is None:
+        assert not (shutil.which('gcc') or shutil.which('cc')), 'a C compiler is here but the RK4 did not build'
+        pytest.skip('no C compiler: the plant runs the Python RK4')
+    p = quad_params()
+    rng = np.random.default_rng(7)
+    scale = np.array([5, 5, 5, 3, 3, 3, 1.5, 1.2, 3, 8, 8, 8])
+    for _ in range(3000):
+        s = tuple(float(v) for v in rng.normal(size=12) * scale)
+        T, tau = float(rng.uniform(0, 15)), tuple(float(v) for v in rng.normal(size=3) * 0.1)
+        force, torque = tuple(rng.normal(size=3).tolist()), tuple((rng.normal(size=3) * 0.01).tolist())
+        mass, inertia = float(rng.uniform(0.3, 0.7)), tuple(rng.uniform(2e-3, 9e-3, 3).tolist())
+        n = int(rng.integers(1, 11))
+        args = (T, tau, p, force, torque, mass, inertia)
+        assert native.rk4(derivative_params(*args), s, 0.01 / n, n) == rk4(derivative(*args), s, 0.01 / n, n)
+    runs = []
+    for use_native in (True, False):
+        plant = Plant(p, dt=0.01, substeps=5, state=[0, 0, 1, 0, 0, 0, 0.7, -0.5, 0.2, 1, -2, 0.5])
+        plant.native = use_native
+        for k in range(300):
+            plant.step([p.m * p.g * (1 + 0.1 * math.sin(k / 10)), 0.01, -0.02, 0.001], force=(0.3, -0.1, 0.0),
+                       mass=0.5 + 0.001 * k)
+        runs.append(plant.s)
+    assert runs[0] == runs[1]
+    assert runs[0] != Plant(p, dt=0.01, substeps=5).s    # it moved: the comparison is not vacuous
+
+
+def test_the_python_rk4_is_used_where_the_compiled_one_is_switched_off():
+    import os
+    import subprocess
+    import sys
+    code = ('from quad_psmc.core import native_rk4; from quad_psmc.core.model import Plant, QuadParams; '
+            'p = Plant(QuadParams(), state=[0, 0, 1, 0, 0, 0, 0.3, 0.2, 0.1, 1, 2, 3]); p.step([5, 0, 0, 0]); '
+            'print(native_rk4.load() is None, repr(p.s))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True,
+                         env={**os.environ, 'QUAD_PSMC_NATIVE_PLANT': '0'}).stdout.split(' ', 1)
+    here = Plant(QuadParams(), state=[0, 0, 1, 0, 0, 0, 0.3, 0.2, 0.1, 1, 2, 3])
+    here.step([5, 0, 0, 0])
+    assert out[0] == 'True' and out[1].strip() == repr(here.s)   # switched off: Python, the same state
+
+
+def test_both_rk4s_fail_alike_and_take_only_whole_inputs():
+    """A state that leaves the doubles stops the plant the same way on both paths (Python's math
+    raises where the C library returns NaN); short inputs are refused, not padded with zeros; a
+    float32 state is integrated in doubles; a plant can be copied (for process pools)."""
+    import copy
+    import pickle
+
+    from quad_psmc.core import native_rk4
+    from quad_psmc.core.model import derivative_params, integrate
+    p = quad_params()
+    for native in (True, False):
+        for state, inertia in (([0] * 6 + [math.inf, 0, 0, 0, 0, 0], None), ([0.0] * 12, (0.0, 1e-3, 1e-3))):
+            plant = Plant(p, state=state)
+            plant.native = native
+            with pytest.raises(FloatingPointError, match='non-finite'):
+                plant.step([p.m * p.g, 0.01, 0, 0], inertia=inertia)
+    s32 = np.array([0, 0, 1, 0.1, 0, 0, 0.3, 0.2, 0.1, 1, 2, 3], dtype=np.float32)
+    args = (p.m * p.g, (0.01, 0.0, 0.0), p)
+    assert integrate(s32, 0.002, 5, *args) == integrate(s32.astype(float), 0.002, 5, *args)
+    assert integrate(s32, 0.002, 5, *args, native=False) == integrate(s32.astype(float), 0.002, 5, *args)
+    native = native_rk4.load()
+    if native is not None:
+        with pytest.raises(ValueError, match='12 states'):
+            native.rk4(derivative_params(*args), [0.0] * 11, 0.002, 5)
+    with pytest.raises(ValueError, match='3 values'):
+        derivative_params(p.m * p.g, (0.01, 0.0), p)
+    plant = Plant(p)
+    plant.step([p.m * p.g, 0.01, 0, 0])
+    again = pickle.loads(pickle.dumps(plant))
+    twin = copy.deepcopy(plant)
+    for other in (again, twin):
+        other.step([p.m * p.g, 0.01, 0, 0])
+    plant.step([p.m * p.g, 0.01, 0, 0])
+    assert again.s == twin.s == plant.s
+
+
+def test_the_compiled_rk4_gives_each_thread_its_own_answer():
+    """The C call runs without the GIL: threads integrating different states at once each get
+    the Python code's answer for their own state (no shared buffer between calls)."""
+    import threading
+
+    from quad_psmc.core import native_rk4
+    from quad_psmc.core.model import derivative, derivative_params, rk4
+    native = native_rk4.load()
+    if native is None:
+        pytest.skip('no C compiler: the plant runs the Python RK4')
+    p = quad_params()
+    states = [tuple(float(v) for v in np.random.default_rng(i).normal(size=12)) for i in range(4)]
+    wrong = []
+
+    def work(s):
+        args = (p.m * p.g, (0.01, -0.02, 0.003), p)
+        want = rk4(derivative(*args), s, 0.002, 5)
+        for _ in range(2000):
+            if native.rk4(derivative_params(*args), s, 0.002, 5) != want:
+                wrong.append(s)
+                return
+    threads = [threading.Thread(target=work, args=(s,)) for s in states]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not wrong

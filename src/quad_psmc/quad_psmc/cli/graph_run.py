@@ -9,12 +9,15 @@ node's, its pid is in ``OUT/logs/<node>.pid`` and its output in ``OUT/logs/<node
 Every process started here is stopped on exit, on SIGINT/SIGTERM (``Interrupted``) or when a node
 fails (the reason names it). The watchdogs: a node stopped (SIGSTOP) for ``GRAPH_WATCHDOG_S``
 seconds, a plant whose heartbeat file is older than ``GRAPH_HEARTBEAT_S`` (``GRAPH_EXIT_S`` once
-the run has ended). Each run claims its own ROS_DOMAIN_ID (1..100) unless one is set.
+the run has ended). A plant that has closed its files (heartbeat 'closed') and lingers in rclpy's
+clean-up for ``GRAPH_CLOSED_S`` once the bag is closed is killed, and the run counts. Each run
+claims its own ROS_DOMAIN_ID (1..100) unless one is set.
 """
 from __future__ import annotations
 
 import ctypes
 import importlib
+import inspect
 import os
 import shutil
 import signal
@@ -27,6 +30,7 @@ import traceback
 from pathlib import Path
 
 from quad_psmc.cli.progress import watch
+from quad_psmc.core import native_rk4
 from quad_psmc.io.config import ConfigError, read_yaml
 from quad_psmc.ros.typesupport import load_type_supports
 
@@ -34,6 +38,7 @@ DOMAIN_DIR = Path(tempfile.gettempdir()) / 'quad_psmc-domains'
 WATCHDOG_S = float(os.environ.get('GRAPH_WATCHDOG_S', 2))    # a SIGSTOPped node is found within this
 HEARTBEAT_S = float(os.environ.get('GRAPH_HEARTBEAT_S', 5))  # a hung plant is found within this
 EXIT_S = float(os.environ.get('GRAPH_EXIT_S', 20))           # a plant whose run has ended may take this
+CLOSED_S = float(os.environ.get('GRAPH_CLOSED_S', 2))        # a plant whose files are closed, bag closed
 POLL_S = 0.01           # how often the runner looks for exited nodes and the closed bag
 WATCH_S = 0.1           # ... and for stopped nodes and the plant's heartbeat
 
@@ -108,11 +113,13 @@ def preload(nodes, mode: str | None = None, gain_files=()) -> None:
     for node in nodes:
         importlib.import_module(f'quad_psmc.nodes.{node}_node')
     load_type_supports()
+    if 'plant' in nodes:   # its compiled RK4, built or found in the cache once, not in the node
+        native_rk4.load()
     if 'wind' in nodes:
         importlib.import_module('scipy.linalg')   # the gust model's (core/wind/dryden.py imports it late)
-    if 'recorder' in nodes:   # the bag writer's message definitions and type hashes (io/bag_writer.py)
-        from rosbags.typesys import Stores, get_typestore   # only when a recorder is in the graph
-        get_typestore(Stores.ROS2_JAZZY)
+    if 'recorder' in nodes:   # the bag writer's message definitions and type hashes (io/msgdefs.py)
+        from quad_psmc.io import msgdefs   # only when a recorder is in the graph
+        msgdefs.shared()
     if mode is not None:
         from quad_psmc.controllers import ModeUnavailable, controller_class   # only when a mode is given
         try:
@@ -124,6 +131,9 @@ def preload(nodes, mode: str | None = None, gain_files=()) -> None:
             read_yaml(gains)
         except ConfigError:    # the node that reads it says what is wrong
             pass
+    # rclpy's logger finds its caller's file with inspect, whose first call maps every loaded
+    # module to its file (about 35 ms here): done once here, every node inherits the map
+    inspect.getframeinfo(sys._getframe())
 
 
 def _node_child(node: str, args: list[str], log: Path, fault_file: str | None) -> None:
@@ -266,16 +276,34 @@ class Graph:
                 since.pop(node, None)
         return None
 
-    def _heartbeat_age(self) -> tuple[float, float]:
-        """(seconds since the plant's heartbeat file was written, the limit for it now)."""
+    def _heartbeat(self) -> tuple[float, float, str]:
+        """(seconds since the plant's heartbeat file was written, the limit for it now, the state
+        it wrote: 'running', 'ended' once its run is over, 'closed' once its files are closed)."""
         hb = self.out / 'logs' / 'plant.heartbeat'
         try:
             age = time.time() - hb.stat().st_mtime
-            ended = 'ended' in hb.read_text()
+            fields = hb.read_text().split()
         except OSError:
-            return 0.0, HEARTBEAT_S
+            return 0.0, HEARTBEAT_S, 'running'
+        state = fields[4] if len(fields) > 4 else 'running'
         # once the run has ended the plant only lingers and exits: slow on a loaded machine, not hung
-        return age, EXIT_S if ended else HEARTBEAT_S
+        return age, EXIT_S if state in ('ended', 'closed') else HEARTBEAT_S, state
+
+    def _stop_lingering_plant(self, age: float) -> bool:
+        """A plant whose files are closed (heartbeat 'closed'), past ``CLOSED_S``, once the recorder
+        has closed the bag (or none runs): all the run holds is on disk, and the plant is only in
+        rclpy's clean-up, which was seen to hang. It is killed and the run counts (True)."""
+        rec = self.codes.get('recorder')
+        if age < CLOSED_S or not (rec == 0 or 'recorder' not in self.pids):
+            return False
+        self._signal('plant', signal.SIGUSR1)   # its Python stacks into its log: where it was
+        time.sleep(0.2)
+        self._signal('plant', signal.SIGKILL)
+        self._wait_exit('plant', 5.0)
+        self.killed = True   # its DDS shared memory is left: stop() cleans it
+        self.say(f'run_scenario: note: the plant closed its files and the bag is closed, but its rclpy '
+                 f'clean-up did not end in {age:.0f} s; stopped it (the run is complete)')
+        return True
 
     def bag_closed(self) -> bool:
         """Whether the recorder has said that it closed its bag (its log's ``bag closed:`` line,
@@ -332,7 +360,9 @@ class Graph:
                          'stopping the run')
                 return 1
             if plant is None:
-                age, limit = self._heartbeat_age()
+                age, limit, state = self._heartbeat()
+                if state == 'closed' and self._stop_lingering_plant(age):
+                    return 0
                 if age >= limit:
                     self.say(f'run_scenario: plant unresponsive (no heartbeat for {age:.0f} s); stopping the run')
                     os.kill(self.pids['plant'], signal.SIGUSR1)   # its Python stacks into its log

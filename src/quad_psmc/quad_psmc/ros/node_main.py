@@ -235,11 +235,19 @@ def _run_node(factory, prog: str, args=None) -> int:
             if not node.delivered:
                 await_acks(node)  # and its last messages delivered before its writers go
             # rclpy's destroy_node was seen to spin for ever (destroy_when_not_in_use) after the
-            # recorder had closed its bag: past CLEANUP_LIMIT_S the process exits with its code
+            # recorder had closed its bag. Past CLEANUP_LIMIT_S a timer ends the process with its
+            # code; that timer needs the GIL, which the spinning call was seen to hold, so the
+            # faulthandler's watchdog (a C thread, no GIL) prints every stack and exits with
+            # status 1 two seconds later
             guard = threading.Timer(CLEANUP_LIMIT_S, _exit_after_hung_cleanup, args=(prog, code))
             guard.daemon = True
             guard.start()
-            node.destroy_node()
+            faulthandler.dump_traceback_later(CLEANUP_LIMIT_S + 2.0, exit=True)
+            try:
+                node.destroy_node()
+            finally:
+                faulthandler.cancel_dump_traceback_later()
+                guard.cancel()
         rclpy.try_shutdown()
         if node is not None and time.monotonic() - t0 > 1.0:   # diagnosing a slow exit (watchdog)
             print(f'{prog}: note: clean-up (close, destroy, rclpy shutdown) took {time.monotonic() - t0:.1f} s',
