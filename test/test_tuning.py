@@ -23,10 +23,11 @@ from quad_psmc.analysis.metrics import INPUTS, bound_violations, flatten, tracki
 from quad_psmc.controllers import MODES
 from quad_psmc.controllers.search import MPC_STRUCTURE, Choice, Range, apply_values, outside, values_of
 from quad_psmc.core.model import QuadParams
-from quad_psmc.io.config import GAIN_SETS, TUNING_SEEDS, gain_set, load_params_file
+from quad_psmc.io.config import EFFORT_WEIGHT_SETS, GAIN_SETS, TUNING_SEEDS, gain_set, load_params_file
 from quad_psmc.tuning import objective as O
 from quad_psmc.tuning.compute import step_cpu_ms
-from quad_psmc.tuning.output import choose_tuned, convergence, file_gains, on_bound, render, tuned_choice
+from quad_psmc.tuning.output import (choose_tuned, convergence, file_gains, gain_set_texts, on_bound, render,
+                                    tuned_choice)
 from quad_psmc.tuning.study import (COMPUTE_CAP_MS, P_OVER_CAP, PROTOCOL, capped, check_space, has_structure,
                                     search_space, structure_key, trial_gains)
 from quad_psmc.tuning.training import (EVALUATION_SEEDS, HAND_EVALUATION_SEEDS, TRAINING, TRAINING_SEEDS,
@@ -214,6 +215,33 @@ def test_tuned_seed_sets_are_registered_gain_sets():
     for s in TUNING_SEEDS:
         assert (ROOT / 'config' / 'controllers' / f'tuned-s{s}.yaml').is_file()
         assert set(gain_set(f'tuned-s{s}', 'dsmc')) == set(gain_set('hand', 'dsmc'))
+
+
+def test_effort_weight_sets_are_written_once_every_mode_has_its_study(tmp_path):
+    assert sorted(EFFORT_WEIGHT_SETS) == [w for w in O.EFFORT_WEIGHTS if w != O.W_EFFORT]
+    assert set(EFFORT_WEIGHT_SETS.values()) <= set(GAIN_SETS)
+    modes = list(MODES)
+
+    def rec(mode, seed, best, **kw):
+        return _rec(mode, seed, best, gains=file_gains(gain_set('hand', mode)), **kw)
+
+    for mode in modes:
+        (tmp_path / f'{mode}-s0.json').write_text(json.dumps(rec(mode, 0, 5.0)))
+    for mode in modes[:-1]:
+        (tmp_path / f'{mode}-w0-s0.json').write_text(json.dumps(rec(mode, 0, 1.0, name=f'{mode}-w0-s0',
+                                                                         w_effort=0.0)))
+    # a seed-1 study at weight 0 is not the sensitivity study (seed 0) and fills no gap
+    (tmp_path / f'{modes[-1]}-w0-s1.json').write_text(json.dumps(rec(modes[-1], 1, 1.0, name=f'{modes[-1]}-w0-s1',
+                                                                        w_effort=0.0)))
+    assert 'tuned-w0.yaml' not in gain_set_texts(tmp_path)
+    (tmp_path / f'{modes[-1]}-w0-s0.json').write_text(json.dumps(rec(modes[-1], 0, 1.0, name=f'{modes[-1]}-w0-s0',
+                                                                        w_effort=0.0)))
+    texts = gain_set_texts(tmp_path)
+    assert 'tuned-w30.yaml' not in texts
+    head = texts['tuned-w0.yaml'].split('/**:')[0]
+    assert '+ 0 x effort' in head and '+ 10 x effort' not in head
+    assert all(f'# {m}: {m}-w0-s0: 3 trials' in head for m in modes)
+    assert '+ 10 x effort' in texts['tuned-s0.yaml'] and '-w0-' not in texts['tuned-s0.yaml']
 
 
 def _tune(cfg: Path, seed: int, workers: int, trials: int = 6, start_new_session: bool = False):

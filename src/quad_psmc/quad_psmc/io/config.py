@@ -18,7 +18,10 @@ from quad_psmc.core.model import QuadParams
 
 #: the sampler seeds of the tuning studies: each seed's best sets are the gain set ``tuned-sS``
 TUNING_SEEDS = (0, 1, 2, 3, 4)
-GAIN_SETS = ('tuned', 'paper', 'hand') + tuple(f'tuned-s{s}' for s in TUNING_SEEDS)
+#: the effort-weight sensitivity sets: seed 0's best sets of every mode tuned with the effort weight
+#: at 0 and at 30 (the default is 10; tuning.objective.EFFORT_WEIGHTS), written once all five exist
+EFFORT_WEIGHT_SETS = {0.0: 'tuned-w0', 30.0: 'tuned-w30'}
+GAIN_SETS = ('tuned', 'paper', 'hand') + tuple(f'tuned-s{s}' for s in TUNING_SEEDS) + tuple(EFFORT_WEIGHT_SETS.values())
 
 
 class ConfigError(ValueError):
