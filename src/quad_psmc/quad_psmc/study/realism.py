@@ -31,7 +31,8 @@ def ideal_runs(source: Path, folders) -> list[dict]:
     return runs
 
 
-def _cell(v: ClaimVerdict | None) -> str:
+def verdict_cell(v: ClaimVerdict | None) -> str:
+    """A verdict in bold with its deciding median, or - when the claim was not decided."""
     if v is None:
         return '-'
     d = v.decision
@@ -52,7 +53,7 @@ def verdict_lines(ideal: dict, real: dict, profile: str) -> list[str]:
             moved = both and b.verdict != v.verdict
             if moved:
                 changed.append(f'{v.claim.number} (`{g}`)')
-            lines.append(f'| {v.claim.number} | {v.claim.text} | `{g}` | {_cell(b)} | {_cell(v)} | '
+            lines.append(f'| {v.claim.number} | {v.claim.text} | `{g}` | {verdict_cell(b)} | {verdict_cell(v)} | '
                          f'{"**yes**" if moved else ("no" if both else "-")} |')
     head = (f'{len(changed)} of the {decided} verdicts decided in both studies change under `{profile}`'
             + (f': claims {", ".join(changed)}.' if changed else '.'))

@@ -28,6 +28,7 @@ from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.controllers import MODES
 from quad_psmc.io.realism import resolve_realism
 from quad_psmc.study import plan as P
+from quad_psmc.study.effort import effort_lines
 from quad_psmc.study import realism as RE
 from quad_psmc.study import report as R
 from quad_psmc.study.runs import load_folder, load_table
@@ -213,6 +214,9 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
     if decided:
         lines = instance_lines(decided, inst) + _same_gains(folders, inst)
         extra = list(extra) + [('Verdicts over tuning instances', lines)]
+    effort = effort_lines(table)
+    if effort:
+        extra = list(extra) + [('Effort-weight sensitivity', effort)]
     text = R.document(_meta(cfg, runs, sources), runs, table, previous, figure_files, list(tuning), extra)
     atomic_write(cfg.out / 'REPORT.md', text)
     atomic_write(vfile, json.dumps({'generated': time.strftime('%Y-%m-%d'), 'seeds': cfg.seeds,
