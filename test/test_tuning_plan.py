@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from quad_psmc.cli.study import parser as study_parser
 from quad_psmc.cli.tune import parser
 from quad_psmc.io.config import TUNING_SEEDS
 
@@ -42,6 +43,11 @@ def test_steps_are_tune_commands_with_equal_budgets_in_turn():
     assert any('study' in s['cmd'] and '--seeds 20-39' in s['cmd'] and '--gain-sets hand ' in s['cmd'] for s in st)
     assert any('tuned-s0,tuned-s1,tuned-s2,tuned-s3,tuned-s4' in s['cmd'] for s in st)
     assert sum('--leave-out' in s['cmd'] for s in st) == 5 * 5 * len(plan.LEVELS)
+    studies = {s['what']: study_parser().parse_args(shlex.split(s['cmd'])[4:]) for s in st
+               if s['cmd'].startswith('ros2 run quad_psmc study')}
+    effort = next(a for w, a in studies.items() if 'effort-weight' in w)
+    assert effort.gain_sets == 'tuned-s0,tuned-w0,tuned-w30' and effort.wind_gains == ''
+    assert {a.out for a in studies.values()} >= {'docs/report/effort', 'docs/report/hand-20-39'}
 
 
 def test_trial_cost_is_measured_where_stored():

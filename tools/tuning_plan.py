@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -24,7 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'src' / 'quad_psmc'))
 
-from quad_psmc.io.config import TUNING_SEEDS  # noqa: E402
+from quad_psmc.io.config import EFFORT_WEIGHT_SETS, TUNING_SEEDS  # noqa: E402
 from quad_psmc.tuning.objective import EFFORT_WEIGHTS, W_EFFORT  # noqa: E402
 from quad_psmc.tuning.training import (HAND_EVALUATION_SEEDS, SCENARIOS, TRAINING, coverage_markdown,  # noqa: E402
                                        simulated_s)
@@ -125,10 +126,15 @@ def steps(records: dict) -> list[dict]:
         for w in EFFORT_WEIGHTS:
             if w != W_EFFORT:
                 study(m, 0, f' --effort-weight {w:g}', f'{m}-w{w:g}-s0')
+    effort = ','.join(['tuned-s0'] + list(EFFORT_WEIGHT_SETS.values()))
+    out.append({'cmd': 'ros2 run quad_psmc study --out docs/report/effort --runs campaigns/effort '
+                       f"--gain-sets {effort} --wind-gains '' --no-figures",
+                'est_s': 1800.0, 'done': (ROOT / 'docs' / 'report' / 'effort' / 'REPORT.md').is_file(),
+                'what': 'the effort-weight sensitivity of every verdict (after the effort-weight studies)'})
     seeds = f'{HAND_EVALUATION_SEEDS[0]}-{HAND_EVALUATION_SEEDS[-1]}'
-    out.append({'cmd': f'ros2 run quad_psmc study --out campaigns/hand-{seeds}/report --runs campaigns/hand-{seeds} '
+    out.append({'cmd': f'ros2 run quad_psmc study --out docs/report/hand-{seeds} --runs campaigns/hand-{seeds} '
                        f'--gain-sets hand --seeds {seeds} --no-figures',
-                'est_s': 1800.0, 'done': (ROOT / 'campaigns' / f'hand-{seeds}' / 'report' / 'REPORT.md').is_file(),
+                'est_s': 1800.0, 'done': (ROOT / 'docs' / 'report' / f'hand-{seeds}' / 'REPORT.md').is_file(),
                 'what': f'the hand set on seeds it never saw ({seeds}): its verdicts'})
     inst = ','.join(f'tuned-s{s}' for s in TUNING_SEEDS)
     out.append({'cmd': f'ros2 run quad_psmc study --out docs/report --gain-sets tuned,hand,paper,{inst}',
@@ -213,9 +219,10 @@ def main(argv=None) -> int:
             print(s['cmd'])
             continue
         print(f'== {s["cmd"]}', flush=True)
-        rc = subprocess.call(s['cmd'].replace('ros2 run quad_psmc tune', f'{sys.executable} -m quad_psmc.cli.tune')
-                             .replace('ros2 run quad_psmc campaign', f'{sys.executable} -m quad_psmc.cli.campaign')
-                             .split(), cwd=ROOT)
+        cmd = (s['cmd'].replace('ros2 run quad_psmc tune', f'{sys.executable} -m quad_psmc.cli.tune')
+               .replace('ros2 run quad_psmc campaign', f'{sys.executable} -m quad_psmc.cli.campaign')
+               .replace('ros2 run quad_psmc study', f'{sys.executable} -m quad_psmc.cli.study'))
+        rc = subprocess.call(shlex.split(cmd), cwd=ROOT)
         if rc != 0:
             print(f'tuning_plan: step failed with exit {rc}: {s["cmd"]}', file=sys.stderr)
             return rc
