@@ -33,3 +33,26 @@ def test_a_change_is_two_decided_verdicts_that_differ():
     # decided for one weight only: no change can be seen
     assert rows['| 6'].endswith('| - |')
     assert list(rows) == ['| 6', '| 9', '| 14']
+
+
+def test_other_studies_in_the_folder_are_compared_verdict_by_verdict(tmp_path):
+    import json
+
+    from quad_psmc.study.companions import companion_lines
+    assert companion_lines(tmp_path, {}) == []
+    sub = tmp_path / 'hand-20-39'
+    sub.mkdir()
+    (sub / 'verdicts.json').write_text(json.dumps({'verdicts': {'hand': [
+        {'number': 9, 'verdict': 'does not hold'}, {'number': 14, 'verdict': 'holds'},
+        {'number': 6, 'verdict': NOT_TESTED}]}}))
+    (sub / 'study.json').write_text(json.dumps({'config': {'seeds': list(range(20, 40)), 'engine': 'inproc',
+                                                           'wind_gains': []}}))
+    (tmp_path / 'figures').mkdir()            # a folder without verdicts is not a study
+    table = {'tuned': [_v(9, 'holds')], 'hand': [_v(9, 'holds'), _v(14, 'holds'), _v(6, 'holds')]}
+    lines = companion_lines(tmp_path, table)
+    assert lines[2] == ('- [`hand-20-39/`](hand-20-39/REPORT.md): gain sets `hand`; seeds 20-39; engine inproc; '
+                        'no other wind gains.')
+    assert lines[3] == '  - `hand`: 1 of the 2 claims decided in both differ: 9 (holds here, does not hold there).'
+    assert len(lines) == 4                    # `tuned` is not in the other study
+    (sub / 'verdicts.json').write_text('{not json')
+    assert 'could not be read' in companion_lines(tmp_path, table)[2]

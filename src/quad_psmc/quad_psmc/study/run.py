@@ -28,6 +28,7 @@ from quad_psmc.campaign.security import TLSFiles
 from quad_psmc.controllers import MODES
 from quad_psmc.io.realism import resolve_realism
 from quad_psmc.study import plan as P
+from quad_psmc.study.companions import companion_lines
 from quad_psmc.study.effort import effort_lines
 from quad_psmc.study import realism as RE
 from quad_psmc.study import report as R
@@ -217,6 +218,9 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
     effort = effort_lines(table)
     if effort:
         extra = list(extra) + [('Effort-weight sensitivity', effort)]
+    others = companion_lines(cfg.out, table)
+    if others:
+        extra = list(extra) + [('Other studies beside this one', others)]
     text = R.document(_meta(cfg, runs, sources), runs, table, previous, figure_files, list(tuning), extra)
     atomic_write(cfg.out / 'REPORT.md', text)
     atomic_write(vfile, json.dumps({'generated': time.strftime('%Y-%m-%d'), 'seeds': cfg.seeds,
