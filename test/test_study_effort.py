@@ -54,5 +54,13 @@ def test_other_studies_in_the_folder_are_compared_verdict_by_verdict(tmp_path):
                         'no other wind gains.')
     assert lines[3] == '  - `hand`: 1 of the 2 claims decided in both differ: 9 (holds here, does not hold there).'
     assert len(lines) == 4                    # `tuned` is not in the other study
-    (sub / 'verdicts.json').write_text('{not json')
-    assert 'could not be read' in companion_lines(tmp_path, table)[2]
+    assert 'decided by code' not in lines[2]
+    (sub / 'study.json').write_text(json.dumps({'config': None, 'code_revision': 'abc'}))
+    assert companion_lines(tmp_path, table, 'def')[2].endswith('seeds ?; engine ?; decided by code abc '
+                                                               '(this report: def).')
+    # a malformed folder gets one line and never stops the report
+    for bad in ('{not json', '{"verdicts": {"hand": [{"verdict": "holds"}]}}', '{"verdicts": {"hand": null}}',
+                '[]'):
+        (sub / 'verdicts.json').write_text(bad)
+        out = companion_lines(tmp_path, table)
+        assert len(out) == 3 and 'could not be read' in out[2], bad

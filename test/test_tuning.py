@@ -23,7 +23,7 @@ from quad_psmc.analysis.metrics import INPUTS, bound_violations, flatten, tracki
 from quad_psmc.controllers import MODES
 from quad_psmc.controllers.search import MPC_STRUCTURE, Choice, Range, apply_values, outside, values_of
 from quad_psmc.core.model import QuadParams
-from quad_psmc.io.config import EFFORT_WEIGHT_SETS, GAIN_SETS, TUNING_SEEDS, gain_set, load_params_file
+from quad_psmc.io.config import EFFORT_WEIGHT_SETS, GAIN_SETS, ConfigError, TUNING_SEEDS, gain_set, load_params_file
 from quad_psmc.tuning import objective as O
 from quad_psmc.tuning.compute import step_cpu_ms
 from quad_psmc.tuning.output import (choose_tuned, convergence, file_gains, gain_set_texts, on_bound, render,
@@ -217,6 +217,13 @@ def test_tuned_seed_sets_are_registered_gain_sets():
         assert set(gain_set(f'tuned-s{s}', 'dsmc')) == set(gain_set('hand', 'dsmc'))
 
 
+def test_a_missing_effort_weight_set_says_how_to_make_it(tmp_path, monkeypatch):
+    monkeypatch.setenv('QUAD_PSMC_CONFIG_DIR', str(tmp_path))
+    with pytest.raises(ConfigError, match=r"gain set 'tuned-w30' is not generated yet: run `tune MODE --seed 0 "
+                                          r"--effort-weight 30` for every mode"):
+        gain_set('tuned-w30', 'dsmc')
+
+
 def test_effort_weight_sets_are_written_once_every_mode_has_its_study(tmp_path):
     assert sorted(EFFORT_WEIGHT_SETS) == [w for w in O.EFFORT_WEIGHTS if w != O.W_EFFORT]
     assert set(EFFORT_WEIGHT_SETS.values()) <= set(GAIN_SETS)
@@ -242,6 +249,11 @@ def test_effort_weight_sets_are_written_once_every_mode_has_its_study(tmp_path):
     assert '+ 0 x effort' in head and '+ 10 x effort' not in head
     assert all(f'# {m}: {m}-w0-s0: 3 trials' in head for m in modes)
     assert '+ 10 x effort' in texts['tuned-s0.yaml'] and '-w0-' not in texts['tuned-s0.yaml']
+    assert 'budget unlike' not in head
+    (tmp_path / 'ibc-w0-s0.json').write_text(json.dumps(rec('ibc', 0, 1.0, name='ibc-w0-s0', w_effort=0.0,
+                                                            trials=5)))
+    head = gain_set_texts(tmp_path)['tuned-w0.yaml'].split('/**:')[0]
+    assert "chosen: a budget unlike the weight-10 study's (3 trials)" in head and head.count('budget unlike') == 1
 
 
 def _tune(cfg: Path, seed: int, workers: int, trials: int = 6, start_new_session: bool = False):

@@ -79,7 +79,8 @@ def regenerate(cdir: Path, figures: Path | None = None) -> dict:
     for name, r in records.items():
         if not is_main(r) and r['trials']:
             (cdir / 'tuning' / 'sets').mkdir(exist_ok=True)
-            atomic_write(cdir / 'tuning' / 'sets' / f'{name}.yaml', render({r['mode']: (r, None)}, name))
+            atomic_write(cdir / 'tuning' / 'sets' / f'{name}.yaml',
+                         render({r['mode']: (r, None)}, name, r.get('w_effort', O.W_EFFORT)))
     tdir = cdir / 'tuning'
     atomic_write(tdir / 'TABLES.md', tables_markdown({n: r for n, r in records.items() if r['trials']},
                                                      load_validation(tdir), tuned_choice(tdir)))

@@ -108,6 +108,10 @@ def gain_set(name: str, mode: str) -> dict:
     MPC laws the DSMC gains of their last fallback (``fallback_dsmc``, the rescue's set)."""
     if name in GAIN_SETS:
         path = config_dir() / 'controllers' / f'{name}.yaml'
+        weight = next((w for w, g in EFFORT_WEIGHT_SETS.items() if g == name), None)
+        if weight is not None and not path.is_file():
+            raise ConfigError(f"gain set '{name}' is not generated yet: run `tune MODE --seed 0 --effort-weight "
+                              f"{weight:g}` for every mode ({path})")
     elif name.endswith(('.yaml', '.yml')):
         path = Path(name)
     else:

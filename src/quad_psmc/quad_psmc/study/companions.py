@@ -1,7 +1,8 @@
 """The other studies kept inside a report folder (each a folder with its own REPORT.md and
 verdicts.json: the study under a realism profile, one seed in the graph, the hand set on seeds it
 never saw, the effort weights). For each gain set both studies fly, the claims whose verdict
-differs from this report's. Reads their ``verdicts.json`` and ``study.json`` only.
+differs from this report's. Reads their ``verdicts.json`` and ``study.json`` only: the link to a
+folder's REPORT.md is not checked.
 """
 from __future__ import annotations
 
@@ -18,12 +19,17 @@ def _seeds(seeds) -> str:
     return ','.join(map(str, s)) or '?'
 
 
-def _what(conf: dict) -> str:
+def _what(conf: dict, revision: str) -> str:
     parts = [f"seeds {_seeds(conf.get('seeds'))}", f"engine {conf.get('engine', '?')}"]
     if conf.get('realism'):
         parts.append(f"realism `{conf['realism']}`")
     gains = conf.get('wind_gains')
-    parts.append('no other wind gains' if gains == [] else f"wind gains {', '.join(f'{g:g}' for g in gains or [])}")
+    if gains == []:
+        parts.append('no other wind gains')
+    elif gains:
+        parts.append(f"wind gains {', '.join(f'{float(g):g}' for g in gains)}")
+    if conf.get('code_revision') and conf['code_revision'] != revision:
+        parts.append(f"decided by code {conf['code_revision']} (this report: {revision})")
     return '; '.join(parts)
 
 
@@ -34,26 +40,35 @@ def _differences(mine: list, theirs: list) -> tuple[int, list[str]]:
     return len(both), [f'{n} ({here[n]} here, {there[n]} there)' for n in both if here[n] != there[n]]
 
 
-def companion_lines(out: Path, table: dict) -> list[str]:
-    """The section's lines for the report in ``out`` ({gain set: [ClaimVerdict]} in ``table``);
-    empty when ``out`` holds no other study."""
+def _one(d: Path, table: dict, revision: str) -> list[str]:
+    """The lines of the study in folder ``d``; raises on anything malformed in its files."""
+    theirs = json.loads((d / 'verdicts.json').read_text())['verdicts']
+    meta = json.loads((d / 'study.json').read_text()) if (d / 'study.json').is_file() else {}
+    conf = dict(meta.get('config') or {}, code_revision=meta.get('code_revision'))
+    out = [f"- [`{d.name}/`]({d.name}/REPORT.md): gain sets {', '.join(f'`{g}`' for g in theirs)}; "
+           f'{_what(conf, revision)}.']
+    for g in (g for g in table if g in theirs):
+        n, diff = _differences(table[g], theirs[g])
+        out.append(f'  - `{g}`: {len(diff)} of the {n} claims decided in both differ'
+                   + (f": {'; '.join(diff)}." if diff else '.'))
+    return out
+
+
+def companion_lines(out: Path, table: dict, revision: str = '') -> list[str]:
+    """The section's lines for the report in ``out`` ({gain set: [ClaimVerdict]} in ``table``,
+    decided by code ``revision``); empty when ``out`` holds no other study. A folder whose files
+    cannot be read gets one line saying so: it never stops the report."""
     lines = []
     subs = sorted(p for p in Path(out).iterdir() if (p / 'verdicts.json').is_file()) if Path(out).is_dir() else []
     for d in subs:
         try:
-            theirs = json.loads((d / 'verdicts.json').read_text()).get('verdicts') or {}
-            conf = json.loads((d / 'study.json').read_text()).get('config', {}) if (d / 'study.json').is_file() else {}
-        except (OSError, ValueError, AttributeError) as exc:
-            lines.append(f'- [`{d.name}/`]({d.name}/REPORT.md): its verdicts could not be read ({exc}).')
-            continue
-        lines.append(f"- [`{d.name}/`]({d.name}/REPORT.md): gain sets {', '.join(f'`{g}`' for g in theirs)}; "
-                     f'{_what(conf)}.')
-        for g in (g for g in table if g in theirs):
-            n, diff = _differences(table[g], theirs[g])
-            lines.append(f'  - `{g}`: {len(diff)} of the {n} claims decided in both differ'
-                         + (f": {'; '.join(diff)}." if diff else '.'))
+            lines += _one(d, table, revision)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            lines.append(f'- [`{d.name}/`]({d.name}/REPORT.md): its verdicts could not be read '
+                         f'({type(exc).__name__}: {exc}).')
     if not lines:
         return []
     return ['The other studies kept in this folder, each with its own report. For each gain set both '
-            'fly, the claims whose verdict differs from this report\'s (decided by the same code on '
-            'other runs: other seeds, another engine or profile, or other wind gains).', ''] + lines
+            'fly, the claims whose verdict differs from this report\'s (other runs: other seeds, another '
+            'engine or profile, or other wind gains; the code that decided them is named where it is not '
+            'this report\'s).', ''] + lines

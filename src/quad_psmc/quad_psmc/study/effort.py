@@ -49,11 +49,12 @@ def effort_lines(table: dict) -> list[str]:
                      + f" | {'**yes**' if change else ('no' if both else '-')} |")
     eff = [n for n in moved if n in EFFORT_CLAIMS]
     intro = [f'Every claim decided for sampler seed 0\'s sets tuned with the effort weight at '
-             f"{', '.join(f'{w:g}' for w, _ in sets)} cm per % (the objective of docs/tuning.md; the same budget, "
-             'training set and sampler seed). A verdict that changes with the weight rests on how the tuner '
-             'traded tracking against effort, not on the law alone. Where the studies are not converged (the '
-             'tuning section\'s table of studies), a change can also come from where the search happened to '
-             'be: the weight and the search\'s luck are not separated at such a budget.', '',
+             f"{', '.join(f'{w:g}' for w, _ in sets)} cm per % (the objective of docs/tuning.md; the same "
+             'training set and sampler seed; each study\'s budget is in the tuning section\'s table of '
+             'studies). A verdict that changes with the weight rests on how the tuner traded tracking '
+             'against effort, not on the law alone. Where the studies are not converged (the same table), '
+             'a change can also come from where the search happened to be: the weight and the search\'s '
+             'luck are not separated at such a budget.', '',
              f'{len(moved)} of the {decided} claims decided for two or more weights change verdict'
              + (f": {', '.join(map(str, moved))}" if moved else '')
              + f'; {len(eff)} of them read effort, chattering or the input limits.', '']

@@ -218,7 +218,7 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
     effort = effort_lines(table)
     if effort:
         extra = list(extra) + [('Effort-weight sensitivity', effort)]
-    others = companion_lines(cfg.out, table)
+    others = companion_lines(cfg.out, table, code_revision(ROOT))
     if others:
         extra = list(extra) + [('Other studies beside this one', others)]
     text = R.document(_meta(cfg, runs, sources), runs, table, previous, figure_files, list(tuning), extra)
