@@ -52,6 +52,13 @@ def test_steps_are_tune_commands_with_equal_budgets_in_turn():
 
 def test_trial_cost_is_measured_where_stored():
     c, src = plan.trial_cost('dsmc', _records(10))
-    assert c == 2.0 and 'measured over 10 stored trials, load 1.5-1.5' in src
+    assert c == 2.0 and 'measured over 10 stored trials (the studies flown alone), load 1.5-1.5' in src
+    # a study flown beside other work is left out while one flown alone exists
+    busy = {'name': 'dsmc-s1', 'mode': 'dsmc', 'trials': 10, 'trials_wall_s': 80.0,
+            'sessions': [{'load_avg_at_start': [9.0, 1, 1]}]}
+    c, src = plan.trial_cost('dsmc', dict(_records(10), **{'dsmc-s1': busy}))
+    assert c == 2.0 and 'over 10 stored' in src
+    c, src = plan.trial_cost('dsmc', {'dsmc-s1': busy})
+    assert c == 8.0 and 'flown alone' not in src and 'load 9.0-9.0' in src
     c, src = plan.trial_cost('nmpc', {})
     assert c >= plan.GUESS_S['nmpc'] and src

@@ -42,6 +42,8 @@ GUESS_S = {'dsmc': 3.0, 'smc': 3.0, 'ibc': 3.0, 'nmpc': 15.0, 'psmc': 15.0}
 COMPILE_S = 10.0              # one MPC structure at -O1 (controllers/ocp/cache.py)
 STRUCTURES = 36               # controllers.search.MPC_STRUCTURE: 2 x 3 x 3 x 2
 STEP_S = 3600.0
+#: a study whose every session started at a load average at most this (2 cores) counts as flown alone
+QUIET_LOAD = 3.0
 WORKERS = 2
 
 
@@ -57,6 +59,10 @@ def _records() -> dict:
 def trial_cost(mode: str, records: dict) -> tuple[float, str]:
     """(s per trial, where the number comes from)."""
     mine = [r for r in records.values() if r['mode'] == mode and r.get('trials') and r.get('trials_wall_s')]
+    # studies flown beside other work cost more per trial than the plan's steps will (run one at a time)
+    quiet = [r for r in mine if r.get('sessions') and all(
+        s.get('load_avg_at_start', [QUIET_LOAD + 1])[0] <= QUIET_LOAD for s in r['sessions'])]
+    mine = quiet or mine
     if mine:
         n = sum(r['trials'] for r in mine)
         loads = [s.get('load_avg_at_start', [None])[0] for r in mine for s in r.get('sessions', [])]
@@ -65,7 +71,8 @@ def trial_cost(mode: str, records: dict) -> tuple[float, str]:
         # the batches' wall time, or the runs' own (one worker each, two workers) where a batch was
         # resumed from runs flown in an earlier session
         wall = max(sum(r['trials_wall_s'] for r in mine), sum(r.get('runs_wall_s', 0.0) for r in mine) / WORKERS)
-        return wall / n, f'measured over {n} stored trials{load}'
+        alone = ' (the studies flown alone)' if quiet else ''
+        return wall / n, f'measured over {n} stored trials{alone}{load}'
     return quiet_cost(mode)
 
 
