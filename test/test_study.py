@@ -58,7 +58,7 @@ def test_a_small_study_end_to_end_and_again_from_its_tables(tmp_path, capsys):
     assert c1['n_runs'] == 1 and c1['ci_low'] is None and c1['verdict'] == 'holds'   # hand DSMC: 2.6 of the range
     assert hand['dsmc_limits_wind_case2']['n_runs'] == 2     # decided over the two seeds' gusts
     assert hand['psmc_within_bounds']['verdict'] == 'not tested'      # no PSMC flown
-    rows = load_table(out / 'runs-main.csv')
+    rows = load_table(out / 'runs-main.csv.gz')
     assert len(rows) == 2 + 3 * 2 and {r['mode'] for r in rows} == {'dsmc'}
     # the same report from the run tables alone (the campaign folders gone); the changed-verdict list
     # compares with the verdicts.json there
@@ -150,7 +150,7 @@ def test_changes_since_the_previous_report_print_both_numbers_as_the_report_does
 
 
 def test_the_committed_report_is_what_its_run_tables_decide(tmp_path):
-    """docs/report/verdicts.json comes from docs/report/runs-*.csv with today's claims: a claim or a
+    """docs/report/verdicts.json comes from docs/report/runs-*.csv.gz with today's claims: a claim or a
     verdict rule changed without regenerating the report fails here."""
     import shutil
     from pathlib import Path
@@ -158,7 +158,7 @@ def test_the_committed_report_is_what_its_run_tables_decide(tmp_path):
     committed = json.loads((report / 'verdicts.json').read_text())
     out = tmp_path / 'report'
     out.mkdir()
-    for f in report.glob('runs-*.csv'):
+    for f in report.glob('runs-*.csv.gz'):
         shutil.copy(f, out / f.name)
     assert cli.main(['--out', str(out), '--runs', str(tmp_path / 'gone'), '--report-only',
                      '--gain-sets', ','.join(committed['verdicts']), '--seeds', '0-19']) == 0
@@ -166,3 +166,24 @@ def test_the_committed_report_is_what_its_run_tables_decide(tmp_path):
     for g, rows in committed['verdicts'].items():     # every field: text, criterion, numbers, caveats,
         assert again['verdicts'][g] == rows, g        # the decisions at each wind gain
     assert again['seeds'] == committed['seeds'] and again['instances'] == committed['instances']
+
+
+def test_a_report_keeps_its_run_tables_compressed_and_reads_older_plain_ones(tmp_path):
+    from quad_psmc.study.runs import load_table, report_table, write_table
+    src = tmp_path / 'runs.csv'
+    src.write_text('scenario,mode,gain_set,seed,overrides,status,prmse_cm\n'
+                   'table3_line,dsmc,tuned,0,,finished,0.25\n')
+    rep = tmp_path / 'report'
+    rep.mkdir()
+    (rep / 'runs-main.csv').write_text(src.read_text())          # an older report's plain table
+    assert report_table(rep, 'main') == rep / 'runs-main.csv'
+    plain = load_table(rep / 'runs-main.csv')
+    assert plain[0]['prmse_cm'] == 0.25 and plain[0]['folder'] == 'main'
+    out = write_table(src, rep, 'main')
+    assert out == rep / 'runs-main.csv.gz' == report_table(rep, 'main')
+    assert not (rep / 'runs-main.csv').exists() and not list(rep.glob('*.tmp'))
+    assert load_table(out) == plain
+    first = out.read_bytes()
+    write_table(src, rep, 'main')
+    assert out.read_bytes() == first                              # no time stamp: the same bytes
+    assert report_table(rep, 'wind-0.1') == rep / 'runs-wind-0.1.csv.gz'

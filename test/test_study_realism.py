@@ -57,7 +57,7 @@ def test_the_realistic_study_beside_the_ideal_one(tmp_path):
     else:
         assert float(cells[6]) > 0 and float(cells[9]) > 0   # the estimator's pose NEES, its error in mm
     from quad_psmc.study.runs import load_table
-    real_rows = load_table(real / 'runs-main.csv')
+    real_rows = load_table(real / 'runs-main.csv.gz')
     assert {r['overrides'] for r in real_rows} == {'realism="realistic"'}
     assert all(r['realism'] == 'realistic' and r['realism_seeded'] for r in real_rows)
     assert all(r['estimator']['pose_mean'] > 0 for r in real_rows if r.get('estimator'))

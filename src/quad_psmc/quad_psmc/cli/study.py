@@ -1,6 +1,6 @@
 """``ros2 run quad_psmc study`` (or ``python -m quad_psmc.cli.study``): the paper's study in one
 command: the campaigns it needs (resumable), every claim of the paper decided on their runs, and
-the report (OUT/REPORT.md, OUT/verdicts.json, OUT/figures/, OUT/runs-*.csv, OUT/study.json).
+the report (OUT/REPORT.md, OUT/verdicts.json, OUT/figures/, OUT/runs-*.csv.gz, OUT/study.json).
 
     study --out docs/report [--engine inproc|graph] [--seeds 0-19] [--gain-sets tuned,hand,paper]
           [--wind-gains 0.05,0.1,0.4] [--runs campaigns/study] [--workers N]
@@ -53,7 +53,7 @@ def parser() -> OneLineParser:
     ap.add_argument('--workers', type=int, help='local worker processes (default: one per core)')
     ap.add_argument('--realism', metavar='PROFILE', help='every run under this realism profile '
                     f"({', '.join(_profiles())} or a .yaml path; docs/realism.md), beside the ideal study")
-    ap.add_argument('--ideal', metavar='DIR', help="the ideal study's campaign folders or report (its runs-*.csv) "
+    ap.add_argument('--ideal', metavar='DIR', help="the ideal study's campaign folders or report (its runs-*.csv.gz) "
                     'for --realism (default: the default --runs of the ideal study, else docs/report)')
     ap.add_argument('--report-only', action='store_true', help='fly nothing; decide and write from what is there')
     ap.add_argument('--no-figures', action='store_true', help='no figures (they fly one seed again in process)')

@@ -15,15 +15,15 @@ from quad_psmc.analysis.evaluation import DEFAULT_GAIN, ClaimVerdict, force_gain
 from quad_psmc.analysis.metrics import CHATTER_HZ, INPUTS, NEES_DOF
 from quad_psmc.analysis.verdicts import NOT_TESTED
 from quad_psmc.study import plan as P
-from quad_psmc.study.runs import load_folder, load_table
+from quad_psmc.study.runs import load_folder, load_table, report_table
 
 
 def ideal_runs(source: Path, folders) -> list[dict]:
     """The ideal study's runs of ``folders`` (``plan.Folder``) from ``source``: its campaign
-    folders (``source/<folder>/runs``) or a report's run tables (``source/runs-<folder>.csv``)."""
+    folders (``source/<folder>/runs``) or a report's run tables (``source/runs-<folder>.csv.gz``)."""
     runs = []
     for f in folders:
-        camp, table = Path(source) / f.name, Path(source) / f'runs-{f.name}.csv'
+        camp, table = Path(source) / f.name, report_table(Path(source), f.name)
         if (camp / 'runs').is_dir():
             runs += P.with_aliases(load_folder(camp), f.aliases)
         elif table.is_file():

@@ -1,6 +1,6 @@
 """A study from its campaigns to its report: fly what is missing (resumable: finished runs are
 never flown again), decide every claim, draw one seed's figures, write REPORT.md, verdicts.json,
-the campaigns' run tables (``runs-<folder>.csv``) and ``study.json``.
+the campaigns' run tables (``runs-<folder>.csv.gz``) and ``study.json``.
 
 A report can be regenerated from its own folder alone (``report_only``): the run tables it keeps
 hold every metric the claims read.
@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import sys
 import tempfile
 import time
@@ -32,7 +31,7 @@ from quad_psmc.study.companions import companion_lines
 from quad_psmc.study.effort import effort_lines
 from quad_psmc.study import realism as RE
 from quad_psmc.study import report as R
-from quad_psmc.study.runs import load_folder, load_table
+from quad_psmc.study.runs import load_folder, load_table, report_table, write_table
 
 OVERVIEW_SCENARIOS = ('case2_square_wind',)
 #: what a scenario's figure files are named after (analysis.plots)
@@ -91,7 +90,7 @@ def collect(cfg: StudyConfig, folders) -> tuple[list[dict], list[str]]:
     """(every run of the study with the aliases' copies, the sources read)."""
     runs, sources = [], []
     for f in folders:
-        camp, table = cfg.runs / f.name, cfg.out / f'runs-{f.name}.csv'
+        camp, table = cfg.runs / f.name, report_table(cfg.out, f.name)
         if (camp / 'runs').is_dir():
             got, src = load_folder(camp), str(camp)
         elif table.is_file():
@@ -228,8 +227,8 @@ def write(cfg: StudyConfig, folders, runs, sources, figure_files, extra=(), tuni
                                    indent=1) + '\n')
     for f in folders:
         src = cfg.runs / f.name / 'runs.csv'
-        if src.is_file() and src.resolve() != (cfg.out / f'runs-{f.name}.csv').resolve():
-            shutil.copyfile(src, cfg.out / f'runs-{f.name}.csv')
+        if src.is_file():
+            write_table(src, cfg.out, f.name)
     conf = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k not in ('security', 'tls')}
     atomic_write(cfg.out / 'study.json', json.dumps({'config': conf, 'folders': [f.name for f in folders],
                                                      'aliases': {f.name: f.aliases for f in folders},

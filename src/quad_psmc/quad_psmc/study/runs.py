@@ -1,10 +1,14 @@
 """The runs of a study, as metrics dicts: from campaign folders (``runs/*/metrics.json``) or from
-the ``runs-*.csv`` tables a report keeps beside it (so a committed report can be regenerated
-from the committed tables alone)."""
+the run tables a report keeps beside it (so a committed report can be regenerated from the
+committed tables alone): ``runs-<folder>.csv.gz``, gzip with no time stamp so the same table gives
+the same bytes, or the plain ``runs-<folder>.csv`` of older reports."""
 from __future__ import annotations
 
 import csv
+import gzip
+import io
 import json
+import os
 import re
 from pathlib import Path
 
@@ -59,23 +63,57 @@ def load_folder(folder: Path) -> list[dict]:
     return runs
 
 
+#: the suffix of the run tables a report writes (it reads the plain ``.csv`` of older reports too)
+TABLE_SUFFIX = '.csv.gz'
+
+
+def report_table(folder: Path, name: str) -> Path:
+    """The run table of campaign folder ``name`` kept in report folder ``folder``: the compressed
+    one, else an older report's plain ``.csv`` where only that exists."""
+    gz = Path(folder) / f'runs-{name}{TABLE_SUFFIX}'
+    plain = Path(folder) / f'runs-{name}.csv'
+    return plain if plain.is_file() and not gz.is_file() else gz
+
+
+def write_table(src: Path, folder: Path, name: str) -> Path:
+    """Keep campaign table ``src`` (a ``runs.csv``) in report folder ``folder`` as its compressed
+    run table, written whole or not at all; an older plain table of that name is removed."""
+    dest = Path(folder) / f'runs-{name}{TABLE_SUFFIX}'
+    tmp = dest.with_name(dest.name + '.tmp')
+    with Path(src).open('rb') as fin, tmp.open('wb') as raw:
+        with gzip.GzipFile(filename='', mode='wb', fileobj=raw, mtime=0) as fout:
+            fout.write(fin.read())
+        raw.flush()
+        os.fsync(raw.fileno())
+    os.replace(tmp, dest)
+    Path(folder, f'runs-{name}.csv').unlink(missing_ok=True)
+    return dest
+
+
+def _table_name(path: Path) -> str:
+    name = Path(path).name.removesuffix(TABLE_SUFFIX).removesuffix('.csv')
+    return name[len('runs-'):] if name.startswith('runs-') else name
+
+
 def load_table(path: Path) -> list[dict]:
-    """Every run of a ``runs.csv`` table (the campaign's rows: metrics flattened into columns)."""
+    """Every run of a ``runs.csv`` table, plain or gzip (the campaign's rows: metrics flattened
+    into columns)."""
     out = []
-    with Path(path).open(newline='') as fh:
+    path = Path(path)
+    raw = gzip.open(path, 'rb') if path.name.endswith('.gz') else path.open('rb')
+    with raw, io.TextIOWrapper(raw, encoding='utf-8', newline='') as fh:
+        name = _table_name(path)
         for row in csv.DictReader(fh):
             m = unflatten({k: v for k, v in row.items() if k not in ROW_COLUMNS})
             m['campaign'] = {k: row.get(k, '') for k in ROW_COLUMNS}
             if row.get('status') == 'fault':
                 _faulted(m, row)
-            name = Path(path).stem
-            out.append(_tag(m, row.get('overrides', ''), row.get('status', ''),
-                            name[len('runs-'):] if name.startswith('runs-') else name))
+            out.append(_tag(m, row.get('overrides', ''), row.get('status', ''), name))
     return out
 
 
 def load(sources) -> list[dict]:
-    """The runs of campaign folders and ``runs-*.csv`` tables, in the order given."""
+    """The runs of campaign folders and ``runs-*.csv`` or ``runs-*.csv.gz`` tables, in the order given."""
     runs = []
     for s in map(Path, sources):
         if s.is_file():
@@ -83,5 +121,5 @@ def load(sources) -> list[dict]:
         elif (s / 'runs').is_dir():
             runs += load_folder(s)
         else:
-            raise FileNotFoundError(f'{s}: neither a campaign folder (runs/) nor a runs table (.csv)')
+            raise FileNotFoundError(f'{s}: neither a campaign folder (runs/) nor a runs table (.csv, .csv.gz)')
     return runs
