@@ -20,13 +20,11 @@ import ctypes
 import hashlib
 import os
 import platform
-import shlex
 import sys
-import subprocess
 import tempfile
 from pathlib import Path
 
-from quad_psmc.core.cache import cache_dir, find_compiler
+from quad_psmc.core.cache import cache_dir, compile_shared, find_compiler
 
 #: flags that keep the arithmetic exactly as written (no fused multiply-adds, no fast math, the
 #: C library's sin and cos)
@@ -93,22 +91,10 @@ def _build(cc: str, cache: Path) -> Path:
     lib = cache / f'plant_rk4_{key}.so'
     if lib.is_file():
         return lib
-    cache.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix='qpsmc_rk4_') as tmp:
         src = Path(tmp) / 'plant_rk4.c'
         src.write_text(SOURCE)
-        fd, part = tempfile.mkstemp(prefix=lib.stem + '.', suffix='.so.tmp', dir=cache)
-        os.close(fd)
-        try:
-            res = subprocess.run([*shlex.split(cc), *CFLAGS, str(src), '-o', part, '-lm'], capture_output=True,
-                                 text=True, timeout=120)
-            if res.returncode != 0:
-                raise OSError(f'{cc} failed: {res.stderr.strip()[:200]}')
-            os.chmod(part, 0o755)    # mkstemp's 0600 would hide it from the other users of a shared cache
-            os.replace(part, lib)    # atomic: a process building it at the same time never sees half
-        finally:
-            if os.path.exists(part):
-                os.unlink(part)
+        compile_shared(cc, CFLAGS, src, lib, link=('-lm',), timeout=120)
     return lib
 
 

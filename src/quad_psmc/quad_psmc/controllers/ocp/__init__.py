@@ -12,7 +12,7 @@
 
 See docs/mpc.md.
 """
-from quad_psmc.controllers.ocp.cache import CFLAGS, cache_dir
+from quad_psmc.controllers.ocp.cache import CFLAGS
 from quad_psmc.controllers.ocp.controller import PredictiveController
 from quad_psmc.controllers.ocp.dynamics import INTEGRATORS, NU, NX, discrete_step, model_sx, numpy_step
 from quad_psmc.controllers.ocp.fallback import FallbackChain, shifted_input
@@ -24,6 +24,7 @@ from quad_psmc.controllers.ocp.gains import (ATT_RATE_REFS, ATT_REFS, COMMON_GAI
 from quad_psmc.controllers.ocp.nlp import OCPCosts, ShootingOCP, shift_map
 from quad_psmc.controllers.ocp.nlpsolver import NLPSolver
 from quad_psmc.controllers.ocp.rti import RTISolver
+from quad_psmc.core.cache import cache_dir
 
 __all__ = ['ATT_RATE_REFS', 'ATT_REFS', 'CFLAGS', 'COMMON_GAIN_KEYS', 'CommonGains', 'FallbackChain',
            'INTEGRATORS', 'NLPSolver', 'NLP_SOLVERS', 'NU', 'NX', 'OCPCosts', 'PredictiveController',

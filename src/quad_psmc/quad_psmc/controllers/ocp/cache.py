@@ -12,8 +12,6 @@ import copy
 import hashlib
 import json
 import os
-import shlex
-import subprocess
 import tempfile
 import time
 import warnings
@@ -21,10 +19,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from quad_psmc.core.cache import cache_dir, find_compiler
-
-__all__ = ['CFLAGS', 'CompiledLibrary', 'cache_dir', 'compile_and_load', 'compiled_library', 'find_compiler',
-           'fresh_copy']
+from quad_psmc.core.cache import cache_dir, compile_shared, find_compiler
 
 #: Compiler flags for the generated code. -O1: ~10 s compile for N = 15-20, and as fast at run
 #: time as -O2/-O3 here (which take minutes on the unrolled Hessian).
@@ -49,18 +44,7 @@ def compiled_library(name: str, tag: str, functions, meta: dict, cache: Path, cc
         lib = cache / f'{name}_{tag}_{key}.so'
         if lib.is_file():
             return lib, True
-        cache.mkdir(parents=True, exist_ok=True)
-        fd, tmp_lib = tempfile.mkstemp(prefix=lib.stem + '.', suffix='.so.tmp', dir=cache)
-        os.close(fd)
-        try:
-            res = subprocess.run([*shlex.split(cc), *CFLAGS, str(src), '-o', tmp_lib, *link], capture_output=True,
-                                 text=True)
-            if res.returncode != 0:
-                raise RuntimeError(f'{cc} failed: {res.stderr.strip()[:300]}')
-            os.replace(tmp_lib, lib)  # atomic: concurrent builders never see a partial file
-        finally:
-            if os.path.exists(tmp_lib):
-                os.unlink(tmp_lib)
+        compile_shared(cc, CFLAGS, src, lib, link)
     meta = dict(meta, name=name, tag=tag, cflags=list(CFLAGS), casadi=ca.__version__,
                 created=time.strftime('%Y-%m-%dT%H:%M:%S'))
     lib.with_suffix('.json').write_text(json.dumps(meta, indent=1))

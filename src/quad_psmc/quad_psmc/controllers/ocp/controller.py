@@ -10,12 +10,12 @@ from dataclasses import astuple
 import casadi as ca
 import numpy as np
 
+from quad_psmc.core.cache import cache_dir, find_compiler
 from quad_psmc.core.model import QuadParams
 from quad_psmc.core.reference import Preview
 from quad_psmc.core.state import PSI
 from quad_psmc.controllers.base import ControlOutput, Controller
 from quad_psmc.controllers.ocp.buffers import BoundFunction
-from quad_psmc.controllers.ocp.cache import cache_dir, find_compiler
 from quad_psmc.controllers.ocp.dynamics import NU, NX
 from quad_psmc.controllers.ocp.fallback import FallbackChain
 from quad_psmc.controllers.ocp.gains import COMMON_DEFAULTS, parse_common
