@@ -125,11 +125,16 @@ def align(buf: bytearray, n: int) -> None:
     buf += b'\x00' * ((-(len(buf) - 4)) % n)
 
 
+_U32_LE = struct.Struct('<I').pack
+
+
 def cdr_string(buf: bytearray, s: str) -> None:
     """Append a CDR string: uint32 length (NUL included), its bytes, NUL."""
     b = s.encode('utf-8') + b'\x00'
-    align(buf, 4)
-    buf += struct.pack('<I', len(b))
+    pad = len(buf) & 3      # the payload starts at 4: aligned on the payload is aligned on the buffer
+    if pad:
+        buf += b'\x00' * (4 - pad)
+    buf += _U32_LE(len(b))
     buf += b
 
 
@@ -141,7 +146,6 @@ def fmt(v) -> str:
 
 
 _DIAG_HEAD: dict = {}   # (name, level, message, hardware_id, count) -> the bytes after the stamp
-_U32_LE = struct.Struct('<I').pack
 
 
 def diagnostics(ns: int, name: str, level: int, message: str, values: dict, hardware_id='quad_psmc') -> bytes:
@@ -168,15 +172,9 @@ def diagnostics(ns: int, name: str, level: int, message: str, values: dict, hard
     buf += TIME['<'].pack(sec, nsec)
     buf += b'\x01\x00\x00\x00'                                   # frame_id length (1)
     buf += head
-    u32 = _U32_LE
     for k, v in values.items():
-        for text in (str(k), fmt(v)):
-            b = text.encode('utf-8') + b'\x00'
-            pad = (len(buf) & 3)          # the payload starts at 4: align on the whole buffer
-            if pad:
-                buf += b'\x00' * (4 - pad)
-            buf += u32(len(b))
-            buf += b
+        cdr_string(buf, str(k))
+        cdr_string(buf, fmt(v))
     return bytes(buf)
 
 
