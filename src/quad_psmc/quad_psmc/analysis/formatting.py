@@ -42,3 +42,14 @@ def fmt_sig(v, digits: int = 3, *, strip: bool = False, none: str = '-', nonfini
             mant, exp = s.split('e')
             s = (mant.rstrip('0').rstrip('.') if '.' in mant else mant) + 'e' + exp
     return f'{s} {unit}'.rstrip()
+
+
+def seed_ranges(seeds, empty: str = '-') -> str:
+    """Seeds as a report prints them: ``0-19`` for three or more consecutive ones, else listed
+    (``1, 3``); ``empty`` when there are none."""
+    seeds = list(seeds or [])
+    if not seeds:
+        return empty
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f'{seeds[0]}-{seeds[-1]}'
+    return ', '.join(map(str, seeds))

@@ -9,18 +9,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from quad_psmc.analysis.formatting import seed_ranges
 from quad_psmc.analysis.verdicts import NOT_TESTED
 
 
-def _seeds(seeds) -> str:
-    s = sorted(int(x) for x in seeds or [])
-    if s and s == list(range(s[0], s[-1] + 1)) and len(s) > 2:
-        return f'{s[0]}-{s[-1]}'
-    return ','.join(map(str, s)) or '?'
-
-
 def _what(conf: dict, revision: str) -> str:
-    parts = [f"seeds {_seeds(conf.get('seeds'))}", f"engine {conf.get('engine', '?')}"]
+    seeds = seed_ranges(sorted(int(x) for x in conf.get('seeds') or []), empty='?')
+    parts = [f'seeds {seeds}', f"engine {conf.get('engine', '?')}"]
     if conf.get('realism'):
         parts.append(f"realism `{conf['realism']}`")
     gains = conf.get('wind_gains')
