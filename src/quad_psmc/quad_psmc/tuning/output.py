@@ -267,8 +267,8 @@ def gain_set_texts(folder: Path) -> dict:
         chosen = {r['mode']: (r, None) for r in records.values() if is_main(r) and r['seed'] == s and r['trials']}
         out[f'tuned-s{s}.yaml'] = render(chosen, f'tuned-s{s}')
     out['tuned.yaml'] = render(tuned_choice(folder), 'tuned')
+    main = {r['mode']: r['trials'] for r in records.values() if is_main(r) and r['seed'] == 0}
     for w, name in EFFORT_WEIGHT_SETS.items():
-        main = {r['mode']: r['trials'] for r in records.values() if is_main(r) and r['seed'] == 0}
         chosen = {r['mode']: (r, None if main.get(r['mode']) == r['trials'] else
                               f"a budget unlike the weight-{O.W_EFFORT:g} study's ({main.get(r['mode'])} trials)")
                   for r in records.values() if effort_study(r, w)}
