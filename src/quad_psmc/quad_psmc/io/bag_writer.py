@@ -2,9 +2,10 @@
 recorder and a full disk. No ROS.
 
 One MCAP file per run (``bag_0.mcap``; split only by size, ``max_bag_size``, into ``bag_1.mcap``
-... each time-ordered after the previous), written with the official ``mcap`` writer: chunked,
-CRCs on every chunk, on the data section and on the summary, optional zstd or lz4 chunk
-compression, profile ``ros2``, schemas ``ros2msg`` with their full definitions, channel metadata
+... each time-ordered after the previous), written by :mod:`quad_psmc.io.mcap_writer`, byte for
+byte what the official ``mcap`` writer writes, with a faster message path: chunked, CRCs on
+every chunk, on the data section and on the summary, optional zstd or lz4 chunk compression,
+profile ``ros2``, schemas ``ros2msg`` with their full definitions, channel metadata
 ``offered_qos_profiles`` and ``topic_type_hash``, a ``rosbag2`` metadata record per file and at
 the end ``metadata.yaml`` version 9 (see :mod:`quad_psmc.io.rosbag2_meta`).
 
@@ -34,6 +35,7 @@ import os
 from pathlib import Path
 
 from quad_psmc.io import bag_repair, mcap_scan, msgdefs
+from quad_psmc.io.mcap_writer import McapWriter
 from quad_psmc.io.rosbag2_meta import FileInfo, TopicInfo, bag_metadata, qos_yaml, serialized_metadata
 
 STORAGE = {'mcap': '.mcap', 'sqlite3': '.db3'}
@@ -114,13 +116,10 @@ class _McapFile:
     """One storage file of the bag."""
 
     def __init__(self, path: Path, compression: str, typestore):
-        from mcap.writer import CompressionType, Writer
         self.path = path
         self.stream = _FdStream(path)
-        comp = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4}[compression]
-        # chunks are cut by the BagWriter (by log time), never by the mcap writer's size check
-        self.writer = Writer(self.stream, chunk_size=1 << 62, compression=comp, enable_crcs=True,
-                             enable_data_crcs=True)
+        # chunks are cut by the BagWriter (by log time)
+        self.writer = McapWriter(self.stream, compression)
         self.writer.start(profile='ros2', library=LIBRARY)
         self.typestore = typestore
         self.schemas: dict[str, int] = {}
