@@ -1,6 +1,10 @@
 """The study command: its campaign plan, a small study flown end to end in process, and the
 same report regenerated from the run tables it keeps (no campaign folders)."""
+import csv
+import gzip
+import io
 import json
+import shutil
 
 import pytest
 
@@ -74,6 +78,30 @@ def test_a_small_study_end_to_end_and_again_from_its_tables(tmp_path, capsys):
     assert [(r['id'], r['verdict'], r['median'], r['n_runs']) for r in again] == first
     changed = (out / 'REPORT.md').read_text().split('## Verdicts changed since the previous report')[1]
     assert 'claim 1 (DSMC exceeds the pitch and yaw torque limits in case 1): **vacuous**' in changed
+    # --reuse-tables: the campaign folders gone, a run is taken from the table only with the gains it
+    # flew (here two rows say other gains: they fly again) and keeps the code revision that flew it
+    table = out / 'runs-main.csv.gz'
+    with gzip.open(table, 'rt', newline='') as fh:
+        rows = list(csv.DictReader(fh))
+    rows[0]['gains_hash'] = rows[1]['gains_hash'] = 'other'
+    rows[2]['code_revision'] = 'abc123'
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator='\n')
+    w.writeheader()
+    w.writerows(rows)
+    with gzip.open(table, 'wt', newline='') as fh:
+        fh.write(buf.getvalue())
+    shutil.rmtree(runs)
+    capsys.readouterr()
+    assert cli.main(args + ['--reuse-tables']) == 0
+    err = capsys.readouterr().err
+    assert 'study: main: 6 runs taken from' in err and '(the same gains); 2 to fly' in err
+    assert 'study: main: 8/8 runs' in err
+    again = json.loads((out / 'verdicts.json').read_text())['verdicts']['hand']
+    assert [(r['id'], r['verdict'], r['median'], r['n_runs']) for r in again] == first
+    kept = {(r['scenario'], r['seed']): r for r in load_table(table)}
+    assert kept[(rows[2]['scenario'], int(rows[2]['seed']))]['campaign']['code_revision'] == 'abc123'
+    assert kept[(rows[0]['scenario'], int(rows[0]['seed']))]['campaign']['code_revision'] != 'abc123'
 
 
 def test_bad_arguments_are_one_line_errors(capsys):

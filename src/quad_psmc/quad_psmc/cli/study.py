@@ -5,7 +5,7 @@ the report (OUT/REPORT.md, OUT/verdicts.json, OUT/figures/, OUT/runs-*.csv.gz, O
     study --out docs/report [--engine inproc|graph] [--seeds 0-19] [--gain-sets tuned,hand,paper]
           [--wind-gains 0.05,0.1,0.4] [--runs campaigns/study] [--workers N]
           [--scheduler tls://HOST:PORT --tls-ca CA --tls-cert CERT --tls-key KEY]
-          [--realism PROFILE [--ideal DIR]] [--report-only] [--no-figures]
+          [--realism PROFILE [--ideal DIR]] [--report-only] [--reuse-tables] [--no-figures]
 
 With one seed every claim rests on one run (no interval): ``--seeds 1 --engine graph`` is the
 one-seed study flown in the ROS 2 graph. ``--realism realistic`` flies every run under a realism
@@ -56,6 +56,9 @@ def parser() -> OneLineParser:
     ap.add_argument('--ideal', metavar='DIR', help="the ideal study's campaign folders or report (its runs-*.csv.gz) "
                     'for --realism (default: the default --runs of the ideal study, else docs/report)')
     ap.add_argument('--report-only', action='store_true', help='fly nothing; decide and write from what is there')
+    ap.add_argument('--reuse-tables', action='store_true', help="a campaign folder that holds no run yet first "
+                    "takes the runs of OUT's run table whose gains are unchanged (finished or diverged, flown by "
+                    'the code the table names): only the rest is flown')
     ap.add_argument('--no-figures', action='store_true', help='no figures (they fly one seed again in process)')
     ap.add_argument('--figures', action='store_true', help='with --report-only: draw the figures too (off '
                     'by default there: drawing flies one seed again with today\'s code)')
@@ -103,7 +106,7 @@ def config_from_args(args, argv) -> StudyConfig:
     return StudyConfig(out=Path(args.out), runs=runs, engine=args.engine, seeds=parse_seeds(args.seeds),
                        gain_sets=parse_names(args.gain_sets, 'gain-sets'), wind_gains=_gains(args.wind_gains),
                        modes=parse_names(args.modes, 'modes'), workers=args.workers, **cluster_options(args),
-                       report_only=args.report_only,
+                       report_only=args.report_only, reuse_tables=args.reuse_tables,
                        figures=not args.no_figures and (args.figures or not args.report_only), notes=args.note,
                        command=' '.join(['study'] + [shlex.quote(a) for a in argv]), realism=realism, ideal=ideal,
                        **({'title': f'The study under the `{realism}` realism profile: every claim of the paper, '

@@ -32,7 +32,7 @@ from quad_psmc.study.companions import companion_lines
 from quad_psmc.study.effort import effort_lines
 from quad_psmc.study import realism as RE
 from quad_psmc.study import report as R
-from quad_psmc.study.runs import load_folder, load_table, report_table, write_table
+from quad_psmc.study.runs import load_folder, load_table, report_table, seed_folder, write_table
 
 OVERVIEW_SCENARIOS = ('case2_square_wind',)
 #: what a scenario's figure files are named after (analysis.plots)
@@ -56,6 +56,7 @@ class StudyConfig:
     tls: TLSFiles | None = None          # the client's TLS files for a tls:// scheduler
     insecure: bool = False               # allow a plain tcp:// scheduler on another machine
     report_only: bool = False
+    reuse_tables: bool = False          # a folder without runs takes the report table's runs of unchanged gains
     figures: bool = True
     title: str = 'The study: every claim of the paper, decided on the runs'
     notes: list = field(default_factory=list)
@@ -76,7 +77,12 @@ def fly(cfg: StudyConfig, folders, events=None, log=print) -> int:
     try:
         for f in folders:
             d = cfg.runs / f.name
-            c = Campaign(f.plan, d, opts, events(d) if events else None).run(client=client)
+            camp = Campaign(f.plan, d, opts, events(d) if events else None)
+            table = report_table(cfg.out, f.name)
+            if cfg.reuse_tables and table.is_file() and not (d / 'runs').is_dir():
+                taken, left = seed_folder(table, d, f.plan.specs, camp.gains_hash)
+                log(f'study: {f.name}: {taken} runs taken from {table} (the same gains); {left} to fly')
+            c = camp.run(client=client)
             log(f'study: {f.name}: {c.before + c.done}/{c.total} runs ({c.diverged} diverged, {c.faults} faults) '
                 f'in {c.elapsed:.0f} s')
             if c.interrupted:

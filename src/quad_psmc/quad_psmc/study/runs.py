@@ -14,7 +14,7 @@ from pathlib import Path
 
 from quad_psmc.analysis.evaluation import DEFAULT_GAIN
 from quad_psmc.analysis.metrics import unflatten
-from quad_psmc.campaign.results import run_id
+from quad_psmc.campaign.results import DONE, ResultsTable, atomic_write, run_id
 
 #: campaign columns that are not metrics of the run
 ROW_COLUMNS = ('overrides', 'status', 'reason', 'diverged_at_s', 'wall_s', 'engine', 'code_revision')
@@ -100,16 +100,57 @@ def load_table(path: Path) -> list[dict]:
     into columns)."""
     out = []
     path = Path(path)
+    name = _table_name(path)
+    for row in _table_rows(path):
+        m = _table_metrics(row)
+        if row.get('status') == 'fault':
+            _faulted(m, row)
+        out.append(_tag(m, row.get('overrides', ''), row.get('status', ''), name))
+    return out
+
+
+def _table_metrics(row: dict) -> dict:
+    """One table row's metrics, nested again, with its campaign columns under ``campaign``."""
+    m = unflatten({k: v for k, v in row.items() if k not in ROW_COLUMNS})
+    m['campaign'] = {k: row.get(k, '') for k in ROW_COLUMNS}
+    return m
+
+
+def _table_rows(path: Path) -> list[dict]:
     raw = gzip.open(path, 'rb') if path.name.endswith('.gz') else path.open('rb')
     with raw, io.TextIOWrapper(raw, encoding='utf-8', newline='') as fh:
-        name = _table_name(path)
-        for row in csv.DictReader(fh):
-            m = unflatten({k: v for k, v in row.items() if k not in ROW_COLUMNS})
-            m['campaign'] = {k: row.get(k, '') for k in ROW_COLUMNS}
-            if row.get('status') == 'fault':
-                _faulted(m, row)
-            out.append(_tag(m, row.get('overrides', ''), row.get('status', ''), name))
-    return out
+        return list(csv.DictReader(fh))
+
+
+def seed_folder(table: Path, folder: Path, specs, gains_hash) -> tuple[int, int]:
+    """Fill campaign folder ``folder`` (which holds no run yet) with the runs of report table
+    ``table`` that the campaign would fly again otherwise: each run still in the plan (``specs``),
+    finished or diverged, and recorded with the gains its gain set has now (``gains_hash(spec)``,
+    the campaign's digest). They are written as the campaign writes its runs (``runs/<id>/row.json``
+    and ``metrics.json``, the metrics as ``load_table`` reads them), keeping the code revision that
+    flew them. Returns (runs taken, runs of the plan left to fly)."""
+    folder = Path(folder)
+    if (folder / 'runs').is_dir() and any((folder / 'runs').glob('*/row.json')):
+        raise ValueError(f'{folder} already holds runs: nothing is taken from {table}')
+    by_key = {s.key: s for s in specs}
+    taken = 0
+    results = ResultsTable(folder)
+    for row in _table_rows(Path(table)):
+        try:
+            key = (row['scenario'], row['mode'], row['gain_set'], int(row['seed']))
+        except (KeyError, ValueError):
+            continue
+        spec = by_key.get(key)
+        if spec is None or row.get('status') not in DONE or row.get('gains_hash') != gains_hash(spec):
+            continue
+        m = _table_metrics(row)
+        d = folder / 'runs' / run_id(row)
+        d.mkdir(parents=True, exist_ok=True)
+        atomic_write(d / 'metrics.json', json.dumps(m, indent=2) + '\n')
+        atomic_write(d / 'row.json', json.dumps(dict(row, seed=key[3])) + '\n')
+        taken += 1
+    results.load()   # runs.csv from the rows, as the campaign keeps it
+    return taken, len(by_key) - taken
 
 
 def load(sources) -> list[dict]:
