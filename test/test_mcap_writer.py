@@ -91,6 +91,21 @@ def test_the_same_calls_give_the_same_bytes_in_the_same_writes(compression, seed
     assert summary.statistics.chunk_count == len(summary.chunk_indexes) > 1
 
 
+def test_a_message_given_as_a_view_of_wider_items_is_written_as_its_bytes():
+    ours, theirs = _Stream(), _Stream()
+    data = memoryview(bytes(range(16))).cast('I')     # 4 items of 4 bytes
+    for w in (McapWriter(ours), Writer(theirs, chunk_size=1 << 62, compression=CompressionType.NONE,
+                                       enable_crcs=True, enable_data_crcs=True)):
+        w.start(profile='ros2', library=LIB)
+        w.register_schema('s', '', b'')
+        w.register_channel('/t', 'cdr', 1, {})
+        w.add_message(1, 5, data, 5)
+        w.finish()
+    assert ours.getvalue() == theirs.getvalue()
+    (msg,) = [m for _, _, m in make_reader(io.BytesIO(ours.getvalue())).iter_messages()]
+    assert msg.data == bytes(range(16))
+
+
 def test_an_unknown_compression_is_refused():
     with pytest.raises(ValueError, match='compression must be one of none, zstd, lz4'):
         McapWriter(io.BytesIO(), 'gzip')

@@ -132,8 +132,8 @@ class McapWriter:
             index = self._indices[channel_id] = []
         index.append((log_time, len(chunk)))
         self._chunk_messages += 1
-        chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id, 0, log_time,
-                                    publish_time)
+        size = data.nbytes if isinstance(data, memoryview) else len(data)   # bytes, whatever the view's items
+        chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIXED + size, channel_id, 0, log_time, publish_time)
         chunk += data
 
     def flush(self) -> None:
