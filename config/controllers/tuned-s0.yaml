@@ -2,33 +2,32 @@
 # config/controllers/tuning/ (docs/tuning.md). Do not edit by hand: the hand-tuned values are `hand`.
 # Gains outside the search space (filters, tilt limits, R) are the hand set's as it is now.
 # Objective (the same for every mode): mean over training scenarios of the mean over seeds of min(PRMSE, 1000 cm) + 10 x effort (sum over inputs of RMS command step in % of the eq. 28 range) + 1000 x sum over inputs of (share of steps + mean excess / range) of the law's own command before clipping outside eq. 28 (u_raw for the MPCs) + 10000 x (2 - share flown) if diverged or failed (docs/tuning.md).
-# dsmc: dsmc-s0: 40 trials (batches of 4), TPE seed 0, best objective 60.42 (trial 39; hand 91.22, paper 2.868e+04),
+# dsmc: dsmc-s0: 200 trials (batches of 4), TPE seed 0, best objective 51.7 (trial 140; hand 91.22, paper 2.868e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 3f64a143f319+dirty; 358.1 s.
-#   NOT converged: the best improved by 27.9 % over the last quarter of the trials (and under 100 trials: not judged)
-# nmpc: nmpc-s0: 32 trials (batches of 4), TPE seed 0, best objective 40.79 (trial 0; hand 40.79, paper 1.168e+04),
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code b2ade77648f0; 531.7 s.
+# nmpc: nmpc-s0: 100 trials (batches of 4), TPE seed 0, best objective 38.08 (trial 63; hand 40.79, paper 1.168e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 156.7 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 280.5 s.
 # psmc: psmc-s0: 32 trials (batches of 4), TPE seed 0, best objective 50.43 (trial 30; hand 2527, paper 3e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 229.3 s.
 #   NOT converged: the best improved by 22.3 % over the last quarter of the trials (and under 100 trials: not judged)
-# smc: smc-s0: 32 trials (batches of 4), TPE seed 0, best objective 60.11 (trial 7; hand 95.07, paper 95.07),
+# smc: smc-s0: 200 trials (batches of 4), TPE seed 0, best objective 50.62 (trial 170; hand 95.07, paper 95.07),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 6b62fdb6c7d4; 464.2 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# ibc: ibc-s0: 32 trials (batches of 4), TPE seed 0, best objective 48.89 (trial 22; hand 90.36, paper 90.36),
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 641.8 s.
+#   NOT converged: the best improved by 2.4 % over the last quarter of the trials
+# ibc: ibc-s0: 200 trials (batches of 4), TPE seed 0, best objective 34.52 (trial 194; hand 90.36, paper 90.36),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 2363bbb9bbf8; 424.0 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 652.6 s.
+#   NOT converged: the best improved by 3.6 % over the last quarter of the trials
 /**:
   ros__parameters:
     dsmc:
-      lambda: [2.237341830110775, 2.237341830110775, 5.787547121379291, 8.461750188746894, 8.461750188746894, 2.497861708210086]
-      mu: [0.08934419946297245, 0.08934419946297245, 0.4485170942572841, 1.0747423217797358, 1.0747423217797358,
-        0.060546468060959244]
-      sigma: [4.595001835742415, 4.595001835742415, 1.4164442649838926, 40.44820098826986, 40.44820098826986, 8.027099356105168]
+      lambda: [1.1516167253898413, 1.1516167253898413, 2.523084084396541, 4.458175729098162, 4.458175729098162,
+        1.155516380862167]
+      mu: [0.06905329653304648, 0.06905329653304648, 0.7662670976931293, 0.09658516812174826, 0.09658516812174826,
+        0.03905733636024051]
+      sigma: [9.24122535172325, 9.24122535172325, 10.373556957906686, 45.70335292527523, 45.70335292527523, 6.230124299836049]
       eta: 0.05
       saturate: false
       rate_filter_tau: 0.02
@@ -52,9 +51,10 @@
       rti_tol: 1.0e-08
       rti_time_ms: 0.0
       integrator: rk4
-      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
+      Q: [7.170796312892651, 0.34907443504195623, 7.170796312892651, 0.34907443504195623, 70.0039404646327, 5.899122223004551,
+        1.4058480239724265, 0.053746520578283725, 1.4058480239724265, 0.053746520578283725, 7.866107215355402, 0.09540349582705054]
       H: null
-      H_scale: 10.0
+      H_scale: 8.677429789826542
     psmc:
       solver: rti
       horizon: 15
@@ -90,17 +90,17 @@
       band_penalty: 1000.0
       band_tol: 1.0e-06
     smc:
-      lambda: [8.047102300483454, 8.047102300483454, 14.659876160513694, 4.195880039208819, 4.195880039208819, 15.638354419372074]
-      k: [0.20425787756418604, 0.20425787756418604, 1.1470063060871873, 3.413711500034261, 3.413711500034261, 0.038976087849356876]
+      lambda: [2.8060888863911706, 2.8060888863911706, 10.28525389118639, 4.70604853746398, 4.70604853746398, 13.421404195779127]
+      k: [0.27534005629285724, 0.27534005629285724, 0.17662031916582954, 0.834219824709815, 0.834219824709815, 0.011548224979900372]
       phi: [0.05, 0.05, 0.05, 0.1, 0.1, 0.05]
-      eta: [1.3388357662108652, 1.3388357662108652, 3.218097351972291, 55.80438414827955, 55.80438414827955, 0.5768181880760693]
+      eta: [1.7979804844119485, 1.7979804844119485, 1.3526932194631474, 39.395132922110335, 39.395132922110335,
+        0.18300802883978118]
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
-      c1: [0.24722546611759508, 0.24722546611759508, 0.6112293052440001, 3.4985484848463204, 3.4985484848463204,
-        3.7406128046566325]
-      c2: [4.683545824471457, 4.683545824471457, 12.075016862819599, 71.31688048127404, 71.31688048127404, 0.9260958587796412]
-      lambda: [6.327216371264879, 6.327216371264879, 0.9503317004225749, 53.4528185272793, 53.4528185272793, 1.7902223547622758]
+      c1: [3.1887463247103645, 3.1887463247103645, 1.217896922348153, 1.4284268126016162, 1.4284268126016162, 1.8343672334720071]
+      c2: [0.3647513248883055, 0.3647513248883055, 8.665284642652027, 70.2312457988566, 70.2312457988566, 0.12495673489841429]
+      lambda: [17.72968762325431, 17.72968762325431, 2.802921026656521, 88.76228964956798, 88.76228964956798, 3.526366309294774]
       chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
       int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
       rate_filter_tau: 0.02

@@ -2,34 +2,32 @@
 # config/controllers/tuning/ (docs/tuning.md). Do not edit by hand: the hand-tuned values are `hand`.
 # Gains outside the search space (filters, tilt limits, R) are the hand set's as it is now.
 # Objective (the same for every mode): mean over training scenarios of the mean over seeds of min(PRMSE, 1000 cm) + 10 x effort (sum over inputs of RMS command step in % of the eq. 28 range) + 1000 x sum over inputs of (share of steps + mean excess / range) of the law's own command before clipping outside eq. 28 (u_raw for the MPCs) + 10000 x (2 - share flown) if diverged or failed (docs/tuning.md).
-# dsmc: dsmc-s1: 32 trials (batches of 4), TPE seed 1, best objective 74.07 (trial 8; hand 91.22, paper 2.868e+04),
+# dsmc: dsmc-s1: 200 trials (batches of 4), TPE seed 1, best objective 54.28 (trial 175; hand 91.22, paper 2.868e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 3f64a143f319+dirty; 589.5 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# nmpc: nmpc-s1: 32 trials (batches of 4), TPE seed 1, best objective 40.79 (trial 0; hand 40.79, paper 1.168e+04),
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 759.0 s.
+#   NOT converged: the best improved by 16.6 % over the last quarter of the trials
+# nmpc: nmpc-s1: 100 trials (batches of 4), TPE seed 1, best objective 37.31 (trial 70; hand 40.79, paper 1.168e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 129.9 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 291.7 s.
 # psmc: psmc-s1: 32 trials (batches of 4), TPE seed 1, best objective 62.73 (trial 26; hand 2527, paper 3e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 200.4 s.
 #   NOT converged: the best improved by 59.5 % over the last quarter of the trials (and under 100 trials: not judged)
-# smc: smc-s1: 32 trials (batches of 4), TPE seed 1, best objective 95.07 (trial 0; hand 95.07, paper 95.07),
+# smc: smc-s1: 200 trials (batches of 4), TPE seed 1, best objective 58.34 (trial 163; hand 95.07, paper 95.07),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code a814660839e8; 408.7 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# ibc: ibc-s1: 32 trials (batches of 4), TPE seed 1, best objective 65.19 (trial 20; hand 90.36, paper 90.36),
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 586.1 s.
+#   NOT converged: the best improved by 9.1 % over the last quarter of the trials
+# ibc: ibc-s1: 200 trials (batches of 4), TPE seed 1, best objective 36.66 (trial 193; hand 90.36, paper 90.36),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code a1a194fa8b8c; 457.4 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 638.5 s.
 /**:
   ros__parameters:
     dsmc:
-      lambda: [2.1671229013280864, 2.1671229013280864, 2.139113638043962, 3.8631928174826156, 3.8631928174826156,
-        3.0689226825228344]
-      mu: [0.04842381611966881, 0.04842381611966881, 0.029274853659288676, 0.023172781551036328, 0.023172781551036328,
-        0.03831332904130137]
-      sigma: [2.355001809784609, 2.355001809784609, 19.896065997535363, 69.7745293635712, 69.7745293635712, 16.703343575872196]
+      lambda: [2.7536057624544217, 2.7536057624544217, 2.5633910768926857, 3.8544744414279832, 3.8544744414279832,
+        2.7887033393875664]
+      mu: [0.029114931201203568, 0.029114931201203568, 0.03175103975585387, 0.023574227957040794, 0.023574227957040794,
+        0.029683449482740584]
+      sigma: [3.270574839272919, 3.270574839272919, 14.627764683513414, 57.82243814309401, 57.82243814309401, 8.697225449311304]
       eta: 0.05
       saturate: false
       rate_filter_tau: 0.02
@@ -53,9 +51,10 @@
       rti_tol: 1.0e-08
       rti_time_ms: 0.0
       integrator: rk4
-      Q: [10.0, 1.0, 10.0, 1.0, 60.0, 10.0, 1.0, 0.1, 1.0, 0.1, 20.0, 2.0]
+      Q: [5.241463756047985, 0.25875453902085827, 5.241463756047985, 0.25875453902085827, 42.29380608782262, 3.5476475787230166,
+        2.7570043794546315, 0.0245636791131773, 2.7570043794546315, 0.0245636791131773, 8.36214500025638, 0.5213066029096155]
       H: null
-      H_scale: 10.0
+      H_scale: 5.714198843834308
     psmc:
       solver: rti
       horizon: 15
@@ -89,17 +88,18 @@
       band_penalty: 1000.0
       band_tol: 1.0e-06
     smc:
-      lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
-      k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]
+      lambda: [2.831711019979407, 2.831711019979407, 4.043345047497368, 8.987985707688065, 8.987985707688065, 1.7385251572158582]
+      k: [0.4052053698680139, 0.4052053698680139, 0.7772959422520473, 0.5846230572188758, 0.5846230572188758, 0.14104514946563138]
       phi: [0.05, 0.05, 0.05, 0.1, 0.1, 0.05]
-      eta: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
+      eta: [1.9775553508761998, 1.9775553508761998, 1.4522650626674483, 19.014452496937395, 19.014452496937395,
+        7.311972135184763]
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
-      c1: [0.19821015034166176, 0.19821015034166176, 1.46804099268754, 23.823101061062577, 23.823101061062577, 1.2722310246151716]
-      c2: [1.0330703727905215, 1.0330703727905215, 3.388552140814083, 26.716301238138072, 26.716301238138072, 2.5612633034404357]
-      lambda: [7.377436820483316, 7.377436820483316, 1.3653274773219308, 20.974144321398995, 20.974144321398995,
-        0.4319121065966794]
+      c1: [0.5052822769262385, 0.5052822769262385, 5.368206273382408, 1.3014275358874914, 1.3014275358874914, 0.5184273976814227]
+      c2: [5.075871183778282, 5.075871183778282, 6.126676569178138, 71.03623107229127, 71.03623107229127, 1.5513343716912145]
+      lambda: [12.379371164981038, 12.379371164981038, 0.6324122143960731, 60.823728120913465, 60.823728120913465,
+        0.8611586470370887]
       chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
       int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
       rate_filter_tau: 0.02

@@ -2,34 +2,32 @@
 # config/controllers/tuning/ (docs/tuning.md). Do not edit by hand: the hand-tuned values are `hand`.
 # Gains outside the search space (filters, tilt limits, R) are the hand set's as it is now.
 # Objective (the same for every mode): mean over training scenarios of the mean over seeds of min(PRMSE, 1000 cm) + 10 x effort (sum over inputs of RMS command step in % of the eq. 28 range) + 1000 x sum over inputs of (share of steps + mean excess / range) of the law's own command before clipping outside eq. 28 (u_raw for the MPCs) + 10000 x (2 - share flown) if diverged or failed (docs/tuning.md).
-# dsmc: dsmc-s2: 32 trials (batches of 4), TPE seed 2, best objective 82.09 (trial 2; hand 91.22, paper 2.868e+04),
+# dsmc: dsmc-s2: 200 trials (batches of 4), TPE seed 2, best objective 66.25 (trial 199; hand 91.22, paper 2.868e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 4529fd0d4f68+dirty; 563.7 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# nmpc: nmpc-s2: 32 trials (batches of 4), TPE seed 2, best objective 40.7 (trial 21; hand 40.79, paper 1.168e+04),
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 759.9 s.
+#   NOT converged: the best improved by 12.6 % over the last quarter of the trials
+# nmpc: nmpc-s2: 100 trials (batches of 4), TPE seed 2, best objective 34.66 (trial 97; hand 40.79, paper 1.168e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 128.7 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 260.1 s.
+#   NOT converged: the best improved by 9.2 % over the last quarter of the trials
 # psmc: psmc-s2: 32 trials (batches of 4), TPE seed 2, best objective 84.55 (trial 30; hand 2527, paper 4523),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 420.1 s.
 #   NOT converged: the best improved by 43.2 % over the last quarter of the trials (and under 100 trials: not judged)
-# smc: smc-s2: 32 trials (batches of 4), TPE seed 2, best objective 89.08 (trial 20; hand 95.07, paper 95.07),
+# smc: smc-s2: 200 trials (batches of 4), TPE seed 2, best objective 56.89 (trial 196; hand 95.07, paper 95.07),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 07e5ba805c39; 591.5 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# ibc: ibc-s2: 32 trials (batches of 4), TPE seed 2, best objective 56.89 (trial 20; hand 90.36, paper 90.36),
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 785.8 s.
+#   NOT converged: the best improved by 8.7 % over the last quarter of the trials
+# ibc: ibc-s2: 200 trials (batches of 4), TPE seed 2, best objective 39.33 (trial 165; hand 90.36, paper 90.36),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code a1a194fa8b8c; 219.5 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 431.4 s.
 /**:
   ros__parameters:
     dsmc:
-      lambda: [0.5624855058005719, 0.5624855058005719, 0.9976186701331408, 7.632427843789249, 7.632427843789249,
-        37.67294596544691]
-      mu: [0.39255385742374316, 0.39255385742374316, 3.100919167841572, 2.305060207402769, 2.305060207402769, 0.03004906333348217]
-      sigma: [5.3800598481441595, 5.3800598481441595, 19.142916111598325, 33.249296438548825, 33.249296438548825,
-        0.27184378552820515]
+      lambda: [0.8455300517672163, 0.8455300517672163, 0.6790064495894995, 3.960065244252247, 3.960065244252247,
+        17.902011362866862]
+      mu: [1.3277280149381707, 1.3277280149381707, 5.405014202466241, 1.6861842695637799, 1.6861842695637799, 0.07934965219007348]
+      sigma: [3.596771515228735, 3.596771515228735, 3.145648396905614, 49.314325520485326, 49.314325520485326, 0.14035766777873854]
       eta: 0.05
       saturate: false
       rate_filter_tau: 0.02
@@ -53,10 +51,11 @@
       rti_tol: 1.0e-08
       rti_time_ms: 0.0
       integrator: rk4
-      Q: [3.469785044819794, 0.8356115179016608, 3.469785044819794, 0.8356115179016608, 293.1561526717464, 5.153075461486734,
-        2.760722233169432, 0.08131665858070088, 2.760722233169432, 0.08131665858070088, 289.35069316626425, 3.755771865760561]
+      Q: [16.475390512155005, 0.06802354901601879, 16.475390512155005, 0.06802354901601879, 251.00919119393382,
+        18.805161359901874, 23.686857735186788, 0.0060188072344119865, 23.686857735186788, 0.0060188072344119865,
+        18.946427595787707, 0.7899470873401312]
       H: null
-      H_scale: 41.84162671686874
+      H_scale: 62.333917203721484
     psmc:
       solver: rti
       horizon: 20
@@ -89,20 +88,18 @@
       band_penalty: 1000.0
       band_tol: 1.0e-06
     smc:
-      lambda: [3.8521088747595753, 3.8521088747595753, 2.75767012773004, 14.214685873206513, 14.214685873206513,
-        3.851709373103072]
-      k: [0.21577796471184532, 0.21577796471184532, 2.233848093576226, 6.489518712390706, 6.489518712390706, 0.14246943924211306]
+      lambda: [5.506832584074789, 5.506832584074789, 0.9414112222606208, 37.010964615973926, 37.010964615973926,
+        3.410626391442738]
+      k: [0.2589790920530101, 0.2589790920530101, 0.3473833350476582, 2.771217972178026, 2.771217972178026, 0.2058397489101229]
       phi: [0.05, 0.05, 0.05, 0.1, 0.1, 0.05]
-      eta: [0.29197247208714333, 0.29197247208714333, 1.3714301040373678, 24.10976767434011, 24.10976767434011,
-        4.0266512853266025]
+      eta: [1.5323436712623126, 1.5323436712623126, 4.889987631729004, 4.756634105630436, 4.756634105630436, 4.713561257362385]
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
-      c1: [0.37487750922704244, 0.37487750922704244, 0.4594994335538217, 11.364025345304706, 11.364025345304706,
-        0.6101959268310191]
-      c2: [0.4922233656680616, 0.4922233656680616, 30.909059566905594, 52.39721305333184, 52.39721305333184, 1.1113162755291053]
-      lambda: [10.692262437527246, 10.692262437527246, 0.9313432400582581, 15.550236320256182, 15.550236320256182,
-        1.0214343782125694]
+      c1: [0.19078217544556186, 0.19078217544556186, 0.10213123213868519, 3.953097442515443, 3.953097442515443,
+        0.8866084395364967]
+      c2: [1.27171683123515, 1.27171683123515, 14.541704323087828, 58.012991899822104, 58.012991899822104, 0.8638672879317515]
+      lambda: [10.029783622465489, 10.029783622465489, 8.128879886399051, 72.8620086526663, 72.8620086526663, 1.5757655080327173]
       chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
       int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
       rate_filter_tau: 0.02

@@ -2,34 +2,31 @@
 # config/controllers/tuning/ (docs/tuning.md). Do not edit by hand: the hand-tuned values are `hand`.
 # Gains outside the search space (filters, tilt limits, R) are the hand set's as it is now.
 # Objective (the same for every mode): mean over training scenarios of the mean over seeds of min(PRMSE, 1000 cm) + 10 x effort (sum over inputs of RMS command step in % of the eq. 28 range) + 1000 x sum over inputs of (share of steps + mean excess / range) of the law's own command before clipping outside eq. 28 (u_raw for the MPCs) + 10000 x (2 - share flown) if diverged or failed (docs/tuning.md).
-# dsmc: dsmc-s3: 32 trials (batches of 4), TPE seed 3, best objective 90.95 (trial 23; hand 91.22, paper 2.868e+04),
+# dsmc: dsmc-s3: 200 trials (batches of 4), TPE seed 3, best objective 54.23 (trial 142; hand 91.22, paper 2.868e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ef22e8a1de0f+dirty; 504.0 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# nmpc: nmpc-s3: 32 trials (batches of 4), TPE seed 3, best objective 37.13 (trial 12; hand 40.79, paper 1.168e+04),
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 699.6 s.
+# nmpc: nmpc-s3: 100 trials (batches of 4), TPE seed 3, best objective 35.88 (trial 69; hand 40.79, paper 1.168e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 155.7 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 281.4 s.
 # psmc: psmc-s3: 32 trials (batches of 4), TPE seed 3, best objective 177.9 (trial 25; hand 2527, paper 4523),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 243.3 s.
 #   NOT converged: the best improved by 92.7 % over the last quarter of the trials (and under 100 trials: not judged)
-# smc: smc-s3: 32 trials (batches of 4), TPE seed 3, best objective 95.07 (trial 0; hand 95.07, paper 95.07),
+# smc: smc-s3: 200 trials (batches of 4), TPE seed 3, best objective 53.17 (trial 198; hand 95.07, paper 95.07),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code f31a56ee0936; 587.7 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# ibc: ibc-s3: 32 trials (batches of 4), TPE seed 3, best objective 49.71 (trial 12; hand 90.36, paper 90.36),
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 753.0 s.
+#   NOT converged: the best improved by 14.8 % over the last quarter of the trials
+# ibc: ibc-s3: 200 trials (batches of 4), TPE seed 3, best objective 36.94 (trial 155; hand 90.36, paper 90.36),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code a1a194fa8b8c; 225.7 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 409.6 s.
 /**:
   ros__parameters:
     dsmc:
-      lambda: [1.2683457681257109, 1.2683457681257109, 5.744221671472414, 66.5601903061972, 66.5601903061972, 3.78668904160695]
-      mu: [0.2301437234247491, 0.2301437234247491, 0.3097050736909739, 0.22518364658403728, 0.22518364658403728,
-        0.03047771854496989]
-      sigma: [1.9198004786676788, 1.9198004786676788, 0.8623632358091179, 12.795495587722582, 12.795495587722582,
-        12.745558701910252]
+      lambda: [2.969647930045533, 2.969647930045533, 1.9019699780258024, 4.348046524321939, 4.348046524321939, 1.6420613979925622]
+      mu: [0.09750640511109046, 0.09750640511109046, 0.013839980897074637, 0.33868159386864116, 0.33868159386864116,
+        0.29934095429395646]
+      sigma: [2.3297033846781137, 2.3297033846781137, 6.5957051720099455, 39.48334861185014, 39.48334861185014,
+        6.594518332903362]
       eta: 0.05
       saturate: false
       rate_filter_tau: 0.02
@@ -53,11 +50,11 @@
       rti_tol: 1.0e-08
       rti_time_ms: 0.0
       integrator: rk4
-      Q: [3.913618547490542, 0.23559751706909537, 3.913618547490542, 0.23559751706909537, 117.50504070674548, 40.4272364279317,
-        3.1285546074708206, 0.004884108150778415, 3.1285546074708206, 0.004884108150778415, 2.7071309132729695,
-        28.21460736057039]
+      Q: [6.912461575468962, 0.16660738705879957, 6.912461575468962, 0.16660738705879957, 52.03459579624581, 28.65749714434603,
+        3.4191972815682714, 0.0048519458283541135, 3.4191972815682714, 0.0048519458283541135, 3.594007677550355,
+        12.498872566508814]
       H: null
-      H_scale: 2.73483056626861
+      H_scale: 5.013886115030006
     psmc:
       solver: rti
       horizon: 20
@@ -89,17 +86,17 @@
       band_penalty: 1000.0
       band_tol: 1.0e-06
     smc:
-      lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
-      k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]
+      lambda: [2.313487862115267, 2.313487862115267, 12.088644273940789, 6.312214580615584, 6.312214580615584, 2.461776294861683]
+      k: [0.5256336530679391, 0.5256336530679391, 2.000008319508298, 1.5528268438031299, 1.5528268438031299, 0.11426175266574722]
       phi: [0.05, 0.05, 0.05, 0.1, 0.1, 0.05]
-      eta: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
+      eta: [4.709252025238557, 4.709252025238557, 6.576617187863733, 33.03536626326779, 33.03536626326779, 4.606148772044013]
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
-      c1: [0.23551623617407902, 0.23551623617407902, 6.855125273932288, 5.646300454893364, 5.646300454893364, 0.5032462030583184]
-      c2: [6.669174792667367, 6.669174792667367, 2.123383607028454, 39.55267182757613, 39.55267182757613, 3.624793697498314]
-      lambda: [3.3435546865236407, 3.3435546865236407, 3.045504773830233, 17.68314393430246, 17.68314393430246,
-        0.6855304340289434]
+      c1: [0.969586356869955, 0.969586356869955, 13.908153534267964, 4.205070624223003, 4.205070624223003, 0.8320604207206687]
+      c2: [1.688114744714831, 1.688114744714831, 1.1631405379974493, 51.28303531057633, 51.28303531057633, 1.221610269575416]
+      lambda: [12.839884379205907, 12.839884379205907, 5.5418250188337925, 8.727518573256878, 8.727518573256878,
+        1.7061524347869717]
       chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
       int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
       rate_filter_tau: 0.02

@@ -2,34 +2,33 @@
 # config/controllers/tuning/ (docs/tuning.md). Do not edit by hand: the hand-tuned values are `hand`.
 # Gains outside the search space (filters, tilt limits, R) are the hand set's as it is now.
 # Objective (the same for every mode): mean over training scenarios of the mean over seeds of min(PRMSE, 1000 cm) + 10 x effort (sum over inputs of RMS command step in % of the eq. 28 range) + 1000 x sum over inputs of (share of steps + mean excess / range) of the law's own command before clipping outside eq. 28 (u_raw for the MPCs) + 10000 x (2 - share flown) if diverged or failed (docs/tuning.md).
-# dsmc: dsmc-s4: 32 trials (batches of 4), TPE seed 4, best objective 73.97 (trial 25; hand 91.22, paper 2.868e+04),
+# dsmc: dsmc-s4: 200 trials (batches of 4), TPE seed 4, best objective 51.91 (trial 160; hand 91.22, paper 2.868e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code ff9045e4fc58+dirty; 564.1 s.
-#   NOT converged: the best improved by 18.9 % over the last quarter of the trials (and under 100 trials: not judged)
-# nmpc: nmpc-s4: 32 trials (batches of 4), TPE seed 4, best objective 38.27 (trial 23; hand 40.79, paper 1.168e+04),
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 746.0 s.
+#   NOT converged: the best improved by 8.5 % over the last quarter of the trials
+# nmpc: nmpc-s4: 100 trials (batches of 4), TPE seed 4, best objective 35.68 (trial 88; hand 40.79, paper 1.168e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 104.6 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 224.3 s.
+#   NOT converged: the best improved by 6.8 % over the last quarter of the trials
 # psmc: psmc-s4: 32 trials (batches of 4), TPE seed 4, best objective 51.8 (trial 14; hand 2527, paper 4523),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 1271fb533314; 266.8 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# smc: smc-s4: 32 trials (batches of 4), TPE seed 4, best objective 95.07 (trial 0; hand 95.07, paper 95.07),
+# smc: smc-s4: 200 trials (batches of 4), TPE seed 4, best objective 58.51 (trial 122; hand 95.07, paper 95.07),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 2363bbb9bbf8; 603.0 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
-# ibc: ibc-s4: 32 trials (batches of 4), TPE seed 4, best objective 61.82 (trial 12; hand 90.36, paper 90.36),
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 794.7 s.
+# ibc: ibc-s4: 200 trials (batches of 4), TPE seed 4, best objective 47.53 (trial 190; hand 90.36, paper 90.36),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
-#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code a1a194fa8b8c; 79.6 s.
-#   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code 9002e4fc838d; 254.1 s.
+#   NOT converged: the best improved by 15.3 % over the last quarter of the trials
 /**:
   ros__parameters:
     dsmc:
-      lambda: [1.2945530028913286, 1.2945530028913286, 2.044709495296287, 10.430835819796606, 10.430835819796606,
-        2.6107031991890763]
-      mu: [0.2504949961771745, 0.2504949961771745, 0.21736582436031518, 0.08290776043460134, 0.08290776043460134,
-        0.5243475263081943]
-      sigma: [3.347317282702495, 3.347317282702495, 9.439996669043195, 27.542481874987743, 27.542481874987743, 3.4231943621896836]
+      lambda: [2.0799808603409984, 2.0799808603409984, 1.8079228348340477, 6.575555304673326, 6.575555304673326,
+        2.382648128842493]
+      mu: [1.0830165321719138, 1.0830165321719138, 0.15311144885027445, 0.017376517329837617, 0.017376517329837617,
+        0.15247981560914203]
+      sigma: [2.6777554278494033, 2.6777554278494033, 5.669127153610215, 26.0546434992441, 26.0546434992441, 4.876393321839878]
       eta: 0.05
       saturate: false
       rate_filter_tau: 0.02
@@ -53,11 +52,10 @@
       rti_tol: 1.0e-08
       rti_time_ms: 0.0
       integrator: rk4
-      Q: [28.614521748067574, 4.027470844541392, 28.614521748067574, 4.027470844541392, 340.87838121045223, 1.2408451514886327,
-        0.08096035566880534, 0.09786272363970389, 0.08096035566880534, 0.09786272363970389, 20.518711984530103,
-        0.9530076959071888]
+      Q: [26.350556830915416, 8.918071690557715, 26.350556830915416, 8.918071690557715, 727.501920495514, 3.50309572072853,
+        0.15580271172262983, 0.02956067220848256, 0.15580271172262983, 0.02956067220848256, 16.27067241337489, 0.21525948208025913]
       H: null
-      H_scale: 5.698404743512813
+      H_scale: 10.298812887948447
     psmc:
       solver: rti
       horizon: 15
@@ -92,17 +90,18 @@
       band_penalty: 1000.0
       band_tol: 1.0e-06
     smc:
-      lambda: [2.0, 2.0, 3.0, 15.0, 15.0, 3.0]
-      k: [0.5, 0.5, 1.0, 2.0, 2.0, 0.3]
+      lambda: [1.8769718917788134, 1.8769718917788134, 3.2590118299860094, 23.929205391424603, 23.929205391424603,
+        2.7605709283387374]
+      k: [0.4946776121891065, 0.4946776121891065, 0.6268176595810447, 1.6458619795366245, 1.6458619795366245, 0.15333063187535623]
       phi: [0.05, 0.05, 0.05, 0.1, 0.1, 0.05]
-      eta: [1.0, 1.0, 6.0, 40.0, 40.0, 15.0]
+      eta: [2.4954838747177015, 2.4954838747177015, 7.997382585983475, 8.189825894780801, 8.189825894780801, 4.316404879506565]
       rate_filter_tau: 0.02
       max_tilt_deg: 60.0
     ibc:
-      c1: [0.42383028545629503, 0.42383028545629503, 0.7558376521924923, 8.639455467638829, 8.639455467638829, 0.2341919901076955]
-      c2: [9.687748063094677, 9.687748063094677, 1.806816959040044, 53.22785123359722, 53.22785123359722, 1.8189886509831121]
-      lambda: [0.32187665480038974, 0.32187665480038974, 4.0494019294773445, 15.164239323230161, 15.164239323230161,
-        1.3368908537559128]
+      c1: [0.7326723250149204, 0.7326723250149204, 7.8780634056632985, 3.7244243101021866, 3.7244243101021866, 1.6727976760488548]
+      c2: [12.242732374373315, 12.242732374373315, 2.4724823268165617, 46.28738192705057, 46.28738192705057, 0.6445534115694079]
+      lambda: [0.14983428870696883, 0.14983428870696883, 1.2537517514990413, 38.88361761123442, 38.88361761123442,
+        0.5459310921576472]
       chi_max: [1.0, 1.0, 1.0, 0.5, 0.5, 10.0]
       int_band: [0.2, 0.2, 0.2, 0.1, 0.1, 1.0]
       rate_filter_tau: 0.02

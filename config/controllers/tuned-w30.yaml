@@ -6,10 +6,12 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code d2d825c89793+dirty; 36.9 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   chosen: a budget unlike the weight-10 study's (200 trials)
 # nmpc: nmpc-w30-s0: 32 trials (batches of 4), TPE seed 0, best objective 70.48 (trial 27; hand 73.77, paper 1.172e+04),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code d2d825c89793+dirty; 102.2 s.
 #   NOT converged: the best improved by 0.5 % over the last quarter of the trials (and under 100 trials: not judged)
+#   chosen: a budget unlike the weight-10 study's (100 trials)
 # psmc: psmc-w30-s0: 32 trials (batches of 4), TPE seed 0, best objective 243.1 (trial 21; hand 2666, paper 4790),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code cc62fb7f4f15+dirty; 331.5 s.
@@ -18,10 +20,12 @@
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code d2d825c89793+dirty; 27.6 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   chosen: a budget unlike the weight-10 study's (200 trials)
 # ibc: ibc-w30-s0: 32 trials (batches of 4), TPE seed 0, best objective 70.47 (trial 13; hand 162.3, paper 162.3),
 #   training: case1_figure8 [0, 13] s seeds 1000, case2_square_wind [0, 12] s wind.t_on=2.0 wind.t_off=11.0 seeds 1000,1001, case3_helix_mismatch [0, 33] s uncertainty.mass_window=[9.0, 21.0] uncertainty.du_window=[22.0, 32.0] seeds 1000, table3_line [0, 4] s seeds 1000, table3_line_wind [0, 8] s wind.t_on=1.0 wind.t_off=7.0 seeds 1000;
 #   optuna 5.1.0, sqlalchemy 2.1.10, numpy 2.4.6, casadi 3.8.2, dask 2026.11.0, distributed 2026.11.0; code d2d825c89793+dirty; 30.7 s.
 #   NOT converged: the best improved by 0.0 % over the last quarter of the trials (and under 100 trials: not judged)
+#   chosen: a budget unlike the weight-10 study's (200 trials)
 /**:
   ros__parameters:
     dsmc:
