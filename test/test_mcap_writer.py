@@ -1,4 +1,5 @@
 """The bag's MCAP writer writes byte for byte what the official ``mcap`` writer writes."""
+import array
 import io
 import random
 
@@ -23,6 +24,9 @@ class _Stream(io.BytesIO):
         self.writes.append(bytes(data))
         return super().write(data)
 
+    def flush(self):
+        self.writes.append('flush')
+
 
 def _calls(seed: int):
     """A random sequence of the calls the bag writer makes: schemas and channels (some
@@ -39,7 +43,7 @@ def _calls(seed: int):
         if i == 50:
             calls += [('schema', 'std_msgs/msg/String', 'ros2msg', b'string data\n'),
                       ('channel', '/sil/x', 'cdr', 3, {'a': 'b'})]
-        t += rng.choice([0, 0, 10_000_000, 3])
+        t = max(0, t + rng.choice([0, 0, 10_000_000, 3, -5_000_000]))   # now and then earlier than the last
         cid = rng.randint(1, 3 if i >= 50 else 2)
         calls.append(('message', cid, t, rng.randbytes(rng.randint(0, 120)), max(0, t - rng.randint(0, 5))))
         if rng.random() < 0.05:
@@ -80,8 +84,9 @@ def test_the_same_calls_give_the_same_bytes_in_the_same_writes(compression, seed
     _play(calls, fast)
     _play(calls, official)
     assert ours.getvalue() == theirs.getvalue()
-    # the same pieces: a killed recorder leaves the same bytes on disk at every write
+    # the same pieces and flushes: a killed recorder leaves the same bytes on disk at every write
     assert [w for w in ours.writes if w] == [w for w in theirs.writes if w]
+    assert 'flush' in ours.writes
     # and the official reader gets every message back, in order, through the summary's indexes
     sent = [(c[1], c[2], c[3]) for c in calls if c[0] == 'message']
     got = [(ch.id, m.log_time, m.data) for _, ch, m in make_reader(io.BytesIO(ours.getvalue())).iter_messages()]
@@ -91,9 +96,11 @@ def test_the_same_calls_give_the_same_bytes_in_the_same_writes(compression, seed
     assert summary.statistics.chunk_count == len(summary.chunk_indexes) > 1
 
 
-def test_a_message_given_as_a_view_of_wider_items_is_written_as_its_bytes():
+@pytest.mark.parametrize('kind', ['view', 'array'])
+def test_a_message_given_as_a_buffer_of_wider_items_is_written_as_its_bytes(kind):
     ours, theirs = _Stream(), _Stream()
-    data = memoryview(bytes(range(16))).cast('I')     # 4 items of 4 bytes
+    raw = memoryview(bytes(range(16))).cast('I')     # 4 items of 4 bytes
+    data = raw if kind == 'view' else array.array('I', raw.tolist())
     for w in (McapWriter(ours), Writer(theirs, chunk_size=1 << 62, compression=CompressionType.NONE,
                                        enable_crcs=True, enable_data_crcs=True)):
         w.start(profile='ros2', library=LIB)
@@ -104,6 +111,21 @@ def test_a_message_given_as_a_view_of_wider_items_is_written_as_its_bytes():
     assert ours.getvalue() == theirs.getvalue()
     (msg,) = [m for _, _, m in make_reader(io.BytesIO(ours.getvalue())).iter_messages()]
     assert msg.data == bytes(range(16))
+
+
+def test_a_file_without_messages_is_the_official_writers_too():
+    ours, theirs = _Stream(), _Stream()
+    for w in (McapWriter(ours), Writer(theirs, chunk_size=1 << 62, compression=CompressionType.NONE,
+                                       enable_crcs=True, enable_data_crcs=True)):
+        w.start(profile='ros2', library=LIB)
+        w.register_schema('s', 'ros2msg', b'x')
+        w.register_channel('/t', 'cdr', 1, {'k': 'v'})
+        w.flush()
+        w.add_metadata('rosbag2', {'serialized_metadata': ''})
+        w.finish()
+    assert ours.getvalue() == theirs.getvalue()
+    summary = make_reader(io.BytesIO(ours.getvalue())).get_summary()
+    assert summary.statistics.message_count == 0 and summary.chunk_indexes == []
 
 
 def test_an_unknown_compression_is_refused():

@@ -10,6 +10,8 @@ import pytest
 
 from quad_psmc.analysis.claims import SEED_INDEPENDENT
 from quad_psmc.analysis.metrics import flatten, unflatten
+from quad_psmc.campaign.engine import ROOT
+from quad_psmc.campaign.results import code_revision
 from quad_psmc.cli import study as cli
 from quad_psmc.study import plan as P
 from quad_psmc.study.runs import force_gain_of, load_table
@@ -78,30 +80,55 @@ def test_a_small_study_end_to_end_and_again_from_its_tables(tmp_path, capsys):
     assert [(r['id'], r['verdict'], r['median'], r['n_runs']) for r in again] == first
     changed = (out / 'REPORT.md').read_text().split('## Verdicts changed since the previous report')[1]
     assert 'claim 1 (DSMC exceeds the pitch and yaw torque limits in case 1): **vacuous**' in changed
-    # --reuse-tables: the campaign folders gone, a run is taken from the table only with the gains it
-    # flew (here two rows say other gains: they fly again) and keeps the code revision that flew it
+    # --reuse-tables: the campaign folders gone, a run is taken from the table only if the plan has
+    # it, it finished or diverged, in process, with the gains it has now; it keeps its code revision
     table = out / 'runs-main.csv.gz'
     with gzip.open(table, 'rt', newline='') as fh:
         rows = list(csv.DictReader(fh))
-    rows[0]['gains_hash'] = rows[1]['gains_hash'] = 'other'
+    rows[0]['gains_hash'] = rows[1]['gains_hash'] = 'other'       # flown with other gains
     rows[2]['code_revision'] = 'abc123'
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator='\n')
-    w.writeheader()
-    w.writerows(rows)
-    with gzip.open(table, 'wt', newline='') as fh:
-        fh.write(buf.getvalue())
+    rows[3]['status'] = 'fault'
+    rows[4]['engine'] = 'graph'
+    rows.append(dict(rows[5], gain_set='paper'))                 # not in this plan
+    _write_table(table, rows)
     shutil.rmtree(runs)
     capsys.readouterr()
     assert cli.main(args + ['--reuse-tables']) == 0
     err = capsys.readouterr().err
-    assert 'study: main: 6 runs taken from' in err and '(the same gains); 2 to fly' in err
+    assert 'study: main: 4 runs taken from' in err and '(the same gains); 4 to fly' in err
     assert 'study: main: 8/8 runs' in err
     again = json.loads((out / 'verdicts.json').read_text())['verdicts']['hand']
     assert [(r['id'], r['verdict'], r['median'], r['n_runs']) for r in again] == first
     kept = {(r['scenario'], r['seed']): r for r in load_table(table)}
     assert kept[(rows[2]['scenario'], int(rows[2]['seed']))]['campaign']['code_revision'] == 'abc123'
-    assert kept[(rows[0]['scenario'], int(rows[0]['seed']))]['campaign']['code_revision'] != 'abc123'
+    for i in (0, 1, 3, 4):
+        assert kept[(rows[i]['scenario'], int(rows[i]['seed']))]['campaign']['code_revision'] == code_revision(ROOT)
+    assert len(kept) == 8 and {r['gain_set'] for r in kept.values()} == {'hand'}
+    # a taken run's row holds what a flown run's of the same scenario holds, with the same types
+    assert rows[1]['scenario'] == rows[2]['scenario'] == 'case2_square_wind'
+    flown, taken = (json.loads((runs / 'main' / 'runs' / f"{rows[i]['scenario']}-dsmc-hand-{rows[i]['seed']}"
+                                / 'row.json').read_text()) for i in (1, 2))
+    assert {k for k, v in flown.items() if v is not None} <= taken.keys() <= flown.keys()
+    assert {k: type(v) for k, v in taken.items() if v is not None} == {
+        k: type(v) for k, v in flown.items() if v is not None}
+    assert taken['diverged_at_s'] is None and isinstance(taken['wall_s'], float) and taken['reason'] == ''
+    # a study stopped part way (two runs missing from the folder) takes them on the next call
+    for i in (2, 5):
+        shutil.rmtree(runs / 'main' / 'runs' / f"{rows[i]['scenario']}-dsmc-hand-{rows[i]['seed']}")
+    assert cli.main(args + ['--reuse-tables']) == 0
+    err = capsys.readouterr().err
+    assert 'study: main: 2 runs taken from' in err and '(the same gains); 0 to fly' in err
+    assert cli.main(args + ['--reuse-tables', '--engine', 'graph']) == 2
+    assert '--reuse-tables: in-process studies only' in capsys.readouterr().err
+
+
+def _write_table(path, rows):
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator='\n')
+    w.writeheader()
+    w.writerows(rows)
+    with gzip.open(path, 'wt', newline='') as fh:
+        fh.write(buf.getvalue())
 
 
 def test_bad_arguments_are_one_line_errors(capsys):

@@ -179,7 +179,7 @@ def intersect_windows(a, b):
     return (lo, hi) if hi > lo else None
 
 
-def _cell_value(v):
+def cell_value(v):
     """A CSV cell as the number, bool or text it was written from ('' is None)."""
     if not isinstance(v, str):
         return v
@@ -200,7 +200,7 @@ def unflatten(flat: dict) -> dict:
     parsed back into numbers, bools and None."""
     out: dict = {}
     for key, raw in flat.items():
-        parts, value = key.split('.'), _cell_value(raw)
+        parts, value = key.split('.'), cell_value(raw)
         node = out
         for p in parts[:-2]:
             node = node.setdefault(p, {})

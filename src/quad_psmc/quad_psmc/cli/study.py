@@ -103,6 +103,9 @@ def config_from_args(args, argv) -> StudyConfig:
     runs = Path(args.runs or ('campaigns/study-graph' if args.engine == 'graph' else 'campaigns/study') + suffix)
     if args.workers is not None and args.workers < 1:
         raise CampaignError('--workers must be at least 1')
+    if args.reuse_tables and args.engine == 'graph':
+        raise CampaignError('--reuse-tables: in-process studies only (a run table lacks what a graph run records '
+                            'beside its metrics: its run status and its bag)')
     return StudyConfig(out=Path(args.out), runs=runs, engine=args.engine, seeds=parse_seeds(args.seeds),
                        gain_sets=parse_names(args.gain_sets, 'gain-sets'), wind_gains=_gains(args.wind_gains),
                        modes=parse_names(args.modes, 'modes'), workers=args.workers, **cluster_options(args),

@@ -312,7 +312,7 @@ class BagWriter:
         self.counts[topic] += 1
         if self._chunk_start is None:
             self._chunk_start = log
-        self._chunk_size += len(data) + 31
+        self._chunk_size += (len(data) if isinstance(data, (bytes, bytearray)) else memoryview(data).nbytes) + 31
 
     def _flush(self, low: int) -> None:
         self.file.flush()

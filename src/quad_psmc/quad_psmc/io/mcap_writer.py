@@ -49,8 +49,8 @@ class McapWriter:
     Parameters
     ----------
     stream
-        Where the bytes go; each ``write`` is one complete piece (a record group or a chunk with
-        its message indexes), as the official writer's.
+        Where the bytes go (``write``, ``tell``, optionally ``flush``); each ``write`` is one
+        complete piece (a record group, a chunk, its message indexes), as the official writer's.
     compression : {'none', 'zstd', 'lz4'}
         Chunk compression.
     """
@@ -132,14 +132,18 @@ class McapWriter:
             index = self._indices[channel_id] = []
         index.append((log_time, len(chunk)))
         self._chunk_messages += 1
-        size = data.nbytes if isinstance(data, memoryview) else len(data)   # bytes, whatever the view's items
+        # bytes, whatever the buffer's items (an array of wider items has len() in items)
+        size = len(data) if isinstance(data, (bytes, bytearray)) else memoryview(data).nbytes
         chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIXED + size, channel_id, 0, log_time, publish_time)
         chunk += data
 
     def flush(self) -> None:
-        """Close the open chunk (none is written without a message) and write it out."""
+        """Close the open chunk (none is written without a message), write it out and flush the
+        stream (where it has ``flush``)."""
         self._finish_chunk()
         self._write_records()
+        if hasattr(self.stream, 'flush'):
+            self.stream.flush()
 
     def _finish_chunk(self) -> None:
         if self._chunk_messages == 0:

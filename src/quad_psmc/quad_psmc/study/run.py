@@ -79,8 +79,8 @@ def fly(cfg: StudyConfig, folders, events=None, log=print) -> int:
             d = cfg.runs / f.name
             camp = Campaign(f.plan, d, opts, events(d) if events else None)
             table = report_table(cfg.out, f.name)
-            if cfg.reuse_tables and table.is_file() and not (d / 'runs').is_dir():
-                taken, left = seed_folder(table, d, f.plan.specs, camp.gains_hash)
+            if cfg.reuse_tables and table.is_file():
+                taken, left = seed_folder(table, d, f.plan.specs, camp.gains_hash, cfg.engine)
                 log(f'study: {f.name}: {taken} runs taken from {table} (the same gains); {left} to fly')
             c = camp.run(client=client)
             log(f'study: {f.name}: {c.before + c.done}/{c.total} runs ({c.diverged} diverged, {c.faults} faults) '

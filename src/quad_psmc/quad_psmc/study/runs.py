@@ -13,8 +13,8 @@ import re
 from pathlib import Path
 
 from quad_psmc.analysis.evaluation import DEFAULT_GAIN
-from quad_psmc.analysis.metrics import unflatten
-from quad_psmc.campaign.results import DONE, ResultsTable, atomic_write, run_id
+from quad_psmc.analysis.metrics import cell_value, unflatten
+from quad_psmc.campaign.results import DONE, KEY_COLUMNS, STATUS_COLUMNS, ResultsTable, atomic_write, run_id
 
 #: campaign columns that are not metrics of the run
 ROW_COLUMNS = ('overrides', 'status', 'reason', 'diverged_at_s', 'wall_s', 'engine', 'code_revision')
@@ -122,35 +122,62 @@ def _table_rows(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-def seed_folder(table: Path, folder: Path, specs, gains_hash) -> tuple[int, int]:
-    """Fill campaign folder ``folder`` (which holds no run yet) with the runs of report table
-    ``table`` that the campaign would fly again otherwise: each run still in the plan (``specs``),
-    finished or diverged, and recorded with the gains its gain set has now (``gains_hash(spec)``,
-    the campaign's digest). They are written as the campaign writes its runs (``runs/<id>/row.json``
-    and ``metrics.json``, the metrics as ``load_table`` reads them), keeping the code revision that
-    flew them. Returns (runs taken, runs of the plan left to fly)."""
+#: row columns kept as text when a table row becomes a campaign row again
+_TEXT_COLUMNS = set(KEY_COLUMNS + STATUS_COLUMNS + ('gains_hash',)) - {'seed', 'diverged_at_s', 'wall_s'}
+
+
+def _typed_row(row: dict) -> dict:
+    """A table row with its cells as the campaign recorded them: numbers, bools and None. An
+    empty metric cell is left out (the table has a column for every metric of every run)."""
+    out = {}
+    for k, v in row.items():
+        if k in _TEXT_COLUMNS:
+            out[k] = v
+        elif v != '' or k in STATUS_COLUMNS:
+            out[k] = cell_value(v)
+    return out
+
+
+def seed_folder(table: Path, folder: Path, specs, gains_hash, engine: str) -> tuple[int, int]:
+    """Take into campaign folder ``folder`` the runs of report table ``table`` that its campaign
+    would otherwise fly.
+
+    A run is taken when the plan still has it (``specs``: the same scenario, mode, gain set, seed
+    and overrides), it finished or diverged, it was flown by ``engine``, and with the gains its
+    gain set has now (``gains_hash(spec)``, the campaign's digest). A run the folder already
+    holds is left as it is. Runs are written as the campaign writes them (``runs/<id>/row.json``
+    and ``metrics.json``; the metrics are the table's, as ``load_table`` reads them), keeping the
+    code revision that flew them.
+
+    Returns
+    -------
+    (int, int)
+        The runs taken, and the runs of the plan the folder still lacks (left to fly).
+    """
     folder = Path(folder)
-    if (folder / 'runs').is_dir() and any((folder / 'runs').glob('*/row.json')):
-        raise ValueError(f'{folder} already holds runs: nothing is taken from {table}')
     by_key = {s.key: s for s in specs}
     taken = 0
-    results = ResultsTable(folder)
     for row in _table_rows(Path(table)):
         try:
             key = (row['scenario'], row['mode'], row['gain_set'], int(row['seed']))
         except (KeyError, ValueError):
             continue
         spec = by_key.get(key)
-        if spec is None or row.get('status') not in DONE or row.get('gains_hash') != gains_hash(spec):
-            continue
-        m = _table_metrics(row)
         d = folder / 'runs' / run_id(row)
+        if (spec is None or row.get('status') not in DONE or row.get('overrides', '') != spec.overrides
+                or row.get('engine') != engine or row.get('gains_hash') != gains_hash(spec)
+                or (d / 'row.json').is_file()):
+            continue
+        typed = _typed_row(row)
+        typed['seed'] = key[3]
+        m = unflatten({k: v for k, v in row.items() if k not in ROW_COLUMNS and v != ''})
+        m['campaign'] = {k: typed.get(k, '') for k in ROW_COLUMNS}
         d.mkdir(parents=True, exist_ok=True)
         atomic_write(d / 'metrics.json', json.dumps(m, indent=2) + '\n')
-        atomic_write(d / 'row.json', json.dumps(dict(row, seed=key[3])) + '\n')
+        atomic_write(d / 'row.json', json.dumps(typed) + '\n')
         taken += 1
-    results.load()   # runs.csv from the rows, as the campaign keeps it
-    return taken, len(by_key) - taken
+    held = ResultsTable(folder).load()   # and runs.csv from the rows, as the campaign keeps it
+    return taken, sum(1 for k in by_key if held.get(k, {}).get('status') not in DONE)
 
 
 def load(sources) -> list[dict]:
