@@ -7,6 +7,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
+from quad_psmc.io import mcap_scan
 from quad_psmc.io.bag_writer import compression_available
 from quad_psmc.io.mcap_writer import McapWriter
 
@@ -126,6 +127,24 @@ def test_a_file_without_messages_is_the_official_writers_too():
     assert ours.getvalue() == theirs.getvalue()
     summary = make_reader(io.BytesIO(ours.getvalue())).get_summary()
     assert summary.statistics.message_count == 0 and summary.chunk_indexes == []
+
+
+def test_a_file_closed_after_a_crash_gets_the_summary_the_writer_would_have_written(tmp_path):
+    """close_in_place (bag-recover) appends DataEnd, summary and footer to an unclosed file: the
+    same bytes as the writer's own finish, empty attachment-index group included."""
+    path = tmp_path / 'bag_0.mcap'
+    with open(path, 'wb') as fh:
+        fast = McapWriter(fh)
+        fast.start(profile='ros2', library=LIB)
+        _play([c for c in _calls(3) if c[0] not in ('metadata', 'finish')] + [('flush',)], fast)
+        fh.flush()
+        cut = fh.tell()
+        fast.finish()
+        fh.flush()
+    whole = path.read_bytes()
+    path.write_bytes(whole[:cut])          # the file as a killed recorder leaves it
+    mcap_scan.close_in_place(path)
+    assert path.read_bytes() == whole
 
 
 def test_an_unknown_compression_is_refused():

@@ -26,7 +26,9 @@ from pathlib import Path
 
 from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import Channel, ChunkIndex, DataEnd, Footer, MetadataIndex, Schema, Statistics, SummaryOffset
+from mcap.records import Channel, ChunkIndex, DataEnd, MetadataIndex, Schema, Statistics
+
+from quad_psmc.io.mcap_writer import summary_and_footer
 
 MAGIC = b'\x89MCAP0\r\n'
 FOOTER_LEN = 1 + 8 + 20           # opcode, length, summary_start, summary_offset_start, summary_crc
@@ -396,38 +398,20 @@ def summary_bytes(s: McapScan, data_start: int) -> bytes:
     rb = RecordBuilder()
     DataEnd(s.data_crc).write(rb)
     data_end = rb.end()
-    summary_start = data_start + len(data_end)
-    sb = RecordBuilder()
-    offsets = []
-
-    def group(opcode, records):
-        start = sb.count
-        for r in records:
-            r.write(sb)
-        offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
-                                     group_length=sb.count - start))
     counts = {cid: n for cid, n in s.counts.items() if cid in s.channels}
-    group(Opcode.SCHEMA, s.schemas.values())
-    group(Opcode.CHANNEL, s.channels.values())
-    group(Opcode.STATISTICS, [Statistics(
+    stats = Statistics(
         message_count=sum(counts.values()), schema_count=len(s.schemas), channel_count=len(s.channels),
         attachment_count=0, metadata_count=len(s.metadata_records), chunk_count=len(s.chunks),
-        message_start_time=s.start_ns or 0, message_end_time=s.end_ns or 0, channel_message_counts=counts)])
-    group(Opcode.CHUNK_INDEX, [ChunkIndex(
+        message_start_time=s.start_ns or 0, message_end_time=s.end_ns or 0, channel_message_counts=counts)
+    chunks = [ChunkIndex(
         message_start_time=c.start_ns, message_end_time=c.end_ns, chunk_start_offset=c.offset,
         chunk_length=c.length, message_index_offsets=dict(c.index_offsets),
         message_index_length=max(0, c.index_end - c.offset - c.length), compression=c.compression,
-        compressed_size=c.compressed_size, uncompressed_size=c.uncompressed_size) for c in s.chunks])
-    group(Opcode.METADATA_INDEX, [MetadataIndex(offset=o, length=n, name=name) for o, n, name in s.metadata_records])
-    offset_start = summary_start + sb.count
-    for o in offsets:
-        o.write(sb)
-    summary = sb.end()
-    crc = zlib.crc32(summary)
-    crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 20, summary_start, offset_start), crc)
-    fb = RecordBuilder()
-    Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc).write(fb)
-    return bytes(data_end) + bytes(summary) + bytes(fb.end()) + MAGIC
+        compressed_size=c.compressed_size, uncompressed_size=c.uncompressed_size) for c in s.chunks]
+    metadata = [MetadataIndex(offset=o, length=n, name=name) for o, n, name in s.metadata_records]
+    summary, footer = summary_and_footer(data_start + len(data_end), s.schemas.values(), s.channels.values(),
+                                         stats, chunks, metadata)
+    return bytes(data_end) + summary + footer + MAGIC
 
 
 def close_in_place(path) -> McapScan:

@@ -63,7 +63,6 @@ class McapWriter:
         self._chunk_records = RecordBuilder()    # a schema or channel record, on its way into it
         self._indices: dict[int, list] = {}      # channel id -> [(log time, offset in the chunk)]
         self._chunk_messages = 0
-        self._chunk_start = self._chunk_end = 0
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._chunk_indices: list[ChunkIndex] = []
@@ -112,20 +111,8 @@ class McapWriter:
     def add_message(self, channel_id: int, log_time: int, data, publish_time: int) -> None:
         """One message record (sequence 0) into the open chunk."""
         stats = self._stats
-        if stats.message_count == 0:
-            stats.message_start_time = log_time
-        elif log_time < stats.message_start_time:
-            stats.message_start_time = log_time
-        if log_time > stats.message_end_time:
-            stats.message_end_time = log_time
         stats.channel_message_counts[channel_id] += 1
         stats.message_count += 1
-        if self._chunk_messages == 0:
-            self._chunk_start = log_time
-        elif log_time < self._chunk_start:
-            self._chunk_start = log_time
-        if log_time > self._chunk_end:
-            self._chunk_end = log_time
         chunk = self._chunk
         index = self._indices.get(channel_id)
         if index is None:
@@ -149,16 +136,20 @@ class McapWriter:
         if self._chunk_messages == 0:
             return
         self._stats.chunk_count += 1
+        # the chunk's time range from its index (every message is in one), as the official
+        # writer keeps it message by message
+        times = [t for entries in self._indices.values() for t, _ in entries]
+        first, last = min(times), max(times)
         body = bytes(self._chunk)
         packed = self._compress(body) if self._compress is not None else body
-        chunk = Chunk(compression=self._compression, data=packed, message_start_time=self._chunk_start,
-                      message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(body),
+        chunk = Chunk(compression=self._compression, data=packed, message_start_time=first,
+                      message_end_time=last, uncompressed_crc=zlib.crc32(body),
                       uncompressed_size=len(body))
         self._write_records()
-        start = self.stream.tell()
+        offset = self.stream.tell()
         chunk.write(self._records)
-        index = ChunkIndex(message_start_time=self._chunk_start, message_end_time=self._chunk_end,
-                           chunk_start_offset=start, chunk_length=self._records.count, message_index_offsets={},
+        index = ChunkIndex(message_start_time=first, message_end_time=last,
+                           chunk_start_offset=offset, chunk_length=self._records.count, message_index_offsets={},
                            message_index_length=0, compression=self._compression, compressed_size=len(packed),
                            uncompressed_size=len(body))
         self._write_records()
@@ -172,7 +163,6 @@ class McapWriter:
         self._chunk = bytearray()
         self._indices = {}
         self._chunk_messages = 0
-        self._chunk_start = self._chunk_end = 0
 
     def add_metadata(self, name: str, data: dict) -> None:
         """A metadata record (outside chunks, indexed in the summary)."""
@@ -189,31 +179,56 @@ class McapWriter:
         self._finish_chunk()
         DataEnd(self._data_crc).write(self._records)
         self._write_records()
-        start = self.stream.tell()
-        summary = RecordBuilder()
-        offsets = []
-
-        def group(opcode, records):
-            first = summary.count
-            for r in records:
-                r.write(summary)
-            offsets.append(SummaryOffset(group_opcode=opcode, group_start=start + first,
-                                         group_length=summary.count - first))
-
-        group(Opcode.SCHEMA, self._schemas.values())
-        group(Opcode.CHANNEL, self._channels.values())
-        group(Opcode.STATISTICS, [self._stats])
-        group(Opcode.CHUNK_INDEX, self._chunk_indices)
-        group(Opcode.ATTACHMENT_INDEX, [])
-        group(Opcode.METADATA_INDEX, self._metadata_indices)
-        offset_start = start + summary.count
-        for o in offsets:
-            o.write(summary)
-        data = summary.end()
-        summary_start = 0 if not data else start
-        crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 8 + 8 + 4, summary_start, offset_start),
-                         zlib.crc32(data))
-        self.stream.write(data)
-        Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc).write(self._records)
+        if self._chunk_indices:   # the file's time range: its chunks' (0 and 0 without a message)
+            self._stats.message_start_time = min(c.message_start_time for c in self._chunk_indices)
+            self._stats.message_end_time = max(c.message_end_time for c in self._chunk_indices)
+        summary, footer = summary_and_footer(self.stream.tell(), self._schemas.values(), self._channels.values(),
+                                             self._stats, self._chunk_indices, self._metadata_indices)
+        self.stream.write(summary)
+        self._records.write(footer)
         self._write_records()
         self.stream.write(MAGIC)
+
+
+def summary_and_footer(start: int, schemas, channels, statistics, chunk_indices, metadata_indices):
+    """The summary section of an MCAP file and its footer record, as the official writer makes
+    them: each group (schemas, channels, statistics, chunk indexes, an empty attachment-index
+    group, metadata indexes) with its summary offset record, and the footer's summary CRC.
+
+    Parameters
+    ----------
+    start : int
+        The file offset where the summary begins (just after the DataEnd record).
+    schemas, channels, statistics, chunk_indices, metadata_indices
+        The ``mcap.records`` objects of each group (``statistics``: one ``Statistics``).
+
+    Returns
+    -------
+    (bytes, bytes)
+        The summary (with its summary offsets) and the footer record.
+    """
+    summary = RecordBuilder()
+    offsets = []
+
+    def group(opcode, records):
+        first = summary.count
+        for r in records:
+            r.write(summary)
+        offsets.append(SummaryOffset(group_opcode=opcode, group_start=start + first,
+                                     group_length=summary.count - first))
+
+    group(Opcode.SCHEMA, schemas)
+    group(Opcode.CHANNEL, channels)
+    group(Opcode.STATISTICS, [statistics])
+    group(Opcode.CHUNK_INDEX, chunk_indices)
+    group(Opcode.ATTACHMENT_INDEX, [])
+    group(Opcode.METADATA_INDEX, metadata_indices)
+    offset_start = start + summary.count
+    for o in offsets:
+        o.write(summary)
+    data = summary.end()
+    summary_start = 0 if not data else start
+    crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 8 + 8 + 4, summary_start, offset_start), zlib.crc32(data))
+    footer = RecordBuilder()
+    Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc).write(footer)
+    return data, footer.end()
