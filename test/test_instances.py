@@ -7,8 +7,9 @@ import pytest
 
 from quad_psmc.analysis.bootstrap import bootstrap_ci, hierarchical_ci, hierarchical_resamples
 from quad_psmc.analysis.claims import CATALOGUE
-from quad_psmc.analysis.instances import (DEPENDS, HOLDS, INCONCLUSIVE, NOT_HOLDS, instance_claims, instance_lines,
-                                          instance_values, instance_verdict, interval_verdict, verdict_line)
+from quad_psmc.analysis.instances import (DEPENDS, HOLDS, INCONCLUSIVE, NOT_HOLDS, NOT_TESTED, instance_claims,
+                                          instance_lines, instance_values, instance_verdict, interval_verdict,
+                                          verdict_line)
 from quad_psmc.study.run import StudyConfig, write
 
 RNG = np.random.default_rng(7)
@@ -87,7 +88,8 @@ def test_four_of_five_instances_is_enough_three_is_not():
     # with fewer instances than 4 every instance must agree
     v = instance_verdict([_tight(0.5), wide], lambda x: x < 1.0, n_boot=1000)
     assert v.min_instances == 2 and v.verdict == DEPENDS
-    assert instance_verdict([[], [np.nan]], lambda x: x < 1.0).verdict == DEPENDS
+    empty = instance_verdict([[], [np.nan]], lambda x: x < 1.0)     # no reading: not tested, not 'depends'
+    assert empty.verdict == empty.pooled == NOT_TESTED and empty.n_instances == 0
 
 
 def test_instance_values_group_rows_by_gain_set_and_seed():

@@ -29,6 +29,7 @@ from quad_psmc.analysis.claims import CATALOGUE
 from quad_psmc.analysis.evaluation import DEFAULT_GAIN, force_gain, index_runs, readings, value_text
 
 HOLDS, NOT_HOLDS, INCONCLUSIVE, DEPENDS = 'holds', 'does not hold', 'inconclusive', 'depends on the tuning'
+NOT_TESTED = 'not tested'   # no instance has a reading of the claim
 MIN_INSTANCES = 4           # of 5: the instances a claim must hold for (or fail for) besides pooled
 #: the gain sets that are tuning instances (io.config: tuned-s0 ... tuned-s4)
 INSTANCE_PREFIX = 'tuned-s'
@@ -37,8 +38,8 @@ INSTANCE_PREFIX = 'tuned-s'
 @dataclass
 class InstanceVerdict:
     """One claim's verdict over tuning instances and the numbers behind it (module docstring)."""
-    verdict: str                           # HOLDS, NOT_HOLDS or DEPENDS
-    pooled: str                            # HOLDS, NOT_HOLDS or INCONCLUSIVE
+    verdict: str                           # HOLDS, NOT_HOLDS or DEPENDS (NOT_TESTED: no reading)
+    pooled: str                            # HOLDS, NOT_HOLDS or INCONCLUSIVE (NOT_TESTED: no reading)
     pooled_value: float
     pooled_ci: tuple
     per_instance: list = field(default_factory=list)    # each instance's HOLDS / NOT_HOLDS / INCONCLUSIVE
@@ -63,8 +64,8 @@ def instance_verdict(instances, meets, statistic=np.median, min_instances: int =
     """The verdict of one claim over tuning instances (module docstring)."""
     groups = [np.asarray(v, float)[np.isfinite(np.asarray(v, float))] for v in instances]
     groups = [g for g in groups if len(g)]
-    if not groups:
-        return InstanceVerdict(DEPENDS, INCONCLUSIVE, math.nan, (math.nan, math.nan))
+    if not groups:   # nothing to decide on: not a verdict about the tuning
+        return InstanceVerdict(NOT_TESTED, NOT_TESTED, math.nan, (math.nan, math.nan))
     pooled_value = float(statistic(np.concatenate(groups)))
     lo, hi = hierarchical_ci(groups, statistic, level, n_boot, seed)
     pooled = interval_verdict(lo, pooled_value, hi, meets)
