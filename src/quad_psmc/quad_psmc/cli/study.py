@@ -56,9 +56,10 @@ def parser() -> OneLineParser:
     ap.add_argument('--ideal', metavar='DIR', help="the ideal study's campaign folders or report (its runs-*.csv.gz) "
                     'for --realism (default: the default --runs of the ideal study, else docs/report)')
     ap.add_argument('--report-only', action='store_true', help='fly nothing; decide and write from what is there')
-    ap.add_argument('--reuse-tables', action='store_true', help="a campaign folder that holds no run yet first "
-                    "takes the runs of OUT's run table whose gains are unchanged (finished or diverged, flown by "
-                    'the code the table names): only the rest is flown')
+    ap.add_argument('--reuse-tables', action='store_true', help="before a campaign flies, its folder takes the "
+                    "runs of OUT's run table it does not hold that the plan still has, finished or diverged, in "
+                    'process, with the gains they have now (kept with the code revision that flew them): only the '
+                    'rest is flown')
     ap.add_argument('--no-figures', action='store_true', help='no figures (they fly one seed again in process)')
     ap.add_argument('--figures', action='store_true', help='with --report-only: draw the figures too (off '
                     'by default there: drawing flies one seed again with today\'s code)')

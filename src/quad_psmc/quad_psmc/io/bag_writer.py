@@ -35,7 +35,7 @@ import os
 from pathlib import Path
 
 from quad_psmc.io import bag_repair, mcap_scan, msgdefs
-from quad_psmc.io.mcap_writer import McapWriter
+from quad_psmc.io.mcap_writer import McapWriter, nbytes
 from quad_psmc.io.rosbag2_meta import FileInfo, TopicInfo, bag_metadata, qos_yaml, serialized_metadata
 
 STORAGE = {'mcap': '.mcap', 'sqlite3': '.db3'}
@@ -312,7 +312,7 @@ class BagWriter:
         self.counts[topic] += 1
         if self._chunk_start is None:
             self._chunk_start = log
-        self._chunk_size += (len(data) if isinstance(data, (bytes, bytearray)) else memoryview(data).nbytes) + 31
+        self._chunk_size += nbytes(data) + 31
 
     def _flush(self, low: int) -> None:
         self.file.flush()

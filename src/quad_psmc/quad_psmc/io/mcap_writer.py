@@ -2,12 +2,13 @@
 writes for the calls the bag writer makes. No ROS.
 
 The official writer builds every message record through several Python calls (a record object,
-a record builder, eight ``struct.pack`` calls): about half of the recorder's CPU per step. Here a
-message is one ``struct.pack`` of its 31-byte record header, appended to the open chunk with its
-data, and one entry in the chunk's message index. Every other record (header, schema, channel,
-chunk, message index, metadata, the summary) is the ``mcap`` package's own record class, written
-as its writer writes it, in the same order, with the same CRCs. ``test_bags.py`` writes the same
-calls through both writers, with each compression, and compares the files.
+a record builder, eight ``struct.pack`` calls): 4.9 us of CPU per message here. Here a message is
+one ``struct.pack`` of its 31-byte record header, appended to the open chunk with its data, and
+one entry in the chunk's message index: 1.8 us (``tools/benchmark_mcap_writer.py``). Every other
+record (header, schema, channel, chunk, message index, metadata, the summary) is the ``mcap``
+package's own record class, written as its writer writes it, in the same order, with the same
+CRCs. ``test_mcap_writer.py`` plays the same calls through both writers, with each compression,
+and compares the files and every write.
 
 The writer is made with the options the bag writer always used: chunks cut only by ``flush``
 (never by size), every index, schemas and channels repeated in the summary, statistics, summary
@@ -29,6 +30,11 @@ COMPRESSIONS = ('none', 'zstd', 'lz4')
 
 _MESSAGE_HEAD = struct.Struct('<BQHIQQ')   # opcode, length, channel id, sequence, log time, publish time
 _MESSAGE_FIXED = 2 + 4 + 8 + 8              # the record's length without its data
+
+
+def nbytes(data) -> int:
+    """The size in bytes of a message's buffer (``len`` of an array of wider items counts items)."""
+    return len(data) if isinstance(data, (bytes, bytearray)) else memoryview(data).nbytes
 
 
 def _compressor(name: str):
@@ -62,7 +68,6 @@ class McapWriter:
         self._chunk = bytearray()                # the open chunk's records
         self._chunk_records = RecordBuilder()    # a schema or channel record, on its way into it
         self._indices: dict[int, list] = {}      # channel id -> [(log time, offset in the chunk)]
-        self._chunk_messages = 0
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._chunk_indices: list[ChunkIndex] = []
@@ -118,10 +123,8 @@ class McapWriter:
         if index is None:
             index = self._indices[channel_id] = []
         index.append((log_time, len(chunk)))
-        self._chunk_messages += 1
-        # bytes, whatever the buffer's items (an array of wider items has len() in items)
-        size = len(data) if isinstance(data, (bytes, bytearray)) else memoryview(data).nbytes
-        chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIXED + size, channel_id, 0, log_time, publish_time)
+        size = _MESSAGE_FIXED + nbytes(data)
+        chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, size, channel_id, 0, log_time, publish_time)
         chunk += data
 
     def flush(self) -> None:
@@ -133,7 +136,7 @@ class McapWriter:
             self.stream.flush()
 
     def _finish_chunk(self) -> None:
-        if self._chunk_messages == 0:
+        if not self._indices:   # no message in the open chunk
             return
         self._stats.chunk_count += 1
         # the chunk's time range from its index (every message is in one), as the official
@@ -162,7 +165,6 @@ class McapWriter:
         self._chunk_indices.append(index)
         self._chunk = bytearray()
         self._indices = {}
-        self._chunk_messages = 0
 
     def add_metadata(self, name: str, data: dict) -> None:
         """A metadata record (outside chunks, indexed in the summary)."""

@@ -56,7 +56,7 @@ class StudyConfig:
     tls: TLSFiles | None = None          # the client's TLS files for a tls:// scheduler
     insecure: bool = False               # allow a plain tcp:// scheduler on another machine
     report_only: bool = False
-    reuse_tables: bool = False          # a folder without runs takes the report table's runs of unchanged gains
+    reuse_tables: bool = False          # a campaign first takes the report table's runs of unchanged gains
     figures: bool = True
     title: str = 'The study: every claim of the paper, decided on the runs'
     notes: list = field(default_factory=list)

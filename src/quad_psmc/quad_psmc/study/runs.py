@@ -110,7 +110,8 @@ def load_table(path: Path) -> list[dict]:
 
 
 def _table_metrics(row: dict) -> dict:
-    """One table row's metrics, nested again, with its campaign columns under ``campaign``."""
+    """One table row's metrics (text cells or typed ones), nested again, with its campaign
+    columns under ``campaign``."""
     m = unflatten({k: v for k, v in row.items() if k not in ROW_COLUMNS})
     m['campaign'] = {k: row.get(k, '') for k in ROW_COLUMNS}
     return m
@@ -169,9 +170,7 @@ def seed_folder(table: Path, folder: Path, specs, gains_hash, engine: str) -> tu
                 or (d / 'row.json').is_file()):
             continue
         typed = _typed_row(row)
-        typed['seed'] = key[3]
-        m = unflatten({k: v for k, v in row.items() if k not in ROW_COLUMNS and v != ''})
-        m['campaign'] = {k: typed.get(k, '') for k in ROW_COLUMNS}
+        m = _table_metrics(typed)
         d.mkdir(parents=True, exist_ok=True)
         atomic_write(d / 'metrics.json', json.dumps(m, indent=2) + '\n')
         atomic_write(d / 'row.json', json.dumps(typed) + '\n')
